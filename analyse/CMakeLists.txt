@@ -1,0 +1,1 @@
+# analyse: see the component's README

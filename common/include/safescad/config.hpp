@@ -1,0 +1,55 @@
+// Strict configuration reading: one TOML file per process, every key documented and
+// known; an unknown key, a wrong type or an out-of-range value is a start-up error that
+// names the file, the key and the value.
+#pragma once
+#include <functional>
+#include <memory>
+#include <optional>
+#include <set>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace toml {
+inline namespace v3 {
+class table;
+}
+}  // namespace toml
+
+namespace safescad {
+
+class ConfigReader {
+ public:
+  /// Loads `path`; an empty path gives an empty configuration (all defaults).
+  static ConfigReader from_file(const std::string& path);
+  static ConfigReader from_string(std::string_view text, std::string source);
+  ~ConfigReader();
+  ConfigReader(ConfigReader&&) noexcept;
+  ConfigReader& operator=(ConfigReader&&) noexcept;
+
+  // Each get() leaves `out` untouched when the key is absent.
+  void get(std::string_view key, bool& out);
+  void get(std::string_view key, int& out, std::optional<int> min = {}, std::optional<int> max = {});
+  void get(std::string_view key, double& out, std::optional<double> min = {}, std::optional<double> max = {});
+  void get(std::string_view key, std::string& out);
+  void get(std::string_view key, std::vector<std::string>& out);
+  void get(std::string_view key, std::vector<double>& out);
+  void get(std::string_view key, std::vector<int>& out);
+
+  /// A sub-table; absent gives an empty section. Its keys are checked by its own finish().
+  ConfigReader section(std::string_view key);
+  /// Throws StartupError listing keys that no get()/section() asked for.
+  void finish() const;
+  /// "file.toml" or "file.toml [section]" for messages.
+  const std::string& where() const noexcept { return where_; }
+
+ private:
+  ConfigReader(std::shared_ptr<toml::table> root, const toml::table* t, std::string where);
+  [[noreturn]] void fail(std::string_view key, const std::string& what) const;
+  std::shared_ptr<toml::table> root_;
+  const toml::table* t_ = nullptr;
+  std::string where_;
+  std::set<std::string, std::less<>> used_;
+};
+
+}  // namespace safescad

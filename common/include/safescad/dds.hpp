@@ -1,0 +1,198 @@
+// The one RAII layer over the Cyclone DDS C API. Nothing outside this header (and qos.hpp)
+// touches a dds_entity_t. Every failing C call becomes a dds::Error (start-up: thrown) or a
+// Result error (hot path: returned), both naming the call, the return code and the place.
+#pragma once
+#include <dds/dds.h>
+
+#include <cstdint>
+#include <functional>
+#include <source_location>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "safescad/qos.hpp"
+#include "safescad/result.hpp"
+
+namespace safescad::dds {
+
+std::string describe_failure(dds_return_t rc, const char* call, const std::source_location& where);
+
+class Error : public std::runtime_error {
+ public:
+  Error(dds_return_t rc, const char* call, const std::source_location& where)
+      : std::runtime_error(describe_failure(rc, call, where)), rc_(rc) {}
+  dds_return_t code() const noexcept { return rc_; }
+
+ private:
+  dds_return_t rc_;
+};
+
+/// Throws dds::Error when rc < 0; returns rc otherwise. For start-up paths.
+inline dds_return_t check(dds_return_t rc, const char* call,
+                          const std::source_location& where = std::source_location::current()) {
+  if (rc < 0) throw Error(rc, call, where);
+  return rc;
+}
+
+class Entity {
+ public:
+  Entity() = default;
+  explicit Entity(dds_entity_t h) noexcept : h_(h) {}
+  ~Entity() { reset(); }
+  Entity(const Entity&) = delete;
+  Entity& operator=(const Entity&) = delete;
+  Entity(Entity&& o) noexcept : h_(std::exchange(o.h_, 0)) {}
+  Entity& operator=(Entity&& o) noexcept {
+    if (this != &o) {
+      reset();
+      h_ = std::exchange(o.h_, 0);
+    }
+    return *this;
+  }
+  bool valid() const noexcept { return h_ > 0; }
+  dds_entity_t handle() const noexcept { return h_; }
+
+ protected:
+  void reset() noexcept {
+    if (h_ > 0) dds_delete(h_);
+    h_ = 0;
+  }
+  dds_entity_t h_ = 0;
+};
+
+class Participant : public Entity {
+ public:
+  /// Uses CYCLONEDDS_URI (if set) for the configuration, as Cyclone does.
+  explicit Participant(uint32_t domain_id);
+  uint32_t domain_id() const noexcept { return domain_; }
+
+ private:
+  uint32_t domain_;
+};
+
+/// Specialised per message type in topics.hpp: descriptor, topic name, profile and a
+/// pre-write consistency check (the C API crashes on some malformed samples).
+template <class T>
+struct TopicTraits;
+
+template <class T>
+class Topic : public Entity {
+ public:
+  explicit Topic(const Participant& pp, const char* name = TopicTraits<T>::name)
+      : Entity(check(dds_create_topic(pp.handle(), TopicTraits<T>::descriptor(), name, nullptr, nullptr),
+                     "dds_create_topic")),
+        name_(name) {}
+  const std::string& name() const noexcept { return name_; }
+
+ private:
+  std::string name_;
+};
+
+template <class T>
+class Writer : public Entity {
+ public:
+  Writer(const Participant& pp, const Topic<T>& topic, const Qos& qos)
+      : Entity(check(dds_create_writer(pp.handle(), topic.handle(), qos.get(), nullptr), "dds_create_writer")) {
+    check(dds_set_status_mask(h_, DDS_PUBLICATION_MATCHED_STATUS), "dds_set_status_mask");
+  }
+
+  /// Writes one sample. Rejects samples the C API would crash on; a TIMEOUT (full
+  /// reliable history) is returned as an error, never blocks beyond the QoS max-blocking-time.
+  Result<void> write(const T& sample) noexcept {
+    if (const char* bad = TopicTraits<T>::check(sample)) return make_error(std::string("refusing to write: ") + bad);
+    const dds_return_t rc = dds_write(h_, &sample);
+    if (rc < 0) return make_error(describe_failure(rc, "dds_write", std::source_location::current()));
+    return {};
+  }
+
+  void assert_liveliness() { check(dds_assert_liveliness(h_), "dds_assert_liveliness"); }
+
+  uint32_t matched_readers() const {
+    dds_publication_matched_status_t st{};
+    check(dds_get_publication_matched_status(h_, &st), "dds_get_publication_matched_status");
+    return st.current_count;
+  }
+};
+
+/// What the middleware reported about a reader since the last call.
+struct ReaderEvents {
+  uint32_t deadline_missed = 0;      // new deadline misses
+  uint32_t liveliness_changes = 0;   // writers that became alive or not alive
+  int32_t writers_alive = 0;         // current alive writers
+  uint32_t samples_lost = 0;         // middleware-detected loss (not all loss is seen here)
+  uint32_t matched = 0;              // current matched writers
+};
+
+template <class T>
+class Reader : public Entity {
+ public:
+  Reader(const Participant& pp, const Topic<T>& topic, const Qos& qos)
+      : Entity(check(dds_create_reader(pp.handle(), topic.handle(), qos.get(), nullptr), "dds_create_reader")) {
+    check(dds_set_status_mask(h_, DDS_DATA_AVAILABLE_STATUS | DDS_REQUESTED_DEADLINE_MISSED_STATUS |
+                                      DDS_LIVELINESS_CHANGED_STATUS | DDS_SAMPLE_LOST_STATUS |
+                                      DDS_SUBSCRIPTION_MATCHED_STATUS),
+          "dds_set_status_mask");
+  }
+
+  /// Takes every available valid sample; fn(const T&, const dds_sample_info_t&) is called
+  /// while the sample is on loan (copy what you keep). Returns the number taken.
+  template <class Fn>
+  Result<size_t> take_each(Fn&& fn) noexcept {
+    size_t total = 0;
+    for (;;) {
+      void* ptrs[kBatch] = {};
+      dds_sample_info_t infos[kBatch];
+      const dds_return_t n = dds_take(h_, ptrs, infos, kBatch, kBatch);
+      if (n < 0) return make_error(describe_failure(n, "dds_take", std::source_location::current()));
+      for (int i = 0; i < n; ++i)
+        if (infos[i].valid_data) {
+          fn(*static_cast<const T*>(ptrs[i]), infos[i]);
+          ++total;
+        }
+      if (n > 0) dds_return_loan(h_, ptrs, n);
+      if (n < static_cast<dds_return_t>(kBatch)) return total;
+    }
+  }
+
+  /// Reads and resets the communication statuses.
+  ReaderEvents take_events() {
+    ReaderEvents ev;
+    dds_requested_deadline_missed_status_t dl{};
+    check(dds_get_requested_deadline_missed_status(h_, &dl), "dds_get_requested_deadline_missed_status");
+    ev.deadline_missed = dl.total_count_change;
+    dds_liveliness_changed_status_t lv{};
+    check(dds_get_liveliness_changed_status(h_, &lv), "dds_get_liveliness_changed_status");
+    ev.liveliness_changes = static_cast<uint32_t>(std::abs(lv.alive_count_change) + std::abs(lv.not_alive_count_change));
+    ev.writers_alive = static_cast<int32_t>(lv.alive_count);
+    dds_sample_lost_status_t sl{};
+    check(dds_get_sample_lost_status(h_, &sl), "dds_get_sample_lost_status");
+    ev.samples_lost = sl.total_count_change;
+    dds_subscription_matched_status_t sm{};
+    check(dds_get_subscription_matched_status(h_, &sm), "dds_get_subscription_matched_status");
+    ev.matched = sm.current_count;
+    return ev;
+  }
+
+ private:
+  static constexpr size_t kBatch = 32;
+};
+
+class GuardCondition : public Entity {
+ public:
+  explicit GuardCondition(const Participant& pp);
+  void trigger() noexcept { dds_set_guardcondition(h_, true); }
+  void clear() noexcept { dds_set_guardcondition(h_, false); }
+};
+
+/// Waits on readers and guard conditions; each attached entity carries a tag.
+class WaitSet : public Entity {
+ public:
+  explicit WaitSet(const Participant& pp);
+  void attach(const Entity& e, intptr_t tag);
+  /// Returns the tags of triggered entities; empty on timeout. timeout_ns < 0: forever.
+  std::vector<intptr_t> wait(int64_t timeout_ns);
+};
+
+}  // namespace safescad::dds

@@ -1,0 +1,61 @@
+// What every stage executable shares: the common command-line options, logging, the
+// journey clock, orderly shutdown on SIGINT/SIGTERM and the stats file written at exit.
+#pragma once
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "safescad/clock.hpp"
+#include "safescad/dds.hpp"
+#include "safescad/stats.hpp"
+
+namespace safescad {
+
+struct CommonOptions {
+  std::string config_path;        // TOML configuration file; empty: built-in defaults
+  uint32_t domain = 0;            // DDS domain id
+  std::string vehicle = "vehicle-1";
+  double time_scale = 1.0;        // journey time runs this many times faster than real time
+  int64_t epoch_ns = 0;           // wall-clock ns of journey time 0; 0: now
+  std::string log_level = "info";
+  std::string stats_path;         // JSON counters written at exit
+};
+
+void add_common_options(CLI::App& app, CommonOptions& o);
+/// Validates the common options (throws StartupError naming the option).
+void validate_common_options(const CommonOptions& o);
+ScaledClock make_clock(const CommonOptions& o);
+void init_logging(const std::string& stage, const std::string& level);
+
+/// Blocks SIGINT/SIGTERM in the calling thread (construct it first in main, before any
+/// other thread exists, so every thread inherits the mask) and turns them into a flag
+/// plus a guard-condition trigger that wakes the stage's waitset.
+class ShutdownSignal {
+ public:
+  ShutdownSignal();
+  ~ShutdownSignal();
+  ShutdownSignal(const ShutdownSignal&) = delete;
+  ShutdownSignal& operator=(const ShutdownSignal&) = delete;
+  bool requested() const noexcept { return flag_.load(); }
+  /// Creates the guard condition in pp and attaches it to ws with `tag`.
+  void attach(const dds::Participant& pp, dds::WaitSet& ws, intptr_t tag);
+  void request() noexcept;
+
+ private:
+  std::atomic<bool> flag_{false};
+  std::atomic<bool> exiting_{false};
+  std::unique_ptr<dds::GuardCondition> guard_;
+  std::atomic<dds::GuardCondition*> guard_ptr_{nullptr};
+  std::thread waiter_;
+};
+
+/// {"stage": name, "topics": {...counters...}, ...extra}; atomically replaced.
+void write_stats_file(const std::string& path, const std::string& stage, const StageCounters& counters,
+                      const nlohmann::json& extra);
+
+}  // namespace safescad

@@ -1,0 +1,143 @@
+#include "safescad/config.hpp"
+
+#include <toml++/toml.h>
+
+#include <sstream>
+
+#include "safescad/result.hpp"
+
+namespace safescad {
+
+ConfigReader::ConfigReader(std::shared_ptr<toml::table> root, const toml::table* t, std::string where)
+    : root_(std::move(root)), t_(t), where_(std::move(where)) {}
+ConfigReader::~ConfigReader() = default;
+ConfigReader::ConfigReader(ConfigReader&&) noexcept = default;
+ConfigReader& ConfigReader::operator=(ConfigReader&&) noexcept = default;
+
+ConfigReader ConfigReader::from_string(std::string_view text, std::string source) {
+  try {
+    auto root = std::make_shared<toml::table>(toml::parse(text, source));
+    const toml::table* t = root.get();
+    return ConfigReader(std::move(root), t, std::move(source));
+  } catch (const toml::parse_error& e) {
+    std::ostringstream o;
+    o << "configuration " << source << ":" << e.source().begin.line << ":" << e.source().begin.column << ": "
+      << e.description();
+    throw StartupError(o.str());
+  }
+}
+
+ConfigReader ConfigReader::from_file(const std::string& path) {
+  if (path.empty()) return from_string("", "<built-in defaults>");
+  try {
+    auto root = std::make_shared<toml::table>(toml::parse_file(path));
+    const toml::table* t = root.get();
+    return ConfigReader(std::move(root), t, path);
+  } catch (const toml::parse_error& e) {
+    std::ostringstream o;
+    if (e.source().begin.line == 0)
+      o << "configuration " << path << ": " << e.description();
+    else
+      o << "configuration " << path << ":" << e.source().begin.line << ":" << e.source().begin.column << ": "
+        << e.description();
+    throw StartupError(o.str());
+  }
+}
+
+void ConfigReader::fail(std::string_view key, const std::string& what) const {
+  throw StartupError("configuration " + where_ + ": key '" + std::string(key) + "': " + what);
+}
+
+void ConfigReader::get(std::string_view key, bool& out) {
+  used_.emplace(key);
+  const toml::node* n = t_ ? t_->get(key) : nullptr;
+  if (!n) return;
+  if (auto v = n->value<bool>(); v && n->is_boolean()) out = *v;
+  else fail(key, "expected true or false");
+}
+
+void ConfigReader::get(std::string_view key, int& out, std::optional<int> min, std::optional<int> max) {
+  used_.emplace(key);
+  const toml::node* n = t_ ? t_->get(key) : nullptr;
+  if (!n) return;
+  if (!n->is_integer()) fail(key, "expected an integer");
+  const int64_t v = *n->value<int64_t>();
+  if ((min && v < *min) || (max && v > *max))
+    fail(key, std::to_string(v) + " is out of range [" + (min ? std::to_string(*min) : "") + ", " +
+                  (max ? std::to_string(*max) : "") + "]");
+  out = static_cast<int>(v);
+}
+
+void ConfigReader::get(std::string_view key, double& out, std::optional<double> min, std::optional<double> max) {
+  used_.emplace(key);
+  const toml::node* n = t_ ? t_->get(key) : nullptr;
+  if (!n) return;
+  if (!n->is_number()) fail(key, "expected a number");
+  const double v = *n->value<double>();
+  if (!std::isfinite(v)) fail(key, "must be finite");
+  if ((min && v < *min) || (max && v > *max)) {
+    std::ostringstream o;
+    o << v << " is out of range [" << (min ? std::to_string(*min) : "") << ", " << (max ? std::to_string(*max) : "") << "]";
+    fail(key, o.str());
+  }
+  out = v;
+}
+
+void ConfigReader::get(std::string_view key, std::string& out) {
+  used_.emplace(key);
+  const toml::node* n = t_ ? t_->get(key) : nullptr;
+  if (!n) return;
+  if (!n->is_string()) fail(key, "expected a string");
+  out = *n->value<std::string>();
+}
+
+namespace {
+template <class T, class Check>
+void get_array(const toml::table* t, std::string_view key, std::vector<T>& out, Check&& ok,
+               const std::function<void(const std::string&)>& fail) {
+  const toml::node* n = t ? t->get(key) : nullptr;
+  if (!n) return;
+  const toml::array* a = n->as_array();
+  if (!a) fail("expected an array");
+  std::vector<T> v;
+  for (size_t i = 0; i < a->size(); ++i) {
+    const toml::node& e = *a->get(i);
+    if (!ok(e)) fail("element " + std::to_string(i) + " has the wrong type");
+    v.push_back(*e.value<T>());
+  }
+  out = std::move(v);
+}
+}  // namespace
+
+void ConfigReader::get(std::string_view key, std::vector<std::string>& out) {
+  used_.emplace(key);
+  get_array<std::string>(t_, key, out, [](const toml::node& e) { return e.is_string(); },
+                         [&](const std::string& w) { fail(key, w); });
+}
+void ConfigReader::get(std::string_view key, std::vector<double>& out) {
+  used_.emplace(key);
+  get_array<double>(t_, key, out, [](const toml::node& e) { return e.is_number(); },
+                    [&](const std::string& w) { fail(key, w); });
+}
+void ConfigReader::get(std::string_view key, std::vector<int>& out) {
+  used_.emplace(key);
+  get_array<int>(t_, key, out, [](const toml::node& e) { return e.is_integer(); },
+                 [&](const std::string& w) { fail(key, w); });
+}
+
+ConfigReader ConfigReader::section(std::string_view key) {
+  used_.emplace(key);
+  const toml::node* n = t_ ? t_->get(key) : nullptr;
+  if (n && !n->is_table()) fail(key, "expected a table ([" + std::string(key) + "])");
+  return ConfigReader(root_, n ? n->as_table() : nullptr, where_ + " [" + std::string(key) + "]");
+}
+
+void ConfigReader::finish() const {
+  if (!t_) return;
+  std::string unknown;
+  for (const auto& [k, v] : *t_)
+    if (!used_.count(k.str())) unknown += (unknown.empty() ? "'" : ", '") + std::string(k.str()) + "'";
+  if (!unknown.empty()) throw StartupError("configuration " + where_ + ": unknown key(s) " + unknown);
+}
+
+}  // namespace safescad

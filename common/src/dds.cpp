@@ -1,0 +1,36 @@
+#include "safescad/dds.hpp"
+
+#include <string>
+
+namespace safescad::dds {
+
+std::string describe_failure(dds_return_t rc, const char* call, const std::source_location& where) {
+  std::string file = where.file_name();
+  if (const auto slash = file.find_last_of('/'); slash != std::string::npos) file = file.substr(slash + 1);
+  return std::string(call) + " failed: " + dds_strretcode(rc) + " (" + std::to_string(rc) + ") at " + file + ":" +
+         std::to_string(where.line());
+}
+
+Participant::Participant(uint32_t domain_id)
+    : Entity(check(dds_create_participant(domain_id, nullptr, nullptr), "dds_create_participant")),
+      domain_(domain_id) {}
+
+GuardCondition::GuardCondition(const Participant& pp)
+    : Entity(check(dds_create_guardcondition(pp.handle()), "dds_create_guardcondition")) {}
+
+WaitSet::WaitSet(const Participant& pp) : Entity(check(dds_create_waitset(pp.handle()), "dds_create_waitset")) {}
+
+void WaitSet::attach(const Entity& e, intptr_t tag) {
+  check(dds_waitset_attach(h_, e.handle(), static_cast<dds_attach_t>(tag)), "dds_waitset_attach");
+}
+
+std::vector<intptr_t> WaitSet::wait(int64_t timeout_ns) {
+  dds_attach_t xs[16];
+  const dds_duration_t t = timeout_ns < 0 ? DDS_INFINITY : static_cast<dds_duration_t>(timeout_ns);
+  const dds_return_t n = check(dds_waitset_wait(h_, xs, 16, t), "dds_waitset_wait");
+  std::vector<intptr_t> out;
+  for (int i = 0; i < n && i < 16; ++i) out.push_back(static_cast<intptr_t>(xs[i]));
+  return out;
+}
+
+}  // namespace safescad::dds

@@ -1,0 +1,94 @@
+#include "safescad/stage.hpp"
+
+#include <signal.h>
+
+#include <cstdio>
+#include <fstream>
+
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include "safescad/result.hpp"
+
+namespace safescad {
+
+void add_common_options(CLI::App& app, CommonOptions& o) {
+  app.add_option("-c,--config", o.config_path, "TOML configuration file (default: built-in defaults)");
+  app.add_option("--domain", o.domain, "DDS domain id")->check(CLI::Range(0, 230));
+  app.add_option("--vehicle", o.vehicle, "vehicle id (the key of every sample, at most 16 characters)");
+  app.add_option("--time-scale", o.time_scale, "journey time runs this many times faster than real time")
+      ->check(CLI::Range(0.001, 10000.0));
+  app.add_option("--epoch-ns", o.epoch_ns, "wall-clock ns (CLOCK_REALTIME) of journey time 0; default: now");
+  app.add_option("--log-level", o.log_level, "trace, debug, info, warn, error")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
+  app.add_option("--stats", o.stats_path, "write counters as JSON to this file at exit");
+}
+
+void validate_common_options(const CommonOptions& o) {
+  if (o.vehicle.empty() || o.vehicle.size() > 16)
+    throw StartupError("--vehicle must be 1..16 characters, got '" + o.vehicle + "'");
+  if (o.epoch_ns < 0) throw StartupError("--epoch-ns must be >= 0");
+}
+
+ScaledClock make_clock(const CommonOptions& o) {
+  return ScaledClock(o.epoch_ns > 0 ? o.epoch_ns : wall_now_ns(), o.time_scale);
+}
+
+void init_logging(const std::string& stage, const std::string& level) {
+  auto logger = spdlog::stderr_color_mt(stage);
+  logger->set_pattern("%H:%M:%S.%e %n %^%l%$: %v");
+  spdlog::set_default_logger(logger);
+  spdlog::set_level(spdlog::level::from_str(level));
+  spdlog::flush_on(spdlog::level::info);
+}
+
+ShutdownSignal::ShutdownSignal() {
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  waiter_ = std::thread([this, set] {
+    int sig = 0;
+    while (sigwait(&set, &sig) == 0) {
+      if (exiting_) return;  // the destructor's own wake-up
+      request();
+    }
+  });
+}
+
+ShutdownSignal::~ShutdownSignal() {
+  guard_ptr_ = nullptr;
+  exiting_ = true;
+  pthread_kill(waiter_.native_handle(), SIGTERM);  // blocked everywhere, so only sigwait sees it
+  waiter_.join();
+}
+
+void ShutdownSignal::attach(const dds::Participant& pp, dds::WaitSet& ws, intptr_t tag) {
+  guard_ = std::make_unique<dds::GuardCondition>(pp);
+  ws.attach(*guard_, tag);
+  guard_ptr_ = guard_.get();
+  if (flag_) guard_->trigger();
+}
+
+void ShutdownSignal::request() noexcept {
+  flag_ = true;
+  if (auto* g = guard_ptr_.load()) g->trigger();
+}
+
+void write_stats_file(const std::string& path, const std::string& stage, const StageCounters& counters,
+                      const nlohmann::json& extra) {
+  if (path.empty()) return;
+  nlohmann::json j = extra.is_object() ? extra : nlohmann::json::object();
+  j["stage"] = stage;
+  j["topics"] = nlohmann::json::object();
+  for (const auto& [name, c] : counters) j["topics"][name] = c;
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::trunc);
+    out << j.dump(2) << "\n";
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) spdlog::error("cannot write stats file {}", path);
+}
+
+}  // namespace safescad

@@ -1,0 +1,75 @@
+#include "safescad/topics.hpp"
+
+#include "safescad/clock.hpp"
+
+namespace safescad {
+
+const char* level_name(Level l) noexcept {
+  switch (l) {
+    case Level::Attentive: return "A";
+    case Level::Semi: return "S";
+    case Level::Inattentive: return "I";
+    case Level::Unknown: return "unknown";
+  }
+  return "?";
+}
+
+Result<Level> parse_level(std::string_view s) {
+  if (s == "A" || s == "attentive") return Level::Attentive;
+  if (s == "S" || s == "semi" || s == "semi-attentive") return Level::Semi;
+  if (s == "I" || s == "inattentive") return Level::Inattentive;
+  if (s == "U" || s == "unknown") return Level::Unknown;
+  return make_error("unknown attentiveness level '" + std::string(s) + "' (expected A, S, I or U)");
+}
+
+msg::Stamp Stamper::next(int64_t sim_ns, int64_t origin_wall_ns) noexcept {
+  msg::Stamp s{};
+  s.seq = ++seq_;
+  s.sim_ns = sim_ns;
+  s.wall_ns = wall_now_ns();
+  s.origin_wall_ns = origin_wall_ns ? origin_wall_ns : s.wall_ns;
+  return s;
+}
+
+namespace dds {
+namespace {
+template <size_t N>
+bool terminated(const char (&s)[N]) noexcept {
+  return strnlen(s, N) < N;
+}
+bool level_ok(safescad_msg_Level l) noexcept { return l >= safescad_msg_LEVEL_ATTENTIVE && l <= safescad_msg_LEVEL_UNKNOWN; }
+}  // namespace
+
+const char* TopicTraits<msg::SensorSample>::check(const msg::SensorSample& s) noexcept {
+  if (!terminated(s.vehicle_id)) return "SensorSample.vehicle_id not terminated";
+  if (s.truth_valid && !level_ok(s.true_level)) return "SensorSample.true_level out of range";
+  return nullptr;
+}
+const char* TopicTraits<msg::Attentiveness>::check(const msg::Attentiveness& s) noexcept {
+  if (!terminated(s.vehicle_id) || !terminated(s.analyser) || !terminated(s.model_version))
+    return "Attentiveness string not terminated";
+  if (!level_ok(s.level)) return "Attentiveness.level out of range";
+  return nullptr;
+}
+const char* TopicTraits<msg::Plan>::check(const msg::Plan& s) noexcept {
+  if (!terminated(s.vehicle_id) || !terminated(s.table_id)) return "Plan string not terminated";
+  if (!level_ok(s.level)) return "Plan.level out of range";
+  if (s.wake > safescad_msg_WAKE_TIMER) return "Plan.wake out of range";
+  return nullptr;
+}
+const char* TopicTraits<msg::ActuatorCommand>::check(const msg::ActuatorCommand& s) noexcept {
+  if (!terminated(s.vehicle_id)) return "ActuatorCommand.vehicle_id not terminated";
+  if (s.optical > safescad_msg_OPTICAL_TAKEOVER) return "ActuatorCommand.optical out of range";
+  if (!(s.speed_setpoint_kmh >= 0.0f && s.speed_setpoint_kmh <= 300.0f)) return "ActuatorCommand.speed_setpoint_kmh out of range";
+  return nullptr;
+}
+const char* TopicTraits<msg::ControllerTable>::check(const msg::ControllerTable& s) noexcept {
+  if (!terminated(s.vehicle_id) || !terminated(s.table_id) || !terminated(s.spec_id) || !terminated(s.sha256))
+    return "ControllerTable string not terminated";
+  if (s.options._length > 0 && s.options._buffer == nullptr) return "ControllerTable.options has a length but no buffer";
+  if (s.options._length > 4096) return "ControllerTable.options longer than its bound 4096";
+  return nullptr;
+}
+}  // namespace dds
+
+}  // namespace safescad

@@ -1,0 +1,1 @@
+# execute: see the component's README

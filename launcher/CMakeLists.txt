@@ -1,0 +1,1 @@
+# launcher: see the component's README

@@ -1,0 +1,1 @@
+# monitor: see the component's README

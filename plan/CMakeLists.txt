@@ -1,0 +1,1 @@
+# plan: see the component's README

@@ -1,0 +1,1 @@
+# synth: see the component's README
