@@ -46,6 +46,20 @@ class Stamper {
   uint64_t seq_ = 0;
 };
 
+/// Deadlines are set in journey time, so a stream that is periodic in journey time keeps
+/// its deadline whatever the time scale. Writers offer and readers request the same
+/// value (DDS matches only when offered <= requested), so both sides call this helper.
+/// The periodic topics are SensorSample and Attentiveness (one per sensor sample).
+constexpr double kStreamDeadlineJourneyS = 1.0;
+inline dds::QosSettings stream_qos_settings(double time_scale, double deadline_journey_s = kStreamDeadlineJourneyS) {
+  dds::QosSettings s;
+  const double real_ns = deadline_journey_s * 1e9 / time_scale;
+  s.deadline_ns = static_cast<int64_t>(real_ns < 1e6 ? 1e6 : real_ns);  // 1 ms floor: below it, scheduling jitter alone misses
+  return s;
+}
+/// Event topics (plans, commands, tables) are not periodic: liveliness only.
+inline dds::QosSettings event_qos_settings() { return dds::QosSettings{}; }
+
 namespace dds {
 #define SAFESCAD_TOPIC(T, NAME, PROFILE)                                                \
   template <>                                                                            \
