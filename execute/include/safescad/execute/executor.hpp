@@ -1,0 +1,86 @@
+// The execute stage's logic as plain values (no DDS): plans become per-effector
+// commands, and the take-over window is supervised. A driver inattentive for tau
+// journey seconds gets a transition demand and the vehicle a minimum-risk manoeuvre
+// (speed set-point 0, all alerts on, optical take-over request) until the driver is
+// attentive again. While the MRM runs, plans are remembered but do not override it.
+#pragma once
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "safescad/controller_table.hpp"
+#include "safescad/topics.hpp"
+
+namespace safescad::execute {
+
+struct ExecuteConfig {
+  Dimensions dims{};                           // must match the planner's tables
+  std::vector<double> speeds_kmh{60.0, 30.0};  // set-point per speed level (q entries)
+  std::vector<std::string> alert_effectors{"acoustic", "haptic"};  // effector of alert i (m entries)
+  double takeover_window_s = 15.0;             // tau
+};
+
+/// Throws StartupError naming the field when sizes or names do not fit.
+void validate(const ExecuteConfig& c);
+
+struct Command {
+  uint64_t plan_seq = 0;        // 0: issued by execute itself (MRM start/end)
+  uint32_t alerts = 0;
+  bool acoustic = false;
+  bool haptic = false;
+  safescad_msg_Optical optical = safescad_msg_OPTICAL_OFF;
+  int speed_level = 0;
+  double speed_setpoint_kmh = 0;
+  bool transition_demand = false;
+  bool mrm = false;
+  int64_t origin_wall_ns = 0;   // traced from the sensor sample that caused it
+};
+
+struct PlanInput {
+  uint64_t seq = 0;
+  int level = 0;
+  uint32_t alerts = 0;
+  int speed_level = 0;
+  int64_t origin_wall_ns = 0;
+};
+
+struct Event {
+  enum Kind { TransitionDemand, MrmStarted, MrmEnded } kind;
+  int64_t at_ns;
+};
+
+class Executor {
+ public:
+  explicit Executor(ExecuteConfig cfg);
+
+  /// A plan arrived; returns the command to publish (none while an MRM overrides).
+  std::optional<Command> on_plan(const PlanInput& p, int64_t now_ns);
+  /// A classification arrived; returns a command if it ends an MRM.
+  std::optional<Command> on_level(Level level, int64_t now_ns, int64_t origin_wall_ns);
+  /// Checks the take-over window; returns the MRM command when tau has expired.
+  std::optional<Command> on_tick(int64_t now_ns);
+  /// Journey ns at which on_tick must run next (the end of an open take-over window).
+  std::optional<int64_t> next_deadline_ns() const noexcept;
+
+  bool mrm_active() const noexcept { return mrm_; }
+  uint64_t mrm_count() const noexcept { return mrms_; }
+  uint64_t alerts_raised() const noexcept { return alerts_raised_; }
+  const std::vector<Event>& events() const noexcept { return events_; }
+  const Command& current() const noexcept { return current_; }
+
+ private:
+  Command from_plan(const PlanInput& p) const;
+  Command mrm_command(int64_t origin_wall_ns) const;
+  void count_raised(uint32_t before, uint32_t after);
+  ExecuteConfig cfg_;
+  std::optional<PlanInput> last_plan_;
+  std::optional<int64_t> inattentive_since_;
+  bool mrm_ = false;
+  Command current_{};
+  uint64_t mrms_ = 0;
+  uint64_t alerts_raised_ = 0;
+  std::vector<Event> events_;
+};
+
+}  // namespace safescad::execute

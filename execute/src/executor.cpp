@@ -1,0 +1,122 @@
+#include "safescad/execute/executor.hpp"
+
+#include <bit>
+
+#include "safescad/clock.hpp"
+#include "safescad/result.hpp"
+
+namespace safescad::execute {
+
+void validate(const ExecuteConfig& c) {
+  if (auto r = validate_dimensions(c.dims); !r) throw StartupError("execute [dimensions]: " + r.error().message);
+  if (static_cast<int>(c.speeds_kmh.size()) != c.dims.speeds)
+    throw StartupError("execute speeds_kmh has " + std::to_string(c.speeds_kmh.size()) + " entries, expected q = " +
+                       std::to_string(c.dims.speeds));
+  for (double v : c.speeds_kmh)
+    if (!(v >= 0 && v <= 300)) throw StartupError("execute speeds_kmh: " + std::to_string(v) + " is not in 0..300 km/h");
+  if (static_cast<int>(c.alert_effectors.size()) != c.dims.alerts)
+    throw StartupError("execute alert_effectors has " + std::to_string(c.alert_effectors.size()) +
+                       " entries, expected m = " + std::to_string(c.dims.alerts));
+  for (const auto& e : c.alert_effectors)
+    if (e != "acoustic" && e != "haptic" && e != "optical")
+      throw StartupError("execute alert_effectors: unknown effector '" + e + "' (acoustic, haptic, optical)");
+  if (!(c.takeover_window_s > 0)) throw StartupError("execute takeover_window_s must be > 0");
+}
+
+Executor::Executor(ExecuteConfig cfg) : cfg_(std::move(cfg)) {
+  validate(cfg_);
+  current_.speed_setpoint_kmh = cfg_.speeds_kmh[0];
+}
+
+Command Executor::from_plan(const PlanInput& p) const {
+  Command c;
+  c.plan_seq = p.seq;
+  c.alerts = p.alerts;
+  c.speed_level = p.speed_level;
+  c.speed_setpoint_kmh = cfg_.speeds_kmh[static_cast<size_t>(p.speed_level)];
+  bool optical_alert = false;
+  for (int i = 0; i < cfg_.dims.alerts; ++i) {
+    if (!alert_on(p.alerts, i, cfg_.dims)) continue;
+    const std::string& e = cfg_.alert_effectors[static_cast<size_t>(i)];
+    c.acoustic |= e == "acoustic";
+    c.haptic |= e == "haptic";
+    optical_alert |= e == "optical";
+  }
+  // The optical channel always shows the state: a warning while any alert is on, an
+  // information sign while the driver is not fully attentive.
+  if (optical_alert || p.alerts != 0)
+    c.optical = safescad_msg_OPTICAL_WARNING;
+  else if (p.level != 0)
+    c.optical = safescad_msg_OPTICAL_INFO;
+  c.origin_wall_ns = p.origin_wall_ns;
+  return c;
+}
+
+Command Executor::mrm_command(int64_t origin_wall_ns) const {
+  Command c;
+  c.alerts = (1u << cfg_.dims.alerts) - 1;
+  c.acoustic = c.haptic = true;
+  c.optical = safescad_msg_OPTICAL_TAKEOVER;
+  c.speed_level = cfg_.dims.speeds - 1;
+  c.speed_setpoint_kmh = 0;
+  c.transition_demand = true;
+  c.mrm = true;
+  c.origin_wall_ns = origin_wall_ns;
+  return c;
+}
+
+void Executor::count_raised(uint32_t before, uint32_t after) {
+  alerts_raised_ += static_cast<uint64_t>(std::popcount(after & ~before));
+}
+
+std::optional<Command> Executor::on_plan(const PlanInput& p, int64_t now_ns) {
+  if (p.speed_level < 0 || p.speed_level >= cfg_.dims.speeds || p.alerts >= (1u << cfg_.dims.alerts))
+    return std::nullopt;  // the caller counts it as rejected
+  last_plan_ = p;
+  // The plan's level also drives the take-over window, in case classifications are late.
+  (void)on_level(static_cast<Level>(p.level), now_ns, p.origin_wall_ns);
+  if (mrm_) return std::nullopt;
+  Command c = from_plan(p);
+  count_raised(current_.alerts, c.alerts);
+  current_ = c;
+  return c;
+}
+
+std::optional<Command> Executor::on_level(Level level, int64_t now_ns, int64_t origin_wall_ns) {
+  const bool inattentive = level == Level::Inattentive || level == Level::Unknown;
+  if (inattentive) {
+    if (!inattentive_since_) inattentive_since_ = now_ns;
+    return std::nullopt;
+  }
+  inattentive_since_.reset();
+  if (mrm_ && level == Level::Attentive) {
+    // The driver took over: end the manoeuvre with what the planner does for an attentive
+    // driver (alerts off, nominal speed); its own plan for the new level follows.
+    mrm_ = false;
+    events_.push_back({Event::MrmEnded, now_ns});
+    Command c = from_plan(PlanInput{0, 0, 0, 0, origin_wall_ns});
+    current_ = c;
+    return c;
+  }
+  return std::nullopt;
+}
+
+std::optional<int64_t> Executor::next_deadline_ns() const noexcept {
+  if (mrm_ || !inattentive_since_) return std::nullopt;
+  return *inattentive_since_ + seconds_to_ns(cfg_.takeover_window_s);
+}
+
+std::optional<Command> Executor::on_tick(int64_t now_ns) {
+  const auto due = next_deadline_ns();
+  if (!due || now_ns < *due) return std::nullopt;
+  mrm_ = true;
+  ++mrms_;
+  events_.push_back({Event::TransitionDemand, now_ns});
+  events_.push_back({Event::MrmStarted, now_ns});
+  Command c = mrm_command(0);
+  count_raised(current_.alerts, c.alerts);
+  current_ = c;
+  return c;
+}
+
+}  // namespace safescad::execute

@@ -1,0 +1,154 @@
+// safescad-execute: the execute stage. Plan + Attentiveness in, ActuatorCommand out;
+// supervises the take-over window and runs the minimum-risk manoeuvre.
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+
+#include "safescad/execute/config.hpp"
+#include "safescad/execute/executor.hpp"
+#include "safescad/stage.hpp"
+#include "safescad/topics.hpp"
+
+namespace {
+using namespace safescad;
+enum Tag : intptr_t { kShutdown = 1, kPlans, kAttentiveness };
+
+const char* event_name(execute::Event::Kind k) {
+  switch (k) {
+    case execute::Event::TransitionDemand: return "transition_demand";
+    case execute::Event::MrmStarted: return "mrm_started";
+    case execute::Event::MrmEnded: return "mrm_ended";
+  }
+  return "?";
+}
+
+int run(const CommonOptions& common, ShutdownSignal& shutdown) {
+  const execute::ExecuteConfig cfg = execute::load_execute_config(common.config_path);
+  std::string speeds, effectors;
+  for (double v : cfg.speeds_kmh) speeds += (speeds.empty() ? "" : ",") + std::to_string(v);
+  for (const auto& e : cfg.alert_effectors) effectors += (effectors.empty() ? "" : ",") + e;
+  spdlog::info("effective configuration: takeover_window_s={} speeds_kmh=[{}] alert_effectors=[{}] dimensions=(n={}, m={}, q={})",
+               cfg.takeover_window_s, speeds, effectors, cfg.dims.levels, cfg.dims.alerts, cfg.dims.speeds);
+  execute::Executor ex(cfg);
+
+  const ScaledClock clock = make_clock(common);
+  dds::Participant pp(common.domain);
+  dds::Topic<msg::Plan> t_plan(pp);
+  dds::Topic<msg::Attentiveness> t_att(pp);
+  dds::Topic<msg::ActuatorCommand> t_cmd(pp);
+  dds::Reader<msg::Plan> r_plan(pp, t_plan, dds::Qos(dds::QosProfile::Reliable, event_qos_settings()));
+  dds::Reader<msg::Attentiveness> r_att(pp, t_att,
+                                         dds::Qos(dds::QosProfile::Reliable, stream_qos_settings(common.time_scale)));
+  dds::Writer<msg::ActuatorCommand> w_cmd(pp, t_cmd, dds::Qos(dds::QosProfile::Reliable, event_qos_settings()));
+
+  StageCounters counters;
+  auto& c_plan = counters[t_plan.name()];
+  auto& c_att = counters[t_att.name()];
+  auto& c_cmd = counters[t_cmd.name()];
+  SequenceTracker seq_plan, seq_att;
+  Stamper stamper;
+  size_t events_logged = 0;
+
+  dds::WaitSet ws(pp);
+  shutdown.attach(pp, ws, kShutdown);
+  ws.attach(r_plan, kPlans);
+  ws.attach(r_att, kAttentiveness);
+
+  auto publish = [&](const execute::Command& c) {
+    msg::ActuatorCommand m{};
+    copy_bounded(m.vehicle_id, common.vehicle);
+    m.stamp = stamper.next(clock.now_ns(), c.origin_wall_ns);
+    m.plan_seq = c.plan_seq;
+    m.alerts = c.alerts;
+    m.acoustic = c.acoustic;
+    m.haptic = c.haptic;
+    m.optical = c.optical;
+    m.speed_level = static_cast<uint8_t>(c.speed_level);
+    m.speed_setpoint_kmh = static_cast<float>(c.speed_setpoint_kmh);
+    m.transition_demand = c.transition_demand;
+    m.mrm = c.mrm;
+    if (auto r = w_cmd.write(m); r) {
+      ++c_cmd.sent;
+    } else {
+      ++c_cmd.send_failures;
+      spdlog::error("command seq {} not sent: {}", m.stamp.seq, r.error().message);
+    }
+  };
+  auto log_events = [&] {
+    for (; events_logged < ex.events().size(); ++events_logged) {
+      const auto& e = ex.events()[events_logged];
+      spdlog::warn("event {} at t={:.2f}s", event_name(e.kind), ns_to_seconds(e.at_ns));
+    }
+  };
+
+  while (!shutdown.requested()) {
+    int64_t timeout = 1'000'000'000;
+    if (auto d = ex.next_deadline_ns()) timeout = std::clamp<int64_t>(clock.to_real_ns(*d - clock.now_ns()), 0, timeout);
+    ws.wait(timeout);
+
+    r_att.take_each([&](const msg::Attentiveness& a, const dds_sample_info_t& info) {
+      ++c_att.received;
+      seq_att.observe(info.publication_handle, a.stamp.seq, c_att);
+      if (a.level < safescad_msg_LEVEL_ATTENTIVE || a.level > safescad_msg_LEVEL_UNKNOWN) {
+        ++c_att.rejected;
+        return;
+      }
+      if (auto c = ex.on_level(static_cast<Level>(a.level), clock.now_ns(), a.stamp.origin_wall_ns)) publish(*c);
+    }).value_or_throw();
+
+    r_plan.take_each([&](const msg::Plan& p, const dds_sample_info_t& info) {
+      ++c_plan.received;
+      seq_plan.observe(info.publication_handle, p.stamp.seq, c_plan);
+      execute::PlanInput in{p.stamp.seq, static_cast<int>(p.level), p.alerts, p.speed_level, p.stamp.origin_wall_ns};
+      if (p.level > safescad_msg_LEVEL_UNKNOWN || p.speed_level >= cfg.dims.speeds || p.alerts >= (1u << cfg.dims.alerts)) {
+        ++c_plan.rejected;
+        spdlog::error("plan seq {} rejected: level {}, alerts {}, speed level {} outside the configured dimensions",
+                      p.stamp.seq, static_cast<int>(p.level), p.alerts, p.speed_level);
+        return;
+      }
+      if (auto c = ex.on_plan(in, clock.now_ns())) publish(*c);
+    }).value_or_throw();
+
+    if (auto c = ex.on_tick(clock.now_ns())) publish(*c);
+    log_events();
+
+    c_plan.liveliness_changes += r_plan.take_events().liveliness_changes;
+    const auto ev = r_att.take_events();
+    c_att.deadline_missed += ev.deadline_missed;
+    c_att.liveliness_changes += ev.liveliness_changes;
+  }
+
+  nlohmann::json events = nlohmann::json::array();
+  uint64_t tds = 0;
+  for (const auto& e : ex.events()) {
+    events.push_back({{"event", event_name(e.kind)}, {"t_s", ns_to_seconds(e.at_ns)}});
+    tds += e.kind == execute::Event::TransitionDemand;
+  }
+  spdlog::info("stopping: {} commands, {} alerts raised, {} MRMs", c_cmd.sent, ex.alerts_raised(), ex.mrm_count());
+  write_stats_file(common.stats_path, "execute", counters,
+                   {{"alerts_raised", ex.alerts_raised()},
+                    {"transition_demands", tds},
+                    {"mrms", ex.mrm_count()},
+                    {"mrm_active_at_end", ex.mrm_active()},
+                    {"events", events}});
+  return 0;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  ShutdownSignal shutdown;
+  CLI::App app{"safescad-execute: the execute stage of the Safe-SCAD loop. Turns plans into acoustic, haptic, optical "
+               "and speed set-point commands, and supervises the take-over window: a driver inattentive for tau "
+               "seconds gets a transition demand and the vehicle a minimum-risk manoeuvre (speed to 0)."};
+  CommonOptions common;
+  add_common_options(app, common);
+  CLI11_PARSE(app, argc, argv);
+  try {
+    validate_common_options(common);
+    init_logging("execute", common.log_level);
+    return run(common, shutdown);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "safescad-execute: %s\n", e.what());
+    return 2;
+  }
+}

@@ -1,0 +1,18 @@
+// safescad-plan configuration (plan.toml). Every field has a default; see
+// deploy/config/plan.toml for the documented file.
+#pragma once
+#include <string>
+
+#include "safescad/plan/controller.hpp"
+
+namespace safescad::plan {
+
+struct PlanConfig {
+  ControllerConfig controller{};  // [controller] timer_period_s, [dimensions] levels/alerts/speeds
+  std::string table_file;         // controller table loaded at start; empty: the built-in default
+};
+
+/// Reads and validates `path` (empty: defaults); throws StartupError naming key and value.
+PlanConfig load_plan_config(const std::string& path);
+
+}  // namespace safescad::plan
