@@ -1,0 +1,109 @@
+// Requirement (issue 2): execute maps plans to acoustic, haptic, optical and speed
+// commands and supervises the take-over window: level I for tau -> transition demand ->
+// MRM (speed to 0), recorded as an event; the driver taking over ends it.
+#include <gtest/gtest.h>
+
+#include "safescad/clock.hpp"
+#include "safescad/execute/config.hpp"
+#include "safescad/execute/executor.hpp"
+
+using namespace safescad;
+using namespace safescad::execute;
+
+namespace {
+constexpr int64_t s = 1'000'000'000;
+PlanInput plan(uint64_t seq, int level, uint32_t alerts, int speed) { return PlanInput{seq, level, alerts, speed, 0}; }
+}  // namespace
+
+TEST(Executor, MapsAlertBitsToEffectorsAndSpeedLevels) {
+  Executor ex(ExecuteConfig{});
+  auto c = ex.on_plan(plan(1, 1, 0b10, 0), 0);  // acoustic, nominal
+  ASSERT_TRUE(c);
+  EXPECT_TRUE(c->acoustic);
+  EXPECT_FALSE(c->haptic);
+  EXPECT_EQ(c->optical, safescad_msg_OPTICAL_WARNING);
+  EXPECT_DOUBLE_EQ(c->speed_setpoint_kmh, 60.0);
+  EXPECT_EQ(c->plan_seq, 1u);
+  c = ex.on_plan(plan(2, 2, 0b01, 1), 1 * s);  // haptic, reduced
+  ASSERT_TRUE(c);
+  EXPECT_FALSE(c->acoustic);
+  EXPECT_TRUE(c->haptic);
+  EXPECT_DOUBLE_EQ(c->speed_setpoint_kmh, 30.0);
+  c = ex.on_plan(plan(3, 1, 0, 0), 2 * s);
+  ASSERT_TRUE(c);
+  EXPECT_EQ(c->optical, safescad_msg_OPTICAL_INFO);  // no alert, driver not attentive
+  c = ex.on_plan(plan(4, 0, 0, 0), 3 * s);
+  EXPECT_EQ(c->optical, safescad_msg_OPTICAL_OFF);
+  EXPECT_EQ(ex.alerts_raised(), 2u);  // acoustic once, haptic once
+}
+
+TEST(Executor, InattentiveForTauStartsMrm) {
+  Executor ex(ExecuteConfig{});
+  ex.on_level(Level::Inattentive, 10 * s, 0);
+  ASSERT_TRUE(ex.next_deadline_ns());
+  EXPECT_EQ(*ex.next_deadline_ns(), 25 * s);
+  EXPECT_FALSE(ex.on_tick(24 * s));
+  auto c = ex.on_tick(25 * s);
+  ASSERT_TRUE(c);
+  EXPECT_TRUE(c->mrm);
+  EXPECT_TRUE(c->transition_demand);
+  EXPECT_DOUBLE_EQ(c->speed_setpoint_kmh, 0.0);
+  EXPECT_EQ(c->optical, safescad_msg_OPTICAL_TAKEOVER);
+  EXPECT_EQ(ex.mrm_count(), 1u);
+  ASSERT_EQ(ex.events().size(), 2u);
+  EXPECT_EQ(ex.events()[0].kind, Event::TransitionDemand);
+  EXPECT_EQ(ex.events()[1].kind, Event::MrmStarted);
+  // Plans do not override a running MRM.
+  EXPECT_FALSE(ex.on_plan(plan(5, 2, 0b11, 1), 26 * s));
+  EXPECT_TRUE(ex.current().mrm);
+  // The driver takes over.
+  c = ex.on_level(Level::Attentive, 30 * s, 0);
+  ASSERT_TRUE(c);
+  EXPECT_FALSE(c->mrm);
+  EXPECT_DOUBLE_EQ(c->speed_setpoint_kmh, 60.0);
+  EXPECT_EQ(c->alerts, 0u);
+  EXPECT_EQ(ex.events().back().kind, Event::MrmEnded);
+}
+
+TEST(Executor, ImprovingWithinTauCancelsTheWindow) {
+  Executor ex(ExecuteConfig{});
+  ex.on_level(Level::Inattentive, 0, 0);
+  ex.on_level(Level::Semi, 14 * s, 0);
+  EXPECT_FALSE(ex.next_deadline_ns());
+  EXPECT_FALSE(ex.on_tick(100 * s));
+  ex.on_level(Level::Inattentive, 101 * s, 0);
+  EXPECT_EQ(*ex.next_deadline_ns(), 116 * s);  // a fresh window
+  EXPECT_EQ(ex.mrm_count(), 0u);
+}
+
+TEST(Executor, UnknownLevelCountsAsInattentive) {
+  Executor ex(ExecuteConfig{});
+  ex.on_level(Level::Unknown, 0, 0);
+  EXPECT_TRUE(ex.on_tick(15 * s));
+}
+
+TEST(Executor, PlanLevelAlsoOpensTheWindow) {
+  Executor ex(ExecuteConfig{});
+  ex.on_plan(plan(1, 2, 0b11, 1), 3 * s);
+  ASSERT_TRUE(ex.next_deadline_ns());
+  EXPECT_EQ(*ex.next_deadline_ns(), 18 * s);
+}
+
+TEST(Executor, RejectsPlansOutsideDimensions) {
+  Executor ex(ExecuteConfig{});
+  EXPECT_FALSE(ex.on_plan(plan(1, 1, 0b100, 0), 0));
+  EXPECT_FALSE(ex.on_plan(plan(2, 1, 0, 2), 0));
+}
+
+TEST(ExecuteConfig, ValidatesSizesAndNames) {
+  ExecuteConfig c;
+  c.speeds_kmh = {60};
+  EXPECT_THROW(validate(c), StartupError);
+  c = ExecuteConfig{};
+  c.alert_effectors = {"acoustic", "horn"};
+  EXPECT_THROW(validate(c), StartupError);
+  c = ExecuteConfig{};
+  c.speeds_kmh = {60, -5};
+  EXPECT_THROW(validate(c), StartupError);
+  EXPECT_NO_THROW(load_execute_config(SAFESCAD_SOURCE_DIR "/deploy/config/execute.toml"));
+}

@@ -1,0 +1,139 @@
+// Requirement (issue 2, design.md plan/): the controller wakes on a level change and on
+// a timer while the driver is not attentive; attentive -> alerts off, nominal speed;
+// otherwise next = table[level][current]; tables swap atomically, bad ones are refused.
+#include <gtest/gtest.h>
+
+#include "safescad/clock.hpp"
+#include "safescad/plan/controller.hpp"
+
+using namespace safescad;
+using namespace safescad::plan;
+
+namespace {
+constexpr int64_t s = 1'000'000'000;
+
+ControllerTable make_table(uint32_t version, std::vector<uint16_t> options, std::string id = "t") {
+  ControllerTable t;
+  t.id = std::move(id);
+  t.version = version;
+  t.dims = {3, 2, 2};
+  t.options = std::move(options);
+  seal(t);
+  return t;
+}
+// S: from c go to (c + 1) % 8; I: always 7. Distinct entries make the lookup visible.
+ControllerTable chain_table(uint32_t version = 1) {
+  return make_table(version, {1, 2, 3, 4, 5, 6, 7, 0, 7, 7, 7, 7, 7, 7, 7, 7});
+}
+ControllerConfig cfg() { return ControllerConfig{Dimensions{3, 2, 2}, 5.0}; }
+}  // namespace
+
+TEST(Controller, FirstClassificationWakesAndAttentiveResets) {
+  Controller c(cfg(), chain_table());
+  auto d = c.on_level(Level::Attentive, 0, 11);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->combination, 0);
+  EXPECT_EQ(d->cause_seq, 11u);
+  EXPECT_FALSE(c.next_timer_ns());  // no timer while attentive
+  EXPECT_FALSE(c.on_level(Level::Attentive, 1 * s, 12));  // same level: no wake-up
+}
+
+TEST(Controller, LooksUpTableFromCurrentCombination) {
+  Controller c(cfg(), chain_table());
+  c.on_level(Level::Attentive, 0, 1);
+  auto d = c.on_level(Level::Semi, 10 * s, 2);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->level, 1);
+  EXPECT_EQ(d->combination, 1);  // table[S][0]
+  EXPECT_EQ(d->wake, WakeReason::LevelChange);
+  ASSERT_TRUE(c.next_timer_ns());
+  EXPECT_EQ(*c.next_timer_ns(), 15 * s);
+  EXPECT_FALSE(c.on_timer(14 * s));
+  d = c.on_timer(15 * s);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->wake, WakeReason::Timer);
+  EXPECT_EQ(d->combination, 2);  // table[S][1]
+  EXPECT_EQ(*c.next_timer_ns(), 20 * s);
+  d = c.on_level(Level::Inattentive, 17 * s, 3);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->combination, 7);
+  EXPECT_EQ(*c.next_timer_ns(), 22 * s);  // the timer restarts at every wake-up
+  d = c.on_level(Level::Attentive, 18 * s, 4);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->combination, 0);
+  EXPECT_FALSE(c.next_timer_ns());
+  EXPECT_FALSE(c.on_timer(100 * s));
+}
+
+TEST(Controller, TimerFollowsTheTableRepeatedly) {
+  Controller c(cfg(), chain_table());
+  c.on_level(Level::Semi, 0, 1);  // -> 1
+  std::vector<int> seen;
+  for (int k = 1; k <= 8; ++k) {
+    auto d = c.on_timer(k * 5 * s);
+    ASSERT_TRUE(d);
+    seen.push_back(d->combination);
+  }
+  EXPECT_EQ(seen, (std::vector<int>{2, 3, 4, 5, 6, 7, 0, 1}));
+}
+
+TEST(Controller, UnknownCountsAsLeastAttentive) {
+  Controller c(cfg(), chain_table());
+  auto d = c.on_level(Level::Unknown, 0, 1);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->level, 2);
+  EXPECT_EQ(d->combination, 7);
+  EXPECT_EQ(level_index(Level::Unknown, Dimensions{4, 2, 2}), 3);
+}
+
+TEST(Controller, SwapsToNewerValidTableAtNextWakeUp) {
+  Controller c(cfg(), chain_table(1));
+  c.on_level(Level::Semi, 0, 1);  // -> 1 with the old table
+  // new table: S always -> 6
+  ASSERT_TRUE(c.offer_table(make_table(2, {6, 6, 6, 6, 6, 6, 6, 6, 7, 7, 7, 7, 7, 7, 7, 7}, "new")));
+  EXPECT_EQ(c.table().id, "new");
+  EXPECT_EQ(c.swaps(), 1u);
+  EXPECT_EQ(c.combination(), 1);  // no decision until the next wake-up
+  auto d = c.on_timer(5 * s);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->combination, 6);
+}
+
+TEST(Controller, RefusesInvalidOrOlderTablesAndKeepsTheActiveOne) {
+  Controller c(cfg(), chain_table(5));
+  auto r = c.offer_table(chain_table(4));
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("not newer"), std::string::npos);
+  r = c.offer_table(chain_table(5));
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("already active"), std::string::npos);
+  ControllerTable bad = chain_table(6);
+  bad.options[0] = 9;  // out of range (digest resealed so only the range is wrong)
+  seal(bad);
+  r = c.offer_table(bad);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("options[0] = 9"), std::string::npos);
+  ControllerTable tampered = chain_table(7);
+  tampered.options[1] = 0;  // digest no longer matches
+  r = c.offer_table(tampered);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("sha256"), std::string::npos);
+  ControllerTable wrong_dims;
+  wrong_dims.id = "w";
+  wrong_dims.version = 8;
+  wrong_dims.dims = {3, 3, 2};
+  wrong_dims.options.assign(32, 0);
+  seal(wrong_dims);
+  r = c.offer_table(wrong_dims);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("do not match"), std::string::npos);
+  EXPECT_EQ(c.table().version, 5u);
+  EXPECT_EQ(c.swaps(), 0u);
+}
+
+TEST(Controller, RejectsBadInitialTable) {
+  ControllerTable t = chain_table();
+  t.options.resize(3);
+  EXPECT_THROW(Controller(cfg(), t), StartupError);
+  EXPECT_THROW(Controller(ControllerConfig{Dimensions{3, 2, 2}, 0.0}, chain_table()), StartupError);
+}
