@@ -1,1 +1,6 @@
-# launcher: see the component's README
+# launcher: safescad-up (process supervision, journey summary). It has no DDS participant.
+add_library(safescad_launcher STATIC src/process.cpp src/summary.cpp)
+target_include_directories(safescad_launcher PUBLIC include)
+target_link_libraries(safescad_launcher PUBLIC nlohmann_json::nlohmann_json)
+add_executable(safescad-up src/main.cpp)
+target_link_libraries(safescad-up PRIVATE safescad_launcher safescad_common)

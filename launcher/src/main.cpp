@@ -1,0 +1,249 @@
+// safescad-up: starts the four stages on this machine (loopback DDS), runs one simulated
+// journey and prints and writes the summary. Ctrl-C stops every stage cleanly.
+#include <signal.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <thread>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "safescad/clock.hpp"
+#include "safescad/controller_table.hpp"
+#include "safescad/launcher/process.hpp"
+#include "safescad/launcher/summary.hpp"
+
+namespace fs = std::filesystem;
+using namespace safescad;
+using namespace safescad::launcher;
+
+namespace {
+volatile sig_atomic_t g_stop = 0;
+void on_signal(int) { g_stop = 1; }
+
+const char* kLoopbackXml =
+    "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
+    "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
+    "<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers>"
+    "</Discovery></Domain></CycloneDDS>";
+
+struct Options {
+  double journey_s = 14400;
+  double time_scale = 100;
+  std::string controller;
+  std::string analyser = "oracle";
+  uint64_t seed = 1;
+  std::string summary_path;
+  int domain = 0;
+  double rate_hz = 10;
+  std::string bin_dir;
+  std::string config_dir;
+  std::string log_dir;
+  std::string driver_script;
+  std::string replay;
+  std::string log_level = "info";
+  double startup_s = 2.0;
+  bool quiet = false;
+};
+
+std::string self_dir() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string(".") : p.parent_path().string();
+}
+
+std::string fmt(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.17g", v);
+  return b;
+}
+
+int run(const Options& o) {
+  // Validate what the stages would only discover later.
+  std::string table_desc = "built-in default";
+  if (!o.controller.empty()) {
+    auto t = load_table_file(o.controller);
+    if (!t) {
+      std::fprintf(stderr, "safescad-up: %s\n", t.error().message.c_str());
+      return 2;
+    }
+    table_desc = t->id + " v" + std::to_string(t->version);
+  }
+  const std::string bin = o.bin_dir.empty() ? self_dir() : o.bin_dir;
+  std::string logs = o.log_dir;
+  if (logs.empty()) {
+    char tmpl[] = "/tmp/safescad-up-XXXXXX";
+    if (!mkdtemp(tmpl)) {
+      std::perror("safescad-up: mkdtemp");
+      return 1;
+    }
+    logs = tmpl;
+  } else {
+    fs::create_directories(logs);
+  }
+  std::vector<std::string> env;
+  if (!std::getenv("CYCLONEDDS_URI")) env.push_back(std::string("CYCLONEDDS_URI=") + kLoopbackXml);
+
+  const int64_t epoch = wall_now_ns() + seconds_to_ns(o.startup_s);
+  auto common = [&](const std::string& stage) {
+    std::vector<std::string> a = {bin + "/safescad-" + stage,
+                                  "--domain", std::to_string(o.domain),
+                                  "--time-scale", fmt(o.time_scale),
+                                  "--epoch-ns", std::to_string(epoch),
+                                  "--log-level", o.log_level,
+                                  "--stats", logs + "/" + stage + ".stats.json"};
+    if (!o.config_dir.empty() && fs::exists(o.config_dir + "/" + stage + ".toml"))
+      a.insert(a.end(), {"--config", o.config_dir + "/" + stage + ".toml"});
+    return a;
+  };
+  for (const char* st : {"monitor", "analyse", "plan", "execute"}) fs::remove(logs + "/" + st + ".stats.json");
+
+  auto a_exec = common("execute");
+  auto a_plan = common("plan");
+  if (!o.controller.empty()) a_plan.insert(a_plan.end(), {"--table", o.controller});
+  auto a_an = common("analyse");
+  a_an.insert(a_an.end(), {"--analyser", o.analyser});
+  auto a_mon = common("monitor");
+  a_mon.insert(a_mon.end(), {"--journey", fmt(o.journey_s), "--seed", std::to_string(o.seed), "--rate", fmt(o.rate_hz)});
+  if (!o.driver_script.empty()) a_mon.insert(a_mon.end(), {"--driver-script", o.driver_script});
+  if (!o.replay.empty()) a_mon.insert(a_mon.end(), {"--source", "replay", "--replay", o.replay});
+
+  if (!o.quiet)
+    std::printf("safescad-up: %g s journey at %gx (about %.0f s), analyser %s, controller %s, domain %d\n"
+                "             logs and stats in %s\n",
+                o.journey_s, o.time_scale, o.journey_s / o.time_scale + o.startup_s, o.analyser.c_str(),
+                table_desc.c_str(), o.domain, logs.c_str());
+  std::fflush(stdout);
+
+  // Downstream first, so nothing the monitor publishes at journey time 0 is missed.
+  std::vector<ChildProcess> kids;
+  try {
+    kids.emplace_back("execute", a_exec, logs + "/execute.log", env);
+    kids.emplace_back("plan", a_plan, logs + "/plan.log", env);
+    kids.emplace_back("analyse", a_an, logs + "/analyse.log", env);
+    kids.emplace_back("monitor", a_mon, logs + "/monitor.log", env);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "safescad-up: %s\n", e.what());
+    return 1;
+  }
+  ChildProcess& monitor = kids.back();
+
+  const ScaledClock clock(epoch, o.time_scale);
+  bool failed = false;
+  std::string failure;
+  auto last_progress = std::chrono::steady_clock::now();
+  const bool tty = isatty(STDOUT_FILENO);
+  while (!g_stop) {
+    for (auto& k : kids) k.sample_resources();
+    if (auto rc = monitor.poll()) {
+      if (*rc != 0) {
+        failed = true;
+        failure = "stage monitor exited with code " + std::to_string(*rc);
+      }
+      break;
+    }
+    for (auto& k : kids)
+      if (&k != &monitor)
+        if (auto rc = k.poll()) {
+          failed = true;
+          failure = "stage " + k.name() + " exited early with code " + std::to_string(*rc);
+        }
+    if (failed) break;
+    const auto now = std::chrono::steady_clock::now();
+    if (!o.quiet && now - last_progress > std::chrono::seconds(tty ? 1 : 15)) {
+      last_progress = now;
+      const double t = std::max(0.0, clock.now_s());
+      std::printf(tty ? "\r  journey %7.0f / %.0f s (%3.0f%%)" : "  journey %.0f / %.0f s (%.0f%%)\n", t, o.journey_s,
+                  100.0 * std::min(1.0, t / o.journey_s));
+      std::fflush(stdout);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  if (!o.quiet && tty) std::printf("\n");
+  const bool interrupted = g_stop != 0;
+
+  // Stop in data-flow order so the downstream counters see everything sent.
+  std::map<std::string, StageResources> res;
+  for (auto& k : kids) {
+    k.sample_resources();
+    const int rc = k.stop(5000);
+    res[k.name()] = StageResources{k.peak_rss_kib(), k.cpu_s(), rc};
+  }
+  std::map<std::string, nlohmann::json> stats;
+  for (auto& k : kids) {
+    std::ifstream in(logs + "/" + k.name() + ".stats.json");
+    if (!in) continue;
+    try {
+      stats[k.name()] = nlohmann::json::parse(in);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "safescad-up: stats of %s unreadable: %s\n", k.name().c_str(), e.what());
+    }
+  }
+  nlohmann::json info = {{"journey_s", o.journey_s}, {"time_scale", o.time_scale}, {"analyser", o.analyser},
+                         {"seed", o.seed},           {"domain", o.domain},         {"controller_file", o.controller},
+                         {"log_dir", logs},          {"interrupted", interrupted}, {"failed", failed}};
+  if (failed) info["failure"] = failure;
+  const nlohmann::json summary = compose_summary(stats, res, info);
+  if (!o.quiet) std::printf("%s", format_summary(summary).c_str());
+  if (!o.summary_path.empty()) {
+    std::ofstream out(o.summary_path);
+    out << summary.dump(2) << "\n";
+    if (!out) {
+      std::fprintf(stderr, "safescad-up: cannot write %s\n", o.summary_path.c_str());
+      return 1;
+    }
+    if (!o.quiet) std::printf("summary written to %s\n", o.summary_path.c_str());
+  }
+  if (failed) {
+    std::fprintf(stderr, "safescad-up: %s\n", failure.c_str());
+    for (auto& k : kids)
+      if (k.exit_code() && *k.exit_code() != 0 && *k.exit_code() != 128 + SIGTERM)
+        std::fprintf(stderr, "  last lines of %s:\n%s", k.log_path().c_str(), k.log_tail().c_str());
+    return 1;
+  }
+  return interrupted ? 130 : 0;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  CLI::App app{"safescad-up: runs the Safe-SCAD MAPE loop (monitor, analyse, plan, execute) as four processes on "
+               "loopback DDS for one simulated journey and prints a summary (nuisance, progress, risk, events, "
+               "messages per topic, resources per stage)."};
+  app.add_option("--journey", o.journey_s, "simulated journey length, seconds")->check(CLI::Range(1.0, 1e7));
+  app.add_option("--time-scale", o.time_scale, "journey time runs this many times faster than real time")
+      ->check(CLI::Range(0.01, 10000.0));
+  app.add_option("--controller", o.controller, "controller table file (default: the built-in default table)");
+  app.add_option("--analyser", o.analyser, "analyser of the analyse stage (oracle, rules, ...)");
+  app.add_option("--seed", o.seed, "seed of the simulated driver");
+  app.add_option("--summary", o.summary_path, "write the summary as JSON to this file");
+  app.add_option("--domain", o.domain, "DDS domain id")->check(CLI::Range(0, 230));
+  app.add_option("--rate", o.rate_hz, "sensor sample rate, journey-time Hz")->check(CLI::Range(0.1, 10000.0));
+  app.add_option("--bin-dir", o.bin_dir, "where the stage executables are (default: next to safescad-up)");
+  app.add_option("--config-dir", o.config_dir, "directory with monitor.toml, analyse.toml, plan.toml, execute.toml");
+  app.add_option("--log-dir", o.log_dir, "directory for the stages' logs and stats (default: a new one in /tmp)");
+  app.add_option("--driver-script", o.driver_script, "force the simulated driver's level, e.g. \"0:A,20:S,60:I\"");
+  app.add_option("--replay", o.replay, "replay a recorded CSV drive instead of simulating");
+  app.add_option("--log-level", o.log_level, "log level of the stages")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
+  app.add_option("--startup", o.startup_s, "real seconds allowed for the stages to discover each other")
+      ->check(CLI::Range(0.0, 60.0));
+  app.add_flag("--quiet", o.quiet, "print nothing but errors");
+  CLI11_PARSE(app, argc, argv);
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  try {
+    return run(o);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "safescad-up: %s\n", e.what());
+    return 1;
+  }
+}
