@@ -1,1 +1,3 @@
-# tools: see the component's README
+# Operator tools.
+add_executable(safescad-table safescad-table.cpp)
+target_link_libraries(safescad-table PRIVATE safescad_common)
