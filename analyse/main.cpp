@@ -1,0 +1,137 @@
+// safescad-analyse: subscribes to SensorSample, runs the configured analyser over a
+// sliding window of samples and publishes one Attentiveness per sample (UNKNOWN while
+// the sensor stream is stale). All logic is in safescad_analyse (pipeline.hpp).
+#include <cstdio>
+#include <exception>
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include "safescad/analyse/analyser.hpp"
+#include "safescad/analyse/pipeline.hpp"
+#include "safescad/config.hpp"
+#include "safescad/dds.hpp"
+#include "safescad/stage.hpp"
+#include "safescad/stats.hpp"
+#include "safescad/topics.hpp"
+
+namespace {
+
+constexpr intptr_t kTagSensor = 1;
+constexpr intptr_t kTagShutdown = 2;
+
+int run(int argc, char** argv, safescad::ShutdownSignal& shutdown) {
+  using namespace safescad;
+  const analyse::AnalyserRegistry registry = analyse::builtin_registry();
+
+  CLI::App app{"safescad-analyse: sensor samples -> features -> analyser -> attentiveness level"};
+  CommonOptions common;
+  std::string analyser_name;
+  add_common_options(app, common);
+  app.add_option("--analyser", analyser_name,
+                 "analyser to run, overriding the configuration's 'analyser' (known: " + registry.names_joined() + ")");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : 2;
+  }
+  validate_common_options(common);
+  init_logging("analyse", common.log_level);
+
+  ConfigReader cfg = ConfigReader::from_file(common.config_path);
+  analyse::LoadedConfig loaded = analyse::load_config(cfg, registry, analyser_name);
+  const analyse::StageSettings& settings = loaded.stage;
+  const analyse::ConfiguredAnalyser& chosen = loaded.analysers.at(settings.analyser);
+  std::unique_ptr<analyse::Analyser> analyser = chosen.make();
+
+  ScaledClock clock = make_clock(common);
+  spdlog::info("effective configuration ({}): {}", cfg.where(), analyse::describe(settings));
+  spdlog::info("analyser {} ({}), model {}: {}", analyser->name(), registry.summary(settings.analyser),
+               analyser->model_version(), chosen.description);
+  spdlog::info("domain {}, vehicle {}, time scale {}, epoch {} ns", common.domain, common.vehicle, common.time_scale,
+               clock.epoch_wall_ns());
+
+  dds::Participant pp(common.domain);
+  dds::Topic<msg::SensorSample> sensor_topic(pp);
+  dds::Topic<msg::Attentiveness> att_topic(pp);
+  dds::QosSettings sensor_qos = stream_qos_settings(common.time_scale);
+  sensor_qos.depth = settings.sensor_queue_depth;
+  const dds::QosProfile sensor_profile = dds::TopicTraits<msg::SensorSample>::profile;
+  const dds::QosProfile att_profile = dds::TopicTraits<msg::Attentiveness>::profile;
+  const dds::QosSettings att_qos = stream_qos_settings(common.time_scale);
+  dds::Reader<msg::SensorSample> reader(pp, sensor_topic, dds::Qos(sensor_profile, sensor_qos));
+  dds::Writer<msg::Attentiveness> writer(pp, att_topic, dds::Qos(att_profile, att_qos));
+  spdlog::info("{}: {}", sensor_topic.name(), dds::to_string(dds::describe(sensor_profile, sensor_qos)));
+  spdlog::info("{}: {}", att_topic.name(), dds::to_string(dds::describe(att_profile, att_qos)));
+
+  dds::WaitSet ws(pp);
+  ws.attach(reader, kTagSensor);
+  shutdown.attach(pp, ws, kTagShutdown);
+
+  StageCounters counters;
+  TopicCounters& sc = counters[sensor_topic.name()];
+  TopicCounters& ac = counters[att_topic.name()];
+  SequenceTracker seqs;
+  analyse::Pipeline pipe(settings, std::move(analyser), common.vehicle, clock.now_ns());
+  int32_t writers_alive = -1;
+  auto last_write_error_log = std::chrono::steady_clock::time_point{};
+
+  auto publish = [&](const msg::Attentiveness& m) {
+    if (auto r = writer.write(m)) {
+      ++ac.sent;
+    } else {
+      ++ac.send_failures;
+      const auto now = std::chrono::steady_clock::now();
+      if (now - last_write_error_log > std::chrono::seconds(5)) {
+        spdlog::error("writing Attentiveness failed: {}", r.error().message);
+        last_write_error_log = now;
+      }
+    }
+  };
+
+  while (!shutdown.requested()) {
+    // Sleep until a sample arrives or until the stream would become stale.
+    int64_t wait_ns = clock.to_real_ns(pipe.time_to_next_tick_ns(clock.now_ns()));
+    wait_ns = std::clamp<int64_t>(wait_ns, 100'000, 1'000'000'000);
+    (void)ws.wait(wait_ns);
+    auto taken = reader.take_each([&](const msg::SensorSample& s, const dds_sample_info_t& info) {
+      ++sc.received;
+      if (seqs.observe(info.publication_handle, s.stamp.seq, sc) == SequenceTracker::Verdict::Duplicate) return;
+      if (auto m = pipe.on_sample(s, clock.now_ns())) publish(*m);
+    });
+    if (!taken) spdlog::error("{}", taken.error().message);
+    const dds::ReaderEvents ev = reader.take_events();
+    sc.deadline_missed += ev.deadline_missed;
+    sc.liveliness_changes += ev.liveliness_changes;
+    if (ev.writers_alive != writers_alive) {
+      spdlog::info("{}: {} live writer(s), {} matched", sensor_topic.name(), ev.writers_alive, ev.matched);
+      writers_alive = ev.writers_alive;
+    }
+    if (auto m = pipe.on_tick(clock.now_ns())) publish(*m);
+  }
+
+  const analyse::PipelineStats& st = pipe.stats();
+  sc.rejected = st.samples_with_rejects;
+  nlohmann::json extra = st.to_json();
+  extra["analyser"] = std::string(pipe.analyser().name());
+  extra["model_version"] = pipe.analyser().model_version();
+  extra["feature_set_version"] = analyse::kFeatureSetVersion;
+  write_stats_file(common.stats_path, "analyse", counters, extra);
+  spdlog::info("stopped: {} samples, published A {} S {} I {} unknown {}, {} level changes, processing median {} ns p99 {} ns",
+               st.samples, st.published[0], st.published[1], st.published[2], st.published[3], st.level_changes,
+               st.processing.quantile(0.5), st.processing.quantile(0.99));
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  safescad::ShutdownSignal shutdown;  // first, so every later thread inherits the signal mask
+  try {
+    return run(argc, argv, shutdown);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "safescad-analyse: %s\n", e.what());
+    return 2;
+  }
+}
