@@ -1,0 +1,6 @@
+# Unit tests of the monitor stage (no DDS): driver CTMC statistics, script and CSV parsing,
+# signal model means, vehicle model, journey accounting, configuration.
+safescad_add_unit_test(monitor_unit_tests
+  SOURCES test_driver_process.cpp test_driver_model.cpp test_csv.cpp test_sim_source.cpp test_config.cpp
+  LIBS safescad_monitor)
+target_compile_definitions(monitor_unit_tests PRIVATE SAFESCAD_SOURCE_DIR="${SAFESCAD_SOURCE_DIR}")

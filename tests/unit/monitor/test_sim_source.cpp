@@ -1,0 +1,139 @@
+// Requirement (issue 2, journey accounting and simulator): nuisance, progress, risk, level
+// changes and time per level are integrated exactly over journey time (hand-computed
+// cases); samples come at the configured rate with ground truth; the simulation is
+// reproducible for a seed and command sequence; the vehicle follows the commanded speed.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "safescad/monitor/source.hpp"
+
+using namespace safescad;
+using namespace safescad::monitor;
+
+namespace {
+constexpr int64_t s_ns(double s) { return static_cast<int64_t>(s * 1e9); }
+
+SimParams scripted(const char* script) {
+  SimParams p;
+  p.rate_hz = 10;
+  p.seed = 42;
+  p.script = parse_driver_script(script).value();
+  return p;
+}
+
+/// Drives the source like the executable does: samples at their times, commands between.
+void run_until(SimSource& src, double t_s) {
+  while (*src.next_sample_ns() < s_ns(t_s)) src.take_sample();
+}
+}  // namespace
+
+TEST(JourneyAccount, HandComputedCaseAtConstantSpeed) {
+  // A 0-10 s, S 10-30 s, I after; at 20 s acoustic alert + reduced speed level but the
+  // set-point kept at 60 km/h, so progress is simply 60 km/h * 40 s.
+  SimSource src(scripted("0:A,10:S,30:I"));
+  run_until(src, 20);
+  src.on_command(s_ns(20), Command{0b10, 1, 60.0, false});
+  run_until(src, 40);
+  src.finish(s_ns(40));
+  const JourneyAccount& j = src.journey();
+  EXPECT_DOUBLE_EQ(j.sim_seconds(), 40.0);
+  EXPECT_NEAR(j.nuisance(), 20.0 * 1.0, 1e-9);
+  EXPECT_NEAR(j.progress_km(), 60.0 * 40 / 3600, 1e-12);
+  EXPECT_NEAR(j.risk(), 10 * 1.0 + 10 * 0.3 + 10 * 2.0, 1e-9);  // S@v0, S@v1, I@v1
+  EXPECT_EQ(j.level_changes(), 2u);
+  EXPECT_NEAR(j.time_in_level_s(Level::Attentive), 10.0, 1e-9);
+  EXPECT_NEAR(j.time_in_level_s(Level::Semi), 20.0, 1e-9);
+  EXPECT_NEAR(j.time_in_level_s(Level::Inattentive), 10.0, 1e-9);
+  const auto json = j.to_json();
+  EXPECT_EQ(json["level_changes"], 2);
+  EXPECT_NEAR(json["time_in_level_s"]["S"].get<double>(), 20.0, 1e-9);
+}
+
+TEST(JourneyAccount, HandComputedCaseWithSpeedChangeAndHaptic) {
+  // Set-point 60 -> 30 at 20 s (lag T = 3 s); haptic + acoustic (11) from 20 s, off at 35 s.
+  SimSource src(scripted("0:S"));
+  run_until(src, 20);
+  src.on_command(s_ns(20), Command{0b11, 1, 30.0, false});
+  run_until(src, 35);
+  src.on_command(s_ns(35), Command{0b01, 1, 30.0, false});
+  run_until(src, 40);
+  src.finish(s_ns(40));
+  const JourneyAccount& j = src.journey();
+  const double km = (60.0 * 20 + 30.0 * 20 + 30.0 * 3 * (1 - std::exp(-20.0 / 3))) / 3600;
+  EXPECT_NEAR(j.progress_km(), km, 1e-12);
+  EXPECT_NEAR(j.nuisance(), 15 * 4.0 + 5 * 2.0, 1e-9);
+  EXPECT_NEAR(j.risk(), 20 * 1.0 + 20 * 0.3, 1e-9);
+  EXPECT_EQ(j.level_changes(), 0u);  // the script's level at t = 0 is the initial level, not a change
+  EXPECT_NEAR(src.vehicle().speed_kmh(), 30.0 + 30.0 * std::exp(-20.0 / 3), 1e-9);
+}
+
+TEST(SimSource, MrmStopsTheVehicle) {
+  SimSource src(scripted("0:I"));
+  src.on_command(s_ns(1), Command{0b11, 1, 30.0, true});
+  src.finish(s_ns(40));
+  EXPECT_NEAR(src.vehicle().speed_kmh(), 60.0 * std::exp(-39.0 / 3), 1e-9);  // set-point 0, not 30
+}
+
+TEST(SimSource, SamplesAtRateWithTruthAndScript) {
+  SimSource src(scripted("0:A,10:S,30:I"));
+  int n = 0;
+  while (*src.next_sample_ns() < s_ns(35)) {
+    const int64_t due = *src.next_sample_ns();
+    const Sample s = src.take_sample();
+    EXPECT_EQ(s.t_ns, due);
+    EXPECT_EQ(s.t_ns, static_cast<int64_t>(n) * 100'000'000);
+    ASSERT_TRUE(s.truth.has_value());
+    const double t = static_cast<double>(s.t_ns) * 1e-9;
+    const Level want = t < 10 ? Level::Attentive : t < 30 ? Level::Semi : Level::Inattentive;
+    EXPECT_EQ(*s.truth, want) << "t = " << t;
+    ++n;
+  }
+  EXPECT_EQ(n, 350);
+}
+
+TEST(SimSource, ReproducibleForSeedAndCommands) {
+  SimParams p;
+  p.seed = 11;
+  auto drive = [&](SimParams q) {
+    SimSource src(q);
+    std::vector<Sample> out;
+    for (int k = 0; k < 3000; ++k) {
+      if (k == 1000) src.on_command(*src.next_sample_ns(), Command{0b11, 1, 30.0, false});
+      out.push_back(src.take_sample());
+    }
+    return out;
+  };
+  const auto a = drive(p), b = drive(p);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    ASSERT_EQ(a[i].value, b[i].value) << i;
+    ASSERT_EQ(a[i].truth, b[i].truth) << i;
+  }
+  p.seed = 12;
+  const auto c = drive(p);
+  EXPECT_NE(a[5].value, c[5].value);
+}
+
+TEST(SimSource, CtmcJourneyLevelShareMatchesStationaryShare) {
+  // With alerts off for a long journey, the time share per level approaches the CTMC's
+  // stationary distribution (computed here from the 3x3 generator).
+  SimParams p;
+  p.seed = 3;
+  SimSource src(p);
+  const double T = 5e6;
+  src.finish(s_ns(T));
+  const DriverRates r = DriverRates::defaults();
+  auto q = [&](int i, int j) { return r.rate(0, 0, i, j); };
+  // Stationary pi solves pi Q = 0: closed form for 3 states (spanning-tree weights).
+  const double wA = q(1, 0) * q(2, 0) + q(1, 2) * q(2, 0) + q(2, 1) * q(1, 0);
+  const double wS = q(0, 1) * q(2, 0) + q(0, 1) * q(2, 1) + q(0, 2) * q(2, 1);
+  const double wI = q(0, 2) * q(1, 0) + q(0, 2) * q(1, 2) + q(0, 1) * q(1, 2);
+  const double sum = wA + wS + wI;
+  const JourneyAccount& j = src.journey();
+  EXPECT_NEAR(j.time_in_level_s(Level::Attentive) / T, wA / sum, 0.02);
+  EXPECT_NEAR(j.time_in_level_s(Level::Semi) / T, wS / sum, 0.02);
+  EXPECT_NEAR(j.time_in_level_s(Level::Inattentive) / T, wI / sum, 0.02);
+  EXPECT_GT(j.level_changes(), 3000u);
+  EXPECT_NEAR(j.progress_km(), 60.0 * T / 3600, 1e-6 * T);
+}
