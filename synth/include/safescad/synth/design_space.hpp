@@ -1,0 +1,72 @@
+// The design space: from a spec, the CTMC of any candidate controller (option vector),
+// restricted to the part reachable from the initial state (A, 00, 0, idle). States,
+// transitions and parameter order follow shared/reference/default-instance.md:
+//   state (l, k, c) with k = index(a, v), c in {idle, active};
+//   global id = (l * C + k) * 2 + c, C = 2^m q;
+//   options[(l - 1) * C + k] is the next combination chosen in (l, k, active), l != A.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "safescad/synth/spec.hpp"
+
+namespace safescad::synth {
+
+using Options = std::vector<uint16_t>;
+
+/// The reachable CTMC of one controller. Local state 0 is the initial state; idle states
+/// come first (0 .. idle_count-1), active states after. Off-diagonal transitions in CSR form.
+struct ReachableChain {
+  std::vector<int> global;       ///< global state id per local state
+  int idle_count = 0;
+  std::vector<int> row_begin;    ///< size states()+1
+  std::vector<int> col;          ///< target local state
+  std::vector<double> rate;      ///< transition rate (> 0)
+  std::vector<double> exit;      ///< total exit rate per local state
+  std::vector<int> successor;    ///< active states: their single target; idle: -1
+  std::array<std::vector<double>, 3> reward;  ///< state reward rate per objective
+  int states() const noexcept { return static_cast<int>(global.size()); }
+};
+
+class DesignSpace {
+ public:
+  explicit DesignSpace(Spec spec);
+  const Spec& spec() const noexcept { return spec_; }
+  const Dimensions& dims() const noexcept { return spec_.dims; }
+  int combinations() const noexcept { return C_; }
+  int option_count() const noexcept { return (spec_.dims.levels - 1) * C_; }
+  int state_count() const noexcept { return spec_.dims.levels * C_ * 2; }
+  int state_id(int level, int combination, bool active) const noexcept { return (level * C_ + combination) * 2 + (active ? 1 : 0); }
+  int level_of(int id) const noexcept { return id / 2 / C_; }
+  int combination_of(int id) const noexcept { return (id / 2) % C_; }
+  bool active(int id) const noexcept { return id & 1; }
+  std::string state_name(int id) const;
+
+  /// Throws std::invalid_argument naming the entry when options are malformed.
+  void check(const Options& o) const;
+  /// The reachable chain (BFS from the initial state).
+  ReachableChain build(const Options& o) const;
+  /// The full generator over all states (every state, whatever is reachable), dense,
+  /// row-major state_count() x state_count(): for tests of the construction itself.
+  std::vector<double> full_generator(const Options& o) const;
+  /// A key equal for two option vectors iff they agree on every option the chain can
+  /// reach (options never reached do not change any value): the memoisation key.
+  std::string equivalence_key(const Options& o) const;
+  /// Which options are reachable (one flag per option).
+  std::vector<bool> reachable_options(const Options& o) const;
+
+ private:
+  template <class F>
+  void for_each_transition(int id, const Options& o, F&& f) const;
+  Spec spec_;
+  int C_;
+  std::vector<double> driver_;  // [(from * n + to) * C + k]
+};
+
+/// "o1,o2,...": parses a controller option list; errors name the position and value.
+Options parse_options(const std::string& text, const DesignSpace& ds);
+std::string format_options(const Options& o);
+
+}  // namespace safescad::synth

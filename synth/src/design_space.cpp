@@ -1,0 +1,174 @@
+#include "safescad/synth/design_space.hpp"
+
+#include <stdexcept>
+
+namespace safescad::synth {
+
+DesignSpace::DesignSpace(Spec spec) : spec_(std::move(spec)), C_(spec_.dims.combinations()) {
+  validate_spec(spec_);
+  const int n = spec_.dims.levels;
+  driver_.resize(static_cast<size_t>(n * n * C_));
+  for (int f = 0; f < n; ++f)
+    for (int t = 0; t < n; ++t)
+      for (int k = 0; k < C_; ++k) driver_[static_cast<size_t>((f * n + t) * C_ + k)] = f == t ? 0 : spec_.driver_rate(f, t, k);
+}
+
+std::string DesignSpace::state_name(int id) const {
+  return "(" + spec_.level_names[static_cast<size_t>(level_of(id))] + "," + spec_.combination_name(combination_of(id)) + "," +
+         (active(id) ? "active" : "idle") + ")";
+}
+
+void DesignSpace::check(const Options& o) const {
+  if (static_cast<int>(o.size()) != option_count())
+    throw std::invalid_argument("controller has " + std::to_string(o.size()) + " options, the spec needs (n-1)*2^m*q = " +
+                                std::to_string(option_count()));
+  for (size_t i = 0; i < o.size(); ++i)
+    if (o[i] >= C_)
+      throw std::invalid_argument("controller option " + std::to_string(i + 1) + " = " + std::to_string(o[i]) +
+                                  " is not a combination index 0.." + std::to_string(C_ - 1));
+}
+
+// The transition rules of default-instance.md, in one place.
+template <class F>
+void DesignSpace::for_each_transition(int id, const Options& o, F&& f) const {
+  const int n = spec_.dims.levels;
+  const int l = level_of(id), k = combination_of(id);
+  const double mu = spec_.planning_rate.value;
+  if (!active(id)) {
+    // 1. driver change, controller wakes up; timer while not attentive.
+    for (int t = 0; t < n; ++t) {
+      const double r = driver_[static_cast<size_t>((l * n + t) * C_ + k)];
+      if (t != l && r > 0) f(state_id(t, k, true), r);
+    }
+    if (l != 0) f(state_id(l, k, true), spec_.timer_rate.value);
+  } else if (l == 0) {
+    f(state_id(0, 0, false), mu);  // attentive reset
+  } else {
+    f(state_id(l, o[static_cast<size_t>((l - 1) * C_ + k)], false), mu);  // controller option
+  }
+}
+
+ReachableChain DesignSpace::build(const Options& o) const {
+  const int N = state_count();
+  ReachableChain ch;
+  std::vector<int> local(static_cast<size_t>(N), -1);
+  std::vector<int> order;
+  order.reserve(static_cast<size_t>(N));
+  const int s0 = state_id(0, 0, false);
+  local[static_cast<size_t>(s0)] = 0;
+  order.push_back(s0);
+  for (size_t h = 0; h < order.size(); ++h)
+    for_each_transition(order[h], o, [&](int to, double) {
+      if (local[static_cast<size_t>(to)] < 0) {
+        local[static_cast<size_t>(to)] = 0;
+        order.push_back(to);
+      }
+    });
+  // Idle states first (BFS order, so the initial state is 0), then active ones.
+  for (int pass = 0; pass < 2; ++pass)
+    for (int g : order)
+      if (active(g) == (pass == 1)) {
+        local[static_cast<size_t>(g)] = static_cast<int>(ch.global.size());
+        ch.global.push_back(g);
+        if (pass == 0) ++ch.idle_count;
+      }
+  const int ns = ch.states();
+  ch.row_begin.reserve(static_cast<size_t>(ns + 1));
+  ch.exit.assign(static_cast<size_t>(ns), 0);
+  ch.successor.assign(static_cast<size_t>(ns), -1);
+  for (auto& r : ch.reward) r.resize(static_cast<size_t>(ns));
+  for (int i = 0; i < ns; ++i) {
+    const int g = ch.global[static_cast<size_t>(i)];
+    ch.row_begin.push_back(static_cast<int>(ch.col.size()));
+    for_each_transition(g, o, [&](int to, double r) {
+      ch.col.push_back(local[static_cast<size_t>(to)]);
+      ch.rate.push_back(r);
+      ch.exit[static_cast<size_t>(i)] += r;
+    });
+    if (active(g)) ch.successor[static_cast<size_t>(i)] = ch.col.back();
+    for (int ob = 0; ob < 3; ++ob)
+      ch.reward[static_cast<size_t>(ob)][static_cast<size_t>(i)] =
+          spec_.reward(static_cast<Objective>(ob), level_of(g), combination_of(g));
+  }
+  ch.row_begin.push_back(static_cast<int>(ch.col.size()));
+  return ch;
+}
+
+std::vector<double> DesignSpace::full_generator(const Options& o) const {
+  const int N = state_count();
+  std::vector<double> q(static_cast<size_t>(N) * N, 0.0);
+  for (int i = 0; i < N; ++i)
+    for_each_transition(i, o, [&](int to, double r) {
+      q[static_cast<size_t>(i) * N + to] += r;
+      q[static_cast<size_t>(i) * N + i] -= r;
+    });
+  return q;
+}
+
+std::vector<bool> DesignSpace::reachable_options(const Options& o) const {
+  std::vector<bool> used(static_cast<size_t>(option_count()), false);
+  const int N = state_count();
+  std::vector<char> seen(static_cast<size_t>(N), 0);
+  std::vector<int> stack{state_id(0, 0, false)};
+  seen[static_cast<size_t>(stack[0])] = 1;
+  while (!stack.empty()) {
+    const int g = stack.back();
+    stack.pop_back();
+    if (active(g) && level_of(g) != 0) used[static_cast<size_t>((level_of(g) - 1) * C_ + combination_of(g))] = true;
+    for_each_transition(g, o, [&](int to, double) {
+      if (!seen[static_cast<size_t>(to)]) {
+        seen[static_cast<size_t>(to)] = 1;
+        stack.push_back(to);
+      }
+    });
+  }
+  return used;
+}
+
+std::string DesignSpace::equivalence_key(const Options& o) const {
+  const auto used = reachable_options(o);
+  std::string key(o.size() * 2, '\0');
+  for (size_t i = 0; i < o.size(); ++i) {
+    const uint16_t v = used[i] ? o[i] : 0xffff;
+    key[2 * i] = static_cast<char>(v & 0xff);
+    key[2 * i + 1] = static_cast<char>(v >> 8);
+  }
+  return key;
+}
+
+Options parse_options(const std::string& text, const DesignSpace& ds) {
+  Options o;
+  size_t pos = 0;
+  int index = 1;
+  while (pos <= text.size()) {
+    const size_t comma = text.find(',', pos);
+    const std::string part = text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+    size_t used = 0;
+    long v = -1;
+    try {
+      v = std::stol(part, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != part.size() || v < 0 || v >= ds.combinations())
+      throw std::invalid_argument("--controller: option " + std::to_string(index) + " is \"" + part +
+                                  "\", expected a combination index 0.." + std::to_string(ds.combinations() - 1));
+    o.push_back(static_cast<uint16_t>(v));
+    ++index;
+    if (comma == std::string::npos) break;
+    pos = comma + 1;
+  }
+  ds.check(o);
+  return o;
+}
+
+std::string format_options(const Options& o) {
+  std::string s;
+  for (size_t i = 0; i < o.size(); ++i) {
+    if (i) s += ',';
+    s += std::to_string(o[i]);
+  }
+  return s;
+}
+
+}  // namespace safescad::synth

@@ -1,0 +1,406 @@
+#include "safescad/synth/evaluate.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Dense>
+#include <Eigen/LU>
+
+#include "safescad/synth/rng.hpp"
+
+namespace safescad::synth {
+
+const char* method_name(Method m) { return m == Method::deviation ? "deviation" : "uniformisation"; }
+
+double Evaluation::max_relative_bound() const noexcept {
+  double r = 0;
+  for (int o = 0; o < 3; ++o)
+    if (bound[o] > 0) r = std::max(r, value[o] != 0 ? bound[o] / std::abs(value[o]) : std::numeric_limits<double>::infinity());
+  return r;
+}
+
+bool irreducible(const ReachableChain& ch) {
+  // Every state reaches the initial state: backward search over reversed edges.
+  const int n = ch.states();
+  std::vector<int> count(static_cast<size_t>(n) + 1, 0), rev(ch.col.size());
+  for (int c : ch.col) ++count[static_cast<size_t>(c) + 1];
+  for (int i = 0; i < n; ++i) count[static_cast<size_t>(i) + 1] += count[static_cast<size_t>(i)];
+  std::vector<int> fill(count.begin(), count.end() - 1);
+  for (int i = 0; i < n; ++i)
+    for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t)
+      rev[static_cast<size_t>(fill[static_cast<size_t>(ch.col[static_cast<size_t>(t)])]++)] = i;
+  std::vector<char> seen(static_cast<size_t>(n), 0);
+  std::vector<int> stack{0};
+  seen[0] = 1;
+  int reached = 1;
+  while (!stack.empty()) {
+    const int j = stack.back();
+    stack.pop_back();
+    for (int t = count[static_cast<size_t>(j)]; t < count[static_cast<size_t>(j) + 1]; ++t) {
+      const int i = rev[static_cast<size_t>(t)];
+      if (!seen[static_cast<size_t>(i)]) {
+        seen[static_cast<size_t>(i)] = 1;
+        ++reached;
+        stack.push_back(i);
+      }
+    }
+  }
+  return reached == n;
+}
+
+// ---------------------------------------------------------------------------------------
+// Poisson weights. The window [left, right] is grown from the mode with the ratio
+// recurrences; outside it, the ratios p_{k+1}/p_k = lambda/(k+1) (right) and
+// p_{k-1}/p_k = k/lambda (left) are bounded by their value at the window edge, so the tails
+// are bounded by geometric series. Normalising by the window sum removes the error of the
+// starting value.
+PoissonWindow poisson_window(double lambda, double epsilon) {
+  PoissonWindow w;
+  const int mode = static_cast<int>(std::floor(lambda));
+  std::vector<double> right{1.0}, left;
+  // Unnormalised, relative to p_mode = 1. p_mode itself ~ 1/sqrt(2 pi lambda).
+  const double pm = std::exp(-lambda + mode * std::log(std::max(lambda, 1e-300)) - std::lgamma(mode + 1.0));
+  const double eps_rel = epsilon / std::max(pm, 1e-300);
+  int k = mode;
+  for (;;) {
+    const double rho = lambda / (k + 1.0);
+    if (rho < 1) {
+      const double tail = right.back() * rho / (1 - rho);
+      const double excess = right.back() * rho * rho / ((1 - rho) * (1 - rho));
+      if (tail * (k + 2.0) <= eps_rel && excess <= eps_rel) break;
+    }
+    right.push_back(right.back() * rho);
+    ++k;
+  }
+  w.right = k;
+  k = mode;
+  double cur = 1.0;
+  while (k > 0) {
+    const double rho = k / lambda;  // p_{k-1} / p_k, decreasing to the left
+    if (rho < 1 && cur * rho / (1 - rho) * (k + 1.0) <= eps_rel) break;
+    cur *= rho;
+    left.push_back(cur);
+    --k;
+  }
+  w.left = k;
+  w.p.reserve(left.size() + right.size());
+  for (auto it = left.rbegin(); it != left.rend(); ++it) w.p.push_back(*it);
+  for (double v : right) w.p.push_back(v);
+  double total = 0;
+  for (auto it = w.p.rbegin(); it != w.p.rend(); ++it) total += *it;  // small to large (right part)
+  for (double& v : w.p) v /= total;
+  const double pl = w.p.front(), pr = w.p.back();
+  if (w.left > 0) {
+    const double rho = w.left / lambda;
+    w.left_tail = pl * rho / (1 - rho);
+  }
+  const double rho = lambda / (w.right + 1.0);
+  w.right_tail = pr * rho / (1 - rho);
+  w.right_tail_excess = pr * rho * rho / ((1 - rho) * (1 - rho));
+  return w;
+}
+
+namespace {
+// u <- P u for the uniformised chain P = I + Q / Lambda.
+void step(const ReachableChain& ch, double inv_lambda, const double* u, double* out) {
+  const int n = ch.states();
+  for (int i = 0; i < n; ++i) {
+    double acc = 0;
+    for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t)
+      acc += ch.rate[static_cast<size_t>(t)] * (u[ch.col[static_cast<size_t>(t)]] - u[i]);
+    out[i] = u[i] + acc * inv_lambda;
+  }
+}
+double max_exit(const ReachableChain& ch) {
+  double m = 0;
+  for (double e : ch.exit) m = std::max(m, e);
+  return m;
+}
+}  // namespace
+
+TransientValue transient_at_initial(const ReachableChain& ch, const std::vector<double>& v, double t, double epsilon) {
+  TransientValue out;
+  const double lambda = max_exit(ch);
+  double vmax = 0;
+  for (double x : v) vmax = std::max(vmax, std::abs(x));
+  if (lambda == 0 || vmax == 0) {
+    out.value = v[0];
+    return out;
+  }
+  const PoissonWindow w = poisson_window(lambda * t, std::min(1e-20, epsilon));
+  const int n = ch.states();
+  std::vector<double> a(v), b(static_cast<size_t>(n));
+  double acc = 0;
+  for (int k = 0; k <= w.right; ++k) {
+    if (k >= w.left) acc += w.p[static_cast<size_t>(k - w.left)] * a[0];
+    if (k < w.right) {
+      step(ch, 1.0 / lambda, a.data(), b.data());
+      a.swap(b);
+    }
+  }
+  out.value = acc;
+  out.bound = vmax * (w.left_tail + w.right_tail);
+  out.steps = w.right;
+  return out;
+}
+
+Evaluation evaluate_uniformisation(const ReachableChain& ch, double T, double epsilon) {
+  Evaluation e;
+  e.method = Method::uniformisation;
+  e.states = ch.states();
+  const double lambda = max_exit(ch);
+  if (lambda == 0) {
+    for (int o = 0; o < 3; ++o) e.value[o] = T * ch.reward[o][0];
+    return e;
+  }
+  // integral_0^T e^{Qt} dt = (1/Lambda) sum_k P(N(Lambda T) > k) P^k.
+  const PoissonWindow w = poisson_window(lambda * T, std::min(1e-20, epsilon));
+  // P(N > k) for k in the window, by summing the window from the right (small terms first).
+  std::vector<double> tail(w.p.size());
+  double s = 0;
+  for (size_t i = w.p.size(); i-- > 0;) {
+    tail[i] = s;  // P(N > left + i), without the right tail beyond the window
+    s += w.p[i];
+  }
+  const int n = ch.states();
+  std::array<std::vector<double>, 3> a, b;
+  double rmax[3] = {0, 0, 0};
+  for (int o = 0; o < 3; ++o) {
+    a[o] = ch.reward[o];
+    b[o].resize(static_cast<size_t>(n));
+    for (double x : a[o]) rmax[o] = std::max(rmax[o], std::abs(x));
+  }
+  double acc[3] = {0, 0, 0};
+  for (int k = 0; k <= w.right; ++k) {
+    const double wk = k < w.left ? 1.0 : tail[static_cast<size_t>(k - w.left)];
+    for (int o = 0; o < 3; ++o) {
+      if (rmax[o] == 0) continue;
+      acc[o] += wk * a[o][0];
+      if (k < w.right) {
+        step(ch, 1.0 / lambda, a[o].data(), b[o].data());
+        a[o].swap(b[o]);
+      }
+    }
+  }
+  // Dropped: for k < left, P(N <= k) <= left_tail; in the window, the right tail mass;
+  // beyond the window, sum_{k > right} P(N > k).
+  const double dropped = w.left * w.left_tail + (w.right + 1.0) * w.right_tail + w.right_tail_excess;
+  for (int o = 0; o < 3; ++o) {
+    e.value[o] = acc[o] / lambda;
+    e.bound[o] = rmax[o] * dropped / lambda;
+  }
+  e.uniformisation_steps = w.right;
+  return e;
+}
+
+// ---------------------------------------------------------------------------------------
+struct Evaluator::Work {
+  Eigen::MatrixXd M, rhs, Y, A;
+  Eigen::VectorXd pi, e0;
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu;
+  Eigen::LLT<Eigen::MatrixXd> llt;
+  std::vector<double> pif, sq;
+  std::array<std::vector<double>, 3> hf;
+};
+
+Evaluator::Evaluator(const DesignSpace& ds) : ds_(ds), w_(new Work) {}
+Evaluator::~Evaluator() { delete w_; }
+
+Evaluation Evaluator::evaluate(const Options& o, const EvalSettings& settings) {
+  return evaluate_chain(ds_.build(o), settings);
+}
+
+Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSettings& st) {
+  const double T = ds_.spec().journey_length.value;
+  if (st.method == Method::uniformisation) return evaluate_uniformisation(ch, T, st.epsilon);
+  if (!irreducible(ch)) {
+    if (!st.fallback)
+      throw UnsupportedChain("deviation method: the reachable chain (" + std::to_string(ch.states()) +
+                             " states) is not irreducible; use uniformisation");
+    Evaluation e = evaluate_uniformisation(ch, T, st.epsilon);
+    e.fallback_used = true;
+    return e;
+  }
+  Work& w = *w_;
+  const int ni = ch.idle_count, ns = ch.states();
+  Evaluation e;
+  e.method = Method::deviation;
+  e.states = ns;
+
+  // Poisson equation Q h = g 1 - r with h(s0) = 0, active states eliminated exactly:
+  // h_x = h_succ(x) + (r_x - g) / mu_x. Unknowns: h over idle states but s0, and g (column 0).
+  w.M.setZero(ni, ni);
+  w.rhs.setZero(ni, 3);
+  w.e0.setZero(ni);
+  for (int i = 0; i < ni; ++i) {
+    double wi = 1;
+    for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t) {
+      const int x = ch.col[static_cast<size_t>(t)];
+      const double q = ch.rate[static_cast<size_t>(t)], mux = ch.exit[static_cast<size_t>(x)];
+      const int j = ch.successor[static_cast<size_t>(x)];
+      w.M(i, j) += q;
+      w.M(i, i) -= q;
+      wi += q / mux;
+      for (int o = 0; o < 3; ++o) w.rhs(i, o) -= q * ch.reward[o][static_cast<size_t>(x)] / mux;
+    }
+    for (int o = 0; o < 3; ++o) w.rhs(i, o) -= ch.reward[o][static_cast<size_t>(i)];
+    w.e0(i) = -wi;
+  }
+  w.M.col(0) = w.e0;
+  w.lu.compute(w.M);
+  w.Y.noalias() = w.lu.solve(w.rhs);
+  w.e0.setZero();
+  w.e0(0) = -1;
+  // pi M = -e0^T: the stationary distribution on the idle states (same factorisation).
+  w.pi.noalias() = w.lu.transpose().solve(w.e0);
+
+  w.pif.assign(static_cast<size_t>(ns), 0.0);
+  for (int i = 0; i < ni; ++i) w.pif[static_cast<size_t>(i)] = w.pi(i);
+  for (int i = 0; i < ni; ++i)
+    for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t) {
+      const int x = ch.col[static_cast<size_t>(t)];
+      w.pif[static_cast<size_t>(x)] += w.pi(i) * ch.rate[static_cast<size_t>(t)] / ch.exit[static_cast<size_t>(x)];
+    }
+  for (int i = 0; i < ns; ++i)
+    if (!(w.pif[static_cast<size_t>(i)] > 0) || !std::isfinite(w.pif[static_cast<size_t>(i)]))
+      throw UnsupportedChain("deviation method: stationary solve failed (pi[" + std::to_string(i) +
+                             "] = " + std::to_string(w.pif[static_cast<size_t>(i)]) + ")");
+
+  std::array<double, 3> K{}, g{};
+  for (int o = 0; o < 3; ++o) {
+    auto& h = w.hf[o];
+    h.resize(static_cast<size_t>(ns));
+    g[o] = w.Y(0, o);
+    h[0] = 0;
+    for (int i = 1; i < ni; ++i) h[static_cast<size_t>(i)] = w.Y(i, o);
+    double c = 0, g2 = 0;
+    for (int x = ni; x < ns; ++x)
+      h[static_cast<size_t>(x)] = h[static_cast<size_t>(ch.successor[static_cast<size_t>(x)])] +
+                                  (ch.reward[o][static_cast<size_t>(x)] - g[o]) / ch.exit[static_cast<size_t>(x)];
+    for (int i = 0; i < ns; ++i) {
+      c += w.pif[static_cast<size_t>(i)] * h[static_cast<size_t>(i)];
+      g2 += w.pif[static_cast<size_t>(i)] * ch.reward[o][static_cast<size_t>(i)];
+    }
+    // value = T g + h_centred(s0) - (e^{QT} h_centred)(s0), h_centred = h - c, h(s0) = 0.
+    e.value[o] = T * g[o] - c;
+    e.rounding_indicator[o] = T * std::abs(g[o] - g2);
+    double norm2 = 0;
+    for (int i = 0; i < ns; ++i) {
+      h[static_cast<size_t>(i)] -= c;
+      norm2 += w.pif[static_cast<size_t>(i)] * h[static_cast<size_t>(i)] * h[static_cast<size_t>(i)];
+    }
+    // (e^{QT} h)(s0) = <f, e^{QT} h>_pi with f = 1_{s0} / pi_0 - 1 (pi e^{QT} h = 0), so
+    // |remainder| <= ||f||_pi ||e^{QT} h||_pi <= sqrt((1 - pi_0) / pi_0) e^{-gap T} ||h||_pi.
+    K[o] = std::sqrt(norm2 * std::max(0.0, 1.0 - w.pif[0]) / w.pif[0]);
+  }
+
+  // Which decay rate is needed so that every remainder bound meets epsilon.
+  double s_need = 0;
+  std::array<double, 3> target{};
+  for (int o = 0; o < 3; ++o) {
+    target[o] = st.epsilon * std::max(std::abs(e.value[o]), std::numeric_limits<double>::min());
+    if (K[o] > target[o]) s_need = std::max(s_need, std::log(K[o] / target[o]) / T);
+  }
+  bool certified = true;
+  double s_cert = 0;
+  if (s_need > 0) {
+    // Certificate: A = -S_hat - s I + (s + c) u u^T positive definite, u = sqrt(pi), where
+    // S_hat = Pi^{1/2} ((Q + Q*) / 2) Pi^{-1/2} is the symmetrised additive reversibilisation
+    // (u is its null vector). Then <x, Q x>_pi <= -s ||x||_pi^2 for pi x = 0. A margin covers
+    // rounding in forming A and in the Cholesky factorisation.
+    s_cert = s_need * (1 + 1e-6);
+    double dmax = 0;
+    for (double x : ch.exit) dmax = std::max(dmax, x);
+    const double margin = 64.0 * ns * std::numeric_limits<double>::epsilon() * dmax;
+    w.sq.resize(static_cast<size_t>(ns));
+    for (int i = 0; i < ns; ++i) w.sq[static_cast<size_t>(i)] = std::sqrt(w.pif[static_cast<size_t>(i)]);
+    const double cshift = s_cert + dmax;
+    w.A.resize(ns, ns);
+    for (int j = 0; j < ns; ++j)
+      for (int i = 0; i < ns; ++i) w.A(i, j) = cshift * w.sq[static_cast<size_t>(i)] * w.sq[static_cast<size_t>(j)];
+    for (int i = 0; i < ns; ++i) {
+      w.A(i, i) += ch.exit[static_cast<size_t>(i)] - s_cert - margin;
+      for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t) {
+        const int j = ch.col[static_cast<size_t>(t)];
+        // -(pi_i Q_ij) / (2 sqrt(pi_i pi_j)) into both (i, j) and (j, i).
+        const double v = 0.5 * ch.rate[static_cast<size_t>(t)] * w.sq[static_cast<size_t>(i)] / w.sq[static_cast<size_t>(j)];
+        w.A(i, j) -= v;
+        w.A(j, i) -= v;
+      }
+    }
+    w.llt.compute(w.A);
+    certified = w.llt.info() == Eigen::Success;
+  }
+  if (certified) {
+    e.gap_certified = s_cert;
+    for (int o = 0; o < 3; ++o) e.bound[o] = K[o] * std::exp(-s_cert * T);
+    return e;
+  }
+  if (!st.fallback)
+    throw UnsupportedChain("deviation method: cannot certify a decay rate of " + std::to_string(s_need) +
+                           "/s for the remainder; use uniformisation or allow the fallback");
+  // Compute the remainder itself, rigorously truncated.
+  e.fallback_used = true;
+  for (int o = 0; o < 3; ++o) {
+    if (K[o] <= target[o]) {
+      e.bound[o] = K[o];
+      continue;
+    }
+    const TransientValue r = transient_at_initial(ch, w.hf[o], T, target[o]);
+    e.value[o] -= r.value;
+    e.bound[o] = r.bound;
+    e.uniformisation_steps = std::max(e.uniformisation_steps, r.steps);
+  }
+  return e;
+}
+
+// ---------------------------------------------------------------------------------------
+std::array<double, 3> MonteCarloResult::half_width(double z) const noexcept {
+  std::array<double, 3> h{};
+  for (int o = 0; o < 3; ++o) h[o] = z * stddev[o] / std::sqrt(static_cast<double>(runs));
+  return h;
+}
+
+MonteCarloResult simulate(const ReachableChain& ch, double T, long runs, uint64_t seed) {
+  MonteCarloResult res;
+  res.runs = runs;
+  Rng rng(seed);
+  std::array<double, 3> sum{}, sum2{};
+  for (long r = 0; r < runs; ++r) {
+    std::array<double, 3> acc{};
+    double t = 0;
+    int s = 0;
+    for (;;) {
+      const double ex = ch.exit[static_cast<size_t>(s)];
+      const double hold = ex > 0 ? rng.exponential(ex) : std::numeric_limits<double>::infinity();
+      const double dt = std::min(hold, T - t);
+      for (int o = 0; o < 3; ++o) acc[o] += ch.reward[o][static_cast<size_t>(s)] * dt;
+      t += hold;
+      if (t >= T) break;
+      double u = rng.uniform() * ex;
+      int next = ch.col[static_cast<size_t>(ch.row_begin[static_cast<size_t>(s) + 1] - 1)];
+      for (int k = ch.row_begin[static_cast<size_t>(s)]; k < ch.row_begin[static_cast<size_t>(s) + 1]; ++k) {
+        u -= ch.rate[static_cast<size_t>(k)];
+        if (u < 0) {
+          next = ch.col[static_cast<size_t>(k)];
+          break;
+        }
+      }
+      s = next;
+    }
+    for (int o = 0; o < 3; ++o) {
+      sum[o] += acc[o];
+      sum2[o] += acc[o] * acc[o];
+    }
+  }
+  for (int o = 0; o < 3; ++o) {
+    res.mean[o] = sum[o] / static_cast<double>(runs);
+    const double var = (sum2[o] - sum[o] * sum[o] / static_cast<double>(runs)) / static_cast<double>(std::max(1L, runs - 1));
+    res.stddev[o] = std::sqrt(std::max(0.0, var));
+  }
+  return res;
+}
+
+}  // namespace safescad::synth

@@ -1,0 +1,4 @@
+# Unit tests of the synthesiser (spec, design space, evaluation, search, export).
+safescad_add_unit_test(synth_spec_test SOURCES spec_test.cpp LIBS safescad_synth)
+safescad_add_unit_test(synth_design_space_test SOURCES design_space_test.cpp LIBS safescad_synth)
+safescad_add_unit_test(synth_evaluate_test SOURCES evaluate_test.cpp LIBS safescad_synth)
