@@ -6,7 +6,7 @@
 
 namespace safescad::analyse {
 
-Level Debouncer::update(Level raw) noexcept {
+Level Debouncer::update(Level raw, int64_t t_ns) noexcept {
   if (raw == Level::Unknown) {
     current_ = Level::Unknown;
     candidate_ = Level::Unknown;
@@ -18,9 +18,14 @@ Level Debouncer::update(Level raw) noexcept {
     candidate_ = current_;
     return current_;
   }
-  if (raw == candidate_) ++run_;
-  else candidate_ = raw, run_ = 1;
-  if (run_ >= k_) {
+  if (raw == candidate_) {
+    ++run_;
+  } else {
+    candidate_ = raw;
+    run_ = 1;
+    run_start_ns_ = t_ns;
+  }
+  if (run_ >= k_ && t_ns - run_start_ns_ >= min_ns_) {
     current_ = raw;
     run_ = 0;
   }

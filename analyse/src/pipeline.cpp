@@ -101,7 +101,17 @@ nlohmann::json PipelineStats::to_json() const {
   nlohmann::json rf = nlohmann::json::object();
   for (int i = 0; i < kFieldCount; ++i)
     if (rejected_fields[static_cast<size_t>(i)]) rf[std::string(field_name(static_cast<Field>(i)))] = rejected_fields[static_cast<size_t>(i)];
+  nlohmann::json truth = nlohmann::json::object();
+  uint64_t with_truth = 0, agree = 0;
+  for (size_t i = 0; i < 4; ++i)
+    for (size_t j = 0; j < 4; ++j) with_truth += truth_confusion[i][j], agree += i == j ? truth_confusion[i][j] : 0;
+  if (with_truth) {
+    truth["samples"] = with_truth;
+    truth["accuracy"] = static_cast<double>(agree) / static_cast<double>(with_truth);
+    truth["confusion_rows_true_A_S_I_U_cols_published"] = truth_confusion;
+  }
   return {{"samples", samples},
+          {"truth_agreement", truth},
           {"other_vehicle", other_vehicle},
           {"samples_with_rejects", samples_with_rejects},
           {"rejected_fields", rf},
@@ -218,7 +228,10 @@ std::optional<msg::Attentiveness> Pipeline::on_sample(const msg::SensorSample& s
   const int64_t processing =
       std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
   stats_.processing.add(processing);
-  return make(a, s.stamp.seq, s.stamp.wall_ns, now_ns, processing);
+  msg::Attentiveness m = make(a, s.stamp.seq, s.stamp.wall_ns, now_ns, processing);
+  if (s.truth_valid && s.true_level >= safescad_msg_LEVEL_ATTENTIVE && s.true_level <= safescad_msg_LEVEL_UNKNOWN)
+    ++stats_.truth_confusion[static_cast<size_t>(s.true_level)][static_cast<size_t>(a.level)];
+  return m;
 }
 
 std::optional<msg::Attentiveness> Pipeline::on_tick(int64_t now_ns) noexcept {

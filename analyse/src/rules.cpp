@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <sstream>
 
+#include "safescad/clock.hpp"
 #include "safescad/result.hpp"
 
 namespace safescad::analyse {
@@ -20,6 +22,7 @@ std::array<FeatureRule, kFeatureCount> RulesSettings::default_features() {
   set(Feature::PupilMeanMm, 4.0, 3.6, 3.2, 1.0);
   set(Feature::Perclos, 0.03, 0.10, 0.30, 1.0);
   set(Feature::HeartRateMeanBpm, 75.0, 70.0, 64.0, 0.5);
+  set(Feature::HrvRmssdMs, 40.0, 30.0, 20.0, 0.5);
   set(Feature::SkinConductanceMeanUs, 6.0, 5.0, 4.0, 0.5);
   return f;
 }
@@ -61,11 +64,13 @@ void validate(const RulesSettings& s) {
   if (!(s.hysteresis >= 0.0) || !(s.hysteresis < (s.inattentive_above - s.semi_above) / 2.0))
     throw StartupError("rules.hysteresis must be in [0, (inattentive_above - semi_above) / 2)");
   if (s.debounce < 1) throw StartupError("rules.debounce must be >= 1");
+  if (!(s.debounce_s >= 0.0)) throw StartupError("rules.debounce_s must be >= 0");
 }
 
 RulesSettings load_rules_settings(ConfigReader& c) {
   RulesSettings s;
   c.get("debounce", s.debounce, 1, 100000);
+  c.get("debounce_s", s.debounce_s, 0.0, 600.0);
   c.get("hysteresis", s.hysteresis, 0.0, 1.0);
   c.get("min_features", s.min_features, 1, kFeatureCount);
   c.get("semi_above", s.semi_above, -1.0, 3.0);
@@ -98,7 +103,7 @@ RulesSettings load_rules_settings(ConfigReader& c) {
 
 std::string describe(const RulesSettings& s) {
   std::ostringstream o;
-  o << "debounce " << s.debounce << ", hysteresis " << s.hysteresis << ", min_features " << s.min_features
+  o << "debounce " << s.debounce << " evaluations and " << s.debounce_s << " s, hysteresis " << s.hysteresis << ", min_features " << s.min_features
     << ", thresholds S>=" << s.semi_above << " I>=" << s.inattentive_above << ", clamp " << s.score_clamp << "; features:";
   for (int i = 0; i < kFeatureCount; ++i) {
     const FeatureRule& r = s.features[static_cast<size_t>(i)];
@@ -109,13 +114,17 @@ std::string describe(const RulesSettings& s) {
   return o.str();
 }
 
-RulesAnalyser::RulesAnalyser(const RulesSettings& s) : s_(s), deb_(s.debounce) { validate(s_); }
-
-std::string RulesAnalyser::model_version() const {
-  return "rules-v1-fs" + std::to_string(kFeatureSetVersion) + "-k" + std::to_string(s_.debounce);
+RulesAnalyser::RulesAnalyser(const RulesSettings& s) : s_(s), deb_(s.debounce, seconds_to_ns(s.debounce_s)) {
+  validate(s_);
 }
 
-Assessment RulesAnalyser::assess(const Features& f, const msg::SensorSample&) noexcept {
+std::string RulesAnalyser::model_version() const {
+  char d[16];
+  std::snprintf(d, sizeof d, "%g", s_.debounce_s);
+  return "rules-v1-fs" + std::to_string(kFeatureSetVersion) + "-k" + std::to_string(s_.debounce) + "-" + d + "s";
+}
+
+Assessment RulesAnalyser::assess(const Features& f, const msg::SensorSample& latest) noexcept {
   double wsum = 0.0, ssum = 0.0;
   int used = 0;
   for (int i = 0; i < kFeatureCount; ++i) {
@@ -140,7 +149,7 @@ Assessment RulesAnalyser::assess(const Features& f, const msg::SensorSample&) no
   }
   raw_ = raw;
   Assessment a;
-  a.level = deb_.update(raw);
+  a.level = deb_.update(raw, latest.stamp.sim_ns);
   return a;
 }
 

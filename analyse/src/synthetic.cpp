@@ -7,9 +7,9 @@ namespace safescad::analyse {
 
 LevelMeans level_means(Level l) noexcept {
   switch (l) {
-    case Level::Attentive: return {4.0, 350.0, 4.0, 0.03, 75.0, 6.0};
-    case Level::Semi: return {9.0, 500.0, 3.6, 0.10, 70.0, 5.0};
-    default: return {15.0, 900.0, 3.2, 0.30, 64.0, 4.0};
+    case Level::Attentive: return {4.0, 350.0, 4.0, 0.03, 75.0, 40.0, 6.0};
+    case Level::Semi: return {9.0, 500.0, 3.6, 0.10, 70.0, 30.0, 5.0};
+    default: return {15.0, 900.0, 3.2, 0.30, 64.0, 20.0, 4.0};
   }
 }
 
@@ -38,7 +38,8 @@ msg::SensorSample SyntheticDriver::next(Level level, int64_t t_ns) {
   const double hr = m.heart_rate_bpm + off_hr_ + n(1.5);
   x.heart_rate_bpm = static_cast<float>(hr);
   if (static_cast<double>(t_ns) >= next_beat_ns_) {
-    rr_ = static_cast<float>(60000.0 / hr + n(25.0));
+    // Independent beat-to-beat variation of sd rmssd / sqrt(2): successive differences have RMS rmssd.
+    rr_ = static_cast<float>(60000.0 / (m.heart_rate_bpm + off_hr_) + n(m.rmssd_ms / std::sqrt(2.0)));
     next_beat_ns_ = static_cast<double>(t_ns) + static_cast<double>(rr_) * 1e6;
   }
   x.rr_ms = rr_;

@@ -73,6 +73,8 @@ TEST(Rules, ClassifiesFeaturesAtTheLevelMeans) {
   for (Level l : {Level::Attentive, Level::Semi, Level::Inattentive}) {
     RulesSettings s;
     s.debounce = 1;
+  s.debounce_s = 0.0;
+    s.debounce_s = 0.0;
     RulesAnalyser r(s);
     EXPECT_EQ(r.assess(at_means(l), kNoSample).level, l) << level_name(l);
     EXPECT_FALSE(r.assess(at_means(l), kNoSample).from_ground_truth);
@@ -82,6 +84,7 @@ TEST(Rules, ClassifiesFeaturesAtTheLevelMeans) {
 TEST(Rules, TooFewUsableFeaturesIsUnknown) {
   RulesSettings s;
   s.debounce = 1;
+  s.debounce_s = 0.0;
   RulesAnalyser r(s);
   EXPECT_EQ(r.assess(at_means(Level::Attentive, 5), kNoSample).level, Level::Unknown);  // support below min 20
   Features f = at_means(Level::Attentive);
@@ -94,6 +97,7 @@ TEST(Rules, TooFewUsableFeaturesIsUnknown) {
 TEST(Rules, DebounceNeedsKConsecutiveEvaluations) {
   RulesSettings s;
   s.debounce = 5;
+  s.debounce_s = 0.0;
   RulesAnalyser r(s);
   for (int i = 0; i < 4; ++i) EXPECT_EQ(r.assess(at_means(Level::Attentive), kNoSample).level, Level::Unknown);
   EXPECT_EQ(r.assess(at_means(Level::Attentive), kNoSample).level, Level::Attentive);
@@ -109,6 +113,7 @@ TEST(Rules, DebounceNeedsKConsecutiveEvaluations) {
 TEST(Rules, HysteresisHoldsTheLevelNearABoundary) {
   RulesSettings s;
   s.debounce = 1;
+  s.debounce_s = 0.0;
   s.hysteresis = 0.1;
   RulesAnalyser r(s);
   // Interpolate every feature to a given score: 0.55 is above the 0.5 boundary but inside the margin.
@@ -135,6 +140,7 @@ TEST(Rules, HysteresisHoldsTheLevelNearABoundary) {
 TEST(Rules, ResetForgetsTheDebouncedLevel) {
   RulesSettings s;
   s.debounce = 3;
+  s.debounce_s = 0.0;
   RulesAnalyser r(s);
   for (int i = 0; i < 3; ++i) (void)r.assess(at_means(Level::Semi), kNoSample);
   ASSERT_EQ(r.assess(at_means(Level::Semi), kNoSample).level, Level::Semi);
@@ -153,8 +159,23 @@ TEST(Rules, RejectsInconsistentSettings) {
   for (auto& f : s.features) f.weight = 0.0;
   EXPECT_THROW(RulesAnalyser{s}, StartupError);
   s = RulesSettings{};
-  s.min_features = 7;  // only 6 weighted
+  s.min_features = 8;  // only 7 weighted
   EXPECT_THROW(RulesAnalyser{s}, StartupError);
+}
+
+TEST(Debouncer, NeedsTheJourneyTimeAsWellAsTheCount) {
+  Debouncer d(3, 500'000'000);
+  const int64_t ms = 1'000'000;
+  // 10 Hz: the count is met after 3 samples, the time only after 0.5 s.
+  EXPECT_EQ(d.update(Level::Semi, 0), Level::Unknown);
+  EXPECT_EQ(d.update(Level::Semi, 100 * ms), Level::Unknown);
+  EXPECT_EQ(d.update(Level::Semi, 200 * ms), Level::Unknown);
+  EXPECT_EQ(d.update(Level::Semi, 400 * ms), Level::Unknown);
+  EXPECT_EQ(d.update(Level::Semi, 500 * ms), Level::Semi);
+  // 1 kHz: the time is met quickly only if the count is too (both needed).
+  EXPECT_EQ(d.update(Level::Attentive, 1000 * ms), Level::Semi);
+  EXPECT_EQ(d.update(Level::Attentive, 1600 * ms), Level::Semi);  // 2 evaluations only
+  EXPECT_EQ(d.update(Level::Attentive, 1601 * ms), Level::Attentive);
 }
 
 TEST(Debouncer, KOfOneFollowsImmediately) {

@@ -61,7 +61,7 @@ min_support = 3
   EXPECT_DOUBLE_EQ(c.stage.staleness_s, 0.4);
   EXPECT_DOUBLE_EQ(c.stage.window.length_s, 2.0);
   auto a = c.analysers.at("rules").make();
-  EXPECT_EQ(a->model_version(), "rules-v1-fs1-k7");
+  EXPECT_EQ(a->model_version(), "rules-v1-fs1-k7-0.5s");
   EXPECT_TRUE(contains(c.analysers.at("rules").description, "gaze_sd_deg[3/8/14 w2"));
   EXPECT_TRUE(contains(c.analysers.at("rules").description, "hrv_rmssd_ms[40/35/30 w0.5 n>=3]"));
 }

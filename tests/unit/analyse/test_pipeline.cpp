@@ -198,6 +198,6 @@ TEST(RulesOnSyntheticDrivers, TracksALevelChangeWithinTheWindow) {
     if (first_i < 0 && level_of(*m) == Level::Inattentive) first_i = t;
   }
   ASSERT_GE(first_i, 0);
-  // Detected within the window length (3 s) plus the debounce (50 samples at 100 Hz).
+  // Detected within the window length (3 s) plus the debounce (0.5 s).
   EXPECT_LE(first_i - seconds_to_ns(10.0), seconds_to_ns(3.5));
 }

@@ -40,21 +40,25 @@ class Analyser {
 };
 
 /// Level debouncing for analysers whose raw decision is noisy: a change between A/S/I
-/// needs the new level on `k` consecutive evaluations. UNKNOWN (cannot judge) is taken
-/// at once, because the loop treats it as the least attentive level (fail safe).
+/// needs the new level on `k` consecutive evaluations spanning at least `min_ns` of
+/// journey time (so the behaviour does not depend on the sensor rate alone). UNKNOWN
+/// (cannot judge) is taken at once: the loop treats it as the least attentive level.
 class Debouncer {
  public:
-  explicit Debouncer(int k = 1) : k_(k < 1 ? 1 : k) {}
-  Level update(Level raw) noexcept;
+  explicit Debouncer(int k = 1, int64_t min_ns = 0) : k_(k < 1 ? 1 : k), min_ns_(min_ns < 0 ? 0 : min_ns) {}
+  /// `t_ns`: journey time of the evaluation (the newest sample's).
+  Level update(Level raw, int64_t t_ns = 0) noexcept;
   Level current() const noexcept { return current_; }
   void reset() noexcept { current_ = Level::Unknown, candidate_ = Level::Unknown, run_ = 0; }
   int k() const noexcept { return k_; }
 
  private:
   int k_;
+  int64_t min_ns_;
   Level current_ = Level::Unknown;
   Level candidate_ = Level::Unknown;
   int run_ = 0;
+  int64_t run_start_ns_ = 0;
 };
 
 /// What an analyser's configure step returns: its validated settings, as a factory that

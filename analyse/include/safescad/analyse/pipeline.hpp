@@ -76,6 +76,8 @@ struct PipelineStats {
   uint64_t stale_unknowns = 0;           // UNKNOWNs published because the stream went stale
   uint64_t stale_episodes = 0;           // times the stream went stale
   LatencyHistogram processing;           // per-sample processing time
+  /// Samples with ground truth (simulator): [true level][published level], for validating analysers.
+  std::array<std::array<uint64_t, 4>, 4> truth_confusion{};
   nlohmann::json to_json() const;
 };
 

@@ -20,7 +20,8 @@ struct FeatureRule {
 
 struct RulesSettings {
   std::array<FeatureRule, kFeatureCount> features = default_features();
-  int debounce = 50;               // consecutive evaluations a new level needs (1: no debounce)
+  int debounce = 3;                // consecutive evaluations a new level needs (1: no debounce)
+  double debounce_s = 0.5;         // ... spanning at least this much journey time
   double hysteresis = 0.1;         // score margin to leave the current level (score units)
   int min_features = 3;            // fewer usable features: UNKNOWN
   double semi_above = 0.5;         // combined score >= this: at most semi-attentive
@@ -30,7 +31,7 @@ struct RulesSettings {
 };
 
 /// Reads a [rules] section (keys: debounce, hysteresis, min_features, semi_above,
-/// inattentive_above, score_clamp, and [rules.features.<feature_name>] tables with
+/// inattentive_above, score_clamp, debounce_s, and [rules.features.<feature_name>] tables with
 /// anchors, weight, min_support); throws StartupError naming the key. Calls finish() on
 /// the sub-sections it opens; the caller finishes `section`.
 RulesSettings load_rules_settings(ConfigReader& section);

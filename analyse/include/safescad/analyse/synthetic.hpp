@@ -20,7 +20,7 @@ struct SyntheticSettings {
 
 /// Per-level population means (A, S, I), as the monitor's simulator is calibrated.
 struct LevelMeans {
-  double gaze_sd_deg, fixation_ms, pupil_mm, perclos, heart_rate_bpm, skin_conductance_us;
+  double gaze_sd_deg, fixation_ms, pupil_mm, perclos, heart_rate_bpm, rmssd_ms, skin_conductance_us;
 };
 LevelMeans level_means(Level l) noexcept;
 
