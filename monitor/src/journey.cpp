@@ -12,24 +12,25 @@ Rewards Rewards::defaults() {
 void JourneyAccount::accrue(double dt_s, std::optional<Level> truth, uint32_t alerts, int speed_level,
                             double distance_km) noexcept {
   if (dt_s <= 0) return;
-  seconds_ += dt_s;
-  if (alerts < r_.nuisance.size()) nuisance_ += r_.nuisance[alerts] * dt_s;
-  progress_ += distance_km;
+  seconds_.add(dt_s);
+  if (alerts < r_.nuisance.size()) nuisance_.add(r_.nuisance[alerts] * dt_s);
+  progress_.add(distance_km);
   if (truth && *truth != Level::Unknown) {
     const auto l = static_cast<size_t>(*truth);
-    time_in_[l] += dt_s;
+    time_in_[l].add(dt_s);
     const auto& row = r_.risk[l];
-    if (speed_level >= 0 && static_cast<size_t>(speed_level) < row.size()) risk_ += row[static_cast<size_t>(speed_level)] * dt_s;
+    if (speed_level >= 0 && static_cast<size_t>(speed_level) < row.size()) risk_.add(row[static_cast<size_t>(speed_level)] * dt_s);
   }
 }
 
 nlohmann::json JourneyAccount::to_json() const {
-  return nlohmann::json{{"sim_seconds", seconds_},
-                        {"nuisance", nuisance_},
-                        {"progress_km", progress_},
-                        {"risk", risk_},
+  return nlohmann::json{{"sim_seconds", sim_seconds()},
+                        {"nuisance", nuisance()},
+                        {"progress_km", progress_km()},
+                        {"risk", risk()},
                         {"level_changes", level_changes_},
-                        {"time_in_level_s", {{"A", time_in_[0]}, {"S", time_in_[1]}, {"I", time_in_[2]}}}};
+                        {"time_in_level_s",
+                         {{"A", time_in_[0].value()}, {"S", time_in_[1].value()}, {"I", time_in_[2].value()}}}};
 }
 
 }  // namespace safescad::monitor

@@ -74,7 +74,6 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
   std::optional<CsvWriter> rec;
   if (!cfg.record_path.empty()) rec.emplace(cfg.record_path);
 
-  const ScaledClock clock = make_clock(common);
   dds::Participant pp(common.domain);
   dds::Topic<msg::SensorSample> sensor_topic(pp);
   dds::Topic<msg::ActuatorCommand> command_topic(pp);
@@ -87,6 +86,7 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
   dds::WaitSet ws(pp);
   ws.attach(commands, kTagCommand);
   shutdown.attach(pp, ws, kTagShutdown);
+  const ScaledClock clock = make_clock(common);  // after the DDS set-up: journey time 0 is "ready"
 
   StageCounters counters;
   TopicCounters& sent = counters[SensorTraits::name];
@@ -125,6 +125,14 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
     if (ev.samples_lost) spdlog::warn("{}: middleware reports {} lost samples", CommandTraits::name, ev.samples_lost);
   };
 
+  // More than a sample period late (a restart into a running journey): skip ahead rather
+  // than publish a burst of stale samples. Without --epoch-ns the clock starts just above.
+  if (const int64_t start = clock.now_ns(); start > static_cast<int64_t>(1e9 / cfg.sim.rate_hz)) {
+    spdlog::warn("the journey clock is already at {:.3f} s: starting there (earlier samples are skipped)",
+                 ns_to_seconds(start));
+    src->start_at(std::min(start, end_ns));
+    floor_ns = std::min(start, end_ns);
+  }
   const auto wall_start = std::chrono::steady_clock::now();
   std::string end_reason = "journey end";
   msg::SensorSample m{};

@@ -47,13 +47,24 @@ void ReplaySource::advance_to(int64_t t_ns) {
   t_ns_ = t_ns;
 }
 
+void ReplaySource::start_at(int64_t t_ns) {
+  while (auto t = next_sample_ns()) {
+    if (*t >= t_ns) break;
+    // Keep the held speed and truth of the skipped rows, as if they had been replayed.
+    take_sample();
+    --rows_;
+    ++skipped_;
+  }
+  advance_to(t_ns);
+}
+
 void ReplaySource::on_command(int64_t t_ns, const Command& c) {
   advance_to(t_ns);
   cmd_ = c;
 }
 
 nlohmann::json ReplaySource::stats() const {
-  return nlohmann::json{{"file", reader_.path()}, {"rows", rows_}, {"rejected_rows", rejected_}, {"has_truth", reader_.has_truth()}};
+  return nlohmann::json{{"file", reader_.path()}, {"rows", rows_}, {"rejected_rows", rejected_}, {"skipped_rows", skipped_}, {"has_truth", reader_.has_truth()}};
 }
 
 }  // namespace safescad::monitor

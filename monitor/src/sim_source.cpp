@@ -68,6 +68,12 @@ Sample SimSource::take_sample() {
   return s;
 }
 
+void SimSource::start_at(int64_t t_ns) {
+  advance_to(ns_to_s(t_ns));
+  while (*next_sample_ns() < t_ns) ++k_;
+  last_sample_s_ = ns_to_s(t_ns);
+}
+
 void SimSource::on_command(int64_t t_ns, const Command& c) {
   advance_to(ns_to_s(t_ns));
   ++commands_;

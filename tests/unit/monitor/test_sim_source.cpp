@@ -137,3 +137,13 @@ TEST(SimSource, CtmcJourneyLevelShareMatchesStationaryShare) {
   EXPECT_GT(j.level_changes(), 3000u);
   EXPECT_NEAR(j.progress_km(), 60.0 * T / 3600, 1e-6 * T);
 }
+
+TEST(SimSource, LateStartSkipsSamplesButAccountsTheTime) {
+  SimSource src(scripted("0:A,10:S"));
+  src.start_at(s_ns(12.34));
+  EXPECT_EQ(*src.next_sample_ns(), s_ns(12.4));
+  EXPECT_EQ(src.take_sample().truth, Level::Semi);
+  EXPECT_NEAR(src.journey().time_in_level_s(Level::Attentive), 10.0, 1e-9);
+  EXPECT_NEAR(src.journey().sim_seconds(), 12.4, 1e-9);
+  EXPECT_EQ(src.journey().level_changes(), 1u);
+}

@@ -3,6 +3,7 @@
 // splits time into segments on which level, alerts and speed level are constant).
 #pragma once
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <vector>
@@ -20,6 +21,21 @@ struct Rewards {
   static Rewards defaults();
 };
 
+/// Compensated (Neumaier) sum: a 4-hour journey is ~10^5 segments, and plain summation
+/// would leave visible rounding in round numbers such as 14400 s.
+class Sum {
+ public:
+  void add(double x) noexcept {
+    const double t = s_ + x;
+    c_ += std::abs(s_) >= std::abs(x) ? (s_ - t) + x : (x - t) + s_;
+    s_ = t;
+  }
+  double value() const noexcept { return s_ + c_; }
+
+ private:
+  double s_ = 0, c_ = 0;
+};
+
 class JourneyAccount {
  public:
   explicit JourneyAccount(Rewards r) : r_(std::move(r)) {}
@@ -28,21 +44,21 @@ class JourneyAccount {
   void accrue(double dt_s, std::optional<Level> truth, uint32_t alerts, int speed_level, double distance_km) noexcept;
   void count_level_change() noexcept { ++level_changes_; }
 
-  double sim_seconds() const noexcept { return seconds_; }
-  double nuisance() const noexcept { return nuisance_; }
-  double progress_km() const noexcept { return progress_; }
-  double risk() const noexcept { return risk_; }
+  double sim_seconds() const noexcept { return seconds_.value(); }
+  double nuisance() const noexcept { return nuisance_.value(); }
+  double progress_km() const noexcept { return progress_.value(); }
+  double risk() const noexcept { return risk_.value(); }
   uint64_t level_changes() const noexcept { return level_changes_; }
-  double time_in_level_s(Level l) const noexcept { return time_in_[static_cast<size_t>(l)]; }
+  double time_in_level_s(Level l) const noexcept { return time_in_[static_cast<size_t>(l)].value(); }
   const Rewards& rewards() const noexcept { return r_; }
   /// {"sim_seconds", "nuisance", "progress_km", "risk", "level_changes", "time_in_level_s": {A,S,I}}
   nlohmann::json to_json() const;
 
  private:
   Rewards r_;
-  double seconds_ = 0, nuisance_ = 0, progress_ = 0, risk_ = 0;
+  Sum seconds_, nuisance_, progress_, risk_;
   uint64_t level_changes_ = 0;
-  std::array<double, 3> time_in_{};
+  std::array<Sum, 3> time_in_{};
 };
 
 }  // namespace safescad::monitor

@@ -31,6 +31,9 @@ class SensorSource {
   virtual void on_command(int64_t t_ns, const Command& c) = 0;
   /// Brings the journey account up to t_ns (journey end).
   virtual void finish(int64_t t_ns) = 0;
+  /// A late start (the journey clock is already at t_ns): the state and the account are
+  /// brought up to t_ns and samples due before it are skipped, not published in a burst.
+  virtual void start_at(int64_t t_ns) = 0;
   virtual const JourneyAccount& journey() const noexcept = 0;
   /// Source-specific counters for the stats file.
   virtual nlohmann::json stats() const { return nlohmann::json::object(); }
@@ -57,6 +60,7 @@ class SimSource final : public SensorSource {
   Sample take_sample() override;
   void on_command(int64_t t_ns, const Command& c) override;
   void finish(int64_t t_ns) override { advance_to(ns_to_s(t_ns)); }
+  void start_at(int64_t t_ns) override;
   const JourneyAccount& journey() const noexcept override { return account_; }
   nlohmann::json stats() const override;
 
@@ -89,6 +93,7 @@ class ReplaySource final : public SensorSource {
   Sample take_sample() override;
   void on_command(int64_t t_ns, const Command& c) override;
   void finish(int64_t t_ns) override { advance_to(t_ns); }
+  void start_at(int64_t t_ns) override;
   const JourneyAccount& journey() const noexcept override { return account_; }
   nlohmann::json stats() const override;
   uint64_t rejected_rows() const noexcept { return rejected_; }
@@ -103,7 +108,7 @@ class ReplaySource final : public SensorSource {
   int64_t t_ns_ = 0;
   double speed_kmh_ = 0;
   std::optional<Level> truth_, last_known_;
-  uint64_t rows_ = 0, rejected_ = 0;
+  uint64_t rows_ = 0, rejected_ = 0, skipped_ = 0;
 };
 
 }  // namespace safescad::monitor
