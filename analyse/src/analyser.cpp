@@ -25,7 +25,9 @@ Level Debouncer::update(Level raw, int64_t t_ns) noexcept {
     run_ = 1;
     run_start_ns_ = t_ns;
   }
-  if (run_ >= k_ && t_ns - run_start_ns_ >= min_ns_) {
+  // Out of UNKNOWN the count suffices: the loop treats UNKNOWN as inattentive, so holding
+  // it longer than needed only raises false alarms; the time bound is for flapping A/S/I.
+  if (run_ >= k_ && (current_ == Level::Unknown || t_ns - run_start_ns_ >= min_ns_)) {
     current_ = raw;
     run_ = 0;
   }

@@ -221,7 +221,12 @@ std::optional<msg::Attentiveness> Pipeline::on_sample(const msg::SensorSample& s
     enter_stale();
   } else {
     if (c.valid) window_.push(c);
-    stats_.window_restarts = window_.restarts();
+    if (window_.restarts() != stats_.window_restarts) {
+      // The source's journey time went back (a replay restarted): its old state is meaningless.
+      stats_.window_restarts = window_.restarts();
+      analyser_->reset();
+      spdlog::info("sensor journey time went back (seq {}): window and analyser state reset", s.stamp.seq);
+    }
     features_ = window_.features();
     a = analyser_->assess(features_, s);
   }

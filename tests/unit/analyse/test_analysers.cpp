@@ -166,12 +166,16 @@ TEST(Rules, RejectsInconsistentSettings) {
 TEST(Debouncer, NeedsTheJourneyTimeAsWellAsTheCount) {
   Debouncer d(3, 500'000'000);
   const int64_t ms = 1'000'000;
+  // Out of UNKNOWN the count suffices.
+  EXPECT_EQ(d.update(Level::Attentive, 0), Level::Unknown);
+  EXPECT_EQ(d.update(Level::Attentive, 100 * ms), Level::Unknown);
+  EXPECT_EQ(d.update(Level::Attentive, 200 * ms), Level::Attentive);
   // 10 Hz: the count is met after 3 samples, the time only after 0.5 s.
-  EXPECT_EQ(d.update(Level::Semi, 0), Level::Unknown);
-  EXPECT_EQ(d.update(Level::Semi, 100 * ms), Level::Unknown);
-  EXPECT_EQ(d.update(Level::Semi, 200 * ms), Level::Unknown);
-  EXPECT_EQ(d.update(Level::Semi, 400 * ms), Level::Unknown);
-  EXPECT_EQ(d.update(Level::Semi, 500 * ms), Level::Semi);
+  EXPECT_EQ(d.update(Level::Semi, 300 * ms), Level::Attentive);
+  EXPECT_EQ(d.update(Level::Semi, 400 * ms), Level::Attentive);
+  EXPECT_EQ(d.update(Level::Semi, 500 * ms), Level::Attentive);
+  EXPECT_EQ(d.update(Level::Semi, 700 * ms), Level::Attentive);
+  EXPECT_EQ(d.update(Level::Semi, 800 * ms), Level::Semi);
   // 1 kHz: the time is met quickly only if the count is too (both needed).
   EXPECT_EQ(d.update(Level::Attentive, 1000 * ms), Level::Semi);
   EXPECT_EQ(d.update(Level::Attentive, 1600 * ms), Level::Semi);  // 2 evaluations only

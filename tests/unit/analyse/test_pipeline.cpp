@@ -201,3 +201,17 @@ TEST(RulesOnSyntheticDrivers, TracksALevelChangeWithinTheWindow) {
   // Detected within the window length (3 s) plus the debounce (0.5 s).
   EXPECT_LE(first_i - seconds_to_ns(10.0), seconds_to_ns(3.5));
 }
+
+TEST(Pipeline, SourceRestartResetsWindowAndAnalyser) {
+  Pipeline p(StageSettings{}, std::make_unique<RulesAnalyser>(), "vehicle-1", 0);
+  SyntheticDriver drv(5);
+  int64_t now = 0;
+  for (int64_t t = seconds_to_ns(100.0); t < seconds_to_ns(106.0); t += drv.period_ns(), now += drv.period_ns())
+    (void)p.on_sample(drv.next(Level::Semi, t), now);
+  ASSERT_EQ(level_of(*p.on_sample(drv.next(Level::Semi, seconds_to_ns(106.0)), now)), Level::Semi);
+  // The replay starts again at journey time 0: a fresh window, the level must be re-established.
+  auto m = p.on_sample(drv.next(Level::Semi, 0), now);
+  EXPECT_EQ(level_of(*m), Level::Unknown);
+  EXPECT_EQ(p.stats().window_restarts, 1u);
+  EXPECT_EQ(p.window().size(), 1u);
+}

@@ -42,7 +42,8 @@ class Analyser {
 /// Level debouncing for analysers whose raw decision is noisy: a change between A/S/I
 /// needs the new level on `k` consecutive evaluations spanning at least `min_ns` of
 /// journey time (so the behaviour does not depend on the sensor rate alone). UNKNOWN
-/// (cannot judge) is taken at once: the loop treats it as the least attentive level.
+/// (cannot judge) is taken at once: the loop treats it as the least attentive level; out
+/// of UNKNOWN, `k` evaluations suffice.
 class Debouncer {
  public:
   explicit Debouncer(int k = 1, int64_t min_ns = 0) : k_(k < 1 ? 1 : k), min_ns_(min_ns < 0 ? 0 : min_ns) {}
