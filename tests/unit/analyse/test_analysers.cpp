@@ -29,7 +29,7 @@ Features at_means(Level l, uint32_t support = 100) {
 const msg::SensorSample kNoSample{};
 }  // namespace
 
-TEST(Oracle, PassesGroundTruthMarkedAsSuch) {
+TEST(AnalyseOracle, PassesGroundTruthMarkedAsSuch) {
   OracleAnalyser o;
   msg::SensorSample s{};
   s.truth_valid = true;
@@ -46,7 +46,7 @@ TEST(Oracle, PassesGroundTruthMarkedAsSuch) {
   }
 }
 
-TEST(Oracle, NoTruthMeansUnknown) {
+TEST(AnalyseOracle, NoTruthMeansUnknown) {
   OracleAnalyser o;
   msg::SensorSample s{};
   s.truth_valid = false;
@@ -57,7 +57,7 @@ TEST(Oracle, NoTruthMeansUnknown) {
   EXPECT_EQ(o.assess(Features{}, s).level, Level::Unknown);
 }
 
-TEST(Rules, FeatureScoreInterpolatesBetweenAnchors) {
+TEST(AnalyseRules, FeatureScoreInterpolatesBetweenAnchors) {
   const FeatureRule inc{{4, 9, 15}, 1.0, 1};
   EXPECT_DOUBLE_EQ(feature_score(inc, 4, 0.5), 0.0);
   EXPECT_DOUBLE_EQ(feature_score(inc, 6.5, 0.5), 0.5);
@@ -69,7 +69,7 @@ TEST(Rules, FeatureScoreInterpolatesBetweenAnchors) {
   EXPECT_DOUBLE_EQ(feature_score(dec, 9.0, 0.5), -0.5);
 }
 
-TEST(Rules, ClassifiesFeaturesAtTheLevelMeans) {
+TEST(AnalyseRules, ClassifiesFeaturesAtTheLevelMeans) {
   for (Level l : {Level::Attentive, Level::Semi, Level::Inattentive}) {
     RulesSettings s;
     s.debounce = 1;
@@ -81,7 +81,7 @@ TEST(Rules, ClassifiesFeaturesAtTheLevelMeans) {
   }
 }
 
-TEST(Rules, TooFewUsableFeaturesIsUnknown) {
+TEST(AnalyseRules, TooFewUsableFeaturesIsUnknown) {
   RulesSettings s;
   s.debounce = 1;
   s.debounce_s = 0.0;
@@ -94,7 +94,7 @@ TEST(Rules, TooFewUsableFeaturesIsUnknown) {
   EXPECT_EQ(r.last_used(), 2);
 }
 
-TEST(Rules, DebounceNeedsKConsecutiveEvaluations) {
+TEST(AnalyseRules, DebounceNeedsKConsecutiveEvaluations) {
   RulesSettings s;
   s.debounce = 5;
   s.debounce_s = 0.0;
@@ -110,7 +110,7 @@ TEST(Rules, DebounceNeedsKConsecutiveEvaluations) {
   EXPECT_EQ(r.assess(Features{}, kNoSample).level, Level::Unknown);
 }
 
-TEST(Rules, HysteresisHoldsTheLevelNearABoundary) {
+TEST(AnalyseRules, HysteresisHoldsTheLevelNearABoundary) {
   RulesSettings s;
   s.debounce = 1;
   s.debounce_s = 0.0;
@@ -137,7 +137,7 @@ TEST(Rules, HysteresisHoldsTheLevelNearABoundary) {
   EXPECT_EQ(r.assess(at_score(0.35), kNoSample).level, Level::Attentive);
 }
 
-TEST(Rules, ResetForgetsTheDebouncedLevel) {
+TEST(AnalyseRules, ResetForgetsTheDebouncedLevel) {
   RulesSettings s;
   s.debounce = 3;
   s.debounce_s = 0.0;
@@ -148,7 +148,7 @@ TEST(Rules, ResetForgetsTheDebouncedLevel) {
   EXPECT_EQ(r.assess(at_means(Level::Semi), kNoSample).level, Level::Unknown);
 }
 
-TEST(Rules, RejectsInconsistentSettings) {
+TEST(AnalyseRules, RejectsInconsistentSettings) {
   RulesSettings s;
   s.features[0].anchors = {4, 15, 9};  // not monotone
   EXPECT_THROW(RulesAnalyser{s}, StartupError);
@@ -163,7 +163,7 @@ TEST(Rules, RejectsInconsistentSettings) {
   EXPECT_THROW(RulesAnalyser{s}, StartupError);
 }
 
-TEST(Debouncer, NeedsTheJourneyTimeAsWellAsTheCount) {
+TEST(AnalyseDebouncer, NeedsTheJourneyTimeAsWellAsTheCount) {
   Debouncer d(3, 500'000'000);
   const int64_t ms = 1'000'000;
   // Out of UNKNOWN the count suffices.
@@ -182,13 +182,13 @@ TEST(Debouncer, NeedsTheJourneyTimeAsWellAsTheCount) {
   EXPECT_EQ(d.update(Level::Attentive, 1601 * ms), Level::Attentive);
 }
 
-TEST(Debouncer, KOfOneFollowsImmediately) {
+TEST(AnalyseDebouncer, KOfOneFollowsImmediately) {
   Debouncer d(1);
   EXPECT_EQ(d.update(Level::Semi), Level::Semi);
   EXPECT_EQ(d.update(Level::Attentive), Level::Attentive);
 }
 
-TEST(Registry, KnowsTheBuiltinsAndListsThemOnAnUnknownName) {
+TEST(AnalyseRegistry, KnowsTheBuiltinsAndListsThemOnAnUnknownName) {
   const AnalyserRegistry r = builtin_registry();
   EXPECT_TRUE(r.contains("oracle"));
   EXPECT_TRUE(r.contains("rules"));
@@ -205,7 +205,7 @@ TEST(Registry, KnowsTheBuiltinsAndListsThemOnAnUnknownName) {
   }
 }
 
-TEST(Registry, RefusesDuplicatesAndBadNames) {
+TEST(AnalyseRegistry, RefusesDuplicatesAndBadNames) {
   AnalyserRegistry r = builtin_registry();
   auto cfg = [](ConfigReader&) { return ConfiguredAnalyser{[] { return std::unique_ptr<Analyser>(new OracleAnalyser()); }, ""}; };
   EXPECT_THROW(r.add("oracle", "again", cfg), StartupError);

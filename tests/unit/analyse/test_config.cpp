@@ -25,14 +25,14 @@ std::string error_of(const std::string& text, const std::string& override_name =
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 }  // namespace
 
-TEST(Config, DefaultsWithoutAFile) {
+TEST(AnalyseConfig, DefaultsWithoutAFile) {
   const LoadedConfig c = load("");
   EXPECT_EQ(c.stage.analyser, "oracle");
   EXPECT_DOUBLE_EQ(c.stage.window.length_s, 3.0);
   EXPECT_EQ(c.analysers.size(), 2u);
 }
 
-TEST(Config, ShippedFileLoadsAndMatchesTheBuiltInDefaults) {
+TEST(AnalyseConfig, ShippedFileLoadsAndMatchesTheBuiltInDefaults) {
   ConfigReader c = ConfigReader::from_file(SAFESCAD_ANALYSE_TOML);
   const LoadedConfig l = load_config(c, builtin_registry());
   EXPECT_EQ(l.stage.analyser, "oracle");
@@ -41,7 +41,7 @@ TEST(Config, ShippedFileLoadsAndMatchesTheBuiltInDefaults) {
   EXPECT_EQ(l.analysers.at("rules").description, describe(RulesSettings{}));
 }
 
-TEST(Config, ReadsValues) {
+TEST(AnalyseConfig, ReadsValues) {
   const LoadedConfig c = load(R"(
 analyser = "rules"
 staleness_s = 0.4
@@ -66,7 +66,7 @@ min_support = 3
   EXPECT_TRUE(contains(c.analysers.at("rules").description, "hrv_rmssd_ms[40/35/30 w0.5 n>=3]"));
 }
 
-TEST(Config, UnknownKeysAreErrors) {
+TEST(AnalyseConfig, UnknownKeysAreErrors) {
   EXPECT_TRUE(contains(error_of("windw_s = 3.0"), "unknown key(s) 'windw_s'"));
   EXPECT_TRUE(contains(error_of("[window]\nlenght_s = 3.0"), "'lenght_s'"));
   EXPECT_TRUE(contains(error_of("[rules]\ndebounse = 3"), "'debounse'"));
@@ -77,7 +77,7 @@ TEST(Config, UnknownKeysAreErrors) {
   EXPECT_TRUE(contains(error_of("[oracle]\nanything = 1"), "'anything'"));
 }
 
-TEST(Config, BadValuesNameTheKey) {
+TEST(AnalyseConfig, BadValuesNameTheKey) {
   EXPECT_TRUE(contains(error_of("staleness_s = -1.0"), "staleness_s"));
   EXPECT_TRUE(contains(error_of("staleness_s = 2.0"), "staleness_s"));  // beyond the stream deadline
   EXPECT_TRUE(contains(error_of("unknown_period_s = 0.0"), "unknown_period_s"));
@@ -93,7 +93,7 @@ TEST(Config, BadValuesNameTheKey) {
   EXPECT_TRUE(contains(error_of("rules = 3"), "expected a table"));
 }
 
-TEST(Config, UnknownAnalyserListsTheKnownOnes) {
+TEST(AnalyseConfig, UnknownAnalyserListsTheKnownOnes) {
   const std::string e = error_of("analyser = \"neural\"");
   EXPECT_TRUE(contains(e, "test.toml")) << e;
   EXPECT_TRUE(contains(e, "unknown analyser 'neural' (known: oracle, rules)")) << e;
@@ -101,7 +101,7 @@ TEST(Config, UnknownAnalyserListsTheKnownOnes) {
   EXPECT_TRUE(contains(o, "--analyser: unknown analyser 'dnn' (known: oracle, rules)")) << o;
 }
 
-TEST(Config, CommandLineOverridesTheFile) {
+TEST(AnalyseConfig, CommandLineOverridesTheFile) {
   EXPECT_EQ(load("analyser = \"oracle\"", "rules").stage.analyser, "rules");
   // An unknown name in the file does not matter when --analyser chooses a known one.
   EXPECT_EQ(load("analyser = \"neural\"", "rules").stage.analyser, "rules");

@@ -25,7 +25,7 @@ msg::SensorSample sample(int64_t t_ns, uint32_t mask = kAllFieldsMask) {
 constexpr int64_t kMs = 1'000'000;
 }  // namespace
 
-TEST(Sanitise, RejectsNonFiniteAndOutOfRangeFields) {
+TEST(AnalyseSanitise, RejectsNonFiniteAndOutOfRangeFields) {
   msg::SensorSample s = sample(0);
   s.heart_rate_bpm = -5.0f;
   s.speed_kmh = 301.0f;
@@ -39,7 +39,7 @@ TEST(Sanitise, RejectsNonFiniteAndOutOfRangeFields) {
   EXPECT_EQ(c.valid, kAllFieldsMask & ~bad);
 }
 
-TEST(Sanitise, FieldsFlaggedInvalidAreNeitherValidNorRejected) {
+TEST(AnalyseSanitise, FieldsFlaggedInvalidAreNeitherValidNorRejected) {
   msg::SensorSample s = sample(0, field_bit(Field::Speed) | (1u << 20));  // bit 20: beyond the fields
   s.heart_rate_bpm = -5.0f;  // garbage in an invalid field is not a rejection
   const CleanSample c = sanitise(s);
@@ -47,7 +47,7 @@ TEST(Sanitise, FieldsFlaggedInvalidAreNeitherValidNorRejected) {
   EXPECT_EQ(c.rejected, 0u);
 }
 
-TEST(Sanitise, AcceptsRangeEdges) {
+TEST(AnalyseSanitise, AcceptsRangeEdges) {
   msg::SensorSample s = sample(0);
   s.eye_closure = 1.0f;
   s.speed_kmh = 300.0f;
@@ -55,7 +55,7 @@ TEST(Sanitise, AcceptsRangeEdges) {
   EXPECT_EQ(sanitise(s).rejected, 0u);
 }
 
-TEST(FeatureWindow, MeansAndSampleStandardDeviation) {
+TEST(AnalyseFeatureWindow, MeansAndSampleStandardDeviation) {
   FeatureWindow w;
   const float gx[] = {1, 2, 3, 4};  // mean 2.5, sample variance 5/3
   for (int i = 0; i < 4; ++i) {
@@ -77,7 +77,7 @@ TEST(FeatureWindow, MeansAndSampleStandardDeviation) {
   EXPECT_NEAR(f.span_s, 0.03, 1e-12);
 }
 
-TEST(FeatureWindow, Perclos) {
+TEST(AnalyseFeatureWindow, Perclos) {
   FeatureWindow w;
   const float closure[] = {0.1f, 0.9f, 0.8f, 0.95f, 0.0f};  // 0.8 is not above the threshold: 2 of 5
   for (int i = 0; i < 5; ++i) {
@@ -88,7 +88,7 @@ TEST(FeatureWindow, Perclos) {
   EXPECT_NEAR(w.features()[Feature::Perclos], 0.4, 1e-12);
 }
 
-TEST(FeatureWindow, RmssdOverDistinctBeats) {
+TEST(AnalyseFeatureWindow, RmssdOverDistinctBeats) {
   FeatureWindow w;
   // rr repeats until the next beat: beats 800, 820, 790, 790(same value: not a new beat), 830.
   const float rr[] = {800, 800, 820, 820, 790, 790, 830};
@@ -103,7 +103,7 @@ TEST(FeatureWindow, RmssdOverDistinctBeats) {
   EXPECT_EQ(f.support_of(Feature::HrvRmssdMs), 3u);
 }
 
-TEST(FeatureWindow, InvalidFieldsAreIgnored) {
+TEST(AnalyseFeatureWindow, InvalidFieldsAreIgnored) {
   FeatureWindow w;
   for (int i = 0; i < 10; ++i) {
     msg::SensorSample s = sample(i * kMs);
@@ -122,7 +122,7 @@ TEST(FeatureWindow, InvalidFieldsAreIgnored) {
   EXPECT_EQ(f.support_of(Feature::GazeSdDeg), 10u);
 }
 
-TEST(FeatureWindow, UnavailableFeaturesHaveNoSupport) {
+TEST(AnalyseFeatureWindow, UnavailableFeaturesHaveNoSupport) {
   FeatureWindow w;
   w.push(sanitise(sample(0, field_bit(Field::Speed))));
   const Features f = w.features();
@@ -132,7 +132,7 @@ TEST(FeatureWindow, UnavailableFeaturesHaveNoSupport) {
   EXPECT_TRUE(f.available(Feature::SpeedMeanKmh));
 }
 
-TEST(FeatureWindow, EvictsSamplesOlderThanTheWindow) {
+TEST(AnalyseFeatureWindow, EvictsSamplesOlderThanTheWindow) {
   WindowSettings ws;
   ws.length_s = 1.0;
   FeatureWindow w(ws);
@@ -146,7 +146,7 @@ TEST(FeatureWindow, EvictsSamplesOlderThanTheWindow) {
   EXPECT_NEAR(w.features()[Feature::PupilMeanMm], 3.5, 1e-6);
 }
 
-TEST(FeatureWindow, SteeringReversalRate) {
+TEST(AnalyseFeatureWindow, SteeringReversalRate) {
   WindowSettings ws;
   ws.reversal_gap_deg = 2.0;
   FeatureWindow w(ws);
@@ -160,7 +160,7 @@ TEST(FeatureWindow, SteeringReversalRate) {
   EXPECT_NEAR(w.features()[Feature::SteeringReversalRateHz], 3.0 / 3.0, 1e-9);  // 3 reversals over 3 s
 }
 
-TEST(FeatureWindow, SourceRestartStartsAfresh) {
+TEST(AnalyseFeatureWindow, SourceRestartStartsAfresh) {
   FeatureWindow w;
   for (int i = 0; i < 5; ++i) w.push(sanitise(sample(int64_t{100} * 1'000'000'000 + i * kMs)));
   w.push(sanitise(sample(0)));
@@ -168,7 +168,7 @@ TEST(FeatureWindow, SourceRestartStartsAfresh) {
   EXPECT_EQ(w.restarts(), 1u);
 }
 
-TEST(FeatureWindow, RunningSumsStayExactOverLongRuns) {
+TEST(AnalyseFeatureWindow, RunningSumsStayExactOverLongRuns) {
   WindowSettings ws;
   ws.length_s = 0.05;
   FeatureWindow w(ws);
@@ -190,7 +190,7 @@ TEST(FeatureWindow, RunningSumsStayExactOverLongRuns) {
   EXPECT_NEAR(w.features()[Feature::GazeSdDeg], std::sqrt((sq - n * m * m) / (n - 1)), 1e-6);
 }
 
-TEST(Features, NamesRoundTrip) {
+TEST(AnalyseFeatures, NamesRoundTrip) {
   for (int i = 0; i < kFeatureCount; ++i) EXPECT_EQ(feature_index(feature_name(static_cast<Feature>(i))), i);
   EXPECT_EQ(feature_index("no_such_feature"), -1);
   EXPECT_EQ(field_name(Field::Brake), "brake");

@@ -35,7 +35,7 @@ Pipeline oracle_pipeline(StageSettings s = {}) {
 }
 }  // namespace
 
-TEST(Pipeline, OneClassificationPerSampleStampedFromTheSample) {
+TEST(AnalysePipeline, OneClassificationPerSampleStampedFromTheSample) {
   Pipeline p = oracle_pipeline();
   for (uint64_t i = 1; i <= 5; ++i) {
     auto m = p.on_sample(truth_sample(i * 10, static_cast<int64_t>(i) * 10 * kMs, Level::Semi), static_cast<int64_t>(i) * 10 * kMs);
@@ -56,7 +56,7 @@ TEST(Pipeline, OneClassificationPerSampleStampedFromTheSample) {
   EXPECT_EQ(p.stats().processing.count(), 5u);
 }
 
-TEST(Pipeline, OtherVehiclesAreIgnored) {
+TEST(AnalysePipeline, OtherVehiclesAreIgnored) {
   Pipeline p = oracle_pipeline();
   msg::SensorSample s = truth_sample(1, 0, Level::Attentive);
   copy_bounded(s.vehicle_id, "vehicle-2");
@@ -65,7 +65,7 @@ TEST(Pipeline, OtherVehiclesAreIgnored) {
   EXPECT_EQ(p.stats().samples, 0u);
 }
 
-TEST(Pipeline, StaleStreamPublishesUnknownRepeatedlyAndRecovers) {
+TEST(AnalysePipeline, StaleStreamPublishesUnknownRepeatedlyAndRecovers) {
   StageSettings st;
   st.staleness_s = 0.5;
   st.unknown_period_s = 0.25;
@@ -91,7 +91,7 @@ TEST(Pipeline, StaleStreamPublishesUnknownRepeatedlyAndRecovers) {
   EXPECT_EQ(p.stats().level_changes, 2u);  // A -> unknown -> I
 }
 
-TEST(Pipeline, NoSampleAtAllBecomesUnknownAfterTheStaleness) {
+TEST(AnalysePipeline, NoSampleAtAllBecomesUnknownAfterTheStaleness) {
   StageSettings st;
   st.staleness_s = 0.5;
   Pipeline p(st, std::make_unique<OracleAnalyser>(), "vehicle-1", 1000 * kMs);
@@ -99,7 +99,7 @@ TEST(Pipeline, NoSampleAtAllBecomesUnknownAfterTheStaleness) {
   EXPECT_TRUE(p.on_tick(1501 * kMs).has_value());
 }
 
-TEST(Pipeline, SamplesWithoutValidDataDoNotKeepTheLevelAlive) {
+TEST(AnalysePipeline, SamplesWithoutValidDataDoNotKeepTheLevelAlive) {
   StageSettings st;
   st.staleness_s = 0.5;
   Pipeline p = oracle_pipeline(st);
@@ -116,7 +116,7 @@ TEST(Pipeline, SamplesWithoutValidDataDoNotKeepTheLevelAlive) {
   EXPECT_EQ(p.stats().samples_without_valid, 100u);
 }
 
-TEST(Pipeline, OutOfRangeValuesAreCountedAndNeverCrash) {
+TEST(AnalysePipeline, OutOfRangeValuesAreCountedAndNeverCrash) {
   StageSettings st;
   st.reject_log_interval_s = 1000.0;
   Pipeline p(st, std::make_unique<RulesAnalyser>(), "vehicle-1", 0);
@@ -160,7 +160,7 @@ double steady_accuracy(const SyntheticSettings& syn, Level level, int drivers, u
 }
 }  // namespace
 
-TEST(RulesOnSyntheticDrivers, NoiselessPopulationMeansAreExact) {
+TEST(AnalyseRulesOnSyntheticDrivers, NoiselessPopulationMeansAreExact) {
   SyntheticSettings syn;
   syn.noise = 0.0;
   syn.driver_spread = 0.0;
@@ -168,7 +168,7 @@ TEST(RulesOnSyntheticDrivers, NoiselessPopulationMeansAreExact) {
     EXPECT_EQ(steady_accuracy(syn, l, 1), 1.0) << level_name(l);
 }
 
-TEST(RulesOnSyntheticDrivers, NoisyDriversWithOffsetsAreClassified) {
+TEST(AnalyseRulesOnSyntheticDrivers, NoisyDriversWithOffsetsAreClassified) {
   SyntheticSettings syn;  // default noise and inter-driver spread
   for (Level l : {Level::Attentive, Level::Semi, Level::Inattentive}) {
     uint64_t changes = 0;
@@ -179,14 +179,14 @@ TEST(RulesOnSyntheticDrivers, NoisyDriversWithOffsetsAreClassified) {
   }
 }
 
-TEST(RulesOnSyntheticDrivers, DropoutsAreTolerated) {
+TEST(AnalyseRulesOnSyntheticDrivers, DropoutsAreTolerated) {
   SyntheticSettings syn;
   syn.dropout = 0.2;
   for (Level l : {Level::Attentive, Level::Semi, Level::Inattentive})
     EXPECT_GE(steady_accuracy(syn, l, 6), 0.9) << level_name(l);
 }
 
-TEST(RulesOnSyntheticDrivers, TracksALevelChangeWithinTheWindow) {
+TEST(AnalyseRulesOnSyntheticDrivers, TracksALevelChangeWithinTheWindow) {
   Pipeline p(StageSettings{}, std::make_unique<RulesAnalyser>(), "vehicle-1", 0);
   SyntheticDriver drv(42);
   int64_t t = 0;
@@ -202,7 +202,7 @@ TEST(RulesOnSyntheticDrivers, TracksALevelChangeWithinTheWindow) {
   EXPECT_LE(first_i - seconds_to_ns(10.0), seconds_to_ns(3.5));
 }
 
-TEST(Pipeline, SourceRestartResetsWindowAndAnalyser) {
+TEST(AnalysePipeline, SourceRestartResetsWindowAndAnalyser) {
   Pipeline p(StageSettings{}, std::make_unique<RulesAnalyser>(), "vehicle-1", 0);
   SyntheticDriver drv(5);
   int64_t now = 0;
