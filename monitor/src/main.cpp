@@ -93,7 +93,6 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
   TopicCounters& recv = counters[CommandTraits::name];
   SequenceTracker seq;
   Stamper stamper;
-  const uint32_t alert_limit = 1u << cfg.alerts;
   const int64_t end_ns = cfg.journey_s > 0 ? seconds_to_ns(cfg.journey_s) : std::numeric_limits<int64_t>::max();
   int64_t floor_ns = 0;  // journey time up to which the source has been advanced
   uint64_t failures_logged = 0;
@@ -103,15 +102,13 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
       if (from_bounded(c.vehicle_id) != common.vehicle) return;  // another vehicle's loop
       ++recv.received;
       seq.observe(info.publication_handle, c.stamp.seq, recv);
-      if (c.alerts >= alert_limit || c.speed_level >= cfg.speeds || !(c.speed_setpoint_kmh >= 0.0f) ||
-          !(c.speed_setpoint_kmh <= 300.0f)) {
+      auto parsed = command_from_message(c, cfg.alerts, cfg.speeds);
+      if (!parsed) {
         ++recv.rejected;
-        spdlog::error("{} seq {} rejected: alerts {} (limit {}), speed_level {} (limit {}), set-point {} km/h",
-                      CommandTraits::name, c.stamp.seq, c.alerts, alert_limit - 1, c.speed_level, cfg.speeds - 1,
-                      c.speed_setpoint_kmh);
+        spdlog::error("rejected: {}", parsed.error().message);
         return;
       }
-      const Command cmd{c.alerts, c.speed_level, c.speed_setpoint_kmh, c.mrm};
+      const Command cmd = parsed.value();
       floor_ns = std::max(floor_ns, std::min(clock.now_ns(), end_ns));
       src->on_command(floor_ns, cmd);
       spdlog::debug("command seq {} at {:.3f} s: alerts {}, speed level {}, set-point {} km/h{}", c.stamp.seq,

@@ -190,3 +190,19 @@ TEST(ScriptedDriver, FollowsScriptAndHoldsLast) {
   ScriptedDriver z(parse_driver_script("0:I").value());
   EXPECT_EQ(z.level(), Level::Inattentive);
 }
+
+TEST(CtmcDriver, SpeedDependentRatesApply) {
+  DriverRates r = DriverRates::defaults();
+  // At the reduced speed level, S is left 10x faster towards A (alerts off).
+  r.set(0b00, 1, 1, 0, 10 * r.rate(0b00, 0, 1, 0));
+  double total = 0;
+  int n = 0;
+  for (int run = 0; run < 20000; ++run) {
+    CtmcDriver d(r, 77 + static_cast<uint64_t>(run), Level::Semi);
+    d.set_conditions(0.0, 0b00, 1);
+    total += d.next_change_s();
+    ++n;
+  }
+  EXPECT_NEAR(total / n * r.exit_rate(0b00, 1, 1), 1.0, 0.03);
+  EXPECT_GT(r.exit_rate(0b00, 1, 1), 5 * r.exit_rate(0b00, 0, 1));
+}

@@ -147,3 +147,26 @@ TEST(SimSource, LateStartSkipsSamplesButAccountsTheTime) {
   EXPECT_NEAR(src.journey().sim_seconds(), 12.4, 1e-9);
   EXPECT_EQ(src.journey().level_changes(), 1u);
 }
+
+TEST(Command, ValidatesReceivedCommands) {
+  msg::ActuatorCommand c{};
+  c.stamp.seq = 9;
+  c.alerts = 0b11;
+  c.speed_level = 1;
+  c.speed_setpoint_kmh = 30.0f;
+  c.mrm = true;
+  auto ok = command_from_message(c, 2, 2);
+  ASSERT_TRUE(ok.ok());
+  EXPECT_EQ(*ok, (Command{0b11, 1, 30.0, true}));
+  c.alerts = 0b100;
+  ASSERT_FALSE(command_from_message(c, 2, 2).ok());
+  EXPECT_NE(command_from_message(c, 2, 2).error().message.find("seq 9: alerts 4"), std::string::npos);
+  c.alerts = 0;
+  c.speed_level = 2;
+  EXPECT_FALSE(command_from_message(c, 2, 2).ok());
+  c.speed_level = 0;
+  c.speed_setpoint_kmh = std::nanf("");
+  EXPECT_FALSE(command_from_message(c, 2, 2).ok());
+  c.speed_setpoint_kmh = -1.0f;
+  EXPECT_FALSE(command_from_message(c, 2, 2).ok());
+}

@@ -55,4 +55,8 @@ struct Command {
   bool operator==(const Command&) const = default;
 };
 
+/// Checks and converts a received command: alert bits within m, speed level within q,
+/// finite set-point in [0, 300] km/h. The error names the field and value.
+Result<Command> command_from_message(const msg::ActuatorCommand& c, int alerts, int speeds);
+
 }  // namespace safescad::monitor
