@@ -41,7 +41,7 @@ Sample ReplaySource::take_sample() {
 
 void ReplaySource::advance_to(int64_t t_ns) {
   if (t_ns <= t_ns_) return;
-  const double dt = static_cast<double>(t_ns - t_ns_) * 1e-9;
+  const double dt = static_cast<double>(t_ns - t_ns_) / 1e9;
   // Replayed speed is held between rows (the file says nothing in between).
   account_.accrue(dt, truth_, cmd_.alerts, cmd_.speed_level, speed_kmh_ * dt / 3600.0);
   t_ns_ = t_ns;

@@ -58,7 +58,7 @@ std::optional<int64_t> SimSource::next_sample_ns() {
 Sample SimSource::take_sample() {
   Sample s;
   s.t_ns = *next_sample_ns();
-  const double t = static_cast<double>(s.t_ns) * 1e-9;
+  const double t = ns_to_s(s.t_ns);
   advance_to(t);
   signals_.physiology(driver_->level(), s);
   signals_.vehicle(vehicle_, k_ == 0 ? 0.0 : t - last_sample_s_, s);

@@ -70,7 +70,8 @@ class SimSource final : public SensorSource {
   void advance_to(double t_s);
 
  private:
-  static double ns_to_s(int64_t ns) noexcept { return static_cast<double>(ns) * 1e-9; }
+  // Division, not * 1e-9: whole seconds in ns become exact doubles (60e9 ns -> 60.0).
+  static double ns_to_s(int64_t ns) noexcept { return static_cast<double>(ns) / 1e9; }
   SimParams p_;
   std::unique_ptr<DriverProcess> driver_;
   SignalModel signals_;
