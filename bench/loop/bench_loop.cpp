@@ -1,0 +1,239 @@
+// safescad-bench-loop: measures the end-to-end latency from a sensor sample's wall
+// timestamp to the actuator command it caused, across the three DDS hops (monitor ->
+// analyse -> plan -> execute) and the observer's receipt, in real time (time scale 1).
+// The simulated driver toggles A/S so that every toggle causes one plan and one command.
+// Prints median/p99/max per sensor rate beside ddsperf's ping/pong round trip measured
+// in the same run, reliable-topic loss, and CPU / peak RSS per stage.
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <sstream>
+#include <thread>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "safescad/clock.hpp"
+#include "safescad/dds.hpp"
+#include "safescad/launcher/process.hpp"
+#include "safescad/topics.hpp"
+
+using namespace safescad;
+using launcher::ChildProcess;
+
+namespace {
+const char* kLoopback =
+    "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
+    "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
+    "<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers>"
+    "</Discovery></Domain></CycloneDDS>";
+
+double pct(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const size_t i = std::min(v.size() - 1, static_cast<size_t>(p * static_cast<double>(v.size() - 1) + 0.5));
+  return v[i];
+}
+
+struct Floor {
+  double median_us = 0, p99_us = 0;
+  bool ok = false;
+};
+
+// ddsperf ping/pong on the same domain: prints "... 50% Xus 90% Yus 99% Zus ..." each second.
+Floor ddsperf_floor(uint32_t domain, const std::string& dir, double seconds) {
+  Floor f;
+  const std::string ddsperf = "/usr/bin/ddsperf";
+  if (access(ddsperf.c_str(), X_OK) != 0) return f;
+  const std::string d = std::to_string(static_cast<int>(seconds) + 1);
+  ChildProcess pong("pong", {ddsperf, "-i", std::to_string(domain), "-D", d, "pong"}, dir + "/pong.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ChildProcess ping("ping", {ddsperf, "-i", std::to_string(domain), "-D", std::to_string(static_cast<int>(seconds)),
+                             "ping", "100Hz"},
+                    dir + "/ping.log");
+  while (!ping.poll()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  pong.stop(2000);
+  std::ifstream in(dir + "/ping.log");
+  const std::regex re(R"(50% ([0-9.]+)us .* 99% ([0-9.]+)us)");
+  std::vector<double> med, p99;
+  std::string line;
+  while (std::getline(in, line)) {
+    std::smatch m;
+    if (std::regex_search(line, m, re)) {
+      med.push_back(std::stod(m[1]));
+      p99.push_back(std::stod(m[2]));
+    }
+  }
+  if (med.size() > 1) {  // the first second includes discovery
+    med.erase(med.begin());
+    p99.erase(p99.begin());
+  }
+  if (!med.empty()) {
+    f.median_us = pct(med, 0.5);
+    f.p99_us = pct(p99, 0.5);
+    f.ok = true;
+  }
+  return f;
+}
+
+struct RunResult {
+  double rate = 0;
+  std::vector<double> e2e_us;      // sample wall stamp -> observer receipt of the command
+  std::vector<double> publish_us;  // sample wall stamp -> execute's publication of the command
+  uint64_t reliable_lost = 0, sensor_lost = 0, sensor_sent = 0, plans_seen = 0;
+  std::map<std::string, std::pair<long, double>> resources;  // stage -> (peak RSS KiB, CPU s)
+  double duration_s = 0;
+};
+
+RunResult run_once(const std::string& bin, uint32_t domain, double rate, double duration, double toggle_s,
+                   const std::string& dir) {
+  RunResult r;
+  r.rate = rate;
+  r.duration_s = duration;
+  std::string script = "0:A";
+  bool semi = true;
+  for (double t = 1.0; t < duration - 0.5; t += toggle_s, semi = !semi) {
+    char b[48];
+    std::snprintf(b, sizeof b, ",%.3f:%s", t, semi ? "S" : "A");
+    script += b;
+  }
+  const int64_t epoch = wall_now_ns() + 2'000'000'000;
+  auto args = [&](const std::string& stage) {
+    return std::vector<std::string>{bin + "/safescad-" + stage, "--domain", std::to_string(domain), "--time-scale", "1",
+                                    "--epoch-ns", std::to_string(epoch), "--log-level", "warn",
+                                    "--stats", dir + "/" + stage + ".stats.json"};
+  };
+  auto a_mon = args("monitor");
+  a_mon.insert(a_mon.end(), {"--rate", std::to_string(rate), "--journey", std::to_string(duration), "--driver-script",
+                             script});
+  auto a_an = args("analyse");
+  a_an.insert(a_an.end(), {"--analyser", "oracle"});
+
+  std::vector<ChildProcess> kids;
+  kids.emplace_back("execute", args("execute"), dir + "/execute.log");
+  kids.emplace_back("plan", args("plan"), dir + "/plan.log");
+  kids.emplace_back("analyse", a_an, dir + "/analyse.log");
+
+  dds::Participant pp(domain);
+  dds::Topic<msg::Plan> t_plan(pp);
+  dds::Topic<msg::ActuatorCommand> t_cmd(pp);
+  const dds::Qos rel(dds::QosProfile::Reliable, event_qos_settings());
+  dds::Reader<msg::Plan> r_plan(pp, t_plan, rel);
+  dds::Reader<msg::ActuatorCommand> r_cmd(pp, t_cmd, rel);
+  dds::WaitSet ws(pp);
+  ws.attach(r_plan, 1);
+  ws.attach(r_cmd, 2);
+  kids.emplace_back("monitor", a_mon, dir + "/monitor.log");
+
+  std::map<uint64_t, bool> level_change;  // plan seq -> woken by a level change
+  std::vector<std::pair<uint64_t, std::pair<int64_t, int64_t>>> pending;  // plan seq, (origin, receipt/publish)
+  std::vector<msg::ActuatorCommand> cmds;
+  std::vector<int64_t> receipt;
+  ChildProcess& mon = kids.back();
+  auto last_sample = std::chrono::steady_clock::now();
+  while (!mon.poll()) {
+    ws.wait(20'000'000);
+    const int64_t now = wall_now_ns();
+    (void)r_plan.take_each([&](const msg::Plan& p, const dds_sample_info_t&) {
+      level_change[p.stamp.seq] = p.wake == safescad_msg_WAKE_LEVEL_CHANGE;
+      ++r.plans_seen;
+    });
+    (void)r_cmd.take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t&) {
+      cmds.push_back(c);
+      receipt.push_back(now);
+    });
+    if (std::chrono::steady_clock::now() - last_sample > std::chrono::milliseconds(500)) {
+      for (auto& k : kids) k.sample_resources();
+      last_sample = std::chrono::steady_clock::now();
+    }
+  }
+  for (auto& k : kids) {
+    k.sample_resources();
+    r.resources[k.name()] = {k.peak_rss_kib(), k.cpu_s()};
+  }
+  for (auto& k : kids) k.stop(3000);
+  for (size_t i = 0; i < cmds.size(); ++i) {
+    const auto& c = cmds[i];
+    auto it = level_change.find(c.plan_seq);
+    if (c.plan_seq == 0 || it == level_change.end() || !it->second) continue;
+    r.e2e_us.push_back(static_cast<double>(receipt[i] - c.stamp.origin_wall_ns) / 1e3);
+    r.publish_us.push_back(static_cast<double>(c.stamp.wall_ns - c.stamp.origin_wall_ns) / 1e3);
+  }
+  auto read = [&](const std::string& stage) {
+    std::ifstream in(dir + "/" + stage + ".stats.json");
+    return in ? nlohmann::json::parse(in) : nlohmann::json::object();
+  };
+  const auto an = read("analyse"), pl = read("plan"), ex = read("execute"), mo = read("monitor");
+  auto lost = [](const nlohmann::json& j, const char* topic) {
+    return j.contains("topics") && j["topics"].contains(topic) ? j["topics"][topic].value("lost", uint64_t{0}) : 0;
+  };
+  r.sensor_lost = lost(an, "safescad_SensorSample");
+  r.sensor_sent = mo.contains("topics") ? mo["topics"]["safescad_SensorSample"].value("sent", uint64_t{0}) : 0;
+  r.reliable_lost = lost(pl, "safescad_Attentiveness") + lost(ex, "safescad_Attentiveness") + lost(ex, "safescad_Plan") +
+                    lost(mo, "safescad_ActuatorCommand");
+  return r;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"safescad-bench-loop: end-to-end latency, loss, CPU and memory of the four-process loop"};
+  std::vector<double> rates{100, 1000};
+  double duration = 30, toggle = 0.1, floor_s = 5;
+  uint32_t domain = 0;
+  std::string bin, json_out;
+  app.add_option("--rates", rates, "sensor rates to measure, Hz")->delimiter(',');
+  app.add_option("--duration", duration, "real seconds per rate")->check(CLI::Range(3.0, 3600.0));
+  app.add_option("--toggle", toggle, "seconds between forced A/S level changes")->check(CLI::Range(0.01, 10.0));
+  app.add_option("--floor", floor_s, "seconds of ddsperf ping/pong per rate")->check(CLI::Range(2.0, 60.0));
+  app.add_option("--domain", domain, "DDS domain id (default: derived from the pid)")->check(CLI::Range(0, 230));
+  app.add_option("--bin-dir", bin, "directory of the stage executables (default: next to this one)");
+  app.add_option("--json", json_out, "also write the results as JSON");
+  CLI11_PARSE(app, argc, argv);
+  if (bin.empty()) bin = std::filesystem::read_symlink("/proc/self/exe").parent_path().string();
+  if (domain == 0) domain = static_cast<uint32_t>(100 + getpid() % 100);
+  if (!getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", kLoopback, 1);
+  char tmpl[] = "/tmp/safescad-bench-XXXXXX";
+  const std::string dir = mkdtemp(tmpl);
+
+  nlohmann::json out = nlohmann::json::array();
+  std::printf("%-8s %7s %10s %10s %10s %12s %14s %12s %10s\n", "rate_Hz", "n", "median_us", "p99_us", "max_us",
+              "pub_p99_us", "ddsperf_rtt_us", "rel_lost", "sens_lost");
+  for (double rate : rates) {
+    const Floor f = ddsperf_floor(domain, dir, floor_s);
+    const RunResult r = run_once(bin, domain, rate, duration, toggle, dir);
+    char floor_txt[64];
+    std::snprintf(floor_txt, sizeof floor_txt, f.ok ? "%.0f/%.0f" : "n/a", f.median_us, f.p99_us);
+    const double mx = r.e2e_us.empty() ? 0 : *std::max_element(r.e2e_us.begin(), r.e2e_us.end());
+    std::printf("%-8.0f %7zu %10.1f %10.1f %10.1f %12.1f %14s %12llu %5llu/%llu\n", rate, r.e2e_us.size(),
+                pct(r.e2e_us, 0.5), pct(r.e2e_us, 0.99), mx, pct(r.publish_us, 0.99), floor_txt,
+                static_cast<unsigned long long>(r.reliable_lost), static_cast<unsigned long long>(r.sensor_lost),
+                static_cast<unsigned long long>(r.sensor_sent));
+    nlohmann::json res = nlohmann::json::object();
+    for (const auto& [stage, rc] : r.resources) {
+      std::printf("         %-8s peak RSS %6.1f MiB  CPU %5.1f%% of one core\n", stage.c_str(),
+                  static_cast<double>(rc.first) / 1024.0, 100.0 * rc.second / r.duration_s);
+      res[stage] = {{"peak_rss_mib", static_cast<double>(rc.first) / 1024.0}, {"cpu_percent", 100.0 * rc.second / r.duration_s}};
+    }
+    std::fflush(stdout);
+    out.push_back({{"rate_hz", rate},
+                   {"samples", r.e2e_us.size()},
+                   {"e2e_median_us", pct(r.e2e_us, 0.5)},
+                   {"e2e_p99_us", pct(r.e2e_us, 0.99)},
+                   {"e2e_max_us", mx},
+                   {"ddsperf_rtt_median_us", f.median_us},
+                   {"ddsperf_rtt_p99_us", f.p99_us},
+                   {"reliable_lost", r.reliable_lost},
+                   {"sensor_lost", r.sensor_lost},
+                   {"sensor_sent", r.sensor_sent},
+                   {"stages", res}});
+  }
+  if (!json_out.empty()) std::ofstream(json_out) << out.dump(2) << "\n";
+  std::printf("logs in %s\n", dir.c_str());
+  return 0;
+}

@@ -1,0 +1,114 @@
+#include "loop_harness.hpp"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+#include "safescad/controller_table.hpp"
+#include "safescad/table_message.hpp"
+
+namespace safescad::testing {
+
+uint32_t private_domain(int salt) {
+  return static_cast<uint32_t>(1 + (static_cast<int>(getpid()) * 7 + salt) % 200);
+}
+
+void use_loopback_dds() {
+  setenv("CYCLONEDDS_URI",
+         "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
+         "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
+         "<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers>"
+         "</Discovery></Domain></CycloneDDS>",
+         1);
+}
+
+Loop::Loop(int salt, double time_scale, double startup_s)
+    : domain_(private_domain(salt)),
+      scale_(time_scale),
+      epoch_(wall_now_ns() + seconds_to_ns(startup_s)),
+      clock_(epoch_, time_scale) {
+  use_loopback_dds();
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  dir_ = ::testing::TempDir() + "safescad-" + std::to_string(getpid()) + "-" + (info ? info->name() : "loop");
+  std::filesystem::remove_all(dir_);
+  std::filesystem::create_directories(dir_);
+}
+
+Loop::~Loop() {
+  stop_ = true;
+  if (pump_.joinable()) pump_.join();
+  for (auto& [n, k] : kids_) k->stop(3000);
+}
+
+void Loop::start(const std::string& stage, const std::vector<std::string>& extra) {
+  char scale[32];
+  std::snprintf(scale, sizeof scale, "%.17g", scale_);
+  std::vector<std::string> argv = {std::string(SAFESCAD_BIN_DIR) + "/safescad-" + stage,
+                                   "--domain", std::to_string(domain_),
+                                   "--time-scale", scale,
+                                   "--epoch-ns", std::to_string(epoch_),
+                                   "--stats", stats_path(stage)};
+  argv.insert(argv.end(), extra.begin(), extra.end());
+  kids_[stage] = std::make_unique<launcher::ChildProcess>(stage, argv, dir_ + "/" + stage + ".log");
+}
+
+std::string Loop::log_of(const std::string& stage) const {
+  std::ifstream in(dir_ + "/" + stage + ".log");
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+void Loop::observe() {
+  pp_ = std::make_unique<dds::Participant>(domain_);
+  t_plan_ = std::make_unique<dds::Topic<msg::Plan>>(*pp_);
+  t_cmd_ = std::make_unique<dds::Topic<msg::ActuatorCommand>>(*pp_);
+  t_tab_ = std::make_unique<dds::Topic<msg::ControllerTable>>(*pp_);
+  const dds::Qos rel(dds::QosProfile::Reliable, event_qos_settings());
+  r_plan_ = std::make_unique<dds::Reader<msg::Plan>>(*pp_, *t_plan_, rel);
+  r_cmd_ = std::make_unique<dds::Reader<msg::ActuatorCommand>>(*pp_, *t_cmd_, rel);
+  w_tab_ = std::make_unique<dds::Writer<msg::ControllerTable>>(
+      *pp_, *t_tab_, dds::Qos(dds::QosProfile::ControllerTable, event_qos_settings()));
+  pump_ = std::thread([this] { pump(); });
+}
+
+void Loop::pump() {
+  dds::WaitSet ws(*pp_);
+  ws.attach(*r_plan_, 1);
+  ws.attach(*r_cmd_, 2);
+  while (!stop_) {
+    ws.wait(50'000'000);
+    const double t = clock_.now_s();
+    std::lock_guard<std::mutex> lk(mu_);
+    (void)r_plan_->take_each([&](const msg::Plan& p, const dds_sample_info_t&) { plans_.push_back({t, p, {}}); });
+    (void)r_cmd_->take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t&) { cmds_.push_back({t, {}, c}); });
+  }
+}
+
+std::vector<Received> Loop::plans() {
+  std::lock_guard<std::mutex> lk(mu_);
+  return plans_;
+}
+std::vector<Received> Loop::commands() {
+  std::lock_guard<std::mutex> lk(mu_);
+  return cmds_;
+}
+
+void Loop::publish_table(const ControllerTable& t) {
+  TableMessage tm;
+  to_message(t, "vehicle-1", table_stamper_.next(clock_.now_ns()), tm);
+  w_tab_->write(tm.m).value_or_throw();
+}
+
+void Loop::wait_until_journey(double t_s) const {
+  const int64_t d = clock_.to_real_ns(seconds_to_ns(t_s) - clock_.now_ns());
+  if (d > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(d));
+}
+
+}  // namespace safescad::testing
