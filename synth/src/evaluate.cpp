@@ -196,8 +196,53 @@ Evaluation evaluate_uniformisation(const ReachableChain& ch, double T, double ep
 }
 
 // ---------------------------------------------------------------------------------------
+namespace {
+// Bound on delta(e^{QT}), the Dobrushin ergodicity coefficient, from an entrywise lower
+// bound L <= e^{Q tau}: delta(e^{Q tau}) <= 1 - sum_k min_i L_ik, and delta is
+// submultiplicative, so delta(e^{QT}) <= delta(e^{Q tau})^floor(T / tau). L starts as the
+// truncated uniformisation series at tau = 1 / Lambda (all terms >= 0, so truncation only
+// lowers it) and is squared (products of nonnegative lower bounds are lower bounds); every
+// operation is deflated by a factor covering its rounding, so L stays a lower bound in
+// floating point. Stops as soon as `good(bound)` holds; returns the best bound found.
+template <class Good>
+double dobrushin_bound(const ReachableChain& ch, double T, Eigen::MatrixXd& L, Eigen::MatrixXd& tmp, Good&& good) {
+  const int n = ch.states();
+  double lambda = 0;
+  for (double e : ch.exit) lambda = std::max(lambda, e);
+  const double u = std::numeric_limits<double>::epsilon();
+  const double deflate = 1.0 - 4.0 * (n + 2) * u;
+  Eigen::MatrixXd P = Eigen::MatrixXd::Zero(n, n);
+  for (int i = 0; i < n; ++i) {
+    P(i, i) = std::max(0.0, 1.0 - ch.exit[static_cast<size_t>(i)] / lambda);
+    for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t)
+      P(i, ch.col[static_cast<size_t>(t)]) += ch.rate[static_cast<size_t>(t)] / lambda * deflate;
+  }
+  // e^{Q/Lambda} = e^{-1} sum_k P^k / k!
+  tmp = Eigen::MatrixXd::Identity(n, n);
+  L = tmp;
+  for (int k = 1; k <= 24; ++k) {
+    tmp = (tmp * P) * (deflate / k);
+    L += tmp;
+  }
+  L *= std::exp(-1.0) * deflate * deflate;
+  double tau = 1.0 / lambda, best = 1.0;
+  for (int j = 0; j < 64 && tau <= T; ++j) {
+    double beta = 0;
+    for (int k = 0; k < n; ++k) beta += L.col(k).minCoeff();
+    const double delta = std::min(1.0, std::max(0.0, 1.0 - beta * deflate));
+    const double b = std::pow(delta, std::floor(T / tau));
+    best = std::min(best, b);
+    if (good(best)) break;
+    tmp.noalias() = L * L;
+    L = tmp * deflate;
+    tau *= 2;
+  }
+  return best;
+}
+}  // namespace
+
 struct Evaluator::Work {
-  Eigen::MatrixXd M, rhs, Y, A;
+  Eigen::MatrixXd M, rhs, Y, A, L, tmp;
   Eigen::VectorXd pi, e0;
   Eigen::PartialPivLU<Eigen::MatrixXd> lu;
   Eigen::LLT<Eigen::MatrixXd> llt;
@@ -305,6 +350,7 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
   }
   bool certified = true;
   double s_cert = 0;
+  e.gap_needed = s_need;
   if (s_need > 0) {
     // Certificate: A = -S_hat - s I + (s + c) u u^T positive definite, u = sqrt(pi), where
     // S_hat = Pi^{1/2} ((Q + Q*) / 2) Pi^{-1/2} is the symmetrised additive reversibilisation
@@ -338,9 +384,28 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
     for (int o = 0; o < 3; ++o) e.bound[o] = K[o] * std::exp(-s_cert * T);
     return e;
   }
+  // Second tier: |remainder| <= delta(e^{QT}) osc(h), osc = max h - min h.
+  std::array<double, 3> osc{};
+  for (int o = 0; o < 3; ++o) {
+    const auto [mn, mx] = std::minmax_element(w.hf[o].begin(), w.hf[o].end());
+    osc[o] = *mx - *mn;
+  }
+  auto good = [&](double delta) {
+    for (int o = 0; o < 3; ++o)
+      if (delta * osc[o] > target[o] && K[o] > target[o]) return false;
+    return true;
+  };
+  const double delta = dobrushin_bound(ch, T, w.L, w.tmp, good);
+  if (good(delta)) {
+    e.remainder = "dobrushin";
+    e.gap_certified = 0;
+    for (int o = 0; o < 3; ++o) e.bound[o] = std::min(K[o], delta * osc[o]);
+    return e;
+  }
   if (!st.fallback)
     throw UnsupportedChain("deviation method: cannot certify a decay rate of " + std::to_string(s_need) +
                            "/s for the remainder; use uniformisation or allow the fallback");
+  e.remainder = "uniformisation";
   // Compute the remainder itself, rigorously truncated.
   e.fallback_used = true;
   for (int o = 0; o < 3; ++o) {

@@ -4,8 +4,9 @@
 //      integral_0^T e^{Qt} r dt = T g 1 + h - e^{QT} h,   g = pi r,  h = D r (deviation matrix),
 //    solved on the idle states only (every active state has one exit, so it is eliminated
 //    exactly). The remainder (e^{QT} h)(s0) is bounded through a certified lower bound on
-//    the spectral gap of the additive reversibilisation (Cholesky certificate), or computed
-//    by uniformisation when that certificate is not strong enough.
+//    the spectral gap of the additive reversibilisation (Cholesky certificate); when that is
+//    too weak, through the Dobrushin ergodicity coefficient of an entrywise lower bound of
+//    e^{Qt} (truncated series + squaring); failing both, computed by uniformisation.
 //  - uniformisation with Fox-Glynn-style truncation and rigorous tail bounds.
 //  - Monte Carlo simulation (tests only: confidence intervals).
 // Every result carries the bound it achieved; settings are passed per call.
@@ -43,8 +44,12 @@ struct Evaluation {
   std::array<double, 3> bound{};  ///< certified bound on |value - exact| from truncation
   Method method = Method::deviation;
   bool fallback_used = false;     ///< deviation: remainder computed by uniformisation
+  /// deviation: how the remainder was bounded: "gap" (Cholesky certificate), "dobrushin"
+  /// (ergodicity coefficient of a certified lower bound of e^{Qt}) or "uniformisation".
+  const char* remainder = "gap";
   int states = 0;                 ///< reachable states
   double gap_certified = 0;       ///< deviation: certified decay rate of the remainder (1/s)
+  double gap_needed = 0;          ///< deviation: decay rate the epsilon target asked for (1/s)
   /// deviation: |T (g from the Poisson solve - g from pi r)|, an a-posteriori indicator of
   /// floating-point error (not part of the certified bound).
   std::array<double, 3> rounding_indicator{};

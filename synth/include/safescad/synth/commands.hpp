@@ -1,0 +1,40 @@
+// The sub-commands of safescad-synth as library functions, so main.cpp only parses the
+// command line and the commands themselves are testable.
+#pragma once
+#include <cstdint>
+#include <ostream>
+#include <string>
+
+#include "safescad/synth/search.hpp"
+
+namespace safescad::synth {
+
+struct EvaluateOptions {
+  std::string spec_path;      ///< empty: the default instance
+  std::string controller;     ///< "o1,...,oL"
+  Method method = Method::deviation;
+  double epsilon = 1e-10;
+};
+/// The three values, bounds and method as one JSON object (text).
+std::string evaluate_command(const EvaluateOptions& o);
+
+struct SearchOptions {
+  std::string spec_path;
+  std::string out_dir;
+  SearchSettings search;
+  Choice choice;
+  bool progress = true;  ///< progress line on stderr when it is a terminal
+};
+/// Runs the search and writes the outputs; prints a summary on `log`. Returns the process
+/// exit code (0; 3 when no front member meets the --max/--min bounds: outputs still written).
+int search_command(const SearchOptions& o, std::ostream& log);
+
+struct ExportOptions {
+  std::string spec_path;
+  std::string controller;  ///< empty: option constants left undefined
+  std::string out_dir = ".";
+};
+/// Writes <out>/design-space.prism and <out>/objectives.props; prints their paths on `log`.
+void export_prism_command(const ExportOptions& o, std::ostream& log);
+
+}  // namespace safescad::synth

@@ -1,0 +1,115 @@
+#include "safescad/synth/commands.hpp"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+#include "safescad/synth/export.hpp"
+
+namespace safescad::synth {
+
+namespace {
+Spec spec_of(const std::string& path) { return load_spec_file(path.empty() ? default_spec_path() : path); }
+}  // namespace
+
+std::string evaluate_command(const EvaluateOptions& o) {
+  const DesignSpace ds(spec_of(o.spec_path));
+  const Options opts = parse_options(o.controller, ds);
+  Evaluator ev(ds);
+  EvalSettings st;
+  st.method = o.method;
+  st.epsilon = o.epsilon;
+  const auto t0 = std::chrono::steady_clock::now();
+  const Evaluation e = ev.evaluate(opts, st);
+  const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  nlohmann::ordered_json j;
+  j["spec_id"] = ds.spec().id;
+  j["controller"] = format_options(opts);
+  j["nuisance"] = e.value[0];
+  j["progress"] = e.value[1];
+  j["risk"] = e.value[2];
+  j["bound"] = {{"nuisance", e.bound[0]}, {"progress", e.bound[1]}, {"risk", e.bound[2]}};
+  j["max_relative_bound"] = e.max_relative_bound();
+  j["method"] = method_name(e.method);
+  j["fallback_used"] = e.fallback_used;
+  j["reachable_states"] = e.states;
+  if (e.method == Method::deviation) j["gap_certified"] = e.gap_certified;
+  if (e.uniformisation_steps) j["uniformisation_steps"] = e.uniformisation_steps;
+  j["microseconds"] = us;
+  return j.dump(2) + "\n";
+}
+
+int search_command(const SearchOptions& o, std::ostream& log) {
+  if (o.out_dir.empty()) throw std::invalid_argument("--out: an output directory is required");
+  const DesignSpace ds(spec_of(o.spec_path));
+  SearchSettings st = o.search;
+  const bool tty = o.progress && ::isatty(2);
+  auto last = std::chrono::steady_clock::now() - std::chrono::seconds(1);
+  if (tty) {
+    st.on_generation = [&](const SearchProgress& p) {
+      const auto now = std::chrono::steady_clock::now();
+      if (p.generation != p.generations && now - last < std::chrono::milliseconds(100)) return;
+      last = now;
+      std::fprintf(stderr, "\rgeneration %d/%d  evaluations %ld (paid %ld)  front %d  hypervolume %.6f  %.1f s   ",
+                   p.generation, p.generations, p.evaluations, p.unique_evaluations, p.front_size, p.hypervolume, p.seconds);
+      if (p.generation == p.generations) std::fprintf(stderr, "\n");
+    };
+  }
+  const SearchResult res = nsga2(ds, st);
+  const int chosen = choose_default(res.front, o.choice);
+  nlohmann::ordered_json meta;
+  meta["spec"] = o.spec_path.empty() ? default_spec_path() : o.spec_path;
+  meta["population"] = st.population;
+  meta["generations"] = st.generations;
+  meta["seed"] = st.seed;
+  meta["threads"] = st.threads;
+  meta["epsilon"] = st.eval.epsilon;
+  meta["choice_rule"] =
+      "knee: among members meeting the bounds, the one nearest the ideal point after scaling each objective to [0,1] "
+      "over those members";
+  auto bound = [](double v) { return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v); };
+  meta["max_nuisance"] = bound(o.choice.max_nuisance);
+  meta["min_progress"] = bound(o.choice.min_progress);
+  meta["max_risk"] = bound(o.choice.max_risk);
+  const FrontFiles files = write_front(o.out_dir, ds, res, chosen, meta.dump());
+  log << "search: " << res.stats.evaluations << " evaluations (" << res.stats.unique_evaluations << " paid) in "
+      << res.stats.seconds << " s; front of " << res.front.size() << " controllers, hypervolume " << res.stats.hypervolume
+      << "; max relative bound " << res.max_relative_bound << "\n";
+  log << "wrote " << files.csv << ", " << files.json << ", " << files.tables.size() << " tables, " << files.pictures.size()
+      << " pictures\n";
+  if (chosen < 0) {
+    log << "no front member meets the bounds (--max-nuisance/--min-progress/--max-risk); no default.json written\n";
+    return 3;
+  }
+  const auto& c = res.front[static_cast<size_t>(chosen)];
+  log << "default: " << files.default_table << " options " << format_options(c.options) << " nuisance " << c.value[0]
+      << " progress " << c.value[1] << " risk " << c.value[2] << "\n";
+  return 0;
+}
+
+void export_prism_command(const ExportOptions& o, std::ostream& log) {
+  const DesignSpace ds(spec_of(o.spec_path));
+  Options opts;
+  if (!o.controller.empty()) opts = parse_options(o.controller, ds);
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(o.out_dir, ec);
+  if (ec) throw std::runtime_error(o.out_dir + ": cannot create directory: " + ec.message());
+  const std::string model = (fs::path(o.out_dir) / "design-space.prism").string();
+  const std::string props = (fs::path(o.out_dir) / "objectives.props").string();
+  for (const auto& [path, text] : {std::pair{model, prism_model(ds, o.controller.empty() ? nullptr : &opts)},
+                                   std::pair{props, prism_properties(ds)}}) {
+    std::ofstream out(path, std::ios::binary | std::ios::trunc);
+    if (!out || !(out << text) || !out.flush()) throw std::runtime_error(path + ": cannot write");
+  }
+  log << "wrote " << model << " and " << props << "\n";
+}
+
+}  // namespace safescad::synth

@@ -1,0 +1,254 @@
+#include "safescad/synth/export.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <sstream>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+namespace safescad::synth {
+
+namespace {
+void write_file(const std::string& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  if (!out) throw std::runtime_error(path + ": cannot open for writing");
+  out << text;
+  if (!out.flush()) throw std::runtime_error(path + ": write failed");
+}
+std::string fmt(double v, int digits = 17) {
+  std::ostringstream o;
+  o << std::setprecision(digits) << v;
+  return o.str();
+}
+const char* kUnits[3] = {"nuisance (alert-seconds weighted)", "progress (km)", "risk"};
+}  // namespace
+
+ControllerTable make_table(const DesignSpace& ds, const Options& o, const std::array<double, 3>& value, const std::string& id) {
+  ControllerTable t;
+  t.id = id;
+  t.version = 1;
+  t.dims = ds.dims();
+  t.options = o;
+  t.objectives = Objectives{value[0], value[1], value[2]};
+  t.spec_id = ds.spec().id;
+  seal(t);
+  if (auto r = validate(t); !r) throw std::runtime_error("controller table " + id + ": " + r.error().message);
+  return t;
+}
+
+std::string front_svg(const Spec& spec, const std::vector<Individual>& front, int chosen, int x, int y) {
+  const double W = 640, H = 480, ml = 80, mr = 20, mt = 40, mb = 60;
+  double lo[3], hi[3];
+  for (int o = 0; o < 3; ++o) {
+    lo[o] = std::numeric_limits<double>::infinity();
+    hi[o] = -lo[o];
+    for (const auto& ind : front) {
+      lo[o] = std::min(lo[o], ind.value[o]);
+      hi[o] = std::max(hi[o], ind.value[o]);
+    }
+    if (!(hi[o] > lo[o])) {
+      hi[o] = (front.empty() ? 1 : hi[o]) + 0.5;
+      lo[o] = (front.empty() ? 0 : lo[o]) - 0.5;
+    }
+    const double pad = 0.05 * (hi[o] - lo[o]);
+    lo[o] -= pad;
+    hi[o] += pad;
+  }
+  auto px = [&](double v) { return ml + (v - lo[x]) / (hi[x] - lo[x]) * (W - ml - mr); };
+  auto py = [&](double v) { return H - mb - (v - lo[y]) / (hi[y] - lo[y]) * (H - mt - mb); };
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(2);
+  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H << "\" viewBox=\"0 0 " << W << " " << H
+    << "\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
+  s << "<text x=\"" << W / 2 << "\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">Pareto front of " << spec.id << ": "
+    << kObjectiveNames[static_cast<size_t>(x)] << " vs " << kObjectiveNames[static_cast<size_t>(y)] << " (" << front.size()
+    << " controllers)</text>\n";
+  s << "<rect x=\"" << ml << "\" y=\"" << mt << "\" width=\"" << W - ml - mr << "\" height=\"" << H - mt - mb
+    << "\" fill=\"none\" stroke=\"black\"/>\n";
+  for (int t = 0; t <= 5; ++t) {
+    const double vx = lo[x] + (hi[x] - lo[x]) * t / 5, vy = lo[y] + (hi[y] - lo[y]) * t / 5;
+    s << "<line x1=\"" << px(vx) << "\" y1=\"" << H - mb << "\" x2=\"" << px(vx) << "\" y2=\"" << H - mb + 5
+      << "\" stroke=\"black\"/><text x=\"" << px(vx) << "\" y=\"" << H - mb + 18 << "\" text-anchor=\"middle\">" << fmt(vx, 4)
+      << "</text>\n";
+    s << "<line x1=\"" << ml - 5 << "\" y1=\"" << py(vy) << "\" x2=\"" << ml << "\" y2=\"" << py(vy)
+      << "\" stroke=\"black\"/><text x=\"" << ml - 8 << "\" y=\"" << py(vy) + 4 << "\" text-anchor=\"end\">" << fmt(vy, 4)
+      << "</text>\n";
+  }
+  s << "<text x=\"" << (ml + W - mr) / 2 << "\" y=\"" << H - 15 << "\" text-anchor=\"middle\">" << kUnits[x] << "</text>\n";
+  s << "<text transform=\"translate(18," << (mt + H - mb) / 2 << ") rotate(-90)\" text-anchor=\"middle\">" << kUnits[y]
+    << "</text>\n";
+  for (size_t i = 0; i < front.size(); ++i) {
+    if (static_cast<int>(i) == chosen) continue;
+    s << "<circle cx=\"" << px(front[i].value[x]) << "\" cy=\"" << py(front[i].value[y])
+      << "\" r=\"3\" fill=\"#1f77b4\" fill-opacity=\"0.7\"/>\n";
+  }
+  if (chosen >= 0) {
+    const auto& c = front[static_cast<size_t>(chosen)];
+    s << "<circle cx=\"" << px(c.value[x]) << "\" cy=\"" << py(c.value[y]) << "\" r=\"6\" fill=\"#d62728\"/>\n";
+    s << "<text x=\"" << W - mr - 5 << "\" y=\"" << mt + 15 << "\" text-anchor=\"end\" fill=\"#d62728\">&#9679; chosen default</text>\n";
+  }
+  s << "</svg>\n";
+  return s.str();
+}
+
+FrontFiles write_front(const std::string& dir, const DesignSpace& ds, const SearchResult& res, int chosen,
+                       const std::string& meta_json) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(fs::path(dir) / "tables", ec);
+  if (ec) throw std::runtime_error(dir + ": cannot create output directory: " + ec.message());
+  FrontFiles out;
+  const auto& front = res.front;
+  const int L = ds.option_count();
+  // CSV: nuisance, progress, risk, then the options o1..oL.
+  {
+    std::ostringstream c;
+    c << "nuisance,progress,risk";
+    for (int i = 1; i <= L; ++i) c << ",o" << i;
+    c << "\n";
+    for (const auto& ind : front) {
+      c << fmt(ind.value[0]) << "," << fmt(ind.value[1]) << "," << fmt(ind.value[2]);
+      for (auto v : ind.options) c << "," << v;
+      c << "\n";
+    }
+    out.csv = (fs::path(dir) / "front.csv").string();
+    write_file(out.csv, c.str());
+  }
+  nlohmann::ordered_json j;
+  j["format"] = "safescad-synth-front";
+  j["format_version"] = 1;
+  j["spec_id"] = ds.spec().id;
+  j["meta"] = nlohmann::json::parse(meta_json.empty() ? "{}" : meta_json);
+  const Normalisation norm = Normalisation::from_spec(ds.spec());
+  j["hypervolume"] = {{"value", res.stats.hypervolume},
+                      {"normalisation", "f' = (f - offset) / scale with f = (nuisance, -progress, risk)"},
+                      {"offset", norm.offset},
+                      {"scale", norm.scale},
+                      {"reference_point_normalised", {1, 1, 1}},
+                      {"reference_point", {norm.scale[0], -norm.offset[1] - norm.scale[1], norm.scale[2]}}};
+  j["stats"] = {{"generations", res.stats.generations},
+                {"evaluations", res.stats.evaluations},
+                {"unique_evaluations", res.stats.unique_evaluations},
+                {"seconds", res.stats.seconds},
+                {"max_relative_bound", res.max_relative_bound}};
+  auto& members = j["members"] = nlohmann::json::array();
+  for (size_t i = 0; i < front.size(); ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "front-%04zu", i);
+    const std::string id = (ds.spec().id.size() <= 50 ? ds.spec().id : ds.spec().id.substr(0, 50)) + "-" + name;
+    const ControllerTable t = make_table(ds, front[i].options, front[i].value, id);
+    const std::string path = (fs::path(dir) / "tables" / (std::string(name) + ".json")).string();
+    if (auto r = save_table_file(t, path); !r) throw std::runtime_error(r.error().message);
+    out.tables.push_back(path);
+    members.push_back({{"id", id},
+                       {"nuisance", front[i].value[0]},
+                       {"progress", front[i].value[1]},
+                       {"risk", front[i].value[2]},
+                       {"bound", front[i].bound},
+                       {"options", front[i].options},
+                       {"table", fs::path(path).lexically_relative(dir).string()},
+                       {"sha256", t.sha256}});
+  }
+  if (chosen >= 0) {
+    const auto& c = front[static_cast<size_t>(chosen)];
+    const ControllerTable t = make_table(ds, c.options, c.value, ds.spec().id.substr(0, 50) + "-default");
+    out.default_table = (fs::path(dir) / "default.json").string();
+    if (auto r = save_table_file(t, out.default_table); !r) throw std::runtime_error(r.error().message);
+    j["default"] = {{"member", chosen}, {"table", "default.json"}, {"id", t.id}, {"sha256", t.sha256},
+                    {"nuisance", c.value[0]}, {"progress", c.value[1]}, {"risk", c.value[2]}, {"options", c.options}};
+  } else {
+    j["default"] = nullptr;
+  }
+  out.json = (fs::path(dir) / "front.json").string();
+  write_file(out.json, j.dump(2) + "\n");
+  const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
+  for (const auto& p : pairs) {
+    const std::string path = (fs::path(dir) / (std::string("front-") + kObjectiveNames[static_cast<size_t>(p[0])] + "-" +
+                                               kObjectiveNames[static_cast<size_t>(p[1])] + ".svg"))
+                                 .string();
+    write_file(path, front_svg(ds.spec(), front, chosen, p[0], p[1]));
+    out.pictures.push_back(path);
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------
+namespace {
+std::string prism_number(const Number& x) {
+  if (!x.text.empty()) return x.text;
+  std::ostringstream o;
+  o << std::setprecision(17) << x.value;
+  return o.str();
+}
+}  // namespace
+
+std::string prism_model(const DesignSpace& ds, const Options* controller) {
+  const Spec& s = ds.spec();
+  const int n = s.dims.levels, C = ds.combinations(), q = s.dims.speeds;
+  std::ostringstream m;
+  m << "// Safe-SCAD controller design space for spec '" << s.id << "' (generated by safescad-synth export-prism).\n"
+    << "// States (l, k, c): l attentiveness level (0 = " << s.level_names[0] << "), k = index(a, v) = (a1..am) * q + v,\n"
+    << "// c = controller active. Options o_1..o_" << ds.option_count()
+    << " in parameter order (levels 1..n-1, combinations 0..C-1).\n"
+    << "ctmc\n\n";
+  m << "const double T = " << prism_number(s.journey_length) << "; // journey length (s)\n";
+  m << "const double mu = " << prism_number(s.planning_rate) << "; // planning rate\n";
+  m << "const double theta = " << prism_number(s.timer_rate) << "; // timer rate\n\n";
+  for (int l = 1; l < n; ++l)
+    for (int k = 0; k < C; ++k) {
+      const int idx = (l - 1) * C + k;
+      m << "const int o_" << idx + 1;
+      if (controller) m << " = " << (*controller)[static_cast<size_t>(idx)];
+      m << "; // level " << s.level_names[static_cast<size_t>(l)] << ", combination " << k << " (" << s.combination_name(k)
+        << ")\n";
+    }
+  m << "\nmodule safescad\n";
+  m << "  l : [0.." << n - 1 << "] init 0;\n  k : [0.." << C - 1 << "] init 0;\n  c : bool init false;\n\n";
+  m << "  // driver changes (the controller wakes up)\n";
+  for (int f = 0; f < n; ++f)
+    for (int t = 0; t < n; ++t) {
+      if (f == t) continue;
+      for (int k = 0; k < C; ++k) {
+        const int a = k / q, v = k % q;
+        const Number& r = s.driver[static_cast<size_t>(((f * n + t) * s.alert_sets() + a) * q + v)];
+        if (r.value <= 0) continue;
+        m << "  [] l=" << f << " & k=" << k << " & !c -> " << prism_number(r) << " : (l'=" << t << ") & (c'=true);\n";
+      }
+    }
+  m << "  // timer while not attentive\n  [] l>0 & !c -> theta : (c'=true);\n";
+  m << "  // attentive reset\n  [] l=0 & c -> mu : (k'=0) & (c'=false);\n";
+  m << "  // controller options\n";
+  for (int l = 1; l < n; ++l)
+    for (int k = 0; k < C; ++k)
+      m << "  [] l=" << l << " & k=" << k << " & c -> mu : (k'=o_" << (l - 1) * C + k + 1 << ") & (c'=false);\n";
+  m << "endmodule\n\n";
+  m << "rewards \"nuisance\"\n";
+  for (int k = 0; k < C; ++k)
+    if (s.nuisance[static_cast<size_t>(k / q)].value != 0)
+      m << "  k=" << k << " : " << prism_number(s.nuisance[static_cast<size_t>(k / q)]) << ";\n";
+  m << "endrewards\n\nrewards \"progress\"\n";
+  for (int k = 0; k < C; ++k)
+    if (s.progress[static_cast<size_t>(k % q)].value != 0)
+      m << "  k=" << k << " : " << prism_number(s.progress[static_cast<size_t>(k % q)]) << ";\n";
+  m << "endrewards\n\nrewards \"risk\"\n";
+  for (int l = 0; l < n; ++l)
+    for (int k = 0; k < C; ++k) {
+      const Number& r = s.risk[static_cast<size_t>(l * q + k % q)];
+      if (r.value != 0) m << "  l=" << l << " & k=" << k << " : " << prism_number(r) << ";\n";
+    }
+  m << "endrewards\n";
+  return m.str();
+}
+
+std::string prism_properties(const DesignSpace& ds) {
+  std::ostringstream p;
+  p << "// Objectives of spec '" << ds.spec().id << "': expected reward accrued in [0, T] from the initial state.\n";
+  p << "// Check at tight accuracy (termination epsilon / precision 1e-12 or below; defaults give ~1e-5 here).\n";
+  for (const char* r : kObjectiveNames) p << "R{\"" << r << "\"}=? [ C<=T ]\n";
+  return p.str();
+}
+
+}  // namespace safescad::synth

@@ -1,0 +1,67 @@
+// safescad-synth: the offline controller synthesiser. Sub-commands: evaluate, search,
+// export-prism (docs/synthesis.md).
+#include <cmath>
+#include <iostream>
+#include <limits>
+
+#include <CLI/CLI.hpp>
+
+#include "safescad/synth/commands.hpp"
+
+int main(int argc, char** argv) {
+  using namespace safescad::synth;
+  CLI::App app{"safescad-synth: controller synthesis (exact CTMC evaluation, NSGA-II Pareto search)"};
+  app.require_subcommand(1);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+
+  EvaluateOptions ev;
+  std::string method = "deviation";
+  auto* e = app.add_subcommand("evaluate", "evaluate one controller; prints JSON");
+  e->add_option("--spec", ev.spec_path, "spec file (default: the default instance)");
+  e->add_option("--controller", ev.controller, "options o1,...,oL in parameter order")->required();
+  e->add_option("--method", method, "deviation (default) or uniformisation")->check(CLI::IsMember({"deviation", "uniformisation"}));
+  e->add_option("--epsilon", ev.epsilon, "target relative truncation bound")->check(CLI::Range(1e-15, 1e-3));
+
+  SearchOptions so;
+  so.choice = Choice{nan, nan, nan};
+  bool quiet = false;
+  auto* s = app.add_subcommand("search", "NSGA-II Pareto search; writes the front, tables, pictures");
+  s->add_option("--spec", so.spec_path, "spec file (default: the default instance)");
+  s->add_option("--out", so.out_dir, "output directory")->required();
+  s->add_option("--population", so.search.population, "population size")->check(CLI::Range(4, 1000000));
+  s->add_option("--generations", so.search.generations, "generations")->check(CLI::Range(0, 1000000));
+  s->add_option("--seed", so.search.seed, "random seed");
+  s->add_option("--threads", so.search.threads, "evaluation threads")->check(CLI::Range(1, 256));
+  s->add_option("--epsilon", so.search.eval.epsilon, "target relative truncation bound")->check(CLI::Range(1e-15, 1e-3));
+  s->add_option("--max-nuisance", so.choice.max_nuisance, "bound for choosing the default");
+  s->add_option("--min-progress", so.choice.min_progress, "bound for choosing the default (km)");
+  s->add_option("--max-risk", so.choice.max_risk, "bound for choosing the default");
+  s->add_flag("--quiet", quiet, "no progress line");
+
+  ExportOptions xo;
+  auto* x = app.add_subcommand("export-prism", "write the design space in the PRISM language + CSL properties");
+  x->add_option("--spec", xo.spec_path, "spec file (default: the default instance)");
+  x->add_option("--controller", xo.controller, "define the option constants (default: left undefined)");
+  x->add_option("--out", xo.out_dir, "output directory (default: .)");
+
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (e->parsed()) {
+      ev.method = method == "uniformisation" ? Method::uniformisation : Method::deviation;
+      std::cout << evaluate_command(ev);
+      return 0;
+    }
+    if (s->parsed()) {
+      so.progress = !quiet;
+      return search_command(so, std::cout);
+    }
+    if (x->parsed()) {
+      export_prism_command(xo, std::cout);
+      return 0;
+    }
+  } catch (const std::exception& ex) {
+    std::cerr << "safescad-synth: " << ex.what() << "\n";
+    return 2;
+  }
+  return 1;
+}

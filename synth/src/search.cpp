@@ -1,0 +1,503 @@
+#include "safescad/synth/search.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <numeric>
+#include <thread>
+#include <unordered_map>
+
+#include "safescad/synth/rng.hpp"
+
+namespace safescad::synth {
+
+bool dominates(const Point& a, const Point& b) noexcept {
+  bool strict = false;
+  for (int i = 0; i < 3; ++i) {
+    if (a[i] > b[i]) return false;
+    if (a[i] < b[i]) strict = true;
+  }
+  return strict;
+}
+
+namespace {
+// Two-dimensional staircase of mutually non-dominated (y, z): y ascending, z descending.
+class Staircase {
+ public:
+  /// Some member q has q.y <= y and q.z <= z.
+  bool covers(double y, double z) const {
+    auto it = s_.upper_bound(y);
+    if (it == s_.begin()) return false;
+    --it;
+    return it->second <= z;
+  }
+  void insert(double y, double z) {
+    auto it = s_.lower_bound(y);
+    while (it != s_.end() && it->second >= z) it = s_.erase(it);
+    s_.emplace_hint(it, y, z);
+  }
+
+ private:
+  std::map<double, double> s_;
+};
+}  // namespace
+
+std::vector<int> nondominated_ranks(const std::vector<Point>& f) {
+  const size_t n = f.size();
+  std::vector<int> order(n), rank(n, 0);
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return f[a] < f[b] || (f[a] == f[b] && a < b); });
+  // Points in lexicographic order: an earlier point can dominate a later one, never the
+  // reverse. A point belongs to the first front none of whose earlier members covers it in
+  // the last two objectives; "covered by front k" is monotone in k, so binary search.
+  std::vector<Staircase> fronts;
+  for (size_t i = 0; i < n; ++i) {
+    const int p = order[i];
+    if (i > 0 && f[order[i - 1]] == f[p]) {
+      rank[p] = rank[order[i - 1]];
+      continue;
+    }
+    int lo = 0, hi = static_cast<int>(fronts.size());
+    while (lo < hi) {
+      const int mid = (lo + hi) / 2;
+      if (fronts[mid].covers(f[p][1], f[p][2])) lo = mid + 1;
+      else hi = mid;
+    }
+    if (lo == static_cast<int>(fronts.size())) fronts.emplace_back();
+    fronts[lo].insert(f[p][1], f[p][2]);
+    rank[p] = lo;
+  }
+  return rank;
+}
+
+std::vector<int> nondominated_ranks_naive(const std::vector<Point>& f) {
+  const size_t n = f.size();
+  std::vector<int> count(n, 0), rank(n, 0);
+  std::vector<std::vector<int>> dominated(n);
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = 0; j < n; ++j)
+      if (dominates(f[i], f[j])) {
+        dominated[i].push_back(static_cast<int>(j));
+        ++count[j];
+      }
+  std::vector<int> cur;
+  for (size_t i = 0; i < n; ++i)
+    if (count[i] == 0) cur.push_back(static_cast<int>(i));
+  int r = 0;
+  while (!cur.empty()) {
+    std::vector<int> next;
+    for (int i : cur) {
+      rank[static_cast<size_t>(i)] = r;
+      for (int j : dominated[static_cast<size_t>(i)])
+        if (--count[static_cast<size_t>(j)] == 0) next.push_back(j);
+    }
+    cur.swap(next);
+    ++r;
+  }
+  return rank;
+}
+
+std::vector<double> crowding_distance(const std::vector<Point>& f, const std::vector<int>& members) {
+  const size_t n = members.size();
+  std::vector<double> d(n, 0.0);
+  // Distinct points only; later copies of a point get 0.
+  std::vector<int> idx(n);
+  std::iota(idx.begin(), idx.end(), 0);
+  std::sort(idx.begin(), idx.end(), [&](int a, int b) {
+    return f[members[a]] < f[members[b]] || (f[members[a]] == f[members[b]] && a < b);
+  });
+  std::vector<int> uniq;
+  for (size_t i = 0; i < n; ++i)
+    if (i == 0 || f[members[idx[i]]] != f[members[idx[i - 1]]]) uniq.push_back(idx[i]);
+  if (uniq.size() <= 2) {
+    for (int u : uniq) d[static_cast<size_t>(u)] = std::numeric_limits<double>::infinity();
+    return d;
+  }
+  std::vector<int> s = uniq;
+  for (int o = 0; o < 3; ++o) {
+    std::sort(s.begin(), s.end(), [&](int a, int b) {
+      const double fa = f[members[a]][o], fb = f[members[b]][o];
+      return fa < fb || (fa == fb && a < b);
+    });
+    const double lo = f[members[s.front()]][o], hi = f[members[s.back()]][o];
+    d[static_cast<size_t>(s.front())] = d[static_cast<size_t>(s.back())] = std::numeric_limits<double>::infinity();
+    if (hi <= lo) continue;
+    for (size_t i = 1; i + 1 < s.size(); ++i)
+      d[static_cast<size_t>(s[i])] += (f[members[s[i + 1]]][o] - f[members[s[i - 1]]][o]) / (hi - lo);
+  }
+  return d;
+}
+
+double hypervolume3(std::vector<Point> pts, const Point& ref) {
+  pts.erase(std::remove_if(pts.begin(), pts.end(),
+                           [&](const Point& p) { return !(p[0] < ref[0] && p[1] < ref[1] && p[2] < ref[2]); }),
+            pts.end());
+  std::sort(pts.begin(), pts.end(), [](const Point& a, const Point& b) { return a[2] < b[2]; });
+  // Sweep in the third objective; keep the 2-D staircase of (x, y) and its dominated area.
+  std::map<double, double> st;  // x ascending, y descending
+  double area = 0, volume = 0;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const double x = pts[i][0], y = pts[i][1];
+    auto it = st.upper_bound(x);
+    const bool covered = it != st.begin() && std::prev(it)->second <= y;
+    if (!covered) {
+      double h = it == st.begin() ? ref[1] : std::prev(it)->second;  // current boundary at x
+      double t = x, added = 0;
+      auto jt = st.lower_bound(x);
+      while (jt != st.end() && jt->second >= y) {
+        added += (jt->first - t) * (h - y);
+        t = jt->first;
+        h = jt->second;
+        jt = st.erase(jt);
+      }
+      const double right = jt == st.end() ? ref[0] : jt->first;
+      added += (right - t) * (h - y);
+      st.emplace_hint(jt, x, y);
+      area += added;
+    }
+    const double znext = i + 1 < pts.size() ? pts[i + 1][2] : ref[2];
+    volume += area * (znext - pts[i][2]);
+  }
+  return volume;
+}
+
+Normalisation Normalisation::from_spec(const Spec& s) {
+  const double T = s.journey_length.value;
+  auto mx = [](const std::vector<Number>& v) {
+    double m = 0;
+    for (const auto& x : v) m = std::max(m, x.value);
+    return m;
+  };
+  double pmin = s.progress[0].value;
+  for (const auto& x : s.progress) pmin = std::min(pmin, x.value);
+  const double pmax = mx(s.progress);
+  Normalisation n;
+  n.offset = {0, -pmax * T, 0};
+  n.scale = {std::max(mx(s.nuisance) * T, 1e-300), std::max((pmax - pmin) * T, 1e-300), std::max(mx(s.risk) * T, 1e-300)};
+  return n;
+}
+
+Point Normalisation::operator()(const std::array<double, 3>& v) const noexcept {
+  const Point f{v[0], -v[1], v[2]};
+  Point out;
+  for (int i = 0; i < 3; ++i) out[i] = (f[i] - offset[i]) / scale[i];
+  return out;
+}
+
+namespace {
+// A tiny pool: run(n, fn) calls fn(thread, i) for i in [0, n) on all threads, dynamic chunks.
+class Pool {
+ public:
+  explicit Pool(int threads) : threads_(std::max(1, threads)) {
+    for (int t = 1; t < threads_; ++t) workers_.emplace_back([this, t] { loop(t); });
+  }
+  ~Pool() {
+    {
+      std::lock_guard<std::mutex> g(m_);
+      stop_ = true;
+      ++epoch_;
+    }
+    cv_.notify_all();
+    for (auto& w : workers_) w.join();
+  }
+  int threads() const { return threads_; }
+  void run(int n, const std::function<void(int, int)>& fn) {
+    {
+      std::lock_guard<std::mutex> g(m_);
+      fn_ = &fn;
+      n_ = n;
+      next_.store(0);
+      busy_ = threads_ - 1;
+      ++epoch_;
+    }
+    cv_.notify_all();
+    work(0);
+    std::unique_lock<std::mutex> lk(m_);
+    done_.wait(lk, [&] { return busy_ == 0; });
+    fn_ = nullptr;
+  }
+
+ private:
+  void work(int t) {
+    const int chunk = 8;
+    for (;;) {
+      const int b = next_.fetch_add(chunk);
+      if (b >= n_) break;
+      const int e = std::min(n_, b + chunk);
+      for (int i = b; i < e; ++i) (*fn_)(t, i);
+    }
+  }
+  void loop(int t) {
+    uint64_t seen = 0;
+    for (;;) {
+      {
+        std::unique_lock<std::mutex> lk(m_);
+        cv_.wait(lk, [&] { return epoch_ != seen; });
+        seen = epoch_;
+        if (stop_) return;
+      }
+      work(t);
+      {
+        std::lock_guard<std::mutex> g(m_);
+        if (--busy_ == 0) done_.notify_one();
+      }
+    }
+  }
+  int threads_;
+  std::vector<std::thread> workers_;
+  std::mutex m_;
+  std::condition_variable cv_, done_;
+  const std::function<void(int, int)>* fn_ = nullptr;
+  int n_ = 0, busy_ = 0;
+  uint64_t epoch_ = 0;
+  bool stop_ = false;
+  std::atomic<int> next_{0};
+};
+
+struct Cached {
+  std::array<double, 3> value, bound;
+};
+
+// Evaluates a batch with memoisation on the equivalence key. Deterministic: the values of
+// a controller do not depend on which thread computes them.
+class BatchEvaluator {
+ public:
+  BatchEvaluator(const DesignSpace& ds, const EvalSettings& st, Pool& pool) : ds_(ds), st_(st), pool_(pool) {
+    for (int t = 0; t < pool.threads(); ++t) ev_.push_back(std::make_unique<Evaluator>(ds));
+  }
+  void evaluate(std::vector<Individual>& batch) {
+    const int n = static_cast<int>(batch.size());
+    keys_.resize(static_cast<size_t>(n));
+    pool_.run(n, [&](int, int i) { keys_[static_cast<size_t>(i)] = ds_.equivalence_key(batch[static_cast<size_t>(i)].options); });
+    std::vector<int> miss;             // first index of each key not yet known
+    std::vector<int> slot(static_cast<size_t>(n), -1);
+    std::unordered_map<std::string, int> pending;
+    for (int i = 0; i < n; ++i) {
+      auto it = cache_.find(keys_[static_cast<size_t>(i)]);
+      if (it != cache_.end()) {
+        batch[static_cast<size_t>(i)].value = it->second.value;
+        batch[static_cast<size_t>(i)].bound = it->second.bound;
+        continue;
+      }
+      auto [pit, fresh] = pending.emplace(keys_[static_cast<size_t>(i)], static_cast<int>(miss.size()));
+      if (fresh) miss.push_back(i);
+      slot[static_cast<size_t>(i)] = pit->second;
+    }
+    results_.resize(miss.size());
+    pool_.run(static_cast<int>(miss.size()), [&](int t, int j) {
+      const Evaluation e = ev_[static_cast<size_t>(t)]->evaluate(batch[static_cast<size_t>(miss[static_cast<size_t>(j)])].options, st_);
+      results_[static_cast<size_t>(j)] = Cached{e.value, e.bound};
+    });
+    for (size_t j = 0; j < miss.size(); ++j) {
+      cache_.emplace(keys_[static_cast<size_t>(miss[j])], results_[j]);
+      for (int o = 0; o < 3; ++o) {
+        const double v = std::abs(results_[j].value[o]);
+        if (results_[j].bound[o] > 0) max_rel_ = std::max(max_rel_, v > 0 ? results_[j].bound[o] / v : 1.0);
+      }
+    }
+    for (int i = 0; i < n; ++i)
+      if (slot[static_cast<size_t>(i)] >= 0) {
+        batch[static_cast<size_t>(i)].value = results_[static_cast<size_t>(slot[static_cast<size_t>(i)])].value;
+        batch[static_cast<size_t>(i)].bound = results_[static_cast<size_t>(slot[static_cast<size_t>(i)])].bound;
+      }
+    requested_ += n;
+    unique_ += static_cast<long>(miss.size());
+  }
+  long requested() const { return requested_; }
+  long unique() const { return unique_; }
+  double max_relative_bound() const { return max_rel_; }
+
+ private:
+  const DesignSpace& ds_;
+  EvalSettings st_;
+  Pool& pool_;
+  std::vector<std::unique_ptr<Evaluator>> ev_;
+  std::unordered_map<std::string, Cached> cache_;
+  std::vector<std::string> keys_;
+  std::vector<Cached> results_;
+  long requested_ = 0, unique_ = 0;
+  double max_rel_ = 0;
+};
+
+// Environmental selection: distinct points first, by (rank, -crowding); copies of an
+// already-kept point only fill what is left. Sets rank/crowd of the survivors.
+void select(std::vector<Individual>& pool, size_t keep, std::vector<int>& rank_out, std::vector<double>& crowd_out) {
+  std::vector<Point> f(pool.size());
+  for (size_t i = 0; i < pool.size(); ++i) f[i] = pool[i].f();
+  const std::vector<int> rank = nondominated_ranks(f);
+  int fronts = 0;
+  for (int r : rank) fronts = std::max(fronts, r + 1);
+  std::vector<std::vector<int>> members(static_cast<size_t>(fronts));
+  for (size_t i = 0; i < pool.size(); ++i) members[static_cast<size_t>(rank[i])].push_back(static_cast<int>(i));
+  std::vector<double> crowd(pool.size(), 0);
+  std::vector<char> copy(pool.size(), 0);
+  for (const auto& m : members) {
+    const auto d = crowding_distance(f, m);
+    for (size_t k = 0; k < m.size(); ++k) crowd[static_cast<size_t>(m[k])] = d[k];
+    // Mark later copies of a point.
+    std::vector<int> s = m;
+    std::sort(s.begin(), s.end(), [&](int a, int b) { return f[a] < f[b] || (f[a] == f[b] && a < b); });
+    for (size_t k = 1; k < s.size(); ++k)
+      if (f[s[k]] == f[s[k - 1]]) copy[static_cast<size_t>(s[k])] = 1;
+  }
+  std::vector<int> order(pool.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    if (copy[a] != copy[b]) return copy[a] < copy[b];
+    if (rank[a] != rank[b]) return rank[a] < rank[b];
+    if (crowd[a] != crowd[b]) return crowd[a] > crowd[b];
+    return a < b;
+  });
+  order.resize(std::min(keep, order.size()));
+  std::vector<Individual> next;
+  next.reserve(order.size());
+  rank_out.clear();
+  crowd_out.clear();
+  for (int i : order) {
+    next.push_back(std::move(pool[static_cast<size_t>(i)]));
+    rank_out.push_back(rank[static_cast<size_t>(i)] + (copy[static_cast<size_t>(i)] ? fronts : 0));
+    crowd_out.push_back(crowd[static_cast<size_t>(i)]);
+  }
+  pool.swap(next);
+}
+
+std::vector<Individual> first_front(const std::vector<Individual>& pop) {
+  std::vector<Point> f(pop.size());
+  for (size_t i = 0; i < pop.size(); ++i) f[i] = pop[i].f();
+  const auto rank = nondominated_ranks(f);
+  std::vector<int> idx;
+  for (size_t i = 0; i < pop.size(); ++i)
+    if (rank[i] == 0) idx.push_back(static_cast<int>(i));
+  std::sort(idx.begin(), idx.end(), [&](int a, int b) { return f[a] < f[b] || (f[a] == f[b] && a < b); });
+  std::vector<Individual> out;
+  for (size_t k = 0; k < idx.size(); ++k)
+    if (k == 0 || f[idx[k]] != f[idx[k - 1]]) out.push_back(pop[static_cast<size_t>(idx[k])]);
+  return out;
+}
+
+double front_hv(const std::vector<Individual>& front, const Normalisation& norm) {
+  std::vector<Point> p;
+  p.reserve(front.size());
+  for (const auto& ind : front) p.push_back(norm(ind.value));
+  return hypervolume3(std::move(p), {1, 1, 1});
+}
+}  // namespace
+
+SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int L = ds.option_count();
+  const uint32_t C = static_cast<uint32_t>(ds.combinations());
+  const size_t N = static_cast<size_t>(std::max(2, st.population + (st.population & 1)));
+  const double pm = st.mutation_probability < 0 ? 1.0 / L : st.mutation_probability;
+  const Normalisation norm = Normalisation::from_spec(ds.spec());
+  Rng rng(st.seed);
+  Pool pool(st.threads);
+  BatchEvaluator be(ds, st.eval, pool);
+
+  std::vector<Individual> pop(N);
+  for (auto& ind : pop) {
+    ind.options.resize(static_cast<size_t>(L));
+    for (auto& g : ind.options) g = static_cast<uint16_t>(rng.below(C));
+  }
+  be.evaluate(pop);
+  std::vector<int> rank;
+  std::vector<double> crowd;
+  select(pop, N, rank, crowd);
+
+  auto better = [&](size_t a, size_t b) {  // crowded comparison
+    if (rank[a] != rank[b]) return rank[a] < rank[b];
+    return crowd[a] > crowd[b];
+  };
+  auto tournament = [&]() -> size_t {
+    const size_t a = rng.below(static_cast<uint32_t>(N)), b = rng.below(static_cast<uint32_t>(N));
+    return better(b, a) ? b : a;
+  };
+  SearchProgress prog;
+  prog.generations = st.generations;
+  for (int gen = 1; gen <= st.generations; ++gen) {
+    std::vector<Individual> kids(N);
+    for (size_t k = 0; k < N; k += 2) {
+      const Options& p1 = pop[tournament()].options;
+      const Options& p2 = pop[tournament()].options;
+      Options c1 = p1, c2 = p2;
+      if (rng.uniform() < st.crossover_probability)
+        for (int i = 0; i < L; ++i)
+          if (rng.next() & 1) std::swap(c1[static_cast<size_t>(i)], c2[static_cast<size_t>(i)]);
+      for (Options* c : {&c1, &c2})
+        for (auto& g : *c)
+          if (rng.uniform() < pm) g = static_cast<uint16_t>(rng.below(C));
+      kids[k].options = std::move(c1);
+      kids[k + 1].options = std::move(c2);
+    }
+    be.evaluate(kids);
+    for (auto& k : kids) pop.push_back(std::move(k));
+    select(pop, N, rank, crowd);
+    if (st.on_generation) {
+      const auto front = first_front(pop);
+      prog.generation = gen;
+      prog.evaluations = be.requested();
+      prog.unique_evaluations = be.unique();
+      prog.front_size = static_cast<int>(front.size());
+      prog.hypervolume = front_hv(front, norm);
+      prog.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      st.on_generation(prog);
+    }
+  }
+  SearchResult res;
+  res.front = first_front(pop);
+  res.population = std::move(pop);
+  prog.generation = st.generations;
+  prog.evaluations = be.requested();
+  prog.unique_evaluations = be.unique();
+  prog.front_size = static_cast<int>(res.front.size());
+  prog.hypervolume = front_hv(res.front, norm);
+  prog.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  res.stats = prog;
+  res.max_relative_bound = be.max_relative_bound();
+  return res;
+}
+
+int choose_default(const std::vector<Individual>& front, const Choice& c) {
+  std::vector<int> ok;
+  for (size_t i = 0; i < front.size(); ++i) {
+    const auto& v = front[i].value;
+    if (!std::isnan(c.max_nuisance) && v[0] > c.max_nuisance) continue;
+    if (!std::isnan(c.min_progress) && v[1] < c.min_progress) continue;
+    if (!std::isnan(c.max_risk) && v[2] > c.max_risk) continue;
+    ok.push_back(static_cast<int>(i));
+  }
+  if (ok.empty()) return -1;
+  Point lo{}, hi{};
+  for (int o = 0; o < 3; ++o) {
+    lo[o] = std::numeric_limits<double>::infinity();
+    hi[o] = -lo[o];
+  }
+  for (int i : ok)
+    for (int o = 0; o < 3; ++o) {
+      const double f = front[static_cast<size_t>(i)].f()[o];
+      lo[o] = std::min(lo[o], f);
+      hi[o] = std::max(hi[o], f);
+    }
+  int best = ok[0];
+  double bestd = std::numeric_limits<double>::infinity();
+  for (int i : ok) {
+    double d = 0;
+    for (int o = 0; o < 3; ++o) {
+      const double f = front[static_cast<size_t>(i)].f()[o];
+      const double x = hi[o] > lo[o] ? (f - lo[o]) / (hi[o] - lo[o]) : 0;
+      d += x * x;
+    }
+    if (d < bestd) {
+      bestd = d;
+      best = i;
+    }
+  }
+  return best;
+}
+
+}  // namespace safescad::synth

@@ -1,0 +1,210 @@
+// Outputs: controller tables loadable by the planner's loader, front files and pictures,
+// and the PRISM export, interpreted back into a generator and compared with ours.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <sstream>
+
+#include "safescad/synth/export.hpp"
+
+using namespace safescad::synth;
+
+namespace {
+const DesignSpace& ds() {
+  static const DesignSpace d(load_spec_file(default_spec_path()));
+  return d;
+}
+std::string slurp(const std::string& p) {
+  std::ifstream in(p);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// A deliberately small interpreter for exactly the PRISM subset the exporter writes.
+struct MiniPrism {
+  std::map<std::string, double> consts;
+  struct Command {
+    std::vector<std::string> guard;
+    std::string rate;
+    std::vector<std::pair<std::string, std::string>> updates;
+  };
+  std::vector<Command> commands;
+  std::map<std::string, std::vector<std::pair<std::vector<std::string>, std::string>>> rewards;
+  int modules = 0, endmodules = 0;
+
+  double value(const std::string& e) const {
+    if (auto it = consts.find(e); it != consts.end()) return it->second;
+    const auto slash = e.find('/');
+    if (slash != std::string::npos) return std::stod(e.substr(0, slash)) / std::stod(e.substr(slash + 1));
+    return std::stod(e);
+  }
+  static std::vector<std::string> split_and(const std::string& s) {
+    std::vector<std::string> out;
+    size_t p = 0;
+    for (;;) {
+      const size_t q = s.find(" & ", p);
+      out.push_back(s.substr(p, q == std::string::npos ? std::string::npos : q - p));
+      if (q == std::string::npos) return out;
+      p = q + 3;
+    }
+  }
+  void parse(const std::string& text) {
+    std::istringstream in(text);
+    std::string line, reward;
+    const std::regex konst(R"(const (int|double) (\w+)( = ([^;]+))?;.*)");
+    const std::regex cmd(R"(\s*\[\] (.+) -> (\S+) : (.+);)");
+    const std::regex rew(R"(\s*(.+) : (\S+);)");
+    std::smatch m;
+    while (std::getline(in, line)) {
+      if (line.empty() || line.find_first_not_of(" ") == line.find("//")) continue;
+      if (std::regex_match(line, m, konst)) {
+        if (m[3].matched) consts[m[2]] = value(m[4]);
+        else consts[m[2]] = -1;  // undefined
+      } else if (line.rfind("module ", 0) == 0) {
+        ++modules;
+      } else if (line == "endmodule") {
+        ++endmodules;
+      } else if (line.rfind("rewards \"", 0) == 0) {
+        reward = line.substr(9, line.size() - 10);
+        rewards[reward];
+      } else if (line == "endrewards") {
+        reward.clear();
+      } else if (!reward.empty() && std::regex_match(line, m, rew)) {
+        rewards[reward].push_back({split_and(m[1]), m[2]});
+      } else if (std::regex_match(line, m, cmd)) {
+        Command c;
+        c.guard = split_and(m[1]);
+        c.rate = m[2];
+        for (const auto& u : split_and(m[3])) {
+          const auto eq = u.find("'=");
+          ASSERT_EQ(u.front(), '(') << u;
+          c.updates.push_back({u.substr(1, eq - 1), u.substr(eq + 2, u.size() - eq - 3)});
+        }
+        commands.push_back(c);
+      } else if (line != "ctmc" && line.find(" : [0..") == std::string::npos && line.find(" : bool") == std::string::npos) {
+        ADD_FAILURE() << "unexpected line: " << line;
+      }
+    }
+  }
+  bool holds(const std::vector<std::string>& guard, int l, int k, bool c) const {
+    for (const auto& g : guard) {
+      if (g == "c") { if (!c) return false; continue; }
+      if (g == "!c") { if (c) return false; continue; }
+      const int v = g[0] == 'l' ? l : k;
+      if (g[1] == '=' && v != std::stoi(g.substr(2))) return false;
+      if (g[1] == '>' && !(v > std::stoi(g.substr(2)))) return false;
+    }
+    return true;
+  }
+};
+}  // namespace
+
+TEST(Export, TablesLoadWithThePlannersLoader) {
+  const Options o{4, 4, 4, 4, 4, 4, 4, 4, 7, 7, 7, 7, 7, 7, 7, 7};
+  const auto t = make_table(ds(), o, {1, 2, 3}, "test-table");
+  const std::string path = (std::filesystem::temp_directory_path() / "synth-export-test-table.json").string();
+  ASSERT_TRUE(safescad::save_table_file(t, path).ok());
+  auto back = safescad::load_table_file(path);
+  ASSERT_TRUE(back.ok()) << back.error().message;
+  EXPECT_TRUE(safescad::validate_for(*back, safescad::Dimensions{3, 2, 2}).ok());
+  EXPECT_EQ(back->options, o);
+  EXPECT_EQ(back->spec_id, "default-instance");
+  EXPECT_EQ(back->objectives->risk, 3);
+  EXPECT_EQ(back->next(2, 3), 7);
+  std::filesystem::remove(path);
+}
+
+TEST(Export, FrontFilesAndPictures) {
+  SearchSettings st;
+  st.population = 20;
+  st.generations = 5;
+  const SearchResult res = nsga2(ds(), st);
+  const int chosen = choose_default(res.front, {});
+  const std::string dir = (std::filesystem::temp_directory_path() / "synth-export-test-front").string();
+  std::filesystem::remove_all(dir);
+  const FrontFiles f = write_front(dir, ds(), res, chosen, "{\"seed\": 1}");
+  ASSERT_EQ(f.tables.size(), res.front.size());
+  for (const auto& t : f.tables) EXPECT_TRUE(safescad::load_table_file(t).ok()) << t;
+  EXPECT_TRUE(safescad::load_table_file(f.default_table).ok());
+  std::istringstream csv(slurp(f.csv));
+  std::string header, line;
+  std::getline(csv, header);
+  EXPECT_EQ(header.rfind("nuisance,progress,risk,o1,", 0), 0u);
+  EXPECT_NE(header.find(",o16"), std::string::npos);
+  size_t rows = 0;
+  while (std::getline(csv, line)) {
+    ++rows;
+    EXPECT_EQ(std::count(line.begin(), line.end(), ','), 18);
+  }
+  EXPECT_EQ(rows, res.front.size());
+  ASSERT_EQ(f.pictures.size(), 3u);
+  for (const auto& p : f.pictures) {
+    const std::string svg = slurp(p);
+    EXPECT_EQ(svg.rfind("<svg ", 0), 0u);
+    EXPECT_NE(svg.find("</svg>"), std::string::npos);
+    size_t circles = 0;
+    for (size_t pos = 0; (pos = svg.find("<circle", pos)) != std::string::npos; ++pos) ++circles;
+    EXPECT_EQ(circles, res.front.size());
+  }
+  const std::string json = slurp(f.json);
+  EXPECT_NE(json.find("\"reference_point_normalised\""), std::string::npos);
+  EXPECT_NE(json.find("\"default\": {"), std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Export, PrismModelIsWellFormedAndDefinesOurChain) {
+  const DesignSpace scaled(make_scaled_spec(3, 3, 2));
+  for (const DesignSpace* d : {&ds(), &scaled}) {
+    Options o(static_cast<size_t>(d->option_count()));
+    for (size_t i = 0; i < o.size(); ++i) o[i] = static_cast<uint16_t>((i * 5 + 3) % static_cast<size_t>(d->combinations()));
+    MiniPrism p;
+    p.parse(prism_model(*d, &o));
+    EXPECT_EQ(p.modules, 1);
+    EXPECT_EQ(p.endmodules, 1);
+    EXPECT_EQ(p.consts.at("T"), d->spec().journey_length.value);
+    const int n = d->dims().levels, C = d->combinations(), N = d->state_count();
+    std::vector<double> q(static_cast<size_t>(N) * N, 0.0);
+    for (int l = 0; l < n; ++l)
+      for (int k = 0; k < C; ++k)
+        for (int c = 0; c < 2; ++c)
+          for (const auto& cmd : p.commands) {
+            if (!p.holds(cmd.guard, l, k, c)) continue;
+            int l2 = l, k2 = k;
+            bool c2 = c;
+            for (const auto& [var, val] : cmd.updates) {
+              if (var == "l") l2 = static_cast<int>(p.value(val));
+              else if (var == "k") k2 = static_cast<int>(p.value(val));
+              else if (var == "c") c2 = val == "true";
+              else ADD_FAILURE() << "unknown variable " << var;
+            }
+            const int from = d->state_id(l, k, c), to = d->state_id(l2, k2, c2);
+            const double r = p.value(cmd.rate);
+            q[static_cast<size_t>(from) * N + to] += r;
+            q[static_cast<size_t>(from) * N + from] -= r;
+          }
+    const auto ours = d->full_generator(o);
+    for (size_t i = 0; i < ours.size(); ++i) ASSERT_NEAR(q[i], ours[i], 1e-15) << i;
+    // Reward structures.
+    ASSERT_EQ(p.rewards.size(), 3u);
+    for (int ob = 0; ob < 3; ++ob) {
+      const auto& items = p.rewards.at(kObjectiveNames[static_cast<size_t>(ob)]);
+      for (int l = 0; l < n; ++l)
+        for (int k = 0; k < C; ++k) {
+          double r = 0;
+          for (const auto& [guard, v] : items)
+            if (p.holds(guard, l, k, false)) r += p.value(v);
+          EXPECT_NEAR(r, d->spec().reward(static_cast<Objective>(ob), l, k), 1e-15);
+        }
+    }
+  }
+  // Without a controller the option constants are left for -const.
+  const std::string open = prism_model(ds(), nullptr);
+  EXPECT_NE(open.find("const int o_16;"), std::string::npos);
+  const std::string props = prism_properties(ds());
+  for (const char* r : {"R{\"nuisance\"}=? [ C<=T ]", "R{\"progress\"}=? [ C<=T ]", "R{\"risk\"}=? [ C<=T ]"})
+    EXPECT_NE(props.find(r), std::string::npos) << r;
+}
