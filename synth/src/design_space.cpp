@@ -49,11 +49,21 @@ void DesignSpace::for_each_transition(int id, const Options& o, F&& f) const {
 }
 
 ReachableChain DesignSpace::build(const Options& o) const {
-  const int N = state_count();
   ReachableChain ch;
-  std::vector<int> local(static_cast<size_t>(N), -1);
-  std::vector<int> order;
-  order.reserve(static_cast<size_t>(N));
+  build_into(o, ch);
+  return ch;
+}
+
+void DesignSpace::build_into(const Options& o, ReachableChain& ch) const {
+  const int N = state_count();
+  thread_local std::vector<int> local, order;
+  local.assign(static_cast<size_t>(N), -1);
+  order.clear();
+  ch.global.clear();
+  ch.idle_count = 0;
+  ch.row_begin.clear();
+  ch.col.clear();
+  ch.rate.clear();
   const int s0 = state_id(0, 0, false);
   local[static_cast<size_t>(s0)] = 0;
   order.push_back(s0);
@@ -91,7 +101,6 @@ ReachableChain DesignSpace::build(const Options& o) const {
           spec_.reward(static_cast<Objective>(ob), level_of(g), combination_of(g));
   }
   ch.row_begin.push_back(static_cast<int>(ch.col.size()));
-  return ch;
 }
 
 std::vector<double> DesignSpace::full_generator(const Options& o) const {
@@ -108,8 +117,10 @@ std::vector<double> DesignSpace::full_generator(const Options& o) const {
 std::vector<bool> DesignSpace::reachable_options(const Options& o) const {
   std::vector<bool> used(static_cast<size_t>(option_count()), false);
   const int N = state_count();
-  std::vector<char> seen(static_cast<size_t>(N), 0);
-  std::vector<int> stack{state_id(0, 0, false)};
+  thread_local std::vector<char> seen;
+  thread_local std::vector<int> stack;
+  seen.assign(static_cast<size_t>(N), 0);
+  stack.assign(1, state_id(0, 0, false));
   seen[static_cast<size_t>(stack[0])] = 1;
   while (!stack.empty()) {
     const int g = stack.back();
@@ -126,7 +137,8 @@ std::vector<bool> DesignSpace::reachable_options(const Options& o) const {
 }
 
 std::string DesignSpace::equivalence_key(const Options& o) const {
-  const auto used = reachable_options(o);
+  thread_local std::vector<bool> used;
+  used = reachable_options(o);
   std::string key(o.size() * 2, '\0');
   for (size_t i = 0; i < o.size(); ++i) {
     const uint16_t v = used[i] ? o[i] : 0xffff;

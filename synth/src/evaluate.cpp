@@ -24,15 +24,18 @@ double Evaluation::max_relative_bound() const noexcept {
 bool irreducible(const ReachableChain& ch) {
   // Every state reaches the initial state: backward search over reversed edges.
   const int n = ch.states();
-  std::vector<int> count(static_cast<size_t>(n) + 1, 0), rev(ch.col.size());
+  thread_local std::vector<int> count, rev, fill, stack;
+  thread_local std::vector<char> seen;
+  count.assign(static_cast<size_t>(n) + 1, 0);
+  rev.resize(ch.col.size());
   for (int c : ch.col) ++count[static_cast<size_t>(c) + 1];
   for (int i = 0; i < n; ++i) count[static_cast<size_t>(i) + 1] += count[static_cast<size_t>(i)];
-  std::vector<int> fill(count.begin(), count.end() - 1);
+  fill.assign(count.begin(), count.end() - 1);
   for (int i = 0; i < n; ++i)
     for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t)
       rev[static_cast<size_t>(fill[static_cast<size_t>(ch.col[static_cast<size_t>(t)])]++)] = i;
-  std::vector<char> seen(static_cast<size_t>(n), 0);
-  std::vector<int> stack{0};
+  seen.assign(static_cast<size_t>(n), 0);
+  stack.assign(1, 0);
   seen[0] = 1;
   int reached = 1;
   while (!stack.empty()) {
@@ -211,17 +214,19 @@ double dobrushin_bound(const ReachableChain& ch, double T, Eigen::MatrixXd& L, E
   for (double e : ch.exit) lambda = std::max(lambda, e);
   const double u = std::numeric_limits<double>::epsilon();
   const double deflate = 1.0 - 4.0 * (n + 2) * u;
-  Eigen::MatrixXd P = Eigen::MatrixXd::Zero(n, n);
-  for (int i = 0; i < n; ++i) {
-    P(i, i) = std::max(0.0, 1.0 - ch.exit[static_cast<size_t>(i)] / lambda);
-    for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t)
-      P(i, ch.col[static_cast<size_t>(t)]) += ch.rate[static_cast<size_t>(t)] / lambda * deflate;
-  }
-  // e^{Q/Lambda} = e^{-1} sum_k P^k / k!
+  // e^{Q/Lambda} = e^{-1} sum_k P^k / k!, P = I + Q / Lambda applied row-sparse: P X.
+  thread_local Eigen::MatrixXd next;
   tmp = Eigen::MatrixXd::Identity(n, n);
   L = tmp;
+  next.resize(n, n);
   for (int k = 1; k <= 24; ++k) {
-    tmp = (tmp * P) * (deflate / k);
+    for (int i = 0; i < n; ++i) {
+      // 2u below the computed diagonal: 1 - exit / Lambda may cancel.
+      next.row(i) = std::max(0.0, 1.0 - ch.exit[static_cast<size_t>(i)] / lambda - 2 * u) * tmp.row(i);
+      for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t)
+        next.row(i) += (ch.rate[static_cast<size_t>(t)] / lambda) * tmp.row(ch.col[static_cast<size_t>(t)]);
+    }
+    tmp = next * (deflate * deflate / k);
     L += tmp;
   }
   L *= std::exp(-1.0) * deflate * deflate;
@@ -241,20 +246,53 @@ double dobrushin_bound(const ReachableChain& ch, double T, Eigen::MatrixXd& L, E
 }
 }  // namespace
 
+namespace {
+// Stationary vector (unnormalised) of the idle chain G_ij = sum of rates i -> x with
+// successor(x) = j, by Grassmann-Taksar-Heyman elimination (no subtractions).
+void gth_stationary(const ReachableChain& ch, Eigen::MatrixXd& A, Eigen::VectorXd& pi) {
+  const int n = ch.idle_count;
+  A.setZero(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t) {
+      const int j = ch.successor[static_cast<size_t>(ch.col[static_cast<size_t>(t)])];
+      if (j != i) A(i, j) += ch.rate[static_cast<size_t>(t)];
+    }
+  for (int k = n - 1; k > 0; --k) {
+    double s = 0;
+    for (int j = 0; j < k; ++j) s += A(k, j);
+    if (!(s > 0)) throw UnsupportedChain("deviation method: GTH elimination found a closed class (not irreducible)");
+    for (int i = 0; i < k; ++i) A(i, k) /= s;
+    for (int i = 0; i < k; ++i)
+      if (A(i, k) != 0)
+        for (int j = 0; j < k; ++j)
+          if (j != i) A(i, j) += A(i, k) * A(k, j);
+  }
+  pi.resize(n);
+  pi(0) = 1;
+  for (int k = 1; k < n; ++k) {
+    double x = 0;
+    for (int i = 0; i < k; ++i) x += pi(i) * A(i, k);
+    pi(k) = x;
+  }
+}
+}  // namespace
+
 struct Evaluator::Work {
   Eigen::MatrixXd M, rhs, Y, A, L, tmp;
-  Eigen::VectorXd pi, e0;
+  Eigen::VectorXd pi, e0, e0w;
   Eigen::PartialPivLU<Eigen::MatrixXd> lu;
   Eigen::LLT<Eigen::MatrixXd> llt;
   std::vector<double> pif, sq;
   std::array<std::vector<double>, 3> hf;
+  ReachableChain chain;
 };
 
 Evaluator::Evaluator(const DesignSpace& ds) : ds_(ds), w_(new Work) {}
 Evaluator::~Evaluator() { delete w_; }
 
 Evaluation Evaluator::evaluate(const Options& o, const EvalSettings& settings) {
-  return evaluate_chain(ds_.build(o), settings);
+  ds_.build_into(o, w_->chain);
+  return evaluate_chain(w_->chain, settings);
 }
 
 Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSettings& st) {
@@ -294,6 +332,7 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
     w.e0(i) = -wi;
   }
   w.M.col(0) = w.e0;
+  w.e0w = w.e0;
   w.lu.compute(w.M);
   w.Y.noalias() = w.lu.solve(w.rhs);
   w.e0.setZero();
@@ -301,6 +340,17 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
   // pi M = -e0^T: the stationary distribution on the idle states (same factorisation).
   w.pi.noalias() = w.lu.transpose().solve(w.e0);
 
+  bool pi_ok = true;
+  for (int i = 0; i < ni; ++i) pi_ok = pi_ok && w.pi(i) > 0 && std::isfinite(w.pi(i));
+  if (!pi_ok) {
+    // Probabilities below the rounding level of the LU solve: recompute them with the
+    // subtraction-free GTH elimination on the idle chain (entrywise accurate), then
+    // normalise by sum_i pi_i w_i = 1 (the active states' share).
+    gth_stationary(ch, w.A, w.pi);
+    double z = 0;
+    for (int i = 0; i < ni; ++i) z += w.pi(i) * -w.e0w(i);
+    w.pi /= z;
+  }
   w.pif.assign(static_cast<size_t>(ns), 0.0);
   for (int i = 0; i < ni; ++i) w.pif[static_cast<size_t>(i)] = w.pi(i);
   for (int i = 0; i < ni; ++i)

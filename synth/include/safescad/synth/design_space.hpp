@@ -48,6 +48,8 @@ class DesignSpace {
   void check(const Options& o) const;
   /// The reachable chain (BFS from the initial state).
   ReachableChain build(const Options& o) const;
+  /// The same into `ch`, reusing its storage (the evaluator's hot path).
+  void build_into(const Options& o, ReachableChain& ch) const;
   /// The full generator over all states (every state, whatever is reachable), dense,
   /// row-major state_count() x state_count(): for tests of the construction itself.
   std::vector<double> full_generator(const Options& o) const;

@@ -1,0 +1,170 @@
+// synth_bench: prints the synthesiser's performance numbers.
+//   synth_bench                 evaluation cost, sort cost, search 100 x 100, scaling table
+//   synth_bench --paper [G]     also the paper's budget: population 7000 x G generations (G = 1000)
+//   synth_bench --quick         smaller samples
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <map>
+#include <string>
+
+#include "safescad/synth/rng.hpp"
+#include "safescad/synth/search.hpp"
+
+using namespace safescad::synth;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+struct EvalStats {
+  double median = 0, p99 = 0, max_rel = 0;
+  std::map<std::string, int> tiers;
+  int n = 0;
+};
+
+EvalStats time_evaluations(const DesignSpace& ds, const std::vector<Options>& cs) {
+  Evaluator ev(ds);
+  std::vector<double> us;
+  EvalStats s;
+  for (int rep = 0; rep < 2; ++rep) {  // first pass warms caches and allocations
+    us.clear();
+    for (const auto& o : cs) {
+      const auto t0 = Clock::now();
+      const Evaluation e = ev.evaluate(o);
+      us.push_back(since(t0) * 1e6);
+      if (rep == 1) {
+        s.max_rel = std::max(s.max_rel, e.max_relative_bound());
+        ++s.tiers[e.method == Method::uniformisation ? "uniformisation" : e.remainder];
+      }
+    }
+  }
+  std::sort(us.begin(), us.end());
+  s.n = static_cast<int>(us.size());
+  s.median = us[us.size() / 2];
+  s.p99 = us[std::min(us.size() - 1, us.size() * 99 / 100)];
+  return s;
+}
+
+std::vector<Options> random_controllers(const DesignSpace& ds, int n, uint64_t seed) {
+  Rng r(seed);
+  std::vector<Options> cs(static_cast<size_t>(n), Options(static_cast<size_t>(ds.option_count())));
+  for (auto& o : cs)
+    for (auto& x : o) x = static_cast<uint16_t>(r.below(static_cast<uint32_t>(ds.combinations())));
+  return cs;
+}
+
+void print_eval(const char* what, const EvalStats& s) {
+  std::printf("  %-34s n=%d median %.2f us  p99 %.2f us  max certified relative bound %.2e  [", what, s.n, s.median, s.p99,
+              s.max_rel);
+  for (const auto& [k, v] : s.tiers) std::printf(" %s %d", k.c_str(), v);
+  std::printf(" ]\n");
+}
+
+SearchResult run_search(const DesignSpace& ds, int pop, int gens, uint64_t seed) {
+  SearchSettings st;
+  st.population = pop;
+  st.generations = gens;
+  st.seed = seed;
+  st.threads = 2;
+  return nsga2(ds, st);
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  bool quick = false, paper = false;
+  int paper_generations = 1000;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--quick")) quick = true;
+    else if (!std::strcmp(argv[i], "--paper")) {
+      paper = true;
+      if (i + 1 < argc && argv[i + 1][0] != '-') paper_generations = std::atoi(argv[++i]);
+    }
+  }
+  const DesignSpace ds(load_spec_file(default_spec_path()));
+  std::printf("== evaluation, default instance (epsilon 1e-10 relative, deviation method)\n");
+  print_eval("random controllers", time_evaluations(ds, random_controllers(ds, quick ? 2000 : 20000, 1)));
+  {
+    const SearchResult r = run_search(ds, 200, 100, 7);
+    std::vector<Options> front;
+    for (const auto& x : r.front) front.push_back(x.options);
+    print_eval("Pareto-front controllers", time_evaluations(ds, front));
+    // The independent method for comparison.
+    const auto t0 = Clock::now();
+    Evaluator ev(ds);
+    EvalSettings u;
+    u.method = Method::uniformisation;
+    const int k = 20;
+    for (int i = 0; i < k; ++i) (void)ev.evaluate(front[static_cast<size_t>(i) % front.size()], u);
+    std::printf("  %-34s %.0f us per evaluation\n", "uniformisation (reference method)", since(t0) * 1e6 / k);
+  }
+
+  std::printf("== non-dominated sort of N = 14000 points (7000 parents + 7000 offspring)\n");
+  {
+    Rng r(3);
+    std::vector<Point> f(14000);
+    for (auto& p : f) {
+      const double a = r.uniform(), b = r.uniform();
+      p = {a, b * (1 - a), (1 - a) * (1 - b) + 0.01 * r.uniform()};
+    }
+    auto t0 = Clock::now();
+    const auto fast = nondominated_ranks(f);
+    const double tf = since(t0);
+    t0 = Clock::now();
+    const auto naive = nondominated_ranks_naive(f);
+    const double tn = since(t0);
+    std::vector<int> all(f.size());
+    for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int>(i);
+    t0 = Clock::now();
+    (void)crowding_distance(f, all);
+    const double tc = since(t0);
+    std::printf("  fast %.2f ms, textbook O(MN^2) %.0f ms, same ranks: %s; crowding of all %.2f ms\n", tf * 1e3, tn * 1e3,
+                fast == naive ? "yes" : "NO", tc * 1e3);
+  }
+
+  std::printf("== search, default instance, 2 threads\n");
+  {
+    std::vector<double> ts;
+    SearchResult last;
+    for (uint64_t seed = 1; seed <= 3; ++seed) {
+      last = run_search(ds, 100, 100, seed);
+      ts.push_back(last.stats.seconds);
+      std::printf("  100 x 100 seed %llu: %.3f s, %ld evaluations (%ld paid), front %zu, hypervolume %.6f\n",
+                  static_cast<unsigned long long>(seed), last.stats.seconds, last.stats.evaluations,
+                  last.stats.unique_evaluations, last.front.size(), last.stats.hypervolume);
+    }
+    std::sort(ts.begin(), ts.end());
+    std::printf("  100 x 100 median %.3f s\n", ts[1]);
+  }
+  if (paper) {
+    SearchSettings st;
+    st.population = 7000;
+    st.generations = paper_generations;
+    st.seed = 1;
+    st.threads = 2;
+    int last_print = 0;
+    st.on_generation = [&](const SearchProgress& p) {
+      if (p.generation - last_print >= 100 || p.generation == p.generations) {
+        last_print = p.generation;
+        std::printf("  7000 x %d: generation %d at %.1f s, paid %ld, hypervolume %.6f\n", p.generations, p.generation,
+                    p.seconds, p.unique_evaluations, p.hypervolume);
+        std::fflush(stdout);
+      }
+    };
+    const SearchResult r = nsga2(ds, st);
+    std::printf("  7000 x %d: %.1f s, %ld evaluations (%ld paid), front %zu, hypervolume %.6f\n", paper_generations,
+                r.stats.seconds, r.stats.evaluations, r.stats.unique_evaluations, r.front.size(), r.stats.hypervolume);
+  }
+
+  std::printf("== scaling (synthetic instances of make_scaled_spec; search 100 x 100, 2 threads)\n");
+  std::printf("  | (n,m,q) | states | parameters | eval median (us) | eval p99 (us) | search 100x100 (s) | front | hypervolume |\n");
+  for (auto [n, m, q] : {std::tuple{3, 2, 2}, {3, 3, 2}, {3, 3, 3}, {4, 3, 3}}) {
+    const DesignSpace d(make_scaled_spec(n, m, q));
+    const EvalStats s = time_evaluations(d, random_controllers(d, quick ? 300 : 2000, 5));
+    const SearchResult r = run_search(d, 100, 100, 1);
+    std::printf("  | (%d,%d,%d) | %d | %d | %.1f | %.1f | %.2f | %zu | %.6f |\n", n, m, q, d.state_count(), d.option_count(),
+                s.median, s.p99, r.stats.seconds, r.front.size(), r.stats.hypervolume);
+  }
+  return 0;
+}
