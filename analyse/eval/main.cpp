@@ -85,11 +85,7 @@ int main(int argc, char** argv) {
         if (!reached) ++never_reached;
         first_seg = false;
       }
-      const LatencyHistogram& h = pipe.stats().processing;
-      (void)h;
-      // Merge: re-add each driver's distribution summary is lossy; keep the last driver's
-      // full histogram plus the global max instead (all drivers cost the same).
-      if (d == drivers - 1) proc = h;
+      proc.merge(pipe.stats().processing);
     }
     uint64_t ok = 0, n = 0;
     std::printf("analyser %s, %d drivers, %.0f s segments (A S I S A I A), %.0f Hz, noise x%.2f, spread x%.2f, dropout %.3f\n",
@@ -112,7 +108,7 @@ int main(int argc, char** argv) {
                 transitions ? static_cast<double>(changes) / static_cast<double>(transitions) : 0.0);
     std::printf("detection lag after a change: mean %.2f s, max %.2f s; segments whose level was never published: %llu\n",
                 lag_n ? lag_sum / static_cast<double>(lag_n) : 0.0, lag_max, (unsigned long long)never_reached);
-    std::printf("per-sample processing (last driver, %llu samples): mean %.0f ns, median %lld ns, p99 %lld ns, max %lld ns\n",
+    std::printf("per-sample processing (%llu samples): mean %.0f ns, median %lld ns, p99 %lld ns, max %lld ns\n",
                 (unsigned long long)proc.count(), proc.mean(), (long long)proc.quantile(0.5),
                 (long long)proc.quantile(0.99), (long long)proc.max());
     return 0;

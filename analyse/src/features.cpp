@@ -1,6 +1,8 @@
 #include "safescad/analyse/features.hpp"
 
 #include <cmath>
+#include <cstring>
+#include <type_traits>
 
 namespace safescad::analyse {
 
@@ -40,6 +42,13 @@ int feature_index(std::string_view name) noexcept {
   for (int i = 0; i < kFeatureCount; ++i)
     if (kFeatureNames[static_cast<size_t>(i)] == name) return i;
   return -1;
+}
+
+int raw_true_level(const msg::SensorSample& s) noexcept {
+  std::underlying_type_t<safescad_msg_Level> v{};
+  static_assert(sizeof v == sizeof s.true_level);
+  std::memcpy(&v, &s.true_level, sizeof v);
+  return static_cast<int>(v);
 }
 
 CleanSample sanitise(const msg::SensorSample& s) noexcept {

@@ -6,8 +6,8 @@ Assessment OracleAnalyser::assess(const Features&, const msg::SensorSample& s) n
   Assessment a;
   a.from_ground_truth = true;
   a.level = Level::Unknown;
-  if (s.truth_valid && s.true_level >= safescad_msg_LEVEL_ATTENTIVE && s.true_level <= safescad_msg_LEVEL_UNKNOWN)
-    a.level = static_cast<Level>(static_cast<int>(s.true_level));
+  const int truth = raw_true_level(s);
+  if (s.truth_valid && truth >= 0 && truth <= static_cast<int>(Level::Unknown)) a.level = static_cast<Level>(truth);
   return a;
 }
 

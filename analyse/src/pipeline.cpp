@@ -81,6 +81,13 @@ void LatencyHistogram::add(int64_t ns) noexcept {
   if (ns > max_) max_ = ns;
 }
 
+void LatencyHistogram::merge(const LatencyHistogram& o) noexcept {
+  for (size_t i = 0; i <= kBuckets; ++i) b_[i] += o.b_[i];
+  n_ += o.n_;
+  sum_ += o.sum_;
+  if (o.max_ > max_) max_ = o.max_;
+}
+
 int64_t LatencyHistogram::quantile(double q) const noexcept {
   if (n_ == 0) return 0;
   const double target = q * static_cast<double>(n_);
@@ -234,8 +241,9 @@ std::optional<msg::Attentiveness> Pipeline::on_sample(const msg::SensorSample& s
       std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
   stats_.processing.add(processing);
   msg::Attentiveness m = make(a, s.stamp.seq, s.stamp.wall_ns, now_ns, processing);
-  if (s.truth_valid && s.true_level >= safescad_msg_LEVEL_ATTENTIVE && s.true_level <= safescad_msg_LEVEL_UNKNOWN)
-    ++stats_.truth_confusion[static_cast<size_t>(s.true_level)][static_cast<size_t>(a.level)];
+  const int truth = raw_true_level(s);
+  if (s.truth_valid && truth >= 0 && truth <= static_cast<int>(Level::Unknown))
+    ++stats_.truth_confusion[static_cast<size_t>(truth)][static_cast<size_t>(a.level)];
   return m;
 }
 

@@ -1,6 +1,9 @@
 // Oracle mapping, rules classification on synthetic drivers, hysteresis/debounce, registry.
 #include <gtest/gtest.h>
 
+#include <cstring>
+#include <type_traits>
+
 #include "safescad/analyse/analyser.hpp"
 #include "safescad/analyse/oracle.hpp"
 #include "safescad/analyse/rules.hpp"
@@ -53,7 +56,8 @@ TEST(AnalyseOracle, NoTruthMeansUnknown) {
   s.true_level = safescad_msg_LEVEL_ATTENTIVE;
   EXPECT_EQ(o.assess(Features{}, s).level, Level::Unknown);
   s.truth_valid = true;
-  s.true_level = static_cast<safescad_msg_Level>(7);  // garbage from the wire
+  const std::underlying_type_t<safescad_msg_Level> garbage = 7;  // from a foreign writer
+  std::memcpy(&s.true_level, &garbage, sizeof garbage);
   EXPECT_EQ(o.assess(Features{}, s).level, Level::Unknown);
 }
 

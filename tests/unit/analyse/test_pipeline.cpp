@@ -215,3 +215,18 @@ TEST(AnalysePipeline, SourceRestartResetsWindowAndAnalyser) {
   EXPECT_EQ(p.stats().window_restarts, 1u);
   EXPECT_EQ(p.window().size(), 1u);
 }
+
+TEST(AnalyseLatencyHistogram, QuantilesAndMerge) {
+  LatencyHistogram h;
+  for (int i = 0; i < 100; ++i) h.add(i * 100 + 50);  // one per 100 ns bucket: 50, 150, ..., 9950
+  EXPECT_EQ(h.count(), 100u);
+  EXPECT_EQ(h.quantile(0.5), 5000);   // upper edge of the bucket holding the 50th value (4950)
+  EXPECT_EQ(h.quantile(0.99), 9900);
+  EXPECT_EQ(h.max(), 9950);
+  LatencyHistogram g;
+  g.add(5'000'000);  // beyond the last bucket: reported as the max
+  h.merge(g);
+  EXPECT_EQ(h.count(), 101u);
+  EXPECT_EQ(h.quantile(1.0), 5'000'000);
+  EXPECT_NEAR(h.mean(), (100 * 5000.0 + 5'000'000.0) / 101.0, 1e-6);
+}

@@ -39,6 +39,10 @@ struct CleanSample {
   uint32_t rejected = 0;               // flagged valid by the source but out of range / not finite
 };
 
+/// SensorSample.true_level as the integer on the wire. Read through memcpy: a value outside
+/// the enum's range (garbage from a foreign writer) must be checkable without undefined behaviour.
+int raw_true_level(const msg::SensorSample& s) noexcept;
+
 /// Never fails: bad fields are cleared and reported in `rejected`; bits above field 12 are ignored.
 CleanSample sanitise(const msg::SensorSample& s) noexcept;
 

@@ -49,6 +49,7 @@ std::string describe(const StageSettings& s);
 class LatencyHistogram {
  public:
   void add(int64_t ns) noexcept;
+  void merge(const LatencyHistogram& o) noexcept;
   uint64_t count() const noexcept { return n_; }
   int64_t quantile(double q) const noexcept;  // upper edge of the bucket holding the q-quantile
   int64_t max() const noexcept { return max_; }
