@@ -45,7 +45,7 @@ std::string temp_path(const std::string& name) {
 
 }  // namespace
 
-TEST(CsvHeader, CanonicalHeaderNamesEveryField) {
+TEST(MonitorCsvHeader, CanonicalHeaderNamesEveryField) {
   EXPECT_EQ(kHeader,
             "t_s,gaze_x_deg,gaze_y_deg,fixation_ms,pupil_mm,eye_closure,heart_rate_bpm,rr_ms,skin_conductance_us,"
             "speed_kmh,steering_deg,lane_offset_m,throttle,brake,true_level");
@@ -54,7 +54,7 @@ TEST(CsvHeader, CanonicalHeaderNamesEveryField) {
   EXPECT_EQ(l.columns.size(), 15u);
 }
 
-TEST(CsvHeader, AnyOrderAndOptionalTruth) {
+TEST(MonitorCsvHeader, AnyOrderAndOptionalTruth) {
   auto r = parse_csv_header(
       "brake,throttle,lane_offset_m,steering_deg,speed_kmh,skin_conductance_us,rr_ms,heart_rate_bpm,eye_closure,"
       "pupil_mm,fixation_ms,gaze_y_deg,gaze_x_deg,t_s",
@@ -69,7 +69,7 @@ TEST(CsvHeader, AnyOrderAndOptionalTruth) {
   EXPECT_FALSE(row->truth.has_value());
 }
 
-TEST(CsvHeader, RejectsBadHeaders) {
+TEST(MonitorCsvHeader, RejectsBadHeaders) {
   const std::pair<std::string, std::string> cases[] = {
       {"", "missing"},
       {kHeader + ",extra", "column 16 'extra' is not a known column"},
@@ -85,7 +85,7 @@ TEST(CsvHeader, RejectsBadHeaders) {
   }
 }
 
-TEST(CsvRow, ParsesGoodRowsAndDropouts) {
+TEST(MonitorCsvRow, ParsesGoodRowsAndDropouts) {
   auto r = parse_csv_row(layout(), kGood, "drive.csv", 2);
   ASSERT_TRUE(r.ok()) << r.error().message;
   EXPECT_EQ(r->t_ns, 1'500'000'000);
@@ -104,7 +104,7 @@ TEST(CsvRow, ParsesGoodRowsAndDropouts) {
   for (const char* level : {"S", "I"}) EXPECT_TRUE(parse_csv_row(layout(), with_cell(14, level), "d", 2).ok());
 }
 
-TEST(CsvRow, RejectsEveryKindOfBadRow) {
+TEST(MonitorCsvRow, RejectsEveryKindOfBadRow) {
   struct Case {
     std::string row, needle;
   };
@@ -145,7 +145,7 @@ TEST(CsvRow, RejectsEveryKindOfBadRow) {
   }
 }
 
-TEST(CsvRow, RecordedRowReadsBackExactly) {
+TEST(MonitorCsvRow, RecordedRowReadsBackExactly) {
   Sample s;
   s.t_ns = 123'400'000'000;
   for (int f = 0; f < kFieldCount; ++f) s.set(static_cast<Field>(f), 0.05f * static_cast<float>(f) + 0.0123f);  // all in range
@@ -163,7 +163,7 @@ TEST(CsvRow, RecordedRowReadsBackExactly) {
   EXPECT_EQ(r->truth, s.truth);
 }
 
-TEST(CsvReader, StreamsFileRejectingBadRowsAndTimeReversals) {
+TEST(MonitorCsvReader, StreamsFileRejectingBadRowsAndTimeReversals) {
   const std::string path = temp_path("reader.csv");
   {
     std::ofstream out(path);
@@ -197,7 +197,7 @@ TEST(CsvReader, StreamsFileRejectingBadRowsAndTimeReversals) {
   std::remove(path.c_str());
 }
 
-TEST(CsvReader, StartupErrorsNameTheFile) {
+TEST(MonitorCsvReader, StartupErrorsNameTheFile) {
   EXPECT_THROW(CsvReader("/nonexistent/drive.csv"), StartupError);
   const std::string empty = temp_path("empty.csv");
   { std::ofstream out(empty); }
@@ -217,7 +217,7 @@ TEST(CsvReader, StartupErrorsNameTheFile) {
   std::remove(bad.c_str());
 }
 
-TEST(ReplaySource, ReplaysAtFileTimesCountsRejectsAndAccounts) {
+TEST(MonitorReplaySource, ReplaysAtFileTimesCountsRejectsAndAccounts) {
   const std::string path = temp_path("replay.csv");
   {
     std::ofstream out(path);

@@ -74,18 +74,18 @@ void expect_level(const Means& m, Level level, double offsets_scale) {
 
 }  // namespace
 
-TEST(SignalModel, LevelMeansWithoutDriverOffsets) {
+TEST(MonitorSignalModel, LevelMeansWithoutDriverOffsets) {
   SignalParams p;
   p.driver_gaze_y_sd_deg = p.driver_fixation_sd_ms = p.driver_pupil_sd_mm = p.driver_hr_sd_bpm = p.driver_sc_sd_us = 0;
   for (Level l : {Level::Attentive, Level::Semi, Level::Inattentive}) expect_level(measure(l, 1, 40000, p), l, 0.0);
 }
 
-TEST(SignalModel, PopulationMeansWithDriverOffsets) {
+TEST(MonitorSignalModel, PopulationMeansWithDriverOffsets) {
   const SignalParams p;  // default (moderate) offsets
   for (Level l : {Level::Attentive, Level::Semi, Level::Inattentive}) expect_level(measure(l, 400, 100, p), l, 1.0);
 }
 
-TEST(SignalModel, DriversDifferAndSeedsReproduce) {
+TEST(MonitorSignalModel, DriversDifferAndSeedsReproduce) {
   const SignalParams p;
   SignalModel a(p, 1), b(p, 1), c(p, 2);
   EXPECT_EQ(a.traits().heart_rate_bpm, b.traits().heart_rate_bpm);
@@ -97,7 +97,7 @@ TEST(SignalModel, DriversDifferAndSeedsReproduce) {
   EXPECT_EQ(sa.valid_mask, sb.valid_mask);
 }
 
-TEST(SignalModel, DropoutsClearValidBitsAtConfiguredRates) {
+TEST(MonitorSignalModel, DropoutsClearValidBitsAtConfiguredRates) {
   SignalParams p;
   p.eye_dropout = 0.2;
   p.cardiac_dropout = 0.1;
@@ -128,7 +128,7 @@ TEST(SignalModel, DropoutsClearValidBitsAtConfiguredRates) {
   EXPECT_EQ(vehicle_invalid, 0);
 }
 
-TEST(SignalModel, VehicleSignalsAreLevelIndependentAndPlausible) {
+TEST(MonitorSignalModel, VehicleSignalsAreLevelIndependentAndPlausible) {
   SignalParams p;
   p.vehicle_dropout = 0;
   SignalModel m(p, 4);
@@ -156,7 +156,7 @@ TEST(SignalModel, VehicleSignalsAreLevelIndependentAndPlausible) {
   EXPECT_EQ(s[Field::Throttle], 0.0f);
 }
 
-TEST(VehicleModel, FollowsSetpointWithFirstOrderLag) {
+TEST(MonitorVehicleModel, FollowsSetpointWithFirstOrderLag) {
   VehicleModel v(VehicleParams{3.0, 60.0});
   v.set_setpoint(30.0);
   double km = 0;

@@ -43,9 +43,9 @@ Stats run_fixed(uint32_t alerts, int speed, uint64_t seed, int jumps) {
 // test is deterministic, but a wrong rate by more than 3% cannot pass).
 constexpr double kSojournTolerance = 0.03;
 
-class Sojourn : public ::testing::TestWithParam<uint32_t> {};
+class MonitorSojourn : public ::testing::TestWithParam<uint32_t> {};
 
-TEST_P(Sojourn, MeanMatchesInverseExitRate) {
+TEST_P(MonitorSojourn, MeanMatchesInverseExitRate) {
   const uint32_t alerts = GetParam();
   const DriverRates rates = DriverRates::defaults();
   const Stats s = run_fixed(alerts, 0, 1234 + alerts, 1000000);
@@ -58,7 +58,7 @@ TEST_P(Sojourn, MeanMatchesInverseExitRate) {
   }
 }
 
-TEST_P(Sojourn, TransitionProportionsMatchRates) {
+TEST_P(MonitorSojourn, TransitionProportionsMatchRates) {
   const uint32_t alerts = GetParam();
   const DriverRates rates = DriverRates::defaults();
   const Stats s = run_fixed(alerts, 0, 99 + alerts, 1000000);
@@ -76,9 +76,9 @@ TEST_P(Sojourn, TransitionProportionsMatchRates) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(AlertCombinations, Sojourn, ::testing::Values(0b00u, 0b10u, 0b01u, 0b11u));
+INSTANTIATE_TEST_SUITE_P(AlertCombinations, MonitorSojourn, ::testing::Values(0b00u, 0b10u, 0b01u, 0b11u));
 
-TEST(CtmcDriver, SameSeedSameCommandsSamePath) {
+TEST(MonitorCtmcDriver, SameSeedSameCommandsSamePath) {
   CtmcDriver a(DriverRates::defaults(), 7), b(DriverRates::defaults(), 7), c(DriverRates::defaults(), 8);
   for (int k = 0; k < 100; ++k) {
     if (k == 30) {
@@ -97,7 +97,7 @@ TEST(CtmcDriver, SameSeedSameCommandsSamePath) {
 // exp(-integral of the time-varying exit rate); its mean sojourn is computable. Redrawing
 // at each change must reproduce it (keeping the old holding time would give the 00 mean
 // far more often; never redrawing would be wrong by a factor of ~7).
-TEST(CtmcDriver, RedrawOnAlertChangeIsExact) {
+TEST(MonitorCtmcDriver, RedrawOnAlertChangeIsExact) {
   const DriverRates rates = DriverRates::defaults();
   const double q0 = rates.exit_rate(0b00, 0, 1), q1 = rates.exit_rate(0b11, 0, 1);
   const double half = 0.5;
@@ -124,7 +124,7 @@ TEST(CtmcDriver, RedrawOnAlertChangeIsExact) {
   EXPECT_NEAR(total / n / expected, 1.0, 0.03) << "mean " << total / n << " s, expected " << expected << " s";
 }
 
-TEST(DriverRates, DefaultsAreTheInstanceTable) {
+TEST(MonitorDriverRates, DefaultsAreTheInstanceTable) {
   const DriverRates r = DriverRates::defaults();
   EXPECT_DOUBLE_EQ(r.rate(0b00, 0, 0, 1), 1 / 900.0);
   EXPECT_DOUBLE_EQ(r.rate(0b10, 1, 1, 0), 1 / 20.0);   // acoustic: S->A
@@ -142,7 +142,7 @@ TEST(DriverRates, DefaultsAreTheInstanceTable) {
   EXPECT_NE(bad.validate().error().message.find("no exit"), std::string::npos);
 }
 
-TEST(DriverScript, ParsesGoodScripts) {
+TEST(MonitorDriverScript, ParsesGoodScripts) {
   auto r = parse_driver_script("0:A,10:S,30:I");
   ASSERT_TRUE(r.ok()) << r.error().message;
   const std::vector<ScriptEntry> want{{0, Level::Attentive}, {10, Level::Semi}, {30, Level::Inattentive}};
@@ -154,7 +154,7 @@ TEST(DriverScript, ParsesGoodScripts) {
   EXPECT_EQ(to_string(*r), "0:A,10:S,30:I");
 }
 
-TEST(DriverScript, RejectsBadScriptsWithClearErrors) {
+TEST(MonitorDriverScript, RejectsBadScriptsWithClearErrors) {
   const std::pair<const char*, const char*> cases[] = {
       {"", "empty"},
       {"0:A,10", "entry 2 '10': expected SECONDS:LEVEL"},
@@ -177,7 +177,7 @@ TEST(DriverScript, RejectsBadScriptsWithClearErrors) {
   }
 }
 
-TEST(ScriptedDriver, FollowsScriptAndHoldsLast) {
+TEST(MonitorScriptedDriver, FollowsScriptAndHoldsLast) {
   ScriptedDriver d(parse_driver_script("5:S,10:S,20:I").value());
   EXPECT_EQ(d.level(), Level::Attentive);  // before the first entry
   EXPECT_EQ(d.next_change_s(), 5.0);
@@ -191,7 +191,7 @@ TEST(ScriptedDriver, FollowsScriptAndHoldsLast) {
   EXPECT_EQ(z.level(), Level::Inattentive);
 }
 
-TEST(CtmcDriver, SpeedDependentRatesApply) {
+TEST(MonitorCtmcDriver, SpeedDependentRatesApply) {
   DriverRates r = DriverRates::defaults();
   // At the reduced speed level, S is left 10x faster towards A (alerts off).
   r.set(0b00, 1, 1, 0, 10 * r.rate(0b00, 0, 1, 0));

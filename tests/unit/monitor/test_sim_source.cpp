@@ -28,7 +28,7 @@ void run_until(SimSource& src, double t_s) {
 }
 }  // namespace
 
-TEST(JourneyAccount, HandComputedCaseAtConstantSpeed) {
+TEST(MonitorJourneyAccount, HandComputedCaseAtConstantSpeed) {
   // A 0-10 s, S 10-30 s, I after; at 20 s acoustic alert + reduced speed level but the
   // set-point kept at 60 km/h, so progress is simply 60 km/h * 40 s.
   SimSource src(scripted("0:A,10:S,30:I"));
@@ -50,7 +50,7 @@ TEST(JourneyAccount, HandComputedCaseAtConstantSpeed) {
   EXPECT_NEAR(json["time_in_level_s"]["S"].get<double>(), 20.0, 1e-9);
 }
 
-TEST(JourneyAccount, HandComputedCaseWithSpeedChangeAndHaptic) {
+TEST(MonitorJourneyAccount, HandComputedCaseWithSpeedChangeAndHaptic) {
   // Set-point 60 -> 30 at 20 s (lag T = 3 s); haptic + acoustic (11) from 20 s, off at 35 s.
   SimSource src(scripted("0:S"));
   run_until(src, 20);
@@ -68,14 +68,14 @@ TEST(JourneyAccount, HandComputedCaseWithSpeedChangeAndHaptic) {
   EXPECT_NEAR(src.vehicle().speed_kmh(), 30.0 + 30.0 * std::exp(-20.0 / 3), 1e-9);
 }
 
-TEST(SimSource, MrmStopsTheVehicle) {
+TEST(MonitorSimSource, MrmStopsTheVehicle) {
   SimSource src(scripted("0:I"));
   src.on_command(s_ns(1), Command{0b11, 1, 30.0, true});
   src.finish(s_ns(40));
   EXPECT_NEAR(src.vehicle().speed_kmh(), 60.0 * std::exp(-39.0 / 3), 1e-9);  // set-point 0, not 30
 }
 
-TEST(SimSource, SamplesAtRateWithTruthAndScript) {
+TEST(MonitorSimSource, SamplesAtRateWithTruthAndScript) {
   SimSource src(scripted("0:A,10:S,30:I"));
   int n = 0;
   while (*src.next_sample_ns() < s_ns(35)) {
@@ -92,7 +92,7 @@ TEST(SimSource, SamplesAtRateWithTruthAndScript) {
   EXPECT_EQ(n, 350);
 }
 
-TEST(SimSource, ReproducibleForSeedAndCommands) {
+TEST(MonitorSimSource, ReproducibleForSeedAndCommands) {
   SimParams p;
   p.seed = 11;
   auto drive = [&](SimParams q) {
@@ -115,7 +115,7 @@ TEST(SimSource, ReproducibleForSeedAndCommands) {
   EXPECT_NE(a[5].value, c[5].value);
 }
 
-TEST(SimSource, CtmcJourneyLevelShareMatchesStationaryShare) {
+TEST(MonitorSimSource, CtmcJourneyLevelShareMatchesStationaryShare) {
   // With alerts off for a long journey, the time share per level approaches the CTMC's
   // stationary distribution (computed here from the 3x3 generator).
   SimParams p;
@@ -138,7 +138,7 @@ TEST(SimSource, CtmcJourneyLevelShareMatchesStationaryShare) {
   EXPECT_NEAR(j.progress_km(), 60.0 * T / 3600, 1e-6 * T);
 }
 
-TEST(SimSource, LateStartSkipsSamplesButAccountsTheTime) {
+TEST(MonitorSimSource, LateStartSkipsSamplesButAccountsTheTime) {
   SimSource src(scripted("0:A,10:S"));
   src.start_at(s_ns(12.34));
   EXPECT_EQ(*src.next_sample_ns(), s_ns(12.4));
@@ -148,7 +148,7 @@ TEST(SimSource, LateStartSkipsSamplesButAccountsTheTime) {
   EXPECT_EQ(src.journey().level_changes(), 1u);
 }
 
-TEST(Command, ValidatesReceivedCommands) {
+TEST(MonitorCommand, ValidatesReceivedCommands) {
   msg::ActuatorCommand c{};
   c.stamp.seq = 9;
   c.alerts = 0b11;
