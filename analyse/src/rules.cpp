@@ -13,7 +13,9 @@ namespace safescad::analyse {
 std::array<FeatureRule, kFeatureCount> RulesSettings::default_features() {
   std::array<FeatureRule, kFeatureCount> f{};
   auto set = [&](Feature x, double a, double s, double i, double w) {
-    f[static_cast<size_t>(x)] = FeatureRule{{a, s, i}, w, 20};
+    // min_support 10: a 3 s window at the monitor's default 10 Hz holds 30 samples, and
+    // with 30% dropouts a higher bound makes features drop in and out (level flapping).
+    f[static_cast<size_t>(x)] = FeatureRule{{a, s, i}, w, 10};
   };
   // Anchors: the simulator's per-level means (monitor stage); weights favour the features
   // whose level separation is large against the inter-driver spread.

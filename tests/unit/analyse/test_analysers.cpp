@@ -90,7 +90,7 @@ TEST(AnalyseRules, TooFewUsableFeaturesIsUnknown) {
   s.debounce = 1;
   s.debounce_s = 0.0;
   RulesAnalyser r(s);
-  EXPECT_EQ(r.assess(at_means(Level::Attentive, 5), kNoSample).level, Level::Unknown);  // support below min 20
+  EXPECT_EQ(r.assess(at_means(Level::Attentive, 5), kNoSample).level, Level::Unknown);  // support below min 10
   Features f = at_means(Level::Attentive);
   for (auto x : {Feature::GazeSdDeg, Feature::FixationMeanMs, Feature::PupilMeanMm, Feature::Perclos})
     f.support[static_cast<size_t>(x)] = 0;  // 2 of 6 left, min_features 3

@@ -15,7 +15,7 @@ namespace safescad::analyse {
 struct FeatureRule {
   std::array<double, 3> anchors{0.0, 0.0, 0.0};  // typical value at A, S, I (strictly monotone)
   double weight = 0.0;                           // 0: feature not used
-  int min_support = 20;                          // samples the feature must rest on to be used
+  int min_support = 10;                          // samples the feature must rest on to be used
 };
 
 struct RulesSettings {
