@@ -116,26 +116,33 @@ TEST(MonitorSimSource, ReproducibleForSeedAndCommands) {
 }
 
 TEST(MonitorSimSource, CtmcJourneyLevelShareMatchesStationaryShare) {
-  // With alerts off for a long journey, the time share per level approaches the CTMC's
-  // stationary distribution (computed here from the 3x3 generator).
-  SimParams p;
-  p.seed = 3;
-  SimSource src(p);
-  const double T = 5e6;
-  src.finish(s_ns(T));
-  const DriverRates r = DriverRates::defaults();
-  auto q = [&](int i, int j) { return r.rate(0, 0, i, j); };
-  // Stationary pi solves pi Q = 0: closed form for 3 states (spanning-tree weights).
-  const double wA = q(1, 0) * q(2, 0) + q(1, 2) * q(2, 0) + q(2, 1) * q(1, 0);
-  const double wS = q(0, 1) * q(2, 0) + q(0, 1) * q(2, 1) + q(0, 2) * q(2, 1);
-  const double wI = q(0, 2) * q(1, 0) + q(0, 2) * q(1, 2) + q(0, 1) * q(1, 2);
-  const double sum = wA + wS + wI;
-  const JourneyAccount& j = src.journey();
-  EXPECT_NEAR(j.time_in_level_s(Level::Attentive) / T, wA / sum, 0.02);
-  EXPECT_NEAR(j.time_in_level_s(Level::Semi) / T, wS / sum, 0.02);
-  EXPECT_NEAR(j.time_in_level_s(Level::Inattentive) / T, wI / sum, 0.02);
-  EXPECT_GT(j.level_changes(), 3000u);
-  EXPECT_NEAR(j.progress_km(), 60.0 * T / 3600, 1e-6 * T);
+  // Over a long journey the time share per level approaches the stationary distribution of
+  // the CTMC for the commanded alerts (computed from the 3x3 generator): alerts off by
+  // default, and both alerts after a command at t = 0 (checks that commands reach the CTMC).
+  for (const uint32_t alerts : {0b00u, 0b11u}) {
+    SimParams p;
+    p.seed = 3 + alerts;
+    SimSource src(p);
+    if (alerts) src.on_command(0, Command{alerts, 0, 60.0, false});
+    const double T = 2e8;
+    src.finish(s_ns(T));
+    const DriverRates r = DriverRates::defaults();
+    auto q = [&](int i, int j) { return r.rate(alerts, 0, i, j); };
+    // Stationary pi solves pi Q = 0: closed form for 3 states (spanning-tree weights).
+    const double wA = q(1, 0) * q(2, 0) + q(1, 2) * q(2, 0) + q(2, 1) * q(1, 0);
+    const double wS = q(0, 1) * q(2, 0) + q(0, 1) * q(2, 1) + q(0, 2) * q(2, 1);
+    const double wI = q(0, 2) * q(1, 0) + q(0, 2) * q(1, 2) + q(0, 1) * q(1, 2);
+    const double sum = wA + wS + wI;
+    const JourneyAccount& j = src.journey();
+    // Relative tolerance 5% of each share: >= 6000 sojourns in I (the rarest level, alerts 11:
+    // entered about once per 8 h), so the statistical error of each share is ~1-2%.
+    EXPECT_NEAR(j.time_in_level_s(Level::Attentive) / T, wA / sum, 0.05 * wA / sum) << alerts;
+    EXPECT_NEAR(j.time_in_level_s(Level::Semi) / T, wS / sum, 0.05 * wS / sum) << alerts;
+    EXPECT_NEAR(j.time_in_level_s(Level::Inattentive) / T, wI / sum, 0.05 * wI / sum) << alerts;
+    EXPECT_GT(j.level_changes(), 10000u);
+    EXPECT_NEAR(j.progress_km(), 60.0 * T / 3600, 1e-9 * T);
+    EXPECT_NEAR(j.nuisance(), (alerts ? 4.0 : 0.0) * T, 1e-6 * T);
+  }
 }
 
 TEST(MonitorSimSource, LateStartSkipsSamplesButAccountsTheTime) {
