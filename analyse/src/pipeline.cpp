@@ -1,5 +1,6 @@
 #include "safescad/analyse/pipeline.hpp"
 
+#include <algorithm>
 #include <cstring>
 #include <sstream>
 
@@ -139,7 +140,9 @@ Pipeline::Pipeline(const StageSettings& s, std::unique_ptr<Analyser> analyser, s
       window_(s.window),
       staleness_ns_(seconds_to_ns(s.staleness_s)),
       unknown_period_ns_(seconds_to_ns(s.unknown_period_s)),
-      last_fresh_ns_(now_ns) {}
+      // Before journey time 0 (the launcher starts stages ahead of the journey) no sample is
+      // due, so staleness counts from the later of start-up and the journey's start.
+      last_fresh_ns_(std::max<int64_t>(now_ns, 0)) {}
 
 msg::Attentiveness Pipeline::make(const Assessment& a, uint64_t source_seq, int64_t origin_wall_ns, int64_t now_ns,
                                   int64_t processing_ns) noexcept {
@@ -168,8 +171,6 @@ void Pipeline::enter_stale() noexcept {
   if (in_stale_) return;
   in_stale_ = true;
   ++stats_.stale_episodes;
-  analyser_->reset();
-  window_.reset();
   spdlog::warn("no fresh valid sensor sample for more than {} s of journey time: publishing UNKNOWN", s_.staleness_s);
 }
 
@@ -217,7 +218,14 @@ std::optional<msg::Attentiveness> Pipeline::on_sample(const msg::SensorSample& s
   if (fresh) {
     if (in_stale_) {
       in_stale_ = false;
-      spdlog::info("sensor stream fresh again (seq {})", s.stamp.seq);
+      // After a short gap the window still describes the driver; after one longer than the
+      // window, nothing the analyser remembers is current.
+      const bool long_gap = now_ns - last_fresh_ns_ > seconds_to_ns(s_.window.length_s);
+      if (long_gap) {
+        window_.reset();
+        analyser_->reset();
+      }
+      spdlog::info("sensor stream fresh again (seq {}){}", s.stamp.seq, long_gap ? "; window and analyser reset" : "");
     }
     last_fresh_ns_ = now_ns;
   } else {

@@ -99,6 +99,35 @@ TEST(AnalysePipeline, NoSampleAtAllBecomesUnknownAfterTheStaleness) {
   EXPECT_TRUE(p.on_tick(1501 * kMs).has_value());
 }
 
+TEST(AnalysePipeline, StalenessCountsFromTheJourneyStart) {
+  StageSettings st;
+  st.staleness_s = 0.5;
+  Pipeline p(st, std::make_unique<OracleAnalyser>(), "vehicle-1", -2000 * kMs);  // started 2 s early
+  EXPECT_FALSE(p.on_tick(-1000 * kMs).has_value());
+  EXPECT_FALSE(p.on_tick(400 * kMs).has_value());
+  EXPECT_TRUE(p.on_tick(501 * kMs).has_value());
+}
+
+TEST(AnalysePipeline, ShortGapKeepsTheWindowLongGapStartsAfresh) {
+  StageSettings st;
+  st.staleness_s = 0.5;
+  Pipeline p(st, std::make_unique<RulesAnalyser>(), "vehicle-1", 0);
+  SyntheticDriver drv(9);
+  int64_t t = 0;
+  for (; t < seconds_to_ns(6.0); t += drv.period_ns()) (void)p.on_sample(drv.next(Level::Semi, t), t);
+  ASSERT_EQ(level_of(*p.on_sample(drv.next(Level::Semi, t), t)), Level::Semi);
+  // A 0.8 s hiccup: UNKNOWN while it lasts, the level right after it.
+  ASSERT_EQ(level_of(*p.on_tick(t + 600 * kMs)), Level::Unknown);
+  t += 800 * kMs;
+  EXPECT_EQ(level_of(*p.on_sample(drv.next(Level::Semi, t), t)), Level::Semi);
+  // A 5 s silence (longer than the 3 s window): the level must be re-established from new data.
+  ASSERT_EQ(level_of(*p.on_tick(t + 600 * kMs)), Level::Unknown);
+  t += 5000 * kMs;
+  EXPECT_EQ(level_of(*p.on_sample(drv.next(Level::Semi, t), t)), Level::Unknown);
+  EXPECT_EQ(p.window().size(), 1u);
+  EXPECT_EQ(p.stats().stale_episodes, 2u);
+}
+
 TEST(AnalysePipeline, SamplesWithoutValidDataDoNotKeepTheLevelAlive) {
   StageSettings st;
   st.staleness_s = 0.5;

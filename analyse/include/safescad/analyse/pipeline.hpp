@@ -1,7 +1,8 @@
 // Analyse stage, the whole per-sample path as plain values: validate the sample, update
 // the window, ask the analyser, build the Attentiveness message; and the fail-safe side:
 // when no fresh valid sample arrived for `staleness_s` of journey time, publish UNKNOWN
-// (repeatedly, every `unknown_period_s`) instead of repeating the last good level.
+// (repeatedly, every `unknown_period_s`) instead of repeating the last good level. When
+// data resumes after a gap longer than the window, window and analyser start afresh.
 // main.cpp only moves messages between DDS and this class.
 #pragma once
 #include <array>
@@ -84,7 +85,8 @@ struct PipelineStats {
 
 class Pipeline {
  public:
-  /// `now_ns` is the journey time at construction: staleness counts from there.
+  /// `now_ns` is the journey time at construction: staleness counts from there (or from
+  /// journey time 0 if the stage starts before the journey).
   Pipeline(const StageSettings& s, std::unique_ptr<Analyser> analyser, std::string vehicle_id, int64_t now_ns);
 
   /// One Attentiveness per sample of our vehicle (nullopt: another vehicle's sample).
