@@ -148,6 +148,23 @@ std::string DesignSpace::equivalence_key(const Options& o) const {
   return key;
 }
 
+std::array<uint64_t, 2> DesignSpace::equivalence_fingerprint(const Options& o) const {
+  thread_local std::vector<bool> used;
+  used = reachable_options(o);
+  uint64_t a = 0x243f6a8885a308d3ull, b = 0x13198a2e03707344ull;
+  auto mix = [](uint64_t z) {
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+  };
+  for (size_t i = 0; i < o.size(); ++i) {
+    const uint64_t v = (static_cast<uint64_t>(i) << 17) | (used[i] ? o[i] : 0x1ffffu);
+    a = mix(a ^ (v + 0x9e3779b97f4a7c15ull));
+    b = mix(b + (v * 0xd6e8feb86659fd93ull) + (b << 6));
+  }
+  return {a, b};
+}
+
 Options parse_options(const std::string& text, const DesignSpace& ds) {
   Options o;
   size_t pos = 0;

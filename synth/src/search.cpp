@@ -48,7 +48,13 @@ class Staircase {
 }  // namespace
 
 std::vector<int> nondominated_ranks(const std::vector<Point>& f) {
+  std::vector<char> copies;
+  return nondominated_ranks(f, copies);
+}
+
+std::vector<int> nondominated_ranks(const std::vector<Point>& f, std::vector<char>& copies) {
   const size_t n = f.size();
+  copies.assign(n, 0);
   std::vector<int> order(n), rank(n, 0);
   std::iota(order.begin(), order.end(), 0);
   std::sort(order.begin(), order.end(), [&](int a, int b) { return f[a] < f[b] || (f[a] == f[b] && a < b); });
@@ -60,6 +66,7 @@ std::vector<int> nondominated_ranks(const std::vector<Point>& f) {
     const int p = order[i];
     if (i > 0 && f[order[i - 1]] == f[p]) {
       rank[p] = rank[order[i - 1]];
+      copies[static_cast<size_t>(p)] = 1;
       continue;
     }
     int lo = 0, hi = static_cast<int>(fronts.size());
@@ -260,11 +267,71 @@ class Pool {
 };
 
 struct Cached {
-  std::array<double, 3> value, bound;
+  std::array<double, 3> value;
+  std::array<float, 3> bound;  // rounded up below
+};
+Cached make_cached(const Evaluation& e) {
+  Cached c{e.value, {}};
+  for (int o = 0; o < 3; ++o)
+    c.bound[o] = e.bound[o] > 0 ? std::nextafter(static_cast<float>(e.bound[o]), std::numeric_limits<float>::infinity()) : 0.0f;
+  return c;
+}
+std::array<double, 3> widen(const std::array<float, 3>& b) { return {b[0], b[1], b[2]}; }
+
+// Open-addressing table from 128-bit fingerprints to values. Grows up to 2^21 slots; when
+// that fills up it starts afresh (recent controllers are the ones offspring repeat).
+class Memo {
+ public:
+  Memo() : slots_(size_t{1} << 12) {}
+  const Cached* find(const std::array<uint64_t, 2>& k) const {
+    const size_t mask = slots_.size() - 1;
+    for (size_t i = k[0] & mask;; i = (i + 1) & mask) {
+      const Slot& s = slots_[i];
+      if (!s.used) return nullptr;
+      if (s.key == k) return &s.value;
+    }
+  }
+  void insert(const std::array<uint64_t, 2>& k, const Cached& v) {
+    if (size_ * 10 >= slots_.size() * 7) {
+      if (slots_.size() < kMaxSlots) {
+        std::vector<Slot> old(slots_.size() * 2);
+        old.swap(slots_);
+        size_ = 0;
+        for (const Slot& s : old)
+          if (s.used) place(s.key, s.value);
+      } else {
+        std::fill(slots_.begin(), slots_.end(), Slot{});
+        size_ = 0;
+      }
+    }
+    place(k, v);
+  }
+
+ private:
+  static constexpr size_t kMaxSlots = size_t{1} << 21;
+  struct Slot {
+    std::array<uint64_t, 2> key{};
+    Cached value{};
+    bool used = false;
+  };
+  void place(const std::array<uint64_t, 2>& k, const Cached& v) {
+    const size_t mask = slots_.size() - 1;
+    for (size_t i = k[0] & mask;; i = (i + 1) & mask) {
+      Slot& s = slots_[i];
+      if (!s.used) {
+        s = Slot{k, v, true};
+        ++size_;
+        return;
+      }
+      if (s.key == k) return;
+    }
+  }
+  std::vector<Slot> slots_;
+  size_t size_ = 0;
 };
 
-// Evaluates a batch with memoisation on the equivalence key. Deterministic: the values of
-// a controller do not depend on which thread computes them.
+// Evaluates a batch with memoisation on the equivalence of controllers. Deterministic: the
+// values of a controller do not depend on which thread computes them.
 class BatchEvaluator {
  public:
   BatchEvaluator(const DesignSpace& ds, const EvalSettings& st, Pool& pool) : ds_(ds), st_(st), pool_(pool) {
@@ -273,28 +340,32 @@ class BatchEvaluator {
   void evaluate(std::vector<Individual>& batch) {
     const int n = static_cast<int>(batch.size());
     keys_.resize(static_cast<size_t>(n));
-    pool_.run(n, [&](int, int i) { keys_[static_cast<size_t>(i)] = ds_.equivalence_key(batch[static_cast<size_t>(i)].options); });
-    std::vector<int> miss;             // first index of each key not yet known
+    pool_.run(n, [&](int, int i) {
+      keys_[static_cast<size_t>(i)] = ds_.equivalence_fingerprint(batch[static_cast<size_t>(i)].options);
+    });
+    std::vector<int> miss;  // first index of each key not yet known
     std::vector<int> slot(static_cast<size_t>(n), -1);
-    std::unordered_map<std::string, int> pending;
+    pending_.clear();
+    pending_.reserve(static_cast<size_t>(n));
     for (int i = 0; i < n; ++i) {
-      auto it = cache_.find(keys_[static_cast<size_t>(i)]);
-      if (it != cache_.end()) {
-        batch[static_cast<size_t>(i)].value = it->second.value;
-        batch[static_cast<size_t>(i)].bound = it->second.bound;
+      const auto& k = keys_[static_cast<size_t>(i)];
+      if (const Cached* c = cache_.find(k)) {
+        batch[static_cast<size_t>(i)].value = c->value;
+        batch[static_cast<size_t>(i)].bound = widen(c->bound);
         continue;
       }
-      auto [pit, fresh] = pending.emplace(keys_[static_cast<size_t>(i)], static_cast<int>(miss.size()));
+      auto [it, fresh] = pending_.emplace(k, static_cast<int>(miss.size()));
       if (fresh) miss.push_back(i);
-      slot[static_cast<size_t>(i)] = pit->second;
+      slot[static_cast<size_t>(i)] = it->second;
     }
     results_.resize(miss.size());
     pool_.run(static_cast<int>(miss.size()), [&](int t, int j) {
-      const Evaluation e = ev_[static_cast<size_t>(t)]->evaluate(batch[static_cast<size_t>(miss[static_cast<size_t>(j)])].options, st_);
-      results_[static_cast<size_t>(j)] = Cached{e.value, e.bound};
+      const Evaluation e =
+          ev_[static_cast<size_t>(t)]->evaluate(batch[static_cast<size_t>(miss[static_cast<size_t>(j)])].options, st_);
+      results_[static_cast<size_t>(j)] = make_cached(e);
     });
     for (size_t j = 0; j < miss.size(); ++j) {
-      cache_.emplace(keys_[static_cast<size_t>(miss[j])], results_[j]);
+      cache_.insert(keys_[static_cast<size_t>(miss[j])], results_[j]);
       for (int o = 0; o < 3; ++o) {
         const double v = std::abs(results_[j].value[o]);
         if (results_[j].bound[o] > 0) max_rel_ = std::max(max_rel_, v > 0 ? results_[j].bound[o] / v : 1.0);
@@ -303,7 +374,7 @@ class BatchEvaluator {
     for (int i = 0; i < n; ++i)
       if (slot[static_cast<size_t>(i)] >= 0) {
         batch[static_cast<size_t>(i)].value = results_[static_cast<size_t>(slot[static_cast<size_t>(i)])].value;
-        batch[static_cast<size_t>(i)].bound = results_[static_cast<size_t>(slot[static_cast<size_t>(i)])].bound;
+        batch[static_cast<size_t>(i)].bound = widen(results_[static_cast<size_t>(slot[static_cast<size_t>(i)])].bound);
       }
     requested_ += n;
     unique_ += static_cast<long>(miss.size());
@@ -317,8 +388,12 @@ class BatchEvaluator {
   EvalSettings st_;
   Pool& pool_;
   std::vector<std::unique_ptr<Evaluator>> ev_;
-  std::unordered_map<std::string, Cached> cache_;
-  std::vector<std::string> keys_;
+  Memo cache_;
+  struct KeyHash {
+    size_t operator()(const std::array<uint64_t, 2>& k) const noexcept { return static_cast<size_t>(k[0]); }
+  };
+  std::unordered_map<std::array<uint64_t, 2>, int, KeyHash> pending_;  // misses of this batch
+  std::vector<std::array<uint64_t, 2>> keys_;
   std::vector<Cached> results_;
   long requested_ = 0, unique_ = 0;
   double max_rel_ = 0;
@@ -329,31 +404,38 @@ class BatchEvaluator {
 void select(std::vector<Individual>& pool, size_t keep, std::vector<int>& rank_out, std::vector<double>& crowd_out) {
   std::vector<Point> f(pool.size());
   for (size_t i = 0; i < pool.size(); ++i) f[i] = pool[i].f();
-  const std::vector<int> rank = nondominated_ranks(f);
+  std::vector<char> copy;
+  const std::vector<int> rank = nondominated_ranks(f, copy);
   int fronts = 0;
   for (int r : rank) fronts = std::max(fronts, r + 1);
   std::vector<std::vector<int>> members(static_cast<size_t>(fronts));
-  for (size_t i = 0; i < pool.size(); ++i) members[static_cast<size_t>(rank[i])].push_back(static_cast<int>(i));
+  std::vector<int> copies;
+  for (size_t i = 0; i < pool.size(); ++i) {
+    if (copy[i]) copies.push_back(static_cast<int>(i));
+    else members[static_cast<size_t>(rank[i])].push_back(static_cast<int>(i));
+  }
   std::vector<double> crowd(pool.size(), 0);
-  std::vector<char> copy(pool.size(), 0);
+  std::vector<int> order;
+  order.reserve(keep);
+  // Whole fronts while they fit; the front that does not fit by crowding distance; only
+  // crowding of the fronts actually compared matters, the others get theirs for tournaments.
   for (const auto& m : members) {
+    if (order.size() >= keep) break;
     const auto d = crowding_distance(f, m);
     for (size_t k = 0; k < m.size(); ++k) crowd[static_cast<size_t>(m[k])] = d[k];
-    // Mark later copies of a point.
+    if (order.size() + m.size() <= keep) {
+      order.insert(order.end(), m.begin(), m.end());
+      continue;
+    }
     std::vector<int> s = m;
-    std::sort(s.begin(), s.end(), [&](int a, int b) { return f[a] < f[b] || (f[a] == f[b] && a < b); });
-    for (size_t k = 1; k < s.size(); ++k)
-      if (f[s[k]] == f[s[k - 1]]) copy[static_cast<size_t>(s[k])] = 1;
+    std::sort(s.begin(), s.end(), [&](int a, int b) { return crowd[a] > crowd[b] || (crowd[a] == crowd[b] && a < b); });
+    s.resize(keep - order.size());
+    order.insert(order.end(), s.begin(), s.end());
   }
-  std::vector<int> order(pool.size());
-  std::iota(order.begin(), order.end(), 0);
-  std::sort(order.begin(), order.end(), [&](int a, int b) {
-    if (copy[a] != copy[b]) return copy[a] < copy[b];
-    if (rank[a] != rank[b]) return rank[a] < rank[b];
-    if (crowd[a] != crowd[b]) return crowd[a] > crowd[b];
-    return a < b;
-  });
-  order.resize(std::min(keep, order.size()));
+  if (order.size() < keep) {
+    std::sort(copies.begin(), copies.end(), [&](int a, int b) { return rank[a] < rank[b] || (rank[a] == rank[b] && a < b); });
+    for (size_t k = 0; k < copies.size() && order.size() < keep; ++k) order.push_back(copies[k]);
+  }
   std::vector<Individual> next;
   next.reserve(order.size());
   rank_out.clear();
@@ -419,6 +501,13 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
   };
   SearchProgress prog;
   prog.generations = st.generations;
+  auto lap = [last = std::chrono::steady_clock::now()](double& acc) mutable {
+    const auto now = std::chrono::steady_clock::now();
+    acc += std::chrono::duration<double>(now - last).count();
+    last = now;
+  };
+  double ignore = 0;
+  lap(ignore);
   for (int gen = 1; gen <= st.generations; ++gen) {
     std::vector<Individual> kids(N);
     for (size_t k = 0; k < N; k += 2) {
@@ -434,18 +523,24 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
       kids[k].options = std::move(c1);
       kids[k + 1].options = std::move(c2);
     }
+    lap(prog.seconds_varying);
     be.evaluate(kids);
+    lap(prog.seconds_evaluating);
     for (auto& k : kids) pop.push_back(std::move(k));
     select(pop, N, rank, crowd);
+    lap(prog.seconds_selecting);
     if (st.on_generation) {
-      const auto front = first_front(pop);
       prog.generation = gen;
       prog.evaluations = be.requested();
       prog.unique_evaluations = be.unique();
-      prog.front_size = static_cast<int>(front.size());
-      prog.hypervolume = front_hv(front, norm);
+      if (gen % std::max(1, st.hypervolume_every) == 0 || gen == st.generations) {
+        const auto front = first_front(pop);
+        prog.front_size = static_cast<int>(front.size());
+        prog.hypervolume = front_hv(front, norm);
+      }
       prog.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       st.on_generation(prog);
+      lap(ignore);
     }
   }
   SearchResult res;

@@ -56,6 +56,9 @@ class DesignSpace {
   /// A key equal for two option vectors iff they agree on every option the chain can
   /// reach (options never reached do not change any value): the memoisation key.
   std::string equivalence_key(const Options& o) const;
+  /// A 128-bit fingerprint of equivalence_key() (no allocation): the search's memo key. Two
+  /// different keys collide with probability about 2^-128.
+  std::array<uint64_t, 2> equivalence_fingerprint(const Options& o) const;
   /// Which options are reachable (one flag per option).
   std::vector<bool> reachable_options(const Options& o) const;
 

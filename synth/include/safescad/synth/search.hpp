@@ -19,6 +19,8 @@ using Point = std::array<double, 3>;
 
 /// Rank (0 = non-dominated) of every point; equal points share a rank.
 std::vector<int> nondominated_ranks(const std::vector<Point>& f);
+/// The same, also flagging every point equal to an earlier one (by index) in `copies`.
+std::vector<int> nondominated_ranks(const std::vector<Point>& f, std::vector<char>& copies);
 /// The textbook O(M N^2) reference (tests and benchmarks only).
 std::vector<int> nondominated_ranks_naive(const std::vector<Point>& f);
 /// Crowding distance of the points `members` (one front); boundary points get infinity.
@@ -51,6 +53,8 @@ struct SearchProgress {
   int front_size = 0;
   double hypervolume = 0;       ///< normalised, of the current first front
   double seconds = 0;
+  /// Wall time split: evaluation batches (parallel), selection/sorting, variation.
+  double seconds_evaluating = 0, seconds_selecting = 0, seconds_varying = 0;
 };
 
 struct SearchSettings {
@@ -61,6 +65,7 @@ struct SearchSettings {
   double crossover_probability = 0.9;  ///< uniform crossover per pair
   double mutation_probability = -1;    ///< per gene; < 0 means 1 / option_count
   EvalSettings eval{};              ///< evaluator settings (epsilon, method)
+  int hypervolume_every = 10;       ///< progress: recompute the front's hypervolume every k generations
   /// Called after every generation from the search thread (progress display).
   std::function<void(const SearchProgress&)> on_generation;
 };
