@@ -41,7 +41,11 @@ int run(int argc, char** argv, safescad::ShutdownSignal& shutdown) {
 
   ConfigReader cfg = ConfigReader::from_file(common.config_path);
   analyse::LoadedConfig loaded = analyse::load_config(cfg, registry, analyser_name);
-  const analyse::StageSettings& settings = loaded.stage;
+  // The configured thresholds are journey time; at high time scales they get a real-time
+  // floor (topics.hpp), since below a few ms of wall time scheduling jitter alone trips them.
+  analyse::StageSettings settings = loaded.stage;
+  settings.staleness_s = effective_staleness_s(settings.staleness_s, common.time_scale);
+  settings.unknown_period_s = effective_staleness_s(settings.unknown_period_s, common.time_scale);
   const analyse::ConfiguredAnalyser& chosen = loaded.analysers.at(settings.analyser);
   std::unique_ptr<analyse::Analyser> analyser = chosen.make();
 

@@ -168,9 +168,11 @@ int run(const Options& o) {
   if (!o.quiet && tty) std::printf("\n");
   const bool interrupted = g_stop != 0;
 
-  // Stop in data-flow order so the downstream counters see everything sent.
+  // Stop upstream first (monitor, analyse, plan, execute), so every stage's counters see
+  // all that its upstream sent, and no stage reacts to its upstream's shutdown.
   std::map<std::string, StageResources> res;
-  for (auto& k : kids) {
+  for (auto it = kids.rbegin(); it != kids.rend(); ++it) {
+    ChildProcess& k = *it;
     k.sample_resources();
     const int rc = k.stop(5000);
     res[k.name()] = StageResources{k.peak_rss_kib(), k.cpu_s(), rc};

@@ -51,10 +51,22 @@ class Stamper {
 /// value (DDS matches only when offered <= requested), so both sides call this helper.
 /// The periodic topics are SensorSample and Attentiveness (one per sensor sample).
 constexpr double kStreamDeadlineJourneyS = 1.0;
+/// Accelerated journeys shrink journey-time thresholds to a few real milliseconds, where
+/// scheduling jitter on a loaded 2-core unit alone trips them (seen: 3-8 spurious stale
+/// episodes per hour at 100x with 5 ms). Staleness thresholds are therefore at least
+/// this much real time, and stream deadlines a little more, so that a stage reports
+/// its upstream stale before the middleware's deadline fires.
+constexpr double kMinRealStalenessS = 0.020;
+constexpr double kMinRealDeadlineS = 0.025;
+/// A journey-time staleness threshold with the real-time floor applied.
+inline double effective_staleness_s(double staleness_journey_s, double time_scale) {
+  const double floor = kMinRealStalenessS * time_scale;
+  return staleness_journey_s > floor ? staleness_journey_s : floor;
+}
 inline dds::QosSettings stream_qos_settings(double time_scale, double deadline_journey_s = kStreamDeadlineJourneyS) {
   dds::QosSettings s;
   const double real_ns = deadline_journey_s * 1e9 / time_scale;
-  s.deadline_ns = static_cast<int64_t>(real_ns < 1e6 ? 1e6 : real_ns);  // 1 ms floor: below it, scheduling jitter alone misses
+  s.deadline_ns = static_cast<int64_t>(real_ns < kMinRealDeadlineS * 1e9 ? kMinRealDeadlineS * 1e9 : real_ns);
   return s;
 }
 /// Event topics (plans, commands, tables) are not periodic: liveliness only.
