@@ -136,6 +136,17 @@ int main(int argc, char** argv) {
     }
     std::sort(ts.begin(), ts.end());
     std::printf("  100 x 100 median %.3f s\n", ts[1]);
+    // Baseline with the same budget: 10,100 uniformly random controllers.
+    Evaluator ev(ds);
+    std::vector<Point> pts;
+    const Normalisation norm = Normalisation::from_spec(ds.spec());
+    for (const auto& o : random_controllers(ds, 10100, 99)) pts.push_back(norm(ev.evaluate(o).value));
+    const auto rank = nondominated_ranks(pts);
+    std::vector<Point> front;
+    for (size_t i = 0; i < pts.size(); ++i)
+      if (rank[i] == 0) front.push_back(pts[i]);
+    std::printf("  random sampling, same budget (10100): front %zu, hypervolume %.6f\n", front.size(),
+                hypervolume3(front, {1, 1, 1}));
   }
   if (paper) {
     SearchSettings st;

@@ -462,6 +462,48 @@ std::vector<Individual> first_front(const std::vector<Individual>& pop) {
   return out;
 }
 
+// The non-dominated members of a ∪ b, one per distinct point, in lexicographic order.
+std::vector<Individual> merge_front(std::vector<Individual>&& a, const std::vector<Individual>& b) {
+  const size_t na = a.size();
+  std::vector<const Individual*> all;
+  all.reserve(na + b.size());
+  for (const auto& x : a) all.push_back(&x);
+  for (const auto& x : b) all.push_back(&x);
+  std::vector<Point> f(all.size());
+  for (size_t i = 0; i < all.size(); ++i) f[i] = all[i]->f();
+  std::vector<int> order(all.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](int x, int y) { return f[x] < f[y] || (f[x] == f[y] && x < y); });
+  Staircase st;
+  std::vector<Individual> out;
+  for (size_t k = 0; k < order.size(); ++k) {
+    const int p = order[k];
+    if (k > 0 && f[order[k - 1]] == f[p]) continue;
+    if (st.covers(f[p][1], f[p][2])) continue;
+    st.insert(f[p][1], f[p][2]);
+    out.push_back(static_cast<size_t>(p) < na ? std::move(a[static_cast<size_t>(p)]) : *all[static_cast<size_t>(p)]);
+  }
+  return out;
+}
+
+// Keeps the `keep` members of a (non-dominated, distinct) front with the largest crowding
+// distance, in their original order.
+void thin(std::vector<Individual>& front, size_t keep) {
+  std::vector<Point> f(front.size());
+  for (size_t i = 0; i < front.size(); ++i) f[i] = front[i].f();
+  std::vector<int> all(front.size());
+  std::iota(all.begin(), all.end(), 0);
+  const auto d = crowding_distance(f, all);
+  std::vector<int> order = all;
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return d[a] > d[b] || (d[a] == d[b] && a < b); });
+  order.resize(std::min(keep, order.size()));
+  std::sort(order.begin(), order.end());
+  std::vector<Individual> out;
+  out.reserve(order.size());
+  for (int i : order) out.push_back(std::move(front[static_cast<size_t>(i)]));
+  front.swap(out);
+}
+
 double front_hv(const std::vector<Individual>& front, const Normalisation& norm) {
   std::vector<Point> p;
   p.reserve(front.size());
@@ -487,6 +529,8 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
     for (auto& g : ind.options) g = static_cast<uint16_t>(rng.below(C));
   }
   be.evaluate(pop);
+  std::vector<Individual> archive;
+  if (st.archive) archive = merge_front({}, pop);
   std::vector<int> rank;
   std::vector<double> crowd;
   select(pop, N, rank, crowd);
@@ -526,6 +570,10 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
     lap(prog.seconds_varying);
     be.evaluate(kids);
     lap(prog.seconds_evaluating);
+    if (st.archive) {
+      archive = merge_front(std::move(archive), kids);
+      if (archive.size() * 4 > static_cast<size_t>(std::max(1, st.archive_limit)) * 5) thin(archive, static_cast<size_t>(st.archive_limit));
+    }
     for (auto& k : kids) pop.push_back(std::move(k));
     select(pop, N, rank, crowd);
     lap(prog.seconds_selecting);
@@ -534,7 +582,7 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
       prog.evaluations = be.requested();
       prog.unique_evaluations = be.unique();
       if (gen % std::max(1, st.hypervolume_every) == 0 || gen == st.generations) {
-        const auto front = first_front(pop);
+        const auto front = st.archive ? archive : first_front(pop);
         prog.front_size = static_cast<int>(front.size());
         prog.hypervolume = front_hv(front, norm);
       }
@@ -544,7 +592,7 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
     }
   }
   SearchResult res;
-  res.front = first_front(pop);
+  res.front = st.archive ? std::move(archive) : first_front(pop);
   res.population = std::move(pop);
   prog.generation = st.generations;
   prog.evaluations = be.requested();

@@ -122,6 +122,37 @@ TEST(Search, FrontIsMutuallyNonDominatedAndReproducible) {
   EXPECT_TRUE(differs);
 }
 
+TEST(Search, ArchiveVersusPopulationFront) {
+  SearchSettings st;
+  st.population = 30;
+  st.generations = 20;
+  st.seed = 8;
+  st.archive = false;
+  const SearchResult pop = nsga2(ds(), st);
+  EXPECT_LE(pop.front.size(), 30u);
+  // Population front: members come from the final population.
+  for (const auto& x : pop.front) {
+    bool found = false;
+    for (const auto& p : pop.population) found = found || p.options == x.options;
+    EXPECT_TRUE(found);
+  }
+  st.archive = true;
+  const SearchResult arc = nsga2(ds(), st);
+  EXPECT_GE(arc.front.size(), pop.front.size());
+  EXPECT_GE(arc.stats.hypervolume, pop.stats.hypervolume);
+  // Every population-front point is weakly dominated by the archive.
+  for (const auto& x : pop.front) {
+    bool covered = false;
+    for (const auto& a : arc.front) covered = covered || dominates(a.f(), x.f()) || a.f() == x.f();
+    EXPECT_TRUE(covered);
+  }
+  st.archive_limit = 20;
+  const SearchResult capped = nsga2(ds(), st);
+  EXPECT_LE(capped.front.size(), 25u);
+  for (const auto& x : capped.front)
+    for (const auto& y : capped.front) EXPECT_FALSE(dominates(x.f(), y.f()));
+}
+
 TEST(Search, MoreGenerationsDoNotLoseHypervolume) {
   SearchSettings st;
   st.population = 30;

@@ -66,13 +66,19 @@ struct SearchSettings {
   double mutation_probability = -1;    ///< per gene; < 0 means 1 / option_count
   EvalSettings eval{};              ///< evaluator settings (epsilon, method)
   int hypervolume_every = 10;       ///< progress: recompute the front's hypervolume every k generations
+  /// true: the result front is the non-dominated set of every controller evaluated (an
+  /// external archive); false: the final population's first front (textbook NSGA-II).
+  bool archive = true;
+  /// Archive cap: above 1.25 x this many members it is thinned to this many by crowding
+  /// distance (extremes kept), so large searches stay fast and write a bounded front.
+  int archive_limit = 10000;
   /// Called after every generation from the search thread (progress display).
   std::function<void(const SearchProgress&)> on_generation;
 };
 
 struct SearchResult {
   std::vector<Individual> population;  ///< final population
-  std::vector<Individual> front;       ///< its non-dominated members, one per distinct point, by nuisance
+  std::vector<Individual> front;       ///< non-dominated, one per distinct point, by nuisance (see archive)
   SearchProgress stats;
   double max_relative_bound = 0;       ///< over every evaluation made
 };
