@@ -71,6 +71,8 @@ int search_command(const SearchOptions& o, std::ostream& log) {
   meta["seed"] = st.seed;
   meta["threads"] = st.threads;
   meta["epsilon"] = st.eval.epsilon;
+  meta["archive"] = st.archive;
+  meta["archive_limit"] = st.archive_limit;
   meta["choice_rule"] =
       "knee: among members meeting the bounds, the one nearest the ideal point after scaling each objective to [0,1] "
       "over those members";

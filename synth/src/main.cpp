@@ -36,6 +36,9 @@ int main(int argc, char** argv) {
   s->add_option("--max-nuisance", so.choice.max_nuisance, "bound for choosing the default");
   s->add_option("--min-progress", so.choice.min_progress, "bound for choosing the default (km)");
   s->add_option("--max-risk", so.choice.max_risk, "bound for choosing the default");
+  bool no_archive = false;
+  s->add_option("--archive-limit", so.search.archive_limit, "cap on the archive (front) size")->check(CLI::Range(2, 100000000));
+  s->add_flag("--no-archive", no_archive, "front = final population's first front (textbook NSGA-II)");
   s->add_flag("--quiet", quiet, "no progress line");
 
   ExportOptions xo;
@@ -53,6 +56,7 @@ int main(int argc, char** argv) {
     }
     if (s->parsed()) {
       so.progress = !quiet;
+      so.search.archive = !no_archive;
       return search_command(so, std::cout);
     }
     if (x->parsed()) {
