@@ -21,13 +21,14 @@ double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock:
 struct EvalStats {
   double median = 0, p99 = 0, max_rel = 0;
   std::map<std::string, int> tiers;
+  std::map<std::string, std::vector<double>> tier_us;
   int n = 0;
 };
 
 EvalStats time_evaluations(const DesignSpace& ds, const std::vector<Options>& cs) {
   Evaluator ev(ds);
   std::vector<double> us;
-  EvalStats s;
+  EvalStats s{};
   for (int rep = 0; rep < 2; ++rep) {  // first pass warms caches and allocations
     us.clear();
     for (const auto& o : cs) {
@@ -36,7 +37,9 @@ EvalStats time_evaluations(const DesignSpace& ds, const std::vector<Options>& cs
       us.push_back(since(t0) * 1e6);
       if (rep == 1) {
         s.max_rel = std::max(s.max_rel, e.max_relative_bound());
-        ++s.tiers[e.method == Method::uniformisation ? "uniformisation" : e.remainder];
+        const std::string tier = e.method == Method::uniformisation ? "uniformisation" : e.remainder;
+        ++s.tiers[tier];
+        s.tier_us[tier].push_back(us.back());
       }
     }
   }
@@ -58,7 +61,11 @@ std::vector<Options> random_controllers(const DesignSpace& ds, int n, uint64_t s
 void print_eval(const char* what, const EvalStats& s) {
   std::printf("  %-34s n=%d median %.2f us  p99 %.2f us  max certified relative bound %.2e  [", what, s.n, s.median, s.p99,
               s.max_rel);
-  for (const auto& [k, v] : s.tiers) std::printf(" %s %d", k.c_str(), v);
+  for (const auto& [k, v] : s.tiers) {
+    auto t = s.tier_us.at(k);
+    std::sort(t.begin(), t.end());
+    std::printf(" %s %d (median %.1f us)", k.c_str(), v, t[t.size() / 2]);
+  }
   std::printf(" ]\n");
 }
 

@@ -219,7 +219,7 @@ double dobrushin_bound(const ReachableChain& ch, double T, Eigen::MatrixXd& L, E
   tmp = Eigen::MatrixXd::Identity(n, n);
   L = tmp;
   next.resize(n, n);
-  for (int k = 1; k <= 24; ++k) {
+  for (int k = 1; k <= 18; ++k) {  // truncation only lowers the bound (tail < 1e-16)
     for (int i = 0; i < n; ++i) {
       // 2u below the computed diagonal: 1 - exit / Lambda may cancel.
       next.row(i) = std::max(0.0, 1.0 - ch.exit[static_cast<size_t>(i)] / lambda - 2 * u) * tmp.row(i);
@@ -230,16 +230,22 @@ double dobrushin_bound(const ReachableChain& ch, double T, Eigen::MatrixXd& L, E
     L += tmp;
   }
   L *= std::exp(-1.0) * deflate * deflate;
+  // The squarings run in single precision (twice the speed; the bound only needs a few
+  // digits), deflated by the single-precision rounding factor.
+  const float uf = std::numeric_limits<float>::epsilon();
+  const float deflate_f = 1.0f - 4.0f * static_cast<float>(n + 2) * uf;
+  thread_local Eigen::MatrixXf Lf, Tf;
+  Lf = (L.cast<float>() * (1.0f - 2.0f * uf)).eval();
   double tau = 1.0 / lambda, best = 1.0;
   for (int j = 0; j < 64 && tau <= T; ++j) {
     double beta = 0;
-    for (int k = 0; k < n; ++k) beta += L.col(k).minCoeff();
-    const double delta = std::min(1.0, std::max(0.0, 1.0 - beta * deflate));
+    for (int k = 0; k < n; ++k) beta += static_cast<double>(Lf.col(k).minCoeff());
+    const double delta = std::min(1.0, std::max(0.0, 1.0 - beta * deflate_f));
     const double b = std::pow(delta, std::floor(T / tau));
     best = std::min(best, b);
     if (good(best)) break;
-    tmp.noalias() = L * L;
-    L = tmp * deflate;
+    Tf.noalias() = Lf * Lf;
+    Lf = Tf * deflate_f;
     tau *= 2;
   }
   return best;
