@@ -8,6 +8,7 @@ const char* profile_name(QosProfile p) noexcept {
   switch (p) {
     case QosProfile::SensorStream: return "sensor-stream";
     case QosProfile::Reliable: return "reliable";
+    case QosProfile::Command: return "command";
     case QosProfile::ControllerTable: return "controller-table";
   }
   return "?";
@@ -41,6 +42,11 @@ QosDescription describe(QosProfile p, const QosSettings& s) noexcept {
       d.transient_local = false;
       d.depth = s.depth > 0 ? s.depth : 256;
       break;
+    case QosProfile::Command:
+      d.reliable = true;
+      d.transient_local = true;
+      d.depth = s.depth > 0 ? s.depth : 256;
+      break;
     case QosProfile::ControllerTable:
       d.reliable = true;
       d.transient_local = true;
@@ -70,7 +76,7 @@ Qos::Qos(QosProfile p, const QosSettings& s) : q_(dds_create_qos()) {
   dds_qset_deadline(q, d.deadline_ns > 0 ? static_cast<dds_duration_t>(d.deadline_ns) : DDS_INFINITY);
   dds_qset_liveliness(q, d.manual_liveliness ? DDS_LIVELINESS_MANUAL_BY_TOPIC : DDS_LIVELINESS_AUTOMATIC,
                       static_cast<dds_duration_t>(d.lease_ns));
-  if (d.transient_local) dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, 1, DDS_LENGTH_UNLIMITED,
+  if (d.transient_local) dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, d.depth, DDS_LENGTH_UNLIMITED,
                                                      DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
 }
 

@@ -10,6 +10,8 @@ ExecuteConfig load_execute_config(const std::string& path) {
   r.get("takeover_window_s", c.takeover_window_s, 0.1, 600.0);
   r.get("speeds_kmh", c.speeds_kmh);
   r.get("alert_effectors", c.alert_effectors);
+  r.get("safe_alerts", c.safe_alerts);
+  r.get("safe_speed_level", c.safe_speed_level);
   {
     auto s = r.section("dimensions");
     s.get("levels", c.dims.levels, 2, 8);

@@ -21,11 +21,23 @@ void validate(const ExecuteConfig& c) {
     if (e != "acoustic" && e != "haptic" && e != "optical")
       throw StartupError("execute alert_effectors: unknown effector '" + e + "' (acoustic, haptic, optical)");
   if (!(c.takeover_window_s > 0)) throw StartupError("execute takeover_window_s must be > 0");
+  if (c.safe_alerts < -1 || c.safe_alerts >= (1 << c.dims.alerts))
+    throw StartupError("execute safe_alerts = " + std::to_string(c.safe_alerts) + " is not an alert bit set (0.." +
+                       std::to_string((1 << c.dims.alerts) - 1) + ", or -1 for all)");
+  if (c.safe_speed_level < -1 || c.safe_speed_level >= c.dims.speeds)
+    throw StartupError("execute safe_speed_level = " + std::to_string(c.safe_speed_level) + " is not a speed level");
+}
+
+bool same_effects(const Command& a, const Command& b) noexcept {
+  return a.alerts == b.alerts && a.acoustic == b.acoustic && a.haptic == b.haptic && a.optical == b.optical &&
+         a.speed_level == b.speed_level && a.speed_setpoint_kmh == b.speed_setpoint_kmh &&
+         a.transition_demand == b.transition_demand && a.mrm == b.mrm;
 }
 
 Executor::Executor(ExecuteConfig cfg) : cfg_(std::move(cfg)) {
   validate(cfg_);
-  current_.speed_setpoint_kmh = cfg_.speeds_kmh[0];
+  // Nothing commanded yet: the first plan always produces a command.
+  current_.speed_setpoint_kmh = -1;
 }
 
 Command Executor::from_plan(const PlanInput& p) const {
@@ -73,10 +85,14 @@ std::optional<Command> Executor::on_plan(const PlanInput& p, int64_t now_ns) {
   if (p.speed_level < 0 || p.speed_level >= cfg_.dims.speeds || p.alerts >= (1u << cfg_.dims.alerts))
     return std::nullopt;  // the caller counts it as rejected
   last_plan_ = p;
+  on_planner_back(now_ns);  // a plan is the best sign of life
   // The plan's level also drives the take-over window, in case classifications are late.
   (void)on_level(static_cast<Level>(p.level), now_ns, p.origin_wall_ns);
   if (mrm_) return std::nullopt;
   Command c = from_plan(p);
+  // Effectors get a command only when something changes: a timer wake-up that keeps the
+  // combination (or a restarted planner re-deciding the same) is not a new command.
+  if (same_effects(c, current_)) return std::nullopt;
   count_raised(current_.alerts, c.alerts);
   current_ = c;
   return c;
@@ -102,8 +118,39 @@ std::optional<Command> Executor::on_level(Level level, int64_t now_ns, int64_t o
 }
 
 std::optional<int64_t> Executor::next_deadline_ns() const noexcept {
-  if (mrm_ || !inattentive_since_) return std::nullopt;
-  return *inattentive_since_ + seconds_to_ns(cfg_.takeover_window_s);
+  if (mrm_) return std::nullopt;
+  std::optional<int64_t> due;
+  if (inattentive_since_) due = *inattentive_since_ + seconds_to_ns(cfg_.takeover_window_s);
+  if (planner_lost_since_) {
+    const int64_t d = *planner_lost_since_ + seconds_to_ns(cfg_.takeover_window_s);
+    due = due ? std::min(*due, d) : d;
+  }
+  return due;
+}
+
+std::optional<Command> Executor::on_planner_lost(int64_t now_ns) {
+  if (planner_lost_since_) return std::nullopt;
+  planner_lost_since_ = now_ns;
+  events_.push_back({Event::PlannerLost, now_ns});
+  if (mrm_) return std::nullopt;
+  PlanInput safe;
+  safe.level = 2;  // shown as not attentive
+  safe.alerts = cfg_.safe_alerts < 0 ? (1u << cfg_.dims.alerts) - 1 : static_cast<uint32_t>(cfg_.safe_alerts);
+  safe.speed_level = cfg_.safe_speed_level < 0 ? cfg_.dims.speeds - 1 : cfg_.safe_speed_level;
+  Command c = from_plan(safe);
+  c.plan_seq = 0;
+  c.transition_demand = true;
+  c.optical = safescad_msg_OPTICAL_TAKEOVER;
+  events_.push_back({Event::TransitionDemand, now_ns});
+  count_raised(current_.alerts, c.alerts);
+  current_ = c;
+  return c;
+}
+
+void Executor::on_planner_back(int64_t now_ns) {
+  if (!planner_lost_since_) return;
+  planner_lost_since_.reset();
+  events_.push_back({Event::PlannerBack, now_ns});
 }
 
 std::optional<Command> Executor::on_tick(int64_t now_ns) {
@@ -111,7 +158,7 @@ std::optional<Command> Executor::on_tick(int64_t now_ns) {
   if (!due || now_ns < *due) return std::nullopt;
   mrm_ = true;
   ++mrms_;
-  events_.push_back({Event::TransitionDemand, now_ns});
+  if (!planner_lost_since_) events_.push_back({Event::TransitionDemand, now_ns});
   events_.push_back({Event::MrmStarted, now_ns});
   Command c = mrm_command(0);
   count_raised(current_.alerts, c.alerts);

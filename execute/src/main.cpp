@@ -18,6 +18,8 @@ const char* event_name(execute::Event::Kind k) {
     case execute::Event::TransitionDemand: return "transition_demand";
     case execute::Event::MrmStarted: return "mrm_started";
     case execute::Event::MrmEnded: return "mrm_ended";
+    case execute::Event::PlannerLost: return "planner_lost";
+    case execute::Event::PlannerBack: return "planner_back";
   }
   return "?";
 }
@@ -36,10 +38,10 @@ int run(const CommonOptions& common, ShutdownSignal& shutdown) {
   dds::Topic<msg::Plan> t_plan(pp);
   dds::Topic<msg::Attentiveness> t_att(pp);
   dds::Topic<msg::ActuatorCommand> t_cmd(pp);
-  dds::Reader<msg::Plan> r_plan(pp, t_plan, dds::Qos(dds::QosProfile::Reliable, event_qos_settings()));
+  dds::Reader<msg::Plan> r_plan(pp, t_plan, dds::Qos(dds::TopicTraits<msg::Plan>::profile, event_qos_settings()));
   dds::Reader<msg::Attentiveness> r_att(pp, t_att,
-                                         dds::Qos(dds::QosProfile::Reliable, stream_qos_settings(common.time_scale)));
-  dds::Writer<msg::ActuatorCommand> w_cmd(pp, t_cmd, dds::Qos(dds::QosProfile::Reliable, event_qos_settings()));
+                                         dds::Qos(dds::TopicTraits<msg::Attentiveness>::profile, stream_qos_settings(common.time_scale)));
+  dds::Writer<msg::ActuatorCommand> w_cmd(pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event_qos_settings()));
 
   StageCounters counters;
   auto& c_plan = counters[t_plan.name()];
@@ -48,6 +50,7 @@ int run(const CommonOptions& common, ShutdownSignal& shutdown) {
   SequenceTracker seq_plan, seq_att;
   Stamper stamper;
   size_t events_logged = 0;
+  int32_t planners_alive = 0;
 
   dds::WaitSet ws(pp);
   shutdown.attach(pp, ws, kShutdown);
@@ -112,7 +115,18 @@ int run(const CommonOptions& common, ShutdownSignal& shutdown) {
     if (auto c = ex.on_tick(clock.now_ns())) publish(*c);
     log_events();
 
-    c_plan.liveliness_changes += r_plan.take_events().liveliness_changes;
+    // The planner's writer has manual-by-topic liveliness: it lapses when the planner
+    // dies or its loop hangs. Losing every planner writer triggers the safe default.
+    const auto evp = r_plan.take_events();
+    c_plan.liveliness_changes += evp.liveliness_changes;
+    if (evp.writers_alive == 0 && planners_alive > 0) {
+      spdlog::error("{}: planner liveliness lost: safe default, transition demand", t_plan.name());
+      if (auto c = ex.on_planner_lost(clock.now_ns())) publish(*c);
+    } else if (evp.writers_alive > 0 && planners_alive == 0 && ex.planner_lost()) {
+      spdlog::info("{}: planner alive again", t_plan.name());
+      ex.on_planner_back(clock.now_ns());
+    }
+    planners_alive = evp.writers_alive;
     const auto ev = r_att.take_events();
     c_att.deadline_missed += ev.deadline_missed;
     c_att.liveliness_changes += ev.liveliness_changes;

@@ -8,9 +8,11 @@ PlanConfig load_plan_config(const std::string& path) {
   PlanConfig c;
   auto r = ConfigReader::from_file(path);
   r.get("table_file", c.table_file);
+  r.get("state_dir", c.state_dir);
   {
     auto s = r.section("controller");
     s.get("timer_period_s", c.controller.timer_period_s, 0.001, 3600.0);
+    s.get("stale_after_s", c.controller.stale_after_s, 0.001, 3600.0);
     s.finish();
   }
   {

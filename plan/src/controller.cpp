@@ -10,8 +10,10 @@ int level_index(Level l, const Dimensions& d) noexcept {
   return i;
 }
 
-Controller::Controller(const ControllerConfig& cfg, ControllerTable initial) : cfg_(cfg), table_(std::move(initial)) {
+Controller::Controller(const ControllerConfig& cfg, ControllerTable initial, int64_t start_ns)
+    : cfg_(cfg), table_(std::move(initial)), stale_ns_(seconds_to_ns(cfg.stale_after_s)), last_fresh_(std::max<int64_t>(start_ns, 0)) {
   if (!(cfg_.timer_period_s > 0)) throw StartupError("controller timer period must be > 0 s");
+  if (!(cfg_.stale_after_s > 0)) throw StartupError("controller stale_after_s must be > 0 s");
   if (auto r = validate_for(table_, cfg_.dims); !r)
     throw StartupError("initial controller table '" + table_.id + "': " + r.error().message);
 }
@@ -28,6 +30,8 @@ Decision Controller::decide(WakeReason why, int64_t now_ns, uint64_t cause_seq) 
 
 std::optional<Decision> Controller::on_level(Level level, int64_t now_ns, uint64_t cause_seq) {
   const int l = level_index(level, cfg_.dims);
+  last_fresh_ = now_ns;
+  escalated_ = 0;
   if (level_ && *level_ == l) return std::nullopt;
   level_ = l;
   return decide(WakeReason::LevelChange, now_ns, cause_seq);
@@ -36,6 +40,21 @@ std::optional<Decision> Controller::on_level(Level level, int64_t now_ns, uint64
 std::optional<Decision> Controller::on_timer(int64_t now_ns) {
   if (!next_timer_ || now_ns < *next_timer_) return std::nullopt;
   return decide(WakeReason::Timer, now_ns, 0);
+}
+
+std::optional<Decision> Controller::on_stale(int64_t now_ns) {
+  if (now_ns < next_stale_check_ns()) return std::nullopt;
+  ++escalated_;
+  const int worst = cfg_.dims.levels - 1;
+  const int l = level_ ? std::min(worst, *level_ + 1) : worst;
+  if (level_ && *level_ == l) return std::nullopt;  // already least attentive: the timer keeps running
+  level_ = l;
+  ++escalations_;
+  return decide(WakeReason::Stale, now_ns, 0);
+}
+
+void Controller::resume_combination(int combination) noexcept {
+  if (combination >= 0 && combination < cfg_.dims.combinations()) combination_ = combination;
 }
 
 Result<void> Controller::offer_table(ControllerTable t) {

@@ -2,6 +2,7 @@
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
+#include <filesystem>
 
 #include "safescad/plan/config.hpp"
 #include "safescad/plan/controller.hpp"
@@ -11,33 +12,71 @@
 
 namespace {
 using namespace safescad;
-enum Tag : intptr_t { kShutdown = 1, kAttentiveness, kTables };
+enum Tag : intptr_t { kShutdown = 1, kAttentiveness, kTables, kCommands };
 
-const char* wake_name(plan::WakeReason w) { return w == plan::WakeReason::Timer ? "timer" : "level-change"; }
+const char* wake_name(plan::WakeReason w) {
+  switch (w) {
+    case plan::WakeReason::Timer: return "timer";
+    case plan::WakeReason::Stale: return "stale-escalation";
+    case plan::WakeReason::LevelChange: return "level-change";
+  }
+  return "?";
+}
+
+std::string state_table_path(const std::string& dir) { return dir + "/active-table.json"; }
 
 std::string describe(const ControllerTable& t) {
   return "'" + t.id + "' v" + std::to_string(t.version) + " (sha256 " + t.sha256.substr(0, 12) + ")";
 }
 
-int run(const CommonOptions& common, const std::string& table_override, ShutdownSignal& shutdown) {
+int run(const CommonOptions& common, const std::string& table_override, const std::string& state_override,
+        ShutdownSignal& shutdown) {
   plan::PlanConfig cfg = plan::load_plan_config(common.config_path);
   if (!table_override.empty()) cfg.table_file = table_override;
+  if (!state_override.empty()) cfg.state_dir = state_override;
   ControllerTable initial = cfg.table_file.empty() ? default_table() : load_table_file(cfg.table_file).value_or_throw();
-  plan::Controller ctl(cfg.controller, initial);
-  spdlog::info("effective configuration: timer_period_s={} dimensions=(n={}, m={}, q={}) table {} from {}",
-               cfg.controller.timer_period_s, cfg.controller.dims.levels, cfg.controller.dims.alerts,
-               cfg.controller.dims.speeds, describe(ctl.table()), cfg.table_file.empty() ? "built-in" : cfg.table_file);
+  std::string initial_from = cfg.table_file.empty() ? "built-in" : cfg.table_file;
+  // A table swapped in at run time survives a restart: it is persisted in the state
+  // directory and preferred when newer than the configured one.
+  if (!cfg.state_dir.empty()) {
+    const std::string p = state_table_path(cfg.state_dir);
+    if (std::filesystem::exists(p)) {
+      auto saved = load_table_file(p);
+      if (!saved)
+        spdlog::error("ignoring persisted table: {}", saved.error().message);
+      else if (saved->version > initial.version && validate_for(*saved, cfg.controller.dims)) {
+        initial = std::move(*saved);
+        initial_from = p;
+      }
+    }
+  }
+  cfg.controller.stale_after_s = effective_staleness_s(cfg.controller.stale_after_s, common.time_scale);
+  const ScaledClock start_clock = make_clock(common);
+  plan::Controller ctl(cfg.controller, initial, start_clock.now_ns());
+  spdlog::info("effective configuration: timer_period_s={} stale_after_s={} dimensions=(n={}, m={}, q={}) state_dir='{}' table {} from {}",
+               cfg.controller.timer_period_s, cfg.controller.stale_after_s, cfg.controller.dims.levels,
+               cfg.controller.dims.alerts, cfg.controller.dims.speeds, cfg.state_dir, describe(ctl.table()), initial_from);
 
   const ScaledClock clock = make_clock(common);
   dds::Participant pp(common.domain);
   dds::Topic<msg::Attentiveness> t_att(pp);
   dds::Topic<msg::ControllerTable> t_tab(pp);
   dds::Topic<msg::Plan> t_plan(pp);
+  dds::Topic<msg::ActuatorCommand> t_cmd(pp);
   const auto stream = stream_qos_settings(common.time_scale);
-  dds::Reader<msg::Attentiveness> r_att(pp, t_att, dds::Qos(dds::QosProfile::Reliable, stream));
-  dds::Reader<msg::ControllerTable> r_tab(pp, t_tab, dds::Qos(dds::QosProfile::ControllerTable, event_qos_settings()));
-  dds::Writer<msg::Plan> w_plan(pp, t_plan, dds::Qos(dds::QosProfile::Reliable, event_qos_settings()));
-  spdlog::info("QoS {}: {}", t_att.name(), dds::to_string(dds::describe(dds::QosProfile::Reliable, stream)));
+  dds::Reader<msg::Attentiveness> r_att(pp, t_att, dds::Qos(dds::TopicTraits<msg::Attentiveness>::profile, stream));
+  dds::Reader<msg::ControllerTable> r_tab(pp, t_tab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
+  // Manual-by-topic liveliness: the plan writer is alive only while this loop asserts it,
+  // so the execute stage notices a hung planner, not only a dead one.
+  dds::QosSettings plan_qos = event_qos_settings();
+  plan_qos.manual_liveliness = true;
+  dds::Writer<msg::Plan> w_plan(pp, t_plan, dds::Qos(dds::TopicTraits<msg::Plan>::profile, plan_qos));
+  // Commands are transient-local: after a restart the newest one tells which combination
+  // the effectors run, so the table lookup resumes where the previous planner left off.
+  dds::Reader<msg::ActuatorCommand> r_cmd(pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event_qos_settings()));
+  spdlog::info("QoS {}: {}", t_att.name(), dds::to_string(dds::describe(dds::TopicTraits<msg::Attentiveness>::profile, stream)));
+  spdlog::info("QoS {}: {}", t_plan.name(), dds::to_string(dds::describe(dds::TopicTraits<msg::Plan>::profile, plan_qos)));
+  const int64_t assert_every_ns = plan_qos.lease_ns / 4;
 
   StageCounters counters;
   auto& c_att = counters[t_att.name()];
@@ -45,12 +84,14 @@ int run(const CommonOptions& common, const std::string& table_override, Shutdown
   auto& c_plan = counters[t_plan.name()];
   SequenceTracker seq_att, seq_tab;
   Stamper stamper;
-  uint64_t level_wakes = 0, timer_wakes = 0, tables_rejected = 0;
+  uint64_t level_wakes = 0, timer_wakes = 0, stale_wakes = 0, tables_rejected = 0;
+  bool resumed = false, have_decided = false;
 
   dds::WaitSet ws(pp);
   shutdown.attach(pp, ws, kShutdown);
   ws.attach(r_att, kAttentiveness);
   ws.attach(r_tab, kTables);
+  ws.attach(r_cmd, kCommands);
 
   auto publish = [&](const plan::Decision& d, int64_t origin_wall_ns) {
     msg::Plan p{};
@@ -71,15 +112,37 @@ int run(const CommonOptions& common, const std::string& table_override, Shutdown
       ++c_plan.send_failures;
       spdlog::error("plan seq {} not sent: {}", p.stamp.seq, r.error().message);
     }
-    (d.wake == plan::WakeReason::Timer ? timer_wakes : level_wakes)++;
+    have_decided = true;
+    (d.wake == plan::WakeReason::Timer ? timer_wakes : d.wake == plan::WakeReason::Stale ? stale_wakes : level_wakes)++;
+    if (d.wake == plan::WakeReason::Stale)
+      spdlog::warn("no classification for {:.2f} journey s: taking the driver as level {} (fail-safe)",
+                   cfg.controller.stale_after_s, d.level);
     spdlog::debug("plan seq {} t={:.2f}s {} level {} -> combination {} (table v{})", p.stamp.seq,
                   ns_to_seconds(p.stamp.sim_ns), wake_name(d.wake), d.level, d.combination, p.table_version);
   };
 
+  int64_t last_assert = 0;
   while (!shutdown.requested()) {
-    int64_t timeout = 1'000'000'000;  // housekeeping wake-up at least once a second
-    if (auto t = ctl.next_timer_ns()) timeout = std::clamp<int64_t>(clock.to_real_ns(*t - clock.now_ns()), 0, timeout);
+    int64_t timeout = assert_every_ns;
+    const int64_t now0 = clock.now_ns();
+    auto until = [&](int64_t t) { timeout = std::clamp<int64_t>(clock.to_real_ns(t - now0), 0, timeout); };
+    if (auto t = ctl.next_timer_ns()) until(*t);
+    until(ctl.next_stale_check_ns());
     ws.wait(timeout);
+    if (const int64_t w = wall_now_ns(); w - last_assert >= assert_every_ns) {
+      w_plan.assert_liveliness();
+      last_assert = w;
+    }
+
+    // Before the first decision: adopt the effectors' combination from the newest command.
+    r_cmd.take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t&) {
+      if (have_decided || resumed || c.mrm) return;
+      const Dimensions& d = ctl.table().dims;
+      if (c.speed_level >= d.speeds || c.alerts >= (1u << d.alerts)) return;
+      ctl.resume_combination(combination_index(c.alerts, c.speed_level, d));
+      resumed = true;
+      spdlog::info("resuming from the effectors' state: combination {} (command seq {})", ctl.combination(), c.stamp.seq);
+    }).value_or_throw();
 
     // Tables first: a table that arrived with a classification applies to that wake-up.
     r_tab.take_each([&](const msg::ControllerTable& m, const dds_sample_info_t& info) {
@@ -89,6 +152,10 @@ int run(const CommonOptions& common, const std::string& table_override, Shutdown
       Result<void> ok = t ? ctl.offer_table(std::move(*t)) : Result<void>(t.error());
       if (ok) {
         spdlog::info("controller table swapped: now {}", describe(ctl.table()));
+        if (!cfg.state_dir.empty()) {
+          if (auto saved = save_table_file(ctl.table(), state_table_path(cfg.state_dir)); !saved)
+            spdlog::error("cannot persist the active table: {}", saved.error().message);
+        }
       } else {
         ++c_tab.rejected;
         ++tables_rejected;
@@ -104,24 +171,29 @@ int run(const CommonOptions& common, const std::string& table_override, Shutdown
         ++c_att.rejected;
         return;
       }
+      const bool was_stale = ctl.stale();
       if (auto d = ctl.on_level(static_cast<Level>(a.level), clock.now_ns(), a.stamp.seq))
         publish(*d, a.stamp.origin_wall_ns);
+      if (was_stale) spdlog::info("classifications flowing again (seq {})", a.stamp.seq);
     }).value_or_throw();
 
+    if (auto d = ctl.on_stale(clock.now_ns())) publish(*d, 0);
     if (auto d = ctl.on_timer(clock.now_ns())) publish(*d, 0);
 
     const auto ev = r_att.take_events();
     c_att.deadline_missed += ev.deadline_missed;
     c_att.liveliness_changes += ev.liveliness_changes;
-    if (ev.deadline_missed && c_att.deadline_missed == ev.deadline_missed)
-      spdlog::warn("{}: deadline missed (upstream analyse silent?)", t_att.name());
+    if (ev.liveliness_changes) spdlog::info("{}: {} live writer(s)", t_att.name(), ev.writers_alive);
     const auto evt = r_tab.take_events();
     c_tab.liveliness_changes += evt.liveliness_changes;
+    (void)r_cmd.take_events();
   }
 
   spdlog::info("stopping: {} plans ({} level-change, {} timer), {} table swaps, {} tables rejected", c_plan.sent,
                level_wakes, timer_wakes, ctl.swaps(), tables_rejected);
-  nlohmann::json extra = {{"plans", {{"level_change", level_wakes}, {"timer", timer_wakes}}},
+  nlohmann::json extra = {{"plans", {{"level_change", level_wakes}, {"timer", timer_wakes}, {"stale", stale_wakes}}},
+                          {"escalations", ctl.escalations()},
+                          {"resumed_from_commands", resumed},
                           {"table_swaps", ctl.swaps()},
                           {"tables_rejected", tables_rejected},
                           {"active_table", {{"id", ctl.table().id}, {"version", ctl.table().version},
@@ -138,14 +210,15 @@ int main(int argc, char** argv) {
                "controller table and publishes a Plan; swaps to newer valid tables received on the ControllerTable "
                "topic."};
   CommonOptions common;
-  std::string table;
+  std::string table, state_dir;
   add_common_options(app, common);
   app.add_option("--table", table, "controller table file (overrides table_file in the configuration)");
+  app.add_option("--state-dir", state_dir, "directory where the active table is persisted (overrides state_dir)");
   CLI11_PARSE(app, argc, argv);
   try {
     validate_common_options(common);
     init_logging("plan", common.log_level);
-    return run(common, table, shutdown);
+    return run(common, table, state_dir, shutdown);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "safescad-plan: %s\n", e.what());
     return 2;

@@ -13,7 +13,9 @@ namespace safescad::dds {
 
 enum class QosProfile {
   SensorStream,     // best-effort, keep-last: fresh data beats complete data
-  Reliable,         // classifications, plans, commands: reliable, keep-last (deep)
+  Reliable,         // classifications, plans: reliable, keep-last (deep)
+  Command,          // actuator commands: reliable, keep-last (deep), transient-local, so a late
+                    // or restarted reader (simulator, restarted planner) learns the effectors' state
   ControllerTable,  // reliable, transient-local, keep-last 1: a late joiner gets the active table
 };
 

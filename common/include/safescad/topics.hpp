@@ -84,7 +84,7 @@ namespace dds {
 SAFESCAD_TOPIC(SensorSample, "safescad_SensorSample", QosProfile::SensorStream)
 SAFESCAD_TOPIC(Attentiveness, "safescad_Attentiveness", QosProfile::Reliable)
 SAFESCAD_TOPIC(Plan, "safescad_Plan", QosProfile::Reliable)
-SAFESCAD_TOPIC(ActuatorCommand, "safescad_ActuatorCommand", QosProfile::Reliable)
+SAFESCAD_TOPIC(ActuatorCommand, "safescad_ActuatorCommand", QosProfile::Command)
 SAFESCAD_TOPIC(ControllerTable, "safescad_ControllerTable", QosProfile::ControllerTable)
 #undef SAFESCAD_TOPIC
 }  // namespace dds

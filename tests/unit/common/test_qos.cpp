@@ -17,6 +17,10 @@ TEST(QosProfiles, MapToTheDesignedPolicies) {
   const auto rel = describe(QosProfile::Reliable, s);
   EXPECT_TRUE(rel.reliable);
   EXPECT_FALSE(rel.transient_local);
+  const auto cmd = describe(QosProfile::Command, s);
+  EXPECT_TRUE(cmd.reliable);
+  EXPECT_TRUE(cmd.transient_local);
+  EXPECT_GT(cmd.depth, 1);
   const auto tab = describe(QosProfile::ControllerTable, s);
   EXPECT_TRUE(tab.reliable);
   EXPECT_TRUE(tab.transient_local);
@@ -90,7 +94,7 @@ TEST(Topics, EveryTopicHasItsProfile) {
   EXPECT_EQ(TopicTraits<msg::SensorSample>::profile, QosProfile::SensorStream);
   EXPECT_EQ(TopicTraits<msg::Attentiveness>::profile, QosProfile::Reliable);
   EXPECT_EQ(TopicTraits<msg::Plan>::profile, QosProfile::Reliable);
-  EXPECT_EQ(TopicTraits<msg::ActuatorCommand>::profile, QosProfile::Reliable);
+  EXPECT_EQ(TopicTraits<msg::ActuatorCommand>::profile, QosProfile::Command);
   EXPECT_EQ(TopicTraits<msg::ControllerTable>::profile, QosProfile::ControllerTable);
 }
 

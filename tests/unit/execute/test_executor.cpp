@@ -107,3 +107,54 @@ TEST(ExecuteConfig, ValidatesSizesAndNames) {
   EXPECT_THROW(validate(c), StartupError);
   EXPECT_NO_THROW(load_execute_config(SAFESCAD_SOURCE_DIR "/deploy/config/execute.toml"));
 }
+
+TEST(Executor, SameEffectsAreNotCommandedTwice) {
+  Executor ex(ExecuteConfig{});
+  EXPECT_TRUE(ex.on_plan(plan(1, 1, 0b10, 0), 0));
+  EXPECT_FALSE(ex.on_plan(plan(2, 1, 0b10, 0), 5 * s));  // timer wake-up, same combination
+  EXPECT_TRUE(ex.on_plan(plan(3, 1, 0b11, 0), 10 * s));
+  EXPECT_EQ(ex.alerts_raised(), 2u);
+}
+
+// Requirement (issue 5): a lost planner -> safe default (alerts on, reduced speed) and
+// the take-over sequence: transition demand at once, MRM if still lost after tau.
+TEST(Executor, LostPlannerGivesSafeDefaultThenMrm) {
+  Executor ex(ExecuteConfig{});
+  ex.on_plan(plan(1, 0, 0, 0), 0);
+  auto c = ex.on_planner_lost(10 * s);
+  ASSERT_TRUE(c);
+  EXPECT_TRUE(c->acoustic);
+  EXPECT_TRUE(c->haptic);
+  EXPECT_EQ(c->speed_level, 1);
+  EXPECT_DOUBLE_EQ(c->speed_setpoint_kmh, 30.0);
+  EXPECT_TRUE(c->transition_demand);
+  EXPECT_FALSE(c->mrm);
+  EXPECT_FALSE(ex.on_planner_lost(11 * s));  // debounced
+  ASSERT_TRUE(ex.next_deadline_ns());
+  EXPECT_EQ(*ex.next_deadline_ns(), 25 * s);
+  c = ex.on_tick(25 * s);
+  ASSERT_TRUE(c);
+  EXPECT_TRUE(c->mrm);
+}
+
+TEST(Executor, PlannerBackBeforeTauCancelsTheSequence) {
+  Executor ex(ExecuteConfig{});
+  ex.on_planner_lost(0);
+  auto c = ex.on_plan(plan(1, 0, 0, 0), 3 * s);
+  ASSERT_TRUE(c);
+  EXPECT_FALSE(c->transition_demand);
+  EXPECT_DOUBLE_EQ(c->speed_setpoint_kmh, 60.0);
+  EXPECT_FALSE(ex.planner_lost());
+  EXPECT_FALSE(ex.next_deadline_ns());
+  EXPECT_FALSE(ex.on_tick(100 * s));
+  EXPECT_EQ(ex.mrm_count(), 0u);
+}
+
+TEST(ExecuteConfig, RejectsBadSafeDefaults) {
+  ExecuteConfig c;
+  c.safe_alerts = 4;
+  EXPECT_THROW(validate(c), StartupError);
+  c = ExecuteConfig{};
+  c.safe_speed_level = 2;
+  EXPECT_THROW(validate(c), StartupError);
+}

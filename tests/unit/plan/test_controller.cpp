@@ -137,3 +137,54 @@ TEST(Controller, RejectsBadInitialTable) {
   EXPECT_THROW(Controller(cfg(), t), StartupError);
   EXPECT_THROW(Controller(ControllerConfig{Dimensions{3, 2, 2}, 0.0}, chain_table()), StartupError);
 }
+
+// Requirement (issue 5): no fresh attentiveness for longer than stale_after -> one level
+// worse per period, down to inattentive; never freeze on the last good value.
+TEST(Controller, EscalatesWhenClassificationsStop) {
+  ControllerConfig c = cfg();
+  c.stale_after_s = 2.0;
+  Controller ctl(c, chain_table());
+  ctl.on_level(Level::Attentive, 0, 1);
+  ctl.on_level(Level::Attentive, 1 * s, 2);
+  EXPECT_EQ(ctl.next_stale_check_ns(), 3 * s);
+  EXPECT_FALSE(ctl.on_stale(2 * s));
+  auto d = ctl.on_stale(3 * s);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->wake, WakeReason::Stale);
+  EXPECT_EQ(d->level, 1);
+  EXPECT_EQ(d->combination, 1);  // table[S][0]
+  EXPECT_TRUE(ctl.stale());
+  EXPECT_FALSE(ctl.on_stale(4 * s));
+  d = ctl.on_stale(5 * s);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->level, 2);
+  EXPECT_EQ(d->combination, 7);
+  EXPECT_FALSE(ctl.on_stale(7 * s));  // already least attentive
+  EXPECT_EQ(ctl.escalations(), 2u);
+  // Fresh data ends it: an attentive classification resets.
+  d = ctl.on_level(Level::Attentive, 8 * s, 3);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->combination, 0);
+  EXPECT_FALSE(ctl.stale());
+  EXPECT_EQ(ctl.next_stale_check_ns(), 10 * s);
+}
+
+TEST(Controller, SilentFromTheStartEndsInattentive) {
+  ControllerConfig c = cfg();
+  c.stale_after_s = 1.0;
+  Controller ctl(c, chain_table(), -5 * s);  // started before the journey: counts from 0
+  EXPECT_FALSE(ctl.on_stale(0));
+  auto d = ctl.on_stale(1 * s);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->level, 2);
+}
+
+TEST(Controller, ResumesFromTheEffectorsCombination) {
+  Controller ctl(cfg(), chain_table());
+  ctl.resume_combination(5);
+  auto d = ctl.on_level(Level::Semi, 0, 1);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->combination, 6);  // table[S][5]
+  ctl.resume_combination(99);    // out of range: ignored
+  EXPECT_EQ(ctl.combination(), 6);
+}

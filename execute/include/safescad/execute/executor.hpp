@@ -19,6 +19,12 @@ struct ExecuteConfig {
   std::vector<double> speeds_kmh{60.0, 30.0};  // set-point per speed level (q entries)
   std::vector<std::string> alert_effectors{"acoustic", "haptic"};  // effector of alert i (m entries)
   double takeover_window_s = 15.0;             // tau
+  /// Fail-safe when the planner is lost (its writer's liveliness lapses: dead or hung):
+  /// these alerts (bit layout of Plan.alerts; default all) at this speed level (default
+  /// the lowest, q-1) with a transition demand at once, and the MRM if the planner is
+  /// still lost after tau.
+  int safe_alerts = -1;       // -1: all alerts
+  int safe_speed_level = -1;  // -1: q-1
 };
 
 /// Throws StartupError naming the field when sizes or names do not fit.
@@ -37,6 +43,9 @@ struct Command {
   int64_t origin_wall_ns = 0;   // traced from the sensor sample that caused it
 };
 
+/// Whether two commands drive the effectors identically (sequence and origin aside).
+bool same_effects(const Command& a, const Command& b) noexcept;
+
 struct PlanInput {
   uint64_t seq = 0;
   int level = 0;
@@ -46,7 +55,7 @@ struct PlanInput {
 };
 
 struct Event {
-  enum Kind { TransitionDemand, MrmStarted, MrmEnded } kind;
+  enum Kind { TransitionDemand, MrmStarted, MrmEnded, PlannerLost, PlannerBack } kind;
   int64_t at_ns;
 };
 
@@ -62,6 +71,12 @@ class Executor {
   std::optional<Command> on_tick(int64_t now_ns);
   /// Journey ns at which on_tick must run next (the end of an open take-over window).
   std::optional<int64_t> next_deadline_ns() const noexcept;
+  /// The planner's liveliness lapsed: the safe default (with a transition demand).
+  std::optional<Command> on_planner_lost(int64_t now_ns);
+  /// The planner is alive again: its next plan takes over (an MRM already running stays
+  /// until the driver is attentive).
+  void on_planner_back(int64_t now_ns);
+  bool planner_lost() const noexcept { return planner_lost_since_.has_value(); }
 
   bool mrm_active() const noexcept { return mrm_; }
   uint64_t mrm_count() const noexcept { return mrms_; }
@@ -76,6 +91,7 @@ class Executor {
   ExecuteConfig cfg_;
   std::optional<PlanInput> last_plan_;
   std::optional<int64_t> inattentive_since_;
+  std::optional<int64_t> planner_lost_since_;
   bool mrm_ = false;
   Command current_{};
   uint64_t mrms_ = 0;

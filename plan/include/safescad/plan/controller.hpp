@@ -17,9 +17,13 @@ namespace safescad::plan {
 struct ControllerConfig {
   Dimensions dims{};             // the design space this planner serves
   double timer_period_s = 5.0;   // journey seconds between timer wake-ups while not attentive
+  /// Fail-safe: with no classification for this long (journey s), the driver is taken to
+  /// be one level less attentive than last known, and one more level per further period,
+  /// down to the least attentive level. Never freezes on the last good level.
+  double stale_after_s = 2.0;
 };
 
-enum class WakeReason { LevelChange, Timer };
+enum class WakeReason { LevelChange, Timer, Stale };
 
 struct Decision {
   int level = 0;                 // level acted on (0..n-1)
@@ -30,14 +34,24 @@ struct Decision {
 
 class Controller {
  public:
-  /// Throws StartupError if `initial` is not a valid table for cfg.dims.
-  Controller(const ControllerConfig& cfg, ControllerTable initial);
+  /// Throws StartupError if `initial` is not a valid table for cfg.dims. Staleness counts
+  /// from start_ns (or journey time 0 if later: nothing is due before the journey).
+  Controller(const ControllerConfig& cfg, ControllerTable initial, int64_t start_ns = 0);
 
   /// A classification arrived. Unknown counts as the least attentive level. Returns a
   /// decision when the level differs from the last one acted on (or none was seen yet).
   std::optional<Decision> on_level(Level level, int64_t now_ns, uint64_t cause_seq);
   /// Timer wake-up if one is due at now_ns.
   std::optional<Decision> on_timer(int64_t now_ns);
+  /// Fail-safe escalation if classifications have been missing for stale_after_s.
+  std::optional<Decision> on_stale(int64_t now_ns);
+  /// When on_stale must next run (journey ns).
+  int64_t next_stale_check_ns() const noexcept { return last_fresh_ + stale_ns_ * (escalated_ + 1); }
+  bool stale() const noexcept { return escalated_ > 0; }
+  uint64_t escalations() const noexcept { return escalations_; }
+  /// Adopts the combination the effectors are known to run (e.g. after a restart, from
+  /// the execute stage's last command), so the table lookup resumes where it was.
+  void resume_combination(int combination) noexcept;
   /// When the next timer wake-up is due (journey ns); empty while attentive or before
   /// the first classification.
   std::optional<int64_t> next_timer_ns() const noexcept { return next_timer_; }
@@ -57,6 +71,10 @@ class Controller {
   int combination_ = 0;
   std::optional<int64_t> next_timer_;
   uint64_t swaps_ = 0;
+  int64_t stale_ns_;
+  int64_t last_fresh_ = 0;
+  int escalated_ = 0;            // escalation steps since the last fresh classification
+  uint64_t escalations_ = 0;
 };
 
 /// Level as the controller's index: Unknown -> n-1.
