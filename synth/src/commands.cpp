@@ -37,6 +37,10 @@ std::string evaluate_command(const EvaluateOptions& o) {
   j["risk"] = e.value[2];
   j["bound"] = {{"nuisance", e.bound[0]}, {"progress", e.bound[1]}, {"risk", e.bound[2]}};
   j["max_relative_bound"] = e.max_relative_bound();
+  if (e.method == Method::deviation)
+    j["rounding_indicator"] = {{"nuisance", e.rounding_indicator[0]}, {"progress", e.rounding_indicator[1]},
+                               {"risk", e.rounding_indicator[2]}};
+  j["remainder"] = e.method == Method::deviation ? e.remainder : "none (uniformisation)";
   j["method"] = method_name(e.method);
   j["fallback_used"] = e.fallback_used;
   j["reachable_states"] = e.states;
