@@ -581,7 +581,7 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
       prog.generation = gen;
       prog.evaluations = be.requested();
       prog.unique_evaluations = be.unique();
-      if (gen % std::max(1, st.hypervolume_every) == 0 || gen == st.generations) {
+      if (gen == 1 || gen % std::max(1, st.hypervolume_every) == 0 || gen == st.generations) {
         const auto front = st.archive ? archive : first_front(pop);
         prog.front_size = static_cast<int>(front.size());
         prog.hypervolume = front_hv(front, norm);
