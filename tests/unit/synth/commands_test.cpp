@@ -1,0 +1,101 @@
+// The sub-commands as the executable runs them: JSON of evaluate, files of search and
+// export-prism, bounds that exclude every member, other dimensions through a spec file.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "safescad/synth/commands.hpp"
+
+using namespace safescad::synth;
+namespace fs = std::filesystem;
+
+namespace {
+fs::path tmp(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("synth-commands-test-" + name);
+  fs::remove_all(p);
+  return p;
+}
+}  // namespace
+
+TEST(Commands, EvaluatePrintsTheThreeValuesAsJson) {
+  EvaluateOptions o;
+  o.controller = "4,4,4,4,4,4,4,4,7,7,7,7,7,7,7,7";
+  const auto j = nlohmann::json::parse(evaluate_command(o));
+  EXPECT_NEAR(j["progress"].get<double>(), 239.796382838, 1e-8);
+  EXPECT_NEAR(j["nuisance"].get<double>(), 466.988424185, 1e-8);
+  EXPECT_NEAR(j["risk"].get<double>(), 424.142038542, 1e-8);
+  EXPECT_LE(j["max_relative_bound"].get<double>(), 1e-10);
+  EXPECT_EQ(j["method"], "deviation");
+  o.method = Method::uniformisation;
+  const auto u = nlohmann::json::parse(evaluate_command(o));
+  EXPECT_NEAR(u["risk"].get<double>(), j["risk"].get<double>(), 1e-9);
+  o.controller = "4,4";
+  EXPECT_THROW(evaluate_command(o), std::invalid_argument);
+  o.spec_path = "/nonexistent/spec.toml";
+  EXPECT_THROW(evaluate_command(o), SpecError);
+}
+
+TEST(Commands, SearchWritesFrontTablesAndDefault) {
+  SearchOptions o;
+  o.out_dir = tmp("search").string();
+  o.search.population = 24;
+  o.search.generations = 6;
+  o.progress = false;
+  std::ostringstream log;
+  EXPECT_EQ(search_command(o, log), 0) << log.str();
+  EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "front.csv"));
+  EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "default.json"));
+  EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "front-progress-risk.svg"));
+  std::ifstream in(fs::path(o.out_dir) / "front.json");
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["meta"]["seed"], 1);
+  size_t tables = 0;
+  for (const auto& e : fs::directory_iterator(fs::path(o.out_dir) / "tables")) tables += e.path().extension() == ".json";
+  EXPECT_EQ(j["members"].size(), tables);
+  EXPECT_GT(tables, 0u);
+  EXPECT_TRUE(safescad::load_table_file((fs::path(o.out_dir) / "default.json").string()).ok());
+  // Bounds no member meets: exit code 3, no default.
+  SearchOptions strict = o;
+  strict.out_dir = tmp("search-strict").string();
+  strict.choice.max_nuisance = 0.5;
+  strict.choice.min_progress = 239.99;
+  strict.choice.max_risk = 1;
+  std::ostringstream log2;
+  EXPECT_EQ(search_command(strict, log2), 3);
+  EXPECT_FALSE(fs::exists(fs::path(strict.out_dir) / "default.json"));
+  fs::remove_all(o.out_dir);
+  fs::remove_all(strict.out_dir);
+}
+
+TEST(Commands, OtherDimensionsThroughASpecFile) {
+  const fs::path dir = tmp("scaled");
+  fs::create_directories(dir);
+  const std::string spec = (dir / "scaled.toml").string();
+  {
+    std::ofstream out(spec);
+    out << spec_to_toml(make_scaled_spec(3, 3, 2));
+  }
+  SearchOptions o;
+  o.spec_path = spec;
+  o.out_dir = (dir / "out").string();
+  o.search.population = 20;
+  o.search.generations = 4;
+  o.progress = false;
+  std::ostringstream log;
+  EXPECT_EQ(search_command(o, log), 0);
+  auto t = safescad::load_table_file((fs::path(o.out_dir) / "default.json").string());
+  ASSERT_TRUE(t.ok()) << t.error().message;
+  EXPECT_EQ(t->dims, (safescad::Dimensions{3, 3, 2}));
+  EXPECT_EQ(t->options.size(), 32u);
+  ExportOptions x;
+  x.spec_path = spec;
+  x.out_dir = (dir / "prism").string();
+  export_prism_command(x, log);
+  EXPECT_TRUE(fs::exists(dir / "prism" / "design-space.prism"));
+  EXPECT_TRUE(fs::exists(dir / "prism" / "objectives.props"));
+  fs::remove_all(dir);
+}
