@@ -385,7 +385,7 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
       g2 += w.pif[static_cast<size_t>(i)] * ch.reward[o][static_cast<size_t>(i)];
     }
     // value = T g + h_centred(s0) - (e^{QT} h_centred)(s0), h_centred = h - c, h(s0) = 0.
-    e.value[o] = T * g[o] - c;
+    e.value[o] = T * g[o] - c + 0.0;  // + 0.0: no "-0" for rewards that are never earned
     e.rounding_indicator[o] = T * std::abs(g[o] - g2);
     double norm2 = 0;
     for (int i = 0; i < ns; ++i) {
