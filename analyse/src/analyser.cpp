@@ -1,5 +1,6 @@
 #include "safescad/analyse/analyser.hpp"
 
+#include "safescad/analyse/dnn.hpp"
 #include "safescad/analyse/oracle.hpp"
 #include "safescad/analyse/rules.hpp"
 #include "safescad/result.hpp"
@@ -82,6 +83,12 @@ AnalyserRegistry builtin_registry() {
           RulesSettings s = load_rules_settings(section);
           std::string d = describe(s);
           return ConfiguredAnalyser{[s] { return std::unique_ptr<Analyser>(new RulesAnalyser(s)); }, std::move(d)};
+        });
+  r.add("dnn", "int8 take-over predictor (intention, time, quality) with verified robustness regions",
+        [](ConfigReader& section) {
+          dnn::DnnSettings s = dnn::load_dnn_settings(section);
+          std::string d = dnn::describe(s);
+          return ConfiguredAnalyser{[s] { return std::unique_ptr<Analyser>(new dnn::DnnAnalyser(s)); }, std::move(d)};
         });
   return r;
 }

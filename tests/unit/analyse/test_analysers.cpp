@@ -196,8 +196,10 @@ TEST(AnalyseRegistry, KnowsTheBuiltinsAndListsThemOnAnUnknownName) {
   const AnalyserRegistry r = builtin_registry();
   EXPECT_TRUE(r.contains("oracle"));
   EXPECT_TRUE(r.contains("rules"));
-  EXPECT_EQ(r.names_joined(), "oracle, rules");
+  EXPECT_TRUE(r.contains("dnn"));
+  EXPECT_EQ(r.names_joined(), "dnn, oracle, rules");
   EXPECT_EQ(r.create_default("oracle")->name(), "oracle");
+  EXPECT_EQ(r.create_default("dnn")->name(), "dnn");  // the shipped model, found via the compiled-in deploy dir
   EXPECT_EQ(r.create_default("rules")->name(), "rules");
   try {
     (void)r.create_default("dnn-typo");
@@ -205,7 +207,7 @@ TEST(AnalyseRegistry, KnowsTheBuiltinsAndListsThemOnAnUnknownName) {
   } catch (const StartupError& e) {
     const std::string m = e.what();
     EXPECT_NE(m.find("unknown analyser 'dnn-typo'"), std::string::npos) << m;
-    EXPECT_NE(m.find("known: oracle, rules"), std::string::npos) << m;
+    EXPECT_NE(m.find("known: dnn, oracle, rules"), std::string::npos) << m;
   }
 }
 

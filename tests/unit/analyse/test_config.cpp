@@ -29,7 +29,7 @@ TEST(AnalyseConfig, DefaultsWithoutAFile) {
   const LoadedConfig c = load("");
   EXPECT_EQ(c.stage.analyser, "oracle");
   EXPECT_DOUBLE_EQ(c.stage.window.length_s, 3.0);
-  EXPECT_EQ(c.analysers.size(), 2u);
+  EXPECT_EQ(c.analysers.size(), 3u);
 }
 
 TEST(AnalyseConfig, ShippedFileLoadsAndMatchesTheBuiltInDefaults) {
@@ -96,9 +96,9 @@ TEST(AnalyseConfig, BadValuesNameTheKey) {
 TEST(AnalyseConfig, UnknownAnalyserListsTheKnownOnes) {
   const std::string e = error_of("analyser = \"neural\"");
   EXPECT_TRUE(contains(e, "test.toml")) << e;
-  EXPECT_TRUE(contains(e, "unknown analyser 'neural' (known: oracle, rules)")) << e;
-  const std::string o = error_of("", "dnn");
-  EXPECT_TRUE(contains(o, "--analyser: unknown analyser 'dnn' (known: oracle, rules)")) << o;
+  EXPECT_TRUE(contains(e, "unknown analyser 'neural' (known: dnn, oracle, rules)")) << e;
+  const std::string o = error_of("", "cnn");
+  EXPECT_TRUE(contains(o, "--analyser: unknown analyser 'cnn' (known: dnn, oracle, rules)")) << o;
 }
 
 TEST(AnalyseConfig, CommandLineOverridesTheFile) {

@@ -1,0 +1,89 @@
+// The `dnn` analyser: features -> normalised input -> int8 take-over predictor
+// (dnn_model.hpp) -> robustness-region lookup -> the attentiveness model -> A / S / I.
+// Model and regions are versioned files made at design time by learn/ (docs/dnn.md).
+#pragma once
+#include <array>
+#include <string>
+#include <vector>
+
+#include "safescad/analyse/analyser.hpp"
+#include "safescad/analyse/dnn_model.hpp"
+#include "safescad/config.hpp"
+
+namespace safescad::analyse::dnn {
+
+constexpr int kRegionsFormatVersion = 1;
+
+/// Certified L-inf boxes in normalised input space: every input x with |x_i - centre_i| <=
+/// eps for all i gets the centre's decision from the int8 network (proved by IBP).
+struct Regions {
+  std::string model_version;  // the model the boxes were verified for
+  struct Box {
+    Input centre;
+    float eps = 0.0f;
+    Decision decision;
+  };
+  std::vector<Box> boxes;     // only boxes with eps > 0
+  /// Index of the first box containing xn, or -1. Linear scan with early exit per box.
+  int find(const Input& xn) const noexcept;
+};
+Regions load_regions(const std::string& path);  // throws StartupError naming file/field/value
+void save_regions(const Regions& r, const std::string& path, const std::string& provenance);
+
+/// The attentiveness model's thresholds (config [dnn]). Take-over time and quality of the
+/// predicted classes (their training-set medians, from the model file) are compared with
+/// limits that are linear in the current speed between speeds_kmh[0] and speeds_kmh[1]
+/// (held constant outside): a faster car leaves less time to spare.
+struct AttentivenessThresholds {
+  std::array<double, 2> speeds_kmh{30.0, 60.0};
+  std::array<double, 2> attentive_max_time_s{3.5, 3.0};  // A needs a predicted time at most this
+  std::array<double, 2> semi_max_time_s{6.0, 5.0};       // S needs at most this (else I)
+  double attentive_min_quality = 0.6;                    // A needs a predicted quality at least this
+  double semi_min_quality = 0.2;                         // S needs at least this (else I)
+};
+void validate(const AttentivenessThresholds& t);  // throws StartupError
+
+/// Negative intention -> I; else time and quality against the speed's limits; outside
+/// every verified region -> one level lower (A -> S, S -> I).
+Level attentiveness(const Decision& d, const LabelInfo& labels, double speed_kmh, bool robust,
+                    const AttentivenessThresholds& t) noexcept;
+double interpolate(const std::array<double, 2>& y, const std::array<double, 2>& x, double at) noexcept;
+
+struct DnnSettings {
+  std::string model = "models/takeover-v1.model.json";      // model file (relative: see resolve_path)
+  std::string regions = "models/takeover-v1.regions.json";  // regions file of that model
+  AttentivenessThresholds thresholds;
+  int min_features = 6;       // fewer available features: UNKNOWN
+  int debounce = 3;           // consecutive evaluations a new level needs
+  double debounce_s = 0.5;    // ... spanning at least this much journey time
+};
+DnnSettings load_dnn_settings(ConfigReader& section);  // does not open the files
+std::string describe(const DnnSettings& s);
+
+/// A relative path is taken from the working directory if it exists there, else from the
+/// source tree's deploy/ folder compiled in as SAFESCAD_DEPLOY_DIR (so the shipped config
+/// works from the build tree). Absolute paths are used as they are.
+std::string resolve_path(const std::string& p);
+
+class DnnAnalyser final : public Analyser {
+ public:
+  /// Loads and checks the files; re-derives the int8 net from the stored calibration.
+  explicit DnnAnalyser(const DnnSettings& s);
+  DnnAnalyser(Model m, Regions r, const DnnSettings& s);
+  std::string_view name() const noexcept override { return "dnn"; }
+  std::string model_version() const override { return model_.version; }
+  Assessment assess(const Features& features, const msg::SensorSample& latest) noexcept override;
+  void reset() noexcept override { deb_.reset(); }
+  const Model& model() const noexcept { return model_; }
+  const Int8Model& int8() const noexcept { return q_; }
+  const Regions& regions() const noexcept { return regions_; }
+
+ private:
+  DnnSettings s_;
+  Model model_;
+  Int8Model q_;
+  Regions regions_;
+  Debouncer deb_;
+};
+
+}  // namespace safescad::analyse::dnn

@@ -1,0 +1,337 @@
+#include "safescad/analyse/dnn_model.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "safescad/result.hpp"
+
+namespace safescad::analyse::dnn {
+
+namespace {
+constexpr int kMaxWidth = 256;  // widest layer the stack buffers of the int8 kernels hold
+
+[[noreturn]] void bad(const std::string& file, const std::string& field, const std::string& what) {
+  throw StartupError("model file " + file + ": field '" + field + "': " + what);
+}
+
+template <class T>
+T need(const nlohmann::json& j, const std::string& key, const std::string& file, const std::string& where) {
+  const std::string field = where.empty() ? key : where + "." + key;
+  if (!j.is_object() || !j.contains(key)) bad(file, field, "missing");
+  try {
+    return j.at(key).get<T>();
+  } catch (const nlohmann::json::exception& e) {
+    bad(file, field, "wrong type (value " + j.at(key).dump().substr(0, 60) + ")");
+  }
+}
+}  // namespace
+
+Input Model::normalise(const Features& f) const noexcept {
+  Input x;
+  for (int i = 0; i < kInputs; ++i)
+    x(i) = f.support[static_cast<size_t>(i)] > 0
+               ? static_cast<float>((f.value[static_cast<size_t>(i)] - mean[static_cast<size_t>(i)]) /
+                                    sd[static_cast<size_t>(i)])
+               : 0.0f;
+  return x;
+}
+
+Vec Model::logits(const Input& xn) const {
+  Vec a = xn;
+  for (size_t l = 0; l < layers.size(); ++l) {
+    Vec z = layers[l].w * a + layers[l].b;
+    a = l + 1 < layers.size() ? Vec(z.cwiseMax(0.0f)) : z;
+  }
+  return a;
+}
+
+std::string Model::check() const {
+  if (version.empty() || version.size() > 32) return "version '" + version + "' must be 1..32 characters";
+  if (feature_set_version != kFeatureSetVersion)
+    return "feature_set_version " + std::to_string(feature_set_version) + " != the stage's " +
+           std::to_string(kFeatureSetVersion);
+  for (int i = 0; i < kInputs; ++i)
+    if (!std::isfinite(mean[static_cast<size_t>(i)]) || !(sd[static_cast<size_t>(i)] > 0.0f) ||
+        !std::isfinite(sd[static_cast<size_t>(i)]))
+      return "normalisation of feature " + std::string(feature_name(static_cast<Feature>(i))) + " (sd must be > 0)";
+  if (layers.empty()) return "no layers";
+  int in = kInputs;
+  for (size_t l = 0; l < layers.size(); ++l) {
+    const Layer& L = layers[l];
+    if (L.w.cols() != in) return "layer " + std::to_string(l) + " has " + std::to_string(L.w.cols()) + " inputs, expected " + std::to_string(in);
+    if (L.b.size() != L.w.rows()) return "layer " + std::to_string(l) + " bias size";
+    if (L.w.rows() < 1 || L.w.rows() > kMaxWidth) return "layer " + std::to_string(l) + " width out of 1.." + std::to_string(kMaxWidth);
+    if (!L.w.allFinite() || !L.b.allFinite()) return "layer " + std::to_string(l) + " has non-finite values";
+    in = static_cast<int>(L.w.rows());
+  }
+  if (in != kOutputs) return "last layer has " + std::to_string(in) + " outputs, expected " + std::to_string(kOutputs);
+  if (!(labels.time_lo_s < labels.time_hi_s)) return "labels: time_lo_s must be < time_hi_s";
+  if (!(labels.quality_lo < labels.quality_hi)) return "labels: quality_lo must be < quality_hi";
+  if (!act_range.empty()) {
+    if (act_range.size() != layers.size()) return "act_range needs one value per layer";
+    for (float r : act_range)
+      if (!(r > 0.0f) || !std::isfinite(r)) return "act_range values must be finite and > 0";
+  }
+  return "";
+}
+
+Decision decide(const float* z) noexcept {
+  Decision d;
+  for (int h = 0; h < kHeads; ++h) {
+    int best = kHeadOffset[static_cast<size_t>(h)];
+    for (int k = best + 1; k < kHeadOffset[static_cast<size_t>(h) + 1]; ++k)
+      if (z[k] > z[best]) best = k;
+    d.cls[static_cast<size_t>(h)] = best - kHeadOffset[static_cast<size_t>(h)];
+  }
+  return d;
+}
+
+float head_probability(const float* z, int h, int cls) noexcept {
+  const int o = kHeadOffset[static_cast<size_t>(h)], e = kHeadOffset[static_cast<size_t>(h) + 1];
+  float mx = z[o];
+  for (int k = o + 1; k < e; ++k) mx = std::max(mx, z[k]);
+  float s = 0.0f;
+  for (int k = o; k < e; ++k) s += std::exp(z[k] - mx);
+  return std::exp(z[o + cls] - mx) / s;
+}
+
+Model load_model(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw StartupError("model file " + path + ": cannot open");
+  nlohmann::json j;
+  try {
+    in >> j;
+  } catch (const nlohmann::json::exception& e) {
+    throw StartupError("model file " + path + ": not JSON: " + e.what());
+  }
+  const std::string format = need<std::string>(j, "format", path, "");
+  if (format != "safescad-dnn-model") bad(path, "format", "'" + format + "' is not 'safescad-dnn-model'");
+  const int fv = need<int>(j, "format_version", path, "");
+  if (fv != kModelFormatVersion) bad(path, "format_version", std::to_string(fv) + " (this build reads " + std::to_string(kModelFormatVersion) + ")");
+  Model m;
+  m.version = need<std::string>(j, "model_version", path, "");
+  m.feature_set_version = need<int>(j, "feature_set_version", path, "");
+  m.provenance = j.value("provenance", "");
+  const auto names = need<std::vector<std::string>>(j, "features", path, "");
+  if (names.size() != static_cast<size_t>(kInputs)) bad(path, "features", std::to_string(names.size()) + " names, expected " + std::to_string(kInputs));
+  for (int i = 0; i < kInputs; ++i)
+    if (names[static_cast<size_t>(i)] != feature_name(static_cast<Feature>(i)))
+      bad(path, "features[" + std::to_string(i) + "]", "'" + names[static_cast<size_t>(i)] + "', expected '" + std::string(feature_name(static_cast<Feature>(i))) + "'");
+  const auto& nj = j.contains("normalisation") ? j["normalisation"] : nlohmann::json();
+  const auto mean = need<std::vector<float>>(nj, "mean", path, "normalisation");
+  const auto sd = need<std::vector<float>>(nj, "sd", path, "normalisation");
+  if (mean.size() != static_cast<size_t>(kInputs) || sd.size() != static_cast<size_t>(kInputs))
+    bad(path, "normalisation", "mean and sd need " + std::to_string(kInputs) + " values");
+  std::copy(mean.begin(), mean.end(), m.mean.begin());
+  std::copy(sd.begin(), sd.end(), m.sd.begin());
+  const auto& lj = j.contains("labels") ? j["labels"] : nlohmann::json();
+  m.labels.time_lo_s = need<double>(lj, "time_lo_s", path, "labels");
+  m.labels.time_hi_s = need<double>(lj, "time_hi_s", path, "labels");
+  m.labels.quality_lo = need<double>(lj, "quality_lo", path, "labels");
+  m.labels.quality_hi = need<double>(lj, "quality_hi", path, "labels");
+  m.labels.time_class_s = need<std::array<double, 3>>(lj, "time_class_s", path, "labels");
+  m.labels.quality_class = need<std::array<double, 3>>(lj, "quality_class", path, "labels");
+  if (!j.contains("layers") || !j["layers"].is_array()) bad(path, "layers", "missing or not an array");
+  for (size_t l = 0; l < j["layers"].size(); ++l) {
+    const auto& L = j["layers"][l];
+    const std::string where = "layers[" + std::to_string(l) + "]";
+    const int rows = need<int>(L, "out", path, where), cols = need<int>(L, "in", path, where);
+    if (rows < 1 || rows > kMaxWidth || cols < 1 || cols > kMaxWidth) bad(path, where, "shape " + std::to_string(rows) + "x" + std::to_string(cols));
+    const auto w = need<std::vector<float>>(L, "weights", path, where);
+    const auto b = need<std::vector<float>>(L, "bias", path, where);
+    if (w.size() != static_cast<size_t>(rows * cols)) bad(path, where + ".weights", std::to_string(w.size()) + " values, expected out*in = " + std::to_string(rows * cols));
+    if (b.size() != static_cast<size_t>(rows)) bad(path, where + ".bias", std::to_string(b.size()) + " values, expected " + std::to_string(rows));
+    Layer layer;
+    layer.w = Eigen::Map<const Mat>(w.data(), rows, cols);
+    layer.b = Eigen::Map<const Vec>(b.data(), rows);
+    m.layers.push_back(std::move(layer));
+  }
+  if (j.contains("quantisation")) m.act_range = need<std::vector<float>>(j["quantisation"], "activation_range", path, "quantisation");
+  if (std::string p = m.check(); !p.empty()) throw StartupError("model file " + path + ": " + p);
+  return m;
+}
+
+void save_model(const Model& m, const std::string& path) {
+  if (std::string p = m.check(); !p.empty()) throw StartupError("refusing to save model to " + path + ": " + p);
+  nlohmann::json j;
+  j["format"] = "safescad-dnn-model";
+  j["format_version"] = kModelFormatVersion;
+  j["model_version"] = m.version;
+  j["feature_set_version"] = m.feature_set_version;
+  j["provenance"] = m.provenance;
+  std::vector<std::string> names;
+  for (int i = 0; i < kInputs; ++i) names.emplace_back(feature_name(static_cast<Feature>(i)));
+  j["features"] = names;
+  j["normalisation"] = {{"mean", m.mean}, {"sd", m.sd}};
+  j["labels"] = {{"time_lo_s", m.labels.time_lo_s},         {"time_hi_s", m.labels.time_hi_s},
+                 {"quality_lo", m.labels.quality_lo},       {"quality_hi", m.labels.quality_hi},
+                 {"time_class_s", m.labels.time_class_s},   {"quality_class", m.labels.quality_class}};
+  j["heads"] = {{{"name", "intention"}, {"outputs", {0, 1}}, {"classes", {"no", "yes"}}},
+                {{"name", "time"}, {"outputs", {2, 3, 4}}, {"classes", {"fast", "medium", "slow"}}},
+                {{"name", "quality"}, {"outputs", {5, 6, 7}}, {"classes", {"low", "medium", "high"}}}};
+  j["layers"] = nlohmann::json::array();
+  for (size_t l = 0; l < m.layers.size(); ++l) {
+    const Layer& L = m.layers[l];
+    std::vector<float> w(L.w.data(), L.w.data() + L.w.size());
+    std::vector<float> b(L.b.data(), L.b.data() + L.b.size());
+    j["layers"].push_back({{"in", L.w.cols()}, {"out", L.w.rows()}, {"activation", l + 1 < m.layers.size() ? "relu" : "none"},
+                           {"weights", w}, {"bias", b}});
+  }
+  if (!m.act_range.empty()) j["quantisation"] = {{"scheme", "int8-symmetric-per-channel-v1"}, {"activation_range", m.act_range}};
+  std::ofstream out(path);
+  if (!out) throw StartupError("cannot write model file " + path);
+  out << j.dump(1) << "\n";
+  if (!out) throw StartupError("writing model file " + path + " failed");
+}
+
+void calibrate(Model& m, const std::vector<Input>& calib, double quantile) {
+  // Range per layer input: the `quantile` of |activation| over all calibration values; rarer
+  // larger values saturate (clamped, never wrapped), which buys a finer step for the rest.
+  std::vector<std::vector<float>> seen(m.layers.size());
+  for (const Input& x : calib) {
+    Vec a = x;
+    for (size_t l = 0; l < m.layers.size(); ++l) {
+      for (int i = 0; i < a.size(); ++i) seen[l].push_back(std::abs(a(i)));
+      Vec z = m.layers[l].w * a + m.layers[l].b;
+      a = z.cwiseMax(0.0f);
+    }
+  }
+  m.act_range.assign(m.layers.size(), 1e-6f);
+  for (size_t l = 0; l < m.layers.size(); ++l) {
+    auto& v = seen[l];
+    if (v.empty()) continue;
+    const size_t k = std::min(v.size() - 1, static_cast<size_t>(quantile * static_cast<double>(v.size())));
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
+    m.act_range[l] = std::max(1e-6f, v[k]);
+  }
+}
+
+int8_t requantise(int32_t acc, float m, int lo) noexcept {
+  const float v = std::nearbyint(static_cast<float>(acc) * m);
+  return static_cast<int8_t>(std::clamp(v, static_cast<float>(lo), 127.0f));
+}
+
+int8_t Int8Model::quantise_input(float x, float inv_scale) noexcept {
+  const float v = std::nearbyint(x * inv_scale);
+  return static_cast<int8_t>(std::clamp(v, -127.0f, 127.0f));
+}
+
+Int8Model::Int8Model(const Model& m) {
+  if (m.act_range.size() != m.layers.size())
+    throw StartupError("model " + m.version + " is not calibrated for int8 (no quantisation.activation_range)");
+  const size_t L = m.layers.size();
+  std::vector<float> sa(L);
+  for (size_t l = 0; l < L; ++l) sa[l] = m.act_range[l] / 127.0f;
+  inv_in_scale_ = 1.0f / sa[0];
+  for (size_t l = 0; l < L; ++l) {
+    const Layer& ly = m.layers[l];
+    const int rows = static_cast<int>(ly.w.rows()), cols = static_cast<int>(ly.w.cols());
+    std::vector<int8_t> w(static_cast<size_t>(rows * cols));
+    std::vector<int32_t> b(static_cast<size_t>(rows));
+    std::vector<float> rq(static_cast<size_t>(rows));
+    for (int r = 0; r < rows; ++r) {
+      const float mx = ly.w.row(r).cwiseAbs().maxCoeff();
+      const float sw = mx > 0.0f ? mx / 127.0f : 1.0f;
+      for (int c = 0; c < cols; ++c)
+        w[static_cast<size_t>(r * cols + c)] =
+            static_cast<int8_t>(std::clamp(std::nearbyint(ly.w(r, c) / sw), -127.0f, 127.0f));
+      const double bq = std::nearbyint(static_cast<double>(ly.b(r)) / (static_cast<double>(sa[l]) * sw));
+      b[static_cast<size_t>(r)] = static_cast<int32_t>(std::clamp(bq, -1073741824.0, 1073741824.0));
+      rq[static_cast<size_t>(r)] = l + 1 < L ? sa[l] * sw / sa[l + 1] : sa[l] * sw;
+    }
+    w_.push_back(std::move(w));
+    b_.push_back(std::move(b));
+    requant_.push_back(std::move(rq));
+    in_.push_back(cols);
+    out_.push_back(rows);
+    max_width_ = std::max({max_width_, rows, cols});
+  }
+}
+
+void Int8Model::logits(const Input& xn, float* out) const noexcept {
+  int8_t buf[2][kMaxWidth];
+  for (int i = 0; i < kInputs; ++i) buf[0][i] = quantise_input(xn(i), inv_in_scale_);
+  int cur = 0;
+  const size_t L = w_.size();
+  for (size_t l = 0; l < L; ++l) {
+    const int rows = out_[l], cols = in_[l];
+    const int8_t* W = w_[l].data();
+    const int8_t* a = buf[cur];
+    for (int r = 0; r < rows; ++r) {
+      int32_t acc = b_[l][static_cast<size_t>(r)];
+      const int8_t* wr = W + r * cols;
+      for (int c = 0; c < cols; ++c) acc += static_cast<int32_t>(wr[c]) * static_cast<int32_t>(a[c]);
+      if (l + 1 < L)
+        buf[cur ^ 1][r] = requantise(acc, requant_[l][static_cast<size_t>(r)], 0);
+      else
+        out[r] = static_cast<float>(acc) * requant_[l][static_cast<size_t>(r)];
+    }
+    cur ^= 1;
+  }
+}
+
+Decision Int8Model::decide(const Input& xn) const noexcept {
+  float z[kOutputs];
+  logits(xn, z);
+  return dnn::decide(z);
+}
+
+bool Int8Model::certify(const Input& lo, const Input& hi, const Decision& d) const {
+  std::vector<int32_t> qlo(static_cast<size_t>(kInputs)), qhi(static_cast<size_t>(kInputs));
+  for (int i = 0; i < kInputs; ++i) {
+    qlo[static_cast<size_t>(i)] = quantise_input(lo(i), inv_in_scale_);
+    qhi[static_cast<size_t>(i)] = quantise_input(hi(i), inv_in_scale_);
+  }
+  const size_t L = w_.size();
+  for (size_t l = 0; l + 1 < L; ++l) {
+    const int rows = out_[l], cols = in_[l];
+    std::vector<int32_t> nlo(static_cast<size_t>(rows)), nhi(static_cast<size_t>(rows));
+    for (int r = 0; r < rows; ++r) {
+      int64_t alo = b_[l][static_cast<size_t>(r)], ahi = alo;
+      for (int c = 0; c < cols; ++c) {
+        const int64_t w = w_[l][static_cast<size_t>(r * cols + c)];
+        alo += w * (w >= 0 ? qlo[static_cast<size_t>(c)] : qhi[static_cast<size_t>(c)]);
+        ahi += w * (w >= 0 ? qhi[static_cast<size_t>(c)] : qlo[static_cast<size_t>(c)]);
+      }
+      // Monotone steps (round, clamp, ReLU) map the accumulator's bounds to the output's.
+      nlo[static_cast<size_t>(r)] = requantise(static_cast<int32_t>(alo), requant_[l][static_cast<size_t>(r)], 0);
+      nhi[static_cast<size_t>(r)] = requantise(static_cast<int32_t>(ahi), requant_[l][static_cast<size_t>(r)], 0);
+    }
+    qlo.swap(nlo);
+    qhi.swap(nhi);
+  }
+  // Last layer: logit_k = m_k * (b_k + sum_c w_kc q_c). For each rival k of the decided class
+  // j, bound the difference logit_j - logit_k as one linear function of q.
+  const size_t l = L - 1;
+  const int cols = in_[l];
+  for (int h = 0; h < kHeads; ++h) {
+    const int o = kHeadOffset[static_cast<size_t>(h)], e = kHeadOffset[static_cast<size_t>(h) + 1];
+    const int j = o + d.cls[static_cast<size_t>(h)];
+    const double mj = requant_[l][static_cast<size_t>(j)];
+    for (int k = o; k < e; ++k) {
+      if (k == j) continue;
+      const double mk = requant_[l][static_cast<size_t>(k)];
+      double low = mj * b_[l][static_cast<size_t>(j)] - mk * b_[l][static_cast<size_t>(k)];
+      double mag = std::abs(mj * b_[l][static_cast<size_t>(j)]) + std::abs(mk * b_[l][static_cast<size_t>(k)]);
+      for (int c = 0; c < cols; ++c) {
+        const double wj = w_[l][static_cast<size_t>(j * cols + c)], wk = w_[l][static_cast<size_t>(k * cols + c)];
+        const double coef = mj * wj - mk * wk;
+        low += coef * (coef >= 0 ? qlo[static_cast<size_t>(c)] : qhi[static_cast<size_t>(c)]);
+        const double qm = std::max(std::abs(static_cast<double>(qlo[static_cast<size_t>(c)])), std::abs(static_cast<double>(qhi[static_cast<size_t>(c)])));
+        mag += (std::abs(mj * wj) + std::abs(mk * wk)) * qm;
+      }
+      // The run time computes each logit in float (one rounding of float(acc) * m, relative
+      // error <= 2^-24); the margin covers both logits' rounding. Ties go to the lower index.
+      const double margin = 1e-6 * mag + 1e-30;
+      if (!(low > margin)) return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace safescad::analyse::dnn
