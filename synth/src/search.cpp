@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <map>
 #include <memory>
+#include <memory_resource>
 #include <mutex>
 #include <numeric>
 #include <thread>
@@ -29,6 +30,7 @@ namespace {
 // Two-dimensional staircase of mutually non-dominated (y, z): y ascending, z descending.
 class Staircase {
  public:
+  explicit Staircase(std::pmr::memory_resource* mr = std::pmr::get_default_resource()) : s_(mr) {}
   /// Some member q has q.y <= y and q.z <= z.
   bool covers(double y, double z) const {
     auto it = s_.upper_bound(y);
@@ -43,7 +45,7 @@ class Staircase {
   }
 
  private:
-  std::map<double, double> s_;
+  std::pmr::map<double, double> s_;
 };
 }  // namespace
 
@@ -61,6 +63,7 @@ std::vector<int> nondominated_ranks(const std::vector<Point>& f, std::vector<cha
   // Points in lexicographic order: an earlier point can dominate a later one, never the
   // reverse. A point belongs to the first front none of whose earlier members covers it in
   // the last two objectives; "covered by front k" is monotone in k, so binary search.
+  std::pmr::monotonic_buffer_resource arena(n * 64 + 1024);
   std::vector<Staircase> fronts;
   for (size_t i = 0; i < n; ++i) {
     const int p = order[i];
@@ -75,7 +78,7 @@ std::vector<int> nondominated_ranks(const std::vector<Point>& f, std::vector<cha
       if (fronts[mid].covers(f[p][1], f[p][2])) lo = mid + 1;
       else hi = mid;
     }
-    if (lo == static_cast<int>(fronts.size())) fronts.emplace_back();
+    if (lo == static_cast<int>(fronts.size())) fronts.emplace_back(&arena);
     fronts[lo].insert(f[p][1], f[p][2]);
     rank[p] = lo;
   }
@@ -474,7 +477,8 @@ std::vector<Individual> merge_front(std::vector<Individual>&& a, const std::vect
   std::vector<int> order(all.size());
   std::iota(order.begin(), order.end(), 0);
   std::sort(order.begin(), order.end(), [&](int x, int y) { return f[x] < f[y] || (f[x] == f[y] && x < y); });
-  Staircase st;
+  std::pmr::monotonic_buffer_resource arena(order.size() * 64 + 1024);
+  Staircase st(&arena);
   std::vector<Individual> out;
   for (size_t k = 0; k < order.size(); ++k) {
     const int p = order[k];
