@@ -7,7 +7,9 @@
 // configured periods (timer 5 s, tau 15 s); real-time bounds derive from the 1 s lease.
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <fstream>
 
 #include <gtest/gtest.h>
 
@@ -126,13 +128,23 @@ TEST(Multihost, ForcedJourneyAcrossFourUnits) {
   EXPECT_EQ(mon["journey"]["level_changes"], 2);
 }
 
-// The planner unit's cable is pulled for 4 s (longer than the 1 s liveliness lease,
-// shorter than the 10 s participant lease) and plugged back in.
+// The planner unit's cable is pulled for 4 s real (longer than the 1 s liveliness lease,
+// shorter than the 10 s participant lease and than the take-over window, which this
+// test sets to 60 journey s = 6 s real so that the fail-safe MRM does not end the story)
+// and plugged back in.
 TEST(Multihost, LinkCutIsDetectedAndTheLoopRecovers) {
   NetnsLab lab(kHosts);
   Rig rig("multihost-cut", domain_for(2), kScale, 2.5);
-  start_loop(rig, lab, write_table(rig, 4, 7), "0:A,10:S", 160);
-  // S from 10 s: timer plans every 5 journey s (0.5 s real) from the planner unit.
+  const std::string exec_cfg = rig.dir() + "/execute.toml";
+  std::ofstream(exec_cfg) << "takeover_window_s = 60.0\n";
+  const auto env = unit_env(lab);
+  rig.start("execute", {"--config", exec_cfg}, env, lab.ns("execute"));
+  rig.start("plan", {"--table", write_table(rig, 4, 7)}, env, lab.ns("plan"));
+  rig.start("analyse", {"--analyser", "oracle"}, env, lab.ns("analyse"));
+  export_env(env);
+  rig.observe(profile_uri(), &lab, "operator");
+  // S from 10 s: the planner sends acoustic (combination 4), then timer plans every 5 s.
+  rig.start("monitor", {"--driver-script", "0:A,10:S", "--journey", "160", "--seed", "7"}, env, lab.ns("monitor"));
   rig.wait_until_journey(60);
   const double cut_wall = wall_s();
   const double cut_t = rig.clock().now_s();
@@ -168,10 +180,10 @@ TEST(Multihost, LinkCutIsDetectedAndTheLoopRecovers) {
   ASSERT_NE(first_back, nullptr) << "plans never resumed after the link came back";
   const double resume_s = first_back->wall_s - restore_wall;
   EXPECT_LT(resume_s, 3.0);
-  // Reliable delivery: the plans made while cut arrive late, none lost or duplicated.
+  // Reliable delivery: plans made while cut arrive late, none lost or duplicated.
   for (size_t i = 1; i < plans.size(); ++i) EXPECT_EQ(plans[i].plan.stamp.seq, plans[i - 1].plan.stamp.seq + 1);
 
-  // Detection: the plan writer's liveliness is lost about one lease after the cut, and regained.
+  // Detection, as any reader of plans sees it: liveliness lost about one lease after the cut.
   std::optional<double> lost_at, back_at;
   for (const auto& l : live) {
     if (l.alive == 0 && l.wall_s > cut_wall && !lost_at) lost_at = l.wall_s;
@@ -185,26 +197,47 @@ TEST(Multihost, LinkCutIsDetectedAndTheLoopRecovers) {
   const double alive_again_s = *back_at - restore_wall;
   EXPECT_LT(alive_again_s, 3.0);
 
-  // The loop runs on: execute acts on plans made after the restore.
-  const auto* fresh = first_after(cmds, restore_t, [&](const Seen& c) { return c.cmd.plan_seq > last_seq_before + 8; });
+  // Execute reacts: the safe default with a transition demand while the planner is gone ...
+  const auto* safe = first_after(cmds, cut_t, [](const Seen& c) { return c.cmd.transition_demand; });
+  ASSERT_NE(safe, nullptr) << rig.log_of("execute");
+  EXPECT_LE(safe->wall_s - cut_wall, 2.0 * kLeaseS + 0.5);
+  // ... and follows the planner again once it is back: a planner decision after the restore.
+  const auto* fresh = first_after(cmds, restore_t, [&](const Seen& c) {
+    return c.cmd.plan_seq > last_seq_before && !c.cmd.transition_demand && !c.cmd.mrm;
+  });
   ASSERT_NE(fresh, nullptr) << rig.log_of("execute");
+  const double control_back_s = fresh->wall_s - restore_wall;
 
   rig.stop_all();
   const auto pl = read_json(rig.stats_path("plan"));
   const auto ex = read_json(rig.stats_path("execute"));
+  EXPECT_EQ(ex["mrms"], 0);
+  std::vector<std::string> events;
+  for (const auto& e : ex["events"]) events.push_back(e["event"].get<std::string>());
+  EXPECT_NE(std::find(events.begin(), events.end(), "planner_lost"), events.end());
+  EXPECT_NE(std::find(events.begin(), events.end(), "planner_back"), events.end());
+  const std::string plan_log = rig.log_of("plan"), exec_log = rig.log_of("execute");
+  EXPECT_NE(plan_log.find("no classification for"), std::string::npos) << plan_log;
+  EXPECT_NE(plan_log.find("classifications flowing again"), std::string::npos) << plan_log;
+  EXPECT_NE(exec_log.find("planner liveliness lost"), std::string::npos) << exec_log;
+  EXPECT_NE(exec_log.find("planner alive again"), std::string::npos) << exec_log;
   const auto& pa = pl["topics"]["safescad_Attentiveness"];
   EXPECT_GE(pa["deadline_missed"].get<int>(), 1) << "the planner did not notice its upstream went silent";
   EXPECT_GE(pa["liveliness_changes"].get<int>(), 2);
-  EXPECT_NE(rig.log_of("plan").find("deadline missed"), std::string::npos);
+  // Classifications (10 Hz) made while cut overflow the 256-deep reliable history: the loss
+  // is counted, and confined to what was sent during the cut.
+  const double cut_journey_s = (restore_wall - cut_wall) * kScale;
+  EXPECT_LE(pa["lost"].get<double>(), cut_journey_s * 10.0 + 10.0);
   const auto& ep = ex["topics"]["safescad_Plan"];
   EXPECT_GE(ep["liveliness_changes"].get<int>(), 2) << "execute did not see the planner go and come back";
   EXPECT_EQ(ep["lost"], 0);
   EXPECT_EQ(ep["received"], pl["topics"]["safescad_Plan"]["sent"]);
-  EXPECT_EQ(pa["lost"], 0);
 
-  std::printf("[measured] cut at journey %.1f s for %.1f s real: liveliness lost after %.3f s, plans resumed %.3f s "
-              "and liveliness regained %.3f s after the restore; %zu plans delivered late, %zu before\n",
-              cut_t, restore_wall - cut_wall, detect_s, resume_s, alive_again_s, after, before);
+  std::printf("[measured] cut at journey %.1f s for %.1f s real: liveliness lost after %.3f s, safe default after "
+              "%.3f s; after the restore plans resumed in %.3f s, liveliness in %.3f s, planner control in %.3f s; "
+              "%zu plans before, %zu after; %d classifications lost at the planner (history 256)\n",
+              cut_t, restore_wall - cut_wall, detect_s, safe->wall_s - cut_wall, resume_s, alive_again_s,
+              control_back_s, before, after, pa["lost"].get<int>());
   RecordProperty("detect_s", std::to_string(detect_s));
   RecordProperty("resume_s", std::to_string(resume_s));
 }
