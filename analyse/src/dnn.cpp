@@ -145,6 +145,7 @@ DnnSettings load_dnn_settings(ConfigReader& section) {
   section.get("model", s.model);
   section.get("regions", s.regions);
   section.get("min_features", s.min_features, 0, kFeatureCount);
+  section.get("lower_outside_regions", s.lower_outside_regions);
   section.get("debounce", s.debounce, 1, 1000);
   section.get("debounce_s", s.debounce_s, 0.0, 60.0);
   get_pair(section, "speeds_kmh", s.thresholds.speeds_kmh);
@@ -161,7 +162,8 @@ DnnSettings load_dnn_settings(ConfigReader& section) {
 std::string describe(const DnnSettings& s) {
   std::ostringstream o;
   const auto& t = s.thresholds;
-  o << "model " << s.model << ", regions " << s.regions << ", min_features " << s.min_features << ", debounce "
+  o << "model " << s.model << ", regions " << s.regions << (s.lower_outside_regions ? " (one level lower outside them)" : " (flag only)")
+    << ", min_features " << s.min_features << ", debounce "
     << s.debounce << " / " << s.debounce_s << " s, A: time <= " << t.attentive_max_time_s[0] << ".."
     << t.attentive_max_time_s[1] << " s and quality >= " << t.attentive_min_quality << ", S: time <= "
     << t.semi_max_time_s[0] << ".." << t.semi_max_time_s[1] << " s and quality >= " << t.semi_min_quality
@@ -204,7 +206,8 @@ Assessment DnnAnalyser::assess(const Features& f, const msg::SensorSample& lates
   a.intention = head_probability(z, kIntention, 1);
   a.takeover_time_s = static_cast<float>(model_.labels.time_class_s[static_cast<size_t>(d.cls[kTime])]);
   a.takeover_quality = static_cast<float>(model_.labels.quality_class[static_cast<size_t>(d.cls[kQuality])]);
-  a.level = deb_.update(attentiveness(d, model_.labels, speed, a.robust, s_.thresholds), latest.stamp.sim_ns);
+  a.level = deb_.update(attentiveness(d, model_.labels, speed, a.robust || !s_.lower_outside_regions, s_.thresholds),
+                        latest.stamp.sim_ns);
   return a;
 }
 

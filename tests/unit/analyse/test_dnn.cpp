@@ -173,7 +173,10 @@ TEST(DnnRegions, LookupIsABoxAndTheFileIsChecked) {
 
 TEST(DnnAttentiveness, MapsPredictionsSpeedAndRobustnessToALevel) {
   const LabelInfo li = tiny_model().labels;  // time classes 1.8 / 2.8 / 5.3 s, quality 0.3 / 0.65 / 0.8
-  const AttentivenessThresholds t;           // A: <= 3.5..3.0 s and q >= 0.6; S: <= 6.0..5.0 s and q >= 0.2
+  AttentivenessThresholds t;  // A: <= 3.5..3.0 s and q >= 0.6; S: <= 6.0..5.0 s and q >= 0.2
+  t.semi_max_time_s = {6.0, 5.0};
+  t.attentive_min_quality = 0.6;
+  t.semi_min_quality = 0.2;
   EXPECT_EQ(attentiveness(dec(0, 0, 2), li, 30, true, t), Level::Inattentive);  // no intention
   EXPECT_EQ(attentiveness(dec(1, 0, 2), li, 60, true, t), Level::Attentive);
   EXPECT_EQ(attentiveness(dec(1, 1, 1), li, 60, true, t), Level::Attentive);

@@ -37,9 +37,9 @@ void save_regions(const Regions& r, const std::string& path, const std::string& 
 struct AttentivenessThresholds {
   std::array<double, 2> speeds_kmh{30.0, 60.0};
   std::array<double, 2> attentive_max_time_s{3.5, 3.0};  // A needs a predicted time at most this
-  std::array<double, 2> semi_max_time_s{6.0, 5.0};       // S needs at most this (else I)
-  double attentive_min_quality = 0.6;                    // A needs a predicted quality at least this
-  double semi_min_quality = 0.2;                         // S needs at least this (else I)
+  std::array<double, 2> semi_max_time_s{8.0, 6.5};       // S needs at most this (else I)
+  double attentive_min_quality = 0.7;                    // A needs a predicted quality at least this
+  double semi_min_quality = 0.3;                         // S needs at least this (else I)
 };
 void validate(const AttentivenessThresholds& t);  // throws StartupError
 
@@ -54,6 +54,7 @@ struct DnnSettings {
   std::string regions = "models/takeover-v1.regions.json";  // regions file of that model
   AttentivenessThresholds thresholds;
   int min_features = 6;       // fewer available features: UNKNOWN
+  bool lower_outside_regions = true;  // the method's rule; false only reports the robust flag
   int debounce = 3;           // consecutive evaluations a new level needs
   double debounce_s = 0.5;    // ... spanning at least this much journey time
 };

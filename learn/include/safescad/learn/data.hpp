@@ -35,7 +35,7 @@ std::vector<Row> read_csv(const std::string& path);
 /// the driver's fixed traits drawn by the monitor's signal model (standardised: pupil z_p,
 /// heart rate z_h, skin conductance z_s), the current speed v, and per-event noise.
 struct TakeoverParams {
-  std::array<double, 3> base_time_s{2.0, 2.7, 3.8};  // take-over time at 45 km/h, average driver, per level
+  std::array<double, 3> base_time_s{1.8, 3.0, 5.5};  // take-over time at 45 km/h, average driver, per level
   double time_pupil_gain_s = 0.25;     // per -z_p, times (1 + level): small pupils (sleepier) slow more when drowsy
   double time_arousal_curv_s = 0.35;   // inverted U: + curv * (arousal - optimum)^2
   double time_speed_gain_s = -0.3;     // per 15 km/h above 45 (less time budget: hastier response)
@@ -43,7 +43,7 @@ struct TakeoverParams {
   double quality_peak = 0.85;          // quality at optimal arousal
   double quality_arousal_curv = 0.2;   // inverted U: - curv * (arousal - optimum)^2
   double arousal_level_drop = 0.9;     // arousal = 0.5 z_h + 0.5 z_s - drop * level
-  double arousal_optimum = -0.5;
+  double arousal_optimum = 0.0;
   double quality_speed_gain = -0.12;   // per 30 km/h above 30 (less time budget: worse quality)
   double quality_noise = 0.03;
   // Intention: no take-over when arousal + N(0, noise) is below the level's threshold (A: never).
