@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <exception>
 #include <fstream>
+#include <cmath>
 #include <random>
 
 #include <CLI/CLI.hpp>
@@ -112,6 +113,18 @@ int main(int argc, char** argv) {
     std::printf("  float  %.4f %.4f %.4f\n  int8   %.4f %.4f %.4f\n  linear %.4f %.4f %.4f\n  majority %.4f %.4f %.4f\n",
                 af[0], af[1], af[2], aq[0], aq[1], aq[2], al[0], al[1], al[2], majority[0], majority[1], majority[2]);
 
+    // The attentiveness model (default thresholds, as if robust) against the hidden level.
+    std::array<std::array<int, 3>, 3> conf{};
+    const dnn::AttentivenessThresholds th;
+    for (size_t i = 0; i < ete.x.size(); ++i) {
+      const learn::Row& r = sp.test[i];
+      if (r.true_level < 0) continue;
+      const double speed = std::isfinite(r.x[7]) ? r.x[7] : th.speeds_kmh[1];
+      const Level l = dnn::attentiveness(q.decide(ete.x[i]), m.labels, speed, true, th);
+      ++conf[static_cast<size_t>(r.true_level)][static_cast<size_t>(l)];
+    }
+    std::printf("attentiveness model (default thresholds, robust) rows = hidden A/S/I, cols = A/S/I:\n");
+    for (const auto& row : conf) std::printf("  %6d %6d %6d\n", row[0], row[1], row[2]);
     t0 = std::chrono::steady_clock::now();
     std::vector<double> eps;
     vs.seed = ts.seed;
@@ -138,6 +151,7 @@ int main(int argc, char** argv) {
       nlohmann::json j;
       j["rows"] = {{"train", sp.train.size()}, {"validation", sp.validation.size()}, {"test", sp.test.size()}};
       j["accuracy"] = {{"float", acc_json(af)}, {"int8", acc_json(aq)}, {"linear", acc_json(al)}, {"majority", acc_json(majority)}};
+      j["attentiveness_confusion_true_rows"] = conf;
       j["training"] = {{"seconds", train_s}, {"epochs", tr.epochs}, {"best_epoch", tr.best_epoch}};
       j["regions"] = {{"centres", vs.clusters}, {"certified", reg.boxes.size()}, {"eps_min", eps.front()},
                       {"eps_median", eps[eps.size() / 2]}, {"eps_max", eps.back()}, {"test_coverage", coverage},

@@ -4,3 +4,4 @@ target_link_libraries(test_loop PRIVATE safescad_common safescad_launcher GTest:
 target_compile_definitions(test_loop PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(test_loop safescad-monitor safescad-analyse safescad-plan safescad-execute)
 gtest_discover_tests(test_loop PROPERTIES LABELS integration TIMEOUT 120 DISCOVERY_TIMEOUT 30)
+include(analyser_swap.cmake OPTIONAL)
