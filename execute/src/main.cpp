@@ -119,7 +119,8 @@ int run(const CommonOptions& common, ShutdownSignal& shutdown) {
     // dies or its loop hangs. Losing every planner writer triggers the safe default.
     const auto evp = r_plan.take_events();
     c_plan.liveliness_changes += evp.liveliness_changes;
-    if (evp.writers_alive == 0 && planners_alive > 0) {
+    // Before journey time 0 the vehicle is not yet driving under the loop: nothing to make safe.
+    if (evp.writers_alive == 0 && planners_alive > 0 && clock.now_ns() >= 0) {
       spdlog::error("{}: planner liveliness lost: safe default, transition demand", t_plan.name());
       if (auto c = ex.on_planner_lost(clock.now_ns())) publish(*c);
     } else if (evp.writers_alive > 0 && planners_alive == 0 && ex.planner_lost()) {

@@ -2,7 +2,10 @@
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
+#include <optional>
+#include <chrono>
 #include <filesystem>
+#include <thread>
 
 #include "safescad/plan/config.hpp"
 #include "safescad/plan/controller.hpp"
@@ -30,7 +33,7 @@ std::string describe(const ControllerTable& t) {
 }
 
 int run(const CommonOptions& common, const std::string& table_override, const std::string& state_override,
-        ShutdownSignal& shutdown) {
+        double hang_at_s, ShutdownSignal& shutdown) {
   plan::PlanConfig cfg = plan::load_plan_config(common.config_path);
   if (!table_override.empty()) cfg.table_file = table_override;
   if (!state_override.empty()) cfg.state_dir = state_override;
@@ -50,7 +53,7 @@ int run(const CommonOptions& common, const std::string& table_override, const st
       }
     }
   }
-  cfg.controller.stale_after_s = effective_staleness_s(cfg.controller.stale_after_s, common.time_scale);
+  cfg.controller.stale_after_s = effective_silence_s(cfg.controller.stale_after_s, common.time_scale);
   const ScaledClock start_clock = make_clock(common);
   plan::Controller ctl(cfg.controller, initial, start_clock.now_ns());
   spdlog::info("effective configuration: timer_period_s={} stale_after_s={} dimensions=(n={}, m={}, q={}) state_dir='{}' table {} from {}",
@@ -76,7 +79,9 @@ int run(const CommonOptions& common, const std::string& table_override, const st
   dds::Reader<msg::ActuatorCommand> r_cmd(pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event_qos_settings()));
   spdlog::info("QoS {}: {}", t_att.name(), dds::to_string(dds::describe(dds::TopicTraits<msg::Attentiveness>::profile, stream)));
   spdlog::info("QoS {}: {}", t_plan.name(), dds::to_string(dds::describe(dds::TopicTraits<msg::Plan>::profile, plan_qos)));
-  const int64_t assert_every_ns = plan_qos.lease_ns / 4;
+  // Asserted twenty times per lease, so that even at 50 % packet loss a lapse means a
+  // failure (20 assertions in a row lost: about once in 14 h of 50 ms periods).
+  const int64_t assert_every_ns = plan_qos.lease_ns / 20;
 
   StageCounters counters;
   auto& c_att = counters[t_att.name()];
@@ -122,6 +127,7 @@ int run(const CommonOptions& common, const std::string& table_override, const st
   };
 
   int64_t last_assert = 0;
+  const int64_t resume_until = wall_now_ns() + 500'000'000;
   while (!shutdown.requested()) {
     int64_t timeout = assert_every_ns;
     const int64_t now0 = clock.now_ns();
@@ -129,20 +135,35 @@ int run(const CommonOptions& common, const std::string& table_override, const st
     if (auto t = ctl.next_timer_ns()) until(*t);
     until(ctl.next_stale_check_ns());
     ws.wait(timeout);
+    if (hang_at_s >= 0 && clock.now_s() >= hang_at_s) {
+      // Fault injection for tests: the loop stops (the process and the middleware's
+      // threads stay alive), exactly like a deadlocked planner thread.
+      spdlog::warn("fault injection: planner loop hangs now (t={:.2f}s)", clock.now_s());
+      while (!shutdown.requested()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      break;
+    }
     if (const int64_t w = wall_now_ns(); w - last_assert >= assert_every_ns) {
       w_plan.assert_liveliness();
       last_assert = w;
     }
 
-    // Before the first decision: adopt the effectors' combination from the newest command.
+    // Before the first decision: adopt the effectors' combination from the newest command
+    // (transient-local, so a restarted planner gets it). Classifications wait in their
+    // reader for up to resume_window after start-up, so the history can arrive first.
+    const bool resuming = !resumed && !have_decided && wall_now_ns() < resume_until;
+    std::optional<msg::ActuatorCommand> newest;
     r_cmd.take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t&) {
-      if (have_decided || resumed || c.mrm) return;
-      const Dimensions& d = ctl.table().dims;
-      if (c.speed_level >= d.speeds || c.alerts >= (1u << d.alerts)) return;
-      ctl.resume_combination(combination_index(c.alerts, c.speed_level, d));
-      resumed = true;
-      spdlog::info("resuming from the effectors' state: combination {} (command seq {})", ctl.combination(), c.stamp.seq);
+      if (!newest || c.stamp.seq > newest->stamp.seq) newest = c;
     }).value_or_throw();
+    if (newest && !have_decided && !resumed) {
+      const Dimensions& d = ctl.table().dims;
+      if (!newest->mrm && newest->speed_level < d.speeds && newest->alerts < (1u << d.alerts)) {
+        ctl.resume_combination(combination_index(newest->alerts, newest->speed_level, d));
+        resumed = true;
+        spdlog::info("resuming from the effectors' state: combination {} (command seq {})", ctl.combination(),
+                     newest->stamp.seq);
+      }
+    }
 
     // Tables first: a table that arrived with a classification applies to that wake-up.
     r_tab.take_each([&](const msg::ControllerTable& m, const dds_sample_info_t& info) {
@@ -164,6 +185,10 @@ int run(const CommonOptions& common, const std::string& table_override, const st
       }
     }).value_or_throw();
 
+    if (resuming && !resumed) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));  // unread data keeps the waitset triggered
+      continue;
+    }
     r_att.take_each([&](const msg::Attentiveness& a, const dds_sample_info_t& info) {
       ++c_att.received;
       seq_att.observe(info.publication_handle, a.stamp.seq, c_att);
@@ -211,14 +236,17 @@ int main(int argc, char** argv) {
                "topic."};
   CommonOptions common;
   std::string table, state_dir;
+  double hang_at_s = -1;
   add_common_options(app, common);
   app.add_option("--table", table, "controller table file (overrides table_file in the configuration)");
   app.add_option("--state-dir", state_dir, "directory where the active table is persisted (overrides state_dir)");
+  app.add_option("--inject-hang-at", hang_at_s, "fault injection (tests): hang the planner loop at this journey time")
+      ->check(CLI::Range(0.0, 1e9));
   CLI11_PARSE(app, argc, argv);
   try {
     validate_common_options(common);
     init_logging("plan", common.log_level);
-    return run(common, table, state_dir, shutdown);
+    return run(common, table, state_dir, hang_at_s, shutdown);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "safescad-plan: %s\n", e.what());
     return 2;

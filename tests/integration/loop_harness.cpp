@@ -46,7 +46,13 @@ Loop::~Loop() {
   for (auto& [n, k] : kids_) k->stop(3000);
 }
 
-void Loop::start(const std::string& stage, const std::vector<std::string>& extra) {
+void Loop::restart(const std::string& stage) {
+  const auto [argv, env] = args_.at(stage);
+  kids_[stage]->poll();
+  kids_[stage] = std::make_unique<launcher::ChildProcess>(stage, argv, dir_ + "/" + stage + ".log", env);
+}
+
+void Loop::start(const std::string& stage, const std::vector<std::string>& extra, const std::vector<std::string>& env) {
   char scale[32];
   std::snprintf(scale, sizeof scale, "%.17g", scale_);
   std::vector<std::string> argv = {std::string(SAFESCAD_BIN_DIR) + "/safescad-" + stage,
@@ -55,7 +61,8 @@ void Loop::start(const std::string& stage, const std::vector<std::string>& extra
                                    "--epoch-ns", std::to_string(epoch_),
                                    "--stats", stats_path(stage)};
   argv.insert(argv.end(), extra.begin(), extra.end());
-  kids_[stage] = std::make_unique<launcher::ChildProcess>(stage, argv, dir_ + "/" + stage + ".log");
+  args_[stage] = {argv, env};
+  kids_[stage] = std::make_unique<launcher::ChildProcess>(stage, argv, dir_ + "/" + stage + ".log", env);
 }
 
 std::string Loop::log_of(const std::string& stage) const {

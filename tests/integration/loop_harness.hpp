@@ -34,7 +34,10 @@ class Loop {
   Loop(int salt, double time_scale, double startup_s = 1.5);
   ~Loop();
   /// Starts safescad-<stage> with the common options plus `extra`.
-  void start(const std::string& stage, const std::vector<std::string>& extra = {});
+  void start(const std::string& stage, const std::vector<std::string>& extra = {},
+             const std::vector<std::string>& env = {});
+  /// Restarts a stage (after it was killed) with the arguments it had first.
+  void restart(const std::string& stage);
   launcher::ChildProcess& stage(const std::string& name) { return *kids_.at(name); }
   std::string log_of(const std::string& stage) const;
   std::string stats_path(const std::string& stage) const { return dir_ + "/" + stage + ".stats.json"; }
@@ -59,6 +62,7 @@ class Loop {
   ScaledClock clock_;
   std::string dir_;
   std::map<std::string, std::unique_ptr<launcher::ChildProcess>> kids_;
+  std::map<std::string, std::pair<std::vector<std::string>, std::vector<std::string>>> args_;
   std::unique_ptr<dds::Participant> pp_;
   std::unique_ptr<dds::Topic<msg::Plan>> t_plan_;
   std::unique_ptr<dds::Topic<msg::ActuatorCommand>> t_cmd_;

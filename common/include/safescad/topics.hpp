@@ -58,6 +58,14 @@ constexpr double kStreamDeadlineJourneyS = 1.0;
 /// its upstream stale before the middleware's deadline fires.
 constexpr double kMinRealStalenessS = 0.020;
 constexpr double kMinRealDeadlineS = 0.025;
+/// A reliable upstream (classifications, plans) counts as silent only after at least this
+/// much wall time: under heavy loss (30-50 % of packets), reliable retransmission leaves
+/// gaps of several hundred ms that are not failures. Equals the liveliness lease.
+constexpr double kMinRealUpstreamSilenceS = 1.0;
+inline double effective_silence_s(double silence_journey_s, double time_scale) {
+  const double floor = kMinRealUpstreamSilenceS * time_scale;
+  return silence_journey_s > floor ? silence_journey_s : floor;
+}
 /// A journey-time staleness threshold with the real-time floor applied.
 inline double effective_staleness_s(double staleness_journey_s, double time_scale) {
   const double floor = kMinRealStalenessS * time_scale;

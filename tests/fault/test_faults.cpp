@@ -1,0 +1,247 @@
+// Fault-injection tests (issue 5): a killed or hung stage is detected within the
+// configured bound and the loop enters its documented fail-safe state and recovers when
+// the stage restarts; under injected transmit loss the reliable topics lose nothing and
+// the loop still reaches the right alerts and the MRM. Bounds are stated in real time
+// (liveliness lease 1 s) or journey time (stale_after 2 s, tau 15 s) as configured.
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "loop_harness.hpp"
+#include "safescad/controller_table.hpp"
+
+using namespace safescad;
+using safescad::testing::Loop;
+using safescad::testing::Received;
+
+namespace {
+constexpr double kLeaseS = 1.0;        // liveliness lease of every writer (qos.hpp default)
+constexpr double kDetectSlackS = 0.6;  // real seconds on top of the lease
+
+nlohmann::json read_json(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return nlohmann::json::object();
+  return nlohmann::json::parse(in);
+}
+
+std::vector<double> event_times(const nlohmann::json& stats, const std::string& name) {
+  std::vector<double> t;
+  for (const auto& e : stats.value("events", nlohmann::json::array()))
+    if (e.value("event", "") == name) t.push_back(e.value("t_s", 0.0));
+  return t;
+}
+
+ControllerTable acoustic_then_both() {
+  ControllerTable t;
+  t.id = "fault-test";
+  t.version = 1;
+  t.dims = {3, 2, 2};
+  t.options.assign(8, 4);
+  t.options.insert(t.options.end(), 8, 7);
+  seal(t);
+  return t;
+}
+
+std::string lossy_uri(int permille) {
+  return "CYCLONEDDS_URI=<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/>"
+         "</Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto"
+         "</ParticipantIndex><MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/>"
+         "</Peers></Discovery><Internal><Test><XmitLossiness>" +
+         std::to_string(permille) + "</XmitLossiness></Test></Internal></Domain></CycloneDDS>";
+}
+
+void wait_exit(Loop& loop, const std::string& stage, double real_s) {
+  for (int i = 0; i < static_cast<int>(real_s * 20) && !loop.stage(stage).poll(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+}
+}  // namespace
+
+TEST(Fault, KilledPlannerIsDetectedSafeDefaultThenRejoins) {
+  constexpr double scale = 10.0;
+  Loop loop(11, scale);
+  const std::string table = loop.dir() + "/table.json";
+  save_table_file(acoustic_then_both(), table).value_or_throw();
+  loop.start("execute");
+  loop.start("plan", {"--table", table, "--state-dir", loop.dir()});
+  loop.start("analyse", {"--analyser", "oracle"});
+  loop.observe();
+  loop.start("monitor", {"--driver-script", "0:A,5:S", "--journey", "60", "--seed", "3"});
+  loop.wait_until_journey(15);
+  const double t_kill = loop.clock().now_s();
+  loop.stage("plan").kill_now(SIGKILL);
+  loop.wait_until_journey(30);
+  loop.restart("plan");
+  wait_exit(loop, "monitor", 6.0);
+  ASSERT_EQ(loop.stage("monitor").poll().value_or(-1), 0) << loop.log_of("monitor");
+  loop.stage("execute").stop();  // first: stopping the planner is itself a planner loss
+  loop.stage("analyse").stop();
+  loop.stage("plan").stop();
+
+  const auto ex = read_json(loop.stats_path("execute"));
+  const auto lost = event_times(ex, "planner_lost");
+  ASSERT_EQ(lost.size(), 1u) << loop.log_of("execute");
+  const double detect_real_s = (lost[0] - t_kill) / scale;
+  EXPECT_GT(detect_real_s, 0.0);
+  EXPECT_LE(detect_real_s, kLeaseS + kDetectSlackS) << "detection took " << detect_real_s << " s";
+  std::printf("planner kill detected after %.3f s (lease %.1f s)\n", detect_real_s, kLeaseS);
+  // The safe default: all alerts, reduced speed, transition demand, no MRM yet.
+  const auto cmds = loop.commands();
+  const Received* safe = nullptr;
+  for (const auto& c : cmds)
+    if (c.t_s >= t_kill && c.cmd.transition_demand && !c.cmd.mrm) {
+      safe = &c;
+      break;
+    }
+  ASSERT_NE(safe, nullptr);
+  EXPECT_TRUE(safe->cmd.acoustic && safe->cmd.haptic);
+  EXPECT_EQ(safe->cmd.speed_level, 1);
+  // Recovered before tau ran out: no MRM, the planner is back and resumed where it was.
+  EXPECT_EQ(event_times(ex, "planner_back").size(), 1u);
+  EXPECT_EQ(ex["mrms"], 0) << loop.log_of("execute");
+  const std::string plan_log = loop.log_of("plan");
+  EXPECT_NE(plan_log.find("resuming from the effectors' state: combination 7"), std::string::npos) << plan_log;
+  const Received* back = nullptr;
+  for (const auto& c : cmds)
+    if (c.t_s > 30 && !c.cmd.transition_demand) {
+      back = &c;
+      break;
+    }
+  ASSERT_NE(back, nullptr) << "no normal command after the planner restarted";
+  EXPECT_TRUE(back->cmd.acoustic);  // table[S][7] = 4: acoustic at nominal speed
+  EXPECT_FALSE(back->cmd.haptic);
+  // No duplicate commands: consecutive commands always differ in what they drive.
+  for (size_t i = 1; i < cmds.size(); ++i) {
+    const auto& a = cmds[i - 1].cmd;
+    const auto& b = cmds[i].cmd;
+    EXPECT_FALSE(a.alerts == b.alerts && a.speed_level == b.speed_level && a.optical == b.optical &&
+                 a.transition_demand == b.transition_demand && a.mrm == b.mrm)
+        << "commands " << a.stamp.seq << " and " << b.stamp.seq << " are duplicates";
+  }
+}
+
+TEST(Fault, HungPlannerThreadIsDetected) {
+  constexpr double scale = 10.0;
+  Loop loop(12, scale);
+  loop.start("execute");
+  loop.start("plan", {"--inject-hang-at", "15"});
+  loop.start("analyse", {"--analyser", "oracle"});
+  loop.observe();
+  loop.start("monitor", {"--driver-script", "0:A,5:S", "--journey", "50", "--seed", "3"});
+  wait_exit(loop, "monitor", 8.0);
+  ASSERT_EQ(loop.stage("monitor").poll().value_or(-1), 0);
+  // The planner process is still alive: only its loop hangs.
+  EXPECT_FALSE(loop.stage("plan").poll().has_value());
+  loop.stage("analyse").stop();
+  loop.stage("execute").stop();
+  const auto ex = read_json(loop.stats_path("execute"));
+  const auto lost = event_times(ex, "planner_lost");
+  ASSERT_EQ(lost.size(), 1u) << loop.log_of("execute");
+  const double detect_real_s = (lost[0] - 15.0) / scale;
+  EXPECT_GT(detect_real_s, 0.0);
+  EXPECT_LE(detect_real_s, kLeaseS + kDetectSlackS);
+  std::printf("hung planner loop detected after %.3f s (lease %.1f s)\n", detect_real_s, kLeaseS);
+  // Still lost after tau: the minimum-risk manoeuvre follows.
+  const auto mrm = event_times(ex, "mrm_started");
+  ASSERT_EQ(mrm.size(), 1u);
+  EXPECT_NEAR(mrm[0], lost[0] + 15.0, 1.0);
+}
+
+TEST(Fault, KilledAnalyserMakesThePlannerEscalateAndRecover) {
+  constexpr double scale = 4.0;
+  const double stale = effective_silence_s(2.0, scale);  // 4 journey s: the 1 s real floor
+  Loop loop(13, scale);
+  loop.start("execute");
+  loop.start("plan");
+  loop.start("analyse", {"--analyser", "oracle"});
+  loop.observe();
+  loop.start("monitor", {"--driver-script", "0:A", "--journey", "30", "--seed", "3"});
+  loop.wait_until_journey(8);
+  const double t_kill = loop.clock().now_s();
+  loop.stage("analyse").kill_now(SIGKILL);
+  loop.wait_until_journey(20);
+  loop.restart("analyse");
+  wait_exit(loop, "monitor", 6.0);
+  const auto plans = loop.plans();
+  // S after `stale` of silence, I after twice that; A again once the restarted analyser
+  // publishes.
+  const Received *semi = nullptr, *inatt = nullptr, *again = nullptr;
+  for (const auto& p : plans) {
+    const double t = ns_to_seconds(p.plan.stamp.sim_ns);
+    if (t < t_kill) continue;
+    if (!semi && p.plan.level == safescad_msg_LEVEL_SEMI) semi = &p;
+    if (!inatt && p.plan.level == safescad_msg_LEVEL_INATTENTIVE) inatt = &p;
+    if (inatt && !again && p.plan.level == safescad_msg_LEVEL_ATTENTIVE) again = &p;
+  }
+  ASSERT_NE(semi, nullptr) << loop.log_of("plan");
+  ASSERT_NE(inatt, nullptr);
+  ASSERT_NE(again, nullptr);
+  const double t_semi = ns_to_seconds(semi->plan.stamp.sim_ns), t_inatt = ns_to_seconds(inatt->plan.stamp.sim_ns);
+  EXPECT_GE(t_semi - t_kill, stale - 0.5);
+  EXPECT_LE(t_semi - t_kill, stale + 1.5);
+  EXPECT_NEAR(t_inatt - t_semi, stale, 0.5);
+  EXPECT_GE(ns_to_seconds(again->plan.stamp.sim_ns), 20.0);
+  EXPECT_EQ(semi->plan.combination, 4);  // the table's S entry: the escalation is a normal wake-up
+}
+
+class Loss : public ::testing::TestWithParam<int> {};
+
+TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {
+  const int permille = GetParam();
+  constexpr double scale = 5.0;
+  // Reliable delivery after a loss waits for heartbeats and retransmissions, three hops
+  // in a row: allowed delay 1 s real up to 30 % loss (measured up to 0.66 s), 2 s real at
+  // 50 % (measured ~1.1 s).
+  const double slack = (permille >= 500 ? 2.0 : 1.0) * scale;
+  // Loss applies to discovery too: at 50 % matching took up to 10 s here, so the stages get
+  // that long before the journey starts.
+  Loop loop(20 + permille / 100, scale, permille >= 500 ? 15.0 : 5.0);
+  const std::vector<std::string> env = {lossy_uri(permille)};
+  const std::string table = loop.dir() + "/table.json";
+  save_table_file(acoustic_then_both(), table).value_or_throw();
+  loop.start("execute", {}, env);
+  loop.start("plan", {"--table", table}, env);
+  loop.start("analyse", {"--analyser", "oracle"}, env);
+  loop.observe();
+  loop.start("monitor", {"--driver-script", "0:A,10:S,40:I", "--journey", "70", "--seed", "3", "--rate", "20"}, env);
+  wait_exit(loop, "monitor", 35.0);
+  ASSERT_EQ(loop.stage("monitor").poll().value_or(-1), 0) << loop.log_of("monitor");
+  loop.stage("analyse").stop();
+  loop.stage("plan").stop();
+  loop.stage("execute").stop();
+
+  const auto cmds = loop.commands();
+  const Received *acoustic = nullptr, *mrm = nullptr;
+  for (const auto& c : cmds) {
+    if (!acoustic && c.cmd.acoustic && !c.cmd.haptic) acoustic = &c;
+    if (!mrm && c.cmd.mrm) mrm = &c;
+  }
+  ASSERT_NE(acoustic, nullptr);
+  EXPECT_NEAR(ns_to_seconds(acoustic->cmd.stamp.sim_ns), 10.0 + slack / 2, slack / 2);
+  ASSERT_NE(mrm, nullptr);
+  EXPECT_NEAR(ns_to_seconds(mrm->cmd.stamp.sim_ns), 55.0 + slack / 2, slack / 2);
+
+  const auto mon = read_json(loop.stats_path("monitor"));
+  const auto an = read_json(loop.stats_path("analyse"));
+  const auto pl = read_json(loop.stats_path("plan"));
+  const auto ex = read_json(loop.stats_path("execute"));
+  EXPECT_EQ(pl["topics"]["safescad_Attentiveness"]["lost"], 0);
+  EXPECT_EQ(ex["topics"]["safescad_Attentiveness"]["lost"], 0);
+  EXPECT_EQ(ex["topics"]["safescad_Plan"]["lost"], 0);
+  EXPECT_EQ(mon["topics"]["safescad_ActuatorCommand"]["lost"], 0);
+  // Every plan the planner sent reached execute (the planner is stopped after the journey,
+  // so nothing is in flight when it goes).
+  EXPECT_EQ(pl["topics"]["safescad_Plan"]["sent"], ex["topics"]["safescad_Plan"]["received"]);
+  // The best-effort sensor stream degrades by about the injected loss (each sample is one
+  // packet here): measured loss within +-8 points of it.
+  const double sent = mon["topics"]["safescad_SensorSample"]["sent"].get<double>();
+  const double got = an["topics"]["safescad_SensorSample"]["received"].get<double>();
+  const double measured = 1.0 - got / sent;
+  std::printf("injected %.1f%% loss: sensor stream lost %.1f%% (%g of %g), reliable topics lost 0\n", permille / 10.0,
+              100 * measured, sent - got, sent);
+  EXPECT_NEAR(measured, permille / 1000.0, 0.08);
+}
+
+INSTANTIATE_TEST_SUITE_P(Permille, Loss, ::testing::Values(100, 300, 500));
