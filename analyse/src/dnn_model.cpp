@@ -211,14 +211,16 @@ void calibrate(Model& m, const std::vector<Input>& calib, double quantile) {
   }
 }
 
+// Round half away from zero after clamping (so the conversion cannot overflow): monotone
+// in the argument, which the interval bounds in certify() rely on, and branch-light.
 int8_t requantise(int32_t acc, float m, int lo) noexcept {
-  const float v = std::nearbyint(static_cast<float>(acc) * m);
-  return static_cast<int8_t>(std::clamp(v, static_cast<float>(lo), 127.0f));
+  const float v = std::clamp(static_cast<float>(acc) * m, static_cast<float>(lo), 127.0f);
+  return static_cast<int8_t>(static_cast<int>(v + (v >= 0.0f ? 0.5f : -0.5f)));
 }
 
 int8_t Int8Model::quantise_input(float x, float inv_scale) noexcept {
-  const float v = std::nearbyint(x * inv_scale);
-  return static_cast<int8_t>(std::clamp(v, -127.0f, 127.0f));
+  const float v = std::clamp(x * inv_scale, -127.0f, 127.0f);  // NaN never reaches here (features are finite)
+  return static_cast<int8_t>(static_cast<int>(v + (v >= 0.0f ? 0.5f : -0.5f)));
 }
 
 Int8Model::Int8Model(const Model& m) {
@@ -231,7 +233,7 @@ Int8Model::Int8Model(const Model& m) {
   for (size_t l = 0; l < L; ++l) {
     const Layer& ly = m.layers[l];
     const int rows = static_cast<int>(ly.w.rows()), cols = static_cast<int>(ly.w.cols());
-    std::vector<int8_t> w(static_cast<size_t>(rows * cols));
+    std::vector<int16_t> w(static_cast<size_t>(rows * cols));
     std::vector<int32_t> b(static_cast<size_t>(rows));
     std::vector<float> rq(static_cast<size_t>(rows));
     for (int r = 0; r < rows; ++r) {
@@ -239,7 +241,7 @@ Int8Model::Int8Model(const Model& m) {
       const float sw = mx > 0.0f ? mx / 127.0f : 1.0f;
       for (int c = 0; c < cols; ++c)
         w[static_cast<size_t>(r * cols + c)] =
-            static_cast<int8_t>(std::clamp(std::nearbyint(ly.w(r, c) / sw), -127.0f, 127.0f));
+            static_cast<int16_t>(std::clamp(std::nearbyint(ly.w(r, c) / sw), -127.0f, 127.0f));
       const double bq = std::nearbyint(static_cast<double>(ly.b(r)) / (static_cast<double>(sa[l]) * sw));
       b[static_cast<size_t>(r)] = static_cast<int32_t>(std::clamp(bq, -1073741824.0, 1073741824.0));
       rq[static_cast<size_t>(r)] = l + 1 < L ? sa[l] * sw / sa[l + 1] : sa[l] * sw;
@@ -254,17 +256,17 @@ Int8Model::Int8Model(const Model& m) {
 }
 
 void Int8Model::logits(const Input& xn, float* out) const noexcept {
-  int8_t buf[2][kMaxWidth];
+  int16_t buf[2][kMaxWidth];  // int8 values
   for (int i = 0; i < kInputs; ++i) buf[0][i] = quantise_input(xn(i), inv_in_scale_);
   int cur = 0;
   const size_t L = w_.size();
   for (size_t l = 0; l < L; ++l) {
     const int rows = out_[l], cols = in_[l];
-    const int8_t* W = w_[l].data();
-    const int8_t* a = buf[cur];
+    const int16_t* W = w_[l].data();
+    const int16_t* a = buf[cur];
     for (int r = 0; r < rows; ++r) {
       int32_t acc = b_[l][static_cast<size_t>(r)];
-      const int8_t* wr = W + r * cols;
+      const int16_t* wr = W + r * cols;
       for (int c = 0; c < cols; ++c) acc += static_cast<int32_t>(wr[c]) * static_cast<int32_t>(a[c]);
       if (l + 1 < L)
         buf[cur ^ 1][r] = requantise(acc, requant_[l][static_cast<size_t>(r)], 0);

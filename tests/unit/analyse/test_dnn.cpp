@@ -67,8 +67,9 @@ TEST(DnnInt8, RequantisationSaturatesInsteadOfWrapping) {
   EXPECT_EQ(requantise(-1000000, 1.0f, -127), -127);
   EXPECT_EQ(requantise(-5, 1.0f, 0), 0);  // ReLU
   EXPECT_EQ(requantise(300, 0.5f, -127), 127);
-  EXPECT_EQ(requantise(101, 0.5f, -127), 50);  // 50.5 rounds to even
-  EXPECT_EQ(requantise(103, 0.5f, -127), 52);
+  EXPECT_EQ(requantise(101, 0.5f, -127), 51);  // 50.5: half away from zero
+  EXPECT_EQ(requantise(-101, 0.5f, -127), -51);
+  EXPECT_EQ(requantise(102, 0.5f, -127), 51);
 }
 
 TEST(DnnInt8, FollowsTheFloatNetAndSaturatesFarOutsideTheCalibratedRange) {

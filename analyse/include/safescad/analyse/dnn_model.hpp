@@ -105,7 +105,8 @@ class Int8Model {
 
  private:
   static int8_t quantise_input(float x, float inv_scale) noexcept;
-  std::vector<std::vector<int8_t>> w_;  // row-major out x in
+  // Row-major out x in; int8 values held in int16 so the dot products vectorise (pmaddwd).
+  std::vector<std::vector<int16_t>> w_;
   std::vector<std::vector<int32_t>> b_;
   std::vector<std::vector<float>> requant_;  // per output: s_a * s_w / s_a_next (hidden), s_a * s_w (last)
   std::vector<int> in_, out_;
