@@ -78,10 +78,12 @@ Command Executor::mrm_command(int64_t origin_wall_ns) const {
 }
 
 void Executor::count_raised(uint32_t before, uint32_t after) {
+  if (now_ > count_until_) return;
   alerts_raised_ += static_cast<uint64_t>(std::popcount(after & ~before));
 }
 
 std::optional<Command> Executor::on_plan(const PlanInput& p, int64_t now_ns) {
+  now_ = now_ns;
   if (p.speed_level < 0 || p.speed_level >= cfg_.dims.speeds || p.alerts >= (1u << cfg_.dims.alerts))
     return std::nullopt;  // the caller counts it as rejected
   last_plan_ = p;
@@ -129,6 +131,7 @@ std::optional<int64_t> Executor::next_deadline_ns() const noexcept {
 }
 
 std::optional<Command> Executor::on_planner_lost(int64_t now_ns) {
+  now_ = now_ns;
   if (planner_lost_since_) return std::nullopt;
   planner_lost_since_ = now_ns;
   events_.push_back({Event::PlannerLost, now_ns});
@@ -157,7 +160,8 @@ std::optional<Command> Executor::on_tick(int64_t now_ns) {
   const auto due = next_deadline_ns();
   if (!due || now_ns < *due) return std::nullopt;
   mrm_ = true;
-  ++mrms_;
+  now_ = now_ns;
+  if (now_ns <= count_until_) ++mrms_;
   if (!planner_lost_since_) events_.push_back({Event::TransitionDemand, now_ns});
   events_.push_back({Event::MrmStarted, now_ns});
   Command c = mrm_command(0);

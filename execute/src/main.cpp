@@ -24,7 +24,7 @@ const char* event_name(execute::Event::Kind k) {
   return "?";
 }
 
-int run(const CommonOptions& common, ShutdownSignal& shutdown) {
+int run(const CommonOptions& common, double journey_s, ShutdownSignal& shutdown) {
   const execute::ExecuteConfig cfg = execute::load_execute_config(common.config_path);
   std::string speeds, effectors;
   for (double v : cfg.speeds_kmh) speeds += (speeds.empty() ? "" : ",") + std::to_string(v);
@@ -32,6 +32,7 @@ int run(const CommonOptions& common, ShutdownSignal& shutdown) {
   spdlog::info("effective configuration: takeover_window_s={} speeds_kmh=[{}] alert_effectors=[{}] dimensions=(n={}, m={}, q={})",
                cfg.takeover_window_s, speeds, effectors, cfg.dims.levels, cfg.dims.alerts, cfg.dims.speeds);
   execute::Executor ex(cfg);
+  if (journey_s > 0) ex.count_until(seconds_to_ns(journey_s));
 
   const ScaledClock clock = make_clock(common);
   dds::Participant pp(common.domain);
@@ -157,11 +158,15 @@ int main(int argc, char** argv) {
                "seconds gets a transition demand and the vehicle a minimum-risk manoeuvre (speed to 0)."};
   CommonOptions common;
   add_common_options(app, common);
+  double journey_s = 0;
+  app.add_option("--journey", journey_s,
+                 "journey length (s): alerts raised and MRMs after it are not counted in the stats (0: no end)")
+      ->check(CLI::Range(0.0, 1e9));
   CLI11_PARSE(app, argc, argv);
   try {
     validate_common_options(common);
     init_logging("execute", common.log_level);
-    return run(common, shutdown);
+    return run(common, journey_s, shutdown);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "safescad-execute: %s\n", e.what());
     return 2;

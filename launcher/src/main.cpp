@@ -66,7 +66,7 @@ std::string fmt(double v) {
 
 int run(const Options& o) {
   // Validate what the stages would only discover later.
-  std::string table_desc = "built-in default";
+  std::string table_desc = default_table().id + " v" + std::to_string(default_table().version) + " (built-in)";
   if (!o.controller.empty()) {
     auto t = load_table_file(o.controller);
     if (!t) {
@@ -105,6 +105,7 @@ int run(const Options& o) {
   for (const char* st : {"monitor", "analyse", "plan", "execute"}) fs::remove(logs + "/" + st + ".stats.json");
 
   auto a_exec = common("execute");
+  a_exec.insert(a_exec.end(), {"--journey", fmt(o.journey_s)});
   auto a_plan = common("plan");
   if (!o.controller.empty()) a_plan.insert(a_plan.end(), {"--table", o.controller});
   auto a_an = common("analyse");

@@ -82,8 +82,8 @@ Result<ControllerTable> load_table_file(const std::string& path);
 /// Writes atomically (temporary file + rename), so a reader never sees half a table.
 Result<void> save_table_file(const ControllerTable& t, const std::string& path);
 
-/// The built-in table shipped with the default instance (docs/controller-table.md says
-/// where it comes from).
+/// The built-in table shipped with the default instance: deploy/controllers/default.json
+/// (the synthesiser's knee point, docs/synthesis.md), compiled in.
 ControllerTable default_table();
 
 }  // namespace safescad

@@ -128,8 +128,14 @@ TEST(ControllerTable, SaveIsAtomicAndLoadsBack) {
   EXPECT_FALSE(load_table_file(path));
 }
 
-TEST(ControllerTable, DefaultTableIsValidForDefaultInstance) {
-  EXPECT_TRUE(validate_for(default_table(), Dimensions{3, 2, 2}));
+TEST(ControllerTable, DefaultTableIsTheShippedFile) {
+  const ControllerTable t = default_table();
+  EXPECT_TRUE(validate_for(t, Dimensions{3, 2, 2}));
+  auto file = load_table_file(SAFESCAD_SOURCE_DIR "/deploy/controllers/default.json");
+  ASSERT_TRUE(file) << file.error().message;
+  EXPECT_EQ(t.sha256, file->sha256);
+  EXPECT_EQ(t.options, file->options);
+  ASSERT_TRUE(t.objectives);
 }
 
 TEST(TableMessage, RoundTripAndNullBufferGuard) {

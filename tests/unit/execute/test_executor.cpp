@@ -158,3 +158,14 @@ TEST(ExecuteConfig, RejectsBadSafeDefaults) {
   c.safe_speed_level = 2;
   EXPECT_THROW(validate(c), StartupError);
 }
+
+TEST(Executor, CountsOnlyWithinTheJourney) {
+  Executor ex(ExecuteConfig{});
+  ex.count_until(20 * s);
+  ex.on_plan(plan(1, 1, 0b10, 0), 10 * s);
+  ex.on_plan(plan(2, 2, 0b11, 1), 25 * s);  // haptic raised after the end: not counted
+  EXPECT_EQ(ex.alerts_raised(), 1u);
+  ex.on_level(Level::Inattentive, 25 * s, 0);
+  EXPECT_TRUE(ex.on_tick(40 * s));  // the MRM still happens
+  EXPECT_EQ(ex.mrm_count(), 0u);
+}

@@ -78,6 +78,9 @@ class Executor {
   void on_planner_back(int64_t now_ns);
   bool planner_lost() const noexcept { return planner_lost_since_.has_value(); }
 
+  /// Alerts raised and MRMs are counted only up to this journey time (the end of a
+  /// simulated journey; the stage's own reaction to the sensors stopping is not part of it).
+  void count_until(int64_t ns) noexcept { count_until_ = ns; }
   bool mrm_active() const noexcept { return mrm_; }
   uint64_t mrm_count() const noexcept { return mrms_; }
   uint64_t alerts_raised() const noexcept { return alerts_raised_; }
@@ -95,6 +98,8 @@ class Executor {
   bool mrm_ = false;
   Command current_{};
   uint64_t mrms_ = 0;
+  int64_t count_until_ = INT64_MAX;
+  int64_t now_ = 0;
   uint64_t alerts_raised_ = 0;
   std::vector<Event> events_;
 };
