@@ -9,6 +9,11 @@
 # in the build directory (docs/deploy.md). Included at the end of the top-level CMakeLists.txt.
 add_subdirectory(${CMAKE_CURRENT_LIST_DIR} ${CMAKE_BINARY_DIR}/deploy)
 
+# The units name /usr/bin/...: install there unless told otherwise (-DCMAKE_INSTALL_PREFIX=...,
+# then also -DSAFESCAD_PACKAGE_PREFIX=... so the units point at the right place).
+if(CMAKE_INSTALL_PREFIX_INITIALIZED_TO_DEFAULT)
+  set(CMAKE_INSTALL_PREFIX "/usr" CACHE PATH "install prefix" FORCE)
+endif()
 set(SAFESCAD_ETC_DIR "/etc/safescad" CACHE PATH "where the packages put configuration")
 set(SAFESCAD_UNIT_DIR "/lib/systemd/system" CACHE PATH "where the packages put systemd units")
 set(SAFESCAD_PACKAGE_PREFIX "/usr" CACHE PATH "install prefix of the Debian packages")
