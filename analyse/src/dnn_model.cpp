@@ -256,8 +256,14 @@ Int8Model::Int8Model(const Model& m) {
 }
 
 void Int8Model::logits(const Input& xn, float* out) const noexcept {
+  int16_t q0[kInputs];
+  for (int i = 0; i < kInputs; ++i) q0[i] = quantise_input(xn(i), inv_in_scale_);
+  logits_quantised(q0, out);
+}
+
+void Int8Model::logits_quantised(const int16_t* q0, float* out) const noexcept {
   int16_t buf[2][kMaxWidth];  // int8 values
-  for (int i = 0; i < kInputs; ++i) buf[0][i] = quantise_input(xn(i), inv_in_scale_);
+  for (int i = 0; i < kInputs; ++i) buf[0][i] = q0[i];
   int cur = 0;
   const size_t L = w_.size();
   for (size_t l = 0; l < L; ++l) {
@@ -281,6 +287,33 @@ Decision Int8Model::decide(const Input& xn) const noexcept {
   float z[kOutputs];
   logits(xn, z);
   return dnn::decide(z);
+}
+
+std::optional<bool> Int8Model::certify_exhaustive(const Input& lo, const Input& hi, const Decision& d,
+                                                  long max_points) const {
+  std::array<int16_t, kInputs> qlo{}, qhi{}, q{};
+  long points = 1;
+  for (int i = 0; i < kInputs; ++i) {
+    qlo[static_cast<size_t>(i)] = quantise_input(lo(i), inv_in_scale_);
+    qhi[static_cast<size_t>(i)] = quantise_input(hi(i), inv_in_scale_);
+    points *= qhi[static_cast<size_t>(i)] - qlo[static_cast<size_t>(i)] + 1;
+    if (points > max_points) return std::nullopt;
+  }
+  q = qlo;
+  float z[kOutputs];
+  for (;;) {
+    logits_quantised(q.data(), z);
+    if (!(dnn::decide(z) == d)) return false;
+    int i = 0;  // odometer over the grid
+    for (; i < kInputs; ++i) {
+      if (q[static_cast<size_t>(i)] < qhi[static_cast<size_t>(i)]) {
+        ++q[static_cast<size_t>(i)];
+        break;
+      }
+      q[static_cast<size_t>(i)] = qlo[static_cast<size_t>(i)];
+    }
+    if (i == kInputs) return true;
+  }
 }
 
 bool Int8Model::certify(const Input& lo, const Input& hi, const Decision& d) const {

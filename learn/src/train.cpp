@@ -242,7 +242,9 @@ dnn::Regions verify(const dnn::Model& m, const dnn::Int8Model& q, const std::vec
     // test |x - c| <= eps (its own rounding) can never admit a point outside what was proved.
     auto ok = [&](double eps) {
       const dnn::Input e = dnn::Input::Constant(static_cast<float>(eps * 1.0001 + 1e-6));
-      return q.certify(c - e, c + e, d);
+      if (q.certify(c - e, c + e, d)) return true;
+      // IBP could not prove it: small boxes hold few quantised inputs, so run them all (exact).
+      return s.exhaustive_points > 0 && q.certify_exhaustive(c - e, c + e, d, s.exhaustive_points).value_or(false);
     };
     double lo = 0, hi = s.max_eps;
     if (ok(hi)) {

@@ -119,6 +119,21 @@ TEST(DnnInt8, CertifiesOnlyBoxesWhoseDecisionCannotChange) {
   EXPECT_FALSE(q.certify(c - Input::Constant(0.01f), c + Input::Constant(0.01f), other));
 }
 
+TEST(DnnInt8, ExhaustiveGridCheckIsExactAndAgreesWithIbp) {
+  const Int8Model q(tiny_model());
+  Input c = Input::Zero();
+  c(0) = 1.0f, c(1) = 1.0f;
+  const Decision d = q.decide(c);
+  Input lo = c, hi = c;
+  lo(0) = 0.8f, hi(0) = 1.2f;  // only input 0 varies: ~26 grid points
+  EXPECT_EQ(q.certify_exhaustive(lo, hi, d, 1000), std::optional<bool>(true));
+  EXPECT_TRUE(q.certify(lo, hi, d));
+  lo(0) = -0.2f;  // crosses zero: the intention head flips
+  EXPECT_EQ(q.certify_exhaustive(lo, hi, d, 1000), std::optional<bool>(false));
+  EXPECT_FALSE(q.certify(lo, hi, d));
+  EXPECT_FALSE(q.certify_exhaustive(c - Input::Constant(0.5f), c + Input::Constant(0.5f), d, 1000).has_value());
+}
+
 TEST(DnnModelFile, RoundTripsAndNamesTheBadField) {
   const Model m = tiny_model();
   const std::string p = tmp("tiny.model.json");

@@ -8,6 +8,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -93,6 +94,8 @@ class Int8Model {
   /// Writes the 8 logits.
   void logits(const Input& xn, float* out) const noexcept;
   Decision decide(const Input& xn) const noexcept;
+  /// The forward pass from already quantised inputs (int8 values).
+  void logits_quantised(const int16_t* q0, float* out) const noexcept;
 
   /// Sound bounds on what logits() can produce for any input in the box [lo, hi]
   /// (normalised units): interval propagation over the same integer arithmetic (every step
@@ -100,6 +103,10 @@ class Int8Model {
   /// linear function per class difference (tighter than separate logit intervals).
   /// True if every input in the box gives decision `d`.
   bool certify(const Input& lo, const Input& hi, const Decision& d) const;
+  /// Complete check: the box maps to a finite grid of quantised inputs; if it has at most
+  /// `max_points` points, all are run and the answer is exact (true: every input in the box
+  /// gets `d`). nullopt: the grid is larger than max_points.
+  std::optional<bool> certify_exhaustive(const Input& lo, const Input& hi, const Decision& d, long max_points) const;
 
   int layers() const noexcept { return static_cast<int>(w_.size()); }
 

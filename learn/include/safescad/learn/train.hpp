@@ -48,6 +48,7 @@ struct VerifySettings {
   int iterations = 30;
   double max_eps = 4.0;   // search ceiling, normalised units
   int bisections = 20;    // eps is found to max_eps / 2^bisections
+  long exhaustive_points = 4096;  // where IBP fails, enumerate quantised grids up to this size (0: IBP only)
   uint64_t seed = 1;
 };
 /// Per centre: the largest eps (by bisection; certification is monotone in eps, as boxes
