@@ -186,6 +186,45 @@ TEST(Fault, KilledAnalyserMakesThePlannerEscalateAndRecover) {
   EXPECT_EQ(semi->plan.combination, 4);  // the table's S entry: the escalation is a normal wake-up
 }
 
+TEST(Fault, KilledExecuteRejoinsAndDrivesTheEffectorsAgain) {
+  constexpr double scale = 10.0;
+  Loop loop(14, scale);
+  const std::string table = loop.dir() + "/table.json";
+  save_table_file(acoustic_then_both(), table).value_or_throw();
+  loop.start("execute");
+  loop.start("plan", {"--table", table});
+  loop.start("analyse", {"--analyser", "oracle"});
+  loop.observe();
+  loop.start("monitor", {"--driver-script", "0:A,5:S,30:I", "--journey", "50", "--seed", "3"});
+  loop.wait_until_journey(15);
+  loop.stage("execute").kill_now(SIGKILL);
+  loop.wait_until_journey(22);
+  const double t_restart = loop.clock().now_s();
+  loop.restart("execute");
+  wait_exit(loop, "monitor", 6.0);
+  ASSERT_EQ(loop.stage("monitor").poll().value_or(-1), 0);
+  loop.stage("analyse").stop();
+  loop.stage("plan").stop();
+  loop.stage("execute").stop();
+  // The restarted execute commands the current plan at the planner's next wake-up (timer
+  // within 5 s), and then the I level at 30 s as usual.
+  const auto cmds = loop.commands();
+  const Received *first = nullptr, *both = nullptr;
+  for (const auto& c : cmds) {
+    if (!first && c.t_s > t_restart) first = &c;
+    if (!both && c.t_s > t_restart && c.cmd.acoustic && c.cmd.haptic && !c.cmd.mrm) both = &c;
+  }
+  ASSERT_NE(first, nullptr) << loop.log_of("execute");
+  EXPECT_LE(first->t_s - t_restart, 5.0 + 1.5);
+  EXPECT_TRUE(first->cmd.acoustic);
+  ASSERT_NE(both, nullptr);
+  EXPECT_NEAR(both->t_s, 30.75, 0.75);
+  // The simulator followed both execute processes' commands, none lost.
+  const auto mon = read_json(loop.stats_path("monitor"));
+  EXPECT_EQ(mon["topics"]["safescad_ActuatorCommand"]["lost"], 0);
+  EXPECT_GE(mon["topics"]["safescad_ActuatorCommand"]["received"].get<int>(), 3);
+}
+
 class Loss : public ::testing::TestWithParam<int> {};
 
 TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {
