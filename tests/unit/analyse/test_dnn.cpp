@@ -269,6 +269,30 @@ TEST(DnnAnalyserTest, PublishesPredictionsAndGoesUnknownWithoutFeatures) {
   EXPECT_THROW(DnnAnalyser(m, r, s), StartupError);
 }
 
+TEST(DnnAnalyserTest, OutsideTheRegionsTheLevelIsOneLowerUnlessSwitchedOff) {
+  const Model m = tiny_model();
+  Regions none;
+  none.model_version = m.version;  // no certified box at all
+  DnnSettings s;
+  s.debounce = 1;
+  s.debounce_s = 0.0;
+  Features f;
+  for (int i = 0; i < kFeatureCount; ++i) f.support[static_cast<size_t>(i)] = 30;
+  f.value[0] = 1.0, f.value[1] = 1.0, f.value[2] = 2.0;  // intention yes, time medium, quality high
+  f.value[static_cast<size_t>(Feature::SpeedMeanKmh)] = 60.0;
+  msg::SensorSample latest{};
+  const Decision d = Int8Model(m).decide(m.normalise(f));
+  const Level raw = attentiveness(d, m.labels, 60.0, true, s.thresholds);
+  ASSERT_EQ(raw, Level::Attentive);
+  DnnAnalyser lowered(m, none, s);
+  EXPECT_EQ(lowered.assess(f, latest).level, Level::Semi);
+  s.lower_outside_regions = false;
+  DnnAnalyser flag_only(m, none, s);
+  const Assessment a = flag_only.assess(f, latest);
+  EXPECT_EQ(a.level, Level::Attentive);
+  EXPECT_FALSE(a.robust);
+}
+
 TEST(DnnAnalyserTest, ShippedModelAndRegionsLoadAndAgree) {
   DnnAnalyser a{DnnSettings{}};
   EXPECT_EQ(a.model_version(), "takeover-v1");
