@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 
 #include <gtest/gtest.h>
@@ -23,6 +24,7 @@ namespace {
 constexpr double kScale = 10.0;   // journey seconds per real second
 constexpr double kSlack = 1.5;    // journey seconds for three DDS hops across the bridge and scheduling
 constexpr double kLeaseS = 1.0;   // liveliness lease of every writer (common/qos.hpp), real seconds
+constexpr double kParticipantLeaseS = 10.0;  // Cyclone's default participant lease (multihost.xml keeps it)
 const std::vector<std::string> kHosts = {"monitor", "analyse", "plan", "execute", "operator"};
 
 uint32_t domain_for(int salt) { return static_cast<uint32_t>(1 + (static_cast<int>(getpid()) * 11 + salt) % 200); }
@@ -135,8 +137,12 @@ TEST(Multihost, ForcedJourneyAcrossFourUnits) {
 TEST(Multihost, LinkCutIsDetectedAndTheLoopRecovers) {
   NetnsLab lab(kHosts);
   Rig rig("multihost-cut", domain_for(2), kScale, 2.5);
+  // SAFESCAD_MULTIHOST_CUT_S (default 4) lengthens the cut, e.g. beyond the participant lease.
+  const char* cut_env = std::getenv("SAFESCAD_MULTIHOST_CUT_S");
+  const double cut_s = cut_env ? std::atof(cut_env) : 4.0;
+  ASSERT_GE(cut_s, 2.0 * kLeaseS) << "SAFESCAD_MULTIHOST_CUT_S must exceed two leases";
   const std::string exec_cfg = rig.dir() + "/execute.toml";
-  std::ofstream(exec_cfg) << "takeover_window_s = 60.0\n";
+  std::ofstream(exec_cfg) << "takeover_window_s = " << std::max(60.0, (cut_s + 3.0) * kScale) << "\n";
   const auto env = unit_env(lab);
   rig.start("execute", {"--config", exec_cfg}, env, lab.ns("execute"));
   rig.start("plan", {"--table", write_table(rig, 4, 7)}, env, lab.ns("plan"));
@@ -144,12 +150,12 @@ TEST(Multihost, LinkCutIsDetectedAndTheLoopRecovers) {
   export_env(env);
   rig.observe(profile_uri(), &lab, "operator");
   // S from 10 s: the planner sends acoustic (combination 4), then timer plans every 5 s.
-  rig.start("monitor", {"--driver-script", "0:A,10:S", "--journey", "160", "--seed", "7"}, env, lab.ns("monitor"));
+  rig.start("monitor", {"--driver-script", "0:A,10:S", "--journey", std::to_string(60 + cut_s * kScale + 60), "--seed", "7"}, env, lab.ns("monitor"));
   rig.wait_until_journey(60);
   const double cut_wall = wall_s();
   const double cut_t = rig.clock().now_s();
   lab.link_down("plan");
-  std::this_thread::sleep_for(std::chrono::seconds(4));
+  std::this_thread::sleep_for(std::chrono::duration<double>(cut_s));
   const double restore_wall = wall_s();
   const double restore_t = rig.clock().now_s();
   lab.link_up("plan");
@@ -180,8 +186,13 @@ TEST(Multihost, LinkCutIsDetectedAndTheLoopRecovers) {
   ASSERT_NE(first_back, nullptr) << "plans never resumed after the link came back";
   const double resume_s = first_back->wall_s - restore_wall;
   EXPECT_LT(resume_s, 3.0);
-  // Reliable delivery: plans made while cut arrive late, none lost or duplicated.
-  for (size_t i = 1; i < plans.size(); ++i) EXPECT_EQ(plans[i].plan.stamp.seq, plans[i - 1].plan.stamp.seq + 1);
+  // Within the participant lease the match survives and reliable delivery brings the plans
+  // made while cut, late; beyond it the match is dropped and rediscovered, and the plans
+  // made meanwhile are gone (volatile durability) but counted as lost downstream.
+  const bool within_lease = cut_s < kParticipantLeaseS - 1.0;
+  if (within_lease) {
+    for (size_t i = 1; i < plans.size(); ++i) EXPECT_EQ(plans[i].plan.stamp.seq, plans[i - 1].plan.stamp.seq + 1);
+  }
 
   // Detection, as any reader of plans sees it: liveliness lost about one lease after the cut.
   std::optional<double> lost_at, back_at;
@@ -230,14 +241,19 @@ TEST(Multihost, LinkCutIsDetectedAndTheLoopRecovers) {
   EXPECT_LE(pa["lost"].get<double>(), cut_journey_s * 10.0 + 10.0);
   const auto& ep = ex["topics"]["safescad_Plan"];
   EXPECT_GE(ep["liveliness_changes"].get<int>(), 2) << "execute did not see the planner go and come back";
-  EXPECT_EQ(ep["lost"], 0);
-  EXPECT_EQ(ep["received"], pl["topics"]["safescad_Plan"]["sent"]);
+  const int sent = pl["topics"]["safescad_Plan"]["sent"].get<int>();
+  if (within_lease) {
+    EXPECT_EQ(ep["lost"], 0);
+    EXPECT_EQ(ep["received"], sent);
+  } else {
+    EXPECT_EQ(ep["received"].get<int>() + ep["lost"].get<int>(), sent) << "plans missed across the rediscovery were not counted as lost (the sequence tracker keys writers by publication handle, which changes when the match is rediscovered)";
+  }
 
   std::printf("[measured] cut at journey %.1f s for %.1f s real: liveliness lost after %.3f s, safe default after "
               "%.3f s; after the restore plans resumed in %.3f s, liveliness in %.3f s, planner control in %.3f s; "
-              "%zu plans before, %zu after; %d classifications lost at the planner (history 256)\n",
+              "%zu plans before, %zu after; %d classifications lost at the planner (history 256), %d plans lost at execute\n",
               cut_t, restore_wall - cut_wall, detect_s, safe->wall_s - cut_wall, resume_s, alive_again_s,
-              control_back_s, before, after, pa["lost"].get<int>());
+              control_back_s, before, after, pa["lost"].get<int>(), ep["lost"].get<int>());
   RecordProperty("detect_s", std::to_string(detect_s));
   RecordProperty("resume_s", std::to_string(resume_s));
 }
