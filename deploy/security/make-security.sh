@@ -19,6 +19,7 @@
 # OUTDIR/permissions.p7s (+ the unsigned .xml for reading). deploy/cyclonedds/secure.xml
 # reads them from $SAFESCAD_SECURITY_DIR with identity $SAFESCAD_IDENTITY.
 set -euo pipefail
+set -f  # topic names such as "*" are not file globs
 
 die() { echo "make-security.sh: $*" >&2; exit 2; }
 [ $# -ge 1 ] || die "usage: make-security.sh OUTDIR [--readonly NAME]... [--days N] [--org ORG]"

@@ -182,7 +182,13 @@ std::vector<Row> generate(const GeneratorSettings& s) {
       const double qa = arousal - tp.arousal_optimum;
       // Intention: a drowsy driver whose arousal is very low does not respond.
       const double zi = arousal + tp.intention_noise * N(rng);
-      r.intention = (level == 2 && zi < tp.no_intention_below_i) || (level == 1 && zi < tp.no_intention_below_s) ? 0 : 1;
+      // ... and a semi-attentive driver absorbed in a demanding side task (high arousal from
+      // the task, not the road) declines too: intention is not monotone in arousal.
+      const double engaged = 0.5 * zh + 0.5 * zs + tp.intention_noise * N(rng);
+      r.intention = (level == 2 && zi < tp.no_intention_below_i) || (level == 1 && zi < tp.no_intention_below_s) ||
+                            (level == 1 && engaged > tp.no_intention_engaged_above_s)
+                        ? 0
+                        : 1;
       const double time = tp.base_time_s[static_cast<size_t>(level)] + tp.time_pupil_gain_s * (1.0 + level) * (-zp) +
                           tp.time_arousal_curv_s * qa * qa + tp.time_speed_gain_s * (v - 45.0) / 15.0 +
                           tp.time_noise_s * N(rng);

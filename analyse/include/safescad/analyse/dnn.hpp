@@ -36,7 +36,7 @@ void save_regions(const Regions& r, const std::string& path, const std::string& 
 /// (held constant outside): a faster car leaves less time to spare.
 struct AttentivenessThresholds {
   std::array<double, 2> speeds_kmh{30.0, 60.0};
-  std::array<double, 2> attentive_max_time_s{3.5, 3.0};  // A needs a predicted time at most this
+  std::array<double, 2> attentive_max_time_s{3.5, 3.2};  // A needs a predicted time at most this
   std::array<double, 2> semi_max_time_s{8.0, 6.5};       // S needs at most this (else I)
   double attentive_min_quality = 0.7;                    // A needs a predicted quality at least this
   double semi_min_quality = 0.3;                         // S needs at least this (else I)

@@ -50,6 +50,8 @@ struct TakeoverParams {
   double intention_noise = 0.2;
   double no_intention_below_i = -1.8;
   double no_intention_below_s = -2.0;
+  // S: no take-over either when the task engagement 0.5 z_h + 0.5 z_s + noise is above this.
+  double no_intention_engaged_above_s = 0.8;
 };
 
 struct GeneratorSettings {

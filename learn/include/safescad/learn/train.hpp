@@ -15,7 +15,7 @@ namespace safescad::learn {
 struct TrainSettings {
   std::vector<int> hidden{32, 32};  // empty: the linear (softmax regression) baseline
   int max_epochs = 80;
-  int patience = 8;                 // epochs without a validation-loss improvement before stopping
+  int patience = 20;                // epochs without a validation-loss improvement before stopping
   int batch = 64;
   double learning_rate = 2e-3;
   double weight_decay = 1e-5;
