@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -43,6 +44,15 @@ std::string netns_unavailable_reason() {
 }
 
 double wall_s() { return static_cast<double>(wall_now_ns()) * 1e-9; }
+
+std::pair<double, double> plan_latency_ms(const std::vector<Seen>& plans) {
+  std::vector<double> v;
+  for (const auto& p : plans)
+    if (p.plan.wake == safescad_msg_WAKE_LEVEL_CHANGE && p.plan.stamp.origin_wall_ns > 0) v.push_back((p.wall_s - static_cast<double>(p.plan.stamp.origin_wall_ns) * 1e-9) * 1e3);
+  if (v.empty()) return {0, 0};
+  std::sort(v.begin(), v.end());
+  return {v[v.size() / 2], v.back()};
+}
 
 std::string read_text(const std::string& path) {
   std::ifstream in(path);

@@ -25,6 +25,10 @@ int sh(const std::string& cmd, std::string* out = nullptr);
 /// Why the netns suite cannot run here (empty: it can).
 std::string netns_unavailable_reason();
 double wall_s();  // CLOCK_REALTIME seconds
+struct Seen;
+/// Median and maximum (ms) of reception wall time minus the originating sensor sample's
+/// wall time, over plans woken by a level change (timer plans have no sensor origin).
+std::pair<double, double> plan_latency_ms(const std::vector<Seen>& plans);
 nlohmann::json read_json(const std::string& path);
 std::string read_text(const std::string& path);
 

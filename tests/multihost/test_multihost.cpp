@@ -119,6 +119,9 @@ TEST(Multihost, ForcedJourneyAcrossFourUnits) {
   EXPECT_LE(mrm->t_s, 55.0 + kSlack);
   EXPECT_TRUE(mrm->cmd.transition_demand);
 
+  const auto [lat_med, lat_max] = plan_latency_ms(rig.plans());
+  std::printf("[measured] sensor sample -> plan at the operator unit (3 hops across the bridge): median %.2f ms, max %.2f ms\n",
+              lat_med, lat_max);
   rig.stop_all();
   const auto ex = read_json(rig.stats_path("execute"));
   EXPECT_EQ(ex["mrms"], 1);

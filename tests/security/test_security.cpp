@@ -78,7 +78,7 @@ TEST(Security, IntrudersCannotInjectPlansOrTables) {
   const std::string sec = rig.dir() + "/vehicle", foreign = rig.dir() + "/foreign";
   std::string out;
   const std::string script = std::string(SAFESCAD_SOURCE_DIR) + "/deploy/security/make-security.sh";
-  ASSERT_EQ(sh(script + " " + sec + " --readonly nogrant", &out), 0) << out;
+  ASSERT_EQ(sh(script + " " + sec + " --readonly nogrant --readonly observer", &out), 0) << out;
   ASSERT_EQ(sh(script + " " + foreign + " --org Elsewhere", &out), 0) << out;
   // The stages' start-up check accepts the secure profile and reports security on.
   {
@@ -92,6 +92,12 @@ TEST(Security, IntrudersCannotInjectPlansOrTables) {
   rig.start("execute", {}, identity_env(sec, "execute"));
   rig.start("plan", {"--table", table}, identity_env(sec, "plan"));
   rig.start("analyse", {"--analyser", "oracle"}, identity_env(sec, "analyse"));
+  // The test observes plans with a read-only identity.
+  for (const auto& e : identity_env(sec, "observer")) {
+    const auto eq = e.find('=');
+    setenv(e.substr(0, eq).c_str(), e.substr(eq + 1).c_str(), 1);
+  }
+  rig.observe(kSecure);
   rig.start("monitor", {"--driver-script", "0:A,10:S,40:I", "--journey", "70", "--seed", "7"}, identity_env(sec, "monitor"));
   rig.wait_until_journey(12);
 
@@ -136,6 +142,16 @@ TEST(Security, IntrudersCannotInjectPlansOrTables) {
   rig.wait_until_journey(70);
   for (int i = 0; i < 200 && !rig.stage("monitor").poll(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   ASSERT_EQ(rig.stage("monitor").poll().value_or(-1), 0) << rig.log_of("monitor");
+  // What the observer saw: only the planner's plans (contiguous from 1), the expected levels.
+  const auto plans = rig.plans();
+  ASSERT_FALSE(plans.empty()) << "the read-only observer saw no plans";
+  for (size_t i = 0; i < plans.size(); ++i) {
+    EXPECT_EQ(plans[i].plan.stamp.seq, i + 1);
+    EXPECT_STRNE(plans[i].plan.table_id, "intruder");
+  }
+  const auto [lat_med, lat_max] = plan_latency_ms(plans);
+  std::printf("[measured] security on, loopback: sensor sample -> plan at the observer: median %.2f ms, max %.2f ms\n",
+              lat_med, lat_max);
   rig.stop_all();
 
   const auto pl = read_json(rig.stats_path("plan"));
