@@ -8,6 +8,9 @@
 # staging install is `DESTDIR=/tmp/stage cmake --install build`; packages: `cpack -G DEB`
 # in the build directory (docs/deploy.md). Included at the end of the top-level CMakeLists.txt.
 add_subdirectory(${CMAKE_CURRENT_LIST_DIR} ${CMAKE_BINARY_DIR}/deploy)
+if(NOT TARGET safescad_deploy_support)
+  return()  # deploy/CMakeLists.txt said why
+endif()
 
 # The units name /usr/bin/...: install there unless told otherwise (-DCMAKE_INSTALL_PREFIX=...,
 # then also -DSAFESCAD_PACKAGE_PREFIX=... so the units point at the right place).

@@ -1,5 +1,9 @@
 # Multi-host suite: stages in separate network namespaces (root only; exit 77 = skipped).
 # The rig is shared with the security suite.
+find_package(tinyxml2 QUIET)
+if(NOT tinyxml2_FOUND)
+  return()  # deploy/CMakeLists.txt warns: libtinyxml2-dev is missing
+endif()
 add_library(safescad_deploy_test_rig STATIC rig.cpp)
 target_include_directories(safescad_deploy_test_rig PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(safescad_deploy_test_rig PUBLIC safescad_common safescad_launcher)

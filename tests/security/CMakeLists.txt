@@ -1,5 +1,9 @@
 # Security suite: the loop with DDS Security on; intruders without certificate, with a
 # foreign CA's certificate and without grants (exit 77 = skipped: no openssl / plugins).
+find_package(tinyxml2 QUIET)
+if(NOT tinyxml2_FOUND)
+  return()  # deploy/CMakeLists.txt warns: libtinyxml2-dev is missing
+endif()
 add_executable(safescad-intruder intruder.cpp)
 target_link_libraries(safescad-intruder PRIVATE safescad_common)
 
