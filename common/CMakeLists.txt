@@ -8,8 +8,8 @@ file(READ ${default_table_file} SAFESCAD_DEFAULT_TABLE_JSON)
 configure_file(src/default_table_json.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_table_json.cpp @ONLY)
 add_library(safescad_common STATIC ${CMAKE_CURRENT_BINARY_DIR}/default_table_json.cpp
   src/dds.cpp src/qos.cpp src/topics.cpp src/stats.cpp src/controller_table.cpp
-  src/config.cpp src/stage.cpp src/table_message.cpp)
+  src/config.cpp src/stage.cpp src/table_message.cpp src/dds_config.cpp src/table_signature.cpp)
 target_include_directories(safescad_common PUBLIC include)
 target_link_libraries(safescad_common
   PUBLIC safescad_msgs CycloneDDS::ddsc nlohmann_json::nlohmann_json CLI11::CLI11 spdlog::spdlog
-  PRIVATE tomlplusplus::tomlplusplus OpenSSL::Crypto Threads::Threads)
+  PRIVATE tomlplusplus::tomlplusplus OpenSSL::Crypto Threads::Threads tinyxml2::tinyxml2)

@@ -14,7 +14,8 @@ packages=(
   nlohmann-json3-dev                       # JSON files (tables, summaries)
   libcli11-dev                             # command lines
   libtomlplusplus-dev                      # configuration files
-  libssl-dev                               # SHA-256 of controller tables
+  libssl-dev openssl                       # table digests and signatures; security test certificates
+  libtinyxml2-dev                          # start-up check of the Cyclone DDS configuration
   libgtest-dev libgmock-dev libbenchmark-dev
   iproute2 procps                          # tests: ip, ps, pkill
 )

@@ -2,6 +2,10 @@
 
 #include <string>
 
+#include <spdlog/spdlog.h>
+
+#include "safescad/dds_config.hpp"
+
 namespace safescad::dds {
 
 std::string describe_failure(dds_return_t rc, const char* call, const std::source_location& where) {
@@ -11,8 +15,22 @@ std::string describe_failure(dds_return_t rc, const char* call, const std::sourc
          std::to_string(where.line());
 }
 
+namespace {
+// Every participant checks the effective Cyclone configuration first: a malformed one
+// fails here with the file, line and problem (Cyclone's own errors are hard to read),
+// and the configuration in force is logged once per process.
+uint32_t checked_domain(uint32_t domain_id) {
+  auto c = ddsconfig::check_environment(ddsconfig::CheckOptions{.domain = domain_id});
+  if (!c) throw StartupError("DDS configuration: " + c.error().message);
+  static bool logged = false;
+  if (!logged) spdlog::info("{}", c->describe());
+  logged = true;
+  return domain_id;
+}
+}  // namespace
+
 Participant::Participant(uint32_t domain_id)
-    : Entity(check(dds_create_participant(domain_id, nullptr, nullptr), "dds_create_participant")),
+    : Entity(check(dds_create_participant(checked_domain(domain_id), nullptr, nullptr), "dds_create_participant")),
       domain_(domain_id) {}
 
 GuardCondition::GuardCondition(const Participant& pp)
