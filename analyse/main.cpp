@@ -101,7 +101,7 @@ int run(int argc, char** argv, safescad::ShutdownSignal& shutdown) {
     (void)ws.wait(wait_ns);
     auto taken = reader.take_each([&](const msg::SensorSample& s, const dds_sample_info_t& info) {
       ++sc.received;
-      if (seqs.observe(info.publication_handle, s.stamp.seq, sc) == SequenceTracker::Verdict::Duplicate) return;
+      if (seqs.observe(reader.writer_id(info), s.stamp.seq, sc) == SequenceTracker::Verdict::Duplicate) return;
       if (auto m = pipe.on_sample(s, clock.now_ns())) publish(*m);
     });
     if (!taken) spdlog::error("{}", taken.error().message);

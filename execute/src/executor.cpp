@@ -88,8 +88,12 @@ std::optional<Command> Executor::on_plan(const PlanInput& p, int64_t now_ns) {
     return std::nullopt;  // the caller counts it as rejected
   last_plan_ = p;
   on_planner_back(now_ns);  // a plan is the best sign of life
-  // The plan's level also drives the take-over window, in case classifications are late.
-  (void)on_level(static_cast<Level>(p.level), now_ns, p.origin_wall_ns);
+  // An inattentive plan also opens the take-over window, in case classifications are
+  // late or missing. It never closes it: under loss a plan can arrive after a newer
+  // classification, and only classifications say the driver has improved.
+  if ((p.level == static_cast<int>(Level::Inattentive) || p.level == static_cast<int>(Level::Unknown)) &&
+      !inattentive_since_)
+    inattentive_since_ = now_ns;
   if (mrm_) return std::nullopt;
   Command c = from_plan(p);
   // Effectors get a command only when something changes: a timer wake-up that keeps the

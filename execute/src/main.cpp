@@ -92,7 +92,7 @@ int run(const CommonOptions& common, double journey_s, ShutdownSignal& shutdown)
 
     r_att.take_each([&](const msg::Attentiveness& a, const dds_sample_info_t& info) {
       ++c_att.received;
-      seq_att.observe(info.publication_handle, a.stamp.seq, c_att);
+      seq_att.observe(r_att.writer_id(info), a.stamp.seq, c_att);
       if (a.level < safescad_msg_LEVEL_ATTENTIVE || a.level > safescad_msg_LEVEL_UNKNOWN) {
         ++c_att.rejected;
         return;
@@ -102,7 +102,7 @@ int run(const CommonOptions& common, double journey_s, ShutdownSignal& shutdown)
 
     r_plan.take_each([&](const msg::Plan& p, const dds_sample_info_t& info) {
       ++c_plan.received;
-      seq_plan.observe(info.publication_handle, p.stamp.seq, c_plan);
+      seq_plan.observe(r_plan.writer_id(info), p.stamp.seq, c_plan);
       execute::PlanInput in{p.stamp.seq, static_cast<int>(p.level), p.alerts, p.speed_level, p.stamp.origin_wall_ns};
       if (p.level > safescad_msg_LEVEL_UNKNOWN || p.speed_level >= cfg.dims.speeds || p.alerts >= (1u << cfg.dims.alerts)) {
         ++c_plan.rejected;

@@ -101,7 +101,7 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
     auto r = commands.take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t& info) {
       if (from_bounded(c.vehicle_id) != common.vehicle) return;  // another vehicle's loop
       ++recv.received;
-      seq.observe(info.publication_handle, c.stamp.seq, recv);
+      seq.observe(commands.writer_id(info), c.stamp.seq, recv);
       auto parsed = command_from_message(c, cfg.alerts, cfg.speeds);
       if (!parsed) {
         ++recv.rejected;

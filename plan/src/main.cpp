@@ -168,7 +168,7 @@ int run(const CommonOptions& common, const std::string& table_override, const st
     // Tables first: a table that arrived with a classification applies to that wake-up.
     r_tab.take_each([&](const msg::ControllerTable& m, const dds_sample_info_t& info) {
       ++c_tab.received;
-      seq_tab.observe(info.publication_handle, m.stamp.seq, c_tab);
+      seq_tab.observe(r_tab.writer_id(info), m.stamp.seq, c_tab);
       auto t = from_message(m);
       Result<void> ok = t ? ctl.offer_table(std::move(*t)) : Result<void>(t.error());
       if (ok) {
@@ -191,7 +191,7 @@ int run(const CommonOptions& common, const std::string& table_override, const st
     }
     r_att.take_each([&](const msg::Attentiveness& a, const dds_sample_info_t& info) {
       ++c_att.received;
-      seq_att.observe(info.publication_handle, a.stamp.seq, c_att);
+      seq_att.observe(r_att.writer_id(info), a.stamp.seq, c_att);
       if (a.level < safescad_msg_LEVEL_ATTENTIVE || a.level > safescad_msg_LEVEL_UNKNOWN) {
         ++c_att.rejected;
         return;

@@ -153,8 +153,10 @@ TEST(Fault, KilledAnalyserMakesThePlannerEscalateAndRecover) {
   constexpr double scale = 4.0;
   const double stale = effective_silence_s(2.0, scale);  // 4 journey s: the 1 s real floor
   Loop loop(13, scale);
+  const std::string table = loop.dir() + "/table.json";
+  save_table_file(acoustic_then_both(), table).value_or_throw();
   loop.start("execute");
-  loop.start("plan");
+  loop.start("plan", {"--table", table});
   loop.start("analyse", {"--analyser", "oracle"});
   loop.observe();
   loop.start("monitor", {"--driver-script", "0:A", "--journey", "30", "--seed", "3"});

@@ -9,6 +9,7 @@
 #include <source_location>
 #include <stdexcept>
 #include <string>
+#include <unordered_map>
 #include <utility>
 #include <vector>
 
@@ -156,6 +157,23 @@ class Reader : public Entity {
     }
   }
 
+  /// A stable id of the sample's writer: its GUID, hashed. Unlike the publication handle
+  /// it survives the writer being lost and rediscovered (a link cut longer than the
+  /// discovery lease), so sequence gaps across such a cut are still counted; a restarted
+  /// writer has a new GUID. Falls back to the handle when the match is already gone.
+  uint64_t writer_id(const dds_sample_info_t& info) {
+    auto it = writer_ids_.find(info.publication_handle);
+    if (it != writer_ids_.end()) return it->second;
+    uint64_t id = info.publication_handle;
+    if (dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(h_, info.publication_handle)) {
+      id = 1469598103934665603ull;  // FNV-1a over the 16 GUID bytes
+      for (unsigned char b : ep->key.v) id = (id ^ b) * 1099511628211ull;
+      dds_builtintopic_free_endpoint(ep);
+    }
+    writer_ids_.emplace(info.publication_handle, id);
+    return id;
+  }
+
   /// Reads and resets the communication statuses.
   ReaderEvents take_events() {
     ReaderEvents ev;
@@ -177,6 +195,7 @@ class Reader : public Entity {
 
  private:
   static constexpr size_t kBatch = 32;
+  std::unordered_map<dds_instance_handle_t, uint64_t> writer_ids_;
 };
 
 class GuardCondition : public Entity {

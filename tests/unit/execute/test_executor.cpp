@@ -169,3 +169,11 @@ TEST(Executor, CountsOnlyWithinTheJourney) {
   EXPECT_TRUE(ex.on_tick(40 * s));  // the MRM still happens
   EXPECT_EQ(ex.mrm_count(), 0u);
 }
+
+TEST(Executor, ALatePlanDoesNotResetTheTakeoverWindow) {
+  Executor ex(ExecuteConfig{});
+  ex.on_level(Level::Inattentive, 40 * s, 0);
+  ex.on_plan(plan(7, 1, 0b10, 0), 41 * s);  // decided for S before the driver became I
+  ASSERT_TRUE(ex.next_deadline_ns());
+  EXPECT_EQ(*ex.next_deadline_ns(), 55 * s);
+}
