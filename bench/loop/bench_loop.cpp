@@ -86,6 +86,7 @@ struct RunResult {
   double rate = 0;
   std::vector<double> e2e_us;      // sample wall stamp -> observer receipt of the command
   std::vector<double> publish_us;  // sample wall stamp -> execute's publication of the command
+  std::vector<double> plan_us;     // sample wall stamp -> planner's publication of the plan
   uint64_t reliable_lost = 0, sensor_lost = 0, sensor_sent = 0, plans_seen = 0;
   std::map<std::string, std::pair<long, double>> resources;  // stage -> (peak RSS KiB, CPU s)
   double duration_s = 0;
@@ -142,6 +143,8 @@ RunResult run_once(const std::string& bin, uint32_t domain, double rate, double 
     const int64_t now = wall_now_ns();
     (void)r_plan.take_each([&](const msg::Plan& p, const dds_sample_info_t&) {
       level_change[p.stamp.seq] = p.wake == safescad_msg_WAKE_LEVEL_CHANGE;
+      if (p.wake == safescad_msg_WAKE_LEVEL_CHANGE && p.cause_seq != 0)
+        r.plan_us.push_back(static_cast<double>(p.stamp.wall_ns - p.stamp.origin_wall_ns) / 1e3);
       ++r.plans_seen;
     });
     (void)r_cmd.take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t&) {
@@ -202,16 +205,19 @@ int main(int argc, char** argv) {
   const std::string dir = mkdtemp(tmpl);
 
   nlohmann::json out = nlohmann::json::array();
-  std::printf("%-8s %7s %10s %10s %10s %12s %14s %12s %10s\n", "rate_Hz", "n", "median_us", "p99_us", "max_us",
-              "pub_p99_us", "ddsperf_rtt_us", "rel_lost", "sens_lost");
+  std::printf("%-8s %7s %10s %10s %10s %13s %13s %14s %9s %10s\n", "rate_Hz", "n", "median_us", "p99_us", "max_us",
+              "plan_med/p99", "cmd_med/p99", "ddsperf_rtt_us", "rel_lost", "sens_lost");
   for (double rate : rates) {
     const Floor f = ddsperf_floor(domain, dir, floor_s);
     const RunResult r = run_once(bin, domain, rate, duration, toggle, dir);
     char floor_txt[64];
     std::snprintf(floor_txt, sizeof floor_txt, f.ok ? "%.0f/%.0f" : "n/a", f.median_us, f.p99_us);
     const double mx = r.e2e_us.empty() ? 0 : *std::max_element(r.e2e_us.begin(), r.e2e_us.end());
-    std::printf("%-8.0f %7zu %10.1f %10.1f %10.1f %12.1f %14s %12llu %5llu/%llu\n", rate, r.e2e_us.size(),
-                pct(r.e2e_us, 0.5), pct(r.e2e_us, 0.99), mx, pct(r.publish_us, 0.99), floor_txt,
+    char plan_txt[48], cmd_txt[48];
+    std::snprintf(plan_txt, sizeof plan_txt, "%.0f/%.0f", pct(r.plan_us, 0.5), pct(r.plan_us, 0.99));
+    std::snprintf(cmd_txt, sizeof cmd_txt, "%.0f/%.0f", pct(r.publish_us, 0.5), pct(r.publish_us, 0.99));
+    std::printf("%-8.0f %7zu %10.1f %10.1f %10.1f %13s %13s %14s %9llu %5llu/%llu\n", rate, r.e2e_us.size(),
+                pct(r.e2e_us, 0.5), pct(r.e2e_us, 0.99), mx, plan_txt, cmd_txt, floor_txt,
                 static_cast<unsigned long long>(r.reliable_lost), static_cast<unsigned long long>(r.sensor_lost),
                 static_cast<unsigned long long>(r.sensor_sent));
     nlohmann::json res = nlohmann::json::object();
@@ -226,6 +232,10 @@ int main(int argc, char** argv) {
                    {"e2e_median_us", pct(r.e2e_us, 0.5)},
                    {"e2e_p99_us", pct(r.e2e_us, 0.99)},
                    {"e2e_max_us", mx},
+                   {"plan_publish_median_us", pct(r.plan_us, 0.5)},
+                   {"plan_publish_p99_us", pct(r.plan_us, 0.99)},
+                   {"command_publish_median_us", pct(r.publish_us, 0.5)},
+                   {"command_publish_p99_us", pct(r.publish_us, 0.99)},
                    {"ddsperf_rtt_median_us", f.median_us},
                    {"ddsperf_rtt_p99_us", f.p99_us},
                    {"reliable_lost", r.reliable_lost},

@@ -76,6 +76,10 @@ Qos::Qos(QosProfile p, const QosSettings& s) : q_(dds_create_qos()) {
   dds_qset_deadline(q, d.deadline_ns > 0 ? static_cast<dds_duration_t>(d.deadline_ns) : DDS_INFINITY);
   dds_qset_liveliness(q, d.manual_liveliness ? DDS_LIVELINESS_MANUAL_BY_TOPIC : DDS_LIVELINESS_AUTOMATIC,
                       static_cast<dds_duration_t>(d.lease_ns));
+  // Transport priority above Cyclone's SynchronousDeliveryPriorityThreshold (0): received
+  // samples are delivered to readers straight from the receive thread instead of through
+  // the delivery-queue thread, which saves one thread hand-off per hop.
+  dds_qset_transport_priority(q, 1);
   if (d.transient_local) dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, d.depth, DDS_LENGTH_UNLIMITED,
                                                      DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
 }
