@@ -28,11 +28,7 @@ using namespace safescad;
 using launcher::ChildProcess;
 
 namespace {
-const char* kLoopback =
-    "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
-    "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
-    "<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers>"
-    "</Discovery></Domain></CycloneDDS>";
+
 
 double pct(std::vector<double> v, double p) {
   if (v.empty()) return 0;
@@ -200,7 +196,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   if (bin.empty()) bin = std::filesystem::read_symlink("/proc/self/exe").parent_path().string();
   if (domain == 0) domain = static_cast<uint32_t>(100 + getpid() % 100);
-  if (!getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", kLoopback, 1);
+  if (!getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", dds::kLoopbackConfig, 1);
   char tmpl[] = "/tmp/safescad-bench-XXXXXX";
   const std::string dir = mkdtemp(tmpl);
 

@@ -16,6 +16,7 @@
 
 #include "safescad/clock.hpp"
 #include "safescad/controller_table.hpp"
+#include "safescad/dds.hpp"
 #include "safescad/launcher/process.hpp"
 #include "safescad/launcher/summary.hpp"
 
@@ -27,11 +28,7 @@ namespace {
 volatile sig_atomic_t g_stop = 0;
 void on_signal(int) { g_stop = 1; }
 
-const char* kLoopbackXml =
-    "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
-    "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
-    "<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers>"
-    "</Discovery></Domain></CycloneDDS>";
+
 
 struct Options {
   double journey_s = 14400;
@@ -88,7 +85,7 @@ int run(const Options& o) {
     fs::create_directories(logs);
   }
   std::vector<std::string> env;
-  if (!std::getenv("CYCLONEDDS_URI")) env.push_back(std::string("CYCLONEDDS_URI=") + kLoopbackXml);
+  if (!std::getenv("CYCLONEDDS_URI")) env.push_back(std::string("CYCLONEDDS_URI=") + dds::kLoopbackConfig);
 
   const int64_t epoch = wall_now_ns() + seconds_to_ns(o.startup_s);
   auto common = [&](const std::string& stage) {

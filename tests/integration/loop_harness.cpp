@@ -20,12 +20,7 @@ uint32_t private_domain(int salt) {
 }
 
 void use_loopback_dds() {
-  setenv("CYCLONEDDS_URI",
-         "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
-         "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
-         "<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers>"
-         "</Discovery></Domain></CycloneDDS>",
-         1);
+  setenv("CYCLONEDDS_URI", dds::kLoopbackConfig, 1);
 }
 
 Loop::Loop(int salt, double time_scale, double startup_s)

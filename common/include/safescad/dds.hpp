@@ -20,6 +20,14 @@ namespace safescad::dds {
 
 std::string describe_failure(dds_return_t rc, const char* call, const std::source_location& where);
 
+/// Cyclone configuration for all stages on one unit: loopback only, no multicast,
+/// unicast discovery to 127.0.0.1 (the same as deploy/cyclonedds/loopback.xml).
+inline constexpr const char* kLoopbackConfig =
+    "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
+    "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
+    "<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers>"
+    "</Discovery></Domain></CycloneDDS>";
+
 class Error : public std::runtime_error {
  public:
   Error(dds_return_t rc, const char* call, const std::source_location& where)
