@@ -149,7 +149,7 @@ int run(const CommonOptions& common, const std::string& table_override, const st
 
     // Before the first decision: adopt the effectors' combination from the newest command
     // (transient-local, so a restarted planner gets it). Classifications wait in their
-    // reader for up to resume_window after start-up, so the history can arrive first.
+    // reader for up to 0.5 s after start-up (resume_until), so the history can arrive first.
     const bool resuming = !resumed && !have_decided && wall_now_ns() < resume_until;
     std::optional<msg::ActuatorCommand> newest;
     r_cmd.take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t&) {
