@@ -76,7 +76,7 @@ int main(int argc, char** argv) {
     if (vehicle.empty() || vehicle.size() > 16) throw StartupError("--vehicle must be 1..16 characters");
     dds::Participant pp(domain);
     dds::Topic<msg::ControllerTable> topic(pp);
-    dds::Writer<msg::ControllerTable> w(pp, topic, dds::Qos(dds::QosProfile::ControllerTable, event_qos_settings()));
+    dds::Writer<msg::ControllerTable> w(pp, topic, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
     const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(wait_s);
     while (w.matched_readers() == 0 && std::chrono::steady_clock::now() < until)
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
