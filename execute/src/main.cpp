@@ -138,7 +138,8 @@ int run(const CommonOptions& common, double journey_s, ShutdownSignal& shutdown)
   uint64_t tds = 0;
   for (const auto& e : ex.events()) {
     events.push_back({{"event", event_name(e.kind)}, {"t_s", ns_to_seconds(e.at_ns)}});
-    tds += e.kind == execute::Event::TransitionDemand;
+    // Like alerts and MRMs: only within the journey (stopping the stages ends the planner too).
+    tds += e.kind == execute::Event::TransitionDemand && (journey_s <= 0 || e.at_ns <= seconds_to_ns(journey_s));
   }
   spdlog::info("stopping: {} commands, {} alerts raised, {} MRMs", c_cmd.sent, ex.alerts_raised(), ex.mrm_count());
   write_stats_file(common.stats_path, "execute", counters,

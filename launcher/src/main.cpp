@@ -216,6 +216,9 @@ int main(int argc, char** argv) {
   CLI::App app{"safescad-up: runs the Safe-SCAD MAPE loop (monitor, analyse, plan, execute) as four processes on "
                "loopback DDS for one simulated journey and prints a summary (nuisance, progress, risk, events, "
                "messages per topic, resources per stage)."};
+  // A later option wins over an earlier one, so wrappers (scripts/run.sh) can set
+  // defaults that the user's own arguments override.
+  app.option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   app.add_option("--journey", o.journey_s, "simulated journey length, seconds")->check(CLI::Range(1.0, 1e7));
   app.add_option("--time-scale", o.time_scale, "journey time runs this many times faster than real time")
       ->check(CLI::Range(0.01, 10000.0));
