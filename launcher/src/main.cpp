@@ -223,7 +223,7 @@ int main(int argc, char** argv) {
   app.add_option("--time-scale", o.time_scale, "journey time runs this many times faster than real time")
       ->check(CLI::Range(0.01, 10000.0));
   app.add_option("--controller", o.controller, "controller table file (default: the built-in default table)");
-  app.add_option("--analyser", o.analyser, "analyser of the analyse stage (oracle, rules, ...)");
+  app.add_option("--analyser", o.analyser, "analyser of the analyse stage: oracle, rules or dnn");
   app.add_option("--seed", o.seed, "seed of the simulated driver");
   app.add_option("--summary", o.summary_path, "write the summary as JSON to this file");
   app.add_option("--domain", o.domain, "DDS domain id")->check(CLI::Range(0, 230));
