@@ -32,5 +32,13 @@
         <Peer address="${SAFESCAD_PEER_OPERATOR:-10.77.0.5}"/>
       </Peers>
     </Discovery>
+    <!-- Loss recovery tuned for a control loop, as in loopback.xml (docs/failsafe.md):
+         heartbeats every 20 ms while data is unacknowledged, never backed off beyond
+         200 ms; NACK 10 ms after a heartbeat shows a gap; NACKs repeated every 200 ms. -->
+    <Internal>
+      <HeartbeatInterval min="5ms" minsched="10ms" max="200ms">20ms</HeartbeatInterval>
+      <NackDelay>10ms</NackDelay>
+      <AutoReschedNackDelay>200ms</AutoReschedNackDelay>
+    </Internal>
   </Domain>
 </CycloneDDS>

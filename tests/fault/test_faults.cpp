@@ -45,12 +45,12 @@ ControllerTable acoustic_then_both() {
   return t;
 }
 
+// The shipped loopback profile plus Cyclone's transmit-loss test option: the loss tests
+// check the configuration users run, not a test-only one.
 std::string lossy_uri(int permille) {
-  return "CYCLONEDDS_URI=<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/>"
-         "</Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto"
-         "</ParticipantIndex><MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/>"
-         "</Peers></Discovery><Internal><Test><XmitLossiness>" +
-         std::to_string(permille) + "</XmitLossiness></Test></Internal></Domain></CycloneDDS>";
+  return std::string("CYCLONEDDS_URI=") + dds::kLoopbackConfig +
+         ",<CycloneDDS><Domain id=\"any\"><Internal><Test><XmitLossiness>" + std::to_string(permille) +
+         "</XmitLossiness></Test></Internal></Domain></CycloneDDS>";
 }
 
 void wait_exit(Loop& loop, const std::string& stage, double real_s) {
@@ -280,8 +280,11 @@ TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {
   const double sent = mon["topics"]["safescad_SensorSample"]["sent"].get<double>();
   const double got = an["topics"]["safescad_SensorSample"]["received"].get<double>();
   const double measured = 1.0 - got / sent;
-  std::printf("injected %.1f%% loss: sensor stream lost %.1f%% (%g of %g), reliable topics lost 0\n", permille / 10.0,
-              100 * measured, sent - got, sent);
+  std::printf(
+      "injected %.1f%% loss: sensor stream lost %.1f%% (%g of %g), reliable topics lost 0; acoustic %.2f s and MRM "
+      "%.2f s real after their nominal times\n",
+      permille / 10.0, 100 * measured, sent - got, sent, (ns_to_seconds(acoustic->cmd.stamp.sim_ns) - 10.0) / scale,
+      (ns_to_seconds(mrm->cmd.stamp.sim_ns) - 55.0) / scale);
   EXPECT_NEAR(measured, permille / 1000.0, 0.08);
 }
 

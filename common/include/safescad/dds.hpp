@@ -21,12 +21,10 @@ namespace safescad::dds {
 std::string describe_failure(dds_return_t rc, const char* call, const std::source_location& where);
 
 /// Cyclone configuration for all stages on one unit: loopback only, no multicast,
-/// unicast discovery to 127.0.0.1 (the same as deploy/cyclonedds/loopback.xml).
-inline constexpr const char* kLoopbackConfig =
-    "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
-    "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
-    "<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers>"
-    "</Discovery></Domain></CycloneDDS>";
+/// unicast discovery to 127.0.0.1, loss recovery tuned for the loop. Generated at build
+/// time from deploy/cyclonedds/loopback.xml (comments and the XML prolog stripped), so
+/// the launcher, the tests and the shipped file cannot drift apart.
+extern const char* const kLoopbackConfig;
 
 class Error : public std::runtime_error {
  public:
