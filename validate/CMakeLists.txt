@@ -1,0 +1,10 @@
+# validate: closed-loop validation (docs/validation.md). The library holds the in-process
+# loop (a discrete-event simulation over the four stage libraries), the statistics, the
+# synthesiser's prediction, the confusion matrix, the DDS journey runner and the report;
+# safescad-validate only parses the command line.
+add_library(safescad_validate STATIC
+  src/stats.cpp src/confusion.cpp src/loop.cpp src/prediction.cpp)
+target_include_directories(safescad_validate PUBLIC include)
+target_link_libraries(safescad_validate
+  PUBLIC safescad_monitor safescad_analyse safescad_plan safescad_execute safescad_synth safescad_common
+         nlohmann_json::nlohmann_json Threads::Threads)

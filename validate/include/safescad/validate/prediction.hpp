@@ -1,0 +1,40 @@
+// The synthesiser's exact prediction for a controller: R{nuisance}, R{progress},
+// R{risk}[C<=T] of the design-space CTMC (synth library, deviation method, certified bound),
+// with the spec's journey length replaced by the validated journey length T. And the check
+// that the simulated loop and the spec describe the same instance (driver rates, rewards,
+// speeds), so a prediction is never compared with journeys of another driver by accident.
+#pragma once
+#include <array>
+#include <string>
+#include <vector>
+
+#include "safescad/controller_table.hpp"
+#include "safescad/synth/evaluate.hpp"
+#include "safescad/synth/spec.hpp"
+#include "safescad/validate/loop.hpp"
+
+namespace safescad::validation {
+
+inline constexpr std::array<const char*, 3> kObjectives = {"nuisance", "progress", "risk"};
+
+struct Prediction {
+  std::array<double, 3> value{};  ///< nuisance, progress (km), risk over [0, T]
+  std::array<double, 3> bound{};  ///< certified bound on |value - exact|
+  double journey_s = 0;
+  std::string spec_id;
+  std::string method;
+  int states = 0;
+};
+
+/// `spec` with journey_length = journey_s (validated). Throws synth::SpecError.
+synth::Spec with_journey_length(synth::Spec spec, double journey_s);
+/// Evaluates `table` on `spec` over [0, journey_s]. Throws std::invalid_argument when the
+/// table's dimensions are not the spec's.
+Prediction predict(const synth::Spec& spec, const ControllerTable& table, double journey_s, double epsilon = 1e-10);
+
+/// Differences between what the loop simulates and what the spec models (driver rates,
+/// reward rates, progress per speed vs the execute stage's set-points, dimensions), one
+/// line each; empty when they agree to a relative 1e-9.
+std::vector<std::string> instance_mismatches(const synth::Spec& spec, const LoopSetup& setup);
+
+}  // namespace safescad::validation

@@ -1,0 +1,100 @@
+#include "safescad/validate/prediction.hpp"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include "safescad/synth/design_space.hpp"
+
+namespace safescad::validation {
+
+synth::Spec with_journey_length(synth::Spec spec, double journey_s) {
+  std::ostringstream o;
+  o.precision(17);
+  o << journey_s;
+  spec.journey_length = synth::Number{journey_s, o.str()};
+  synth::validate_spec(spec);
+  return spec;
+}
+
+Prediction predict(const synth::Spec& spec, const ControllerTable& table, double journey_s, double epsilon) {
+  if (!(table.dims == spec.dims))
+    throw std::invalid_argument("controller table '" + table.id + "' has dimensions (n=" + std::to_string(table.dims.levels) +
+                                ", m=" + std::to_string(table.dims.alerts) + ", q=" + std::to_string(table.dims.speeds) +
+                                "), the spec '" + spec.id + "' has (n=" + std::to_string(spec.dims.levels) + ", m=" +
+                                std::to_string(spec.dims.alerts) + ", q=" + std::to_string(spec.dims.speeds) + ")");
+  const synth::DesignSpace ds(with_journey_length(spec, journey_s));
+  synth::Evaluator ev(ds);
+  synth::EvalSettings st;
+  st.epsilon = epsilon;
+  const synth::Options opts(table.options.begin(), table.options.end());
+  ds.check(opts);
+  const synth::Evaluation e = ev.evaluate(opts, st);
+  Prediction p;
+  p.value = e.value;
+  p.bound = e.bound;
+  p.journey_s = journey_s;
+  p.spec_id = spec.id;
+  p.method = std::string(synth::method_name(e.method)) + (e.fallback_used ? " (uniformisation fallback)" : "");
+  p.states = e.states;
+  return p;
+}
+
+std::vector<std::string> instance_mismatches(const synth::Spec& spec, const LoopSetup& setup) {
+  std::vector<std::string> out;
+  auto differ = [](double a, double b) { return std::abs(a - b) > 1e-9 * std::max({1.0, std::abs(a), std::abs(b)}); };
+  const Dimensions& d = spec.dims;
+  if (!(d == setup.plan.dims)) {
+    out.push_back("dimensions: spec (n=" + std::to_string(d.levels) + ", m=" + std::to_string(d.alerts) + ", q=" +
+                  std::to_string(d.speeds) + "), planner (n=" + std::to_string(setup.plan.dims.levels) + ", m=" +
+                  std::to_string(setup.plan.dims.alerts) + ", q=" + std::to_string(setup.plan.dims.speeds) + ")");
+    return out;
+  }
+  if (d.levels != 3) {
+    out.push_back("the simulator's driver has 3 levels, the spec " + std::to_string(d.levels));
+    return out;
+  }
+  static const char* L[] = {"A", "S", "I"};
+  for (int a = 0; a < (1 << d.alerts); ++a)
+    for (int v = 0; v < d.speeds; ++v)
+      for (int from = 0; from < 3; ++from)
+        for (int to = 0; to < 3; ++to) {
+          if (from == to) continue;
+          const double s = spec.driver_rate(from, to, a * d.speeds + v);
+          const double m = setup.sim.rates.rate(static_cast<uint32_t>(a), v, from, to);
+          if (differ(s, m))
+            out.push_back(std::string("driver rate ") + L[from] + "->" + L[to] + " at alerts " + std::to_string(a) +
+                          ", speed " + std::to_string(v) + ": spec " + std::to_string(s) + "/s, simulator " +
+                          std::to_string(m) + "/s");
+        }
+  const monitor::Rewards& rw = setup.sim.rewards;
+  for (int a = 0; a < (1 << d.alerts); ++a) {
+    const double m = static_cast<size_t>(a) < rw.nuisance.size() ? rw.nuisance[static_cast<size_t>(a)] : NAN;
+    if (differ(spec.nuisance[static_cast<size_t>(a)].value, m) || std::isnan(m))
+      out.push_back("nuisance rate at alerts " + std::to_string(a) + ": spec " +
+                    std::to_string(spec.nuisance[static_cast<size_t>(a)].value) + ", monitor " + std::to_string(m));
+  }
+  for (int l = 0; l < 3; ++l)
+    for (int v = 0; v < d.speeds; ++v) {
+      const auto& row = rw.risk[static_cast<size_t>(l)];
+      const double m = static_cast<size_t>(v) < row.size() ? row[static_cast<size_t>(v)] : NAN;
+      const double s = spec.risk[static_cast<size_t>(l * d.speeds + v)].value;
+      if (differ(s, m) || std::isnan(m))
+        out.push_back(std::string("risk rate at ") + L[l] + ", speed " + std::to_string(v) + ": spec " + std::to_string(s) +
+                      ", monitor " + std::to_string(m));
+    }
+  for (int v = 0; v < d.speeds; ++v) {
+    const double s = spec.progress[static_cast<size_t>(v)].value;
+    const double m = setup.execute.speeds_kmh[static_cast<size_t>(v)] / 3600.0;
+    if (differ(s, m))
+      out.push_back("progress at speed " + std::to_string(v) + ": spec " + std::to_string(s) + " km/s, execute set-point " +
+                    std::to_string(setup.execute.speeds_kmh[static_cast<size_t>(v)]) + " km/h");
+  }
+  if (differ(setup.sim.vehicle.initial_speed_kmh, setup.execute.speeds_kmh[0]) ||
+      differ(setup.sim.initial.setpoint_kmh, setup.execute.speeds_kmh[0]))
+    out.push_back("the vehicle does not start at the nominal set-point (" + std::to_string(setup.execute.speeds_kmh[0]) +
+                  " km/h)");
+  return out;
+}
+
+}  // namespace safescad::validation
