@@ -13,6 +13,7 @@
 #include "safescad/dds.hpp"
 #include "safescad/stage.hpp"
 #include "safescad/stats.hpp"
+#include "safescad/topic_health.hpp"
 #include "safescad/topics.hpp"
 
 namespace {
@@ -79,20 +80,9 @@ int run(int argc, char** argv, safescad::ShutdownSignal& shutdown) {
   SequenceTracker seqs;
   analyse::Pipeline pipe(settings, std::move(analyser), common.vehicle, clock.now_ns());
   int32_t writers_alive = -1;
-  auto last_write_error_log = std::chrono::steady_clock::time_point{};
-
-  auto publish = [&](const msg::Attentiveness& m) {
-    if (auto r = writer.write(m)) {
-      ++ac.sent;
-    } else {
-      ++ac.send_failures;
-      const auto now = std::chrono::steady_clock::now();
-      if (now - last_write_error_log > std::chrono::seconds(5)) {
-        spdlog::error("writing Attentiveness failed: {}", r.error().message);
-        last_write_error_log = now;
-      }
-    }
-  };
+  WriteAccount att_account(att_topic.name(), ac);
+  ReaderHealth sensor_health(sensor_topic.name(), sc);
+  auto publish = [&](const msg::Attentiveness& m) { write_counted(writer, m, att_account); };
 
   while (!shutdown.requested()) {
     // Sleep until a sample arrives or until the stream would become stale.
@@ -105,9 +95,7 @@ int run(int argc, char** argv, safescad::ShutdownSignal& shutdown) {
       if (auto m = pipe.on_sample(s, clock.now_ns())) publish(*m);
     });
     if (!taken) spdlog::error("{}", taken.error().message);
-    const dds::ReaderEvents ev = reader.take_events();
-    sc.deadline_missed += ev.deadline_missed;
-    sc.liveliness_changes += ev.liveliness_changes;
+    const dds::ReaderEvents ev = take_health(reader, sensor_health);
     if (ev.writers_alive != writers_alive) {
       spdlog::info("{}: {} live writer(s), {} matched", sensor_topic.name(), ev.writers_alive, ev.matched);
       writers_alive = ev.writers_alive;
@@ -122,6 +110,7 @@ int run(int argc, char** argv, safescad::ShutdownSignal& shutdown) {
   extra["model_version"] = pipe.analyser().model_version();
   extra["feature_set_version"] = analyse::kFeatureSetVersion;
   write_stats_file(common.stats_path, "analyse", counters, extra);
+  log_counters(counters);
   spdlog::info("stopped: {} samples, published A {} S {} I {} unknown {}, {} level changes, processing median {} ns p99 {} ns",
                st.samples, st.published[0], st.published[1], st.published[2], st.published[3], st.level_changes,
                st.processing.quantile(0.5), st.processing.quantile(0.99));

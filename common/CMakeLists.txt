@@ -21,7 +21,7 @@ configure_file(src/loopback_config.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/loopback_c
 add_library(safescad_common STATIC ${CMAKE_CURRENT_BINARY_DIR}/default_table_json.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/loopback_config.cpp
   src/dds.cpp src/qos.cpp src/topics.cpp src/stats.cpp src/controller_table.cpp
-  src/config.cpp src/stage.cpp src/table_message.cpp src/dds_config.cpp src/table_signature.cpp)
+  src/config.cpp src/stage.cpp src/table_message.cpp src/dds_config.cpp src/table_signature.cpp src/topic_health.cpp)
 target_include_directories(safescad_common PUBLIC include)
 target_link_libraries(safescad_common
   PUBLIC safescad_msgs CycloneDDS::ddsc nlohmann_json::nlohmann_json CLI11::CLI11 spdlog::spdlog

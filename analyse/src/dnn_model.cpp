@@ -116,7 +116,7 @@ Model load_model(const std::string& path) {
   Model m;
   m.version = need<std::string>(j, "model_version", path, "");
   m.feature_set_version = need<int>(j, "feature_set_version", path, "");
-  m.provenance = j.value("provenance", "");
+  if (j.contains("provenance")) m.provenance = need<std::string>(j, "provenance", path, "");
   const auto names = need<std::vector<std::string>>(j, "features", path, "");
   if (names.size() != static_cast<size_t>(kInputs)) bad(path, "features", std::to_string(names.size()) + " names, expected " + std::to_string(kInputs));
   for (int i = 0; i < kInputs; ++i)

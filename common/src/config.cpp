@@ -2,6 +2,11 @@
 
 #include <toml++/toml.h>
 
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <sstream>
 
 #include "safescad/result.hpp"
@@ -14,7 +19,35 @@ ConfigReader::~ConfigReader() = default;
 ConfigReader::ConfigReader(ConfigReader&&) noexcept = default;
 ConfigReader& ConfigReader::operator=(ConfigReader&&) noexcept = default;
 
+std::string_view strip_bom(std::string_view text) {
+  return text.substr(0, 3) == "\xEF\xBB\xBF" ? text.substr(3) : text;
+}
+
+std::string non_ascii_problem(std::string_view text) {
+  text = strip_bom(text);
+  size_t line = 1, col = 1;
+  for (const char ch : text) {
+    const auto b = static_cast<unsigned char>(ch);
+    if (b >= 0x80) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "0x%02X", b);
+      return "line " + std::to_string(line) + ", column " + std::to_string(col) + ": non-ASCII byte " + hex +
+             " (configuration files must be ASCII)";
+    }
+    if (ch == '\n') {
+      ++line;
+      col = 1;
+    } else {
+      ++col;
+    }
+  }
+  return "";
+}
+
 ConfigReader ConfigReader::from_string(std::string_view text, std::string source) {
+  if (const std::string why = non_ascii_problem(text); !why.empty())
+    throw StartupError("configuration " + source + ": " + why);
+  text = strip_bom(text);
   try {
     auto root = std::make_shared<toml::table>(toml::parse(text, source));
     const toml::table* t = root.get();
@@ -29,38 +62,50 @@ ConfigReader ConfigReader::from_string(std::string_view text, std::string source
 
 ConfigReader ConfigReader::from_file(const std::string& path) {
   if (path.empty()) return from_string("", "<built-in defaults>");
-  try {
-    auto root = std::make_shared<toml::table>(toml::parse_file(path));
-    const toml::table* t = root.get();
-    return ConfigReader(std::move(root), t, path);
-  } catch (const toml::parse_error& e) {
-    std::ostringstream o;
-    if (e.source().begin.line == 0)
-      o << "configuration " << path << ": " << e.description();
-    else
-      o << "configuration " << path << ":" << e.source().begin.line << ":" << e.source().begin.column << ": "
-        << e.description();
-    throw StartupError(o.str());
-  }
+  // Read here rather than by toml::parse_file, so the text is checked before toml++ sees
+  // it and a device, FIFO or huge file is refused instead of hanging the start-up.
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (ec || !std::filesystem::exists(st)) throw StartupError("configuration " + path + ": cannot open: file not found");
+  if (!std::filesystem::is_regular_file(st)) throw StartupError("configuration " + path + ": not a regular file");
+  constexpr std::uintmax_t kMaxBytes = 4u << 20;
+  if (std::filesystem::file_size(path, ec) > kMaxBytes)
+    throw StartupError("configuration " + path + ": larger than 4 MiB");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw StartupError("configuration " + path + ": cannot open: " + std::strerror(errno));
+  std::ostringstream text;
+  text << in.rdbuf();
+  return from_string(text.str(), path);
 }
 
 void ConfigReader::fail(std::string_view key, const std::string& what) const {
   throw StartupError("configuration " + where_ + ": key '" + std::string(key) + "': " + what);
 }
 
+namespace {
+// The value as written in the file, for error messages (shortened).
+std::string shown(const toml::node& n) {
+  std::ostringstream o;
+  n.visit([&](const auto& v) { o << v; });
+  std::string s = o.str();
+  if (s.size() > 60) s = s.substr(0, 57) + "...";
+  return "got " + s;
+}
+}  // namespace
+
 void ConfigReader::get(std::string_view key, bool& out) {
   used_.emplace(key);
   const toml::node* n = t_ ? t_->get(key) : nullptr;
   if (!n) return;
   if (auto v = n->value<bool>(); v && n->is_boolean()) out = *v;
-  else fail(key, "expected true or false");
+  else fail(key, std::string("expected true or false, ") + shown(*n));
 }
 
 void ConfigReader::get(std::string_view key, int& out, std::optional<int> min, std::optional<int> max) {
   used_.emplace(key);
   const toml::node* n = t_ ? t_->get(key) : nullptr;
   if (!n) return;
-  if (!n->is_integer()) fail(key, "expected an integer");
+  if (!n->is_integer()) fail(key, std::string("expected an integer, ") + shown(*n));
   const int64_t v = *n->value<int64_t>();
   if ((min && v < *min) || (max && v > *max))
     fail(key, std::to_string(v) + " is out of range [" + (min ? std::to_string(*min) : "") + ", " +
@@ -72,7 +117,7 @@ void ConfigReader::get(std::string_view key, double& out, std::optional<double> 
   used_.emplace(key);
   const toml::node* n = t_ ? t_->get(key) : nullptr;
   if (!n) return;
-  if (!n->is_number()) fail(key, "expected a number");
+  if (!n->is_number()) fail(key, std::string("expected a number, ") + shown(*n));
   const double v = *n->value<double>();
   if (!std::isfinite(v)) fail(key, "must be finite");
   if ((min && v < *min) || (max && v > *max)) {
@@ -87,7 +132,7 @@ void ConfigReader::get(std::string_view key, std::string& out) {
   used_.emplace(key);
   const toml::node* n = t_ ? t_->get(key) : nullptr;
   if (!n) return;
-  if (!n->is_string()) fail(key, "expected a string");
+  if (!n->is_string()) fail(key, std::string("expected a string, ") + shown(*n));
   out = *n->value<std::string>();
 }
 

@@ -90,7 +90,7 @@ Result<ControllerTable> parse_table_json(std::string_view text, std::string_view
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {
     return fail(std::string("not valid JSON: ") + e.what());
   }
   if (!j.is_object()) return fail("top level must be a JSON object");

@@ -8,7 +8,7 @@
 
 namespace safescad::dds {
 
-std::string describe_failure(dds_return_t rc, const char* call, const std::source_location& where) {
+std::string describe_failure(dds_return_t rc, const char* call, const SourceLocation& where) {
   std::string file = where.file_name();
   if (const auto slash = file.find_last_of('/'); slash != std::string::npos) file = file.substr(slash + 1);
   return std::string(call) + " failed: " + dds_strretcode(rc) + " (" + std::to_string(rc) + ") at " + file + ":" +

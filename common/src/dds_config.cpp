@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <set>
@@ -17,6 +18,20 @@
 
 namespace safescad::ddsconfig {
 namespace {
+// Configuration and security files are small regular files. Anything else (a device such
+// as /dev/zero, a FIFO, a directory, a huge file) is refused before it is read: reading
+// it would hang or exhaust memory at start-up instead of failing with a message.
+constexpr std::uintmax_t kMaxConfigFileBytes = 4u << 20;
+std::string unreadable_reason(const std::string& path) {
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (ec) return ec.message();
+  if (!std::filesystem::is_regular_file(st)) return "not a regular file";
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) return ec.message();
+  if (size > kMaxConfigFileBytes) return "larger than " + std::to_string(kMaxConfigFileBytes >> 20) + " MiB";
+  return "";
+}
 
 using tinyxml2::XMLElement;
 
@@ -505,6 +520,8 @@ class Checker {
     if (value.rfind("data:,", 0) == 0 || value.rfind("pkcs11:", 0) == 0) return {};
     std::string path = value.rfind("file:", 0) == 0 ? value.substr(5) : value;
     if (path.rfind("//", 0) == 0) path = path.substr(2);
+    if (const std::string why = unreadable_reason(path); !why.empty())
+      return make_error(where + ": <" + key + "> file '" + path + "' cannot be read: " + why);
     std::ifstream in(path, std::ios::binary);
     if (!in) return make_error(where + ": <" + key + "> file '" + path + "' cannot be read: " + std::strerror(errno));
     std::string head(4096, '\0');
@@ -618,6 +635,8 @@ Result<Summary> check_uri(std::string_view uri_raw, const CheckOptions& opt, con
         return make_error("CYCLONEDDS_URI item '" + item + "': only file:// URIs, paths and inline XML are supported");
       s.name = "file://" + path;
       s.is_file = true;
+      if (const std::string why = unreadable_reason(path); !why.empty())
+        return make_error("CYCLONEDDS_URI item '" + item + "': cannot read '" + path + "': " + why);
       std::ifstream in(path);
       if (!in) return make_error("CYCLONEDDS_URI item '" + item + "': cannot read '" + path + "': " + std::strerror(errno));
       std::stringstream ss;

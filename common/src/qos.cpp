@@ -30,7 +30,6 @@ QosDescription describe(QosProfile p, const QosSettings& s) noexcept {
   d.manual_liveliness = s.manual_liveliness;
   d.lease_ns = s.lease_ns;
   d.max_blocking_ns = s.max_blocking_ns;
-  d.keep_all = false;
   switch (p) {
     case QosProfile::SensorStream:
       d.reliable = false;
@@ -53,6 +52,8 @@ QosDescription describe(QosProfile p, const QosSettings& s) noexcept {
       d.depth = 1;  // only the active table matters to a late joiner
       break;
   }
+  // Keep-all only where delivery is reliable: a best-effort stream has nothing to wait for.
+  d.keep_all = s.keep_all && d.reliable;
   return d;
 }
 
@@ -61,7 +62,8 @@ std::string to_string(const QosDescription& d) {
   o << (d.reliable ? "reliable" : "best-effort") << ", " << (d.transient_local ? "transient-local" : "volatile")
     << ", " << (d.keep_all ? std::string("keep-all") : "keep-last " + std::to_string(d.depth)) << ", deadline "
     << (d.deadline_ns ? std::to_string(d.deadline_ns / 1000) + " us" : std::string("none")) << ", liveliness "
-    << (d.manual_liveliness ? "manual-by-topic" : "automatic") << " lease " << d.lease_ns / 1000000 << " ms";
+    << (d.manual_liveliness ? "manual-by-topic" : "automatic") << " lease " << d.lease_ns / 1000000 << " ms"
+    << (d.reliable ? ", max blocking " + std::to_string(d.max_blocking_ns / 1000000) + " ms" : std::string());
   return o.str();
 }
 

@@ -8,7 +8,10 @@ void to_json(nlohmann::json& j, const TopicCounters& c) {
                      {"received", c.received},
                      {"lost", c.lost},
                      {"duplicates", c.duplicates},
+                     {"blocked_writes", c.blocked_writes},
+                     {"write_timeouts", c.write_timeouts},
                      {"deadline_missed", c.deadline_missed},
+                     {"deadline_episodes", c.deadline_episodes},
                      {"liveliness_changes", c.liveliness_changes},
                      {"rejected", c.rejected}};
 }

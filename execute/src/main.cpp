@@ -7,6 +7,7 @@
 #include "safescad/execute/config.hpp"
 #include "safescad/execute/executor.hpp"
 #include "safescad/stage.hpp"
+#include "safescad/topic_health.hpp"
 #include "safescad/topics.hpp"
 
 namespace {
@@ -49,6 +50,8 @@ int run(const CommonOptions& common, double journey_s, ShutdownSignal& shutdown)
   auto& c_att = counters[t_att.name()];
   auto& c_cmd = counters[t_cmd.name()];
   SequenceTracker seq_plan, seq_att;
+  WriteAccount cmd_account(t_cmd.name(), c_cmd);
+  ReaderHealth plan_health(t_plan.name(), c_plan), att_health(t_att.name(), c_att);
   Stamper stamper;
   size_t events_logged = 0;
   int32_t planners_alive = 0;
@@ -71,12 +74,7 @@ int run(const CommonOptions& common, double journey_s, ShutdownSignal& shutdown)
     m.speed_setpoint_kmh = static_cast<float>(c.speed_setpoint_kmh);
     m.transition_demand = c.transition_demand;
     m.mrm = c.mrm;
-    if (auto r = w_cmd.write(m); r) {
-      ++c_cmd.sent;
-    } else {
-      ++c_cmd.send_failures;
-      spdlog::error("command seq {} not sent: {}", m.stamp.seq, r.error().message);
-    }
+    write_counted(w_cmd, m, cmd_account);
   };
   auto log_events = [&] {
     for (; events_logged < ex.events().size(); ++events_logged) {
@@ -118,8 +116,7 @@ int run(const CommonOptions& common, double journey_s, ShutdownSignal& shutdown)
 
     // The planner's writer has manual-by-topic liveliness: it lapses when the planner
     // dies or its loop hangs. Losing every planner writer triggers the safe default.
-    const auto evp = r_plan.take_events();
-    c_plan.liveliness_changes += evp.liveliness_changes;
+    const auto evp = take_health(r_plan, plan_health);
     // Before journey time 0 the vehicle is not yet driving under the loop: nothing to make safe.
     if (evp.writers_alive == 0 && planners_alive > 0 && clock.now_ns() >= 0) {
       spdlog::error("{}: planner liveliness lost: safe default, transition demand", t_plan.name());
@@ -129,9 +126,7 @@ int run(const CommonOptions& common, double journey_s, ShutdownSignal& shutdown)
       ex.on_planner_back(clock.now_ns());
     }
     planners_alive = evp.writers_alive;
-    const auto ev = r_att.take_events();
-    c_att.deadline_missed += ev.deadline_missed;
-    c_att.liveliness_changes += ev.liveliness_changes;
+    take_health(r_att, att_health);
   }
 
   nlohmann::json events = nlohmann::json::array();
@@ -148,6 +143,7 @@ int run(const CommonOptions& common, double journey_s, ShutdownSignal& shutdown)
                     {"mrms", ex.mrm_count()},
                     {"mrm_active_at_end", ex.mrm_active()},
                     {"events", events}});
+  log_counters(counters);
   return 0;
 }
 }  // namespace

@@ -6,6 +6,13 @@
 namespace safescad::launcher {
 
 namespace {
+// Per-topic counters summed over the stages (each counter is reported by the side that
+// sees it: sent/blocked by the writer's stage, received/lost/deadline by each reader's).
+constexpr const char* kSummedCounters[] = {"sent",           "send_failures",     "blocked_writes",
+                                           "write_timeouts", "received",          "lost",
+                                           "duplicates",     "rejected",          "deadline_missed",
+                                           "deadline_episodes", "liveliness_changes"};
+
 double num(const nlohmann::json& j, const char* k, double dflt = 0) {
   return j.is_object() && j.contains(k) && j[k].is_number() ? j[k].get<double>() : dflt;
 }
@@ -43,15 +50,11 @@ nlohmann::json compose_summary(const std::map<std::string, nlohmann::json>& stat
     for (auto it = j["topics"].begin(); it != j["topics"].end(); ++it) {
       auto& t = topics[it.key()];
       if (!t.contains("sent")) {
-        t["sent"] = 0;
-        t["received"] = 0;
-        t["lost"] = 0;
+        for (const char* k : kSummedCounters) t[k] = 0;
         t["by_stage"] = nlohmann::json::object();
       }
       const auto& c = it.value();
-      t["sent"] = t["sent"].get<uint64_t>() + c.value("sent", uint64_t{0});
-      t["received"] = t["received"].get<uint64_t>() + c.value("received", uint64_t{0});
-      t["lost"] = t["lost"].get<uint64_t>() + c.value("lost", uint64_t{0});
+      for (const char* k : kSummedCounters) t[k] = t[k].get<uint64_t>() + c.value(k, uint64_t{0});
       t["by_stage"][stage] = c;
     }
   }
@@ -85,16 +88,19 @@ std::string format_summary(const nlohmann::json& s) {
                 static_cast<long long>(num(s, "transition_demands")), static_cast<long long>(num(s, "mrms")));
   o << line;
   o << "messages:\n";
-  std::snprintf(line, sizeof line, "  %-26s %10s %10s %8s\n", "topic", "sent", "received", "lost");
+  std::snprintf(line, sizeof line, "  %-26s %10s %10s %8s %8s %9s %9s %9s\n", "topic", "sent", "received", "lost",
+                "blocked", "deadline", "episodes", "liveness");
   o << line;
   if (s.contains("topics"))
     for (auto it = s["topics"].begin(); it != s["topics"].end(); ++it) {
-      std::snprintf(line, sizeof line, "  %-26s %10llu %10llu %8llu\n", it.key().c_str(),
-                    static_cast<unsigned long long>(it.value().value("sent", uint64_t{0})),
-                    static_cast<unsigned long long>(it.value().value("received", uint64_t{0})),
-                    static_cast<unsigned long long>(it.value().value("lost", uint64_t{0})));
+      auto n = [&](const char* k) { return static_cast<unsigned long long>(it.value().value(k, uint64_t{0})); };
+      std::snprintf(line, sizeof line, "  %-26s %10llu %10llu %8llu %8llu %9llu %9llu %9llu\n", it.key().c_str(),
+                    n("sent"), n("received"), n("lost"), n("blocked_writes"), n("deadline_missed"),
+                    n("deadline_episodes"), n("liveliness_changes"));
       o << line;
     }
+  o << "  (blocked: writes that waited for a full reliable history or timed out; deadline: raw misses,\n"
+       "   episodes: silences they belong to; liveness: liveliness changes seen by readers)\n";
   o << "stages:\n";
   if (s.contains("stages"))
     for (auto it = s["stages"].begin(); it != s["stages"].end(); ++it) {

@@ -13,6 +13,7 @@
 #include "safescad/monitor/config.hpp"
 #include "safescad/monitor/source.hpp"
 #include "safescad/stage.hpp"
+#include "safescad/topic_health.hpp"
 #include "safescad/topics.hpp"
 
 using namespace safescad;
@@ -95,7 +96,8 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
   Stamper stamper;
   const int64_t end_ns = cfg.journey_s > 0 ? seconds_to_ns(cfg.journey_s) : std::numeric_limits<int64_t>::max();
   int64_t floor_ns = 0;  // journey time up to which the source has been advanced
-  uint64_t failures_logged = 0;
+  WriteAccount sent_account(SensorTraits::name, sent);
+  ReaderHealth command_health(CommandTraits::name, recv);
 
   auto drain_commands = [&] {
     auto r = commands.take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t& info) {
@@ -116,10 +118,7 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
                     c.mrm ? ", MRM" : "");
     });
     if (!r) spdlog::error("{}", r.error().message);
-    const dds::ReaderEvents ev = commands.take_events();
-    recv.deadline_missed += ev.deadline_missed;
-    recv.liveliness_changes += ev.liveliness_changes;
-    if (ev.samples_lost) spdlog::warn("{}: middleware reports {} lost samples", CommandTraits::name, ev.samples_lost);
+    take_health(commands, command_health);
   };
 
   // More than a sample period late (a restart into a running journey): skip ahead rather
@@ -158,12 +157,7 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
     floor_ns = std::max(floor_ns, s.t_ns);
     to_message(s, m);
     m.stamp = stamper.next(s.t_ns);
-    if (auto w = writer.write(m); w) {
-      ++sent.sent;
-    } else {
-      ++sent.send_failures;
-      if (failures_logged++ < 10) spdlog::warn("{}: {}", SensorTraits::name, w.error().message);
-    }
+    write_counted(writer, m, sent_account);
     if (rec) rec->write(s);
   }
   const int64_t final_ns = end_reason == "journey end" ? end_ns : std::max(floor_ns, std::min(clock.now_ns(), end_ns));
@@ -179,6 +173,7 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
   extra["wall_seconds"] = wall_s;
   extra["samples_per_wall_s"] = wall_s > 0 ? static_cast<double>(sent.sent) / wall_s : 0.0;
   write_stats_file(common.stats_path, "monitor", counters, extra);
+  log_counters(counters);
   spdlog::info("stopped ({}) at journey {:.3f} s: {} samples sent ({} failed), {} commands received ({} lost, {} rejected); "
                "journey {}",
                end_reason, ns_to_seconds(final_ns), sent.sent, sent.send_failures, recv.received, recv.lost,

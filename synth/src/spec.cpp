@@ -8,6 +8,8 @@
 
 #include <toml++/toml.h>
 
+#include "safescad/config.hpp"
+
 #ifndef SAFESCAD_SOURCE_DIR
 #define SAFESCAD_SOURCE_DIR "."
 #endif
@@ -168,6 +170,9 @@ std::string Spec::combination_name(int combination) const {
 }
 
 Spec parse_spec(std::string_view text, const std::string& source) {
+  // ASCII only: Debian 12's toml++ 3.3 has undefined behaviour on some non-ASCII input.
+  if (const std::string why = safescad::non_ascii_problem(text); !why.empty()) throw SpecError("spec " + source + ": " + why);
+  text = safescad::strip_bom(text);
   toml::table root;
   try {
     root = toml::parse(text, source);

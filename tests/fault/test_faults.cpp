@@ -227,6 +227,89 @@ TEST(Fault, KilledExecuteRejoinsAndDrivesTheEffectorsAgain) {
   EXPECT_GE(mon["topics"]["safescad_ActuatorCommand"]["received"].get<int>(), 3);
 }
 
+TEST(Fault, KilledMonitorGivesUnknownTakeoverWindowThenRejoins) {
+  // The sensor stream stops (monitor killed): analyse reports UNKNOWN after its staleness
+  // limit, the planner plans for the least attentive level, execute runs the take-over
+  // window out (transition demand and MRM tau later); a restarted monitor rejoins the
+  // running loop, the driver is attentive again and the MRM ends. Nothing else restarts.
+  constexpr double scale = 10.0;
+  const double stale = effective_staleness_s(0.5, scale);  // analyse staleness_s, journey s
+  constexpr double kRate = 10.0;                            // monitor sample rate, journey Hz
+  Loop loop(15, scale);
+  const std::string table = loop.dir() + "/table.json";
+  save_table_file(acoustic_then_both(), table).value_or_throw();
+  loop.start("execute");
+  loop.start("plan", {"--table", table});
+  loop.start("analyse", {"--analyser", "oracle"});
+  loop.observe();
+  loop.start("monitor", {"--driver-script", "0:A", "--journey", "40", "--seed", "3"});
+  const pid_t pids[] = {loop.stage("execute").pid(), loop.stage("plan").pid(), loop.stage("analyse").pid()};
+  loop.wait_until_journey(6);
+  const double t_kill = loop.clock().now_s();
+  loop.stage("monitor").kill_now(SIGKILL);
+  loop.wait_until_journey(25);  // dead for 19 s: longer than tau (15 s)
+  const double t_restart = loop.clock().now_s();
+  loop.restart("monitor");
+  wait_exit(loop, "monitor", 6.0);
+  ASSERT_EQ(loop.stage("monitor").poll().value_or(-1), 0) << loop.log_of("monitor");
+  // The other stages ran through: same processes, still alive.
+  EXPECT_EQ(loop.stage("execute").pid(), pids[0]);
+  EXPECT_EQ(loop.stage("plan").pid(), pids[1]);
+  EXPECT_EQ(loop.stage("analyse").pid(), pids[2]);
+  for (const char* st : {"execute", "plan", "analyse"}) EXPECT_FALSE(loop.stage(st).poll().has_value()) << st;
+  loop.stage("execute").stop();
+  loop.stage("analyse").stop();
+  loop.stage("plan").stop();
+
+  // Detection: the first plan made for an unknown/inattentive driver after the kill.
+  const auto plans = loop.plans();
+  const Received* unknown = nullptr;
+  const Received* attentive_again = nullptr;
+  for (const auto& p : plans) {
+    const double t = ns_to_seconds(p.plan.stamp.sim_ns);
+    if (!unknown && t > t_kill && p.plan.level >= safescad_msg_LEVEL_INATTENTIVE) unknown = &p;
+    if (unknown && !attentive_again && t > t_restart && p.plan.level == safescad_msg_LEVEL_ATTENTIVE) attentive_again = &p;
+  }
+  ASSERT_NE(unknown, nullptr) << loop.log_of("plan");
+  const double t_detect = ns_to_seconds(unknown->plan.stamp.sim_ns);
+  const double detect_real_s = (t_detect - t_kill) / scale;
+  // Bound: the staleness limit after the last sample (one sample period before the kill
+  // at most) plus 0.3 s real for scheduling and two reliable hops.
+  const double bound_real_s = (stale + 1.0 / kRate) / scale + 0.3;
+  EXPECT_LE(detect_real_s, bound_real_s) << "detection took " << detect_real_s << " s";
+  std::printf("monitor kill: plan for UNKNOWN after %.3f s real (%.2f journey s; bound %.2f s real)\n", detect_real_s,
+              t_detect - t_kill, bound_real_s);
+  EXPECT_EQ(unknown->plan.combination, 7);  // table[I][0] = 7: both alerts, reduced speed
+
+  // The take-over window ran out tau after the driver became unknown.
+  const auto ex = read_json(loop.stats_path("execute"));
+  const auto td = event_times(ex, "transition_demand");
+  const auto mrm = event_times(ex, "mrm_started");
+  const auto mrm_end = event_times(ex, "mrm_ended");
+  ASSERT_GE(td.size(), 1u) << loop.log_of("execute");
+  ASSERT_EQ(mrm.size(), 1u) << loop.log_of("execute");
+  EXPECT_NEAR(mrm[0], t_detect + 15.0, 1.0);
+  // Recovery: the restarted monitor's samples make the driver attentive again.
+  ASSERT_NE(attentive_again, nullptr) << loop.log_of("analyse");
+  const double recover_real_s = (ns_to_seconds(attentive_again->plan.stamp.sim_ns) - t_restart) / scale;
+  ASSERT_EQ(mrm_end.size(), 1u) << loop.log_of("execute");
+  EXPECT_GE(mrm_end[0], t_restart);
+  EXPECT_LE(recover_real_s, 3.0) << "recovery took " << recover_real_s << " s real";
+  std::printf("monitor restart: attentive plan %.3f s real after the restart (includes process start and discovery)\n",
+              recover_real_s);
+
+  // Analyse counted the silence once as an episode, with the raw misses behind it.
+  const auto an = read_json(loop.stats_path("analyse"));
+  const auto& sc = an["topics"]["safescad_SensorSample"];
+  EXPECT_GE(sc["deadline_episodes"].get<int>(), 1) << sc.dump();
+  EXPECT_LE(sc["deadline_episodes"].get<int>(), 3) << sc.dump();  // kill, end of journey (+1 at start-up)
+  EXPECT_GT(sc["deadline_missed"].get<int>(), sc["deadline_episodes"].get<int>()) << sc.dump();
+  // The restarted monitor got the effectors' state (transient-local) and lost no command.
+  const auto mon = read_json(loop.stats_path("monitor"));
+  EXPECT_EQ(mon["topics"]["safescad_ActuatorCommand"]["lost"], 0);
+  EXPECT_GE(mon["topics"]["safescad_ActuatorCommand"]["received"].get<int>(), 1);
+}
+
 class Loss : public ::testing::TestWithParam<int> {};
 
 TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {

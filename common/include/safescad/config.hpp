@@ -18,6 +18,14 @@ class table;
 
 namespace safescad {
 
+/// Configuration files are ASCII (a leading UTF-8 byte-order mark is allowed). Debian 12's
+/// toml++ 3.3 reaches undefined behaviour on some non-ASCII input (an "unreachable" branch
+/// of its Unicode tables, upstream issue 295, found by fuzz/), so such text is refused
+/// before it is parsed. Returns "" when `text` is acceptable, else "line L, column C: ...".
+std::string non_ascii_problem(std::string_view text);
+/// `text` without a leading UTF-8 byte-order mark.
+std::string_view strip_bom(std::string_view text);
+
 class ConfigReader {
  public:
   /// Loads `path`; an empty path gives an empty configuration (all defaults).

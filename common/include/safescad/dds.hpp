@@ -18,7 +18,30 @@
 
 namespace safescad::dds {
 
-std::string describe_failure(dds_return_t rc, const char* call, const std::source_location& where);
+/// std::source_location where the library has it; clang 14 with libstdc++ 12 (the fuzz
+/// build, fuzz/) lacks the builtin libstdc++ needs, so there the same interface is built
+/// from __builtin_FILE/__builtin_LINE, which both compilers evaluate at the call site.
+#if defined(__cpp_lib_source_location)
+using SourceLocation = std::source_location;
+#else
+class SourceLocation {
+ public:
+  static constexpr SourceLocation current(const char* file = __builtin_FILE(), unsigned line = __builtin_LINE()) noexcept {
+    SourceLocation l;
+    l.file_ = file;
+    l.line_ = line;
+    return l;
+  }
+  constexpr const char* file_name() const noexcept { return file_; }
+  constexpr unsigned line() const noexcept { return line_; }
+
+ private:
+  const char* file_ = "";
+  unsigned line_ = 0;
+};
+#endif
+
+std::string describe_failure(dds_return_t rc, const char* call, const SourceLocation& where);
 
 /// Cyclone configuration for all stages on one unit: loopback only, no multicast,
 /// unicast discovery to 127.0.0.1, loss recovery tuned for the loop. Generated at build
@@ -28,7 +51,7 @@ extern const char* const kLoopbackConfig;
 
 class Error : public std::runtime_error {
  public:
-  Error(dds_return_t rc, const char* call, const std::source_location& where)
+  Error(dds_return_t rc, const char* call, const SourceLocation& where)
       : std::runtime_error(describe_failure(rc, call, where)), rc_(rc) {}
   dds_return_t code() const noexcept { return rc_; }
 
@@ -38,7 +61,7 @@ class Error : public std::runtime_error {
 
 /// Throws dds::Error when rc < 0; returns rc otherwise. For start-up paths.
 inline dds_return_t check(dds_return_t rc, const char* call,
-                          const std::source_location& where = std::source_location::current()) {
+                          const SourceLocation& where = SourceLocation::current()) {
   if (rc < 0) throw Error(rc, call, where);
   return rc;
 }
@@ -110,9 +133,12 @@ class Writer : public Entity {
   Result<void> write(const T& sample) noexcept {
     if (const char* bad = TopicTraits<T>::check(sample)) return make_error(std::string("refusing to write: ") + bad);
     const dds_return_t rc = dds_write(h_, &sample);
-    if (rc < 0) return make_error(describe_failure(rc, "dds_write", std::source_location::current()));
+    timed_out_ = rc == DDS_RETCODE_TIMEOUT;
+    if (rc < 0) return make_error(describe_failure(rc, "dds_write", SourceLocation::current()));
     return {};
   }
+  /// Whether the last write() waited the whole max-blocking-time and gave up.
+  bool last_write_timed_out() const noexcept { return timed_out_; }
 
   void assert_liveliness() { check(dds_assert_liveliness(h_), "dds_assert_liveliness"); }
 
@@ -121,6 +147,9 @@ class Writer : public Entity {
     check(dds_get_publication_matched_status(h_, &st), "dds_get_publication_matched_status");
     return st.current_count;
   }
+
+ private:
+  bool timed_out_ = false;
 };
 
 /// What the middleware reported about a reader since the last call.
@@ -152,7 +181,7 @@ class Reader : public Entity {
       void* ptrs[kBatch] = {};
       dds_sample_info_t infos[kBatch];
       const dds_return_t n = dds_take(h_, ptrs, infos, kBatch, kBatch);
-      if (n < 0) return make_error(describe_failure(n, "dds_take", std::source_location::current()));
+      if (n < 0) return make_error(describe_failure(n, "dds_take", SourceLocation::current()));
       for (int i = 0; i < n; ++i)
         if (infos[i].valid_data) {
           fn(*static_cast<const T*>(ptrs[i]), infos[i]);

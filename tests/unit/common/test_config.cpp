@@ -71,3 +71,19 @@ TEST(Config, ErrorsNameFileKeyAndValue) {
   });
   EXPECT_NE(e.find("[s]"), std::string::npos);
 }
+
+TEST(Config, RefusesNonAsciiTextAndNonRegularFiles) {
+  // Two bytes that drive Debian 12's toml++ 3.3 into an unreachable branch (fuzz finding).
+  auto e = error_of([] { ConfigReader::from_string("a = 1\nb\xCC\xAA = 2\n", "u.toml"); });
+  EXPECT_NE(e.find("u.toml: line 2, column 2: non-ASCII byte 0xCC"), std::string::npos) << e;
+  // A UTF-8 byte-order mark (some editors write one) is accepted.
+  auto r = ConfigReader::from_string("\xEF\xBB\xBF" "a = 4\n", "bom.toml");
+  int a = 0;
+  r.get("a", a);
+  EXPECT_EQ(a, 4);
+  EXPECT_EQ(non_ascii_problem("x = \"plain\"\n# comment\n"), "");
+  e = error_of([] { ConfigReader::from_file("/dev/zero"); });
+  EXPECT_NE(e.find("/dev/zero: not a regular file"), std::string::npos) << e;
+  e = error_of([] { ConfigReader::from_file("/tmp"); });
+  EXPECT_NE(e.find("not a regular file"), std::string::npos) << e;
+}

@@ -1,0 +1,1 @@
+<CycloneDDS><Domain id="any"><General><Interfaces>

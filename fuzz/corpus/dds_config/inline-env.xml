@@ -1,0 +1,1 @@
+<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface name="${SAFESCAD_IFACE}"/></Interfaces><AllowMulticast>false</AllowMulticast></General></Domain></CycloneDDS>

@@ -1,0 +1,1 @@
+<CycloneDDS><Domain id="any"><Security><Authentication><Library path="dds_security_auth"/><IdentityCertificate>file:/nonexistent/id.pem</IdentityCertificate></Authentication></Security></Domain></CycloneDDS>

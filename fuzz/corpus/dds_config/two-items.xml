@@ -1,0 +1,1 @@
+<CycloneDDS><Domain id="any"/></CycloneDDS>,<CycloneDDS><Domain id="7"><Discovery><ParticipantIndex>auto</ParticipantIndex></Discovery></Domain></CycloneDDS>
