@@ -15,12 +15,27 @@
 
 namespace safescad::synth {
 
-namespace {
-Spec spec_of(const std::string& path) { return load_spec_file(path.empty() ? default_spec_path() : path); }
-}  // namespace
+Spec load_spec_with_perception(const std::string& spec_path, const PerceptionSource& p) {
+  if (p.perfect && !p.confusion_path.empty())
+    throw std::invalid_argument("--confusion and --perfect-perception contradict each other");
+  Spec s = load_spec_file(spec_path.empty() ? default_spec_path() : spec_path);
+  if (p.perfect) s.perception.reset();
+  if (!p.confusion_path.empty()) s.perception = load_perception_file(p.confusion_path, s);
+  return s;
+}
+
+std::string perception_summary_json(const Spec& s, const PerceptionSource& p) {
+  if (!s.perception) return "null";
+  nlohmann::ordered_json j;
+  j["source"] = p.confusion_path.empty() ? "spec" : p.confusion_path;
+  j["analyser"] = s.perception->analyser;
+  j["identity"] = s.perception->identity(s.dims.levels);
+  j["model"] = nlohmann::json::parse(perception_to_json(*s.perception, s));
+  return j.dump();
+}
 
 std::string evaluate_command(const EvaluateOptions& o) {
-  const DesignSpace ds(spec_of(o.spec_path));
+  const DesignSpace ds(load_spec_with_perception(o.spec_path, o.perception));
   const Options opts = parse_options(o.controller, ds);
   Evaluator ev(ds);
   EvalSettings st;
@@ -32,6 +47,7 @@ std::string evaluate_command(const EvaluateOptions& o) {
   nlohmann::ordered_json j;
   j["spec_id"] = ds.spec().id;
   j["controller"] = format_options(opts);
+  j["perception"] = nlohmann::json::parse(perception_summary_json(ds.spec(), o.perception));
   j["nuisance"] = e.value[0];
   j["progress"] = e.value[1];
   j["risk"] = e.value[2];
@@ -52,7 +68,7 @@ std::string evaluate_command(const EvaluateOptions& o) {
 
 int search_command(const SearchOptions& o, std::ostream& log) {
   if (o.out_dir.empty()) throw std::invalid_argument("--out: an output directory is required");
-  const DesignSpace ds(spec_of(o.spec_path));
+  const DesignSpace ds(load_spec_with_perception(o.spec_path, o.perception));
   SearchSettings st = o.search;
   const bool tty = o.progress && ::isatty(2);
   auto last = std::chrono::steady_clock::now() - std::chrono::seconds(1);
@@ -70,6 +86,8 @@ int search_command(const SearchOptions& o, std::ostream& log) {
   const int chosen = choose_default(res.front, o.choice);
   nlohmann::ordered_json meta;
   meta["spec"] = o.spec_path.empty() ? default_spec_path() : o.spec_path;
+  // The objectives of every table are predictions under this perception model.
+  meta["perception"] = nlohmann::json::parse(perception_summary_json(ds.spec(), o.perception));
   meta["population"] = st.population;
   meta["generations"] = st.generations;
   meta["seed"] = st.seed;
@@ -101,7 +119,7 @@ int search_command(const SearchOptions& o, std::ostream& log) {
 }
 
 void export_prism_command(const ExportOptions& o, std::ostream& log) {
-  const DesignSpace ds(spec_of(o.spec_path));
+  const DesignSpace ds(load_spec_with_perception(o.spec_path, o.perception));
   Options opts;
   if (!o.controller.empty()) opts = parse_options(o.controller, ds);
   namespace fs = std::filesystem;

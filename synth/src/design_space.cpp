@@ -11,11 +11,25 @@ DesignSpace::DesignSpace(Spec spec) : spec_(std::move(spec)), C_(spec_.dims.comb
   for (int f = 0; f < n; ++f)
     for (int t = 0; t < n; ++t)
       for (int k = 0; k < C_; ++k) driver_[static_cast<size_t>((f * n + t) * C_ + k)] = f == t ? 0 : spec_.driver_rate(f, t, k);
+  if (const auto& p = spec_.perception) {
+    perceived_ = true;
+    R_ = n;
+    const int q = spec_.dims.speeds;
+    confusion_.resize(static_cast<size_t>(q * n * n));
+    redraw_.resize(static_cast<size_t>(q * n));
+    for (int v = 0; v < q; ++v)
+      for (int l = 0; l < n; ++l) {
+        redraw_[static_cast<size_t>(v * n + l)] = p->redraw_rate(n, v, l);
+        for (int r = 0; r < n; ++r) confusion_[static_cast<size_t>((v * n + l) * n + r)] = p->probability(n, v, l, r);
+      }
+  }
+  level_block_ = 2 * C_ * R_;
 }
 
 std::string DesignSpace::state_name(int id) const {
-  return "(" + spec_.level_names[static_cast<size_t>(level_of(id))] + "," + spec_.combination_name(combination_of(id)) + "," +
-         (active(id) ? "active" : "idle") + ")";
+  return "(" + spec_.level_names[static_cast<size_t>(level_of(id))] + "," +
+         (perceived_ ? "reported " + spec_.level_names[static_cast<size_t>(reported_of(id))] + "," : std::string()) +
+         spec_.combination_name(combination_of(id)) + "," + (active(id) ? "active" : "idle") + ")";
 }
 
 void DesignSpace::check(const Options& o) const {
@@ -28,23 +42,65 @@ void DesignSpace::check(const Options& o) const {
                                   " is not a combination index 0.." + std::to_string(C_ - 1));
 }
 
+// The perception-aware rules (docs/synthesis.md, "Perception"): the same rules with the
+// controller acting on the reported level r (plan/src/controller.cpp: it decides on every
+// change of the reported level, on the timer while the level it acted on is not attentive,
+// and resets on an attentive report). The order of the transitions is that of the perfect
+// case, so that an identity model builds the very same chain (same states, order and rates).
+template <class F>
+[[gnu::noinline]] void DesignSpace::perceived_transitions(int id, const Options& o, F&& f) const {
+  const int n = spec_.dims.levels;
+  const int l = level_of(id), k = combination_of(id);
+  const double mu = spec_.planning_rate.value;
+  const int r = reported_of(id), v = k % spec_.dims.speeds;
+  if (!active(id)) {
+    // 1. driver change l -> t; the analyser's report is redrawn from row t: a changed
+    //    report wakes the controller, an unchanged one does not.
+    for (int t = 0; t < n; ++t) {
+      const double rate = driver_[static_cast<size_t>((l * n + t) * C_ + k)];
+      if (t == l || !(rate > 0)) continue;
+      for (int x = 0; x < n; ++x) {
+        const double p = confusion_[static_cast<size_t>((v * n + t) * n + x)];
+        if (p > 0) f(state_id(t, x, k, x != r), rate * p);
+      }
+    }
+    // 2. the report is redrawn while the true level stays (misreport dwell).
+    const double kappa = redraw_[static_cast<size_t>(v * n + l)];
+    if (kappa > 0)
+      for (int x = 0; x < n; ++x) {
+        const double p = confusion_[static_cast<size_t>((v * n + l) * n + x)];
+        if (x != r && p > 0) f(state_id(l, x, k, true), kappa * p);
+      }
+    // 3. timer while the reported level is not attentive.
+    if (r != 0) f(state_id(l, r, k, true), spec_.timer_rate.value);
+  } else if (r == 0) {
+    f(state_id(l, 0, 0, false), mu);  // attentive (as reported) reset
+  } else {
+    f(state_id(l, r, o[static_cast<size_t>((r - 1) * C_ + k)], false), mu);  // option of the reported level
+  }
+}
+
 // The transition rules of default-instance.md, in one place.
 template <class F>
 void DesignSpace::for_each_transition(int id, const Options& o, F&& f) const {
   const int n = spec_.dims.levels;
   const int l = level_of(id), k = combination_of(id);
   const double mu = spec_.planning_rate.value;
+  if (perceived_) {
+    perceived_transitions(id, o, f);  // out of line: keeps the perfect-perception path as it was
+    return;
+  }
   if (!active(id)) {
     // 1. driver change, controller wakes up; timer while not attentive.
     for (int t = 0; t < n; ++t) {
       const double r = driver_[static_cast<size_t>((l * n + t) * C_ + k)];
-      if (t != l && r > 0) f(state_id(t, k, true), r);
+      if (t != l && r > 0) f(perfect_id(t, k, true), r);
     }
-    if (l != 0) f(state_id(l, k, true), spec_.timer_rate.value);
+    if (l != 0) f(perfect_id(l, k, true), spec_.timer_rate.value);
   } else if (l == 0) {
-    f(state_id(0, 0, false), mu);  // attentive reset
+    f(perfect_id(0, 0, false), mu);  // attentive reset
   } else {
-    f(state_id(l, o[static_cast<size_t>((l - 1) * C_ + k)], false), mu);  // controller option
+    f(perfect_id(l, o[static_cast<size_t>((l - 1) * C_ + k)], false), mu);  // controller option
   }
 }
 
@@ -95,6 +151,7 @@ void DesignSpace::build_into(const Options& o, ReachableChain& ch) const {
       ch.rate.push_back(r);
       ch.exit[static_cast<size_t>(i)] += r;
     });
+    // Every active state has exactly one exit, to an idle state (the evaluator relies on it).
     if (active(g)) ch.successor[static_cast<size_t>(i)] = ch.col.back();
     for (int ob = 0; ob < 3; ++ob)
       ch.reward[static_cast<size_t>(ob)][static_cast<size_t>(i)] =
@@ -125,7 +182,7 @@ std::vector<bool> DesignSpace::reachable_options(const Options& o) const {
   while (!stack.empty()) {
     const int g = stack.back();
     stack.pop_back();
-    if (active(g) && level_of(g) != 0) used[static_cast<size_t>((level_of(g) - 1) * C_ + combination_of(g))] = true;
+    if (active(g) && reported_of(g) != 0) used[static_cast<size_t>((reported_of(g) - 1) * C_ + combination_of(g))] = true;
     for_each_transition(g, o, [&](int to, double) {
       if (!seen[static_cast<size_t>(to)]) {
         seen[static_cast<size_t>(to)] = 1;

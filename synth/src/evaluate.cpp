@@ -260,7 +260,8 @@ void gth_stationary(const ReachableChain& ch, Eigen::MatrixXd& A, Eigen::VectorX
   A.setZero(n, n);
   for (int i = 0; i < n; ++i)
     for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t) {
-      const int j = ch.successor[static_cast<size_t>(ch.col[static_cast<size_t>(t)])];
+      const int x = ch.col[static_cast<size_t>(t)];
+      const int j = x < n ? x : ch.successor[static_cast<size_t>(x)];  // idle -> idle (perception) or via an active state
       if (j != i) A(i, j) += ch.rate[static_cast<size_t>(t)];
     }
   for (int k = n - 1; k > 0; --k) {
@@ -287,7 +288,6 @@ struct Evaluator::Work {
   Eigen::MatrixXd M, rhs, Y, A, L, tmp;
   Eigen::VectorXd pi, e0, e0w;
   Eigen::PartialPivLU<Eigen::MatrixXd> lu;
-  Eigen::LLT<Eigen::MatrixXd> llt;
   std::vector<double> pif, sq;
   std::array<std::vector<double>, 3> hf;
   ReachableChain chain;
@@ -320,6 +320,8 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
 
   // Poisson equation Q h = g 1 - r with h(s0) = 0, active states eliminated exactly:
   // h_x = h_succ(x) + (r_x - g) / mu_x. Unknowns: h over idle states but s0, and g (column 0).
+  // Idle -> idle transitions (a true level change the analyser does not report) enter M
+  // directly.
   w.M.setZero(ni, ni);
   w.rhs.setZero(ni, 3);
   w.e0.setZero(ni);
@@ -327,7 +329,13 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
     double wi = 1;
     for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t) {
       const int x = ch.col[static_cast<size_t>(t)];
-      const double q = ch.rate[static_cast<size_t>(t)], mux = ch.exit[static_cast<size_t>(x)];
+      const double q = ch.rate[static_cast<size_t>(t)];
+      if (x < ni) {
+        w.M(i, x) += q;
+        w.M(i, i) -= q;
+        continue;
+      }
+      const double mux = ch.exit[static_cast<size_t>(x)];
       const int j = ch.successor[static_cast<size_t>(x)];
       w.M(i, j) += q;
       w.M(i, i) -= q;
@@ -362,7 +370,7 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
   for (int i = 0; i < ni; ++i)
     for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t) {
       const int x = ch.col[static_cast<size_t>(t)];
-      w.pif[static_cast<size_t>(x)] += w.pi(i) * ch.rate[static_cast<size_t>(t)] / ch.exit[static_cast<size_t>(x)];
+      if (x >= ni) w.pif[static_cast<size_t>(x)] += w.pi(i) * ch.rate[static_cast<size_t>(t)] / ch.exit[static_cast<size_t>(x)];
     }
   for (int i = 0; i < ns; ++i)
     if (!(w.pif[static_cast<size_t>(i)] > 0) || !std::isfinite(w.pif[static_cast<size_t>(i)]))
@@ -419,21 +427,25 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
     w.sq.resize(static_cast<size_t>(ns));
     for (int i = 0; i < ns; ++i) w.sq[static_cast<size_t>(i)] = std::sqrt(w.pif[static_cast<size_t>(i)]);
     const double cshift = s_cert + dmax;
-    w.A.resize(ns, ns);
+    // The matrix lives in the top-left corner of a buffer that only grows, and is factorised
+    // in place: chains above ~128 states would otherwise allocate (mmap) and free it on
+    // every evaluation, which costs milliseconds in page faults on this VM.
+    if (w.A.rows() < ns) w.A.resize(ns, ns);
+    auto A = w.A.topLeftCorner(ns, ns);
     for (int j = 0; j < ns; ++j)
-      for (int i = 0; i < ns; ++i) w.A(i, j) = cshift * w.sq[static_cast<size_t>(i)] * w.sq[static_cast<size_t>(j)];
+      for (int i = 0; i < ns; ++i) A(i, j) = cshift * w.sq[static_cast<size_t>(i)] * w.sq[static_cast<size_t>(j)];
     for (int i = 0; i < ns; ++i) {
-      w.A(i, i) += ch.exit[static_cast<size_t>(i)] - s_cert - margin;
+      A(i, i) += ch.exit[static_cast<size_t>(i)] - s_cert - margin;
       for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t) {
         const int j = ch.col[static_cast<size_t>(t)];
         // -(pi_i Q_ij) / (2 sqrt(pi_i pi_j)) into both (i, j) and (j, i).
         const double v = 0.5 * ch.rate[static_cast<size_t>(t)] * w.sq[static_cast<size_t>(i)] / w.sq[static_cast<size_t>(j)];
-        w.A(i, j) -= v;
-        w.A(j, i) -= v;
+        A(i, j) -= v;
+        A(j, i) -= v;
       }
     }
-    w.llt.compute(w.A);
-    certified = w.llt.info() == Eigen::Success;
+    const Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(A);
+    certified = llt.info() == Eigen::Success;
   }
   if (certified) {
     e.gap_certified = s_cert;

@@ -47,6 +47,12 @@ int main(int argc, char** argv) {
   x->add_option("--controller", xo.controller, "define the option constants (default: left undefined)");
   x->add_option("--out", xo.out_dir, "output directory (default: .)");
 
+  for (auto [cmd, src] : {std::pair{e, &ev.perception}, std::pair{s, &so.perception}, std::pair{x, &xo.perception}}) {
+    cmd->add_option("--confusion", src->confusion_path,
+                    "analyser perception model (JSON, docs/synthesis.md): the controller acts on the reported level");
+    cmd->add_flag("--perfect-perception", src->perfect, "ignore the spec's perception model (controller sees the true level)");
+  }
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (e->parsed()) {

@@ -1,11 +1,14 @@
 #include "safescad/synth/spec.hpp"
 
+#include <algorithm>
 #include <charconv>
+#include <cstdio>
 #include <cmath>
 #include <fstream>
 #include <set>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
 #include <toml++/toml.h>
 
 #include "safescad/config.hpp"
@@ -37,11 +40,11 @@ std::string alert_key(int bits, int m) {
 
 class Reader {
  public:
-  explicit Reader(std::string source) : source_(std::move(source)) {}
+  explicit Reader(std::string source, std::string kind = "spec") : source_(std::move(source)), kind_(std::move(kind)) {}
   [[noreturn]] void fail(const std::string& key, const std::string& what) const {
-    throw SpecError("spec " + source_ + ": key '" + key + "': " + what);
+    throw SpecError(kind_ + " " + source_ + ": key '" + key + "': " + what);
   }
-  [[noreturn]] void fail_top(const std::string& what) const { throw SpecError("spec " + source_ + ": " + what); }
+  [[noreturn]] void fail_top(const std::string& what) const { throw SpecError(kind_ + " " + source_ + ": " + what); }
 
   static std::string describe(const toml::node& n) {
     std::ostringstream o;
@@ -62,31 +65,56 @@ class Reader {
       out.value = *n.value<double>();
       out.text = shortest(out.value);
     } else if (n.is_string()) {
-      const std::string s = *n.value<std::string>();
-      out.text = s;
-      const auto slash = s.find('/');
-      auto parse = [&](std::string_view part) {
-        double v = 0;
-        const bool plain = !part.empty() && part.find_first_not_of("0123456789.eE+-") == std::string_view::npos;
-        auto r = std::from_chars(part.data(), part.data() + part.size(), v);
-        if (!plain || r.ec != std::errc() || r.ptr != part.data() + part.size())
-          fail(key, "\"" + s + "\" is not a number or a fraction \"p/q\"");
-        return v;
-      };
-      if (slash == std::string::npos) {
-        out.value = parse(s);
-      } else {
-        const double p = parse(std::string_view(s).substr(0, slash));
-        const double q = parse(std::string_view(s).substr(slash + 1));
-        if (q == 0) fail(key, "\"" + s + "\" divides by zero");
-        out.value = p / q;
-      }
+      out = fraction(*n.value<std::string>(), key);
     } else {
       fail(key, "expected a number or a fraction string like \"1/900\", got " + describe(n));
     }
+    check_number(out, key, positive);
+    return out;
+  }
+  /// "p/q" or "p" of plain decimal numbers.
+  Number fraction(const std::string& s, const std::string& key) const {
+    Number out;
+    out.text = s;
+    const auto slash = s.find('/');
+    auto parse = [&](std::string_view part) {
+      double v = 0;
+      const bool plain = !part.empty() && part.find_first_not_of("0123456789.eE+-") == std::string_view::npos;
+      auto r = std::from_chars(part.data(), part.data() + part.size(), v);
+      if (!plain || r.ec != std::errc() || r.ptr != part.data() + part.size())
+        fail(key, "\"" + s + "\" is not a number or a fraction \"p/q\"");
+      return v;
+    };
+    if (slash == std::string::npos) {
+      out.value = parse(s);
+    } else {
+      const double p = parse(std::string_view(s).substr(0, slash));
+      const double q = parse(std::string_view(s).substr(slash + 1));
+      if (q == 0) fail(key, "\"" + s + "\" divides by zero");
+      out.value = p / q;
+    }
+    return out;
+  }
+  void check_number(const Number& out, const std::string& key, bool positive) const {
     if (!std::isfinite(out.value)) fail(key, out.text + " is not finite");
     if (out.value < 0) fail(key, out.text + " is negative (must be >= 0)");
     if (positive && out.value <= 0) fail(key, out.text + " must be > 0");
+  }
+  /// The same for a JSON value.
+  Number number(const nlohmann::json& n, const std::string& key) const {
+    Number out;
+    if (n.is_number_integer()) {
+      out.value = static_cast<double>(n.get<int64_t>());
+      out.text = std::to_string(n.get<int64_t>());
+    } else if (n.is_number()) {
+      out.value = n.get<double>();
+      out.text = shortest(out.value);
+    } else if (n.is_string()) {
+      out = fraction(n.get<std::string>(), key);
+    } else {
+      fail(key, "expected a number or a fraction string like \"1/900\", got " + n.dump());
+    }
+    check_number(out, key, false);
     return out;
   }
 
@@ -159,10 +187,269 @@ class Reader {
   }
 
  private:
-  std::string source_;
+  std::string source_, kind_;
 };
 
+std::string join_names(const std::vector<std::string>& v) {
+  std::string r = "[";
+  for (size_t i = 0; i < v.size(); ++i) r += (i ? ", \"" : "\"") + v[i] + "\"";
+  return r + "]";
+}
+
+// The [perception] table of a spec. Confusion: one n x n array of arrays per speed name
+// (rows = true level, columns = reported level, in level order). redraw_rate: one number,
+// one per true level, or a table per speed name of either.
+Perception perception_from_toml(const toml::table& t, const Reader& r, const Spec& s) {
+  const int n = s.dims.levels, q = s.dims.speeds;
+  r.check_keys(t, {"analyser", "description", "redraw_rate", "confusion"}, "perception");
+  Perception p;
+  p.analyser = r.string(t, "analyser", "perception.analyser", false);
+  p.description = r.string(t, "description", "perception.description", false);
+  const toml::table& c = r.table(t, "confusion", "perception.confusion");
+  r.check_keys(c, std::set<std::string>(s.speed_names.begin(), s.speed_names.end()), "perception.confusion");
+  p.confusion.resize(static_cast<size_t>(n * n * q));
+  for (int v = 0; v < q; ++v) {
+    const std::string key = "perception.confusion." + s.speed_names[static_cast<size_t>(v)];
+    const toml::node& m = r.need(c, s.speed_names[static_cast<size_t>(v)], key);
+    const toml::array* rows = m.as_array();
+    if (!rows || static_cast<int>(rows->size()) != n)
+      r.fail(key, "expected an array of " + std::to_string(n) + " rows (one per true level " + join_names(s.level_names) +
+                      "), got " + (rows ? std::to_string(rows->size()) + " rows" : Reader::describe(m)));
+    for (int l = 0; l < n; ++l) {
+      const std::string rk = key + "[" + std::to_string(l) + "]";
+      const toml::array* row = rows->get(static_cast<size_t>(l))->as_array();
+      if (!row || static_cast<int>(row->size()) != n)
+        r.fail(rk, "row of true level " + s.level_names[static_cast<size_t>(l)] + ": expected " + std::to_string(n) +
+                       " probabilities (one per reported level), got " +
+                       (row ? std::to_string(row->size()) : Reader::describe(*rows->get(static_cast<size_t>(l)))));
+      for (int j = 0; j < n; ++j)
+        p.confusion[static_cast<size_t>((v * n + l) * n + j)] =
+            r.number(*row->get(static_cast<size_t>(j)), rk + "[" + std::to_string(j) + "]", false);
+    }
+  }
+  p.redraw.resize(static_cast<size_t>(n * q));
+  auto per_level = [&](const toml::node& node, const std::string& key, int v) {
+    if (const toml::array* a = node.as_array()) {
+      if (static_cast<int>(a->size()) != n)
+        r.fail(key, "has " + std::to_string(a->size()) + " entries, expected one per true level (n = " + std::to_string(n) + ")");
+      for (int l = 0; l < n; ++l)
+        p.redraw[static_cast<size_t>(v * n + l)] = r.number(*a->get(static_cast<size_t>(l)), key + "[" + std::to_string(l) + "]", false);
+    } else {
+      const Number x = r.number(node, key, false);
+      for (int l = 0; l < n; ++l) p.redraw[static_cast<size_t>(v * n + l)] = x;
+    }
+  };
+  const toml::node& rd = r.need(t, "redraw_rate", "perception.redraw_rate");
+  if (const toml::table* per_speed = rd.as_table()) {
+    r.check_keys(*per_speed, std::set<std::string>(s.speed_names.begin(), s.speed_names.end()), "perception.redraw_rate");
+    for (int v = 0; v < q; ++v) {
+      const std::string key = "perception.redraw_rate." + s.speed_names[static_cast<size_t>(v)];
+      per_level(r.need(*per_speed, s.speed_names[static_cast<size_t>(v)], key), key, v);
+    }
+  } else {
+    for (int v = 0; v < q; ++v) per_level(rd, "perception.redraw_rate", v);
+  }
+  return p;
+}
+
 }  // namespace
+
+bool Perception::identity(int n) const noexcept {
+  for (size_t i = 0; i < confusion.size(); ++i) {
+    const int l = static_cast<int>(i / static_cast<size_t>(n)) % n, r = static_cast<int>(i % static_cast<size_t>(n));
+    if (confusion[i].value != (l == r ? 1.0 : 0.0)) return false;
+  }
+  return true;
+}
+
+void validate_perception(const Perception& p, const Spec& s, const std::string& source) {
+  auto fail = [&](const std::string& key, const std::string& what) {
+    throw SpecError("spec " + (source.empty() ? std::string("<in code>") : source) + ": key '" + key + "': " + what);
+  };
+  const int n = s.dims.levels, q = s.dims.speeds;
+  if (p.confusion.size() != static_cast<size_t>(n * n * q))
+    fail("perception.confusion", "has " + std::to_string(p.confusion.size()) + " entries, expected n*n*q = " +
+                                     std::to_string(n * n * q) + " (an n x n matrix per speed)");
+  if (p.redraw.size() != static_cast<size_t>(n * q))
+    fail("perception.redraw_rate", "has " + std::to_string(p.redraw.size()) + " entries, expected n*q = " + std::to_string(n * q));
+  for (int v = 0; v < q; ++v) {
+    const std::string speed = s.speed_names.size() == static_cast<size_t>(q) ? s.speed_names[static_cast<size_t>(v)] : std::to_string(v);
+    for (int l = 0; l < n; ++l) {
+      const std::string rk = "perception.confusion." + speed + "[" + std::to_string(l) + "]";
+      double sum = 0;
+      for (int j = 0; j < n; ++j) {
+        const Number& x = p.confusion[static_cast<size_t>((v * n + l) * n + j)];
+        if (!std::isfinite(x.value) || x.value < 0 || x.value > 1)
+          fail(rk + "[" + std::to_string(j) + "]", x.text + " is not a probability in [0, 1]");
+        sum += x.value;
+      }
+      if (!(std::abs(sum - 1.0) <= kConfusionRowTolerance)) {
+        char buf[64];
+        std::snprintf(buf, sizeof buf, "%.12g", sum);
+        fail(rk, "row of true level " + (static_cast<size_t>(l) < s.level_names.size() ? s.level_names[static_cast<size_t>(l)] : std::to_string(l)) +
+                     " sums to " + buf + ", must be 1 within 1e-9 (P(reported | true) over all reported levels)");
+      }
+      const Number& k = p.redraw[static_cast<size_t>(v * n + l)];
+      if (!std::isfinite(k.value) || k.value < 0)
+        fail("perception.redraw_rate." + speed + "[" + std::to_string(l) + "]",
+             k.text + " (true level " + (static_cast<size_t>(l) < s.level_names.size() ? s.level_names[static_cast<size_t>(l)] : std::to_string(l)) +
+                 ") must be a finite rate >= 0");
+    }
+  }
+}
+
+Perception identity_perception(const Spec& s, double redraw_rate) {
+  const int n = s.dims.levels, q = s.dims.speeds;
+  Perception p;
+  p.analyser = "identity";
+  p.description = "perfect perception written as a perception model";
+  for (int v = 0; v < q; ++v)
+    for (int l = 0; l < n; ++l)
+      for (int r = 0; r < n; ++r) p.confusion.push_back(l == r ? Number{1, "1"} : Number{0, "0"});
+  p.redraw.assign(static_cast<size_t>(n * q), Number{redraw_rate, shortest(redraw_rate)});
+  return p;
+}
+
+Perception parse_perception_json(std::string_view text, const std::string& source, const Spec& s) {
+  const Reader r(source, "perception");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    r.fail_top(std::string("not valid JSON: ") + e.what());
+  }
+  if (!j.is_object()) r.fail_top("expected a JSON object, got " + std::string(j.type_name()));
+  const std::set<std::string> known = {"format", "format_version", "analyser", "description", "levels", "speeds",
+                                       "confusion", "redraw_rate", "measurement"};
+  for (const auto& [k, v] : j.items())
+    if (!known.count(k)) {
+      std::string list;
+      for (const auto& x : known) list += (list.empty() ? "" : ", ") + x;
+      r.fail(k, "unknown key (expected one of: " + list + ")");
+    }
+  auto need = [&](const char* k) -> const nlohmann::json& {
+    if (!j.contains(k)) r.fail(k, "missing");
+    return j.at(k);
+  };
+  if (need("format") != "safescad-perception") r.fail("format", "must be \"safescad-perception\", got " + j["format"].dump());
+  if (need("format_version") != 1) r.fail("format_version", "must be 1, got " + j["format_version"].dump());
+  auto text_of = [&](const char* k) -> std::string {
+    if (!j.contains(k)) return {};
+    if (!j[k].is_string()) r.fail(k, "expected a string, got " + j[k].dump());
+    return j[k].get<std::string>();
+  };
+  Perception p;
+  p.analyser = text_of("analyser");
+  p.description = text_of("description");
+  if (j.contains("measurement") && !j["measurement"].is_object())
+    r.fail("measurement", "expected an object (provenance, not interpreted), got " + j["measurement"].dump());
+  auto names = [&](const char* k, const std::vector<std::string>& want) {
+    const nlohmann::json& a = need(k);
+    std::vector<std::string> got;
+    if (a.is_array())
+      for (const auto& x : a) got.push_back(x.is_string() ? x.get<std::string>() : x.dump());
+    if (!a.is_array() || got != want)
+      r.fail(k, a.dump() + " differ from the spec's " + join_names(want) + " (spec '" + s.id + "')");
+  };
+  names("levels", s.level_names);
+  names("speeds", s.speed_names);
+  const int n = s.dims.levels, q = s.dims.speeds;
+  const nlohmann::json& c = need("confusion");
+  if (!c.is_object()) r.fail("confusion", "expected an object keyed by speed name " + join_names(s.speed_names) + ", got " + c.dump());
+  for (const auto& [k, v] : c.items())
+    if (std::find(s.speed_names.begin(), s.speed_names.end(), k) == s.speed_names.end())
+      r.fail("confusion." + k, "unknown speed (expected one of " + join_names(s.speed_names) + ")");
+  p.confusion.resize(static_cast<size_t>(n * n * q));
+  for (int v = 0; v < q; ++v) {
+    const std::string& sp = s.speed_names[static_cast<size_t>(v)];
+    const std::string key = "confusion." + sp;
+    if (!c.contains(sp)) r.fail(key, "missing");
+    const nlohmann::json& m = c.at(sp);
+    if (!m.is_array() || static_cast<int>(m.size()) != n)
+      r.fail(key, "expected an array of " + std::to_string(n) + " rows (one per true level " + join_names(s.level_names) + ")");
+    for (int l = 0; l < n; ++l) {
+      const std::string rk = key + "[" + std::to_string(l) + "]";
+      const nlohmann::json& row = m[static_cast<size_t>(l)];
+      if (!row.is_array() || static_cast<int>(row.size()) != n)
+        r.fail(rk, "row of true level " + s.level_names[static_cast<size_t>(l)] + ": expected " + std::to_string(n) +
+                       " probabilities (one per reported level), got " + row.dump());
+      for (int x = 0; x < n; ++x)
+        p.confusion[static_cast<size_t>((v * n + l) * n + x)] = r.number(row[static_cast<size_t>(x)], rk + "[" + std::to_string(x) + "]");
+    }
+  }
+  p.redraw.resize(static_cast<size_t>(n * q));
+  auto per_level = [&](const nlohmann::json& node, const std::string& key, int v) {
+    if (node.is_array()) {
+      if (static_cast<int>(node.size()) != n)
+        r.fail(key, "has " + std::to_string(node.size()) + " entries, expected one per true level (n = " + std::to_string(n) + ")");
+      for (int l = 0; l < n; ++l) p.redraw[static_cast<size_t>(v * n + l)] = r.number(node[static_cast<size_t>(l)], key + "[" + std::to_string(l) + "]");
+    } else {
+      const Number x = r.number(node, key);
+      for (int l = 0; l < n; ++l) p.redraw[static_cast<size_t>(v * n + l)] = x;
+    }
+  };
+  const nlohmann::json& rd = need("redraw_rate");
+  if (rd.is_object()) {
+    for (const auto& [k, v] : rd.items())
+      if (std::find(s.speed_names.begin(), s.speed_names.end(), k) == s.speed_names.end())
+        r.fail("redraw_rate." + k, "unknown speed (expected one of " + join_names(s.speed_names) + ")");
+    for (int v = 0; v < q; ++v) {
+      const std::string& sp = s.speed_names[static_cast<size_t>(v)];
+      if (!rd.contains(sp)) r.fail("redraw_rate." + sp, "missing");
+      per_level(rd.at(sp), "redraw_rate." + sp, v);
+    }
+  } else {
+    for (int v = 0; v < q; ++v) per_level(rd, "redraw_rate", v);
+  }
+  try {
+    validate_perception(p, s, source);
+  } catch (const SpecError& e) {
+    // Same message, but named as the perception file it came from.
+    std::string m = e.what();
+    if (m.rfind("spec ", 0) == 0) m = "perception " + m.substr(5);
+    const auto at = m.find("key 'perception.");
+    if (at != std::string::npos) m.erase(at + 5, 11);
+    throw SpecError(m);
+  }
+  return p;
+}
+
+Perception load_perception_file(const std::string& path, const Spec& spec) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw SpecError("perception " + path + ": cannot open for reading");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return parse_perception_json(ss.str(), path, spec);
+}
+
+std::string perception_to_json(const Perception& p, const Spec& s) {
+  const int n = s.dims.levels, q = s.dims.speeds;
+  auto num = [](const Number& x) {
+    return x.text.find('/') != std::string::npos ? nlohmann::json(x.text) : nlohmann::json(x.value);
+  };
+  nlohmann::ordered_json j;
+  j["format"] = "safescad-perception";
+  j["format_version"] = 1;
+  if (!p.analyser.empty()) j["analyser"] = p.analyser;
+  if (!p.description.empty()) j["description"] = p.description;
+  j["levels"] = s.level_names;
+  j["speeds"] = s.speed_names;
+  for (int v = 0; v < q; ++v) {
+    nlohmann::json rows = nlohmann::json::array();
+    for (int l = 0; l < n; ++l) {
+      nlohmann::json row = nlohmann::json::array();
+      for (int x = 0; x < n; ++x) row.push_back(num(p.confusion[static_cast<size_t>((v * n + l) * n + x)]));
+      rows.push_back(row);
+    }
+    j["confusion"][s.speed_names[static_cast<size_t>(v)]] = rows;
+  }
+  for (int v = 0; v < q; ++v) {
+    nlohmann::json rates = nlohmann::json::array();
+    for (int l = 0; l < n; ++l) rates.push_back(num(p.redraw[static_cast<size_t>(v * n + l)]));
+    j["redraw_rate"][s.speed_names[static_cast<size_t>(v)]] = rates;
+  }
+  return j.dump(2) + "\n";
+}
 
 std::string Spec::combination_name(int combination) const {
   const int a = combination / dims.speeds, v = combination % dims.speeds;
@@ -183,7 +470,7 @@ Spec parse_spec(std::string_view text, const std::string& source) {
   }
   Reader r(source);
   r.check_keys(root, {"format", "format_version", "id", "description", "journey_length", "planning_rate", "timer_rate",
-                      "dimensions", "driver", "rewards"},
+                      "dimensions", "driver", "rewards", "perception"},
                "");
   Spec s;
   s.source = source;
@@ -257,6 +544,10 @@ Spec parse_spec(std::string_view text, const std::string& source) {
     }
   }
   if (const toml::node* mrm = rw.get("risk_mrm")) s.risk_mrm = r.number(*mrm, "rewards.risk_mrm", false);
+  if (const toml::node* pn = root.get("perception")) {
+    if (!pn->is_table()) r.fail("perception", "expected a table, got " + Reader::describe(*pn));
+    s.perception = perception_from_toml(*pn->as_table(), r, s);
+  }
   validate_spec(s);
   return s;
 }
@@ -303,6 +594,7 @@ void validate_spec(const Spec& s) {
         if (t != l && s.driver_rate(l, t, c) > 0) any = true;
     if (!any) fail("driver", "level " + s.level_names[l] + " has no outgoing driver rate at all (absorbing level)");
   }
+  if (s.perception) validate_perception(*s.perception, s, s.source);
 }
 
 std::string spec_to_toml(const Spec& s) {
@@ -352,6 +644,35 @@ std::string spec_to_toml(const Spec& s) {
   o << "\n[rewards.risk]\n";
   for (int l = 0; l < n; ++l)
     o << s.level_names[l] << " = " << speeds([&](int v) { return s.risk[static_cast<size_t>(l * q + v)]; }) << "\n";
+  if (const auto& p = s.perception) {
+    auto quoted = [](const std::string& t) {
+      std::string r = "\"";
+      for (char ch : t) {
+        if (ch == '"' || ch == '\\') r += '\\';
+        r += ch;
+      }
+      return r + "\"";
+    };
+    o << "\n[perception]\n";
+    if (!p->analyser.empty()) o << "analyser = " << quoted(p->analyser) << "\n";
+    if (!p->description.empty()) o << "description = " << quoted(p->description) << "\n";
+    o << "\n[perception.redraw_rate]\n";
+    for (int v = 0; v < q; ++v) {
+      o << s.speed_names[static_cast<size_t>(v)] << " = [";
+      for (int l = 0; l < n; ++l) o << (l ? ", " : "") << num(p->redraw[static_cast<size_t>(v * n + l)]);
+      o << "]\n";
+    }
+    o << "\n[perception.confusion]   # rows: true level, columns: reported level\n";
+    for (int v = 0; v < q; ++v) {
+      o << s.speed_names[static_cast<size_t>(v)] << " = [";
+      for (int l = 0; l < n; ++l) {
+        o << (l ? ", [" : "[");
+        for (int x = 0; x < n; ++x) o << (x ? ", " : "") << num(p->confusion[static_cast<size_t>((v * n + l) * n + x)]);
+        o << "]";
+      }
+      o << "]\n";
+    }
+  }
   return o.str();
 }
 

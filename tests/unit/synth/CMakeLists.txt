@@ -5,3 +5,4 @@ safescad_add_unit_test(synth_evaluate_test SOURCES evaluate_test.cpp LIBS safesc
 safescad_add_unit_test(synth_search_test SOURCES search_test.cpp LIBS safescad_synth)
 safescad_add_unit_test(synth_export_test SOURCES export_test.cpp LIBS safescad_synth)
 safescad_add_unit_test(synth_commands_test SOURCES commands_test.cpp LIBS safescad_synth)
+safescad_add_unit_test(synth_perception_test SOURCES perception_test.cpp LIBS safescad_synth)

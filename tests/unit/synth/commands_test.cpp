@@ -99,3 +99,79 @@ TEST(Commands, OtherDimensionsThroughASpecFile) {
   EXPECT_TRUE(fs::exists(dir / "prism" / "objectives.props"));
   fs::remove_all(dir);
 }
+
+TEST(Commands, PerceptionModelFromAFile) {
+  const fs::path dir = tmp("perception");
+  fs::create_directories(dir);
+  const Spec spec = load_spec_file(default_spec_path());
+  Perception p;
+  p.analyser = "test";
+  const double m[3][3] = {{0.96, 0.03, 0.01}, {0.07, 0.88, 0.05}, {0.02, 0.10, 0.88}};
+  for (int v = 0; v < 2; ++v)
+    for (const auto& row : m)
+      for (double x : row) p.confusion.push_back(Number{x, ""});
+  p.redraw.assign(6, Number{0.05, "0.05"});
+  const std::string file = (dir / "confusion.json").string();
+  {
+    std::ofstream out(file);
+    out << perception_to_json(p, spec);
+  }
+  EvaluateOptions e;
+  e.controller = "0,0,5,6,7,1,2,2,5,0,5,1,7,5,6,1";
+  const auto perfect = nlohmann::json::parse(evaluate_command(e));
+  EXPECT_TRUE(perfect["perception"].is_null());
+  e.perception.confusion_path = file;
+  const auto j = nlohmann::json::parse(evaluate_command(e));
+  EXPECT_EQ(j["perception"]["analyser"], "test");
+  EXPECT_EQ(j["perception"]["source"], file);
+  EXPECT_FALSE(j["perception"]["identity"].get<bool>());
+  EXPECT_LE(j["max_relative_bound"].get<double>(), 1e-10);
+  EXPECT_NE(j["risk"].get<double>(), perfect["risk"].get<double>());
+  e.method = Method::uniformisation;
+  const auto u = nlohmann::json::parse(evaluate_command(e));
+  for (const char* k : {"nuisance", "progress", "risk"})
+    EXPECT_NEAR(u[k].get<double>(), j[k].get<double>(), 1e-11 * j[k].get<double>()) << k;
+  // Contradictory options; a bad file names the file.
+  e.perception.perfect = true;
+  EXPECT_THROW(evaluate_command(e), std::invalid_argument);
+  e.perception.perfect = false;
+  e.perception.confusion_path = (dir / "missing.json").string();
+  EXPECT_THROW(evaluate_command(e), SpecError);
+
+  // search synthesises for the analyser: a front whose tables load, recorded with the model.
+  SearchOptions s;
+  s.out_dir = (dir / "out").string();
+  s.perception.confusion_path = file;
+  s.search.population = 24;
+  s.search.generations = 6;
+  s.progress = false;
+  std::ostringstream log;
+  ASSERT_EQ(search_command(s, log), 0) << log.str();
+  std::ifstream in(fs::path(s.out_dir) / "front.json");
+  const auto f = nlohmann::json::parse(in);
+  EXPECT_EQ(f["meta"]["perception"]["analyser"], "test");
+  ASSERT_GT(f["members"].size(), 0u);
+  // Every member's objectives are the perception-aware values of its options.
+  EvaluateOptions check;
+  check.perception.confusion_path = file;
+  for (size_t i = 0; i < f["members"].size() && i < 20; ++i) {
+    const auto& mem = f["members"][i];
+    std::string opts;
+    for (const auto& x : mem["options"]) opts += (opts.empty() ? "" : ",") + std::to_string(x.get<int>());
+    check.controller = opts;
+    const auto v = nlohmann::json::parse(evaluate_command(check));
+    EXPECT_NEAR(v["risk"].get<double>(), mem["risk"].get<double>(), 1e-9 * v["risk"].get<double>()) << opts;
+  }
+  EXPECT_TRUE(safescad::load_table_file((fs::path(s.out_dir) / "default.json").string()).ok());
+  // export-prism of the perception-aware design space.
+  ExportOptions x;
+  x.perception.confusion_path = file;
+  x.out_dir = (dir / "prism").string();
+  export_prism_command(x, log);
+  std::ifstream pm(dir / "prism" / "design-space.prism");
+  std::ostringstream text;
+  text << pm.rdbuf();
+  EXPECT_NE(text.str().find("r : [0..2] init 0;"), std::string::npos);
+  EXPECT_NE(text.str().find("const double p_nominal_S_I = "), std::string::npos);
+  fs::remove_all(dir);
+}

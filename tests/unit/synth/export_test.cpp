@@ -37,6 +37,10 @@ struct MiniPrism {
   int modules = 0, endmodules = 0;
 
   double value(const std::string& e) const {
+    // Products of factors, a factor optionally in parentheses: "(1/900)*p_nominal_S_S".
+    if (const auto star = e.find(")*"); star != std::string::npos && e.front() == '(')
+      return value(e.substr(1, star - 1)) * value(e.substr(star + 2));
+    if (const auto star = e.find('*'); star != std::string::npos) return value(e.substr(0, star)) * value(e.substr(star + 1));
     if (auto it = consts.find(e); it != consts.end()) return it->second;
     const auto slash = e.find('/');
     if (slash != std::string::npos) return std::stod(e.substr(0, slash)) / std::stod(e.substr(slash + 1));
@@ -90,11 +94,12 @@ struct MiniPrism {
       }
     }
   }
-  bool holds(const std::vector<std::string>& guard, int l, int k, bool c) const {
+  bool holds(const std::vector<std::string>& guard, int l, int k, bool c, int r = -1) const {
     for (const auto& g : guard) {
       if (g == "c") { if (!c) return false; continue; }
       if (g == "!c") { if (c) return false; continue; }
-      const int v = g[0] == 'l' ? l : k;
+      if (g[0] == 'r' && r < 0) ADD_FAILURE() << "guard on r in a model without it: " << g;
+      const int v = g[0] == 'l' ? l : g[0] == 'r' ? r : k;
       if (g[1] == '=' && v != std::stoi(g.substr(2))) return false;
       if (g[1] == '>' && !(v > std::stoi(g.substr(2)))) return false;
     }
@@ -207,4 +212,68 @@ TEST(Export, PrismModelIsWellFormedAndDefinesOurChain) {
   const std::string props = prism_properties(ds());
   for (const char* r : {"R{\"nuisance\"}=? [ C<=T ]", "R{\"progress\"}=? [ C<=T ]", "R{\"risk\"}=? [ C<=T ]"})
     EXPECT_NE(props.find(r), std::string::npos) << r;
+}
+
+TEST(Export, PerceptionAwarePrismModelDefinesOurChain) {
+  // A confusion matrix per speed (rows true A S I, columns reported), redraw rates per level.
+  Spec spec = ds().spec();
+  Perception p;
+  p.analyser = "test";
+  const double m[2][3][3] = {{{0.96, 0.03, 0.01}, {0.07, 0.88, 0.05}, {0.02, 0.10, 0.88}},
+                             {{0.98, 0.015, 0.005}, {0.05, 0.92, 0.03}, {0, 0.05, 0.95}}};
+  for (const auto& sp : m)
+    for (const auto& row : sp)
+      for (double x : row) p.confusion.push_back(Number{x, ""});
+  for (double k : {0.1, 0.05, 0.0, 0.02, 0.02, 0.02}) p.redraw.push_back(Number{k, ""});
+  spec.perception = p;
+  const DesignSpace d(spec);
+  const Options o{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
+  const std::string text = prism_model(d, &o);
+  EXPECT_NE(text.find("  r : [0..2] init 0;"), std::string::npos);
+  MiniPrism pm;
+  pm.parse(text);
+  EXPECT_EQ(pm.modules, 1);
+  EXPECT_EQ(pm.endmodules, 1);
+  EXPECT_DOUBLE_EQ(pm.consts.at("p_reduced_S_I"), 0.03);
+  EXPECT_EQ(pm.consts.at("kappa_nominal_I"), 0.0);
+  const int n = 3, C = d.combinations(), N = d.state_count();
+  std::vector<double> q(static_cast<size_t>(N) * N, 0.0);
+  for (int l = 0; l < n; ++l)
+    for (int r = 0; r < n; ++r)
+      for (int k = 0; k < C; ++k)
+        for (int c = 0; c < 2; ++c)
+          for (const auto& cmd : pm.commands) {
+            if (!pm.holds(cmd.guard, l, k, c, r)) continue;
+            int l2 = l, r2 = r, k2 = k;
+            bool c2 = c;
+            for (const auto& [var, val] : cmd.updates) {
+              if (var == "l") l2 = static_cast<int>(pm.value(val));
+              else if (var == "r") r2 = static_cast<int>(pm.value(val));
+              else if (var == "k") k2 = static_cast<int>(pm.value(val));
+              else if (var == "c") c2 = val == "true";
+              else ADD_FAILURE() << "unknown variable " << var;
+            }
+            const int from = d.state_id(l, r, k, c), to = d.state_id(l2, r2, k2, c2);
+            const double rate = pm.value(cmd.rate);
+            EXPECT_GT(rate, 0) << cmd.rate;
+            q[static_cast<size_t>(from) * N + to] += rate;
+            q[static_cast<size_t>(from) * N + from] -= rate;
+          }
+  const auto ours = d.full_generator(o);
+  for (size_t i = 0; i < ours.size(); ++i)
+    ASSERT_NEAR(q[i], ours[i], 1e-15) << d.state_name(static_cast<int>(i) / N) << " -> " << d.state_name(static_cast<int>(i) % N);
+  // Rewards by the true level (whatever is reported).
+  for (int ob = 0; ob < 3; ++ob) {
+    const auto& items = pm.rewards.at(kObjectiveNames[static_cast<size_t>(ob)]);
+    for (int l = 0; l < n; ++l)
+      for (int r = 0; r < n; ++r)
+        for (int k = 0; k < C; ++k) {
+          double v = 0;
+          for (const auto& [guard, x] : items)
+            if (pm.holds(guard, l, k, false, r)) v += pm.value(x);
+          EXPECT_NEAR(v, d.spec().reward(static_cast<Objective>(ob), l, k), 1e-15);
+        }
+  }
+  // Left open for -const without a controller, like the perfect-perception model.
+  EXPECT_NE(prism_model(d, nullptr).find("const int o_16;"), std::string::npos);
 }

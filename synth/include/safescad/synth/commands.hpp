@@ -9,8 +9,19 @@
 
 namespace safescad::synth {
 
+/// Where the analyser's perception model comes from (docs/synthesis.md, "Perception").
+struct PerceptionSource {
+  std::string confusion_path;  ///< JSON perception model; replaces the spec's own, if any
+  bool perfect = false;        ///< ignore any perception model: the controller sees the true level
+};
+/// The spec with the perception model the options ask for. Throws SpecError.
+Spec load_spec_with_perception(const std::string& spec_path, const PerceptionSource& p);
+/// JSON description of the perception model in force (null for perfect perception).
+std::string perception_summary_json(const Spec& s, const PerceptionSource& p);
+
 struct EvaluateOptions {
   std::string spec_path;      ///< empty: the default instance
+  PerceptionSource perception;
   std::string controller;     ///< "o1,...,oL"
   Method method = Method::deviation;
   double epsilon = 1e-10;
@@ -20,6 +31,7 @@ std::string evaluate_command(const EvaluateOptions& o);
 
 struct SearchOptions {
   std::string spec_path;
+  PerceptionSource perception;
   std::string out_dir;
   SearchSettings search;
   Choice choice;
@@ -31,6 +43,7 @@ int search_command(const SearchOptions& o, std::ostream& log);
 
 struct ExportOptions {
   std::string spec_path;
+  PerceptionSource perception;
   std::string controller;  ///< empty: option constants left undefined
   std::string out_dir = ".";
 };

@@ -4,6 +4,10 @@
 //   state (l, k, c) with k = index(a, v), c in {idle, active};
 //   global id = (l * C + k) * 2 + c, C = 2^m q;
 //   options[(l - 1) * C + k] is the next combination chosen in (l, k, active), l != A.
+// With a perception model in the spec the state also carries the reported level r
+// (docs/synthesis.md, "Perception"): state (l, r, k, c), global id ((l n + r) C + k) 2 + c;
+// the driver moves by the true level l, the controller acts on r (option (r - 1) C + k),
+// the timer runs while r is not attentive, and every change of r wakes the controller.
 #pragma once
 #include <array>
 #include <cstdint>
@@ -37,11 +41,20 @@ class DesignSpace {
   const Dimensions& dims() const noexcept { return spec_.dims; }
   int combinations() const noexcept { return C_; }
   int option_count() const noexcept { return (spec_.dims.levels - 1) * C_; }
-  int state_count() const noexcept { return spec_.dims.levels * C_ * 2; }
-  int state_id(int level, int combination, bool active) const noexcept { return (level * C_ + combination) * 2 + (active ? 1 : 0); }
-  int level_of(int id) const noexcept { return id / 2 / C_; }
+  int state_count() const noexcept { return spec_.dims.levels * R_ * C_ * 2; }
+  /// Perfect perception: (level, combination, active). With a perception model this is the
+  /// state whose reported level equals the true one.
+  int state_id(int level, int combination, bool active) const noexcept { return state_id(level, level, combination, active); }
+  int state_id(int level, int reported, int combination, bool active) const noexcept {
+    return ((level * R_ + (perceived_ ? reported : 0)) * C_ + combination) * 2 + (active ? 1 : 0);
+  }
+  int level_of(int id) const noexcept { return id / level_block_; }
+  /// The level the controller acts on: the reported one (the true one without a model).
+  int reported_of(int id) const noexcept { return perceived_ ? (id / 2 / C_) % R_ : level_of(id); }
   int combination_of(int id) const noexcept { return (id / 2) % C_; }
   bool active(int id) const noexcept { return id & 1; }
+  /// Whether the spec's perception model is part of the chain.
+  bool perceived() const noexcept { return perceived_; }
   std::string state_name(int id) const;
 
   /// Throws std::invalid_argument naming the entry when options are malformed.
@@ -65,9 +78,17 @@ class DesignSpace {
  private:
   template <class F>
   void for_each_transition(int id, const Options& o, F&& f) const;
+  template <class F>
+  void perceived_transitions(int id, const Options& o, F&& f) const;
+  int perfect_id(int level, int combination, bool active) const noexcept { return (level * C_ + combination) * 2 + (active ? 1 : 0); }
   Spec spec_;
   int C_;
+  bool perceived_ = false;
+  int R_ = 1;                   // reported levels tracked: n with a perception model, else 1
+  int level_block_ = 1;         // 2 C R: states per true level (one division in level_of)
   std::vector<double> driver_;  // [(from * n + to) * C + k]
+  std::vector<double> confusion_;  // normalised P(r | l, v): [(v * n + l) * n + r]
+  std::vector<double> redraw_;     // [v * n + l]
 };
 
 /// "o1,o2,...": parses a controller option list; errors name the position and value.

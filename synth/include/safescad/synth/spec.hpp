@@ -4,6 +4,7 @@
 // docs/synthesis.md), validated strictly: every error names the file, the key and the value.
 #pragma once
 #include <array>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -29,6 +30,37 @@ struct Number {
   std::string text;
 };
 
+/// The analyser's perception model (optional in a spec; docs/synthesis.md, "Perception").
+/// The driver evolves by the true level, the controller acts on the reported level. The
+/// reported level is redrawn from the confusion row of the new true level at every true
+/// level change, and redrawn again at `redraw` rate while the true level stays; the
+/// controller wakes whenever the reported level changes (as safescad-plan does).
+struct Perception {
+  std::string analyser;     ///< which analyser the model describes (free text, may be empty)
+  std::string description;  ///< free text (how it was measured)
+  /// P(reported r | true l) at speed v, as written: confusion[(v * n + l) * n + r]. Every
+  /// row sums to 1 within 1e-9 and is normalised to sum 1 when used (probability()).
+  std::vector<Number> confusion;
+  /// Redraw rate (1/s) of the reported level while the true level stays l at speed v:
+  /// redraw[v * n + l] (0: misreports persist until the next true level change).
+  std::vector<Number> redraw;
+
+  /// The normalised probability P(reported r | true l, speed v); n = number of levels.
+  double probability(int n, int v, int l, int r) const noexcept {
+    const size_t row = static_cast<size_t>((v * n + l) * n);
+    double sum = 0;
+    for (int j = 0; j < n; ++j) sum += confusion[row + static_cast<size_t>(j)].value;
+    return confusion[row + static_cast<size_t>(r)].value / sum;
+  }
+  double redraw_rate(int n, int v, int l) const noexcept { return redraw[static_cast<size_t>(v * n + l)].value; }
+  /// Every row a unit vector on its own level (perfect perception, as a model).
+  bool identity(int n) const noexcept;
+};
+
+/// Row sums of a confusion matrix may differ from 1 by at most this much (rounding in
+/// the file); larger deviations are errors.
+inline constexpr double kConfusionRowTolerance = 1e-9;
+
 struct Spec {
   std::string id;           ///< goes into controller tables as spec_id
   std::string description;  ///< free text
@@ -46,6 +78,9 @@ struct Spec {
   std::vector<Number> progress;  ///< per speed (q)
   std::vector<Number> risk;      ///< per level * q + speed
   Number risk_mrm;               ///< only for models with minimum-risk manoeuvres (kept, unused here)
+  /// The analyser's perception model; empty: perfect perception (the controller acts on
+  /// the true level), the design space of default-instance.md.
+  std::optional<Perception> perception;
 
   int alert_sets() const noexcept { return 1 << dims.alerts; }
   double driver_rate(int from, int to, int combination) const noexcept {
@@ -71,6 +106,19 @@ Spec parse_spec(std::string_view text, const std::string& source);
 Spec load_spec_file(const std::string& path);
 /// Re-checks a Spec built in code (tests, generated instances). Throws SpecError.
 void validate_spec(const Spec& s);
+/// A perception model from the JSON file format (docs/synthesis.md, `--confusion FILE`):
+/// {"format": "safescad-perception", "format_version": 1, "levels": [...], "speeds": [...],
+///  "confusion": {"<speed>": [[row per true level]...]}, "redraw_rate": ...}. The level
+/// and speed names must be the spec's. Throws SpecError naming the file, key and value.
+Perception parse_perception_json(std::string_view text, const std::string& source, const Spec& spec);
+Perception load_perception_file(const std::string& path, const Spec& spec);
+/// The same model as JSON text in that format (round-trips through parse_perception_json).
+std::string perception_to_json(const Perception& p, const Spec& spec);
+/// Checks a perception model against the spec's dimensions. Throws SpecError.
+void validate_perception(const Perception& p, const Spec& spec, const std::string& source);
+/// The identity model (perfect perception written as a perception model), for tests.
+Perception identity_perception(const Spec& spec, double redraw_rate);
+
 /// Writes the spec back as TOML in the documented format (round-trips through parse_spec).
 std::string spec_to_toml(const Spec& s);
 /// Where the default instance's spec lives in the source tree (compiled in).

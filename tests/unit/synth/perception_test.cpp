@@ -1,0 +1,420 @@
+// The perception-aware design space (docs/synthesis.md, "Perception"): the identity model
+// is the perfect-perception chain exactly; a real confusion matrix is evaluated exactly
+// (deviation and uniformisation agree) and matches a Monte-Carlo simulation written from
+// the model's description, not from the chain builder; bad matrices are rejected with
+// errors naming the entry; the spec and JSON forms round-trip.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "safescad/synth/evaluate.hpp"
+#include "safescad/synth/rng.hpp"
+
+using namespace safescad::synth;
+
+namespace {
+const Spec& default_spec() {
+  static const Spec s = load_spec_file(default_spec_path());
+  return s;
+}
+std::string default_text() {
+  std::ifstream in(default_spec_path());
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+double rel(double x, double y) { return std::abs(x - y) / std::max(std::abs(y), 1e-300); }
+Number num(double v) {
+  std::ostringstream o;
+  o.precision(17);
+  o << v;
+  return Number{v, o.str()};
+}
+
+// A plausible imperfect analyser for the default instance (rows: true A, S, I; columns:
+// reported A, S, I), worse at the nominal speed, with misreport dwell times of 10-50 s.
+Perception imperfect(const Spec& s) {
+  Perception p;
+  p.analyser = "test";
+  const double nominal[3][3] = {{0.96, 0.03, 0.01}, {0.07, 0.88, 0.05}, {0.02, 0.10, 0.88}};
+  const double reduced[3][3] = {{0.98, 0.015, 0.005}, {0.05, 0.92, 0.03}, {0.01, 0.05, 0.94}};
+  for (int v = 0; v < s.dims.speeds; ++v)
+    for (int l = 0; l < 3; ++l)
+      for (int r = 0; r < 3; ++r) p.confusion.push_back(num(v == 0 ? nominal[l][r] : reduced[l][r]));
+  for (double k : {0.1, 0.05, 0.05, 0.02, 0.02, 0.02}) p.redraw.push_back(num(k));
+  return p;
+}
+
+Spec with(Perception p, Spec s = default_spec()) {
+  s.perception = std::move(p);
+  return s;
+}
+
+std::vector<Options> controllers(int count, uint64_t seed) {
+  std::vector<Options> cs = {Options{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1},  // the deployed default
+                             Options(16, 0), Options(16, 7), Options{4, 4, 4, 4, 4, 4, 4, 4, 7, 7, 7, 7, 7, 7, 7, 7}};
+  Rng rng(seed);
+  for (int i = 0; i < count; ++i) {
+    Options o(16);
+    for (auto& x : o) x = static_cast<uint16_t>(rng.below(8));
+    cs.push_back(o);
+  }
+  return cs;
+}
+
+// Monte Carlo of the perception-aware model straight from its description (docs/
+// synthesis.md), without the chain builder: true level l, reported level r, combination k,
+// controller active c. Idle: the driver changes l -> t at lambda[l->t](k), and the report
+// is redrawn from row t (a changed report wakes the controller); the report is redrawn from
+// row l at the redraw rate; the timer wakes the controller while r is not attentive.
+// Active: after Exp(mu) the controller resets (r attentive) or applies option[r][k].
+MonteCarloResult simulate_model(const Spec& s, const Options& o, double T, long runs, uint64_t seed) {
+  const Perception& p = *s.perception;
+  const int n = s.dims.levels, q = s.dims.speeds, C = s.dims.combinations();
+  const double mu = s.planning_rate.value, theta = s.timer_rate.value;
+  Rng rng(seed);
+  auto draw = [&](int v, int l) {
+    double u = rng.uniform();
+    for (int x = 0; x < n - 1; ++x) {
+      u -= p.probability(n, v, l, x);
+      if (u < 0) return x;
+    }
+    return n - 1;
+  };
+  MonteCarloResult res;
+  res.runs = runs;
+  std::array<double, 3> sum{}, sum2{};
+  for (long run = 0; run < runs; ++run) {
+    std::array<double, 3> acc{};
+    int l = 0, r = 0, k = 0;
+    bool c = false;
+    double t = 0;
+    for (;;) {
+      const int v = k % q;
+      double rates[16];
+      double total = 0;
+      if (c) {
+        total = mu;
+      } else {
+        for (int to = 0; to < n; ++to) total += rates[to] = to == l ? 0 : s.driver_rate(l, to, k);
+        total += rates[n] = p.redraw_rate(n, v, l);
+        total += rates[n + 1] = r != 0 ? theta : 0;
+      }
+      const double hold = rng.exponential(total);
+      const double dt = std::min(hold, T - t);
+      for (int ob = 0; ob < 3; ++ob) acc[static_cast<size_t>(ob)] += s.reward(static_cast<Objective>(ob), l, k) * dt;
+      t += hold;
+      if (t >= T) break;
+      if (c) {
+        k = r == 0 ? 0 : o[static_cast<size_t>((r - 1) * C + k)];
+        c = false;
+        continue;
+      }
+      double u = rng.uniform() * total;
+      int event = n + 1;
+      for (int e = 0; e <= n + 1; ++e) {
+        u -= rates[e];
+        if (u < 0 && rates[e] > 0) {
+          event = e;
+          break;
+        }
+      }
+      if (event < n) {
+        l = event;
+        const int x = draw(v, l);
+        if (x != r) r = x, c = true;
+      } else if (event == n) {
+        const int x = draw(v, l);
+        if (x != r) r = x, c = true;
+      } else {
+        c = true;
+      }
+    }
+    for (int ob = 0; ob < 3; ++ob) {
+      sum[static_cast<size_t>(ob)] += acc[static_cast<size_t>(ob)];
+      sum2[static_cast<size_t>(ob)] += acc[static_cast<size_t>(ob)] * acc[static_cast<size_t>(ob)];
+    }
+  }
+  for (int ob = 0; ob < 3; ++ob) {
+    const double m = sum[static_cast<size_t>(ob)] / static_cast<double>(runs);
+    res.mean[static_cast<size_t>(ob)] = m;
+    res.stddev[static_cast<size_t>(ob)] =
+        std::sqrt(std::max(0.0, (sum2[static_cast<size_t>(ob)] - sum[static_cast<size_t>(ob)] * m) / static_cast<double>(runs - 1)));
+  }
+  return res;
+}
+
+std::string error_of(const std::string& text) {
+  try {
+    parse_spec(text, "p.toml");
+  } catch (const SpecError& e) {
+    return e.what();
+  }
+  return "";
+}
+std::string json_error_of(const std::string& text) {
+  try {
+    parse_perception_json(text, "p.json", default_spec());
+  } catch (const SpecError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+const char* kPerceptionToml = R"(
+[perception]
+analyser = "rules"
+description = "test matrix"
+
+[perception.redraw_rate]
+nominal = [0.1, 0.05, 0.05]
+reduced = 0.02
+
+[perception.confusion]
+nominal = [[0.96, 0.03, 0.01], [0.07, 0.88, 0.05], [0.02, 0.10, 0.88]]
+reduced = [[0.98, 0.015, 0.005], [0.05, 0.92, 0.03], [0.01, 0.05, 0.94]]
+)";
+std::string perception_spec(const std::string& from = "", const std::string& to = "") {
+  std::string t = std::string(kPerceptionToml);
+  if (!from.empty()) {
+    const auto p = t.find(from);
+    EXPECT_NE(p, std::string::npos) << from;
+    if (p != std::string::npos) t.replace(p, from.size(), to);
+  }
+  return default_text() + t;
+}
+}  // namespace
+
+TEST(Perception, IdentityModelIsThePerfectPerceptionChainExactly) {
+  const DesignSpace perfect(default_spec());
+  // Any redraw rate: with the identity matrix a redraw never changes the report.
+  for (double kappa : {0.0, 0.3}) {
+    const DesignSpace id(with(identity_perception(default_spec(), kappa)));
+    ASSERT_TRUE(id.perceived());
+    EXPECT_TRUE(id.spec().perception->identity(3));
+    EXPECT_EQ(id.state_count(), 3 * perfect.state_count());
+    Evaluator ep(perfect), ei(id);
+    for (const Options& o : controllers(30, 5)) {
+      const ReachableChain a = perfect.build(o), b = id.build(o);
+      ASSERT_EQ(a.states(), b.states()) << format_options(o);
+      EXPECT_EQ(a.idle_count, b.idle_count);
+      EXPECT_EQ(a.col, b.col);
+      EXPECT_EQ(a.rate, b.rate);
+      for (int i = 0; i < a.states(); ++i) {
+        EXPECT_EQ(perfect.level_of(a.global[static_cast<size_t>(i)]), id.level_of(b.global[static_cast<size_t>(i)]));
+        EXPECT_EQ(id.level_of(b.global[static_cast<size_t>(i)]), id.reported_of(b.global[static_cast<size_t>(i)]));
+        EXPECT_EQ(perfect.combination_of(a.global[static_cast<size_t>(i)]), id.combination_of(b.global[static_cast<size_t>(i)]));
+      }
+      EXPECT_EQ(perfect.reachable_options(o), id.reachable_options(o));
+      const Evaluation x = ep.evaluate(o), y = ei.evaluate(o);
+      for (int k = 0; k < 3; ++k) {
+        if (x.value[k] == 0) {
+          EXPECT_EQ(y.value[k], 0);
+          continue;
+        }
+        EXPECT_LE(rel(y.value[k], x.value[k]), 1e-12) << format_options(o) << " objective " << k;
+      }
+    }
+  }
+  // The same on a larger instance, and for the second method.
+  const Spec scaled = make_scaled_spec(3, 3, 2);
+  const DesignSpace ps(scaled), is(with(identity_perception(scaled, 0.1), scaled));
+  Options o(32);
+  for (size_t i = 0; i < o.size(); ++i) o[i] = static_cast<uint16_t>((i * 5 + 3) % 16);
+  const Evaluation x = evaluate_uniformisation(ps.build(o), 14400, 1e-20);
+  const Evaluation y = evaluate_uniformisation(is.build(o), 14400, 1e-20);
+  for (int k = 0; k < 3; ++k) EXPECT_LE(rel(y.value[k], x.value[k]), 1e-12);
+}
+
+TEST(Perception, ChainConstruction) {
+  const DesignSpace d(with(imperfect(default_spec())));
+  EXPECT_EQ(d.state_count(), 3 * 3 * 8 * 2);
+  EXPECT_EQ(d.option_count(), 16);
+  const Options o{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
+  const auto q = d.full_generator(o);
+  const int N = d.state_count();
+  for (int i = 0; i < N; ++i) {
+    double s = 0;
+    for (int j = 0; j < N; ++j) s += q[static_cast<size_t>(i) * N + j];
+    EXPECT_NEAR(s, 0, 1e-15) << d.state_name(i);
+  }
+  // From (A, reported A, 00/nominal, idle): A->S at 1/900 reported as S wakes the
+  // controller, reported as A does not; a redraw to I at 0.1 * 0.01.
+  const int s0 = d.state_id(0, 0, 0, false);
+  EXPECT_EQ(s0, 0);
+  EXPECT_NEAR(q[static_cast<size_t>(s0) * N + d.state_id(1, 1, 0, true)], 0.88 / 900, 1e-18);
+  EXPECT_NEAR(q[static_cast<size_t>(s0) * N + d.state_id(1, 0, 0, false)], 0.07 / 900, 1e-18);
+  EXPECT_NEAR(q[static_cast<size_t>(s0) * N + d.state_id(0, 2, 0, true)], 0.1 * 0.01, 1e-18);
+  EXPECT_EQ(q[static_cast<size_t>(s0) * N + d.state_id(0, 0, 0, true)], 0);  // no timer: reported attentive
+  // The controller acts on the reported level: true I reported S uses option S[k].
+  const int x = d.state_id(2, 1, 4, true);
+  EXPECT_EQ(q[static_cast<size_t>(x) * N + d.state_id(2, 1, o[4], false)], 2);
+  // True S reported A: attentive reset.
+  EXPECT_EQ(q[static_cast<size_t>(d.state_id(1, 0, 6, true)) * N + d.state_id(1, 0, 0, false)], 2);
+  // Timer while the report is not attentive, also when the driver is attentive.
+  EXPECT_NEAR(q[static_cast<size_t>(d.state_id(0, 1, 3, false)) * N + d.state_id(0, 1, 3, true)], 0.2, 1e-18);
+  // Rewards follow the true level.
+  const ReachableChain ch = d.build(o);
+  for (int i = 0; i < ch.states(); ++i) {
+    const int g = ch.global[static_cast<size_t>(i)];
+    EXPECT_EQ(ch.reward[2][static_cast<size_t>(i)], d.spec().reward(Objective::risk, d.level_of(g), d.combination_of(g)));
+  }
+  EXPECT_GT(ch.states(), DesignSpace(default_spec()).build(o).states());
+  EXPECT_TRUE(irreducible(ch));
+}
+
+TEST(Perception, DeviationAndUniformisationAgree) {
+  const DesignSpace d(with(imperfect(default_spec())));
+  const DesignSpace perfect(default_spec());
+  Evaluator ev(d), ep(perfect);
+  for (const Options& o : controllers(6, 17)) {
+    const ReachableChain ch = d.build(o);
+    const Evaluation e = ev.evaluate_chain(ch);
+    const Evaluation u = evaluate_uniformisation(ch, 14400, 1e-20);
+    EXPECT_EQ(e.method, Method::deviation);
+    const Evaluation p = ep.evaluate(o);
+    for (int k = 0; k < 3; ++k) {
+      if (u.value[k] == 0) {
+        EXPECT_EQ(e.value[k], 0);
+        continue;
+      }
+      EXPECT_LT(rel(e.value[k], u.value[k]), 1e-11) << format_options(o) << " objective " << k;
+      EXPECT_LE(e.bound[k], 1e-10 * std::abs(e.value[k]));
+      EXPECT_LE(u.bound[k], 1e-12 * std::abs(u.value[k]));
+    }
+    // Misreports matter: the values move away from perfect perception.
+    EXPECT_GT(rel(e.value[2], p.value[2]), 1e-4) << format_options(o);
+    EXPECT_LE(e.value[1], 240.0 + 1e-9);
+  }
+  // Misreports persisting until the next true level change (no redraw) as well.
+  Perception sticky = imperfect(default_spec());
+  for (auto& k : sticky.redraw) k = num(0);
+  const DesignSpace ds(with(sticky));
+  Evaluator es(ds);
+  const Options o{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
+  const Evaluation e = es.evaluate(o);
+  const Evaluation u = evaluate_uniformisation(ds.build(o), 14400, 1e-20);
+  for (int k = 0; k < 3; ++k) EXPECT_LT(rel(e.value[k], u.value[k]), 1e-11) << k;
+}
+
+TEST(Perception, MonteCarloOfTheModelContainsTheExactValues) {
+  const Spec s = with(imperfect(default_spec()));
+  const DesignSpace d(s);
+  Evaluator ev(d);
+  for (const Options& o : {Options{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1},
+                           Options{2, 1, 2, 7, 5, 1, 3, 7, 1, 1, 1, 7, 1, 3, 2, 6}}) {
+    const Evaluation e = ev.evaluate(o);
+    const MonteCarloResult mc = simulate_model(s, o, 14400, 20000, 20261215);
+    const auto hw = mc.half_width(4.5);  // ~7e-6 chance per interval of a false alarm
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_LE(std::abs(mc.mean[k] - e.value[k]), hw[k])
+          << format_options(o) << " objective " << k << ": MC " << mc.mean[k] << " +- " << hw[k] << ", exact " << e.value[k];
+      EXPECT_LT(hw[k], 0.1 * e.value[k]);
+    }
+  }
+}
+
+TEST(Perception, SpecSectionParsesAndRoundTrips) {
+  const Spec s = parse_spec(perception_spec(), "p.toml");
+  ASSERT_TRUE(s.perception.has_value());
+  const Perception& p = *s.perception;
+  EXPECT_EQ(p.analyser, "rules");
+  EXPECT_DOUBLE_EQ(p.probability(3, 0, 1, 2), 0.05);
+  EXPECT_DOUBLE_EQ(p.probability(3, 1, 2, 2), 0.94);
+  EXPECT_DOUBLE_EQ(p.redraw_rate(3, 0, 0), 0.1);
+  EXPECT_DOUBLE_EQ(p.redraw_rate(3, 1, 2), 0.02);
+  EXPECT_FALSE(p.identity(3));
+  // The evaluation of the parsed spec is the one of the model built in code.
+  const DesignSpace a(s);
+  Evaluator a_ev(a);
+  const DesignSpace b(with(imperfect(default_spec())));
+  Evaluator b_ev(b);
+  const Options o{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
+  const Evaluation x = a_ev.evaluate(o), y = b_ev.evaluate(o);
+  for (int k = 0; k < 3; ++k) EXPECT_LE(rel(x.value[k], y.value[k]), 1e-14);
+  // TOML round trip.
+  const Spec t = parse_spec(spec_to_toml(s), "round.toml");
+  ASSERT_TRUE(t.perception.has_value());
+  for (size_t i = 0; i < p.confusion.size(); ++i) EXPECT_EQ(t.perception->confusion[i].value, p.confusion[i].value) << i;
+  for (size_t i = 0; i < p.redraw.size(); ++i) EXPECT_EQ(t.perception->redraw[i].value, p.redraw[i].value) << i;
+  EXPECT_EQ(t.perception->analyser, "rules");
+  // JSON round trip.
+  const Perception j = parse_perception_json(perception_to_json(p, s), "p.json", s);
+  for (size_t i = 0; i < p.confusion.size(); ++i) EXPECT_EQ(j.confusion[i].value, p.confusion[i].value) << i;
+  for (size_t i = 0; i < p.redraw.size(); ++i) EXPECT_EQ(j.redraw[i].value, p.redraw[i].value) << i;
+  // Without the section: perfect perception.
+  EXPECT_FALSE(load_spec_file(default_spec_path()).perception.has_value());
+  EXPECT_FALSE(DesignSpace(default_spec()).perceived());
+  // Rows are normalised when they are within the tolerance of 1.
+  const Spec r = parse_spec(perception_spec("[0.07, 0.88, 0.05]", "[0.07, 0.88, 0.0500000000005]"), "p.toml");
+  EXPECT_NEAR(r.perception->probability(3, 0, 1, 2), 0.05, 1e-12);
+  double sum = 0;
+  for (int x2 = 0; x2 < 3; ++x2) sum += r.perception->probability(3, 0, 1, x2);
+  EXPECT_NEAR(sum, 1, 1e-15);
+}
+
+TEST(Perception, BadConfusionMatricesNameTheEntry) {
+  struct Case {
+    std::string from, to;
+    std::vector<std::string> expect;
+  };
+  const std::vector<Case> cases = {
+      {"[0.07, 0.88, 0.05]", "[0.07, 0.78, 0.05]",
+       {"p.toml", "perception.confusion.nominal[1]", "true level S", "sums to 0.9", "within 1e-9"}},
+      {"[0.02, 0.10, 0.88]", "[0.02, 0.10, 0.98]", {"perception.confusion.nominal[2]", "true level I", "sums to 1.1"}},
+      {"[0.05, 0.92, 0.03]", "[0.05, 0.92, -0.03]", {"perception.confusion.reduced[1][2]", "-0.03", "negative"}},
+      {"[0.98, 0.015, 0.005]", "[1.5, 0.0, 0.0]", {"perception.confusion.reduced[0][0]", "1.5", "not a probability"}},
+      {"[0.01, 0.05, 0.94]", "[0.01, 0.99]", {"perception.confusion.reduced[2]", "row of true level I", "expected 3"}},
+      {"reduced = [[0.98, 0.015, 0.005], [0.05, 0.92, 0.03], [0.01, 0.05, 0.94]]",
+       "reduced = [[0.98, 0.015, 0.005], [0.05, 0.92, 0.03]]",
+       {"perception.confusion.reduced", "expected an array of 3 rows", "got 2 rows"}},
+      {"reduced = [[0.98, 0.015, 0.005], [0.05, 0.92, 0.03], [0.01, 0.05, 0.94]]", "",
+       {"perception.confusion.reduced", "missing"}},
+      {"nominal = [[0.96", "fast = [[0.96", {"perception.confusion", "fast", "unknown key"}},
+      {"[0.96, 0.03, 0.01]", "[0.96, \"x\", 0.01]", {"perception.confusion.nominal[0][1]", "\"x\""}},
+      {"reduced = 0.02", "reduced = -1", {"perception.redraw_rate.reduced", "-1", "negative"}},
+      {"nominal = [0.1, 0.05, 0.05]", "nominal = [0.1, 0.05]", {"perception.redraw_rate.nominal", "expected one per true level"}},
+      {"description = \"test matrix\"", "descripton = 1", {"perception", "descripton", "unknown key"}},
+  };
+  for (const auto& c : cases) {
+    const std::string e = error_of(perception_spec(c.from, c.to));
+    ASSERT_FALSE(e.empty()) << c.to;
+    for (const auto& x : c.expect) EXPECT_NE(e.find(x), std::string::npos) << "'" << x << "' not in: " << e;
+  }
+  // validate_perception on a model built in code: wrong sizes.
+  Perception p = imperfect(default_spec());
+  p.confusion.pop_back();
+  EXPECT_THROW(validate_perception(p, default_spec(), ""), SpecError);
+  EXPECT_THROW(DesignSpace(with(p)), SpecError);
+}
+
+TEST(Perception, JsonFileFormatAndErrors) {
+  const Perception p = imperfect(default_spec());
+  const std::string good = perception_to_json(p, default_spec());
+  EXPECT_NE(good.find("\"format\": \"safescad-perception\""), std::string::npos);
+  EXPECT_NO_THROW(parse_perception_json(good, "p.json", default_spec()));
+  auto edit = [&](const std::string& from, const std::string& to) {
+    std::string t = good;
+    const auto at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    if (at != std::string::npos) t.replace(at, from.size(), to);
+    return t;
+  };
+  std::string e = json_error_of(edit("0.88", "0.78"));
+  EXPECT_NE(e.find("perception p.json: key 'confusion.nominal[1]'"), std::string::npos) << e;
+  EXPECT_NE(e.find("sums to 0.9"), std::string::npos) << e;
+  e = json_error_of(edit("\"S\"", "\"X\""));
+  EXPECT_NE(e.find("levels"), std::string::npos) << e;
+  EXPECT_NE(e.find("differ from the spec's"), std::string::npos) << e;
+  e = json_error_of(edit("safescad-perception", "something-else"));
+  EXPECT_NE(e.find("format"), std::string::npos) << e;
+  e = json_error_of("{not json");
+  EXPECT_NE(e.find("not valid JSON"), std::string::npos) << e;
+  e = json_error_of(edit("\"format_version\": 1", "\"format_version\": 1, \"extra\": 2"));
+  EXPECT_NE(e.find("'extra': unknown key"), std::string::npos) << e;
+  e = json_error_of(edit("0.96", "\"0.96.1\""));
+  EXPECT_NE(e.find("confusion.nominal[0][0]"), std::string::npos) << e;
+  EXPECT_THROW(load_perception_file("/nonexistent/perception.json", default_spec()), SpecError);
+}
