@@ -1,11 +1,15 @@
 // safescad-table: the operator's tool for controller tables. `validate` checks a file
 // as the planner would; `publish` puts a table on the ControllerTable topic (reliable,
-// transient-local), so a running planner hot-swaps to it.
+// transient-local), so a running planner hot-swaps to it, with the table's detached
+// signature (<file>.sig, from safescad-sign) in the message so planners that require
+// signed tables (plan.toml table_public_key) accept it.
 #include <spdlog/spdlog.h>
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
+#include <optional>
 #include <thread>
 
 #include <CLI/CLI.hpp>
@@ -13,6 +17,7 @@
 #include "safescad/controller_table.hpp"
 #include "safescad/stage.hpp"
 #include "safescad/table_message.hpp"
+#include "safescad/table_signature.hpp"
 #include "safescad/topics.hpp"
 
 using namespace safescad;
@@ -40,6 +45,10 @@ int main(int argc, char** argv) {
   p->add_option("--linger", linger_s, "seconds to stay up after writing, so reliable delivery completes");
   p->add_flag("--unchecked", unchecked,
               "publish even if the table does not validate (for testing that planners reject it)");
+  std::string signature;
+  bool unsigned_table = false;
+  p->add_option("--signature", signature, "detached signature file (default: <file>.sig when it exists)");
+  p->add_flag("--unsigned", unsigned_table, "publish without a signature even if <file>.sig exists");
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -74,6 +83,20 @@ int main(int argc, char** argv) {
       t = load_table_file(file).value_or_throw();
     }
     if (vehicle.empty() || vehicle.size() > 16) throw StartupError("--vehicle must be 1..16 characters");
+    // The signature travels in the message; it must belong to this table (the planner
+    // checks that it verifies with its key).
+    if (signature.empty() && !unsigned_table && std::filesystem::exists(signing::signature_path(file)))
+      signature = signing::signature_path(file);
+    if (!signature.empty() && unsigned_table) throw StartupError("--signature and --unsigned exclude each other");
+    std::optional<signing::TableSignature> sig;
+    if (!signature.empty()) {
+      sig = signing::load(signature).value_or_throw();
+      if (sig->table_id != t.id || sig->table_version != t.version)
+        throw StartupError(signature + " is the signature of table '" + sig->table_id + "' v" +
+                           std::to_string(sig->table_version) + ", not of '" + t.id + "' v" + std::to_string(t.version));
+      if (!unchecked && sig->sha256 != t.sha256)
+        throw StartupError(signature + ": signed sha256 " + sig->sha256 + " is not the table's " + t.sha256);
+    }
     dds::Participant pp(domain);
     dds::Topic<msg::ControllerTable> topic(pp);
     dds::Writer<msg::ControllerTable> w(pp, topic, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
@@ -83,10 +106,13 @@ int main(int argc, char** argv) {
     const uint32_t matched = w.matched_readers();
     TableMessage tm;
     Stamper st;
-    to_message(t, vehicle, st.next(0), tm);
+    if (sig)
+      to_message(t, vehicle, st.next(0), tm, sig->signature, sig->key_id);
+    else
+      to_message(t, vehicle, st.next(0), tm);
     w.write(tm.m).value_or_throw();
-    std::printf("published table '%s' version %u to %u planner(s) on domain %u\n", t.id.c_str(), t.version, matched,
-                domain);
+    std::printf("published table '%s' version %u (%s) to %u planner(s) on domain %u\n", t.id.c_str(), t.version,
+                sig ? ("signed, key-id " + sig->key_id).c_str() : "unsigned", matched, domain);
     std::fflush(stdout);
     std::this_thread::sleep_for(std::chrono::duration<double>(linger_s));
     return matched ? 0 : 3;

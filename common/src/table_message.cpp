@@ -1,9 +1,20 @@
 #include "safescad/table_message.hpp"
 
+#include <stdexcept>
+
 namespace safescad {
 
-void to_message(const ControllerTable& t, std::string_view vehicle, const msg::Stamp& stamp, TableMessage& out) {
+namespace {
+constexpr size_t kMaxSignatureBytes = 128;  // sequence<octet, 128> in idl/safescad.idl
+}
+
+void to_message(const ControllerTable& t, std::string_view vehicle, const msg::Stamp& stamp, TableMessage& out,
+                std::span<const unsigned char> signature, std::string_view key_id) {
+  if (signature.size() > kMaxSignatureBytes)
+    throw std::length_error("table signature of " + std::to_string(signature.size()) + " bytes exceeds the " +
+                            std::to_string(kMaxSignatureBytes) + "-byte IDL bound");
   out.storage = t.options;
+  out.signature_storage.assign(signature.begin(), signature.end());
   out.m = msg::ControllerTable{};
   copy_bounded(out.m.vehicle_id, vehicle);
   out.m.stamp = stamp;
@@ -21,6 +32,11 @@ void to_message(const ControllerTable& t, std::string_view vehicle, const msg::S
   out.m.risk = t.objectives ? t.objectives->risk : -1.0;
   copy_bounded(out.m.spec_id, t.spec_id);
   copy_bounded(out.m.sha256, t.sha256);
+  out.m.signature._length = static_cast<uint32_t>(out.signature_storage.size());
+  out.m.signature._maximum = static_cast<uint32_t>(out.signature_storage.size());
+  out.m.signature._buffer = out.signature_storage.empty() ? nullptr : out.signature_storage.data();
+  out.m.signature._release = false;
+  copy_bounded(out.m.key_id, key_id);
 }
 
 Result<ControllerTable> from_message(const msg::ControllerTable& m) {
@@ -35,6 +51,16 @@ Result<ControllerTable> from_message(const msg::ControllerTable& m) {
   t.spec_id = from_bounded(m.spec_id);
   t.sha256 = from_bounded(m.sha256);
   return t;
+}
+
+Result<MessageSignature> signature_of(const msg::ControllerTable& m) {
+  if (m.signature._length > 0 && m.signature._buffer == nullptr)
+    return make_error("ControllerTable message: signature length " + std::to_string(m.signature._length) +
+                      " with no buffer");
+  MessageSignature s;
+  s.bytes.assign(m.signature._buffer, m.signature._buffer + m.signature._length);
+  s.key_id = from_bounded(m.key_id);
+  return s;
 }
 
 }  // namespace safescad

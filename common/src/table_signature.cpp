@@ -278,4 +278,28 @@ Result<ControllerTable> load_verified_table(const std::string& table_path, const
   return t;
 }
 
+Result<TableSignature> verify_received(const ControllerTable& t, const std::vector<unsigned char>& signature,
+                                       const std::string& claimed_key_id, const std::string& public_key_path) {
+  const std::string what = "table '" + t.id + "' v" + std::to_string(t.version);
+  if (signature.empty()) return make_error(what + " is unsigned (this planner requires signed tables)");
+  auto k = read_key(public_key_path, false);
+  if (!k) return k.error();
+  auto id = key_id(k->get());
+  if (!id) return id.error();
+  // The key id is not trusted (anyone can write it); it only makes the refusal clearer.
+  if (!claimed_key_id.empty() && claimed_key_id != *id)
+    return make_error(what + " is signed by key-id " + claimed_key_id + ", this planner trusts key-id " + *id);
+  if (auto r = verify_bytes(t, signature, public_key_path); !r) return r.error();
+  auto alg = algorithm_of(k->get(), public_key_path);
+  if (!alg) return alg.error();
+  TableSignature s;
+  s.algorithm = *alg;
+  s.table_id = t.id;
+  s.table_version = t.version;
+  s.sha256 = sha256_hex(canonical_content(t));
+  s.key_id = *id;
+  s.signature = signature;
+  return s;
+}
+
 }  // namespace safescad::signing

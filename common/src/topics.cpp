@@ -64,8 +64,11 @@ const char* TopicTraits<msg::ActuatorCommand>::check(const msg::ActuatorCommand&
   return nullptr;
 }
 const char* TopicTraits<msg::ControllerTable>::check(const msg::ControllerTable& s) noexcept {
-  if (!terminated(s.vehicle_id) || !terminated(s.table_id) || !terminated(s.spec_id) || !terminated(s.sha256))
+  if (!terminated(s.vehicle_id) || !terminated(s.table_id) || !terminated(s.spec_id) || !terminated(s.sha256) ||
+      !terminated(s.key_id))
     return "ControllerTable string not terminated";
+  if (s.signature._length > 0 && s.signature._buffer == nullptr) return "ControllerTable.signature has a length but no buffer";
+  if (s.signature._length > 128) return "ControllerTable.signature longer than its bound 128";
   if (s.options._length > 0 && s.options._buffer == nullptr) return "ControllerTable.options has a length but no buffer";
   if (s.options._length > 4096) return "ControllerTable.options longer than its bound 4096";
   return nullptr;

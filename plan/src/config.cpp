@@ -9,6 +9,7 @@ PlanConfig load_plan_config(const std::string& path) {
   auto r = ConfigReader::from_file(path);
   r.get("table_file", c.table_file);
   r.get("state_dir", c.state_dir);
+  r.get("table_public_key", c.table_public_key);
   {
     auto s = r.section("controller");
     s.get("timer_period_s", c.controller.timer_period_s, 0.001, 3600.0);

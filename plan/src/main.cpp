@@ -11,6 +11,8 @@
 #include "safescad/plan/controller.hpp"
 #include "safescad/stage.hpp"
 #include "safescad/table_message.hpp"
+#include "safescad/table_signature.hpp"
+#include "safescad/topic_health.hpp"
 #include "safescad/topics.hpp"
 
 namespace {
@@ -37,14 +39,27 @@ int run(const CommonOptions& common, const std::string& table_override, const st
   plan::PlanConfig cfg = plan::load_plan_config(common.config_path);
   if (!table_override.empty()) cfg.table_file = table_override;
   if (!state_override.empty()) cfg.state_dir = state_override;
-  ControllerTable initial = cfg.table_file.empty() ? default_table() : load_table_file(cfg.table_file).value_or_throw();
+  // Signed tables only, when a public key is configured: every table loaded from a file
+  // or received on the topic must carry a signature of that key (the built-in default is
+  // part of the binary and needs none).
+  const std::string& key = cfg.table_public_key;
+  std::string trusted_key_id = "none (table signatures not checked)";
+  if (!key.empty()) {
+    auto id = signing::key_id_of(key);
+    if (!id) throw StartupError("table_public_key: " + id.error().message);
+    trusted_key_id = *id;
+  }
+  auto load_table = [&](const std::string& path) {
+    return key.empty() ? load_table_file(path) : signing::load_verified_table(path, key);
+  };
+  ControllerTable initial = cfg.table_file.empty() ? default_table() : load_table(cfg.table_file).value_or_throw();
   std::string initial_from = cfg.table_file.empty() ? "built-in" : cfg.table_file;
   // A table swapped in at run time survives a restart: it is persisted in the state
-  // directory and preferred when newer than the configured one.
+  // directory (with its signature) and preferred when newer than the configured one.
   if (!cfg.state_dir.empty()) {
     const std::string p = state_table_path(cfg.state_dir);
     if (std::filesystem::exists(p)) {
-      auto saved = load_table_file(p);
+      auto saved = load_table(p);
       if (!saved)
         spdlog::error("ignoring persisted table: {}", saved.error().message);
       else if (saved->version > initial.version && validate_for(*saved, cfg.controller.dims)) {
@@ -56,9 +71,14 @@ int run(const CommonOptions& common, const std::string& table_override, const st
   cfg.controller.stale_after_s = effective_silence_s(cfg.controller.stale_after_s, common.time_scale);
   const ScaledClock start_clock = make_clock(common);
   plan::Controller ctl(cfg.controller, initial, start_clock.now_ns());
-  spdlog::info("effective configuration: timer_period_s={} stale_after_s={} dimensions=(n={}, m={}, q={}) state_dir='{}' table {} from {}",
+  spdlog::info("effective configuration: timer_period_s={} stale_after_s={} dimensions=(n={}, m={}, q={}) state_dir='{}' "
+               "table_public_key='{}' (key-id {}) table {} from {}",
                cfg.controller.timer_period_s, cfg.controller.stale_after_s, cfg.controller.dims.levels,
-               cfg.controller.dims.alerts, cfg.controller.dims.speeds, cfg.state_dir, describe(ctl.table()), initial_from);
+               cfg.controller.dims.alerts, cfg.controller.dims.speeds, cfg.state_dir, key, trusted_key_id,
+               describe(ctl.table()), initial_from);
+  if (key.empty())
+    spdlog::warn("table_public_key is not set: controller tables are accepted without a signature (rely on DDS "
+                 "Security's grants, or set it: docs/deploy.md)");
 
   const ScaledClock clock = make_clock(common);
   dds::Participant pp(common.domain);
@@ -88,6 +108,8 @@ int run(const CommonOptions& common, const std::string& table_override, const st
   auto& c_tab = counters[t_tab.name()];
   auto& c_plan = counters[t_plan.name()];
   SequenceTracker seq_att, seq_tab;
+  WriteAccount plan_account(t_plan.name(), c_plan);
+  ReaderHealth att_health(t_att.name(), c_att), tab_health(t_tab.name(), c_tab);
   Stamper stamper;
   uint64_t level_wakes = 0, timer_wakes = 0, stale_wakes = 0, tables_rejected = 0;
   bool resumed = false, have_decided = false;
@@ -111,12 +133,7 @@ int run(const CommonOptions& common, const std::string& table_override, const st
     copy_bounded(p.table_id, ctl.table().id);
     p.table_version = ctl.table().version;
     p.cause_seq = d.cause_seq;
-    if (auto r = w_plan.write(p); r) {
-      ++c_plan.sent;
-    } else {
-      ++c_plan.send_failures;
-      spdlog::error("plan seq {} not sent: {}", p.stamp.seq, r.error().message);
-    }
+    write_counted(w_plan, p, plan_account);
     have_decided = true;
     (d.wake == plan::WakeReason::Timer ? timer_wakes : d.wake == plan::WakeReason::Stale ? stale_wakes : level_wakes)++;
     if (d.wake == plan::WakeReason::Stale)
@@ -170,12 +187,28 @@ int run(const CommonOptions& common, const std::string& table_override, const st
       ++c_tab.received;
       seq_tab.observe(r_tab.writer_id(info), m.stamp.seq, c_tab);
       auto t = from_message(m);
-      Result<void> ok = t ? ctl.offer_table(std::move(*t)) : Result<void>(t.error());
+      Result<void> ok = t ? Result<void>{} : Result<void>(t.error());
+      // The signature is checked before anything else about the table is believed.
+      std::optional<signing::TableSignature> sig;
+      if (ok && !key.empty()) {
+        auto carried = signature_of(m);
+        auto v = carried ? signing::verify_received(*t, carried->bytes, carried->key_id, key)
+                         : Result<signing::TableSignature>(carried.error());
+        if (v) sig = std::move(*v);
+        else ok = v.error();
+      }
+      if (ok) ok = ctl.offer_table(std::move(*t));
       if (ok) {
-        spdlog::info("controller table swapped: now {}", describe(ctl.table()));
+        spdlog::info("controller table swapped: now {}{}", describe(ctl.table()),
+                     sig ? " (signature verified, key-id " + sig->key_id + ")" : std::string());
         if (!cfg.state_dir.empty()) {
-          if (auto saved = save_table_file(ctl.table(), state_table_path(cfg.state_dir)); !saved)
-            spdlog::error("cannot persist the active table: {}", saved.error().message);
+          // Signature first: a crash between the two leaves a pair that does not verify,
+          // which a restart refuses (falling back to the configured table), never a
+          // persisted table that is trusted without its signature.
+          const std::string p = state_table_path(cfg.state_dir);
+          Result<void> saved = sig ? signing::save(*sig, signing::signature_path(p)) : Result<void>{};
+          if (saved) saved = save_table_file(ctl.table(), p);
+          if (!saved) spdlog::error("cannot persist the active table: {}", saved.error().message);
         }
       } else {
         ++c_tab.rejected;
@@ -205,12 +238,9 @@ int run(const CommonOptions& common, const std::string& table_override, const st
     if (auto d = ctl.on_stale(clock.now_ns())) publish(*d, 0);
     if (auto d = ctl.on_timer(clock.now_ns())) publish(*d, 0);
 
-    const auto ev = r_att.take_events();
-    c_att.deadline_missed += ev.deadline_missed;
-    c_att.liveliness_changes += ev.liveliness_changes;
+    const auto ev = take_health(r_att, att_health);
     if (ev.liveliness_changes) spdlog::info("{}: {} live writer(s)", t_att.name(), ev.writers_alive);
-    const auto evt = r_tab.take_events();
-    c_tab.liveliness_changes += evt.liveliness_changes;
+    take_health(r_tab, tab_health);
     (void)r_cmd.take_events();
   }
 
@@ -224,6 +254,7 @@ int run(const CommonOptions& common, const std::string& table_override, const st
                           {"active_table", {{"id", ctl.table().id}, {"version", ctl.table().version},
                                             {"sha256", ctl.table().sha256}}}};
   write_stats_file(common.stats_path, "plan", counters, extra);
+  log_counters(counters);
   return 0;
 }
 }  // namespace
@@ -233,7 +264,7 @@ int main(int argc, char** argv) {
   CLI::App app{"safescad-plan: the planner stage of the Safe-SCAD loop. Wakes on attentiveness level changes and on a "
                "timer while the driver is not attentive, looks the next alert/speed combination up in the active "
                "controller table and publishes a Plan; swaps to newer valid tables received on the ControllerTable "
-               "topic."};
+               "topic (with table_public_key set, only tables signed by that key)."};
   CommonOptions common;
   std::string table, state_dir;
   double hang_at_s = -1;

@@ -102,9 +102,10 @@ std::vector<Received> Loop::commands() {
   return cmds_;
 }
 
-void Loop::publish_table(const ControllerTable& t) {
+void Loop::publish_table(const ControllerTable& t, const std::vector<unsigned char>& signature,
+                         const std::string& key_id) {
   TableMessage tm;
-  to_message(t, "vehicle-1", table_stamper_.next(clock_.now_ns()), tm);
+  to_message(t, "vehicle-1", table_stamper_.next(clock_.now_ns()), tm, signature, key_id);
   w_tab_->write(tm.m).value_or_throw();
 }
 

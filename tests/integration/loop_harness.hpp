@@ -46,8 +46,10 @@ class Loop {
   void observe();
   std::vector<Received> plans();
   std::vector<Received> commands();
-  /// Publishes a table on the ControllerTable topic from the test process.
-  void publish_table(const ControllerTable& t);
+  /// Publishes a table on the ControllerTable topic from the test process, optionally
+  /// with a signature (raw bytes and the key id it claims).
+  void publish_table(const ControllerTable& t, const std::vector<unsigned char>& signature = {},
+                     const std::string& key_id = {});
   /// Waits until journey time t_s (real sleep).
   void wait_until_journey(double t_s) const;
   const ScaledClock& clock() const { return clock_; }

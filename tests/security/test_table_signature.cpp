@@ -99,3 +99,36 @@ TEST(TableSignature, DetachedFileNextToTheTable) {
   ASSERT_FALSE(missing);
   EXPECT_NE(missing.error().message.find("cannot read signature '" + tp + ".sig'"), std::string::npos);
 }
+
+TEST(TableSignature, SignatureReceivedWithATableIsCheckedLikeTheFile) {
+  const std::string k = key("synth-ed25519", "ed25519"), other = key("other", "ed25519");
+  const std::string pub = dir() + "/" + k + ".pub";
+  const ControllerTable t = table();
+  auto s = sg::sign(t, dir() + "/" + k + ".key");
+  ASSERT_TRUE(s);
+  ASSERT_LE(s->signature.size(), 128u);  // fits the IDL's sequence<octet, 128>
+
+  auto ok = sg::verify_received(t, s->signature, s->key_id, pub);
+  ASSERT_TRUE(ok) << ok.error().message;
+  EXPECT_EQ(ok->key_id, s->key_id);
+  EXPECT_EQ(ok->sha256, s->sha256);
+  EXPECT_TRUE(sg::verify(t, *ok, pub));  // what the planner persists verifies again
+
+  auto unsigned_table = sg::verify_received(t, {}, "", pub);
+  ASSERT_FALSE(unsigned_table);
+  EXPECT_NE(unsigned_table.error().message.find("is unsigned"), std::string::npos);
+
+  auto by_other = sg::sign(t, dir() + "/" + other + ".key");
+  ASSERT_TRUE(by_other);
+  auto wrong_key = sg::verify_received(t, by_other->signature, by_other->key_id, pub);
+  ASSERT_FALSE(wrong_key);
+  EXPECT_NE(wrong_key.error().message.find("signed by key-id " + by_other->key_id), std::string::npos)
+      << wrong_key.error().message;
+  // The other key's signature under the trusted key-id: the key id is only a hint.
+  EXPECT_FALSE(sg::verify_received(t, by_other->signature, s->key_id, pub));
+
+  ControllerTable changed = t;
+  changed.options[0] = static_cast<uint16_t>((changed.options[0] + 1) % 8);
+  seal(changed);
+  EXPECT_FALSE(sg::verify_received(changed, s->signature, s->key_id, pub));
+}

@@ -54,6 +54,13 @@ Result<void> save(const TableSignature& s, const std::string& sig_path);
 /// Loads `table_path` and `<table_path>.sig` and verifies them: the planner's start-up check.
 Result<ControllerTable> load_verified_table(const std::string& table_path, const std::string& public_key_path);
 
+/// A signature received with a table (the ControllerTable message's signature and key_id
+/// fields): refuses an unsigned table, one that names another key, and one whose
+/// signature does not verify with public_key_path; on success returns the full detached
+/// signature, so the receiver can persist it beside the table.
+Result<TableSignature> verify_received(const ControllerTable& t, const std::vector<unsigned char>& signature,
+                                       const std::string& claimed_key_id, const std::string& public_key_path);
+
 /// Key id of a PEM public key file (what `key-id` must equal).
 Result<std::string> key_id_of(const std::string& public_key_path);
 

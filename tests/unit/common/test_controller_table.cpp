@@ -153,3 +153,31 @@ TEST(TableMessage, RoundTripAndNullBufferGuard) {
   EXPECT_NE(dds::TopicTraits<msg::ControllerTable>::check(bad), nullptr);
   EXPECT_FALSE(from_message(bad));
 }
+
+TEST(TableMessage, CarriesASignatureWithinItsBound) {
+  TableMessage tm;
+  Stamper st;
+  to_message(sample_table(), "car", st.next(0), tm);
+  auto none = signature_of(tm.m);
+  ASSERT_TRUE(none);
+  EXPECT_TRUE(none->bytes.empty());
+  EXPECT_EQ(none->key_id, "");
+
+  const std::vector<unsigned char> sig(64, 0xab);
+  to_message(sample_table(), "car", st.next(0), tm, sig, "0123456789abcdef");
+  EXPECT_EQ(dds::TopicTraits<msg::ControllerTable>::check(tm.m), nullptr);
+  auto got = signature_of(tm.m);
+  ASSERT_TRUE(got) << got.error().message;
+  EXPECT_EQ(got->bytes, sig);
+  EXPECT_EQ(got->key_id, "0123456789abcdef");
+
+  msg::ControllerTable bad = tm.m;
+  bad.signature._buffer = nullptr;
+  EXPECT_NE(dds::TopicTraits<msg::ControllerTable>::check(bad), nullptr);
+  auto refused = signature_of(bad);
+  ASSERT_FALSE(refused);
+  EXPECT_NE(refused.error().message.find("signature length 64"), std::string::npos);
+
+  const std::vector<unsigned char> too_long(129, 1);
+  EXPECT_THROW(to_message(sample_table(), "car", st.next(0), tm, too_long, "k"), std::length_error);
+}
