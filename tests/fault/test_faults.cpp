@@ -6,6 +6,9 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <algorithm>
+#include <cstdlib>
+#include <cstring>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
@@ -372,3 +375,111 @@ TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Permille, Loss, ::testing::Values(100, 300, 500));
+
+TEST(Fault, HotSwapUnderLossNeverAppliesARejectedTableNorLeavesThePlannerWithout) {
+  // 30 % transmit loss on every process, the table publisher (this test) included; the
+  // driver keeps changing level so the planner plans all the time. Every 3 journey s a
+  // table arrives: valid newer ones alternate with each kind of bad one (wrong
+  // dimensions, option out of range, digest mismatch, older version). Every table
+  // arrives (reliable), every bad one is rejected, every plan names a table that was
+  // accepted and that had arrived by then, and plans never stop.
+  constexpr double scale = 5.0;
+  constexpr int kPermille = 300;
+  Loop loop(27, scale, 6.0);
+  const std::vector<std::string> env = {lossy_uri(kPermille)};
+  const std::string table = loop.dir() + "/table.json";
+  save_table_file(acoustic_then_both(), table).value_or_throw();  // version 1
+  loop.start("execute", {}, env);
+  loop.start("plan", {"--table", table}, env);
+  loop.start("analyse", {"--analyser", "oracle"}, env);
+  setenv("CYCLONEDDS_URI", lossy_uri(kPermille).substr(std::strlen("CYCLONEDDS_URI=")).c_str(), 1);
+  loop.observe();  // this process's participant (observer and table writer) loses 30 % too
+  loop.start("monitor",
+             {"--driver-script", "0:A,4:S,8:I,12:S,16:A,20:S,24:I,28:S,32:A,36:S,40:I,44:S,48:A,52:S", "--journey", "60",
+              "--seed", "5", "--rate", "20"},
+             env);
+
+  auto good = [](uint32_t version) {
+    ControllerTable t = acoustic_then_both();
+    t.id = "good-v" + std::to_string(version);
+    t.version = version;
+    for (size_t i = 0; i < t.options.size(); ++i) t.options[i] = static_cast<uint16_t>((i + version) % 8);
+    seal(t);
+    return t;
+  };
+  struct Published {
+    double at_s;
+    ControllerTable t;
+    bool valid;
+  };
+  std::vector<Published> published;
+  uint32_t next_version = 2;
+  for (int i = 0; i < 14; ++i) {
+    const double at = 6.0 + 3.0 * i;
+    loop.wait_until_journey(at);
+    ControllerTable t;
+    bool valid = i % 2 == 0;
+    if (valid) {
+      t = good(next_version++);
+    } else {
+      t = good(next_version + 10);  // newer than anything, so only its defect can reject it
+      switch ((i / 2) % 4) {
+        case 0: t.dims = {2, 2, 2}; t.options.resize(8); seal(t); t.id = "bad-dims"; break;
+        case 1: t.options[3] = 99; t.id = "bad-option"; seal(t); break;
+        case 2: t.options[3] = static_cast<uint16_t>((t.options[3] + 1) % 8); t.id = "bad-digest"; break;
+        case 3: t = good(1); t.id = "bad-older"; seal(t); break;
+      }
+    }
+    loop.publish_table(t);
+    published.push_back({loop.clock().now_s(), t, valid});
+  }
+  wait_exit(loop, "monitor", 25.0);
+  ASSERT_EQ(loop.stage("monitor").poll().value_or(-1), 0) << loop.log_of("monitor");
+  loop.stage("execute").stop();
+  loop.stage("analyse").stop();
+  loop.stage("plan").stop();
+  safescad::testing::use_loopback_dds();
+
+  const auto pl = read_json(loop.stats_path("plan"));
+  const auto ex = read_json(loop.stats_path("execute"));
+  const int n_good = static_cast<int>(std::count_if(published.begin(), published.end(), [](auto& p) { return p.valid; }));
+  const int n_bad = static_cast<int>(published.size()) - n_good;
+  EXPECT_EQ(pl["topics"]["safescad_ControllerTable"]["received"], published.size()) << pl.dump();
+  EXPECT_EQ(pl["topics"]["safescad_ControllerTable"]["lost"], 0);
+  EXPECT_EQ(pl["table_swaps"], n_good);
+  EXPECT_EQ(pl["tables_rejected"], n_bad);
+  EXPECT_EQ(pl["active_table"]["version"], next_version - 1);
+  const std::string log = loop.log_of("plan");
+  for (const char* reason : {"'bad-dims'", "'bad-option'", "'bad-digest'", "'bad-older'"})
+    EXPECT_NE(log.find(reason), std::string::npos) << reason << " not rejected in the log:\n" << log;
+
+  // Every plan names the initial or an accepted table, one already published at its time;
+  // versions never go back.
+  const auto plans = loop.plans();
+  ASSERT_GE(plans.size(), 12u);  // 14 scripted level changes
+  uint32_t last_version = 0;
+  double last_plan_s = 0, longest_gap_s = 0;
+  for (const auto& p : plans) {
+    const double t = ns_to_seconds(p.plan.stamp.sim_ns);
+    const uint32_t v = p.plan.table_version;
+    EXPECT_GE(v, last_version) << "plan seq " << p.plan.stamp.seq << " went back to table v" << v;
+    last_version = v;
+    if (v != 1) {
+      const auto it = std::find_if(published.begin(), published.end(), [&](auto& q) { return q.valid && q.t.version == v; });
+      ASSERT_NE(it, published.end()) << "plan seq " << p.plan.stamp.seq << " applied table v" << v << " that was rejected";
+      EXPECT_GE(t, it->at_s - 0.5) << "plan seq " << p.plan.stamp.seq << " used v" << v << " before it was published";
+      EXPECT_EQ(std::string(p.plan.table_id), it->t.id);
+    }
+    if (t > 1.0 && t < 58.0) longest_gap_s = std::max(longest_gap_s, t - last_plan_s);
+    last_plan_s = t;
+  }
+  // The driver changes level every 4 s and the timer wakes the planner every 5 s while the
+  // driver is not attentive: no gap between plans longer than that (+ delivery slack).
+  EXPECT_LE(longest_gap_s, 5.0 + 2.0) << "plans stopped for " << longest_gap_s << " journey s";
+  EXPECT_EQ(ex["topics"]["safescad_Plan"]["lost"], 0);
+  EXPECT_EQ(pl["topics"]["safescad_Plan"]["sent"], ex["topics"]["safescad_Plan"]["received"]);
+  std::printf("hot swap under %d%% loss: %zu tables (%d valid, %d bad) all received, %d swaps, %d rejected, %zu plans, "
+              "longest gap between plans %.2f journey s\n",
+              kPermille / 10, published.size(), n_good, n_bad, pl["table_swaps"].get<int>(),
+              pl["tables_rejected"].get<int>(), plans.size(), longest_gap_s);
+}
