@@ -9,6 +9,7 @@
 #include <exception>
 #include <fstream>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include <CLI/CLI.hpp>
@@ -60,7 +61,10 @@ int main(int argc, char** argv) {
   build->add_option("--max-epochs", ts.max_epochs, "epoch limit")->check(CLI::Range(1, 10000));
   build->add_option("--patience", ts.patience, "early-stopping patience (epochs)")->check(CLI::Range(1, 1000));
   build->add_option("--version", ts.version, "model version string (<= 32 characters)");
-  build->add_option("--clusters", vs.clusters, "k-means centres for the robustness regions")->check(CLI::Range(1, 100000));
+  build->add_option("--radius", vs.radius, "certified perturbation radius (normalised units, L-inf)")->check(CLI::Range(0.0, 10.0));
+  build->add_option("--min-points", vs.min_points, "a verified cell holding fewer training inputs is not split")->check(CLI::Range(1, 1000000));
+  build->add_option("--max-depth", vs.max_depth, "depth limit of the verified partition")->check(CLI::Range(1, 200));
+  build->add_option("--max-nodes", vs.max_nodes, "node budget of the verified partition")->check(CLI::Range(1, 100000000));
   build->add_option("--calibration-rows", calib_rows, "training rows used to calibrate int8")->check(CLI::Range(10, 10000000));
   try {
     app.parse(argc, argv);
@@ -126,26 +130,64 @@ int main(int argc, char** argv) {
     std::printf("attentiveness model (default thresholds, robust) rows = hidden A/S/I, cols = A/S/I:\n");
     for (const auto& row : conf) std::printf("  %6d %6d %6d\n", row[0], row[1], row[2]);
     t0 = std::chrono::steady_clock::now();
-    std::vector<double> eps;
-    vs.seed = ts.seed;
-    const dnn::Regions reg = learn::verify(m, q, etr.x, vs, &eps);
+    learn::VerifyReport vr;
+    const dnn::Regions reg = learn::verify(m, q, etr.x, vs, &vr);
     const double verify_s = seconds_since(t0);
-    std::sort(eps.begin(), eps.end());
-    size_t inside = 0, inside_agree = 0;
-    for (const auto& x : ete.x) {
-      const int b = reg.find(x);
-      if (b >= 0) ++inside, inside_agree += q.decide(x) == reg.boxes[static_cast<size_t>(b)].decision;
+    // Coverage on the held-out drivers: all inputs, and those the int8 net gets right on
+    // all three heads; how often lower_outside_regions fires (a level A or S lowered).
+    size_t inside = 0, inside_agree = 0, correct = 0, correct_inside = 0, lowered = 0, a_or_s = 0;
+    for (size_t i = 0; i < ete.x.size(); ++i) {
+      const dnn::Decision d = q.decide(ete.x[i]);
+      const int b = reg.find(ete.x[i]);
+      const bool ok = d.cls[0] == ete.y[i][0] && d.cls[1] == ete.y[i][1] && d.cls[2] == ete.y[i][2];
+      correct += ok;
+      if (b >= 0) ++inside, inside_agree += d == reg.nodes[static_cast<size_t>(b)].decision, correct_inside += ok;
+      const learn::Row& r = sp.test[i];
+      const double speed = std::isfinite(r.x[7]) ? r.x[7] : th.speeds_kmh[1];
+      const Level l = dnn::attentiveness(d, m.labels, speed, true, th);
+      if (l != Level::Inattentive) ++a_or_s, lowered += b < 0;
     }
-    const double coverage = static_cast<double>(inside) / static_cast<double>(std::max<size_t>(1, ete.x.size()));
-    std::printf("regions: %zu of %d centres certified (eps > 0) in %.1f s; eps min %.4f median %.4f max %.4f; test inputs inside a box %.2f%%\n",
-                reg.boxes.size(), vs.clusters, verify_s, eps.front(), eps[eps.size() / 2], eps.back(), 100.0 * coverage);
-    if (inside_agree != inside) throw StartupError("verifier bug: a test input inside a certified box has another decision");
+    const double n_test = static_cast<double>(std::max<size_t>(1, ete.x.size()));
+    const double coverage = static_cast<double>(inside) / n_test;
+    const double coverage_correct = static_cast<double>(correct_inside) / static_cast<double>(std::max<size_t>(1, correct));
+    const double lowered_share = static_cast<double>(lowered) / n_test;
+    t0 = std::chrono::steady_clock::now();
+    const double pointwise = learn::pointwise_certified_share(q, ete.x, vs.radius);
+    std::printf("regions: radius %.3f, %ld nodes, %ld leaves, %ld certified, %ld cells tried (%ld by enumeration), %ld midpoint splits, %.1f s; training inputs covered %.2f%%\n",
+                vs.radius, vr.nodes, vr.leaves, vr.certified_leaves, vr.bound_calls, vr.exhaustive_calls, vr.midpoint_splits, verify_s, 100.0 * vr.train_coverage);
+    std::printf("held-out inputs in a certified cell: %.2f%% of all, %.2f%% of those correct on all heads (%.2f%% are); "
+                "lower_outside_regions fires on %.2f%% (of %.2f%% A/S); own box certified (reference) %.2f%% (%.1f s)\n",
+                100.0 * coverage, 100.0 * coverage_correct, 100.0 * static_cast<double>(correct) / n_test,
+                100.0 * lowered_share, 100.0 * static_cast<double>(a_or_s) / n_test, 100.0 * pointwise, seconds_since(t0));
+    if (inside_agree != inside) throw StartupError("verifier bug: a test input inside a certified cell has another decision");
+    // Why cells cover what they cover: for a sample of held-out inputs, the largest box
+    // around each that the proof certifies, against the distance to the nearest training input.
+    t0 = std::chrono::steady_clock::now();
+    std::vector<double> halfwidth, nearest;
+    for (size_t i = 0; i < ete.x.size(); i += std::max<size_t>(1, ete.x.size() / 300)) {
+      halfwidth.push_back(learn::certified_halfwidth(q, ete.x[i]));
+      double best = std::numeric_limits<double>::infinity();
+      for (const auto& t : etr.x) best = std::min(best, static_cast<double>((t - ete.x[i]).cwiseAbs().maxCoeff()));
+      nearest.push_back(best);
+    }
+    std::sort(halfwidth.begin(), halfwidth.end());
+    std::sort(nearest.begin(), nearest.end());
+    auto qs = [](const std::vector<double>& v) {
+      std::vector<double> o;
+      for (double p : {0.1, 0.25, 0.5, 0.75, 0.9}) o.push_back(v[static_cast<size_t>(p * static_cast<double>(v.size() - 1))]);
+      return o;
+    };
+    const auto hq = qs(halfwidth), nq = qs(nearest);
+    std::printf("held-out sample of %zu: certified half-width around the input (L-inf) q10/25/50/75/90 %.4f %.4f %.4f %.4f %.4f; "
+                "nearest training input %.3f %.3f %.3f %.3f %.3f; input step %.4f (%.1f s)\n",
+                halfwidth.size(), hq[0], hq[1], hq[2], hq[3], hq[4], nq[0], nq[1], nq[2], nq[3], nq[4],
+                static_cast<double>(q.input_step()), seconds_since(t0));
 
     dnn::save_model(m, model_out);
     dnn::save_regions(reg, regions_out,
-                      "k-means k=" + std::to_string(vs.clusters) + " on " + std::to_string(etr.x.size()) +
-                          " training inputs, seed " + std::to_string(vs.seed) + "; IBP on the int8 network; bisection to " +
-                          std::to_string(vs.max_eps) + "/2^" + std::to_string(vs.bisections));
+                      "k-d partition of " + std::to_string(etr.x.size()) + " training inputs (min " + std::to_string(vs.min_points) +
+                          " per split cell, depth <= " + std::to_string(vs.max_depth) + "); cells widened by radius " +
+                          std::to_string(vs.radius) + " certified by interval / linear-relaxation bounds on the int8 network");
     std::printf("wrote %s and %s\n", model_out.c_str(), regions_out.c_str());
     if (!report_out.empty()) {
       nlohmann::json j;
@@ -153,9 +195,13 @@ int main(int argc, char** argv) {
       j["accuracy"] = {{"float", acc_json(af)}, {"int8", acc_json(aq)}, {"linear", acc_json(al)}, {"majority", acc_json(majority)}};
       j["attentiveness_confusion_true_rows"] = conf;
       j["training"] = {{"seconds", train_s}, {"epochs", tr.epochs}, {"best_epoch", tr.best_epoch}};
-      j["regions"] = {{"centres", vs.clusters}, {"certified", reg.boxes.size()}, {"eps_min", eps.front()},
-                      {"eps_median", eps[eps.size() / 2]}, {"eps_max", eps.back()}, {"test_coverage", coverage},
-                      {"seconds", verify_s}};
+      j["regions"] = {{"radius", vs.radius}, {"nodes", vr.nodes}, {"leaves", vr.leaves}, {"certified_leaves", vr.certified_leaves},
+                      {"train_coverage", vr.train_coverage}, {"test_coverage", coverage},
+                      {"test_coverage_of_correct", coverage_correct}, {"test_lowered_outside_regions", lowered_share},
+                      {"test_pointwise_certified", pointwise}, {"seconds", verify_s}, {"max_nodes", vs.max_nodes},
+                      {"cells_tried", vr.bound_calls}, {"cells_by_enumeration", vr.exhaustive_calls}, {"midpoint_splits", vr.midpoint_splits},
+                      {"input_step", q.input_step()}, {"test_certified_halfwidth_q10_25_50_75_90", hq},
+                      {"test_nearest_training_input_q10_25_50_75_90", nq}};
       j["labels"] = {{"time_lo_s", m.labels.time_lo_s}, {"time_hi_s", m.labels.time_hi_s}, {"quality_lo", m.labels.quality_lo},
                      {"quality_hi", m.labels.quality_hi}, {"time_class_s", m.labels.time_class_s}, {"quality_class", m.labels.quality_class}};
       std::ofstream(report_out) << j.dump(2) << "\n";

@@ -17,16 +17,31 @@
 
 namespace safescad::analyse::dnn {
 
-int Regions::find(const Input& xn) const noexcept {
-  for (size_t b = 0; b < boxes.size(); ++b) {
-    const Box& box = boxes[b];
-    int i = 0;
-    for (; i < kInputs; ++i)
-      if (std::abs(xn(i) - box.centre(i)) > box.eps) break;
-    if (i == kInputs) return static_cast<int>(b);
+int Regions::leaf(const Input& xn) const noexcept {
+  if (nodes.empty()) return -1;
+  int n = 0;
+  while (nodes[static_cast<size_t>(n)].dim >= 0) {
+    const Node& nd = nodes[static_cast<size_t>(n)];
+    n = xn(nd.dim) < nd.threshold ? nd.left : nd.left + 1;
   }
-  return -1;
+  return n;
 }
+
+int Regions::find(const Input& xn) const noexcept {
+  const int n = leaf(xn);
+  return n >= 0 && nodes[static_cast<size_t>(n)].certified ? n : -1;
+}
+
+size_t Regions::certified_leaves() const noexcept {
+  size_t k = 0;
+  for (const Node& n : nodes) k += n.dim < 0 && n.certified;
+  return k;
+}
+
+namespace {
+// A leaf's decision in the file: -1 (not certified) or 9 intention + 3 time + quality.
+int decision_code(const Decision& d) { return 9 * d.cls[0] + 3 * d.cls[1] + d.cls[2]; }
+}  // namespace
 
 Regions load_regions(const std::string& path) {
   std::ifstream in(path);
@@ -40,34 +55,60 @@ Regions load_regions(const std::string& path) {
   auto fail = [&](const std::string& field, const std::string& what) -> void {
     throw StartupError("regions file " + path + ": field '" + field + "': " + what);
   };
+  // A named field of the right type, or an error naming it.
+  auto get = [&]<class T>(const nlohmann::json& obj, const std::string& key, const std::string& field, T*) -> T {
+    if (!obj.is_object() || !obj.contains(key)) fail(field, "missing");
+    try {
+      return obj.at(key).get<T>();
+    } catch (const nlohmann::json::exception&) {
+      fail(field, "wrong type (value " + obj.at(key).dump().substr(0, 60) + ")");
+    }
+    return T{};
+  };
   try {
     const std::string format = j.value("format", "");
     if (format != "safescad-dnn-regions") fail("format", "value \"" + format + "\" is not safescad-dnn-regions");
-    const int fv = j.at("format_version").get<int>();
+    const int fv = get(j, "format_version", "format_version", static_cast<int*>(nullptr));
     if (fv != kRegionsFormatVersion) fail("format_version", std::to_string(fv) + " (this build reads " + std::to_string(kRegionsFormatVersion) + ")");
     Regions r;
-    r.model_version = j.at("model_version").get<std::string>();
-    const auto& bj = j.at("boxes");
-    for (size_t b = 0; b < bj.size(); ++b) {
-      const std::string w = "boxes[" + std::to_string(b) + "]";
-      Regions::Box box;
-      const auto c = bj[b].at("centre").get<std::vector<float>>();
-      if (c.size() != static_cast<size_t>(kInputs)) fail(w + ".centre", std::to_string(c.size()) + " values, expected " + std::to_string(kInputs));
-      for (int i = 0; i < kInputs; ++i) {
-        if (!std::isfinite(c[static_cast<size_t>(i)])) fail(w + ".centre", "non-finite value");
-        box.centre(i) = c[static_cast<size_t>(i)];
+    r.model_version = get(j, "model_version", "model_version", static_cast<std::string*>(nullptr));
+    r.radius = get(j, "radius", "radius", static_cast<float*>(nullptr));
+    if (!(r.radius >= 0.0f) || !std::isfinite(r.radius)) fail("radius", std::to_string(r.radius) + " (must be finite and >= 0)");
+    if (!j.contains("nodes") || !j["nodes"].is_object()) fail("nodes", "missing or not an object");
+    const auto& nj = j["nodes"];
+    const auto dim = get(nj, "dim", "nodes.dim", static_cast<std::vector<int>*>(nullptr));
+    const auto thr = get(nj, "threshold", "nodes.threshold", static_cast<std::vector<float>*>(nullptr));
+    const auto left = get(nj, "left", "nodes.left", static_cast<std::vector<int>*>(nullptr));
+    const auto dec = get(nj, "decision", "nodes.decision", static_cast<std::vector<int>*>(nullptr));
+    const size_t n = dim.size();
+    if (n == 0) fail("nodes.dim", "empty (the root is needed)");
+    if (thr.size() != n || left.size() != n || dec.size() != n)
+      fail("nodes", "dim, threshold, left and decision need the same length (" + std::to_string(n) + ")");
+    std::vector<int> parents(n, 0);
+    for (size_t i = 0; i < n; ++i) {
+      const std::string w = "nodes[" + std::to_string(i) + "]";
+      Regions::Node nd;
+      nd.dim = dim[i];
+      if (nd.dim < -1 || nd.dim >= kInputs) fail(w + ".dim", std::to_string(nd.dim) + " (must be -1 or 0.." + std::to_string(kInputs - 1) + ")");
+      if (nd.dim >= 0) {
+        nd.threshold = thr[i];
+        nd.left = left[i];
+        if (!std::isfinite(nd.threshold)) fail(w + ".threshold", "not finite");
+        // Children after the parent: the descent always ends.
+        if (nd.left <= static_cast<int>(i) || static_cast<size_t>(nd.left) + 1 >= n)
+          fail(w + ".left", std::to_string(nd.left) + " (children must follow the node and exist)");
+        ++parents[static_cast<size_t>(nd.left)], ++parents[static_cast<size_t>(nd.left) + 1];
+        if (dec[i] != -1) fail(w + ".decision", "an inner node has no decision (-1)");
+      } else {
+        if (dec[i] < -1 || dec[i] > 17) fail(w + ".decision", std::to_string(dec[i]) + " (must be -1 or 0..17)");
+        nd.certified = dec[i] >= 0;
+        if (nd.certified) nd.decision.cls = {dec[i] / 9, dec[i] / 3 % 3, dec[i] % 3};
+        if (nd.certified && nd.decision.cls[0] > 1) fail(w + ".decision", std::to_string(dec[i]) + " (intention class out of range)");
       }
-      box.eps = bj[b].at("eps").get<float>();
-      if (!(box.eps > 0.0f) || !std::isfinite(box.eps)) fail(w + ".eps", std::to_string(box.eps) + " (must be finite and > 0)");
-      const auto d = bj[b].at("decision").get<std::vector<int>>();
-      if (d.size() != static_cast<size_t>(kHeads)) fail(w + ".decision", "needs " + std::to_string(kHeads) + " classes");
-      for (int h = 0; h < kHeads; ++h) {
-        const int n = kHeadOffset[static_cast<size_t>(h) + 1] - kHeadOffset[static_cast<size_t>(h)];
-        if (d[static_cast<size_t>(h)] < 0 || d[static_cast<size_t>(h)] >= n) fail(w + ".decision", "class " + std::to_string(d[static_cast<size_t>(h)]) + " out of range");
-        box.decision.cls[static_cast<size_t>(h)] = d[static_cast<size_t>(h)];
-      }
-      r.boxes.push_back(box);
+      r.nodes.push_back(nd);
     }
+    for (size_t i = 1; i < n; ++i)
+      if (parents[i] != 1) fail("nodes[" + std::to_string(i) + "]", "has " + std::to_string(parents[i]) + " parents (a tree needs exactly 1)");
     return r;
   } catch (const nlohmann::json::exception& e) {
     throw StartupError("regions file " + path + ": " + e.what());
@@ -79,16 +120,22 @@ void save_regions(const Regions& r, const std::string& path, const std::string& 
   j["format"] = "safescad-dnn-regions";
   j["format_version"] = kRegionsFormatVersion;
   j["model_version"] = r.model_version;
-  j["space"] = "normalised features (x - mean) / sd of the model file; box = centre +- eps in every coordinate";
+  j["space"] = "normalised features (x - mean) / sd of the model file; k-d tree: x[dim] < threshold -> left, else left + 1; "
+               "a leaf's decision is 9 intention + 3 time + quality if its cell widened by radius is certified, else -1";
   j["provenance"] = provenance;
-  j["boxes"] = nlohmann::json::array();
-  for (const auto& b : r.boxes) {
-    std::vector<float> c(b.centre.data(), b.centre.data() + kInputs);
-    j["boxes"].push_back({{"centre", c}, {"eps", b.eps}, {"decision", b.decision.cls}});
+  j["radius"] = r.radius;
+  std::vector<int> dim, left, dec;
+  std::vector<float> thr;
+  for (const auto& n : r.nodes) {
+    dim.push_back(n.dim);
+    thr.push_back(n.dim >= 0 ? n.threshold : 0.0f);
+    left.push_back(n.dim >= 0 ? n.left : -1);
+    dec.push_back(n.dim < 0 && n.certified ? decision_code(n.decision) : -1);
   }
+  j["nodes"] = {{"dim", dim}, {"threshold", thr}, {"left", left}, {"decision", dec}};
   std::ofstream out(path);
   if (!out) throw StartupError("cannot write regions file " + path);
-  out << j.dump(1) << "\n";
+  out << j.dump() << "\n";
 }
 
 double interpolate(const std::array<double, 2>& y, const std::array<double, 2>& x, double at) noexcept {

@@ -369,4 +369,172 @@ bool Int8Model::certify(const Input& lo, const Input& hi, const Decision& d) con
   return true;
 }
 
+namespace {
+/// Two lines enclosing f(acc) = requantise(acc, m, 0) for integer acc in [L, U]:
+/// al acc + bl <= f(acc) <= au acc + bu, with slopes >= 0.
+struct Relax {
+  double al = 0, bl = 0, au = 0, bu = 0;
+};
+Relax relax(double L, double U, float mf) {
+  const double fL = requantise(static_cast<int32_t>(L), mf, 0), fU = requantise(static_cast<int32_t>(U), mf, 0);
+  if (fL == fU) return {0, fL, 0, fL};  // constant on the interval (exact)
+  // |f - clamp(acc m, 0, 127)| <= 0.5 (rounding) + float rounding of acc * m and of v + 0.5
+  // (each <= 128 * 2^-24 ~ 8e-6): the slack e covers both.
+  const double m = mf, e = 0.5 + 1e-4, Q = 127.0 / m;
+  auto h = [&](double a) { return std::clamp(a * m, 0.0, 127.0); };
+  Relax R;
+  // Lower line.
+  if (L >= 0 && U <= Q) {
+    R.al = m, R.bl = -e;  // linear part: exact up to rounding
+  } else if (U <= Q) {    // ReLU-shaped (L < 0): the line through 0 with slope m or 0, as CROWN does
+    if (U > -L) R.al = m, R.bl = -e; else R.al = 0, R.bl = fL;
+  } else if (L >= 0) {    // saturating at 127 (concave): the chord lies below
+    const double s = (h(U) - h(L)) / (U - L);
+    R.al = s, R.bl = h(L) - s * L - e;
+  } else {                // both kinks: slope 127/U through 0 lies below the clamp on [L, U]
+    if (U > -L) R.al = 127.0 / U, R.bl = -e; else R.al = 0, R.bl = fL;
+  }
+  // Upper line.
+  if (L >= 0 && U <= Q) {
+    R.au = m, R.bu = e;
+  } else if (U <= Q) {    // ReLU-shaped: the chord lies above
+    const double s = h(U) / (U - L);
+    R.au = s, R.bu = -s * L + e;
+  } else if (L >= 0) {    // concave: the slope-m line through (L, h(L)) or the constant f(U)
+    if (U - Q > Q - L) R.au = 0, R.bu = fU; else R.au = m, R.bu = h(L) - m * L + e;
+  } else {                // both kinks: the line through (Q, 127) with slope 127/(Q - L) lies above
+    const double s = 127.0 / (Q - L);
+    if (-L > U - Q) R.au = s, R.bu = 127.0 - s * Q + e; else R.au = 0, R.bu = fU;
+  }
+  return R;
+}
+}  // namespace
+
+Int8Model::LinearBound Int8Model::certify_linear(const Input& lo, const Input& hi, const Decision& d) const {
+  const size_t L = w_.size();
+  std::vector<double> ql(static_cast<size_t>(kInputs)), qh(static_cast<size_t>(kInputs));
+  for (int i = 0; i < kInputs; ++i) {
+    ql[static_cast<size_t>(i)] = quantise_input(lo(i), inv_in_scale_);
+    qh[static_cast<size_t>(i)] = quantise_input(hi(i), inv_in_scale_);
+  }
+  std::vector<std::vector<Relax>> rel(L);
+  // Lower bound of c . acc_l over the box, back-substituting through the relaxations of
+  // the layers below; the inputs' coefficients go to *coef when asked. Computed in double:
+  // `mag` is the same computation on absolute values, so the double rounding error of the
+  // result is below (number of operations x 2^-53) x mag, far below the 1e-9 x mag that the
+  // callers subtract.
+  struct Bound {
+    double k = 0, mag = 0;
+  };
+  auto backward = [&](size_t l, std::vector<double> c, std::vector<double>* coef) {
+    Bound B;
+    std::vector<double> cabs(c.size());
+    for (size_t i = 0; i < c.size(); ++i) cabs[i] = std::abs(c[i]);
+    for (size_t layer = l + 1; layer-- > 0;) {
+      const int rows = out_[layer], cols = in_[layer];
+      std::vector<double> lam(static_cast<size_t>(cols), 0.0), lab(static_cast<size_t>(cols), 0.0);
+      for (int r = 0; r < rows; ++r) {
+        const double cr = c[static_cast<size_t>(r)], ca = cabs[static_cast<size_t>(r)];
+        if (ca == 0.0) continue;
+        B.k += cr * b_[layer][static_cast<size_t>(r)];
+        B.mag += ca * std::abs(static_cast<double>(b_[layer][static_cast<size_t>(r)]));
+        const int16_t* wr = w_[layer].data() + r * cols;
+        for (int col = 0; col < cols; ++col) {
+          lam[static_cast<size_t>(col)] += cr * wr[col];
+          lab[static_cast<size_t>(col)] += ca * std::abs(static_cast<double>(wr[col]));
+        }
+      }
+      if (layer == 0) {
+        for (int col = 0; col < cols; ++col) {
+          const double a = lam[static_cast<size_t>(col)];
+          B.k += a * (a >= 0 ? ql[static_cast<size_t>(col)] : qh[static_cast<size_t>(col)]);
+          B.mag += lab[static_cast<size_t>(col)] * std::max(std::abs(ql[static_cast<size_t>(col)]), std::abs(qh[static_cast<size_t>(col)]));
+        }
+        if (coef) *coef = std::move(lam);
+        return B;
+      }
+      c.assign(static_cast<size_t>(cols), 0.0);
+      cabs.assign(static_cast<size_t>(cols), 0.0);
+      for (int col = 0; col < cols; ++col) {
+        const double a = lam[static_cast<size_t>(col)], aa = lab[static_cast<size_t>(col)];
+        const Relax& R = rel[layer - 1][static_cast<size_t>(col)];
+        const double slope = a >= 0 ? R.al : R.au, icpt = a >= 0 ? R.bl : R.bu;
+        c[static_cast<size_t>(col)] = a * slope, B.k += a * icpt;
+        cabs[static_cast<size_t>(col)] = aa * std::abs(slope), B.mag += aa * std::abs(icpt);
+      }
+    }
+    return B;
+  };
+  auto lower = [](const Bound& B) { return B.k - 1e-9 * B.mag; };
+  // Forward: accumulator bounds per layer (interval, tightened by the linear bound from
+  // layer 1 on), then the relaxation of each hidden neuron.
+  std::vector<double> al = ql, ah = qh, lastL, lastU;
+  for (size_t l = 0; l < L; ++l) {
+    const int rows = out_[l], cols = in_[l];
+    std::vector<double> accL(static_cast<size_t>(rows)), accU(static_cast<size_t>(rows));
+    for (int r = 0; r < rows; ++r) {
+      double lo_ = b_[l][static_cast<size_t>(r)], hi_ = lo_;
+      const int16_t* wr = w_[l].data() + r * cols;
+      for (int col = 0; col < cols; ++col) {
+        const double w = wr[col];
+        lo_ += w * (w >= 0 ? al[static_cast<size_t>(col)] : ah[static_cast<size_t>(col)]);
+        hi_ += w * (w >= 0 ? ah[static_cast<size_t>(col)] : al[static_cast<size_t>(col)]);
+      }
+      if (l > 0 && l + 1 < L && lo_ < hi_) {
+        std::vector<double> c(static_cast<size_t>(rows), 0.0);
+        c[static_cast<size_t>(r)] = 1.0;
+        lo_ = std::max(lo_, lower(backward(l, c, nullptr)));
+        c[static_cast<size_t>(r)] = -1.0;
+        hi_ = std::min(hi_, -lower(backward(l, c, nullptr)));
+      }
+      // The accumulator is an integer: rounding the bounds outwards keeps them sound.
+      accL[static_cast<size_t>(r)] = std::floor(lo_ - 1e-6 * std::abs(lo_) - 1e-6);
+      accU[static_cast<size_t>(r)] = std::ceil(hi_ + 1e-6 * std::abs(hi_) + 1e-6);
+    }
+    if (l + 1 == L) {
+      lastL = std::move(accL), lastU = std::move(accU);
+      break;
+    }
+    rel[l].resize(static_cast<size_t>(rows));
+    al.assign(static_cast<size_t>(rows), 0.0), ah.assign(static_cast<size_t>(rows), 0.0);
+    for (int r = 0; r < rows; ++r) {
+      const double A = std::clamp(accL[static_cast<size_t>(r)], -2147483647.0, 2147483647.0);
+      const double B = std::clamp(accU[static_cast<size_t>(r)], -2147483647.0, 2147483647.0);
+      rel[l][static_cast<size_t>(r)] = relax(A, B, requant_[l][static_cast<size_t>(r)]);
+      al[static_cast<size_t>(r)] = requantise(static_cast<int32_t>(A), requant_[l][static_cast<size_t>(r)], 0);
+      ah[static_cast<size_t>(r)] = requantise(static_cast<int32_t>(B), requant_[l][static_cast<size_t>(r)], 0);
+    }
+  }
+  LinearBound out;
+  out.certified = true;
+  out.worst_margin = std::numeric_limits<double>::infinity();
+  const size_t l = L - 1;
+  std::vector<double> coef;
+  for (int h = 0; h < kHeads; ++h) {
+    const int o = kHeadOffset[static_cast<size_t>(h)], e = kHeadOffset[static_cast<size_t>(h) + 1];
+    const int j = o + d.cls[static_cast<size_t>(h)];
+    const double mj = requant_[l][static_cast<size_t>(j)];
+    for (int k = o; k < e; ++k) {
+      if (k == j) continue;
+      const double mk = requant_[l][static_cast<size_t>(k)];
+      std::vector<double> c(static_cast<size_t>(out_[l]), 0.0);
+      c[static_cast<size_t>(j)] = mj, c[static_cast<size_t>(k)] = -mk;
+      const double low = lower(backward(l, c, &coef));
+      // The run time's float logits: float(acc) * m, two roundings of relative 2^-24 each
+      // (1.2e-7); 2e-6 of both logits' magnitudes covers them.
+      const double mag = mj * std::max(std::abs(lastL[static_cast<size_t>(j)]), std::abs(lastU[static_cast<size_t>(j)])) +
+                         mk * std::max(std::abs(lastL[static_cast<size_t>(k)]), std::abs(lastU[static_cast<size_t>(k)]));
+      const double margin = low - (2e-6 * mag + 1e-9);
+      if (!(margin > 0)) out.certified = false;
+      if (margin < out.worst_margin) {
+        out.worst_margin = margin;
+        for (int i = 0; i < kInputs; ++i)
+          out.split_score[static_cast<size_t>(i)] =
+              std::abs(coef[static_cast<size_t>(i)]) * (qh[static_cast<size_t>(i)] - ql[static_cast<size_t>(i)]);
+      }
+    }
+  }
+  return out;
+}
+
 }  // namespace safescad::analyse::dnn

@@ -1,8 +1,10 @@
 // bench_dnn: per-sample latency of the dnn analyser's parts on the shipped model
 // (deploy/models), each call timed on its own (steady_clock, ~20 ns overhead included):
-// float forward pass, int8 forward pass, region lookup (inside a box / outside all boxes),
-// and the whole assess() (normalise, int8, lookup, attentiveness model, debounce).
-// Inputs are the regions' centres plus noise, i.e. realistic normalised feature vectors.
+// float forward pass, int8 forward pass, region lookup (the k-d tree descent to a leaf),
+// the whole assess() (normalise, int8, lookup, attentiveness model, debounce), and for
+// reference what a run-time proof would cost instead of the lookup (interval then linear
+// bound on x +- radius). Inputs are N(0, 1) per normalised feature (the training
+// distribution's mean and sd).
 // Usage: bench_dnn [iterations]
 #include <algorithm>
 #include <chrono>
@@ -43,18 +45,34 @@ int main(int argc, char** argv) {
   std::normal_distribution<float> N(0.0f, 1.0f);
   std::vector<Input> xs(4096);
   for (auto& x : xs) {
-    x = r.boxes[std::uniform_int_distribution<size_t>(0, r.boxes.size() - 1)(rng)].centre;
-    for (int i = 0; i < kInputs; ++i) x(i) += 0.3f * N(rng);
+    for (int i = 0; i < kInputs; ++i) x(i) = N(rng);
   }
-  std::printf("model %s (%zu layers), %zu certified boxes\n", m.version.c_str(), m.layers.size(), r.boxes.size());
+  size_t depth_sum = 0, depth_max = 0;
+  for (const auto& x : xs) {  // descent depth of the bench inputs
+    size_t d = 0;
+    for (int k = 0; r.nodes[static_cast<size_t>(k)].dim >= 0; ++d) {
+      const auto& nd = r.nodes[static_cast<size_t>(k)];
+      k = x(nd.dim) < nd.threshold ? nd.left : nd.left + 1;
+    }
+    depth_sum += d, depth_max = std::max(depth_max, d);
+  }
+  std::printf("model %s (%zu layers); regions: %zu nodes, %zu certified leaves, radius %.3f; descent depth mean %.1f max %zu\n",
+              m.version.c_str(), m.layers.size(), r.nodes.size(), r.certified_leaves(), static_cast<double>(r.radius),
+              static_cast<double>(depth_sum) / static_cast<double>(xs.size()), depth_max);
   measure("float forward (Eigen, dynamic)", n, [&](int i) { g_sink = g_sink + m.logits(xs[static_cast<size_t>(i) & 4095])(0); });
   measure("int8 forward (own kernels)", n, [&](int i) {
     float z[kOutputs];
     q.logits(xs[static_cast<size_t>(i) & 4095], z);
     g_sink = g_sink + z[0];
   });
-  measure("region lookup, outside all boxes", n, [&](int i) { g_sink = g_sink + static_cast<float>(r.find(xs[static_cast<size_t>(i) & 4095])); });
-  measure("region lookup, inside the last box", n, [&](int) { g_sink = g_sink + static_cast<float>(r.find(r.boxes.back().centre)); });
+  measure("region lookup (tree descent)", n, [&](int i) { g_sink = g_sink + static_cast<float>(r.find(xs[static_cast<size_t>(i) & 4095])); });
+  const Input e = Input::Constant(r.radius);
+  const int nb = std::max(1, n / 50);
+  measure("run-time proof instead (reference)", nb, [&](int i) {
+    const Input& x = xs[static_cast<size_t>(i) & 4095];
+    const Decision d = q.decide(x);
+    g_sink = g_sink + static_cast<float>(q.certify(x - e, x + e, d) || q.certify_linear(x - e, x + e, d).certified);
+  });
   Features f;
   for (int i = 0; i < kFeatureCount; ++i) f.support[static_cast<size_t>(i)] = 30;
   safescad::msg::SensorSample latest{};

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <deque>
 #include <limits>
+#include <map>
 #include <numeric>
 #include <random>
 
@@ -193,73 +195,162 @@ std::array<double, 3> accuracy(const dnn::Model& m, const Encoded& e, const dnn:
   return hit;
 }
 
-std::vector<dnn::Input> kmeans(const std::vector<dnn::Input>& x, int k, int iterations, uint64_t seed) {
-  if (x.empty() || k < 1) throw StartupError("kmeans: need data and k >= 1");
-  std::mt19937_64 rng(seed);
-  std::vector<dnn::Input> c;
-  c.push_back(x[std::uniform_int_distribution<size_t>(0, x.size() - 1)(rng)]);
-  std::vector<float> d2(x.size(), std::numeric_limits<float>::infinity());
-  while (static_cast<int>(c.size()) < k) {
-    double total = 0;
-    for (size_t i = 0; i < x.size(); ++i) d2[i] = std::min(d2[i], (x[i] - c.back()).squaredNorm()), total += d2[i];
-    if (!(total > 0)) break;
-    double u = std::uniform_real_distribution<double>(0.0, total)(rng);
-    size_t pick = 0;
-    for (; pick + 1 < x.size(); ++pick)
-      if ((u -= d2[pick]) <= 0) break;
-    c.push_back(x[pick]);
-  }
-  std::vector<int> assign(x.size(), 0);
-  for (int it = 0; it < iterations; ++it) {
-    bool changed = false;
-    for (size_t i = 0; i < x.size(); ++i) {
-      int best = 0;
-      float bd = std::numeric_limits<float>::infinity();
-      for (size_t j = 0; j < c.size(); ++j) {
-        const float dd = (x[i] - c[j]).squaredNorm();
-        if (dd < bd) bd = dd, best = static_cast<int>(j);
+namespace {
+/// The widened box a cell is certified on: wider than lo - r .. hi + r by a relative margin
+/// so the float rounding of the run time's comparisons cannot admit an unproved point.
+std::pair<dnn::Input, dnn::Input> widened(const dnn::Input& lo, const dnn::Input& hi, double r) {
+  const float e = static_cast<float>(r * 1.0001 + 1e-6);
+  return {lo.array() - e, hi.array() + e};
+}
+}  // namespace
+
+dnn::Regions verify(const dnn::Model& m, const dnn::Int8Model& q, const std::vector<dnn::Input>& x,
+                    const VerifySettings& s, VerifyReport* rep) {
+  if (x.empty()) throw StartupError("verify: no training inputs");
+  dnn::Regions reg;
+  reg.model_version = m.version;
+  reg.radius = static_cast<float>(s.radius);
+  std::vector<dnn::Decision> dec(x.size());
+  for (size_t i = 0; i < x.size(); ++i) dec[i] = q.decide(x[i]);
+  VerifyReport R;
+  const float inf = std::numeric_limits<float>::infinity();
+  // Beyond +-127.5 steps every input quantises like the clamp value: the finite extent of
+  // a cell (for midpoint splits and the decision of an empty cell) is clipped there. The
+  // proofs use the unclipped cell, whose quantised bounds are the same.
+  const float step = q.input_step(), lim = 127.5f * step;
+  struct Cell {
+    int node, depth;
+    dnn::Input lo, hi;  // the half-open cell lo <= x < hi of the tree (+-inf at the root)
+    std::vector<int> idx;
+  };
+  std::deque<Cell> queue;  // breadth first: the node budget refines the whole space evenly
+  Cell root{0, 0, dnn::Input::Constant(-inf), dnn::Input::Constant(inf), {}};
+  root.idx.resize(x.size());
+  std::iota(root.idx.begin(), root.idx.end(), 0);
+  reg.nodes.emplace_back();
+  queue.push_back(std::move(root));
+  long covered = 0;
+  while (!queue.empty()) {
+    Cell c = std::move(queue.front());
+    queue.pop_front();
+    const dnn::Input clo = c.lo.cwiseMax(-lim), chi = c.hi.cwiseMin(lim);
+    // The decision to prove: the cell's training inputs' if they all agree (the most common
+    // one otherwise, for the split choice); an empty cell's centre's.
+    dnn::Decision d;
+    bool uniform = true;
+    if (c.idx.empty()) {
+      d = q.decide(0.5f * (clo + chi));
+    } else {
+      std::map<int, int> votes;
+      for (int i : c.idx) {
+        const auto& k = dec[static_cast<size_t>(i)].cls;
+        ++votes[9 * k[0] + 3 * k[1] + k[2]];
       }
-      changed |= assign[i] != best;
-      assign[i] = best;
+      auto best = std::max_element(votes.begin(), votes.end(), [](auto& a, auto& b) { return a.second < b.second; });
+      d.cls = {best->first / 9, best->first / 3 % 3, best->first % 3};
+      uniform = votes.size() == 1;
     }
-    std::vector<dnn::Input> sum(c.size(), dnn::Input::Zero());
-    std::vector<int> n(c.size(), 0);
-    for (size_t i = 0; i < x.size(); ++i) sum[static_cast<size_t>(assign[i])] += x[i], ++n[static_cast<size_t>(assign[i])];
-    for (size_t j = 0; j < c.size(); ++j)
-      if (n[j] > 0) c[j] = sum[j] / static_cast<float>(n[j]);
-    if (!changed && it > 0) break;
+    const auto [lo, hi] = widened(c.lo, c.hi, s.radius);
+    bool ok = false;
+    dnn::Int8Model::LinearBound lb;
+    bool have_lb = false;
+    if (uniform) {
+      ++R.bound_calls;
+      ok = q.certify(lo, hi, d);
+      if (!ok) lb = q.certify_linear(lo, hi, d), have_lb = true, ok = lb.certified;
+      if (!ok && s.exhaustive_points > 0) {
+        const auto ex = q.certify_exhaustive(lo, hi, d, s.exhaustive_points);
+        ok = ex.value_or(false);
+        R.exhaustive_calls += ex.has_value();
+      }
+    }
+    dnn::Regions::Node& nd = reg.nodes[static_cast<size_t>(c.node)];
+    if (ok) {
+      nd.certified = true, nd.decision = d;
+      covered += static_cast<long>(c.idx.size());
+      continue;
+    }
+    // Empty cells are tried once (held-out inputs are rare where training inputs are).
+    if (c.idx.empty() || c.depth >= s.max_depth || static_cast<long>(reg.nodes.size()) + 2 > s.max_nodes) continue;
+    if (!have_lb) lb = q.certify_linear(lo, hi, d);  // for the split choice only
+    // Dimensions by how much their width loosens the failing bound.
+    std::array<int, kF> dims;
+    std::iota(dims.begin(), dims.end(), 0);
+    std::stable_sort(dims.begin(), dims.end(), [&](int a, int b) { return lb.split_score[static_cast<size_t>(a)] > lb.split_score[static_cast<size_t>(b)]; });
+    int dim = -1;
+    float thr = 0;
+    if (static_cast<int>(c.idx.size()) >= 2 * s.min_points) {
+      // Enough data: the first such dimension whose inputs are not all equal, at their median.
+      std::vector<float> v(c.idx.size());
+      for (int cand : dims) {
+        for (size_t k = 0; k < c.idx.size(); ++k) v[k] = x[static_cast<size_t>(c.idx[k])](cand);
+        std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+        float t = v[v.size() / 2];
+        const float mn = *std::min_element(v.begin(), v.end());
+        if (t == mn) {  // many equal values (e.g. missing = 0): split just above them
+          float next = inf;
+          for (float u : v)
+            if (u > mn) next = std::min(next, u);
+          if (next == inf) continue;  // all equal in this dimension
+          t = next;
+        }
+        dim = cand, thr = t;
+        break;
+      }
+    }
+    if (dim < 0) {
+      // Few inputs (or all equal): halve the cell's finite extent in the first such
+      // dimension at least two quantisation steps wide (refinement towards the boundary).
+      for (int cand : dims) {
+        if (chi(cand) - clo(cand) < 2.0f * step) continue;
+        dim = cand, thr = 0.5f * (clo(cand) + chi(cand));
+        ++R.midpoint_splits;
+        break;
+      }
+    }
+    if (dim < 0) continue;
+    const int left = static_cast<int>(reg.nodes.size());
+    nd.dim = dim, nd.threshold = thr, nd.left = left;  // nd is not used after the push_back below
+    reg.nodes.emplace_back();
+    reg.nodes.emplace_back();
+    Cell a{left, c.depth + 1, c.lo, c.hi, {}}, b{left + 1, c.depth + 1, c.lo, c.hi, {}};
+    a.hi(dim) = thr, b.lo(dim) = thr;
+    for (int i : c.idx) (x[static_cast<size_t>(i)](dim) < thr ? a.idx : b.idx).push_back(i);
+    queue.push_back(std::move(a));
+    queue.push_back(std::move(b));
   }
-  return c;
+  R.nodes = static_cast<long>(reg.nodes.size());
+  for (const auto& n : reg.nodes) R.leaves += n.dim < 0;
+  R.certified_leaves = static_cast<long>(reg.certified_leaves());
+  R.train_coverage = static_cast<double>(covered) / static_cast<double>(x.size());
+  if (rep) *rep = R;
+  return reg;
 }
 
-dnn::Regions verify(const dnn::Model& m, const dnn::Int8Model& q, const std::vector<dnn::Input>& train_x,
-                    const VerifySettings& s, std::vector<double>* all_eps) {
-  dnn::Regions r;
-  r.model_version = m.version;
-  for (const dnn::Input& c : kmeans(train_x, s.clusters, s.iterations, s.seed)) {
-    const dnn::Decision d = q.decide(c);
-    // The certified box is a little wider than the stored one, so the run time's float
-    // test |x - c| <= eps (its own rounding) can never admit a point outside what was proved.
-    auto ok = [&](double eps) {
-      const dnn::Input e = dnn::Input::Constant(static_cast<float>(eps * 1.0001 + 1e-6));
-      if (q.certify(c - e, c + e, d)) return true;
-      // IBP could not prove it: small boxes hold few quantised inputs, so run them all (exact).
-      return s.exhaustive_points > 0 && q.certify_exhaustive(c - e, c + e, d, s.exhaustive_points).value_or(false);
-    };
-    double lo = 0, hi = s.max_eps;
-    if (ok(hi)) {
-      lo = hi;
-    } else {
-      for (int b = 0; b < s.bisections; ++b) {
-        const double mid = 0.5 * (lo + hi);
-        (ok(mid) ? lo : hi) = mid;
-      }
-    }
-    const float eps = static_cast<float>(lo);
-    if (all_eps) all_eps->push_back(eps);
-    if (eps > 0) r.boxes.push_back({c, eps, d});
+double pointwise_certified_share(const dnn::Int8Model& q, const std::vector<dnn::Input>& x, double radius) {
+  long ok = 0;
+  for (const auto& xi : x) {
+    const auto [lo, hi] = widened(xi, xi, radius);
+    const dnn::Decision d = q.decide(xi);
+    ok += q.certify(lo, hi, d) || q.certify_linear(lo, hi, d).certified;
   }
-  return r;
+  return static_cast<double>(ok) / static_cast<double>(std::max<size_t>(1, x.size()));
+}
+
+double certified_halfwidth(const dnn::Int8Model& q, const dnn::Input& x, double max_w, int steps, long exhaustive_points) {
+  const dnn::Decision d = q.decide(x);
+  auto ok = [&](double w) {
+    const dnn::Input lo = x.array() - static_cast<float>(w), hi = x.array() + static_cast<float>(w);
+    return q.certify(lo, hi, d) || q.certify_linear(lo, hi, d).certified ||
+           (exhaustive_points > 0 && q.certify_exhaustive(lo, hi, d, exhaustive_points).value_or(false));
+  };
+  double a = 0, b = max_w;
+  if (ok(b)) return b;
+  for (int k = 0; k < steps; ++k) {
+    const double mid = 0.5 * (a + b);
+    (ok(mid) ? a : b) = mid;
+  }
+  return a;
 }
 
 }  // namespace safescad::learn

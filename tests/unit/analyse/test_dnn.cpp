@@ -1,10 +1,14 @@
 // The dnn analyser's run-time parts: int8 kernels (saturation), the model and regions file
-// formats and their errors, the box lookup, the attentiveness model, the analyser itself.
+// formats and their errors, the k-d tree lookup (against a brute-force leaf search), the
+// linear-relaxation bound (against brute-force enumeration of the int8 net), the
+// attentiveness model, the analyser itself.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <functional>
+#include <limits>
 #include <random>
 
 #include <nlohmann/json.hpp>
@@ -60,6 +64,66 @@ std::string load_error(const std::string& text) {
 }
 
 Decision dec(int i, int t, int q) { return Decision{{i, t, q}}; }
+
+/// Every leaf's half-open cell lo <= x < hi, by walking the tree from the root (for the
+/// brute-force searches; independent of Regions::leaf()).
+std::vector<std::pair<int, std::pair<Input, Input>>> leaf_cells(const Regions& r) {
+  std::vector<std::pair<int, std::pair<Input, Input>>> out;
+  const float inf = std::numeric_limits<float>::infinity();
+  std::vector<std::pair<int, std::pair<Input, Input>>> todo{{0, {Input::Constant(-inf), Input::Constant(inf)}}};
+  while (!todo.empty()) {
+    auto [n, box] = todo.back();
+    todo.pop_back();
+    const Regions::Node& nd = r.nodes[static_cast<size_t>(n)];
+    if (nd.dim < 0) {
+      out.push_back({n, box});
+      continue;
+    }
+    auto a = box, b = box;
+    // (A threshold outside the cell leaves one child empty: lo >= hi.)
+    a.second(nd.dim) = std::min(a.second(nd.dim), nd.threshold), b.first(nd.dim) = std::max(b.first(nd.dim), nd.threshold);
+    todo.push_back({nd.left, a});
+    todo.push_back({nd.left + 1, b});
+  }
+  return out;
+}
+
+/// A tree: root splits input 0 at 0.9 (left: an uncertified leaf); its right child splits
+/// input 0 at 1.1: [0.9, 1.1) is certified with `d`, above is not.
+Regions band_regions(const std::string& version, const Decision& d) {
+  Regions r;
+  r.model_version = version;
+  r.radius = 0.05f;
+  r.nodes.resize(5);
+  r.nodes[0] = {0, 0.9f, 1, false, {}};
+  r.nodes[2] = {0, 1.1f, 3, false, {}};
+  r.nodes[3].certified = true, r.nodes[3].decision = d;
+  return r;
+}
+
+/// A random calibrated net 12 -> h1 -> h2 -> 8 (two hidden layers, so the linear bound
+/// back-substitutes through relaxed requantisations), with narrow activation ranges so the
+/// saturation at 127 is reached as well as the ReLU kink.
+Model random_model(uint64_t seed, int h1 = 6, int h2 = 5) {
+  std::mt19937 rng(static_cast<unsigned>(seed));
+  std::normal_distribution<float> N(0.0f, 1.0f);
+  Model m = tiny_model();
+  m.version = "random-v1";
+  const std::array<int, 4> w = {kInputs, h1, h2, kOutputs};
+  m.layers.clear();
+  for (int l = 0; l < 3; ++l) {
+    Layer L;
+    L.w = Mat(w[static_cast<size_t>(l) + 1], w[static_cast<size_t>(l)]);
+    L.b = Vec(w[static_cast<size_t>(l) + 1]);
+    for (int r = 0; r < L.w.rows(); ++r) {
+      for (int c = 0; c < L.w.cols(); ++c) L.w(r, c) = N(rng) / std::sqrt(static_cast<float>(L.w.cols()));
+      L.b(r) = 0.3f * N(rng);
+    }
+    m.layers.push_back(L);
+  }
+  m.act_range = {2.0f, 0.8f, 0.8f};
+  return m;
+}
 }  // namespace
 
 TEST(DnnInt8, RequantisationSaturatesInsteadOfWrapping) {
@@ -162,29 +226,189 @@ TEST(DnnModelFile, RoundTripsAndNamesTheBadField) {
   EXPECT_NE(load_error("{nope").find("not JSON"), std::string::npos);
 }
 
-TEST(DnnRegions, LookupIsABoxAndTheFileIsChecked) {
-  Regions r;
-  r.model_version = "tiny-v1";
-  Regions::Box b;
-  b.centre = Input::Zero();
-  b.eps = 0.5f;
-  r.boxes.push_back(b);
-  Input x = Input::Constant(0.49f);  // a corner: L2 distance 1.7 > eps, still inside the box
-  EXPECT_EQ(r.find(x), 0);
-  x(11) = 0.51f;
+TEST(DnnLinearBound, IsSoundAgainstBruteForceOnTheInt8Arithmetic) {
+  // Boxes in which 3 inputs vary over a few quantisation steps (the rest fixed): the int8
+  // net is run on every grid point; the bound's worst margin never exceeds the smallest
+  // margin found, and "certified" implies the exhaustive check says so.
+  int boxes = 0, certified = 0, tight = 0;
+  for (uint64_t seed = 1; seed <= 12; ++seed) {
+    const Model m = random_model(seed);
+    const Int8Model q(m);
+    std::mt19937 rng(static_cast<unsigned>(seed) + 100);
+    std::uniform_real_distribution<float> U(-1.5f, 1.5f), W(0.0f, 0.12f);
+    for (int k = 0; k < 40; ++k) {
+      Input c, lo, hi;
+      for (int i = 0; i < kInputs; ++i) c(i) = U(rng);
+      lo = hi = c;
+      for (int t = 0; t < 3; ++t) {
+        const int i = static_cast<int>(rng() % kInputs);
+        const float w = W(rng);
+        lo(i) = c(i) - w, hi(i) = c(i) + w;
+      }
+      const Decision d = q.decide(c);
+      const Int8Model::LinearBound lb = q.certify_linear(lo, hi, d);
+      // Brute force: per varying input, values one quantisation step apart from lo to hi
+      // (and hi itself), so every quantised value of the box is hit; each combination goes
+      // through the run time's own path (float input -> quantise -> int8 net).
+      std::array<std::vector<float>, kInputs> vals;
+      for (int i = 0; i < kInputs; ++i) {
+        for (float v = lo(i); v < hi(i); v += q.input_step()) vals[static_cast<size_t>(i)].push_back(v);
+        vals[static_cast<size_t>(i)].push_back(hi(i));
+      }
+      std::array<size_t, kInputs> g{};
+      double worst = std::numeric_limits<double>::infinity();
+      bool all_d = true;
+      for (;;) {
+        Input x;
+        for (int i = 0; i < kInputs; ++i) x(i) = vals[static_cast<size_t>(i)][g[static_cast<size_t>(i)]];
+        float z[kOutputs];
+        q.logits(x, z);
+        all_d = all_d && dnn::decide(z) == d;
+        for (int h = 0; h < kHeads; ++h) {
+          const int o = kHeadOffset[static_cast<size_t>(h)], e = kHeadOffset[static_cast<size_t>(h) + 1];
+          for (int r = o; r < e; ++r)
+            if (r != o + d.cls[static_cast<size_t>(h)]) worst = std::min(worst, static_cast<double>(z[o + d.cls[static_cast<size_t>(h)]]) - z[r]);
+        }
+        int i = 0;
+        for (; i < kInputs; ++i) {
+          if (g[static_cast<size_t>(i)] + 1 < vals[static_cast<size_t>(i)].size()) {
+            ++g[static_cast<size_t>(i)];
+            break;
+          }
+          g[static_cast<size_t>(i)] = 0;
+        }
+        if (i == kInputs) break;
+      }
+      ++boxes;
+      ASSERT_LE(lb.worst_margin, worst) << "seed " << seed << " box " << k;
+      if (lb.certified) {
+        ++certified;
+        ASSERT_TRUE(all_d) << "seed " << seed << " box " << k;
+        ASSERT_EQ(q.certify_exhaustive(lo, hi, d, 1'000'000), std::optional<bool>(true));
+      }
+      tight += worst - lb.worst_margin < 0.25 * (std::abs(worst) + 0.1);
+    }
+  }
+  EXPECT_EQ(boxes, 480);
+  EXPECT_GT(certified, 100);  // not vacuous
+  EXPECT_GT(tight, 100);      // and often close to the truth
+}
+
+TEST(DnnLinearBound, CertifiesWhereTheDecisionHoldsAndNotWhereItFlips) {
+  const Int8Model q(tiny_model());
+  Input c = Input::Zero();
+  c(0) = 1.0f, c(1) = 1.0f;
+  const Decision d = q.decide(c);
+  EXPECT_TRUE(q.certify_linear(c - Input::Constant(0.2f), c + Input::Constant(0.2f), d).certified);
+  const auto flip = q.certify_linear(c - Input::Constant(1.2f), c + Input::Constant(1.2f), d);
+  EXPECT_FALSE(flip.certified);
+  EXPECT_LT(flip.worst_margin, 0.0);
+  // Input 0 decides the failing (intention) margin: it has the largest split score.
+  EXPECT_EQ(std::max_element(flip.split_score.begin(), flip.split_score.end()) - flip.split_score.begin(), 0);
+  Decision other = d;
+  other.cls[kIntention] ^= 1;
+  EXPECT_FALSE(q.certify_linear(c - Input::Constant(0.01f), c + Input::Constant(0.01f), other).certified);
+}
+
+TEST(DnnRegions, FindIsATreeDescentThatAgreesWithABruteForceLeafSearch) {
+  const Decision d = dec(1, 1, 2);
+  Regions r = band_regions("tiny-v1", d);
+  Input x = Input::Zero();
+  x(0) = 1.0f;
+  EXPECT_EQ(r.find(x), 3);
+  x(0) = 0.9f;  // the lower bound belongs to the cell
+  EXPECT_EQ(r.find(x), 3);
+  x(0) = 1.1f;  // the upper one does not
   EXPECT_EQ(r.find(x), -1);
+  EXPECT_EQ(r.leaf(x), 4);
+  x(0) = 0.5f;
+  EXPECT_EQ(r.find(x), -1);
+  EXPECT_EQ(r.leaf(x), 1);
+  EXPECT_EQ(r.certified_leaves(), 1u);
+  EXPECT_EQ(Regions{}.find(x), -1);  // no tree: nothing is certified
+
+  // A random tree of ~1000 nodes (breadth first, children after their parent).
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> U(-2.0f, 2.0f);
+  Regions t;
+  t.nodes.resize(1);
+  for (size_t n = 0; n < t.nodes.size() && t.nodes.size() < 1000; ++n) {
+    if (n > 0 && rng() % 4 == 0) continue;  // an early leaf
+    Regions::Node& nd = t.nodes[n];
+    nd.dim = static_cast<int>(rng() % kInputs);
+    nd.threshold = std::round(U(rng) * 4.0f) / 4.0f;  // coarse values: many inputs sit on a threshold
+    nd.left = static_cast<int>(t.nodes.size());
+    t.nodes.emplace_back();
+    t.nodes.emplace_back();
+  }
+  for (auto& nd : t.nodes)
+    if (nd.dim < 0 && rng() % 2) nd.certified = true, nd.decision = dec(static_cast<int>(rng() % 2), static_cast<int>(rng() % 3), static_cast<int>(rng() % 3));
+  const auto cells = leaf_cells(t);
+  ASSERT_GT(cells.size(), 400u);
+  for (int k = 0; k < 3000; ++k) {
+    Input y;
+    for (int i = 0; i < kInputs; ++i) y(i) = k % 2 ? U(rng) : std::round(U(rng) * 4.0f) / 4.0f;
+    int found = -1, count = 0;
+    for (const auto& [n, box] : cells)
+      if ((y.array() >= box.first.array()).all() && (y.array() < box.second.array()).all()) found = n, ++count;
+    ASSERT_EQ(count, 1) << "cells must partition the space";
+    ASSERT_EQ(t.leaf(y), found);
+    ASSERT_EQ(t.find(y), t.nodes[static_cast<size_t>(found)].certified ? found : -1);
+  }
+}
+
+TEST(DnnRegions, FileRoundTripsAndBadFilesNameTheField) {
+  const Regions r = band_regions("tiny-v1", dec(1, 2, 0));
   const std::string p = tmp("tiny.regions.json");
   save_regions(r, p, "test");
   const Regions l = load_regions(p);
-  ASSERT_EQ(l.boxes.size(), 1u);
-  EXPECT_FLOAT_EQ(l.boxes[0].eps, 0.5f);
-  std::ofstream(p) << R"({"format":"safescad-dnn-regions","format_version":1,"model_version":"x","boxes":[{"centre":[0,0,0,0,0,0,0,0,0,0,0,0],"eps":-1,"decision":[1,1,1]}]})";
-  try {
-    (void)load_regions(p);
-    FAIL();
-  } catch (const StartupError& e) {
-    EXPECT_NE(std::string(e.what()).find("boxes[0].eps"), std::string::npos) << e.what();
+  EXPECT_EQ(l.model_version, "tiny-v1");
+  EXPECT_FLOAT_EQ(l.radius, 0.05f);
+  ASSERT_EQ(l.nodes.size(), r.nodes.size());
+  for (size_t i = 0; i < r.nodes.size(); ++i) {
+    EXPECT_EQ(l.nodes[i].dim, r.nodes[i].dim) << i;
+    EXPECT_EQ(l.nodes[i].left, r.nodes[i].left) << i;
+    EXPECT_EQ(l.nodes[i].certified, r.nodes[i].certified) << i;
+    if (r.nodes[i].dim >= 0) {
+      EXPECT_EQ(l.nodes[i].threshold, r.nodes[i].threshold) << i;
+    }
+    if (r.nodes[i].certified) {
+      EXPECT_EQ(l.nodes[i].decision, r.nodes[i].decision) << i;
+    }
   }
+
+  std::ifstream in(p);
+  nlohmann::json j;
+  in >> j;
+  auto error = [&](const std::function<void(nlohmann::json&)>& f) -> std::string {
+    nlohmann::json k = j;
+    f(k);
+    std::ofstream(p) << k.dump();
+    try {
+      (void)load_regions(p);
+    } catch (const StartupError& e) {
+      return e.what();
+    }
+    return "(loaded)";
+  };
+  auto names = [](const std::string& what, const std::string& field) {
+    return what.find(field) != std::string::npos ? ::testing::AssertionSuccess() : ::testing::AssertionFailure() << what;
+  };
+  EXPECT_TRUE(names(error([](auto& k) { k["format_version"] = 1; }), "field 'format_version': 1"));
+  EXPECT_TRUE(names(error([](auto& k) { k["format"] = "other"; }), "field 'format'"));
+  EXPECT_TRUE(names(error([](auto& k) { k["radius"] = -1.0; }), "field 'radius'"));
+  EXPECT_TRUE(names(error([](auto& k) { k.erase("radius"); }), "field 'radius': missing"));
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"].erase("left"); }), "field 'nodes.left': missing"));
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["dim"][0] = 12; }), "field 'nodes[0].dim': 12"));
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["left"][2] = 1; }), "field 'nodes[2].left'"));   // points backwards
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["left"][2] = 4; }), "field 'nodes[2].left'"));   // right child missing
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["left"][0] = 2; }), "field 'nodes[1]': has 0 parents"));           // not a tree
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["decision"][3] = 18; }), "field 'nodes[3].decision': 18"));
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["decision"][0] = 4; }), "field 'nodes[0].decision'"));  // inner node
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["threshold"].erase(1); }), "field 'nodes'"));
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["dim"] = nlohmann::json::array(); }), "field 'nodes.dim'"));
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["threshold"][0] = "x"; }), "field 'nodes.threshold'"));
+  EXPECT_EQ(error([](auto&) {}), "(loaded)");
 }
 
 TEST(DnnAttentiveness, MapsPredictionsSpeedAndRobustnessToALevel) {
@@ -232,13 +456,9 @@ TEST(DnnSettings, ValidatesTheSection) {
 
 TEST(DnnAnalyserTest, PublishesPredictionsAndGoesUnknownWithoutFeatures) {
   Model m = tiny_model();
-  Regions r;
-  r.model_version = m.version;
-  Regions::Box b;
-  b.centre = Input::Zero();
-  b.centre(0) = 1.0f, b.centre(1) = 1.0f;
-  b.eps = 0.1f;
-  r.boxes.push_back(b);
+  Input c = Input::Zero();
+  c(0) = 1.0f, c(1) = 1.0f;
+  Regions r = band_regions(m.version, Int8Model(m).decide(c));  // certified: 0.9 <= x0 < 1.1
   DnnSettings s;
   s.debounce = 1;
   s.debounce_s = 0.0;
@@ -272,7 +492,7 @@ TEST(DnnAnalyserTest, PublishesPredictionsAndGoesUnknownWithoutFeatures) {
 TEST(DnnAnalyserTest, OutsideTheRegionsTheLevelIsOneLowerUnlessSwitchedOff) {
   const Model m = tiny_model();
   Regions none;
-  none.model_version = m.version;  // no certified box at all
+  none.model_version = m.version;  // no tree: no certified cell at all
   DnnSettings s;
   s.debounce = 1;
   s.debounce_s = 0.0;
@@ -297,6 +517,19 @@ TEST(DnnAnalyserTest, ShippedModelAndRegionsLoadAndAgree) {
   DnnAnalyser a{DnnSettings{}};
   EXPECT_EQ(a.model_version(), "takeover-v1");
   EXPECT_EQ(a.model().layers.size(), 3u);
-  EXPECT_GT(a.regions().boxes.size(), 0u);
-  for (const auto& b : a.regions().boxes) EXPECT_EQ(a.int8().decide(b.centre), b.decision);
+  const Regions& r = a.regions();
+  EXPECT_EQ(r.model_version, "takeover-v1");
+  EXPECT_GT(r.radius, 0.0f);
+  ASSERT_GT(r.nodes.size(), 1u);
+  // Every certified cell of the shipped file is re-proved here (its finite part: beyond
+  // +-127.5 input steps every input quantises like the clamp value).
+  const float lim = 127.5f * a.int8().input_step();
+  for (const auto& [n, box] : leaf_cells(r)) {
+    const Regions::Node& nd = r.nodes[static_cast<size_t>(n)];
+    if (!nd.certified) continue;
+    const Input lo = box.first.cwiseMax(-lim).array() - r.radius, hi = box.second.cwiseMin(lim).array() + r.radius;
+    EXPECT_EQ(a.int8().decide(0.5f * (lo + hi)), nd.decision) << n;
+    EXPECT_TRUE(a.int8().certify(lo, hi, nd.decision) || a.int8().certify_linear(lo, hi, nd.decision).certified ||
+                a.int8().certify_exhaustive(lo, hi, nd.decision, 4096).value_or(false)) << n;
+  }
 }

@@ -1,10 +1,11 @@
 // Design-time tools: generator (reproducible, overlapping classes), CSV format, split by
 // driver, training (float beats the linear baseline, int8 within a point), and the
-// robustness verifier cross-checked by random and gradient-sign attacks.
+// robustness verifier (k-d partition) cross-checked by random and gradient-sign attacks.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <set>
 
@@ -63,6 +64,81 @@ dnn::Input margin_gradient(const dnn::Model& m, const dnn::Input& x, int decided
     g = m.layers[l].w.transpose() * g;
   }
   return g;
+}
+
+/// A net that depends mostly on inputs 0..2 (the others with small weights): its decision
+/// regions are wide, so the partition certifies a good share of cells.
+dnn::Model sparse_model(const std::vector<dnn::Input>& calib) {
+  std::mt19937 rng(4);
+  std::normal_distribution<float> N(0.0f, 1.0f);
+  dnn::Model m = trained().model;  // normalisation and labels; the layers are replaced
+  m.version = "sparse-v1";
+  const std::array<int, 4> w = {dnn::kInputs, 8, 8, dnn::kOutputs};
+  m.layers.clear();
+  for (int l = 0; l < 3; ++l) {
+    dnn::Layer L;
+    L.w = dnn::Mat(w[static_cast<size_t>(l) + 1], w[static_cast<size_t>(l)]);
+    L.b = dnn::Vec(w[static_cast<size_t>(l) + 1]);
+    for (int r = 0; r < L.w.rows(); ++r) {
+      for (int c = 0; c < L.w.cols(); ++c) L.w(r, c) = (l > 0 || c < 3 ? 1.0f : 0.002f) * N(rng) / std::sqrt(l == 0 ? 3.0f : 8.0f);
+      L.b(r) = 0.2f * N(rng);
+    }
+    m.layers.push_back(L);
+  }
+  m.act_range.clear();
+  dnn::calibrate(m, calib);
+  return m;
+}
+
+/// Every leaf's half-open cell, by walking the tree (independent of Regions::leaf()).
+std::vector<std::pair<dnn::Input, dnn::Input>> cell_of_leaf(const dnn::Regions& r) {
+  const float inf = std::numeric_limits<float>::infinity();
+  std::vector<std::pair<dnn::Input, dnn::Input>> cell(r.nodes.size());
+  cell[0] = {dnn::Input::Constant(-inf), dnn::Input::Constant(inf)};
+  for (size_t n = 0; n < r.nodes.size(); ++n) {  // children come after their parent
+    const auto& nd = r.nodes[n];
+    if (nd.dim < 0) continue;
+    auto a = cell[n], b = cell[n];
+    a.second(nd.dim) = nd.threshold, b.first(nd.dim) = nd.threshold;
+    cell[static_cast<size_t>(nd.left)] = a, cell[static_cast<size_t>(nd.left) + 1] = b;
+  }
+  return cell;
+}
+
+/// Random (half on corners) and projected gradient-sign attacks within `radius` of x, against
+/// every rival class of every head. Returns the number of attacks; fails on a changed decision.
+int attack(const dnn::Model& m, const dnn::Int8Model& q, const dnn::Input& x, float radius, const dnn::Decision& d,
+           std::mt19937& rng, int* flips = nullptr) {
+  std::uniform_real_distribution<float> U(-1.0f, 1.0f);
+  const dnn::Input lo = x.array() - radius, hi = x.array() + radius;
+  int n = 0;
+  auto check = [&](const dnn::Input& y) {
+    ++n;
+    if (flips) {
+      *flips += !(q.decide(y) == d);
+    } else {
+      EXPECT_EQ(q.decide(y), d) << "attack at distance " << (y - x).cwiseAbs().maxCoeff() << " <= " << radius;
+    }
+  };
+  for (int k = 0; k < 20; ++k) {
+    dnn::Input y;
+    for (int i = 0; i < dnn::kInputs; ++i) y(i) = x(i) + radius * (k % 2 ? U(rng) : (U(rng) > 0 ? 1.0f : -1.0f));
+    check(y);
+  }
+  for (int h = 0; h < dnn::kHeads; ++h) {
+    const int o = dnn::kHeadOffset[static_cast<size_t>(h)], e = dnn::kHeadOffset[static_cast<size_t>(h) + 1];
+    const int j = o + d.cls[static_cast<size_t>(h)];
+    for (int k = o; k < e; ++k) {
+      if (k == j) continue;
+      dnn::Input y = x;
+      for (int step = 0; step < 6; ++step) {  // FGSM first, then smaller projected steps
+        const dnn::Input g = margin_gradient(m, y, j, k);
+        y = (y + (step == 0 ? radius : radius / 4) * g.cwiseSign()).cwiseMax(lo).cwiseMin(hi);
+        check(y);
+      }
+    }
+  }
+  return n;
 }
 }  // namespace
 
@@ -159,57 +235,104 @@ TEST(LearnTrain, NetworkBeatsTheLinearBaselineAndInt8StaysClose) {
   EXPECT_EQ(t.model.check(), "");
 }
 
-TEST(LearnVerify, NoRandomOrGradientSignAttackInsideACertifiedBoxChangesTheDecision) {
-  const Trained& t = trained();
-  const dnn::Int8Model q(t.model);
-  const Encoded e = encode(t.split.train, t.model);
-  VerifySettings vs;
-  vs.clusters = 16;
-  vs.bisections = 14;
-  std::vector<double> eps;
-  const dnn::Regions r = verify(t.model, q, e.x, vs, &eps);
-  ASSERT_EQ(eps.size(), 16u);
-  ASSERT_GT(r.boxes.size(), 0u);
+TEST(LearnVerify, CertifiedCellsResistRandomAndGradientSignAttacksUpToTheRadius) {
   std::mt19937 rng(11);
-  std::uniform_real_distribution<float> U(-1.0f, 1.0f);
-  int attacks = 0;
-  for (const auto& b : r.boxes) {
-    ASSERT_EQ(q.decide(b.centre), b.decision);
-    for (int k = 0; k < 300; ++k) {  // random points, half of them on corners
-      dnn::Input x;
-      for (int i = 0; i < dnn::kInputs; ++i) x(i) = b.centre(i) + b.eps * (k % 2 ? U(rng) : (U(rng) > 0 ? 1.0f : -1.0f));
-      ASSERT_EQ(q.decide(x), b.decision);
-      ++attacks;
-    }
-    for (int h = 0; h < dnn::kHeads; ++h) {  // FGSM and a few projected steps against every rival class
-      const int o = dnn::kHeadOffset[static_cast<size_t>(h)], e2 = dnn::kHeadOffset[static_cast<size_t>(h) + 1];
-      const int j = o + b.decision.cls[static_cast<size_t>(h)];
-      for (int k = o; k < e2; ++k) {
-        if (k == j) continue;
-        dnn::Input x = b.centre;
-        for (int step = 0; step < 5; ++step) {
-          const dnn::Input g = margin_gradient(t.model, x, j, k);
-          x = (x + (step == 0 ? b.eps : b.eps / 4) * g.cwiseSign()).cwiseMax(b.centre - dnn::Input::Constant(b.eps)).cwiseMin(b.centre + dnn::Input::Constant(b.eps));
-          ASSERT_EQ(q.decide(x), b.decision);
-          ++attacks;
-        }
-      }
-    }
+  std::normal_distribution<float> N(0.0f, 1.0f);
+  std::vector<dnn::Input> x(3000);
+  for (auto& xi : x)
+    for (int i = 0; i < dnn::kInputs; ++i) xi(i) = N(rng);
+  const dnn::Model m = sparse_model(x);
+  const dnn::Int8Model q(m);
+  VerifySettings vs;
+  vs.radius = 0.05;
+  vs.max_nodes = 20000;
+  VerifyReport rep;
+  const dnn::Regions r = verify(m, q, x, vs, &rep);
+  EXPECT_EQ(r.model_version, "sparse-v1");
+  EXPECT_FLOAT_EQ(r.radius, 0.05f);
+  EXPECT_EQ(rep.nodes, static_cast<long>(r.nodes.size()));
+  EXPECT_EQ(rep.certified_leaves, static_cast<long>(r.certified_leaves()));
+  ASSERT_GT(rep.certified_leaves, 10);
+  // The report's training coverage is what the lookup finds; most inputs are covered.
+  long inside = 0;
+  for (const auto& xi : x) inside += r.find(xi) >= 0;
+  EXPECT_NEAR(rep.train_coverage, static_cast<double>(inside) / static_cast<double>(x.size()), 1e-12);
+  EXPECT_GT(rep.train_coverage, 0.5) << rep.certified_leaves << " certified leaves of " << rep.leaves;
+  // Fresh inputs from the same distribution fall into certified cells too.
+  long fresh_inside = 0;
+  for (int k = 0; k < 2000; ++k) {
+    dnn::Input y;
+    for (int i = 0; i < dnn::kInputs; ++i) y(i) = N(rng);
+    fresh_inside += r.find(y) >= 0;
   }
-  EXPECT_GT(attacks, 1000);
-  // The bound is not vacuous: at 20 times the certified eps, attacks do find other decisions.
-  int flips = 0;
-  for (const auto& b : r.boxes)
-    for (int k = 0; k < 200; ++k) {
-      dnn::Input x;
-      for (int i = 0; i < dnn::kInputs; ++i) x(i) = b.centre(i) + 20.0f * b.eps * U(rng) + 0.5f * U(rng);
-      flips += !(q.decide(x) == b.decision);
+  EXPECT_GT(fresh_inside, 600) << rep.train_coverage;
+
+  // Attacks from training inputs and from random points of certified cells (their finite
+  // part), each perturbed by up to the radius: the leaf's decision never changes.
+  const auto cells = cell_of_leaf(r);
+  const float lim = 127.5f * q.input_step();
+  int attacks = 0, starts = 0;
+  std::uniform_real_distribution<float> U01(0.0f, 1.0f);
+  for (size_t k = 0; k < x.size() && starts < 300; k += 7) {
+    const int leaf = r.find(x[k]);
+    if (leaf < 0) continue;
+    const auto& nd = r.nodes[static_cast<size_t>(leaf)];
+    attacks += attack(m, q, x[k], r.radius, nd.decision, rng), ++starts;
+    const auto& [clo, chi] = cells[static_cast<size_t>(leaf)];
+    dnn::Input y;  // a random point of the same cell
+    for (int i = 0; i < dnn::kInputs; ++i) {
+      const float a = std::max(clo(i), -lim), b = std::min(chi(i), lim);
+      y(i) = std::min(a + (b - a) * U01(rng), std::nextafter(chi(i), -1e30f));
     }
+    ASSERT_EQ(r.find(y), leaf);
+    attacks += attack(m, q, y, r.radius, nd.decision, rng);
+    if (::testing::Test::HasFailure()) return;
+  }
+  EXPECT_GT(starts, 100);
+  EXPECT_GT(attacks, 10000);
+  // The attacks are not toothless: at 20 times the radius they do find other decisions.
+  int flips = 0;
+  for (size_t k = 0; k < x.size(); k += 13) {
+    const int leaf = r.find(x[k]);
+    if (leaf >= 0) attack(m, q, x[k], 20.0f * r.radius, r.nodes[static_cast<size_t>(leaf)].decision, rng, &flips);
+  }
   EXPECT_GT(flips, 0);
 }
 
+TEST(LearnVerify, OnTheTrainedNetworkTheVerifierIsSoundAndTheLinearBoundBeatsIntervals) {
+  const Trained& t = trained();
+  const dnn::Int8Model q(t.model);
+  const Encoded tr = encode(t.split.train, t.model), te = encode(t.split.test, t.model);
+  VerifySettings vs;
+  vs.radius = 0.02;
+  vs.max_nodes = 4000;
+  VerifyReport rep;
+  const dnn::Regions r = verify(t.model, q, tr.x, vs, &rep);
+  EXPECT_EQ(rep.nodes, static_cast<long>(r.nodes.size()));
+  EXPECT_LE(rep.nodes, 4000);
+  std::mt19937 rng(3);
+  for (size_t k = 0; k < te.x.size(); ++k) {  // whatever is certified holds under attack
+    const int leaf = r.find(te.x[k]);
+    if (leaf >= 0) attack(t.model, q, te.x[k], r.radius, r.nodes[static_cast<size_t>(leaf)].decision, rng);
+  }
+  // Per input (x +- radius): the linear relaxation proves boxes that intervals cannot, and
+  // all its proofs survive the attacks.
+  int ibp = 0, linear_only = 0, n = 0;
+  for (size_t k = 0; k < te.x.size(); k += 5, ++n) {
+    const dnn::Input lo = te.x[k].array() - 0.03f, hi = te.x[k].array() + 0.03f;
+    const dnn::Decision d = q.decide(te.x[k]);
+    const bool a = q.certify(lo, hi, d), b = q.certify_linear(lo, hi, d).certified;
+    EXPECT_TRUE(!a || b) << "the linear bound is never looser than intervals here";
+    ibp += a, linear_only += b && !a;
+    if (b) attack(t.model, q, te.x[k], 0.03f, d, rng);
+    if (::testing::Test::HasFailure()) return;
+  }
+  EXPECT_GT(linear_only, n / 20) << "IBP " << ibp << " of " << n;
+}
+
 TEST(LearnVerify, CertifiedRandomBoxesHoldUnderSampling) {
-  // certify() on arbitrary boxes (not only the verifier's): whenever it says yes, no sample disagrees.
+  // certify() and certify_linear() on arbitrary boxes (not only the verifier's): whenever
+  // one says yes, no sample disagrees.
   const Trained& t = trained();
   const dnn::Int8Model q(t.model);
   const Encoded e = encode(t.split.test, t.model);
@@ -220,7 +343,8 @@ TEST(LearnVerify, CertifiedRandomBoxesHoldUnderSampling) {
     const dnn::Input c = e.x[n * 7 % e.x.size()];
     const float eps = 0.002f * static_cast<float>(1 + n % 20);
     const dnn::Decision d = q.decide(c);
-    if (!q.certify(c - dnn::Input::Constant(eps), c + dnn::Input::Constant(eps), d)) continue;
+    const dnn::Input lo = c - dnn::Input::Constant(eps), hi = c + dnn::Input::Constant(eps);
+    if (!q.certify(lo, hi, d) && !q.certify_linear(lo, hi, d).certified) continue;
     ++certified;
     for (int k = 0; k < 50; ++k) {
       dnn::Input x;

@@ -12,20 +12,30 @@
 
 namespace safescad::analyse::dnn {
 
-constexpr int kRegionsFormatVersion = 1;
+constexpr int kRegionsFormatVersion = 2;
 
-/// Certified L-inf boxes in normalised input space: every input x with |x_i - centre_i| <=
-/// eps for all i gets the centre's decision from the int8 network (proved by IBP).
+/// Verified cells: a k-d partition of the normalised input space (a binary tree of
+/// axis-aligned splits; the root is all of R^12). A certified leaf's cell, widened by
+/// `radius` on every side, is proved (on the int8 arithmetic) to get the leaf's decision:
+/// an input in a certified cell keeps its decision under every L-inf perturbation up to
+/// `radius`. Uncertified leaves (near a decision boundary, or with too little training
+/// data) are "outside every verified region".
 struct Regions {
-  std::string model_version;  // the model the boxes were verified for
-  struct Box {
-    Input centre;
-    float eps = 0.0f;
-    Decision decision;
+  std::string model_version;  // the model the cells were verified for
+  float radius = 0.0f;        // certified perturbation radius, normalised units
+  struct Node {
+    int dim = -1;             // split dimension; -1: a leaf
+    float threshold = 0.0f;   // x[dim] < threshold: child `left`, else `left + 1`
+    int left = -1;
+    bool certified = false;   // leaves only
+    Decision decision;        // of a certified leaf
   };
-  std::vector<Box> boxes;     // only boxes with eps > 0
-  /// Index of the first box containing xn, or -1. Linear scan with early exit per box.
+  std::vector<Node> nodes;    // nodes[0] is the root; children come after their parent
+  /// The certified leaf containing xn, or -1 (a tree descent: O(depth)).
   int find(const Input& xn) const noexcept;
+  /// The leaf containing xn, certified or not.
+  int leaf(const Input& xn) const noexcept;
+  size_t certified_leaves() const noexcept;
 };
 Regions load_regions(const std::string& path);  // throws StartupError naming file/field/value
 void save_regions(const Regions& r, const std::string& path, const std::string& provenance);

@@ -108,7 +108,24 @@ class Int8Model {
   /// gets `d`). nullopt: the grid is larger than max_points.
   std::optional<bool> certify_exhaustive(const Input& lo, const Input& hi, const Decision& d, long max_points) const;
 
+  /// A linear-relaxation bound (CROWN-style, backward) on the same int8 arithmetic, much
+  /// tighter than interval bounds on wide boxes. Each requantisation a = round(clamp(acc m,
+  /// 0, 127)) is enclosed between two lines in acc (the clamp relaxed as CROWN relaxes ReLU,
+  /// plus +-0.5 for the rounding and a margin for float rounding); the input quantisation
+  /// is exact (the box maps to integer bounds); every margin logit_d - logit_k is bounded
+  /// below by a linear function of the quantised inputs, minimised over the integer box.
+  /// Intermediate accumulator bounds are the tighter of interval and linear bounds.
+  struct LinearBound {
+    bool certified = false;
+    double worst_margin = 0;                      // lowest certified lower bound minus its float margin
+    std::array<double, kInputs> split_score{};    // per input: |coefficient| x width in the worst margin's bound
+  };
+  LinearBound certify_linear(const Input& lo, const Input& hi, const Decision& d) const;
+
   int layers() const noexcept { return static_cast<int>(w_.size()); }
+  /// The input quantisation step (normalised units): x is quantised to round(x / step),
+  /// clamped to [-127, 127].
+  float input_step() const noexcept { return 1.0f / inv_in_scale_; }
 
  private:
   static int8_t quantise_input(float x, float inv_scale) noexcept;

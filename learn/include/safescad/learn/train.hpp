@@ -40,21 +40,42 @@ analyse::dnn::Model train(const std::vector<Row>& train, const std::vector<Row>&
 /// Per-head accuracy (fraction) of the float net, or of the int8 net when q != nullptr.
 std::array<double, 3> accuracy(const analyse::dnn::Model& m, const Encoded& e, const analyse::dnn::Int8Model* q = nullptr);
 
-/// Lloyd's k-means (k-means++ seeding) on the normalised inputs.
-std::vector<analyse::dnn::Input> kmeans(const std::vector<analyse::dnn::Input>& x, int k, int iterations, uint64_t seed);
-
 struct VerifySettings {
-  int clusters = 64;
-  int iterations = 30;
-  double max_eps = 4.0;   // search ceiling, normalised units
-  int bisections = 20;    // eps is found to max_eps / 2^bisections
-  long exhaustive_points = 4096;  // where IBP fails, enumerate quantised grids up to this size (0: IBP only)
-  uint64_t seed = 1;
+  double radius = 0.02;           // certified perturbation radius r (normalised units, L-inf)
+  int min_points = 6;             // a cell with fewer training inputs is not split further
+  int max_depth = 48;
+  long max_nodes = 20'000;        // node budget (cells are refined breadth first)
+  long exhaustive_points = 4096;  // where the bounds fail, enumerate quantised grids up to this size (0: bounds only)
 };
-/// Per centre: the largest eps (by bisection; certification is monotone in eps, as boxes
-/// nest) such that the int8 net provably keeps the centre's decision on the whole box.
+struct VerifyReport {
+  long nodes = 0, leaves = 0, certified_leaves = 0;
+  long bound_calls = 0;           // cells tried (interval, then linear bound)
+  long exhaustive_calls = 0;      // of those, decided by enumerating the quantised grid
+  long midpoint_splits = 0;       // splits at a cell's midpoint (too few inputs for a median)
+  double train_coverage = 0;      // share of the training inputs in certified cells
+};
+/// Partitions the input space by a k-d tree, breadth first from the root (all of R^12): a
+/// cell whose training inputs all get one int8 decision (an empty cell: its centre's) is
+/// certified if that decision provably holds on the cell widened by the radius (interval
+/// bound, then the linear relaxation, then exhaustive enumeration of small grids; the proof
+/// covers the closed widened box, the run time's cell is half-open inside it). Otherwise a
+/// non-empty cell is split in the dimension whose width contributes most to the failing
+/// linear bound: at the median of its inputs while it holds >= 2 min_points of them, else at
+/// the midpoint of its finite extent (clipped at the input clamp, while >= 2 quantisation
+/// steps wide); up to max_depth and max_nodes. Empty cells are tried once, not split.
 analyse::dnn::Regions verify(const analyse::dnn::Model& m, const analyse::dnn::Int8Model& q,
                              const std::vector<analyse::dnn::Input>& train_x, const VerifySettings& s,
-                             std::vector<double>* all_eps = nullptr);
+                             VerifyReport* report = nullptr);
+
+/// Per-input reference: the share of `x` whose own box x +- radius the linear bound
+/// certifies (what a partition can at best reach).
+double pointwise_certified_share(const analyse::dnn::Int8Model& q, const std::vector<analyse::dnn::Input>& x, double radius);
+
+/// The largest half-width w (bisection on [0, max_w], `steps` halvings) for which the box
+/// x +- w is proved to keep x's decision (interval, linear, then exhaustive enumeration up to
+/// `exhaustive_points`): how far from its decision boundary the proof can place x. A cell
+/// containing x can only be certified if it fits into such a box.
+double certified_halfwidth(const analyse::dnn::Int8Model& q, const analyse::dnn::Input& x, double max_w = 2.0,
+                           int steps = 14, long exhaustive_points = 4096);
 
 }  // namespace safescad::learn
