@@ -418,3 +418,25 @@ TEST(Perception, JsonFileFormatAndErrors) {
   EXPECT_NE(e.find("confusion.nominal[0][0]"), std::string::npos) << e;
   EXPECT_THROW(load_perception_file("/nonexistent/perception.json", default_spec()), SpecError);
 }
+
+TEST(Perception, ShippedRulesModelLoadsAndEvaluates) {
+  // deploy/spec/rules-perception-noise2.json: the rules analyser measured on noisy synthetic drives.
+  const std::string path =
+      default_spec_path().substr(0, default_spec_path().rfind('/') + 1) + "rules-perception-noise2.json";
+  Spec s = default_spec();
+  s.perception = load_perception_file(path, s);
+  EXPECT_EQ(s.perception->analyser, "rules");
+  EXPECT_FALSE(s.perception->identity(3));
+  EXPECT_NEAR(s.perception->probability(3, 1, 1, 1), 216066.0 / 224000, 1e-15);
+  const DesignSpace d(s);
+  Evaluator ev(d);
+  const Options o{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
+  const Evaluation e = ev.evaluate(o);
+  const Evaluation u = evaluate_uniformisation(d.build(o), 14400, 1e-20);
+  for (int k = 0; k < 3; ++k) EXPECT_LT(rel(e.value[k], u.value[k]), 1e-11) << k;
+  // Misreports of an inattentive driver as semi-attentive cost risk against perfect perception.
+  const DesignSpace perfect(default_spec());
+  Evaluator ep(perfect);
+  EXPECT_GT(e.value[2], ep.evaluate(o).value[2]);
+  EXPECT_GT(e.value[2], 2768.2476278225);
+}
