@@ -1,7 +1,7 @@
 // safescad-learn: design-time tool of the `dnn` analyser (docs/dnn.md).
 //   generate  synthetic labelled windows -> CSV (the recorded-data format)
 //   build     CSV (or a fresh generation) -> split by driver -> train float MLP and the
-//             linear baseline -> calibrate int8 -> verify robustness boxes -> model and
+//             linear baseline -> calibrate int8 -> certify a k-d partition (regions) -> model and
 //             regions files, with accuracy and region statistics printed and in --report.
 #include <algorithm>
 #include <chrono>

@@ -1,9 +1,9 @@
 // The take-over predictor of the `dnn` analyser: a multi-head MLP (shared ReLU trunk; heads
 // intention 2 classes, take-over time 3 classes, take-over quality 3 classes) over the
 // fixed-order feature vector (features.hpp), its versioned model file (docs/dnn.md), the
-// post-training int8 quantisation with its own saturating kernels, and interval bound
-// propagation (IBP) on exactly that int8 arithmetic, used by the design-time robustness
-// verifier and by the tests. Eigen only (a fixed-size hand-written forward pass beats a
+// post-training int8 quantisation with its own saturating kernels, and sound bounds on exactly
+// that int8 arithmetic (interval propagation, a CROWN-style linear relaxation, exhaustive
+// grid enumeration), used by the design-time robustness verifier and by the tests. Eigen only (a fixed-size hand-written forward pass beats a
 // general inference engine for one sample at a time).
 #pragma once
 #include <array>

@@ -1,6 +1,7 @@
 // Design-time training of the multi-head MLP with Eigen (Adam, mini-batches, cross-entropy
 // summed over the three heads, early stopping on the validation loss), evaluation of the
-// float and int8 nets, k-means and the robustness verifier (IBP on the int8 arithmetic).
+// float and int8 nets, and the robustness verifier (a k-d partition certified cell by cell
+// with interval, linear-relaxation and exhaustive bounds on the int8 arithmetic).
 #pragma once
 #include <array>
 #include <cstdint>
