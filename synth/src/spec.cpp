@@ -190,6 +190,29 @@ class Reader {
   std::string source_, kind_;
 };
 
+// A TOML basic string: quotes, backslashes and control characters escaped.
+std::string toml_quoted(const std::string& t) {
+  std::string r = "\"";
+  for (const char ch : t) {
+    const auto u = static_cast<unsigned char>(ch);
+    if (ch == '"' || ch == '\\') {
+      r += '\\';
+      r += ch;
+    } else if (ch == '\n') {
+      r += "\\n";
+    } else if (ch == '\t') {
+      r += "\\t";
+    } else if (u < 0x20 || u == 0x7f) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\u%04x", u);
+      r += buf;
+    } else {
+      r += ch;
+    }
+  }
+  return r + "\"";
+}
+
 std::string join_names(const std::vector<std::string>& v) {
   std::string r = "[";
   for (size_t i = 0; i < v.size(); ++i) r += (i ? ", \"" : "\"") + v[i] + "\"";
@@ -625,7 +648,7 @@ std::string spec_to_toml(const Spec& s) {
   };
   o << "format = \"" << kFormat << "\"\nformat_version = " << kFormatVersion << "\n";
   o << "id = \"" << s.id << "\"\n";
-  if (!s.description.empty()) o << "description = \"" << s.description << "\"\n";
+  if (!s.description.empty()) o << "description = " << toml_quoted(s.description) << "\n";
   o << "journey_length = " << num(s.journey_length) << "\nplanning_rate = " << num(s.planning_rate)
     << "\ntimer_rate = " << num(s.timer_rate) << "\n\n[dimensions]\nlevels = " << names(s.level_names)
     << "\nalerts = " << names(s.alert_names) << "\nspeeds = " << names(s.speed_names) << "\n";
@@ -645,14 +668,7 @@ std::string spec_to_toml(const Spec& s) {
   for (int l = 0; l < n; ++l)
     o << s.level_names[l] << " = " << speeds([&](int v) { return s.risk[static_cast<size_t>(l * q + v)]; }) << "\n";
   if (const auto& p = s.perception) {
-    auto quoted = [](const std::string& t) {
-      std::string r = "\"";
-      for (char ch : t) {
-        if (ch == '"' || ch == '\\') r += '\\';
-        r += ch;
-      }
-      return r + "\"";
-    };
+    const auto quoted = toml_quoted;
     o << "\n[perception]\n";
     if (!p->analyser.empty()) o << "analyser = " << quoted(p->analyser) << "\n";
     if (!p->description.empty()) o << "description = " << quoted(p->description) << "\n";

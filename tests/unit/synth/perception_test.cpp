@@ -340,6 +340,16 @@ TEST(Perception, SpecSectionParsesAndRoundTrips) {
   for (size_t i = 0; i < p.confusion.size(); ++i) EXPECT_EQ(t.perception->confusion[i].value, p.confusion[i].value) << i;
   for (size_t i = 0; i < p.redraw.size(); ++i) EXPECT_EQ(t.perception->redraw[i].value, p.redraw[i].value) << i;
   EXPECT_EQ(t.perception->analyser, "rules");
+  // Free text survives the round trip whatever it contains.
+  Spec w = s;
+  w.perception->analyser = "rules \"v2\"\\";
+  w.perception->description = "line one\nline two\t\x01";
+  w.description = "quoted \"spec\"\n";
+  const Spec wb = parse_spec(spec_to_toml(w), "round.toml");
+  EXPECT_EQ(wb.perception->analyser, w.perception->analyser);
+  EXPECT_EQ(wb.perception->description, w.perception->description);
+  EXPECT_EQ(wb.description, w.description);
+  EXPECT_EQ(spec_to_toml(wb), spec_to_toml(w));
   // JSON round trip.
   const Perception j = parse_perception_json(perception_to_json(p, s), "p.json", s);
   for (size_t i = 0; i < p.confusion.size(); ++i) EXPECT_EQ(j.confusion[i].value, p.confusion[i].value) << i;
