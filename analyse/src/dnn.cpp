@@ -193,6 +193,9 @@ DnnSettings load_dnn_settings(ConfigReader& section) {
   section.get("regions", s.regions);
   section.get("min_features", s.min_features, 0, kFeatureCount);
   section.get("lower_outside_regions", s.lower_outside_regions);
+  section.get("robustness", s.robustness);
+  if (s.robustness != "regions" && s.robustness != "proof")
+    throw StartupError("configuration " + section.where() + ": key 'robustness': \"" + s.robustness + "\" (must be \"regions\" or \"proof\")");
   section.get("debounce", s.debounce, 1, 1000);
   section.get("debounce_s", s.debounce_s, 0.0, 60.0);
   get_pair(section, "speeds_kmh", s.thresholds.speeds_kmh);
@@ -209,7 +212,8 @@ DnnSettings load_dnn_settings(ConfigReader& section) {
 std::string describe(const DnnSettings& s) {
   std::ostringstream o;
   const auto& t = s.thresholds;
-  o << "model " << s.model << ", regions " << s.regions << (s.lower_outside_regions ? " (one level lower outside them)" : " (flag only)")
+  o << "model " << s.model << ", regions " << s.regions << (s.robustness == "proof" ? " (robust: proved at run time)" : "")
+    << (s.lower_outside_regions ? " (one level lower outside them)" : " (flag only)")
     << ", min_features " << s.min_features << ", debounce "
     << s.debounce << " / " << s.debounce_s << " s, A: time <= " << t.attentive_max_time_s[0] << ".."
     << t.attentive_max_time_s[1] << " s and quality >= " << t.attentive_min_quality << ", S: time <= "
@@ -247,7 +251,15 @@ Assessment DnnAnalyser::assess(const Features& f, const msg::SensorSample& lates
   float z[kOutputs];
   q_.logits(xn, z);
   const Decision d = decide(z);
-  a.robust = regions_.find(xn) >= 0;
+  if (s_.robustness == "proof") {
+    // The box the verifier would prove for a point cell: x +- radius, widened the same way
+    // so the float rounding of x +- radius cannot leave a perturbation outside it.
+    const Input e = Input::Constant(regions_.radius * 1.0001f + 1e-6f);
+    const Input lo = xn - e, hi = xn + e;
+    a.robust = q_.certify(lo, hi, d) || q_.certify_linear(lo, hi, d).certified;
+  } else {
+    a.robust = regions_.find(xn) >= 0;
+  }
   // Unknown speed: assume the fastest (least time to spare).
   const double speed = f.available(Feature::SpeedMeanKmh) ? f[Feature::SpeedMeanKmh] : s_.thresholds.speeds_kmh[1];
   a.intention = head_probability(z, kIntention, 1);

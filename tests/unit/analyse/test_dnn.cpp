@@ -452,6 +452,42 @@ TEST(DnnSettings, ValidatesTheSection) {
   EXPECT_NE(err("semi_max_time_s = [2.0, 2.0]").find("attentive_max_time_s <= semi_max_time_s"), std::string::npos);
   EXPECT_NE(err("model = \"\"").find("model"), std::string::npos);
   EXPECT_NE(err("modle = \"x\"").find("modle"), std::string::npos);
+  EXPECT_EQ(err("robustness = \"proof\""), "");
+  EXPECT_NE(err("robustness = \"maybe\"").find("key 'robustness': \"maybe\""), std::string::npos);
+}
+
+TEST(DnnAnalyserTest, RunTimeProofModeProvesTheInputsOwnNeighbourhood) {
+  const Model m = tiny_model();
+  Regions none;  // no certified cell: only the run-time proof can make an input robust
+  none.model_version = m.version;
+  none.radius = 0.05f;
+  DnnSettings s;
+  s.debounce = 1;
+  s.debounce_s = 0.0;
+  s.robustness = "proof";
+  DnnAnalyser a(m, none, s);
+  Features f;
+  for (int i = 0; i < kFeatureCount; ++i) f.support[static_cast<size_t>(i)] = 30;
+  f.value[0] = 1.0, f.value[1] = 1.0, f.value[2] = 2.0;  // far from every boundary: robust, A
+  f.value[static_cast<size_t>(Feature::SpeedMeanKmh)] = 60.0;
+  msg::SensorSample latest{};
+  Assessment x = a.assess(f, latest);
+  EXPECT_TRUE(x.robust);
+  EXPECT_EQ(x.level, Level::Attentive);
+  // Input 0 within the radius of 0 (where the intention head flips): not robust, and a
+  // perturbation of 0.05 does flip it, so the answer is right, not just cautious.
+  f.value[0] = 0.02;
+  x = a.assess(f, latest);
+  EXPECT_FALSE(x.robust);
+  const Int8Model q(m);
+  Input y = m.normalise(f);
+  const Decision d = q.decide(y);
+  y(0) -= 0.05f;
+  EXPECT_FALSE(q.decide(y) == d);
+  // The same inputs in regions mode are both outside (no cells).
+  s.robustness = "regions";
+  f.value[0] = 1.0;
+  EXPECT_FALSE(DnnAnalyser(m, none, s).assess(f, latest).robust);
 }
 
 TEST(DnnAnalyserTest, PublishesPredictionsAndGoesUnknownWithoutFeatures) {

@@ -65,6 +65,10 @@ struct DnnSettings {
   AttentivenessThresholds thresholds;
   int min_features = 6;       // fewer available features: UNKNOWN
   bool lower_outside_regions = true;  // the method's rule; false only reports the robust flag
+  /// How `robust` is decided: "regions" (the input lies in a certified cell of the regions
+  /// file: proved at design time) or "proof" (x +- the file's radius is proved at run time
+  /// by the interval, then the linear bound; ~40 us a sample, docs/dnn.md).
+  std::string robustness = "regions";
   int debounce = 3;           // consecutive evaluations a new level needs
   double debounce_s = 0.5;    // ... spanning at least this much journey time
 };
