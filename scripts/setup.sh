@@ -17,6 +17,7 @@ packages=(
   libssl-dev openssl                       # table digests and signatures; security test certificates
   libtinyxml2-dev                          # start-up check of the Cyclone DDS configuration
   libgtest-dev libgmock-dev libbenchmark-dev
+  libboost-math-dev                        # Gamma quantiles of the driver-rate estimator (adapt/)
   clang libclang-rt-14-dev                 # fuzz targets: libFuzzer, AddressSanitizer, UBSan (fuzz/)
   iproute2 procps                          # tests: ip, ps, pkill
 )

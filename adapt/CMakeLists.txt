@@ -1,0 +1,7 @@
+# adapt: personalised adaptation at run time (docs/adaptation.md): online estimation of the
+# driver's rates, deviation test, background re-synthesis and the swap rule.
+# Boost.Math (header-only here) supplies the Gamma quantile (libboost-math-dev).
+find_package(Boost 1.74 REQUIRED)
+add_library(safescad_adapt STATIC src/estimator.cpp src/simulate.cpp src/resynthesis.cpp)
+target_include_directories(safescad_adapt PUBLIC include)
+target_link_libraries(safescad_adapt PUBLIC safescad_synth safescad_common Threads::Threads PRIVATE Boost::headers)

@@ -1,0 +1,204 @@
+#include "safescad/adapt/estimator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include <boost/math/distributions/gamma.hpp>
+
+namespace safescad::adapt {
+namespace {
+std::string num(double x) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.17g", x);
+  return b;
+}
+std::string short_num(double x) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.4g", x);
+  return b;
+}
+}  // namespace
+
+void validate(const EstimatorConfig& c) {
+  if (!std::isfinite(c.prior_weight_s) || c.prior_weight_s <= 0)
+    throw ConfigError("prior_weight_s must be finite and > 0 (seconds of equivalent exposure), got " + num(c.prior_weight_s));
+  if (!std::isfinite(c.credible_level) || c.credible_level <= 0 || c.credible_level >= 1)
+    throw ConfigError("credible_level must be in (0, 1), got " + num(c.credible_level));
+  if (c.speeds != SpeedPooling::automatic && c.speeds != SpeedPooling::separate && c.speeds != SpeedPooling::pooled)
+    throw ConfigError("speeds must be automatic, separate or pooled, got " + std::to_string(static_cast<int>(c.speeds)));
+}
+
+void validate(const DeviationConfig& c) {
+  if (!std::isfinite(c.margin) || c.margin < 1) throw ConfigError("margin must be finite and >= 1, got " + num(c.margin));
+  if (c.min_events < 1) throw ConfigError("min_events must be >= 1, got " + std::to_string(c.min_events));
+  if (!std::isfinite(c.min_exposure_s) || c.min_exposure_s <= 0)
+    throw ConfigError("min_exposure_s must be finite and > 0, got " + num(c.min_exposure_s));
+}
+
+double gamma_quantile(double shape, double rate, double q) {
+  if (!(shape > 0) || !std::isfinite(shape)) throw std::invalid_argument("gamma_quantile: shape must be > 0, got " + num(shape));
+  if (!(rate > 0) || !std::isfinite(rate)) throw std::invalid_argument("gamma_quantile: rate must be > 0, got " + num(rate));
+  if (!(q > 0 && q < 1)) throw std::invalid_argument("gamma_quantile: q must be in (0, 1), got " + num(q));
+  // Boost's default policy throws on domain errors and returns tiny values on underflow
+  // (a shape near 0 puts almost all its mass at 0): both are what we want.
+  const boost::math::gamma_distribution<double> g(shape, 1.0 / rate);
+  return boost::math::quantile(g, q);
+}
+
+RateEstimator::RateEstimator(const synth::Spec& shipped, const EstimatorConfig& config)
+    : shipped_(shipped), config_(config) {
+  validate(config_);
+  synth::validate_spec(shipped_);
+  const auto& d = shipped_.dims;
+  bool speed_free = true;
+  for (int f = 0; f < d.levels; ++f)
+    for (int t = 0; t < d.levels; ++t)
+      for (int a = 0; a < shipped_.alert_sets(); ++a)
+        for (int v = 1; v < d.speeds; ++v)
+          if (shipped_.driver_rate(f, t, a * d.speeds + v) != shipped_.driver_rate(f, t, a * d.speeds)) speed_free = false;
+  pooled_ = config_.speeds == SpeedPooling::pooled || (config_.speeds == SpeedPooling::automatic && speed_free);
+  speeds_cells_ = pooled_ ? 1 : d.speeds;
+  n_.assign(static_cast<size_t>(d.levels * d.levels * shipped_.alert_sets() * speeds_cells_), 0);
+  exposure_.assign(static_cast<size_t>(d.levels * shipped_.alert_sets() * speeds_cells_), 0.0);
+}
+
+size_t RateEstimator::cell(int from, int to, uint32_t alerts, int speed) const noexcept {
+  const auto& d = shipped_.dims;
+  return static_cast<size_t>(((from * d.levels + to) * shipped_.alert_sets() + static_cast<int>(alerts)) * speeds_cells_ +
+                             (pooled_ ? 0 : speed));
+}
+size_t RateEstimator::exposure_cell(int from, int combination) const noexcept {
+  const auto& d = shipped_.dims;
+  const int a = combination / d.speeds, v = combination % d.speeds;
+  return static_cast<size_t>((from * shipped_.alert_sets() + a) * speeds_cells_ + (pooled_ ? 0 : v));
+}
+
+void RateEstimator::advance(double t) {
+  if (!std::isfinite(t)) throw std::invalid_argument("observation time must be finite, got " + num(t));
+  if (!started_) return;
+  if (t < last_t_) throw std::invalid_argument("observation time went backwards: " + num(t) + " after " + num(last_t_));
+  exposure_[exposure_cell(level_, combination_)] += t - last_t_;
+  total_ += t - last_t_;
+  last_t_ = t;
+}
+
+void RateEstimator::observe(double t, int level, int combination) {
+  const auto& d = shipped_.dims;
+  if (level < 0 || level >= d.levels)
+    throw std::invalid_argument("level " + std::to_string(level) + " out of range 0.." + std::to_string(d.levels - 1));
+  if (combination < 0 || combination >= d.combinations())
+    throw std::invalid_argument("combination " + std::to_string(combination) + " out of range 0.." +
+                                std::to_string(d.combinations() - 1));
+  advance(t);
+  if (started_ && level != level_) {
+    ++n_[cell(level_, level, static_cast<uint32_t>(combination_ / d.speeds), combination_ % d.speeds)];
+    ++changes_;
+  }
+  started_ = true;
+  last_t_ = t;
+  level_ = level;
+  combination_ = combination;
+}
+
+RateEstimate RateEstimator::estimate(int from, int to, uint32_t alerts, int speed) const {
+  const auto& d = shipped_.dims;
+  if (from < 0 || from >= d.levels || to < 0 || to >= d.levels || from == to)
+    throw std::invalid_argument("no transition " + std::to_string(from) + " -> " + std::to_string(to));
+  if (static_cast<int>(alerts) >= shipped_.alert_sets()) throw std::invalid_argument("alert bits out of range");
+  if (!pooled_ && (speed < 0 || speed >= d.speeds)) throw std::invalid_argument("speed out of range");
+  RateEstimate e;
+  e.from = from;
+  e.to = to;
+  e.alerts = alerts;
+  e.speed = pooled_ ? -1 : speed;
+  e.n = n_[cell(from, to, alerts, speed)];
+  const int a = static_cast<int>(alerts);
+  if (pooled_) {
+    double r = 0;
+    for (int v = 0; v < d.speeds; ++v) r += shipped_.driver_rate(from, to, a * d.speeds + v);
+    e.shipped = r / d.speeds;
+    e.exposure = exposure_[static_cast<size_t>(from * shipped_.alert_sets() + a)];
+  } else {
+    e.shipped = shipped_.driver_rate(from, to, a * d.speeds + speed);
+    e.exposure = exposure_[static_cast<size_t>((from * shipped_.alert_sets() + a) * speeds_cells_ + speed)];
+  }
+  const double w = config_.prior_weight_s;
+  // A shipped rate of 0 would give an improper prior; the smallest positive prior keeps the
+  // posterior proper (and the spec valid) while counting for nothing.
+  const double a0 = std::max(w * e.shipped, 1e-300);
+  e.shape = a0 + static_cast<double>(e.n);
+  e.rate = w + e.exposure;
+  e.mean = e.shape / e.rate;
+  const double tail = (1 - config_.credible_level) / 2;
+  e.lower = gamma_quantile(e.shape, e.rate, tail);
+  e.upper = gamma_quantile(e.shape, e.rate, 1 - tail);
+  return e;
+}
+
+std::vector<RateEstimate> RateEstimator::estimates() const {
+  std::vector<RateEstimate> out;
+  const auto& d = shipped_.dims;
+  for (int f = 0; f < d.levels; ++f)
+    for (int t = 0; t < d.levels; ++t) {
+      if (f == t) continue;
+      for (int a = 0; a < shipped_.alert_sets(); ++a)
+        for (int v = 0; v < speeds_cells_; ++v) out.push_back(estimate(f, t, static_cast<uint32_t>(a), v));
+    }
+  return out;
+}
+
+synth::Spec RateEstimator::estimated_spec(const std::string& suffix) const {
+  synth::Spec s = shipped_;
+  const auto& d = s.dims;
+  s.id = shipped_.id + "+est" + suffix;
+  s.description = "driver rates estimated online (posterior means) from " + short_num(total_) + " s and " +
+                  std::to_string(changes_) + " level changes; prior: " + shipped_.id;
+  for (int f = 0; f < d.levels; ++f)
+    for (int t = 0; t < d.levels; ++t) {
+      if (f == t) continue;
+      for (int a = 0; a < s.alert_sets(); ++a) {
+        for (int v = 0; v < d.speeds; ++v) {
+          const RateEstimate e = estimate(f, t, static_cast<uint32_t>(a), v);
+          auto& x = s.driver[static_cast<size_t>(((f * d.levels + t) * s.alert_sets() + a) * d.speeds + v)];
+          x.value = e.mean;
+          x.text = num(e.mean);
+        }
+      }
+    }
+  synth::validate_spec(s);
+  return s;
+}
+
+std::string Deviation::describe(const synth::Spec& spec) const {
+  const auto& c = cell;
+  std::string alerts;
+  for (int i = 0; i < spec.dims.alerts; ++i) alerts += alert_on(c.alerts, i, spec.dims) ? '1' : '0';
+  std::string s = spec.level_names[static_cast<size_t>(c.from)] + "->" + spec.level_names[static_cast<size_t>(c.to)] +
+                  " alerts " + alerts;
+  if (c.speed >= 0) s += " speed " + spec.speed_names[static_cast<size_t>(c.speed)];
+  s += ": n " + std::to_string(c.n) + " in " + short_num(c.exposure) + " s, estimate " + short_num(c.mean) + "/s [" +
+       short_num(c.lower) + ", " + short_num(c.upper) + "] vs shipped " + short_num(c.shipped) + "/s (x" +
+       short_num(ratio) + ")";
+  return s;
+}
+
+std::vector<Deviation> deviations(const RateEstimator& est, const DeviationConfig& c) {
+  validate(c);
+  std::vector<Deviation> out;
+  for (const RateEstimate& e : est.estimates()) {
+    if (e.n < c.min_events && e.exposure < c.min_exposure_s) continue;
+    if (e.lower > e.shipped * c.margin || e.upper < e.shipped / c.margin) {
+      Deviation d;
+      d.cell = e;
+      d.ratio = e.shipped > 0 ? e.mean / e.shipped : std::numeric_limits<double>::infinity();
+      out.push_back(d);
+    }
+  }
+  std::stable_sort(out.begin(), out.end(), [](const Deviation& a, const Deviation& b) {
+    return std::abs(std::log(a.ratio)) > std::abs(std::log(b.ratio));
+  });
+  return out;
+}
+
+}  // namespace safescad::adapt

@@ -1,0 +1,2 @@
+# Unit tests of run-time adaptation (docs/adaptation.md).
+safescad_add_unit_test(adapt_estimator_test SOURCES estimator_test.cpp LIBS safescad_adapt)
