@@ -3,8 +3,11 @@
 # synthesiser's prediction, the confusion matrix, the DDS journey runner and the report;
 # safescad-validate only parses the command line.
 add_library(safescad_validate STATIC
-  src/stats.cpp src/confusion.cpp src/loop.cpp src/prediction.cpp)
+  src/stats.cpp src/confusion.cpp src/loop.cpp src/prediction.cpp src/report.cpp src/dds_runner.cpp)
 target_include_directories(safescad_validate PUBLIC include)
 target_link_libraries(safescad_validate
-  PUBLIC safescad_monitor safescad_analyse safescad_plan safescad_execute safescad_synth safescad_common
-         nlohmann_json::nlohmann_json Threads::Threads)
+  PUBLIC safescad_monitor safescad_analyse safescad_plan safescad_execute safescad_synth safescad_launcher
+         safescad_common nlohmann_json::nlohmann_json Threads::Threads
+  PRIVATE tomlplusplus::tomlplusplus)
+add_executable(safescad-validate main.cpp)
+target_link_libraries(safescad-validate PRIVATE safescad_validate CLI11::CLI11)

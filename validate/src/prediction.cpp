@@ -17,6 +17,20 @@ synth::Spec with_journey_length(synth::Spec spec, double journey_s) {
   return spec;
 }
 
+synth::Spec with_planning_rate(synth::Spec spec, double mu) {
+  std::ostringstream o;
+  o.precision(17);
+  o << mu;
+  spec.planning_rate = synth::Number{mu, o.str()};
+  synth::validate_spec(spec);
+  return spec;
+}
+
+double loop_planning_rate(const LoopDelays& d) noexcept {
+  const double s = d.monitor_to_analyse_s + d.analyse_to_plan_s + d.plan_to_execute_s + d.execute_to_monitor_s;
+  return s > 1e-3 ? 1.0 / s : 1000.0;
+}
+
 Prediction predict(const synth::Spec& spec, const ControllerTable& table, double journey_s, double epsilon) {
   if (!(table.dims == spec.dims))
     throw std::invalid_argument("controller table '" + table.id + "' has dimensions (n=" + std::to_string(table.dims.levels) +
@@ -37,6 +51,7 @@ Prediction predict(const synth::Spec& spec, const ControllerTable& table, double
   p.spec_id = spec.id;
   p.method = std::string(synth::method_name(e.method)) + (e.fallback_used ? " (uniformisation fallback)" : "");
   p.states = e.states;
+  p.planning_rate = spec.planning_rate.value;
   return p;
 }
 

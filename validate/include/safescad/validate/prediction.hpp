@@ -24,10 +24,17 @@ struct Prediction {
   std::string spec_id;
   std::string method;
   int states = 0;
+  double planning_rate = 0;       ///< mu of the model evaluated (1/s)
 };
 
 /// `spec` with journey_length = journey_s (validated). Throws synth::SpecError.
 synth::Spec with_journey_length(synth::Spec spec, double journey_s);
+/// `spec` with planning_rate = mu (validated): the loop-matched model, whose controller
+/// reacts as fast as the loop does (docs/validation.md, "Systematic differences").
+synth::Spec with_planning_rate(synth::Spec spec, double mu);
+/// The planning rate matching the loop's reaction: 1 / (journey seconds from a sample to
+/// the command it causes, four hops), capped at 1000 /s for a loop without delays.
+double loop_planning_rate(const LoopDelays& d) noexcept;
 /// Evaluates `table` on `spec` over [0, journey_s]. Throws std::invalid_argument when the
 /// table's dimensions are not the spec's.
 Prediction predict(const synth::Spec& spec, const ControllerTable& table, double journey_s, double epsilon = 1e-10);

@@ -1,0 +1,149 @@
+// Closed-loop validation (docs/validation.md): the deployed loop achieves what model
+// checking predicted, the in-process simulation and the real DDS loop agree, and an
+// imperfect analyser's confusion matrix and objective shift are measured.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "loop_harness.hpp"
+#include "safescad/synth/spec.hpp"
+#include "safescad/validate/dds_runner.hpp"
+#include "safescad/validate/loop.hpp"
+#include "safescad/validate/prediction.hpp"
+#include "safescad/validate/report.hpp"
+
+using namespace safescad;
+using namespace safescad::validation;
+
+namespace {
+// Family-wise error 1 % over the three objectives (Bonferroni): each interval at 1 - 0.01/3.
+constexpr double kFamilyAlpha = 0.01;
+constexpr double kPerObjective = 1 - kFamilyAlpha / 3;
+
+synth::Spec default_spec() { return synth::load_spec_file(synth::default_spec_path()); }
+
+std::vector<double> values(const std::vector<JourneyResult>& js, int o) {
+  std::vector<double> x;
+  for (const auto& j : js) x.push_back(j.value(o));
+  return x;
+}
+}  // namespace
+
+// (a) Oracle analyser, the model's loop (no minimum-risk manoeuvre: the design space has
+// none; tau = 600 s, and the test checks none happened), prediction of the loop-matched
+// model (planning rate = 1 / the loop's sample-to-command latency). 400 journeys of 1 h.
+// False-alarm rate: at most 1 % per run (Bonferroni over 3 objectives at 99.667 % each),
+// plus the known ~1 % systematic remainder (docs/validation.md), small against the widths.
+TEST(Validation, OraclePredictionInsideTheMeasuredIntervals) {
+  const double T = 3600, scale = 100;
+  LoopSetup s = load_loop_setup("", "oracle", default_table(), T, scale);
+  s.execute.takeover_window_s = 600;
+  const synth::Spec spec = default_spec();
+  ASSERT_TRUE(instance_mismatches(spec, s).empty());
+  const Prediction p = predict(with_planning_rate(spec, loop_planning_rate(s.delays)), default_table(), T);
+  const auto js = run_journeys(s, 400, 1, 2);
+  ReportInfo info;
+  info.mode = "in-process";
+  info.analyser = "oracle";
+  info.controller = default_table().id;
+  info.takeover_window_s = 600;
+  info.threads = 2;
+  const Report r = make_report(info, p, js, kPerObjective);
+  std::printf("%s", format_table(r).c_str());
+  uint64_t mrms = 0;
+  for (const auto& j : js) mrms += j.mrms;
+  EXPECT_EQ(mrms, 0u) << "tau = 600 s must leave the loop without MRMs, as the model is";
+  for (size_t o = 0; o < 3; ++o) {
+    EXPECT_TRUE(r.objectives[o].inside) << kObjectives[o] << ": prediction " << p.value[o] << " outside ["
+                                        << r.objectives[o].measured.lo << ", " << r.objectives[o].measured.hi << "]";
+    // The interval is informative: narrower than a quarter of the value.
+    EXPECT_LT(r.objectives[o].measured.half_width(), 0.25 * p.value[o]) << kObjectives[o];
+  }
+}
+
+// (b) The four stage processes over loopback DDS at 100x and the in-process loop modelling
+// that time scale agree: Welch's test per objective does not reject equal means at the
+// Bonferroni level 0.001 / 3 (false alarm <= 0.1 % per run). The loop as shipped (tau 15 s).
+TEST(Validation, DdsModeAndInProcessModeAgree) {
+  safescad::testing::use_loopback_dds();
+  const double T = 600, scale = 100;
+  const int k_dds = 12;
+  DdsOptions d;
+  d.bin_dir = SAFESCAD_BIN_DIR;
+  d.journey_s = T;
+  d.time_scale = scale;
+  d.parallel = 2;
+  d.first_domain = static_cast<int>(safescad::testing::private_domain(71));
+  if (d.first_domain > 228) d.first_domain -= 2;
+  const auto dds = run_dds_journeys(d, k_dds, 1000);
+  const LoopSetup s = load_loop_setup("", "oracle", default_table(), T, scale);
+  const auto inproc = run_journeys(s, 1000, 1000, 2);
+  for (int o = 0; o < 3; ++o) {
+    const WelchResult w = welch_test(values(dds, o), values(inproc, o));
+    const Summary a = summarise(values(dds, o)), b = summarise(values(inproc, o));
+    std::printf("%-9s dds %.4g +- %.3g (n %zu), in-process %.4g +- %.3g (n %zu): t = %.3f, df = %.1f, p = %.4f\n",
+                kObjectives[static_cast<size_t>(o)], a.mean, a.half_width(), a.n, b.mean, b.half_width(), b.n, w.t,
+                w.df, w.p_value);
+    EXPECT_GT(w.p_value, 0.001 / 3) << kObjectives[static_cast<size_t>(o)];
+  }
+  // Same seeds: the same simulated driver. Every DDS journey ran its whole length.
+  for (size_t i = 0; i < dds.size(); ++i) {
+    std::printf("seed %llu: dds %.3f %.4f %.3f (%llu MRMs), in-process %.3f %.4f %.3f (%llu MRMs)\n",
+                static_cast<unsigned long long>(dds[i].seed), dds[i].nuisance, dds[i].progress_km, dds[i].risk,
+                static_cast<unsigned long long>(dds[i].mrms), inproc[i].nuisance, inproc[i].progress_km, inproc[i].risk,
+                static_cast<unsigned long long>(inproc[i].mrms));
+  }
+  // Same seed, same driver: the DDS journey and the in-process one follow the same level
+  // path until the loops' timing differs enough to reorder two events (a few ms of DDS
+  // latency against a timer wake-up or a driver change), so most journeys agree closely.
+  int close = 0;
+  for (size_t i = 0; i < dds.size(); ++i) {
+    bool all = true;
+    for (int o = 0; o < 3; ++o)
+      all &= std::abs(dds[i].value(o) - inproc[i].value(o)) <= 0.05 * std::abs(inproc[i].value(o)) + 1.0;
+    close += all;
+  }
+  EXPECT_GE(close, 2 * k_dds / 3) << "same-seed journeys that agree within 5 % + 1";
+  for (size_t i = 0; i < dds.size(); ++i) {
+    EXPECT_NEAR(dds[i].sim_seconds, T, 1e-6);
+    EXPECT_EQ(dds[i].seed, inproc[i].seed);
+  }
+}
+
+// (c) An imperfect analyser (rules): its confusion matrix has off-diagonal mass for every
+// true level, and the objectives move from the perfect-perception prediction by a measured amount.
+TEST(Validation, RulesAnalyserConfusionAndObjectiveShift) {
+  const double T = 3600;
+  LoopSetup s = load_loop_setup("", "rules", default_table(), T, 100);
+  s.execute.takeover_window_s = 600;
+  const synth::Spec spec = default_spec();
+  const Prediction p = predict(with_planning_rate(spec, loop_planning_rate(s.delays)), default_table(), T);
+  const auto js = run_journeys(s, 100, 1, 2);
+  ReportInfo info;
+  info.mode = "in-process";
+  info.analyser = "rules";
+  info.controller = default_table().id;
+  info.takeover_window_s = 600;
+  info.threads = 2;
+  const Report r = make_report(info, p, js, 0.99);
+  std::printf("%s", format_table(r).c_str());
+  EXPECT_LT(r.confusion.accuracy(), 1.0);
+  for (int t = 0; t < kTrueLevels; ++t) {
+    uint64_t rows = 0, off = 0;
+    for (int v = 0; v < r.confusion.speeds(); ++v) {
+      rows += r.confusion.row_total(v, t);
+      off += r.confusion.row_total(v, t) - r.confusion.count(v, t, t);
+    }
+    if (rows > 1000) {
+      EXPECT_GT(off, 0u) << "true level " << t;
+    }
+  }
+  const nlohmann::json j = to_json(r);
+  for (const char* o : kObjectives) {
+    ASSERT_TRUE(j["objectives"][o]["relative_difference"].is_number()) << o;
+    std::printf("rules: %s moves %+.2f %% from the perfect-perception prediction\n", o,
+                100 * j["objectives"][o]["relative_difference"].get<double>());
+  }
+  EXPECT_EQ(j["confusion"]["format"], "safescad-confusion");
+}

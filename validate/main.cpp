@@ -1,0 +1,233 @@
+// safescad-validate: closed-loop validation (docs/validation.md). Runs K simulated journeys
+// of the loop with a controller and reports, per objective, the mean and a confidence
+// interval of the per-journey values beside the synthesiser's exact prediction for the same
+// controller and spec: a table on stdout, optionally JSON and an SVG picture.
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+
+#include <CLI/CLI.hpp>
+
+#include "safescad/controller_table.hpp"
+#include "safescad/result.hpp"
+#include "safescad/synth/spec.hpp"
+#include "safescad/validate/dds_runner.hpp"
+#include "safescad/validate/loop.hpp"
+#include "safescad/validate/prediction.hpp"
+#include "safescad/validate/report.hpp"
+
+namespace fs = std::filesystem;
+using namespace safescad;
+using namespace safescad::validation;
+
+namespace {
+struct Options {
+  std::string controller;
+  int journeys = 100;
+  std::string analyser = "oracle";
+  double journey_s = 0;  // 0: the spec's journey length
+  uint64_t seed = 1;
+  std::string mode = "in-process";
+  std::string spec;
+  std::string config_dir;
+  double confidence = 0.99;
+  int threads = 2;
+  double time_scale = 100;
+  double hop_s = -1;  // in-process: journey s per hop; -1: from the time scale
+  std::string json_path, svg_path, confusion_path;
+  std::string bin_dir, log_dir;
+  int parallel = 1;
+  int domain = -1;
+  double startup_s = 1.5;
+  double takeover_s = 0;  // 0: the configured tau
+  std::string planning_rate = "spec";
+  bool check = false;
+  bool quiet = false;
+};
+
+std::string self_dir() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string(".") : p.parent_path().string();
+}
+
+/// The shipped default instance: the source tree's (a build) or the installed copy.
+std::string default_spec() {
+  const std::string src = synth::default_spec_path();
+  if (fs::exists(src)) return src;
+  const std::string installed = self_dir() + "/../share/safescad/spec/default-instance.toml";
+  if (fs::exists(installed)) return installed;
+  throw StartupError("the default spec is neither at " + src + " nor at " + installed + " (use --spec FILE)");
+}
+
+void write_file(const std::string& path, const std::string& text, const char* what) {
+  std::ofstream out(path, std::ios::trunc);
+  out << text;
+  if (!out) throw StartupError(std::string("cannot write the ") + what + " to " + path);
+}
+
+int run(const Options& o) {
+  ControllerTable table = default_table();
+  if (!o.controller.empty()) table = load_table_file(o.controller).value_or_throw();
+  const std::string spec_path = o.spec.empty() ? default_spec() : o.spec;
+  const synth::Spec spec = synth::load_spec_file(spec_path);
+  const double T = o.journey_s > 0 ? o.journey_s : spec.journey_length.value;
+  if (!o.config_dir.empty() && !fs::is_directory(o.config_dir))
+    throw StartupError("--config-dir " + o.config_dir + " is not a directory");
+  if (!table.spec_id.empty() && table.spec_id != spec.id && !o.quiet)
+    std::fprintf(stderr, "safescad-validate: warning: controller '%s' was synthesised for spec '%s', predicting with '%s'\n",
+                 table.id.c_str(), table.spec_id.c_str(), spec.id.c_str());
+
+  // The loop's instance (what the stage libraries simulate, from the same configuration
+  // the processes would read) must be the spec's, or the comparison means nothing.
+  LoopSetup setup = load_loop_setup(o.config_dir, o.analyser, table, T, o.time_scale);
+  if (o.hop_s >= 0) setup.delays = LoopDelays::uniform(o.hop_s);
+  if (o.takeover_s > 0) setup.execute.takeover_window_s = o.takeover_s;
+  const std::vector<std::string> mismatches = instance_mismatches(spec, setup);
+  const Prediction spec_pred = predict(spec, table, T);
+  std::optional<Prediction> matched;
+  if (o.planning_rate != "spec") {
+    double mu = 0;
+    if (o.planning_rate == "loop") {
+      mu = loop_planning_rate(setup.delays);
+    } else {
+      try {
+        size_t used = 0;
+        mu = std::stod(o.planning_rate, &used);
+        if (used != o.planning_rate.size()) throw std::invalid_argument("trailing characters");
+      } catch (const std::exception&) {
+        throw StartupError("--planning-rate '" + o.planning_rate + "' is not spec, loop or a rate in 1/s");
+      }
+      if (!(mu > 0 && mu <= 1e6)) throw StartupError("--planning-rate " + o.planning_rate + " must be in (0, 1e6] /s");
+    }
+    matched = predict(with_planning_rate(spec, mu), table, T);
+  }
+  const Prediction pred = matched ? *matched : spec_pred;
+
+  ReportInfo info;
+  info.mode = o.mode;
+  info.controller = table.id + " v" + std::to_string(table.version);
+  info.controller_file = o.controller;
+  info.spec_file = spec_path;
+  info.analyser = setup.analyse.analyser;
+  info.first_seed = o.seed;
+  info.time_scale = o.time_scale;
+  info.takeover_window_s = setup.execute.takeover_window_s;
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<JourneyResult> js;
+  const bool tty = isatty(STDERR_FILENO) && !o.quiet;
+  if (o.mode == "in-process") {
+    info.threads = o.threads;
+    js = run_journeys(setup, o.journeys, o.seed, o.threads);
+  } else {
+    DdsOptions d;
+    d.bin_dir = o.bin_dir.empty() ? self_dir() : o.bin_dir;
+    d.config_dir = o.config_dir;
+    d.controller_file = o.controller;
+    d.analyser = setup.analyse.analyser;
+    d.journey_s = T;
+    d.time_scale = o.time_scale;
+    d.startup_s = o.startup_s;
+    d.parallel = o.parallel;
+    d.first_domain = o.domain;
+    d.work_dir = o.log_dir;
+    d.keep_logs = !o.log_dir.empty();
+    d.speeds = table.dims.speeds;
+    d.takeover_window_s = o.takeover_s;
+    info.threads = o.parallel;
+    if (!o.quiet)
+      std::fprintf(stderr, "safescad-validate: %d DDS journeys of %g s at %gx (about %.0f s each, %d at a time)\n",
+                   o.journeys, T, o.time_scale, T / o.time_scale + o.startup_s, o.parallel);
+    js = run_dds_journeys(d, o.journeys, o.seed, [&](int done, int total) {
+      if (tty) std::fprintf(stderr, "\r  journey %d / %d", done, total);
+      if (tty && done == total) std::fprintf(stderr, "\n");
+    });
+  }
+  info.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  Report rep = make_report(info, pred, std::move(js), o.confidence, mismatches);
+  if (matched) rep.spec_prediction = spec_pred;
+  if (!o.quiet) std::printf("%s", format_table(rep).c_str());
+  if (!o.json_path.empty()) write_file(o.json_path, to_json(rep).dump(2) + "\n", "JSON report");
+  if (!o.svg_path.empty()) write_file(o.svg_path, to_svg(rep), "SVG picture");
+  if (!o.confusion_path.empty()) {
+    if (rep.confusion.total() == 0)
+      throw StartupError("--confusion: no classifications were observed (the dds mode does not observe them; use "
+                         "--mode in-process)");
+    write_file(o.confusion_path,
+               rep.confusion.to_json({{"analyser", info.analyser}, {"journeys", rep.journeys.size()},
+                                      {"journey_s", T}, {"first_seed", o.seed}, {"controller", info.controller}})
+                       .dump(2) +
+                   "\n",
+               "confusion matrix");
+  }
+  if (o.check && !rep.all_inside()) {
+    std::fprintf(stderr, "safescad-validate: the prediction is outside the measured interval for at least one objective\n");
+    return 3;
+  }
+  return 0;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  CLI::App app{"safescad-validate: closed-loop validation. Runs K simulated journeys of the Safe-SCAD loop with a "
+               "controller and reports per objective (nuisance, progress, risk) the mean and a confidence interval of "
+               "the per-journey values beside the synthesiser's exact prediction R{x}[C<=T] for the same controller "
+               "and spec (docs/validation.md)."};
+  app.add_option("--controller", o.controller, "controller table file (default: the built-in default table)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--journeys,-k", o.journeys, "number of journeys K (default 100)")->check(CLI::Range(2, 10000000));
+  app.add_option("--analyser", o.analyser, "analyser: oracle (default), rules or dnn");
+  app.add_option("--journey", o.journey_s, "journey length T in seconds (default: the spec's, 14400 for the default instance)")
+      ->check(CLI::Range(1.0, 1e7));
+  app.add_option("--seed", o.seed, "seed of the first journey; journey i has seed + i (default 1)");
+  app.add_option("--mode", o.mode,
+                 "in-process (default: the stage libraries in a discrete-event simulation, fast) or dds (the four "
+                 "stage processes over loopback DDS, accelerated)")
+      ->check(CLI::IsMember({"in-process", "dds"}));
+  app.add_option("--spec", o.spec, "problem spec the prediction is computed from (default: the shipped default instance)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--config-dir", o.config_dir,
+                 "stage configuration (monitor.toml, analyse.toml, plan.toml, execute.toml; a missing file means that "
+                 "stage's defaults) used by both modes");
+  app.add_option("--confidence", o.confidence, "two-sided confidence level of each interval (default 0.99)")
+      ->check(CLI::Range(0.5, 0.999999));
+  app.add_option("--threads", o.threads, "in-process: worker threads (default 2)")->check(CLI::Range(1, 256));
+  app.add_option("--time-scale", o.time_scale,
+                 "dds: journey time runs this many times faster than real time; in-process: the time scale whose "
+                 "message latency and real-time floors are modelled (default 100)")
+      ->check(CLI::Range(0.01, 10000.0));
+  app.add_option("--hop-delay", o.hop_s, "in-process: journey seconds per message hop (default: 75 us x time scale)")
+      ->check(CLI::Range(0.0, 60.0));
+  app.add_option("--json", o.json_path, "write the report as JSON to this file");
+  app.add_option("--svg", o.svg_path, "write the picture (prediction vs measured, with intervals) to this SVG file");
+  app.add_option("--confusion", o.confusion_path, "in-process: write the analyser's confusion matrix (JSON) to this file");
+  app.add_option("--bin-dir", o.bin_dir, "dds: where the stage executables are (default: next to safescad-validate)");
+  app.add_option("--log-dir", o.log_dir, "dds: keep the stages' logs and stats here (default: a temporary directory, removed)");
+  app.add_option("--parallel", o.parallel, "dds: loops run at the same time, each on its own domain (default 1)")
+      ->check(CLI::Range(1, 16));
+  app.add_option("--domain", o.domain, "dds: first DDS domain id (default: derived from the process id)")
+      ->check(CLI::Range(0, 230));
+  app.add_option("--startup", o.startup_s, "dds: real seconds for discovery before each journey (default 1.5)")
+      ->check(CLI::Range(0.0, 60.0));
+  app.add_option("--takeover-window", o.takeover_s,
+                 "take-over window tau in seconds for both modes (default: execute.toml's, 15 s). The spec's design "
+                 "space has no minimum-risk manoeuvre: 600 (the execute stage's maximum) validates the model itself")
+      ->check(CLI::Range(0.1, 600.0));
+  app.add_option("--planning-rate", o.planning_rate,
+                 "model the prediction is computed from: spec (default: the spec's planning rate mu), loop (mu = 1 / "
+                 "the loop's sample-to-command latency, the model of the loop as built) or a rate in 1/s");
+  app.add_flag("--check", o.check, "exit with code 3 unless the prediction lies inside every interval");
+  app.add_flag("--quiet", o.quiet, "print nothing but errors");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    return run(o);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "safescad-validate: %s\n", e.what());
+    return 1;
+  }
+}
