@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -18,9 +19,18 @@ namespace safescad::synth {
 Spec load_spec_with_perception(const std::string& spec_path, const PerceptionSource& p) {
   if (p.perfect && !p.confusion_path.empty())
     throw std::invalid_argument("--confusion and --perfect-perception contradict each other");
+  if (p.perfect && p.redraw_rate) throw std::invalid_argument("--redraw-rate and --perfect-perception contradict each other");
   Spec s = load_spec_file(spec_path.empty() ? default_spec_path() : spec_path);
   if (p.perfect) s.perception.reset();
-  if (!p.confusion_path.empty()) s.perception = load_perception_file(p.confusion_path, s);
+  if (!p.confusion_path.empty()) {
+    s.perception = load_perception_file(p.confusion_path, s, p.redraw_rate);
+  } else if (p.redraw_rate) {
+    if (!s.perception) throw std::invalid_argument("--redraw-rate: the spec has no perception model (give --confusion FILE)");
+    char buf[32];
+    const auto end = std::to_chars(buf, buf + sizeof buf, *p.redraw_rate).ptr;  // shortest round-trip text
+    s.perception->redraw.assign(s.perception->redraw.size(), Number{*p.redraw_rate, std::string(buf, end)});
+    validate_perception(*s.perception, s, "--redraw-rate");
+  }
   return s;
 }
 

@@ -51,6 +51,10 @@ int main(int argc, char** argv) {
     cmd->add_option("--confusion", src->confusion_path,
                     "analyser perception model (JSON, docs/synthesis.md): the controller acts on the reported level");
     cmd->add_flag("--perfect-perception", src->perfect, "ignore the spec's perception model (controller sees the true level)");
+    cmd->add_option_function<double>(
+           "--redraw-rate", [src](double k) { src->redraw_rate = k; },
+           "redraw rate (1/s) of the analyser's report for every level and speed (needed for a safescad-validate counts file)")
+        ->check(CLI::Range(0.0, 1e6));
   }
 
   CLI11_PARSE(app, argc, argv);

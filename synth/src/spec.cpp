@@ -45,6 +45,7 @@ class Reader {
     throw SpecError(kind_ + " " + source_ + ": key '" + key + "': " + what);
   }
   [[noreturn]] void fail_top(const std::string& what) const { throw SpecError(kind_ + " " + source_ + ": " + what); }
+  const std::string& source() const noexcept { return source_; }
 
   static std::string describe(const toml::node& n) {
     std::ostringstream o;
@@ -333,7 +334,94 @@ Perception identity_perception(const Spec& s, double redraw_rate) {
   return p;
 }
 
-Perception parse_perception_json(std::string_view text, const std::string& source, const Spec& s) {
+Perception perception_from_counts(const std::vector<std::vector<std::vector<uint64_t>>>& counts, const Spec& s,
+                                  double redraw_rate, const std::string& analyser) {
+  const int n = s.dims.levels, q = s.dims.speeds;
+  auto fail = [](const std::string& key, const std::string& what) { throw SpecError("perception counts: key '" + key + "': " + what); };
+  if (static_cast<int>(counts.size()) != q)
+    fail("counts", "has " + std::to_string(counts.size()) + " matrices, expected one per speed (q = " + std::to_string(q) + ")");
+  if (!std::isfinite(redraw_rate) || redraw_rate < 0) fail("redraw_rate", shortest(redraw_rate) + " must be a finite rate >= 0");
+  Perception p;
+  p.analyser = analyser;
+  std::string empty;
+  for (int v = 0; v < q; ++v) {
+    const auto& m = counts[static_cast<size_t>(v)];
+    const std::string key = "counts[" + std::to_string(v) + "]";
+    if (static_cast<int>(m.size()) != n)
+      fail(key, "has " + std::to_string(m.size()) + " rows, expected one per true level (n = " + std::to_string(n) + ")");
+    for (int l = 0; l < n; ++l) {
+      const auto& row = m[static_cast<size_t>(l)];
+      const std::string rk = key + "[" + std::to_string(l) + "]";
+      if (static_cast<int>(row.size()) != n && static_cast<int>(row.size()) != n + 1)
+        fail(rk, "has " + std::to_string(row.size()) + " columns, expected n = " + std::to_string(n) + " reported levels or n + 1 (with UNKNOWN)");
+      std::vector<uint64_t> c(row.begin(), row.begin() + n);
+      if (static_cast<int>(row.size()) == n + 1) c[static_cast<size_t>(n - 1)] += row[static_cast<size_t>(n)];
+      uint64_t total = 0;
+      for (uint64_t x : c) total += x;
+      if (total == 0) {
+        empty += (empty.empty() ? "" : ", ") + s.level_names[static_cast<size_t>(l)] + " at " + s.speed_names[static_cast<size_t>(v)];
+        for (int x = 0; x < n; ++x) p.confusion.push_back(x == l ? Number{1, "1"} : Number{0, "0"});
+        continue;
+      }
+      for (uint64_t x : c)
+        p.confusion.push_back(Number{static_cast<double>(x) / static_cast<double>(total),
+                                     x == 0 ? std::string("0") : std::to_string(x) + "/" + std::to_string(total)});
+    }
+  }
+  p.redraw.assign(static_cast<size_t>(n * q), Number{redraw_rate, shortest(redraw_rate)});
+  p.description = "from counts (UNKNOWN read as " + s.level_names.back() + ")" +
+                  (empty.empty() ? std::string() : "; rows without observations taken as perfect: " + empty);
+  validate_perception(p, s, "counts");
+  return p;
+}
+
+namespace {
+// safescad-validate's counts file (validate/src/confusion.cpp, docs/validation.md).
+Perception perception_from_validate_json(const nlohmann::json& j, const Reader& r, const Spec& s, std::optional<double> redraw) {
+  const int n = s.dims.levels, q = s.dims.speeds;
+  if (j["format_version"] != 1) r.fail("format_version", "must be 1, got " + j["format_version"].dump());
+  if (j.contains("true_levels") && j["true_levels"] != nlohmann::json(s.level_names))
+    r.fail("true_levels", j["true_levels"].dump() + " differ from the spec's " + join_names(s.level_names) + " (spec '" + s.id + "')");
+  if (!j.contains("speeds") || j["speeds"] != q)
+    r.fail("speeds", (j.contains("speeds") ? j["speeds"].dump() : std::string("missing")) + ": the spec has q = " + std::to_string(q) + " speeds");
+  if (!j.contains("matrices") || !j["matrices"].is_array() || static_cast<int>(j["matrices"].size()) != q)
+    r.fail("matrices", "expected an array of " + std::to_string(q) + " entries (one per speed)");
+  if (!redraw) {
+    if (!j.contains("redraw_rate")) r.fail("redraw_rate", "missing: a counts file carries no redraw rate; give one (--redraw-rate)");
+    redraw = r.number(j["redraw_rate"], "redraw_rate").value;
+  }
+  std::vector<std::vector<std::vector<uint64_t>>> counts(static_cast<size_t>(q));
+  for (int v = 0; v < q; ++v) {
+    const std::string key = "matrices[" + std::to_string(v) + "].counts";
+    const nlohmann::json& m = j["matrices"][static_cast<size_t>(v)];
+    if (!m.is_object() || !m.contains("counts") || !m["counts"].is_array() || static_cast<int>(m["counts"].size()) != n)
+      r.fail(key, "expected " + std::to_string(n) + " rows (one per true level " + join_names(s.level_names) + ")");
+    for (int l = 0; l < n; ++l) {
+      const nlohmann::json& row = m["counts"][static_cast<size_t>(l)];
+      const std::string rk = key + "[" + std::to_string(l) + "]";
+      if (!row.is_array() || (static_cast<int>(row.size()) != n && static_cast<int>(row.size()) != n + 1))
+        r.fail(rk, "expected " + std::to_string(n) + " or " + std::to_string(n + 1) + " counts (reported levels, then UNKNOWN), got " + row.dump());
+      std::vector<uint64_t> c;
+      for (size_t x = 0; x < row.size(); ++x) {
+        if (!row[x].is_number_unsigned()) r.fail(rk + "[" + std::to_string(x) + "]", row[x].dump() + " is not a count");
+        c.push_back(row[x].get<uint64_t>());
+      }
+      counts[static_cast<size_t>(v)].push_back(std::move(c));
+    }
+  }
+  std::string analyser;
+  if (j.contains("analyser") && j["analyser"].is_string()) analyser = j["analyser"].get<std::string>();
+  try {
+    Perception p = perception_from_counts(counts, s, *redraw, analyser);
+    p.description = "safescad-validate counts " + r.source() + ", " + p.description;
+    return p;
+  } catch (const SpecError& e) {
+    r.fail_top(e.what());
+  }
+}
+}  // namespace
+
+Perception parse_perception_json(std::string_view text, const std::string& source, const Spec& s, std::optional<double> redraw) {
   const Reader r(source, "perception");
   nlohmann::json j;
   try {
@@ -342,6 +430,7 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
     r.fail_top(std::string("not valid JSON: ") + e.what());
   }
   if (!j.is_object()) r.fail_top("expected a JSON object, got " + std::string(j.type_name()));
+  if (j.contains("format") && j["format"] == "safescad-confusion") return perception_from_validate_json(j, r, s, redraw);
   const std::set<std::string> known = {"format", "format_version", "analyser", "description", "levels", "speeds",
                                        "confusion", "redraw_rate", "measurement"};
   for (const auto& [k, v] : j.items())
@@ -411,7 +500,7 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
       for (int l = 0; l < n; ++l) p.redraw[static_cast<size_t>(v * n + l)] = x;
     }
   };
-  const nlohmann::json& rd = need("redraw_rate");
+  const nlohmann::json& rd = redraw && !j.contains("redraw_rate") ? nlohmann::json(0) : need("redraw_rate");
   if (rd.is_object()) {
     for (const auto& [k, v] : rd.items())
       if (std::find(s.speed_names.begin(), s.speed_names.end(), k) == s.speed_names.end())
@@ -424,6 +513,7 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
   } else {
     for (int v = 0; v < q; ++v) per_level(rd, "redraw_rate", v);
   }
+  if (redraw) p.redraw.assign(static_cast<size_t>(n * q), Number{*redraw, shortest(*redraw)});
   try {
     validate_perception(p, s, source);
   } catch (const SpecError& e) {
@@ -437,12 +527,12 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
   return p;
 }
 
-Perception load_perception_file(const std::string& path, const Spec& spec) {
+Perception load_perception_file(const std::string& path, const Spec& spec, std::optional<double> redraw_rate) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw SpecError("perception " + path + ": cannot open for reading");
   std::ostringstream ss;
   ss << in.rdbuf();
-  return parse_perception_json(ss.str(), path, spec);
+  return parse_perception_json(ss.str(), path, spec, redraw_rate);
 }
 
 std::string perception_to_json(const Perception& p, const Spec& s) {

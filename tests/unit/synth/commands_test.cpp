@@ -175,3 +175,32 @@ TEST(Commands, PerceptionModelFromAFile) {
   EXPECT_NE(text.str().find("const double p_nominal_S_I = "), std::string::npos);
   fs::remove_all(dir);
 }
+
+TEST(Commands, ValidateCountsFileWithRedrawRate) {
+  const fs::path dir = tmp("counts");
+  fs::create_directories(dir);
+  const std::string file = (dir / "confusion.json").string();
+  {
+    nlohmann::json j = {{"format", "safescad-confusion"}, {"format_version", 1}, {"analyser", "rules"}, {"speeds", 2}};
+    for (int v = 0; v < 2; ++v)
+      j["matrices"].push_back({{"speed", v}, {"counts", {{950, 40, 0, 10}, {30, 960, 10, 0}, {0, 20, 970, 10}}}});
+    std::ofstream out(file);
+    out << j.dump();
+  }
+  EvaluateOptions e;
+  e.controller = "0,0,5,6,7,1,2,2,5,0,5,1,7,5,6,1";
+  e.perception.confusion_path = file;
+  EXPECT_THROW(evaluate_command(e), SpecError);  // a counts file needs a redraw rate
+  e.perception.redraw_rate = 0.05;
+  const auto j = nlohmann::json::parse(evaluate_command(e));
+  EXPECT_EQ(j["perception"]["analyser"], "rules");
+  EXPECT_LE(j["max_relative_bound"].get<double>(), 1e-10);
+  // A redraw rate without any perception model, or with --perfect-perception, is refused.
+  EvaluateOptions f;
+  f.controller = e.controller;
+  f.perception.redraw_rate = 0.05;
+  EXPECT_THROW(evaluate_command(f), std::invalid_argument);
+  f.perception.perfect = true;
+  EXPECT_THROW(evaluate_command(f), std::invalid_argument);
+  fs::remove_all(dir);
+}

@@ -9,6 +9,8 @@
 #include <fstream>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "safescad/synth/evaluate.hpp"
 #include "safescad/synth/rng.hpp"
 
@@ -449,4 +451,65 @@ TEST(Perception, ShippedRulesModelLoadsAndEvaluates) {
   Evaluator ep(perfect);
   EXPECT_GT(e.value[2], ep.evaluate(o).value[2]);
   EXPECT_GT(e.value[2], 2768.2476278225);
+}
+
+TEST(Perception, FromCountsAndValidateCountsFiles) {
+  const Spec& s = default_spec();
+  // Per speed, rows true A S I, columns reported A S I UNKNOWN; no I observed at reduced speed.
+  const std::vector<std::vector<std::vector<uint64_t>>> counts = {
+      {{950, 40, 0, 10}, {30, 960, 10, 0}, {0, 20, 970, 10}},
+      {{990, 10, 0, 0}, {5, 995, 0, 0}, {0, 0, 0, 0}}};
+  const Perception p = perception_from_counts(counts, s, 0.05, "rules");
+  EXPECT_DOUBLE_EQ(p.probability(3, 0, 0, 2), 10.0 / 1000);  // UNKNOWN counts as I
+  EXPECT_DOUBLE_EQ(p.probability(3, 0, 2, 2), 980.0 / 1000);
+  EXPECT_EQ(p.confusion[2].text, "10/1000");
+  EXPECT_DOUBLE_EQ(p.probability(3, 1, 2, 2), 1.0);  // never observed: taken as perfect, and said so
+  EXPECT_NE(p.description.find("I at reduced"), std::string::npos) << p.description;
+  EXPECT_DOUBLE_EQ(p.redraw_rate(3, 1, 1), 0.05);
+  EXPECT_NO_THROW(DesignSpace(with(p)));
+  try {
+    perception_from_counts({counts[0]}, s, 0.05);
+    ADD_FAILURE() << "one matrix for two speeds accepted";
+  } catch (const SpecError& e) {
+    EXPECT_NE(std::string(e.what()).find("one per speed"), std::string::npos) << e.what();
+  }
+  auto bad = counts;
+  bad[1][0] = {1, 2};
+  try {
+    perception_from_counts(bad, s, 0.05);
+    ADD_FAILURE() << "a row of 2 accepted";
+  } catch (const SpecError& e) {
+    EXPECT_NE(std::string(e.what()).find("counts[1][0]"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(perception_from_counts(counts, s, -1), SpecError);
+
+  // The counts file safescad-validate writes ("safescad-confusion"), read by --confusion.
+  nlohmann::json j = {{"format", "safescad-confusion"}, {"format_version", 1}, {"analyser", "rules"},
+                      {"true_levels", {"A", "S", "I"}}, {"reported_levels", {"A", "S", "I", "unknown"}},
+                      {"speeds", 2}, {"unit", "sensor samples"}};
+  for (int v = 0; v < 2; ++v) j["matrices"].push_back({{"speed", v}, {"counts", counts[static_cast<size_t>(v)]}});
+  const std::string text = j.dump();
+  std::string e;
+  try {
+    parse_perception_json(text, "c.json", s);
+  } catch (const SpecError& x) {
+    e = x.what();
+  }
+  EXPECT_NE(e.find("perception c.json: key 'redraw_rate': missing"), std::string::npos) << e;
+  const Perception q = parse_perception_json(text, "c.json", s, 0.05);
+  EXPECT_EQ(q.analyser, "rules");
+  for (size_t i = 0; i < p.confusion.size(); ++i) EXPECT_EQ(q.confusion[i].value, p.confusion[i].value) << i;
+  j["redraw_rate"] = 0.1;
+  EXPECT_DOUBLE_EQ(parse_perception_json(j.dump(), "c.json", s).redraw_rate(3, 0, 0), 0.1);
+  j["matrices"][0]["counts"][1][2] = -4;
+  try {
+    parse_perception_json(j.dump(), "c.json", s);
+  } catch (const SpecError& x) {
+    e = x.what();
+  }
+  EXPECT_NE(e.find("matrices[0].counts[1][2]"), std::string::npos) << e;
+  EXPECT_NE(e.find("not a count"), std::string::npos) << e;
+  // The override applies to the perception format as well.
+  const std::string pj = perception_to_json(imperfect(s), s);
+  EXPECT_DOUBLE_EQ(parse_perception_json(pj, "p.json", s, 0.5).redraw_rate(3, 1, 2), 0.5);
 }

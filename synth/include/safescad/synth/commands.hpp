@@ -3,6 +3,7 @@
 #pragma once
 #include <cstdint>
 #include <ostream>
+#include <optional>
 #include <string>
 
 #include "safescad/synth/search.hpp"
@@ -13,6 +14,8 @@ namespace safescad::synth {
 struct PerceptionSource {
   std::string confusion_path;  ///< JSON perception model; replaces the spec's own, if any
   bool perfect = false;        ///< ignore any perception model: the controller sees the true level
+  /// Replaces the model's redraw rate(s) everywhere (required for a safescad-validate counts file).
+  std::optional<double> redraw_rate;
 };
 /// The spec with the perception model the options ask for. Throws SpecError.
 Spec load_spec_with_perception(const std::string& spec_path, const PerceptionSource& p);

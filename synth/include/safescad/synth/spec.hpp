@@ -4,6 +4,7 @@
 // docs/synthesis.md), validated strictly: every error names the file, the key and the value.
 #pragma once
 #include <array>
+#include <cstdint>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -110,14 +111,27 @@ void validate_spec(const Spec& s);
 /// {"format": "safescad-perception", "format_version": 1, "levels": [...], "speeds": [...],
 ///  "confusion": {"<speed>": [[row per true level]...]}, "redraw_rate": ...}. The level
 /// and speed names must be the spec's. Throws SpecError naming the file, key and value.
-Perception parse_perception_json(std::string_view text, const std::string& source, const Spec& spec);
-Perception load_perception_file(const std::string& path, const Spec& spec);
+/// Also accepts the counts file of safescad-validate (format "safescad-confusion" v1:
+/// "matrices"[v]."counts" rows true A S I, columns reported A S I unknown), converted with
+/// perception_from_counts. `redraw_rate`, when given, replaces the file's redraw rate(s)
+/// everywhere; a "safescad-confusion" file needs it unless it has its own "redraw_rate".
+Perception parse_perception_json(std::string_view text, const std::string& source, const Spec& spec,
+                                 std::optional<double> redraw_rate = std::nullopt);
+Perception load_perception_file(const std::string& path, const Spec& spec, std::optional<double> redraw_rate = std::nullopt);
 /// The same model as JSON text in that format (round-trips through parse_perception_json).
 std::string perception_to_json(const Perception& p, const Spec& spec);
 /// Checks a perception model against the spec's dimensions. Throws SpecError.
 void validate_perception(const Perception& p, const Spec& spec, const std::string& source);
 /// The identity model (perfect perception written as a perception model), for tests.
 Perception identity_perception(const Spec& spec, double redraw_rate);
+/// A perception model from measured counts (samples or time): counts[v][l][r] = how often
+/// true level l was reported as r at speed v, with n columns, or n + 1 where the last one is
+/// UNKNOWN (the planner reads it as the least attentive level, so it is added to column
+/// n - 1). Probabilities are written as exact fractions "count/total". A row without any
+/// observation is taken as perfectly reported (identity row) and listed in `description`.
+/// One redraw rate for every speed and level. Throws SpecError naming the wrong entry.
+Perception perception_from_counts(const std::vector<std::vector<std::vector<uint64_t>>>& counts, const Spec& spec,
+                                  double redraw_rate, const std::string& analyser = {});
 
 /// Writes the spec back as TOML in the documented format (round-trips through parse_spec).
 std::string spec_to_toml(const Spec& s);
