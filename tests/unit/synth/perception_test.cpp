@@ -13,6 +13,7 @@
 
 #include "safescad/synth/evaluate.hpp"
 #include "safescad/synth/rng.hpp"
+#include "safescad/synth/search.hpp"
 
 using namespace safescad::synth;
 
@@ -512,4 +513,25 @@ TEST(Perception, FromCountsAndValidateCountsFiles) {
   // The override applies to the perception format as well.
   const std::string pj = perception_to_json(imperfect(s), s);
   EXPECT_DOUBLE_EQ(parse_perception_json(pj, "p.json", s, 0.5).redraw_rate(3, 1, 2), 0.5);
+}
+
+TEST(Perception, SearchForTheAnalyserGivesAReproducibleFront) {
+  const DesignSpace d(with(imperfect(default_spec())));
+  SearchSettings st;
+  st.population = 30;
+  st.generations = 10;
+  st.seed = 9;
+  st.threads = 2;
+  const SearchResult a = nsga2(d, st);
+  ASSERT_FALSE(a.front.empty());
+  for (const auto& x : a.front)
+    for (const auto& y : a.front) EXPECT_FALSE(dominates(x.f(), y.f()));
+  // The values are the perception-aware ones (not the perfect-perception ones).
+  Evaluator ev(d);
+  for (size_t i = 0; i < a.front.size() && i < 10; ++i)
+    for (int k = 0; k < 3; ++k) EXPECT_EQ(ev.evaluate(a.front[i].options).value[k], a.front[i].value[k]);
+  st.threads = 1;
+  const SearchResult b = nsga2(d, st);
+  ASSERT_EQ(a.front.size(), b.front.size());
+  for (size_t i = 0; i < a.front.size(); ++i) EXPECT_EQ(a.front[i].options, b.front[i].options);
 }
