@@ -25,6 +25,8 @@ void validate(const EstimatorConfig& c) {
     throw ConfigError("prior_weight_s must be finite and > 0 (seconds of equivalent exposure), got " + num(c.prior_weight_s));
   if (!std::isfinite(c.credible_level) || c.credible_level <= 0 || c.credible_level >= 1)
     throw ConfigError("credible_level must be in (0, 1), got " + num(c.credible_level));
+  if (!std::isfinite(c.factor_prior_events) || c.factor_prior_events < 0)
+    throw ConfigError("factor_prior_events must be finite and >= 0, got " + num(c.factor_prior_events));
   if (c.speeds != SpeedPooling::automatic && c.speeds != SpeedPooling::separate && c.speeds != SpeedPooling::pooled)
     throw ConfigError("speeds must be automatic, separate or pooled, got " + std::to_string(static_cast<int>(c.speeds)));
 }
@@ -101,7 +103,7 @@ void RateEstimator::observe(double t, int level, int combination) {
   combination_ = combination;
 }
 
-RateEstimate RateEstimator::estimate(int from, int to, uint32_t alerts, int speed) const {
+RateEstimate RateEstimator::estimate(int from, int to, uint32_t alerts, int speed, bool interval) const {
   const auto& d = shipped_.dims;
   if (from < 0 || from >= d.levels || to < 0 || to >= d.levels || from == to)
     throw std::invalid_argument("no transition " + std::to_string(from) + " -> " + std::to_string(to));
@@ -130,22 +132,36 @@ RateEstimate RateEstimator::estimate(int from, int to, uint32_t alerts, int spee
   e.shape = a0 + static_cast<double>(e.n);
   e.rate = w + e.exposure;
   e.mean = e.shape / e.rate;
+  if (!interval) return e;
   const double tail = (1 - config_.credible_level) / 2;
   e.lower = gamma_quantile(e.shape, e.rate, tail);
   e.upper = gamma_quantile(e.shape, e.rate, 1 - tail);
   return e;
 }
 
-std::vector<RateEstimate> RateEstimator::estimates() const {
+std::vector<RateEstimate> RateEstimator::estimates(bool intervals) const {
   std::vector<RateEstimate> out;
   const auto& d = shipped_.dims;
   for (int f = 0; f < d.levels; ++f)
     for (int t = 0; t < d.levels; ++t) {
       if (f == t) continue;
       for (int a = 0; a < shipped_.alert_sets(); ++a)
-        for (int v = 0; v < speeds_cells_; ++v) out.push_back(estimate(f, t, static_cast<uint32_t>(a), v));
+        for (int v = 0; v < speeds_cells_; ++v) out.push_back(estimate(f, t, static_cast<uint32_t>(a), v, intervals));
     }
   return out;
+}
+
+double RateEstimator::factor(int from, int to) const {
+  const double k = config_.factor_prior_events;
+  if (k <= 0) return 1;
+  double n = 0, expected = 0;
+  for (int a = 0; a < shipped_.alert_sets(); ++a)
+    for (int v = 0; v < speeds_cells_; ++v) {
+      const RateEstimate e = estimate(from, to, static_cast<uint32_t>(a), v, false);
+      n += static_cast<double>(e.n);
+      expected += e.shipped * e.exposure;
+    }
+  return (k + n) / (k + expected);
 }
 
 synth::Spec RateEstimator::estimated_spec(const std::string& suffix) const {
@@ -157,12 +173,15 @@ synth::Spec RateEstimator::estimated_spec(const std::string& suffix) const {
   for (int f = 0; f < d.levels; ++f)
     for (int t = 0; t < d.levels; ++t) {
       if (f == t) continue;
+      const double theta = factor(f, t);
       for (int a = 0; a < s.alert_sets(); ++a) {
         for (int v = 0; v < d.speeds; ++v) {
-          const RateEstimate e = estimate(f, t, static_cast<uint32_t>(a), v);
+          const RateEstimate e = estimate(f, t, static_cast<uint32_t>(a), v, false);
+          const double w = config_.prior_weight_s;
+          const double mean = (w * e.shipped * theta + static_cast<double>(e.n)) / (w + e.exposure);
           auto& x = s.driver[static_cast<size_t>(((f * d.levels + t) * s.alert_sets() + a) * d.speeds + v)];
-          x.value = e.mean;
-          x.text = num(e.mean);
+          x.value = mean > 0 ? mean : e.mean;
+          x.text = num(x.value);
         }
       }
     }
@@ -178,20 +197,38 @@ std::string Deviation::describe(const synth::Spec& spec) const {
                   " alerts " + alerts;
   if (c.speed >= 0) s += " speed " + spec.speed_names[static_cast<size_t>(c.speed)];
   s += ": n " + std::to_string(c.n) + " in " + short_num(c.exposure) + " s, estimate " + short_num(c.mean) + "/s [" +
-       short_num(c.lower) + ", " + short_num(c.upper) + "] vs shipped " + short_num(c.shipped) + "/s (x" +
+       short_num(c.lower) + ", " + short_num(c.upper) + "] vs reference " + short_num(reference) + "/s (x" +
        short_num(ratio) + ")";
   return s;
 }
 
-std::vector<Deviation> deviations(const RateEstimator& est, const DeviationConfig& c) {
+std::vector<Deviation> deviations(const RateEstimator& est, const DeviationConfig& c, const synth::Spec* reference) {
   validate(c);
+  const auto& d0 = est.shipped().dims;
+  if (reference && !(reference->dims == d0)) throw std::invalid_argument("reference spec " + reference->id + " has other dimensions");
   std::vector<Deviation> out;
-  for (const RateEstimate& e : est.estimates()) {
-    if (e.n < c.min_events && e.exposure < c.min_exposure_s) continue;
-    if (e.lower > e.shipped * c.margin || e.upper < e.shipped / c.margin) {
+  for (const RateEstimate& e0 : est.estimates(false)) {
+    if (e0.n < c.min_events && e0.exposure < c.min_exposure_s) continue;
+    const RateEstimate& e = e0;
+    double r = e.shipped;
+    if (reference) {
+      r = 0;
+      const int a = static_cast<int>(e.alerts);
+      if (e.speed >= 0) {
+        r = reference->driver_rate(e.from, e.to, a * d0.speeds + e.speed);
+      } else {
+        for (int v = 0; v < d0.speeds; ++v) r += reference->driver_rate(e.from, e.to, a * d0.speeds + v) / d0.speeds;
+      }
+    }
+    // lower > r m  <=>  P(X <= r m) < tail, and upper < r / m  <=>  P(X > r / m) < tail:
+    // the CDF is cheaper than the two quantiles and gives the same decision.
+    const double tail = (1 - est.config().credible_level) / 2;
+    const boost::math::gamma_distribution<double> g(e.shape, 1.0 / e.rate);
+    if (boost::math::cdf(g, r * c.margin) < tail || boost::math::cdf(boost::math::complement(g, r / c.margin)) < tail) {
       Deviation d;
-      d.cell = e;
-      d.ratio = e.shipped > 0 ? e.mean / e.shipped : std::numeric_limits<double>::infinity();
+      d.cell = est.estimate(e.from, e.to, e.alerts, std::max(e.speed, 0));
+      d.reference = r;
+      d.ratio = r > 0 ? e.mean / r : std::numeric_limits<double>::infinity();
       out.push_back(d);
     }
   }

@@ -23,9 +23,14 @@ void validate(const ResynthConfig& c) {
   if (c.population < 2 || c.population > 100000) throw ConfigError("population must be in 2..100000, got " + std::to_string(c.population));
   if (c.generations < 1 || c.generations > 100000)
     throw ConfigError("generations must be in 1..100000, got " + std::to_string(c.generations));
+  if (c.local_steps < 0 || c.local_steps > 1000) throw ConfigError("local_steps must be in 0..1000, got " + std::to_string(c.local_steps));
   if (c.threads < 1 || c.threads > 64) throw ConfigError("threads must be in 1..64, got " + std::to_string(c.threads));
   if (!std::isfinite(c.min_risk_improvement) || c.min_risk_improvement < 0 || c.min_risk_improvement >= 1)
     throw ConfigError("min_risk_improvement must be in [0, 1), got " + num(c.min_risk_improvement));
+  if (!std::isfinite(c.max_nuisance_increase) || c.max_nuisance_increase < 0)
+    throw ConfigError("max_nuisance_increase must be finite and >= 0, got " + num(c.max_nuisance_increase));
+  if (!std::isfinite(c.max_progress_loss) || c.max_progress_loss < 0 || c.max_progress_loss >= 1)
+    throw ConfigError("max_progress_loss must be in [0, 1), got " + num(c.max_progress_loss));
   if (!std::isfinite(c.tolerance) || c.tolerance < 0 || c.tolerance > 1e-3)
     throw ConfigError("tolerance must be in [0, 1e-3], got " + num(c.tolerance));
   for (auto [key, v] : {std::pair{"max_nuisance", c.choice.max_nuisance}, std::pair{"min_progress", c.choice.min_progress},
@@ -64,30 +69,66 @@ Outcome resynthesise(const synth::Spec& estimated, const ControllerTable& runnin
     return out;
   }
   out.front_size = static_cast<int>(res.front.size());
-  out.evaluations = res.stats.evaluations;
+  out.evaluations += res.stats.evaluations;
 
-  // The swap rule: under the estimate, no worse on any objective (minimisation form, with
-  // the certified bounds of both evaluations and a relative slack) and risk better by the
-  // required fraction; plus the user's bounds. Then the knee among the eligible members.
-  const synth::Point rf{run_eval.value[0], -run_eval.value[1], run_eval.value[2]};
+  // The swap rule, all under the estimate and with the certified bounds of both evaluations
+  // counted against the candidate: risk lower by the required fraction; nuisance at most
+  // (1 + max_nuisance_increase) and progress at least (1 - max_progress_loss) times the
+  // running table's; the user's bounds. Then the knee among the eligible members.
+  const double nuisance_cap = run_eval.value[0] * (1 + c.max_nuisance_increase) + c.tolerance * std::max(run_eval.value[0], 1.0);
+  const double progress_floor = run_eval.value[1] * (1 - c.max_progress_loss) - c.tolerance * std::max(run_eval.value[1], 1.0);
+  const double risk_cap = run_eval.value[2] * (1 - c.min_risk_improvement);
+  auto eligible_point = [&](const std::array<double, 3>& v, const std::array<double, 3>& b) {
+    return v[0] + b[0] + run_eval.bound[0] <= nuisance_cap && v[1] - b[1] - run_eval.bound[1] >= progress_floor &&
+           v[2] + b[2] + run_eval.bound[2] <= risk_cap;
+  };
   std::vector<synth::Individual> eligible;
-  for (const auto& ind : res.front) {
-    const synth::Point f = ind.f();
-    bool ok = true;
-    for (int o = 0; o < 3 && ok; ++o) {
-      const double slack = ind.bound[o] + run_eval.bound[o] + c.tolerance * std::max(std::abs(rf[o]), 1.0);
-      if (f[o] > rf[o] + slack) ok = false;
+  auto candidates = res.front;
+  // The running table's neighbourhood as well: a small search rarely lands next to a table
+  // found by a large one, so from the running table, repeatedly take the single-option change
+  // with the lowest risk among those within the nuisance cap and progress floor (exact evaluations).
+  {
+    synth::Individual cur;
+    cur.options = running.options;
+    cur.value = run_eval.value;
+    cur.bound = run_eval.bound;
+    const int C = ds.combinations();
+    for (int step = 0; step < c.local_steps; ++step) {
+      if (cancel && cancel->load()) {
+        out.cancelled = true;
+        out.reason = "cancelled during the local search; running table kept";
+        return out;
+      }
+      synth::Individual best = cur;
+      for (size_t i = 0; i < cur.options.size(); ++i)
+        for (int k = 0; k < C; ++k) {
+          if (k == cur.options[i]) continue;
+          synth::Options o = cur.options;
+          o[i] = static_cast<uint16_t>(k);
+          const synth::Evaluation e = ev.evaluate(o);
+          ++out.evaluations;
+          if (e.value[0] <= nuisance_cap && e.value[1] >= progress_floor && e.value[2] < best.value[2]) {
+            best.options = std::move(o);
+            best.value = e.value;
+            best.bound = e.bound;
+          }
+        }
+      if (best.options == cur.options) break;
+      cur = best;
+      candidates.push_back(cur);
     }
-    if (ok && !(ind.value[2] + ind.bound[2] + run_eval.bound[2] <= run_eval.value[2] * (1 - c.min_risk_improvement))) ok = false;
-    if (ok) eligible.push_back(ind);
   }
+  for (const auto& ind : candidates)
+    if (eligible_point(ind.value, ind.bound)) eligible.push_back(ind);
   const int chosen = synth::choose_default(eligible, c.choice);
   out.eligible = static_cast<int>(eligible.size());
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const std::string searched = "search " + std::to_string(c.population) + " x " + std::to_string(c.generations) + " on " +
+  const std::string searched = "search " + std::to_string(c.population) + " x " + std::to_string(c.generations) + " and local search on " +
                                estimated.id + ": front " + std::to_string(out.front_size) + ", " +
-                               std::to_string(out.eligible) + " no worse than the running table and risk at least " +
-                               num(100 * c.min_risk_improvement) + " % lower";
+                               std::to_string(out.eligible) + " with risk at least " + num(100 * c.min_risk_improvement) +
+                               " % lower, nuisance at most " + num(100 * c.max_nuisance_increase) +
+                               " % higher and progress at most " + num(100 * c.max_progress_loss) +
+                               " % lower than the running table";
   if (chosen < 0) {
     out.reason = searched + (eligible.empty() ? "" : ", none within the user's bounds") + "; running table " + running.id +
                  " kept (under the estimate: " + triple(out.running) + ")";

@@ -34,6 +34,13 @@ struct EstimatorConfig {
   double prior_weight_s = 300;   ///< w: the prior counts as this many seconds of exposure (> 0)
   double credible_level = 0.99;  ///< two-sided credible interval level, in (0, 1)
   SpeedPooling speeds = SpeedPooling::automatic;
+  /// estimated_spec() only (the re-synthesis input; intervals and the deviation test keep the
+  /// plain per-cell posterior): scale each cell's prior mean by its transition's factor
+  /// theta(from, to) = (k + sum n) / (k + sum r0 E) over all its alert/speed cells (a Gamma(k,
+  /// k) prior on the factor, k = factor_prior_events). A driver 3x faster into I in the
+  /// combinations seen is then presumed 3x faster in those not yet seen, instead of being
+  /// presumed the shipped driver there. 0: off (prior means are the shipped rates).
+  double factor_prior_events = 5;
 };
 /// Throws ConfigError naming the key ("prior_weight_s", ...) and the value.
 void validate(const EstimatorConfig& c);
@@ -76,12 +83,16 @@ class RateEstimator {
   double observed_seconds() const noexcept { return total_; }
   long observed_changes() const noexcept { return changes_; }
 
-  /// The estimate of one cell; `speed` is ignored when pooled.
-  RateEstimate estimate(int from, int to, uint32_t alerts, int speed) const;
+  /// The estimate of one cell; `speed` is ignored when pooled. interval = false: lower and
+  /// upper are left 0 (saves two quantiles).
+  RateEstimate estimate(int from, int to, uint32_t alerts, int speed, bool interval = true) const;
   /// Every cell (from != to), ordered by from, to, alerts, speed.
-  std::vector<RateEstimate> estimates() const;
-  /// The shipped spec with every driver rate replaced by its posterior mean, id
-  /// `<shipped id>+est<suffix>` (the re-synthesis input).
+  std::vector<RateEstimate> estimates(bool intervals = true) const;
+  /// Pooled factor theta(from, to) of the cells' rates over the shipped ones (1 without data).
+  double factor(int from, int to) const;
+  /// The shipped spec with every driver rate replaced by its posterior mean (prior mean
+  /// scaled by factor(), see factor_prior_events), id `<shipped id>+est<suffix>` (the
+  /// re-synthesis input).
   synth::Spec estimated_spec(const std::string& suffix) const;
 
  private:
@@ -107,16 +118,20 @@ struct DeviationConfig {
   /// online test (see docs/adaptation.md). >= 1.
   double margin = 1.5;
   long min_events = 20;          ///< minimum evidence: n >= min_events ...
-  double min_exposure_s = 3600;  ///< ... or E >= min_exposure_s
+  double min_exposure_s = 36000;  ///< ... or E >= min_exposure_s (10 h in the from-level and combination)
 };
 void validate(const DeviationConfig& c);
 
 struct Deviation {
   RateEstimate cell;
-  double ratio = 0;  ///< posterior mean / shipped rate
+  double reference = 0;  ///< the rate tested against (shipped, or the reference spec's)
+  double ratio = 0;      ///< posterior mean / reference rate
   std::string describe(const synth::Spec& spec) const;
 };
-/// The deviating cells (the test of DeviationConfig), largest |log ratio| first.
-std::vector<Deviation> deviations(const RateEstimator& est, const DeviationConfig& c);
+/// The deviating cells (the test of DeviationConfig), largest |log ratio| first. The
+/// reference rates are the shipped ones, or `reference`'s (same dimensions) when given: the
+/// rates the running table was last synthesised or confirmed for.
+std::vector<Deviation> deviations(const RateEstimator& est, const DeviationConfig& c,
+                                  const synth::Spec* reference = nullptr);
 
 }  // namespace safescad::adapt

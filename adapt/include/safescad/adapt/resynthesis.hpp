@@ -2,9 +2,11 @@
 // The synth library's NSGA-II runs on the estimated spec (small budget, cancellable, in a
 // background thread if wanted); the running table is evaluated exactly under the same
 // estimate; a candidate is eligible only if it meets the user's bounds (those the shipped
-// default was chosen by) and, under the estimate, is no worse than the running table on any
-// objective and better on risk by at least min_risk_improvement (relative). Among eligible
-// front members the knee point is chosen, exactly as synth's choose_default does.
+// default was chosen by) and, under the estimate, lowers risk by at least
+// min_risk_improvement (relative) while nuisance and progress stay within the stated
+// tolerances of the running table's (never worse on all objectives). Candidates are
+// the search's front plus a local search from the running table; among the eligible ones
+// the knee point is chosen, exactly as synth's choose_default does.
 #pragma once
 #include <array>
 #include <atomic>
@@ -25,13 +27,22 @@ struct ResynthConfig {
   int generations = 100;  ///< NSGA-II generations (>= 1)
   uint64_t seed = 1;
   int threads = 1;        ///< evaluation threads (1..64): the search shares the car's CPU
+  /// Steepest-descent steps on risk from the running table over single-option changes that
+  /// keep nuisance and progress no worse (0..1000; 0: NSGA-II front only).
+  int local_steps = 30;
   /// The user's bounds (NaN: none). The shipped default was chosen with none
   /// (docs/synthesis.md, "The deployed default"), so none by default.
   synth::Choice choice;
   /// Required relative risk reduction under the estimate, in [0, 1).
   double min_risk_improvement = 0.01;
-  /// "No worse" allows each objective to be worse by its certified evaluation bounds plus
-  /// this relative slack (rounding), in [0, 1e-3].
+  /// The price the user accepts for that: nuisance may rise by at most this fraction (>= 0;
+  /// 0: no worse) and progress fall by at most this fraction ([0, 1); 0: no worse) relative
+  /// to the running table under the same estimate. A riskier driver usually needs more alerts,
+  /// so the shipped table is often still Pareto-optimal under the estimate and a rule of
+  /// "no worse on every objective" would never swap (docs/adaptation.md).
+  double max_nuisance_increase = 0.5;
+  double max_progress_loss = 0.01;
+  /// Extra relative slack on the nuisance cap and progress floor (rounding), in [0, 1e-3].
   double tolerance = 1e-9;
 };
 void validate(const ResynthConfig& c);
