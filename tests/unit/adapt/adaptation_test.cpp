@@ -43,9 +43,10 @@ struct LoopRun {
   std::optional<ControllerTable> table;
   std::optional<Outcome> outcome;
   std::vector<LogEntry> log;
+  std::vector<std::array<double, 3>> journeys;  ///< accrued nuisance, progress, risk per 4 h journey
 };
 // Drives the loop in 60 s steps up to `hours` (stops at the first swap if `stop_at_swap`).
-LoopRun drive(const synth::Spec& truth, double hours, uint64_t seed, bool stop_at_swap) {
+LoopRun drive(const synth::Spec& truth, double hours, uint64_t seed, bool stop_at_swap, bool adaptive = true) {
   AdapterConfig c;
   c.synchronous = true;
   Adapter ad(shipped(), default_table(), c);
@@ -53,8 +54,12 @@ LoopRun drive(const synth::Spec& truth, double hours, uint64_t seed, bool stop_a
   LoopRun r;
   ControllerTable running = default_table();
   while (sim.now() < hours * 3600) {
-    if (std::fmod(sim.now(), 4 * 3600) < 1e-9) sim.new_journey();
+    if (std::fmod(sim.now(), 4 * 3600) < 1e-9) {
+      if (sim.now() > 0) r.journeys.push_back(sim.accrued());
+      sim.new_journey();
+    }
     sim.run(running, 60, [&](double t, int l, int k) { ad.observe(t, l, k); });
+    if (!adaptive) continue;
     auto t = ad.poll(sim.now());
     if (r.first_deviation < 0)
       for (const auto& e : ad.log())
@@ -67,6 +72,7 @@ LoopRun drive(const synth::Spec& truth, double hours, uint64_t seed, bool stop_a
       if (stop_at_swap) break;
     }
   }
+  if (std::fmod(sim.now(), 4 * 3600) < 1e-9) r.journeys.push_back(sim.accrued());
   r.outcome = ad.last_outcome();
   r.log = ad.log();
   return r;
@@ -208,4 +214,60 @@ TEST(AdaptConfig, BadValuesRejectedWithClearErrors) {
   seal(wrong);
   EXPECT_THROW(Adapter(s, wrong, {}), std::invalid_argument);
   EXPECT_THROW(resynthesise(s, wrong, {}), std::invalid_argument);
+}
+
+namespace {
+struct Stat {
+  double mean = 0, sd = 0;
+  long n = 0;
+};
+Stat stat(const std::vector<double>& x) {
+  Stat s;
+  s.n = static_cast<long>(x.size());
+  for (double v : x) s.mean += v / static_cast<double>(s.n);
+  for (double v : x) s.sd += (v - s.mean) * (v - s.mean) / static_cast<double>(s.n - 1);
+  s.sd = std::sqrt(s.sd);
+  return s;
+}
+}  // namespace
+
+// The measured result: 8 drifting drivers, each 100 h (25 journeys of 4 h) with the adaptive
+// loop and, separately seeded, with the fixed shipped table. Measured per-journey risk (and
+// the other two objectives) in the simulated loop, where the driver also moves during
+// planning, not the model. Adaptive must be lower on risk by a Welch t > 4. The matching
+// driver is covered by MatchingDriverTriggersNothing (no swap: the loops are identical).
+TEST(Adaptation, MeasuredAdaptiveVsFixedOverJourneys) {
+  const synth::Spec truth = drifting();
+  std::array<std::vector<double>, 3> adaptive, fixed;
+  std::vector<double> served;
+  for (uint64_t seed = 100; seed < 108; ++seed) {
+    const LoopRun a = drive(truth, 100, seed, false, true);
+    const LoopRun f = drive(truth, 100, seed + 1000, false, false);
+    ASSERT_EQ(a.journeys.size(), 25u);
+    ASSERT_EQ(f.journeys.size(), 25u);
+    for (const auto& j : a.journeys)
+      for (int o = 0; o < 3; ++o) adaptive[o].push_back(j[o]);
+    for (const auto& j : f.journeys)
+      for (int o = 0; o < 3; ++o) fixed[o].push_back(j[o]);
+    double first = -1;
+    int swaps = 0;
+    for (const auto& e : a.log)
+      if (e.what == "swap") {
+        ++swaps;
+        if (first < 0) first = e.t;
+      }
+    served.push_back(first);
+    std::printf("driver %llu: first table served after %.1f h, %d swap(s)\n", static_cast<unsigned long long>(seed), first / 3600, swaps);
+    EXPECT_GT(first, 0) << "driver " << seed << " not served within 100 h";
+  }
+  const char* names[] = {"nuisance", "progress", "risk"};
+  for (int o = 0; o < 3; ++o) {
+    const Stat sa = stat(adaptive[o]), sf = stat(fixed[o]);
+    std::printf("%s per journey: adaptive %.2f (sd %.2f, n %ld) vs fixed %.2f (sd %.2f, n %ld)\n", names[o], sa.mean, sa.sd,
+                sa.n, sf.mean, sf.sd, sf.n);
+  }
+  const Stat ra = stat(adaptive[2]), rf = stat(fixed[2]);
+  const double t = (rf.mean - ra.mean) / std::sqrt(ra.sd * ra.sd / ra.n + rf.sd * rf.sd / rf.n);
+  std::printf("risk: Welch t = %.2f\n", t);
+  EXPECT_GT(t, 4);
 }
