@@ -151,6 +151,9 @@ TEST(SwapRule, NeverAcceptsAWorseTable) {
 TEST(SwapRule, BackgroundRunMatchesSynchronousAndCancels) {
   const synth::Spec s = drifting();
   ResynthConfig c;
+  c.population = 60;
+  c.generations = 60;
+  c.threads = 2;
   const Outcome sync = resynthesise(s, default_table(), c);
   BackgroundResynthesis bg(s, default_table(), c);
   const Outcome async = bg.wait();
@@ -165,6 +168,7 @@ TEST(SwapRule, BackgroundRunMatchesSynchronousAndCancels) {
     BackgroundResynthesis big(s, default_table(), c);
     big.cancel();
     const Outcome o = big.wait();
+    std::printf("cancelled after %.3f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     EXPECT_TRUE(o.cancelled) << o.reason;
     EXPECT_FALSE(o.table.has_value());
   }
