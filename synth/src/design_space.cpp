@@ -13,6 +13,7 @@ DesignSpace::DesignSpace(Spec spec) : spec_(std::move(spec)), C_(spec_.dims.comb
       for (int k = 0; k < C_; ++k) driver_[static_cast<size_t>((f * n + t) * C_ + k)] = f == t ? 0 : spec_.driver_rate(f, t, k);
   if (const auto& p = spec_.perception) {
     perceived_ = true;
+    hold_ = p->hold_on_change;
     R_ = n;
     const int q = spec_.dims.speeds;
     confusion_.resize(static_cast<size_t>(q * n * n));
@@ -59,6 +60,10 @@ template <class F>
     for (int t = 0; t < n; ++t) {
       const double rate = driver_[static_cast<size_t>((l * n + t) * C_ + k)];
       if (t == l || !(rate > 0)) continue;
+      if (hold_) {  // the report lags: unchanged, no wake-up; the redraw below catches up
+        f(state_id(t, r, k, false), rate);
+        continue;
+      }
       for (int x = 0; x < n; ++x) {
         const double p = confusion_[static_cast<size_t>((v * n + t) * n + x)];
         if (p > 0) f(state_id(t, x, k, x != r), rate * p);

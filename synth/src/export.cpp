@@ -236,7 +236,8 @@ std::string prism_perception_model(const DesignSpace& ds, const Options* control
   m << "\nmodule safescad\n";
   m << "  l : [0.." << n - 1 << "] init 0;\n  r : [0.." << n - 1 << "] init 0;\n  k : [0.." << C - 1
     << "] init 0;\n  c : bool init false;\n\n";
-  m << "  // driver changes; the report is redrawn from the new level's row, a changed report wakes the controller\n";
+  m << (pm.hold_on_change ? "  // driver changes; the report lags (on_change = hold): unchanged until the next redraw\n"
+                          : "  // driver changes; the report is redrawn from the new level's row, a changed report wakes the controller\n");
   for (int f = 0; f < n; ++f)
     for (int t = 0; t < n; ++t) {
       if (f == t) continue;
@@ -244,6 +245,10 @@ std::string prism_perception_model(const DesignSpace& ds, const Options* control
         const int a = k / q, v = k % q;
         const Number& rate = s.driver[static_cast<size_t>(((f * n + t) * s.alert_sets() + a) * q + v)];
         if (rate.value <= 0) continue;
+        if (pm.hold_on_change) {  // the report lags: unchanged, the controller stays idle
+          m << "  [] l=" << f << " & k=" << k << " & !c -> " << prism_number(rate) << " : (l'=" << t << ");\n";
+          continue;
+        }
         for (int r = 0; r < n; ++r)
           for (int x = 0; x < n; ++x) {
             if (!(pm.probability(n, v, t, x) > 0)) continue;

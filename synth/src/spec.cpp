@@ -225,10 +225,14 @@ std::string join_names(const std::vector<std::string>& v) {
 // one per true level, or a table per speed name of either.
 Perception perception_from_toml(const toml::table& t, const Reader& r, const Spec& s) {
   const int n = s.dims.levels, q = s.dims.speeds;
-  r.check_keys(t, {"analyser", "description", "redraw_rate", "confusion"}, "perception");
+  r.check_keys(t, {"analyser", "description", "redraw_rate", "confusion", "on_change"}, "perception");
   Perception p;
   p.analyser = r.string(t, "analyser", "perception.analyser", false);
   p.description = r.string(t, "description", "perception.description", false);
+  const std::string on_change = r.string(t, "on_change", "perception.on_change", false);
+  if (!on_change.empty() && on_change != "redraw" && on_change != "hold")
+    r.fail("perception.on_change", "\"" + on_change + "\" is neither \"redraw\" nor \"hold\"");
+  p.hold_on_change = on_change == "hold";
   const toml::table& c = r.table(t, "confusion", "perception.confusion");
   r.check_keys(c, std::set<std::string>(s.speed_names.begin(), s.speed_names.end()), "perception.confusion");
   p.confusion.resize(static_cast<size_t>(n * n * q));
@@ -314,6 +318,9 @@ void validate_perception(const Perception& p, const Spec& s, const std::string& 
                      " sums to " + buf + ", must be 1 within 1e-9 (P(reported | true) over all reported levels)");
       }
       const Number& k = p.redraw[static_cast<size_t>(v * n + l)];
+      if (p.hold_on_change && std::isfinite(k.value) && !(k.value > 0))
+        fail("perception.redraw_rate." + speed + "[" + std::to_string(l) + "]",
+             k.text + ": with on_change = \"hold\" every redraw rate must be > 0 (it is the rate at which the report catches up)");
       if (!std::isfinite(k.value) || k.value < 0)
         fail("perception.redraw_rate." + speed + "[" + std::to_string(l) + "]",
              k.text + " (true level " + (static_cast<size_t>(l) < s.level_names.size() ? s.level_names[static_cast<size_t>(l)] : std::to_string(l)) +
@@ -432,7 +439,7 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
   if (!j.is_object()) r.fail_top("expected a JSON object, got " + std::string(j.type_name()));
   if (j.contains("format") && j["format"] == "safescad-confusion") return perception_from_validate_json(j, r, s, redraw);
   const std::set<std::string> known = {"format", "format_version", "analyser", "description", "levels", "speeds",
-                                       "confusion", "redraw_rate", "measurement"};
+                                       "confusion", "redraw_rate", "on_change", "measurement"};
   for (const auto& [k, v] : j.items())
     if (!known.count(k)) {
       std::string list;
@@ -453,6 +460,10 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
   Perception p;
   p.analyser = text_of("analyser");
   p.description = text_of("description");
+  const std::string on_change = text_of("on_change");
+  if (!on_change.empty() && on_change != "redraw" && on_change != "hold")
+    r.fail("on_change", "\"" + on_change + "\" is neither \"redraw\" nor \"hold\"");
+  p.hold_on_change = on_change == "hold";
   if (j.contains("measurement") && !j["measurement"].is_object())
     r.fail("measurement", "expected an object (provenance, not interpreted), got " + j["measurement"].dump());
   auto names = [&](const char* k, const std::vector<std::string>& want) {
@@ -545,6 +556,7 @@ std::string perception_to_json(const Perception& p, const Spec& s) {
   j["format_version"] = 1;
   if (!p.analyser.empty()) j["analyser"] = p.analyser;
   if (!p.description.empty()) j["description"] = p.description;
+  if (p.hold_on_change) j["on_change"] = "hold";
   j["levels"] = s.level_names;
   j["speeds"] = s.speed_names;
   for (int v = 0; v < q; ++v) {
@@ -762,6 +774,7 @@ std::string spec_to_toml(const Spec& s) {
     o << "\n[perception]\n";
     if (!p->analyser.empty()) o << "analyser = " << quoted(p->analyser) << "\n";
     if (!p->description.empty()) o << "description = " << quoted(p->description) << "\n";
+    if (p->hold_on_change) o << "on_change = \"hold\"\n";
     o << "\n[perception.redraw_rate]\n";
     for (int v = 0; v < q; ++v) {
       o << s.speed_names[static_cast<size_t>(v)] << " = [";

@@ -225,6 +225,9 @@ TEST(Export, PerceptionAwarePrismModelDefinesOurChain) {
     for (const auto& row : sp)
       for (double x : row) p.confusion.push_back(Number{x, ""});
   for (double k : {0.1, 0.05, 0.0, 0.02, 0.02, 0.02}) p.redraw.push_back(Number{k, ""});
+  for (const bool hold : {false, true}) {
+  p.hold_on_change = hold;
+  if (hold) p.redraw[2] = Number{0.3, ""};  // "hold" needs every redraw rate > 0
   spec.perception = p;
   const DesignSpace d(spec);
   const Options o{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
@@ -235,7 +238,7 @@ TEST(Export, PerceptionAwarePrismModelDefinesOurChain) {
   EXPECT_EQ(pm.modules, 1);
   EXPECT_EQ(pm.endmodules, 1);
   EXPECT_DOUBLE_EQ(pm.consts.at("p_reduced_S_I"), 0.03);
-  EXPECT_EQ(pm.consts.at("kappa_nominal_I"), 0.0);
+  EXPECT_EQ(pm.consts.at("kappa_nominal_I"), hold ? 0.3 : 0.0);
   const int n = 3, C = d.combinations(), N = d.state_count();
   std::vector<double> q(static_cast<size_t>(N) * N, 0.0);
   for (int l = 0; l < n; ++l)
@@ -276,4 +279,5 @@ TEST(Export, PerceptionAwarePrismModelDefinesOurChain) {
   }
   // Left open for -const without a controller, like the perfect-perception model.
   EXPECT_NE(prism_model(d, nullptr).find("const int o_16;"), std::string::npos);
+  }
 }

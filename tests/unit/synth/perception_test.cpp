@@ -126,6 +126,7 @@ MonteCarloResult simulate_model(const Spec& s, const Options& o, double T, long 
       }
       if (event < n) {
         l = event;
+        if (p.hold_on_change) continue;  // the report lags behind the change
         const int x = draw(v, l);
         if (x != r) r = x, c = true;
       } else if (event == n) {
@@ -317,6 +318,43 @@ TEST(Perception, MonteCarloOfTheModelContainsTheExactValues) {
       EXPECT_LT(hw[k], 0.1 * e.value[k]);
     }
   }
+}
+
+TEST(Perception, DetectionLagModel) {
+  // on_change = "hold": the report follows a true change only at the redraw (lag) rate.
+  Perception lag = imperfect(default_spec());
+  lag.hold_on_change = true;
+  for (auto& k : lag.redraw) k = num(0.4);  // mean detection lag 2.5 s
+  const Spec s = with(lag);
+  const DesignSpace d(s);
+  const auto q = d.full_generator(Options(16, 0));
+  const int N = d.state_count();
+  // A->S from (A, reported A, 00/nominal, idle): the report stays A, the controller idle.
+  EXPECT_NEAR(q[static_cast<size_t>(d.state_id(0, 0, 0, false)) * N + d.state_id(1, 0, 0, false)], 1.0 / 900, 1e-18);
+  EXPECT_EQ(q[static_cast<size_t>(d.state_id(0, 0, 0, false)) * N + d.state_id(1, 1, 0, true)], 0);
+  // ... and catches up at 0.4 P(S | S).
+  EXPECT_NEAR(q[static_cast<size_t>(d.state_id(1, 0, 0, false)) * N + d.state_id(1, 1, 0, true)], 0.4 * 0.88, 1e-17);
+  Evaluator ev(d);
+  const Options o{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
+  const Evaluation e = ev.evaluate(o);
+  const Evaluation u = evaluate_uniformisation(d.build(o), 14400, 1e-20);
+  const MonteCarloResult mc = simulate_model(s, o, 14400, 8000, 7);
+  const auto hw = mc.half_width(4.5);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_LT(rel(e.value[k], u.value[k]), 1e-11) << k;
+    EXPECT_LE(std::abs(mc.mean[k] - e.value[k]), hw[k]) << k << ": MC " << mc.mean[k] << " +- " << hw[k] << ", exact " << e.value[k];
+  }
+  // Round trips and validation: "hold" needs every redraw rate > 0.
+  const Spec t = parse_spec(spec_to_toml(s), "lag.toml");
+  EXPECT_TRUE(t.perception->hold_on_change);
+  EXPECT_TRUE(parse_perception_json(perception_to_json(lag, s), "lag.json", s).hold_on_change);
+  std::string txt = perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"hold\"");
+  txt.replace(txt.find("reduced = 0.02"), 14, "reduced = 0");
+  const std::string e1 = error_of(txt);
+  EXPECT_NE(e1.find("perception.redraw_rate.reduced[0]"), std::string::npos) << e1;
+  EXPECT_NE(e1.find("must be > 0"), std::string::npos) << e1;
+  const std::string e2 = error_of(perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"later\""));
+  EXPECT_NE(e2.find("perception.on_change"), std::string::npos) << e2;
 }
 
 TEST(Perception, SpecSectionParsesAndRoundTrips) {
@@ -534,4 +572,23 @@ TEST(Perception, SearchForTheAnalyserGivesAReproducibleFront) {
   const SearchResult b = nsga2(d, st);
   ASSERT_EQ(a.front.size(), b.front.size());
   for (size_t i = 0; i < a.front.size(); ++i) EXPECT_EQ(a.front[i].options, b.front[i].options);
+}
+
+TEST(Perception, ShippedRulesLagModel) {
+  // deploy/spec/rules-lag-perception.json: identity matrix, report lagging 2.5 s on average.
+  const std::string path = default_spec_path().substr(0, default_spec_path().rfind('/') + 1) + "rules-lag-perception.json";
+  Spec s = default_spec();
+  s.perception = load_perception_file(path, s);
+  EXPECT_TRUE(s.perception->hold_on_change);
+  EXPECT_TRUE(s.perception->identity(3));
+  const DesignSpace d(s), perfect(default_spec());
+  Evaluator ev(d), ep(perfect);
+  const Options o{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
+  const Evaluation e = ev.evaluate(o), p = ep.evaluate(o);
+  const Evaluation u = evaluate_uniformisation(d.build(o), 14400, 1e-20);
+  for (int k = 0; k < 3; ++k) EXPECT_LT(rel(e.value[k], u.value[k]), 1e-11) << k;
+  // Unlike a redraw-on-change identity model, the lag changes the values: alerts start late
+  // and stop late (more nuisance, more risk).
+  EXPECT_GT(e.value[0], p.value[0]);
+  EXPECT_GT(e.value[2], p.value[2]);
 }

@@ -45,6 +45,10 @@ struct Perception {
   /// Redraw rate (1/s) of the reported level while the true level stays l at speed v:
   /// redraw[v * n + l] (0: misreports persist until the next true level change).
   std::vector<Number> redraw;
+  /// on_change = "hold": a true level change leaves the report as it is (no redraw, no
+  /// wake-up); it is redrawn only at the redraw rate, which is then the rate of the
+  /// analyser's detection lag (mean lag 1 / redraw). Default ("redraw"): redrawn at once.
+  bool hold_on_change = false;
 
   /// The normalised probability P(reported r | true l, speed v); n = number of levels.
   double probability(int n, int v, int l, int r) const noexcept {
