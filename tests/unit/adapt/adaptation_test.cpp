@@ -275,3 +275,34 @@ TEST(Adaptation, MeasuredAdaptiveVsFixedOverJourneys) {
   std::printf("risk: Welch t = %.2f\n", t);
   EXPECT_GT(t, 4);
 }
+
+// The background path of the Adapter: the search runs on its own thread while time goes on;
+// poll() hands the table over once it is done.
+TEST(Adaptation, BackgroundAdapterServesTheTable) {
+  AdapterConfig c;
+  c.synchronous = false;
+  Adapter ad(shipped(), default_table(), c);
+  LoopSimulator sim(drifting(), 7);
+  std::optional<ControllerTable> got;
+  bool started = false;
+  while (!got && sim.now() < 100 * 3600) {
+    sim.run(default_table(), 60, [&](double t, int l, int k) { ad.observe(t, l, k); });
+    got = ad.poll(sim.now());
+    if (ad.busy()) {
+      started = true;
+      for (int i = 0; i < 6000 && ad.busy() && !got; ++i) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+        got = ad.poll(sim.now());
+      }
+    }
+  }
+  EXPECT_TRUE(started);
+  ASSERT_TRUE(got.has_value());
+  EXPECT_EQ(got->version, 2u);
+  ASSERT_GE(ad.log().size(), 3u);
+  EXPECT_EQ(ad.log().back().what, "swap");
+  ad.swapped(*got);
+  EXPECT_EQ(ad.running().id, got->id);
+  // The same evidence does not trigger again: the reference is now the estimate it used.
+  EXPECT_EQ(ad.reference().id, got->spec_id);
+}

@@ -199,3 +199,45 @@ TEST(RateEstimatorCoverage, CoversFixedTrueRates) {
   EXPECT_LE(p, 0.01 + 5 * sd + 0.002);
   EXPECT_GE(p, 0.01 - 5 * sd - 0.002);
 }
+
+TEST(RateEstimator, AutomaticPoolingFollowsTheSpec) {
+  synth::Spec s = shipped();
+  s.driver[static_cast<size_t>(((0 * 3 + 1) * 4 + 0) * 2 + 1)].value *= 2;  // A -> S, no alert, reduced speed
+  RateEstimator est(s, {});
+  EXPECT_FALSE(est.pooled());
+  EXPECT_DOUBLE_EQ(est.estimate(0, 1, 0, 1).shipped, 2.0 / 900);
+  EXPECT_DOUBLE_EQ(est.estimate(0, 1, 0, 0).shipped, 1.0 / 900);
+}
+
+// The deviation test uses the Gamma CDF; it must decide exactly as comparing the interval's
+// quantiles with the reference band does.
+TEST(Deviations, CdfDecisionEqualsIntervalDecision) {
+  const auto s = shipped();
+  synth::Spec truth = s;
+  for (auto& x : truth.driver) x.value *= 1.8;
+  long flagged = 0, cells = 0;
+  for (uint64_t seed = 1; seed <= 20; ++seed) {
+    const RateEstimator est = estimate_driver(s, truth, 20 * 3600, seed, {});
+    DeviationConfig c;
+    c.min_events = 5;
+    const auto dev = deviations(est, c);
+    for (const auto& e : est.estimates()) {
+      if (e.n < c.min_events && e.exposure < c.min_exposure_s) continue;
+      ++cells;
+      const bool expect = e.lower > e.shipped * c.margin || e.upper < e.shipped / c.margin;
+      bool got = false;
+      for (const auto& d : dev)
+        if (d.cell.from == e.from && d.cell.to == e.to && d.cell.alerts == e.alerts) {
+          got = true;
+          EXPECT_DOUBLE_EQ(d.cell.lower, e.lower);
+          EXPECT_NEAR(d.ratio, e.mean / e.shipped, 1e-12);
+          EXPECT_NE(d.describe(s).find("n " + std::to_string(e.n)), std::string::npos) << d.describe(s);
+        }
+      EXPECT_EQ(got, expect) << e.from << "->" << e.to << " alerts " << e.alerts;
+      flagged += got;
+    }
+  }
+  std::printf("%ld of %ld cells with evidence flagged (all rates x1.8)\n", flagged, cells);
+  EXPECT_GT(flagged, 0);
+  EXPECT_LT(flagged, cells);
+}
