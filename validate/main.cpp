@@ -45,6 +45,8 @@ struct Options {
   double startup_s = 1.5;
   double takeover_s = 0;  // 0: the configured tau
   std::string planning_rate = "spec";
+  std::string perception;    // perception model / confusion counts for a perception-aware prediction
+  double redraw_rate = -1;   // -1: the file's
   bool check = false;
   bool quiet = false;
 };
@@ -74,7 +76,12 @@ int run(const Options& o) {
   ControllerTable table = default_table();
   if (!o.controller.empty()) table = load_table_file(o.controller).value_or_throw();
   const std::string spec_path = o.spec.empty() ? default_spec() : o.spec;
-  const synth::Spec spec = synth::load_spec_file(spec_path);
+  synth::Spec spec = synth::load_spec_file(spec_path);
+  if (!o.perception.empty())
+    spec.perception = synth::load_perception_file(o.perception, spec,
+                                                  o.redraw_rate >= 0 ? std::optional<double>(o.redraw_rate) : std::nullopt);
+  else if (o.redraw_rate >= 0)
+    throw StartupError("--redraw-rate needs --perception FILE");
   const double T = o.journey_s > 0 ? o.journey_s : spec.journey_length.value;
   if (!o.config_dir.empty() && !fs::is_directory(o.config_dir))
     throw StartupError("--config-dir " + o.config_dir + " is not a directory");
@@ -117,6 +124,7 @@ int run(const Options& o) {
   info.first_seed = o.seed;
   info.time_scale = o.time_scale;
   info.takeover_window_s = setup.execute.takeover_window_s;
+  info.perception = o.perception;
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<JourneyResult> js;
   const bool tty = isatty(STDERR_FILENO) && !o.quiet;
@@ -221,6 +229,13 @@ int main(int argc, char** argv) {
   app.add_option("--planning-rate", o.planning_rate,
                  "model the prediction is computed from: spec (default: the spec's planning rate mu), loop (mu = 1 / "
                  "the loop's sample-to-command latency, the model of the loop as built) or a rate in 1/s");
+  app.add_option("--perception", o.perception,
+                 "perception-aware prediction: the spec with this analyser model (safescad-perception file, or the "
+                 "safescad-confusion counts --confusion writes; docs/synthesis.md)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--redraw-rate", o.redraw_rate,
+                 "with --perception: rate (1/s) at which the reported level is redrawn while the true level stays")
+      ->check(CLI::Range(0.0, 1e6));
   app.add_flag("--check", o.check, "exit with code 3 unless the prediction lies inside every interval");
   app.add_flag("--quiet", o.quiet, "print nothing but errors");
   CLI11_PARSE(app, argc, argv);

@@ -34,3 +34,20 @@ string(JSON cf GET "${c}" format)
 if(NOT cf STREQUAL "safescad-confusion")
   message(FATAL_ERROR "confusion file format ${cf}")
 endif()
+# Perception-aware prediction from the measured counts (the synth library's perception model).
+execute_process(COMMAND ${VALIDATE} --journeys 2 --journey 600 --analyser rules --perception ${OUT}/c.json
+                        --redraw-rate 0.2 --json ${OUT}/p.json
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "safescad-validate --perception failed (${rc}): ${err}")
+endif()
+string(FIND "${out}" "perception-aware, model ${OUT}/c.json" at)
+if(at EQUAL -1)
+  message(FATAL_ERROR "the table does not say the prediction is perception-aware:\n${out}")
+endif()
+execute_process(COMMAND ${VALIDATE} --journeys 2 --journey 600 --redraw-rate 0.2
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+string(FIND "${err}" "--redraw-rate needs --perception" at)
+if(rc EQUAL 0 OR at EQUAL -1)
+  message(FATAL_ERROR "--redraw-rate without --perception was not refused: ${err}")
+endif()

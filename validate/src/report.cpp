@@ -77,6 +77,9 @@ std::string format_table(const Report& r) {
     << r.info.first_seed + k - 1 << "), take-over window " << num(r.info.takeover_window_s)
     << " s, prediction from spec '" << r.prediction.spec_id << "' (" << r.prediction.method
     << ", " << r.prediction.states << " states, planning rate " << num(r.prediction.planning_rate) << " /s)\n";
+  o << "  perception: " << (r.info.perception.empty() ? std::string("perfect (the controller acts on the true level)")
+                                                   : "perception-aware, model " + r.info.perception)
+    << "\n";
   if (r.spec_prediction)
     o << "  the spec's own prediction (planning rate " << num(r.spec_prediction->planning_rate)
       << " /s): nuisance " << num(r.spec_prediction->value[0]) << ", progress " << num(r.spec_prediction->value[1])
@@ -152,6 +155,7 @@ nlohmann::json to_json(const Report& r) {
   j["first_seed"] = r.info.first_seed;
   j["time_scale"] = r.info.time_scale;
   j["takeover_window_s"] = r.info.takeover_window_s;
+  j["perception"] = r.info.perception;
   j["confidence"] = r.objectives[0].measured.confidence;
   j["wall_s"] = r.info.wall_s;
   j["threads"] = r.info.threads;

@@ -28,6 +28,7 @@ struct ReportInfo {
   double wall_s = 0;           ///< wall time of all journeys
   int threads = 1;             ///< in-process: worker threads; dds: concurrent loops
   double takeover_window_s = 15; ///< tau the execute stage ran with
+  std::string perception;      ///< perception model file of a perception-aware prediction (empty: perfect perception)
 };
 
 struct ObjectiveResult {
