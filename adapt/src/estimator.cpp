@@ -85,6 +85,11 @@ void RateEstimator::advance(double t) {
   last_t_ = t;
 }
 
+void RateEstimator::interrupt(double t) {
+  advance(t);
+  started_ = false;
+}
+
 void RateEstimator::observe(double t, int level, int combination) {
   const auto& d = shipped_.dims;
   if (level < 0 || level >= d.levels)
@@ -92,6 +97,9 @@ void RateEstimator::observe(double t, int level, int combination) {
   if (combination < 0 || combination >= d.combinations())
     throw std::invalid_argument("combination " + std::to_string(combination) + " out of range 0.." +
                                 std::to_string(d.combinations() - 1));
+  if (started_ && t < last_t_)
+    throw std::invalid_argument("observation time went backwards: " + num(t) + " after " + num(last_t_));
+  if (!started_ && !std::isfinite(t)) throw std::invalid_argument("observation time must be finite, got " + num(t));
   advance(t);
   if (started_ && level != level_) {
     ++n_[cell(level_, level, static_cast<uint32_t>(combination_ / d.speeds), combination_ % d.speeds)];

@@ -56,6 +56,7 @@ LoopRun drive(const synth::Spec& truth, double hours, uint64_t seed, bool stop_a
   while (sim.now() < hours * 3600) {
     if (std::fmod(sim.now(), 4 * 3600) < 1e-9) {
       if (sim.now() > 0) r.journeys.push_back(sim.accrued());
+      ad.interrupt(sim.now());  // the car stops: no level change across journeys
       sim.new_journey();
     }
     sim.run(running, 60, [&](double t, int l, int k) { ad.observe(t, l, k); });

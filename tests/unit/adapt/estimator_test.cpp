@@ -70,6 +70,15 @@ TEST(RateEstimator, CountsChangesUnderThePreviousCombinationAndExposure) {
   EXPECT_EQ(est.estimate(1, 0, 0, 0).n, 0);
   EXPECT_DOUBLE_EQ(est.estimate(1, 0, 0, 0).exposure, 5);
   EXPECT_DOUBLE_EQ(sa.mean, (300 * (1.0 / 20) + 1) / (300 + 5));
+  // An interruption: no exposure for the gap, no change counted across it.
+  est.observe(40, 2, comb(0, 0));  // A -> I at 40 (A exposure up to 40)
+  est.interrupt(50);                 // I exposure 10, then nothing
+  est.observe(1000, 0, comb(0, 0));  // next journey starts attentive: not an I -> A change
+  est.advance(1010);
+  EXPECT_EQ(est.observed_changes(), 3);
+  EXPECT_DOUBLE_EQ(est.observed_seconds(), 60);
+  EXPECT_EQ(est.estimate(2, 0, 0, 0).n, 0);
+  EXPECT_DOUBLE_EQ(est.estimate(2, 0, 0, 0).exposure, 10);
 }
 
 TEST(RateEstimator, SeparateSpeeds) {

@@ -38,6 +38,8 @@ class Adapter {
   Adapter(const synth::Spec& shipped, ControllerTable running, const AdapterConfig& config);
   ~Adapter();
   void observe(double t, int level, int combination) { est_.observe(t, level, combination); }
+  /// No observations from t until the next observe() (journey ended, input lost).
+  void interrupt(double t) { est_.interrupt(t); }
   /// At time t: maybe test, maybe start or collect a re-synthesis. Returns a new table to
   /// hot-swap (the caller sends it through the normal table path, then calls swapped()).
   std::optional<ControllerTable> poll(double t);

@@ -76,6 +76,9 @@ class RateEstimator {
   void observe(double t, int level, int combination);
   /// Accrues exposure up to `t` without a new state (e.g. before reading estimates).
   void advance(double t);
+  /// Observation stops at `t` (end of a journey, lost input): exposure accrues up to t, and
+  /// the next observe() starts afresh (no change counted across the gap, no exposure for it).
+  void interrupt(double t);
 
   bool pooled() const noexcept { return pooled_; }
   const EstimatorConfig& config() const noexcept { return config_; }
