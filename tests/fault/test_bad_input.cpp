@@ -137,7 +137,7 @@ TEST(BadInput, MissingOrCorruptModelFileStopsTheDnnAnalyser) {
 
   // Valid JSON, wrong content: a layer's weights replaced by a string.
   auto j = nlohmann::json::parse(shipped);
-  j["layers"][0]["w"] = "not a matrix";
+  j["layers"][0]["weights"] = "not a matrix";
   write_file(dir + "/wrong.json", j.dump());
   const Exit wrong = run_stage(dir, "analyse", {"--config", config_with_model("wrong", dir + "/wrong.json")});
   EXPECT_EQ(wrong.code, 2) << wrong.output;
