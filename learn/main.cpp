@@ -65,6 +65,12 @@ int main(int argc, char** argv) {
   build->add_option("--min-points", vs.min_points, "a verified cell holding fewer training inputs is not split")->check(CLI::Range(1, 1000000));
   build->add_option("--max-depth", vs.max_depth, "depth limit of the verified partition")->check(CLI::Range(1, 200));
   build->add_option("--max-nodes", vs.max_nodes, "node budget of the verified partition")->check(CLI::Range(1, 100000000));
+  build->add_option("--robust-eps", ts.robust_eps, "IBP training: L-inf radius of the worst-case loss (normalised units; 0: plain training)")->check(CLI::Range(0.0, 10.0));
+  build->add_option("--robust-weight", ts.robust_weight, "IBP training: weight of the worst-case loss after the ramp")->check(CLI::Range(0.0, 1.0));
+  build->add_option("--robust-ramp", ts.robust_ramp_epochs, "IBP training: epochs over which eps and the weight rise from 0")->check(CLI::Range(1, 10000));
+  std::string certify = "level";
+  build->add_option("--certify", certify, "what a cell is proved to keep: level (the attentiveness level, default thresholds) or decision (all three argmaxes)")
+      ->check(CLI::IsMember({"level", "decision"}));
   build->add_option("--calibration-rows", calib_rows, "training rows used to calibrate int8")->check(CLI::Range(10, 10000000));
   try {
     app.parse(argc, argv);
@@ -92,6 +98,7 @@ int main(int argc, char** argv) {
     const double train_s = seconds_since(t0);
     learn::TrainSettings lin = ts;
     lin.hidden.clear();
+    lin.robust_eps = 0.0;  // the baseline stays the plain linear model
     lin.version = ts.version + "-linear";
     learn::TrainReport trl;
     const dnn::Model linear = learn::train(sp.train, sp.validation, lin, &trl);
@@ -130,22 +137,31 @@ int main(int argc, char** argv) {
     std::printf("attentiveness model (default thresholds, robust) rows = hidden A/S/I, cols = A/S/I:\n");
     for (const auto& row : conf) std::printf("  %6d %6d %6d\n", row[0], row[1], row[2]);
     t0 = std::chrono::steady_clock::now();
+    vs.level = certify == "level";
     learn::VerifyReport vr;
     const dnn::Regions reg = learn::verify(m, q, etr.x, vs, &vr);
     const double verify_s = seconds_since(t0);
-    // Coverage on the held-out drivers: all inputs, and those the int8 net gets right on
-    // all three heads; how often lower_outside_regions fires (a level A or S lowered).
+    // Coverage on the held-out drivers, as the run time decides `robust` (robust_level: in a
+    // certified cell whose set maps to one level at the speeds the radius allows, default
+    // thresholds): all inputs, and those the int8 net gets right on all three heads; how
+    // often lower_outside_regions fires (a level A or S lowered).
     size_t inside = 0, inside_agree = 0, correct = 0, correct_inside = 0, lowered = 0, a_or_s = 0;
+    std::array<size_t, 3> robust_by_level{}, by_level{};
     for (size_t i = 0; i < ete.x.size(); ++i) {
       const dnn::Decision d = q.decide(ete.x[i]);
+      const learn::Row& r = sp.test[i];
+      const bool known = std::isfinite(r.x[7]);
+      const bool rob = dnn::robust_level(reg, ete.x[i], known, r.x[7], m.sd[7], m.labels, th);
       const int b = reg.find(ete.x[i]);
       const bool ok = d.cls[0] == ete.y[i][0] && d.cls[1] == ete.y[i][1] && d.cls[2] == ete.y[i][2];
       correct += ok;
-      if (b >= 0) ++inside, inside_agree += d == reg.nodes[static_cast<size_t>(b)].decision, correct_inside += ok;
-      const learn::Row& r = sp.test[i];
-      const double speed = std::isfinite(r.x[7]) ? r.x[7] : th.speeds_kmh[1];
+      if (b >= 0) inside_agree += dnn::contains(reg.nodes[static_cast<size_t>(b)].allowed, d);
+      else ++inside_agree;
+      if (rob) ++inside, correct_inside += ok;
+      const double speed = known ? r.x[7] : th.speeds_kmh[1];
       const Level l = dnn::attentiveness(d, m.labels, speed, true, th);
-      if (l != Level::Inattentive) ++a_or_s, lowered += b < 0;
+      ++by_level[static_cast<size_t>(l)], robust_by_level[static_cast<size_t>(l)] += rob;
+      if (l != Level::Inattentive) ++a_or_s, lowered += !rob;
     }
     const double n_test = static_cast<double>(std::max<size_t>(1, ete.x.size()));
     const double coverage = static_cast<double>(inside) / n_test;
@@ -159,35 +175,40 @@ int main(int argc, char** argv) {
                 "lower_outside_regions fires on %.2f%% (of %.2f%% A/S); own box certified (reference) %.2f%% (%.1f s)\n",
                 100.0 * coverage, 100.0 * coverage_correct, 100.0 * static_cast<double>(correct) / n_test,
                 100.0 * lowered_share, 100.0 * static_cast<double>(a_or_s) / n_test, 100.0 * pointwise, seconds_since(t0));
-    if (inside_agree != inside) throw StartupError("verifier bug: a test input inside a certified cell has another decision");
+    if (inside_agree != ete.x.size()) throw StartupError("verifier bug: a test input inside a certified cell has a decision outside its set");
+    std::printf("held-out inputs robust by predicted level A / S / I: %zu of %zu, %zu of %zu, %zu of %zu; %ld certified leaves hold a set of decisions\n",
+                robust_by_level[0], by_level[0], robust_by_level[1], by_level[1], robust_by_level[2], by_level[2], vr.set_leaves);
     // Why cells cover what they cover: for a sample of held-out inputs, the largest box
     // around each that the proof certifies, against the distance to the nearest training input.
     t0 = std::chrono::steady_clock::now();
-    std::vector<double> halfwidth, nearest;
+    std::vector<double> halfwidth, halfwidth_level, nearest;
     for (size_t i = 0; i < ete.x.size(); i += std::max<size_t>(1, ete.x.size() / 300)) {
       halfwidth.push_back(learn::certified_halfwidth(q, ete.x[i]));
+      halfwidth_level.push_back(learn::certified_halfwidth_level(m, q, ete.x[i], th));
       double best = std::numeric_limits<double>::infinity();
       for (const auto& t : etr.x) best = std::min(best, static_cast<double>((t - ete.x[i]).cwiseAbs().maxCoeff()));
       nearest.push_back(best);
     }
     std::sort(halfwidth.begin(), halfwidth.end());
     std::sort(nearest.begin(), nearest.end());
+    std::sort(halfwidth_level.begin(), halfwidth_level.end());
     auto qs = [](const std::vector<double>& v) {
       std::vector<double> o;
       for (double p : {0.1, 0.25, 0.5, 0.75, 0.9}) o.push_back(v[static_cast<size_t>(p * static_cast<double>(v.size() - 1))]);
       return o;
     };
-    const auto hq = qs(halfwidth), nq = qs(nearest);
+    const auto hq = qs(halfwidth), nq = qs(nearest), hlq = qs(halfwidth_level);
     std::printf("held-out sample of %zu: certified half-width around the input (L-inf) q10/25/50/75/90 %.4f %.4f %.4f %.4f %.4f; "
                 "nearest training input %.3f %.3f %.3f %.3f %.3f; input step %.4f (%.1f s)\n",
                 halfwidth.size(), hq[0], hq[1], hq[2], hq[3], hq[4], nq[0], nq[1], nq[2], nq[3], nq[4],
                 static_cast<double>(q.input_step()), seconds_since(t0));
+    std::printf("  certified half-width of the level (default thresholds) q10/25/50/75/90 %.4f %.4f %.4f %.4f %.4f\n", hlq[0], hlq[1], hlq[2], hlq[3], hlq[4]);
 
     dnn::save_model(m, model_out);
     dnn::save_regions(reg, regions_out,
                       "k-d partition of " + std::to_string(etr.x.size()) + " training inputs (min " + std::to_string(vs.min_points) +
                           " per split cell, depth <= " + std::to_string(vs.max_depth) + "); cells widened by radius " +
-                          std::to_string(vs.radius) + " certified by interval / linear-relaxation bounds on the int8 network");
+                          std::to_string(vs.radius) + " certified (" + certify + ") by interval / linear-relaxation / exhaustive bounds on the int8 network");
     std::printf("wrote %s and %s\n", model_out.c_str(), regions_out.c_str());
     if (!report_out.empty()) {
       nlohmann::json j;
@@ -198,10 +219,12 @@ int main(int argc, char** argv) {
       j["regions"] = {{"radius", vs.radius}, {"nodes", vr.nodes}, {"leaves", vr.leaves}, {"certified_leaves", vr.certified_leaves},
                       {"train_coverage", vr.train_coverage}, {"test_coverage", coverage},
                       {"test_coverage_of_correct", coverage_correct}, {"test_lowered_outside_regions", lowered_share},
-                      {"test_pointwise_certified", pointwise}, {"seconds", verify_s}, {"max_nodes", vs.max_nodes},
+                      {"test_pointwise_certified", pointwise}, {"certify", certify}, {"set_leaves", vr.set_leaves},
+                      {"test_robust_by_predicted_level", robust_by_level}, {"test_by_predicted_level", by_level}, {"seconds", verify_s}, {"max_nodes", vs.max_nodes},
                       {"cells_tried", vr.bound_calls}, {"cells_by_enumeration", vr.exhaustive_calls}, {"midpoint_splits", vr.midpoint_splits},
                       {"input_step", q.input_step()}, {"test_certified_halfwidth_q10_25_50_75_90", hq},
-                      {"test_nearest_training_input_q10_25_50_75_90", nq}};
+                      {"test_nearest_training_input_q10_25_50_75_90", nq},
+                      {"test_certified_halfwidth_level_q10_25_50_75_90", hlq}};
       j["labels"] = {{"time_lo_s", m.labels.time_lo_s}, {"time_hi_s", m.labels.time_hi_s}, {"quality_lo", m.labels.quality_lo},
                      {"quality_hi", m.labels.quality_hi}, {"time_class_s", m.labels.time_class_s}, {"quality_class", m.labels.quality_class}};
       std::ofstream(report_out) << j.dump(2) << "\n";

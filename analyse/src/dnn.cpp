@@ -39,8 +39,13 @@ size_t Regions::certified_leaves() const noexcept {
 }
 
 namespace {
-// A leaf's decision in the file: -1 (not certified) or 9 intention + 3 time + quality.
-int decision_code(const Decision& d) { return 9 * d.cls[0] + 3 * d.cls[1] + d.cls[2]; }
+// A leaf's class sets in the file: -1 (not certified) or an 8-bit mask over the outputs
+// (bits 0-1 intention no/yes, 2-4 time, 5-7 quality), every head's part non-empty.
+int sets_code(const ClassSets& s) {
+  int c = 0;
+  for (int h = 0; h < kHeads; ++h) c |= s[static_cast<size_t>(h)] << kHeadOffset[static_cast<size_t>(h)];
+  return c;
+}
 }  // namespace
 
 Regions load_regions(const std::string& path) {
@@ -79,11 +84,11 @@ Regions load_regions(const std::string& path) {
     const auto dim = get(nj, "dim", "nodes.dim", static_cast<std::vector<int>*>(nullptr));
     const auto thr = get(nj, "threshold", "nodes.threshold", static_cast<std::vector<float>*>(nullptr));
     const auto left = get(nj, "left", "nodes.left", static_cast<std::vector<int>*>(nullptr));
-    const auto dec = get(nj, "decision", "nodes.decision", static_cast<std::vector<int>*>(nullptr));
+    const auto dec = get(nj, "classes", "nodes.classes", static_cast<std::vector<int>*>(nullptr));
     const size_t n = dim.size();
     if (n == 0) fail("nodes.dim", "empty (the root is needed)");
     if (thr.size() != n || left.size() != n || dec.size() != n)
-      fail("nodes", "dim, threshold, left and decision need the same length (" + std::to_string(n) + ")");
+      fail("nodes", "dim, threshold, left and classes need the same length (" + std::to_string(n) + ")");
     std::vector<int> parents(n, 0);
     for (size_t i = 0; i < n; ++i) {
       const std::string w = "nodes[" + std::to_string(i) + "]";
@@ -98,12 +103,18 @@ Regions load_regions(const std::string& path) {
         if (nd.left <= static_cast<int>(i) || static_cast<size_t>(nd.left) + 1 >= n)
           fail(w + ".left", std::to_string(nd.left) + " (children must follow the node and exist)");
         ++parents[static_cast<size_t>(nd.left)], ++parents[static_cast<size_t>(nd.left) + 1];
-        if (dec[i] != -1) fail(w + ".decision", "an inner node has no decision (-1)");
+        if (dec[i] != -1) fail(w + ".classes", "an inner node has no classes (-1)");
       } else {
-        if (dec[i] < -1 || dec[i] > 17) fail(w + ".decision", std::to_string(dec[i]) + " (must be -1 or 0..17)");
+        if (dec[i] < -1 || dec[i] > 255) fail(w + ".classes", std::to_string(dec[i]) + " (must be -1 or an 8-bit mask)");
         nd.certified = dec[i] >= 0;
-        if (nd.certified) nd.decision.cls = {dec[i] / 9, dec[i] / 3 % 3, dec[i] % 3};
-        if (nd.certified && nd.decision.cls[0] > 1) fail(w + ".decision", std::to_string(dec[i]) + " (intention class out of range)");
+        if (nd.certified) {
+          for (int h = 0; h < kHeads; ++h) {
+            const int width = kHeadOffset[static_cast<size_t>(h) + 1] - kHeadOffset[static_cast<size_t>(h)];
+            nd.allowed[static_cast<size_t>(h)] = static_cast<uint8_t>(dec[i] >> kHeadOffset[static_cast<size_t>(h)] & ((1 << width) - 1));
+            if (nd.allowed[static_cast<size_t>(h)] == 0)
+              fail(w + ".classes", std::to_string(dec[i]) + " (no class of head " + std::to_string(h) + ")");
+          }
+        }
       }
       r.nodes.push_back(nd);
     }
@@ -121,7 +132,8 @@ void save_regions(const Regions& r, const std::string& path, const std::string& 
   j["format_version"] = kRegionsFormatVersion;
   j["model_version"] = r.model_version;
   j["space"] = "normalised features (x - mean) / sd of the model file; k-d tree: x[dim] < threshold -> left, else left + 1; "
-               "a leaf's decision is 9 intention + 3 time + quality if its cell widened by radius is certified, else -1";
+               "a leaf's classes: -1 if not certified, else the mask of classes (bits 0-1 intention, 2-4 time, 5-7 quality) "
+               "the int8 argmax of each head is proved to stay in on the cell widened by radius";
   j["provenance"] = provenance;
   j["radius"] = r.radius;
   std::vector<int> dim, left, dec;
@@ -130,9 +142,9 @@ void save_regions(const Regions& r, const std::string& path, const std::string& 
     dim.push_back(n.dim);
     thr.push_back(n.dim >= 0 ? n.threshold : 0.0f);
     left.push_back(n.dim >= 0 ? n.left : -1);
-    dec.push_back(n.dim < 0 && n.certified ? decision_code(n.decision) : -1);
+    dec.push_back(n.dim < 0 && n.certified ? sets_code(n.allowed) : -1);
   }
-  j["nodes"] = {{"dim", dim}, {"threshold", thr}, {"left", left}, {"decision", dec}};
+  j["nodes"] = {{"dim", dim}, {"threshold", thr}, {"left", left}, {"classes", dec}};
   std::ofstream out(path);
   if (!out) throw StartupError("cannot write regions file " + path);
   out << j.dump() << "\n";
@@ -175,6 +187,39 @@ Level attentiveness(const Decision& d, const LabelInfo& labels, double speed_kmh
   if (!robust && l == Level::Attentive) return Level::Semi;
   if (!robust && l == Level::Semi) return Level::Inattentive;
   return l;
+}
+
+Level uniform_level(const ClassSets& allowed, const LabelInfo& labels, double speed_lo, double speed_hi,
+                    const AttentivenessThresholds& t) noexcept {
+  bool first = true;
+  Level level = Level::Unknown;
+  Decision d;
+  for (int i = 0; i < 2; ++i) {
+    if (!(allowed[0] >> i & 1u)) continue;
+    for (int tc = 0; tc < 3; ++tc) {
+      if (!(allowed[1] >> tc & 1u)) continue;
+      for (int qc = 0; qc < 3; ++qc) {
+        if (!(allowed[2] >> qc & 1u)) continue;
+        d.cls = {i, tc, qc};
+        for (double s : {speed_lo, speed_hi}) {
+          const Level l = attentiveness(d, labels, s, true, t);
+          if (first) level = l, first = false;
+          else if (l != level) return Level::Unknown;
+        }
+      }
+    }
+  }
+  return level;
+}
+
+bool robust_level(const Regions& r, const Input& xn, bool speed_known, double speed_kmh, double speed_sd,
+                  const LabelInfo& labels, const AttentivenessThresholds& t) noexcept {
+  const int n = r.find(xn);
+  if (n < 0) return false;
+  // The same widening as the verifier's boxes.
+  const double dv = speed_known ? (static_cast<double>(r.radius) * 1.0001 + 1e-6) * speed_sd : 0.0;
+  const double v = speed_known ? speed_kmh : t.speeds_kmh[1];
+  return uniform_level(r.nodes[static_cast<size_t>(n)].allowed, labels, v - dv, v + dv, t) != Level::Unknown;
 }
 
 namespace {
@@ -258,7 +303,8 @@ Assessment DnnAnalyser::assess(const Features& f, const msg::SensorSample& lates
     const Input lo = xn - e, hi = xn + e;
     a.robust = q_.certify(lo, hi, d) || q_.certify_linear(lo, hi, d).certified;
   } else {
-    a.robust = regions_.find(xn) >= 0;
+    a.robust = robust_level(regions_, xn, f.available(Feature::SpeedMeanKmh), f[Feature::SpeedMeanKmh],
+                            model_.sd[static_cast<size_t>(Feature::SpeedMeanKmh)], model_.labels, s_.thresholds);
   }
   // Unknown speed: assume the fastest (least time to spare).
   const double speed = f.available(Feature::SpeedMeanKmh) ? f[Feature::SpeedMeanKmh] : s_.thresholds.speeds_kmh[1];

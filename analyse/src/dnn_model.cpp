@@ -91,6 +91,18 @@ Decision decide(const float* z) noexcept {
   return d;
 }
 
+ClassSets only(const Decision& d) noexcept {
+  ClassSets s{};
+  for (int h = 0; h < kHeads; ++h) s[static_cast<size_t>(h)] = static_cast<uint8_t>(1u << d.cls[static_cast<size_t>(h)]);
+  return s;
+}
+
+bool contains(const ClassSets& s, const Decision& d) noexcept {
+  for (int h = 0; h < kHeads; ++h)
+    if (!(s[static_cast<size_t>(h)] >> d.cls[static_cast<size_t>(h)] & 1u)) return false;
+  return true;
+}
+
 float head_probability(const float* z, int h, int cls) noexcept {
   const int o = kHeadOffset[static_cast<size_t>(h)], e = kHeadOffset[static_cast<size_t>(h) + 1];
   float mx = z[o];
@@ -140,6 +152,10 @@ Model load_model(const std::string& path) {
   for (size_t l = 0; l < j["layers"].size(); ++l) {
     const auto& L = j["layers"][l];
     const std::string where = "layers[" + std::to_string(l) + "]";
+    if (L.is_object())
+      for (const auto& [key, value] : L.items())
+        if (key != "in" && key != "out" && key != "activation" && key != "weights" && key != "bias")
+          bad(path, where + "." + key, "unknown field (a layer has in, out, activation, weights, bias)");
     const int rows = need<int>(L, "out", path, where), cols = need<int>(L, "in", path, where);
     if (rows < 1 || rows > kMaxWidth || cols < 1 || cols > kMaxWidth) bad(path, where, "shape " + std::to_string(rows) + "x" + std::to_string(cols));
     const auto w = need<std::vector<float>>(L, "weights", path, where);
@@ -291,6 +307,11 @@ Decision Int8Model::decide(const Input& xn) const noexcept {
 
 std::optional<bool> Int8Model::certify_exhaustive(const Input& lo, const Input& hi, const Decision& d,
                                                   long max_points) const {
+  return certify_exhaustive(lo, hi, only(d), max_points);
+}
+
+std::optional<bool> Int8Model::certify_exhaustive(const Input& lo, const Input& hi, const ClassSets& allowed,
+                                                  long max_points) const {
   std::array<int16_t, kInputs> qlo{}, qhi{}, q{};
   long points = 1;
   for (int i = 0; i < kInputs; ++i) {
@@ -303,7 +324,7 @@ std::optional<bool> Int8Model::certify_exhaustive(const Input& lo, const Input& 
   float z[kOutputs];
   for (;;) {
     logits_quantised(q.data(), z);
-    if (!(dnn::decide(z) == d)) return false;
+    if (!contains(allowed, dnn::decide(z))) return false;
     int i = 0;  // odometer over the grid
     for (; i < kInputs; ++i) {
       if (q[static_cast<size_t>(i)] < qhi[static_cast<size_t>(i)]) {
@@ -411,6 +432,10 @@ Relax relax(double L, double U, float mf) {
 }  // namespace
 
 Int8Model::LinearBound Int8Model::certify_linear(const Input& lo, const Input& hi, const Decision& d) const {
+  return certify_linear(lo, hi, only(d));
+}
+
+Int8Model::LinearBound Int8Model::certify_linear(const Input& lo, const Input& hi, const ClassSets& allowed) const {
   const size_t L = w_.size();
   std::vector<double> ql(static_cast<size_t>(kInputs)), qh(static_cast<size_t>(kInputs));
   for (int i = 0; i < kInputs; ++i) {
@@ -512,25 +537,48 @@ Int8Model::LinearBound Int8Model::certify_linear(const Input& lo, const Input& h
   std::vector<double> coef;
   for (int h = 0; h < kHeads; ++h) {
     const int o = kHeadOffset[static_cast<size_t>(h)], e = kHeadOffset[static_cast<size_t>(h) + 1];
-    const int j = o + d.cls[static_cast<size_t>(h)];
-    const double mj = requant_[l][static_cast<size_t>(j)];
+    const unsigned set = allowed[static_cast<size_t>(h)];
+    std::vector<int> in_set;
+    for (int k = o; k < e; ++k)
+      if (set >> (k - o) & 1u) in_set.push_back(k);
+    if (in_set.empty()) {  // nothing allowed: nothing can be proved
+      out.certified = false, out.worst_margin = -std::numeric_limits<double>::infinity();
+      continue;
+    }
+    // The candidate objectives per excluded class k: each allowed j alone, and the mean of
+    // the first two allowed (sum lambda_j logit_j - logit_k > 0 with lambda >= 0 summing to
+    // 1 implies max_j logit_j > logit_k).
+    std::vector<std::vector<std::pair<int, double>>> combos;
+    for (int j : in_set) combos.push_back({{j, 1.0}});
+    if (in_set.size() >= 2) combos.push_back({{in_set[0], 0.5}, {in_set[1], 0.5}});
     for (int k = o; k < e; ++k) {
-      if (k == j) continue;
+      if (set >> (k - o) & 1u) continue;
       const double mk = requant_[l][static_cast<size_t>(k)];
-      std::vector<double> c(static_cast<size_t>(out_[l]), 0.0);
-      c[static_cast<size_t>(j)] = mj, c[static_cast<size_t>(k)] = -mk;
-      const double low = lower(backward(l, c, &coef));
-      // The run time's float logits: float(acc) * m, two roundings of relative 2^-24 each
-      // (1.2e-7); 2e-6 of both logits' magnitudes covers them.
-      const double mag = mj * std::max(std::abs(lastL[static_cast<size_t>(j)]), std::abs(lastU[static_cast<size_t>(j)])) +
-                         mk * std::max(std::abs(lastL[static_cast<size_t>(k)]), std::abs(lastU[static_cast<size_t>(k)]));
-      const double margin = low - (2e-6 * mag + 1e-9);
-      if (!(margin > 0)) out.certified = false;
-      if (margin < out.worst_margin) {
-        out.worst_margin = margin;
+      const double magk = mk * std::max(std::abs(lastL[static_cast<size_t>(k)]), std::abs(lastU[static_cast<size_t>(k)]));
+      double best = -std::numeric_limits<double>::infinity();
+      std::vector<double> best_coef;
+      for (const auto& combo : combos) {
+        std::vector<double> c(static_cast<size_t>(out_[l]), 0.0);
+        double mag = magk;
+        for (const auto& [j, lam] : combo) {
+          const double mj = requant_[l][static_cast<size_t>(j)];
+          c[static_cast<size_t>(j)] = lam * mj;
+          mag += lam * mj * std::max(std::abs(lastL[static_cast<size_t>(j)]), std::abs(lastU[static_cast<size_t>(j)]));
+        }
+        c[static_cast<size_t>(k)] = -mk;
+        const double low = lower(backward(l, c, &coef));
+        // The run time's float logits: float(acc) * m, two roundings of relative 2^-24 each
+        // (1.2e-7); 2e-6 of the logits' magnitudes covers them.
+        const double margin = low - (2e-6 * mag + 1e-9);
+        if (margin > best) best = margin, best_coef = coef;
+        if (margin > 0) break;
+      }
+      if (!(best > 0)) out.certified = false;
+      if (best < out.worst_margin) {
+        out.worst_margin = best;
         for (int i = 0; i < kInputs; ++i)
           out.split_score[static_cast<size_t>(i)] =
-              std::abs(coef[static_cast<size_t>(i)]) * (qh[static_cast<size_t>(i)] - ql[static_cast<size_t>(i)]);
+              std::abs(best_coef[static_cast<size_t>(i)]) * (qh[static_cast<size_t>(i)] - ql[static_cast<size_t>(i)]);
       }
     }
   }

@@ -1,6 +1,7 @@
 #include "safescad/learn/train.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <deque>
 #include <limits>
@@ -17,6 +18,7 @@ using MatC = Eigen::MatrixXf;  // column-major, one column per sample
 
 namespace {
 constexpr int kF = analyse::kFeatureCount;
+constexpr int kSpeed = static_cast<int>(analyse::Feature::SpeedMeanKmh);
 
 void fit_normalisation(const std::vector<Row>& rows, dnn::Model& m) {
   for (int i = 0; i < kF; ++i) {
@@ -79,6 +81,74 @@ double loss_and_grad(const Net& net, const MatC& X, const std::vector<std::array
   return loss / static_cast<double>(B);
 }
 
+/// IBP loss: (1 - w) nominal CE + w CE of the worst-case logits over x +- eps, with gradients.
+double robust_loss_and_grad(const Net& net, const MatC& X, const std::vector<std::array<int, 3>>& y, const std::vector<int>& idx,
+                            double eps, double w, Net* g) {
+  Net gn;
+  const double nominal = loss_and_grad(net, X, y, idx, g ? &gn : nullptr);
+  if (eps <= 0.0 || w <= 0.0) {
+    if (g) *g = std::move(gn);
+    return nominal;
+  }
+  const size_t L = net.w.size();
+  const long B = X.cols();
+  // Forward interval propagation in centre/radius form; keep what the backward pass needs.
+  std::vector<MatC> mu(L + 1), rad(L + 1), lo(L), hi(L);
+  mu[0] = X;
+  rad[0] = MatC::Constant(X.rows(), B, static_cast<float>(eps));
+  std::vector<MatC> absW(L);
+  for (size_t l = 0; l < L; ++l) {
+    absW[l] = net.w[l].cwiseAbs();
+    MatC m2 = (net.w[l] * mu[l]).colwise() + net.b[l];
+    MatC r2 = absW[l] * rad[l];
+    if (l + 1 < L) {
+      lo[l] = m2 - r2, hi[l] = m2 + r2;
+      const MatC alo = lo[l].cwiseMax(0.0f), ahi = hi[l].cwiseMax(0.0f);
+      mu[l + 1] = 0.5f * (ahi + alo), rad[l + 1] = 0.5f * (ahi - alo);
+    } else {
+      mu[L] = m2, rad[L] = r2;
+    }
+  }
+  MatC dmu = MatC::Zero(dnn::kOutputs, B), drad = MatC::Zero(dnn::kOutputs, B);
+  double worst = 0;
+  for (long c = 0; c < B; ++c) {
+    const auto& yc = y[static_cast<size_t>(idx[static_cast<size_t>(c)])];
+    for (int h = 0; h < dnn::kHeads; ++h) {
+      const int o = dnn::kHeadOffset[static_cast<size_t>(h)], e = dnn::kHeadOffset[static_cast<size_t>(h) + 1];
+      const int t = o + yc[static_cast<size_t>(h)];
+      float z[dnn::kOutputs] = {};
+      float mx = -std::numeric_limits<float>::infinity();
+      for (int k = o; k < e; ++k) z[k] = mu[L](k, c) + (k == t ? -1.0f : 1.0f) * rad[L](k, c), mx = std::max(mx, z[k]);
+      double s = 0;
+      for (int k = o; k < e; ++k) s += std::exp(static_cast<double>(z[k] - mx));
+      worst += -(static_cast<double>(z[t] - mx) - std::log(s));
+      for (int k = o; k < e; ++k) {
+        const float dz = static_cast<float>(std::exp(static_cast<double>(z[k] - mx)) / s - (k == t ? 1.0 : 0.0)) / static_cast<float>(B);
+        dmu(k, c) = dz, drad(k, c) = (k == t ? -1.0f : 1.0f) * dz;
+      }
+    }
+  }
+  if (g) {
+    g->w.resize(L);
+    g->b.resize(L);
+    for (size_t l = L; l-- > 0;) {
+      // mu' = W mu + b, r' = |W| r.
+      const MatC sgn = net.w[l].unaryExpr([](float v) { return v > 0.0f ? 1.0f : (v < 0.0f ? -1.0f : 0.0f); });
+      g->w[l] = dmu * mu[l].transpose() + sgn.cwiseProduct(drad * rad[l].transpose());
+      g->b[l] = dmu.rowwise().sum();
+      if (l == 0) break;
+      const MatC dm = net.w[l].transpose() * dmu, dr = absW[l].transpose() * drad;
+      // mu = (relu(hi) + relu(lo)) / 2, r = (relu(hi) - relu(lo)) / 2 of the layer below.
+      const MatC dhi = (0.5f * (dm + dr)).cwiseProduct(MatC((hi[l - 1].array() > 0.0f).cast<float>()));
+      const MatC dlo = (0.5f * (dm - dr)).cwiseProduct(MatC((lo[l - 1].array() > 0.0f).cast<float>()));
+      dmu = dhi + dlo, drad = dhi - dlo;
+    }
+    const float a = static_cast<float>(1.0 - w), b = static_cast<float>(w);
+    for (size_t l = 0; l < L; ++l) g->w[l] = a * gn.w[l] + b * g->w[l], g->b[l] = a * gn.b[l] + b * g->b[l];
+  }
+  return (1.0 - w) * nominal + w * worst / static_cast<double>(B);
+}
+
 MatC gather(const std::vector<dnn::Input>& x, const std::vector<int>& idx) {
   MatC X(kF, static_cast<long>(idx.size()));
   for (size_t c = 0; c < idx.size(); ++c) X.col(static_cast<long>(c)) = x[static_cast<size_t>(idx[c])];
@@ -137,13 +207,17 @@ dnn::Model train(const std::vector<Row>& tr, const std::vector<Row>& va, const T
   Net best = net;
   double best_loss = std::numeric_limits<double>::infinity();
   int best_epoch = 0, epoch = 0;
+  const bool robust = s.robust_eps > 0.0;
   for (epoch = 1; epoch <= s.max_epochs; ++epoch) {
+    // IBP schedule: eps and the robust weight ramp up linearly, then stay.
+    const double ramp = robust ? std::min(1.0, static_cast<double>(epoch) / std::max(1, s.robust_ramp_epochs)) : 0.0;
+    const double eps = s.robust_eps * ramp, wr = s.robust_weight * ramp;
     std::shuffle(order.begin(), order.end(), rng);
     for (size_t start = 0; start < order.size(); start += static_cast<size_t>(s.batch)) {
       std::vector<int> idx(order.begin() + static_cast<long>(start),
                            order.begin() + static_cast<long>(std::min(order.size(), start + static_cast<size_t>(s.batch))));
       Net g;
-      loss_and_grad(net, gather(et.x, idx), et.y, idx, &g);
+      robust_loss_and_grad(net, gather(et.x, idx), et.y, idx, eps, wr, &g);
       ++step;
       const float c1 = 1.0f - std::pow(b1, static_cast<float>(step)), c2 = 1.0f - std::pow(b2, static_cast<float>(step));
       for (size_t l = 0; l < net.w.size(); ++l) {
@@ -156,8 +230,10 @@ dnn::Model train(const std::vector<Row>& tr, const std::vector<Row>& va, const T
         net.b[l].array() -= lr * (m1.b[l].array() / c1) / ((v1.b[l].array() / c2).sqrt() + epsA);
       }
     }
-    const double vl = loss_and_grad(net, XV, ev.y, vidx, nullptr);
-    if (vl < best_loss - 1e-5) {
+    const double vl = robust_loss_and_grad(net, XV, ev.y, vidx, eps, wr, nullptr);
+    if (robust && ramp < 1.0) {  // the loss changes with the schedule: select after the ramp only
+      best = net, best_epoch = epoch;
+    } else if (vl < best_loss - 1e-5) {
       best_loss = vl, best = net, best_epoch = epoch;
     } else if (epoch - best_epoch >= s.patience) {
       break;
@@ -174,9 +250,28 @@ dnn::Model train(const std::vector<Row>& tr, const std::vector<Row>& va, const T
   for (int h : s.hidden) hid += (hid.empty() ? "" : "x") + std::to_string(h);
   m.provenance = "trained: " + std::to_string(tr.size()) + " rows, hidden " + (hid.empty() ? "none" : hid) +
                  ", seed " + std::to_string(s.seed) + ", best epoch " + std::to_string(best_epoch) +
-                 ", validation loss " + std::to_string(best_loss);
+                 ", validation loss " + std::to_string(best_loss) +
+                 (robust ? ", IBP eps " + std::to_string(s.robust_eps) + " weight " + std::to_string(s.robust_weight) +
+                               " ramp " + std::to_string(s.robust_ramp_epochs) + " epochs"
+                         : std::string());
   if (std::string p = m.check(); !p.empty()) throw StartupError("trained model is invalid: " + p);
   return m;
+}
+
+double interval_gap(const dnn::Model& m, const std::vector<dnn::Input>& x, double eps) {
+  double sum = 0;
+  for (const auto& xi : x) {
+    dnn::Vec lo = xi.array() - static_cast<float>(eps), hi = xi.array() + static_cast<float>(eps);
+    for (size_t l = 0; l < m.layers.size(); ++l) {
+      const auto& W = m.layers[l].w;
+      const dnn::Vec c = 0.5f * (lo + hi), r = 0.5f * (hi - lo);
+      const dnn::Vec mc = W * c + m.layers[l].b, mr = W.cwiseAbs() * r;
+      lo = mc - mr, hi = mc + mr;
+      if (l + 1 < m.layers.size()) lo = lo.cwiseMax(0.0f), hi = hi.cwiseMax(0.0f);
+    }
+    sum += static_cast<double>((hi - lo).sum());
+  }
+  return sum / static_cast<double>(std::max<size_t>(1, x.size()));
 }
 
 std::array<double, 3> accuracy(const dnn::Model& m, const Encoded& e, const dnn::Int8Model* q) {
@@ -203,6 +298,49 @@ std::pair<dnn::Input, dnn::Input> widened(const dnn::Input& lo, const dnn::Input
   return {lo.array() - e, hi.array() + e};
 }
 }  // namespace
+
+std::vector<dnn::ClassSets> level_sets(const dnn::Model& m, const std::vector<dnn::Decision>& seen, float speed_lo,
+                                       float speed_hi, const dnn::AttentivenessThresholds& t) {
+  const double mean = m.mean[static_cast<size_t>(kSpeed)], sd = m.sd[static_cast<size_t>(kSpeed)];
+  const double vlo = static_cast<double>(speed_lo) * sd + mean, vhi = static_cast<double>(speed_hi) * sd + mean;
+  const bool missing = speed_lo <= 0.0f && 0.0f <= speed_hi;
+  std::vector<std::pair<int, dnn::ClassSets>> cand;
+  for (unsigned im = 1; im < 4; ++im)
+    for (unsigned tm = 1; tm < 8; ++tm)
+      for (unsigned qm = 1; qm < 8; ++qm) {
+        const dnn::ClassSets cs{static_cast<uint8_t>(im), static_cast<uint8_t>(tm), static_cast<uint8_t>(qm)};
+        if (!std::all_of(seen.begin(), seen.end(), [&](const dnn::Decision& e) { return dnn::contains(cs, e); })) continue;
+        const Level l = dnn::uniform_level(cs, m.labels, vlo, vhi, t);
+        if (l == Level::Unknown) continue;
+        if (missing && dnn::uniform_level(cs, m.labels, t.speeds_kmh[1], t.speeds_kmh[1], t) != l) continue;
+        cand.emplace_back(std::popcount(im) * std::popcount(tm) * std::popcount(qm), cs);
+      }
+  std::stable_sort(cand.begin(), cand.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  std::vector<dnn::ClassSets> out;
+  for (const auto& c : cand) out.push_back(c.second);
+  return out;
+}
+
+double certified_halfwidth_level(const dnn::Model& m, const dnn::Int8Model& q, const dnn::Input& x,
+                                 const dnn::AttentivenessThresholds& t, double max_w, int steps, long exhaustive_points) {
+  const dnn::Decision d = q.decide(x);
+  auto ok = [&](double w) {
+    const dnn::Input lo = x.array() - static_cast<float>(w), hi = x.array() + static_cast<float>(w);
+    const auto sets = level_sets(m, {d}, lo(kSpeed), hi(kSpeed), t);
+    for (size_t k = 0; k < sets.size() && k < 3; ++k)
+      if (q.certify_linear(lo, hi, sets[k]).certified ||
+          (exhaustive_points > 0 && q.certify_exhaustive(lo, hi, sets[k], exhaustive_points).value_or(false)))
+        return true;
+    return false;
+  };
+  double a = 0, b = max_w;
+  if (ok(b)) return b;
+  for (int k = 0; k < steps; ++k) {
+    const double mid = 0.5 * (a + b);
+    (ok(mid) ? a : b) = mid;
+  }
+  return a;
+}
 
 dnn::Regions verify(const dnn::Model& m, const dnn::Int8Model& q, const std::vector<dnn::Input>& x,
                     const VerifySettings& s, VerifyReport* rep) {
@@ -238,8 +376,10 @@ dnn::Regions verify(const dnn::Model& m, const dnn::Int8Model& q, const std::vec
     // one otherwise, for the split choice); an empty cell's centre's.
     dnn::Decision d;
     bool uniform = true;
+    std::vector<dnn::Decision> seen;
     if (c.idx.empty()) {
       d = q.decide(0.5f * (clo + chi));
+      seen.push_back(d);
     } else {
       std::map<int, int> votes;
       for (int i : c.idx) {
@@ -249,24 +389,46 @@ dnn::Regions verify(const dnn::Model& m, const dnn::Int8Model& q, const std::vec
       auto best = std::max_element(votes.begin(), votes.end(), [](auto& a, auto& b) { return a.second < b.second; });
       d.cls = {best->first / 9, best->first / 3 % 3, best->first % 3};
       uniform = votes.size() == 1;
+      for (const auto& [code, n] : votes) seen.push_back(dnn::Decision{{code / 9, code / 3 % 3, code % 3}});
     }
     const auto [lo, hi] = widened(c.lo, c.hi, s.radius);
+    // The sets to prove, largest first: level mode, every product set holding all decisions
+    // seen in the cell whose decisions map to one level at the widened cell's speeds (and at
+    // the assumed speed of a missing speed feature, normalised 0, if the cell holds 0);
+    // decision mode, the single decision of a uniform cell.
+    std::vector<dnn::ClassSets> sets;
+    if (s.level) {
+      sets = level_sets(m, seen, lo(kSpeed), hi(kSpeed), s.thresholds);
+      if (static_cast<int>(sets.size()) > s.candidates) sets.resize(static_cast<size_t>(s.candidates));
+    } else if (uniform) {
+      sets.push_back(dnn::only(d));
+    }
     bool ok = false;
+    dnn::ClassSets proved{};
     dnn::Int8Model::LinearBound lb;
     bool have_lb = false;
-    if (uniform) {
-      ++R.bound_calls;
-      ok = q.certify(lo, hi, d);
-      if (!ok) lb = q.certify_linear(lo, hi, d), have_lb = true, ok = lb.certified;
+    if (!sets.empty()) ++R.bound_calls;
+    for (const auto& cs : sets) {
+      ok = cs == dnn::only(d) && q.certify(lo, hi, d);
+      if (!ok) {
+        const auto b = q.certify_linear(lo, hi, cs);
+        if (!have_lb || b.worst_margin > lb.worst_margin) lb = b;  // the closest attempt guides the split
+        have_lb = true, ok = b.certified;
+      }
       if (!ok && s.exhaustive_points > 0) {
-        const auto ex = q.certify_exhaustive(lo, hi, d, s.exhaustive_points);
+        const auto ex = q.certify_exhaustive(lo, hi, cs, s.exhaustive_points);
         ok = ex.value_or(false);
         R.exhaustive_calls += ex.has_value();
+      }
+      if (ok) {
+        proved = cs;
+        break;
       }
     }
     dnn::Regions::Node& nd = reg.nodes[static_cast<size_t>(c.node)];
     if (ok) {
-      nd.certified = true, nd.decision = d;
+      nd.certified = true, nd.allowed = proved;
+      R.set_leaves += proved != dnn::only(d);
       covered += static_cast<long>(c.idx.size());
       continue;
     }

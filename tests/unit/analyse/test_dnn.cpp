@@ -97,7 +97,7 @@ Regions band_regions(const std::string& version, const Decision& d) {
   r.nodes.resize(5);
   r.nodes[0] = {0, 0.9f, 1, false, {}};
   r.nodes[2] = {0, 1.1f, 3, false, {}};
-  r.nodes[3].certified = true, r.nodes[3].decision = d;
+  r.nodes[3].certified = true, r.nodes[3].allowed = only(d);
   return r;
 }
 
@@ -223,6 +223,7 @@ TEST(DnnModelFile, RoundTripsAndNamesTheBadField) {
   EXPECT_NE(with([](auto& k) { k["normalisation"]["sd"][2] = 0.0; }).find("sd must be > 0"), std::string::npos);
   EXPECT_NE(with([](auto& k) { k.erase("labels"); }).find("labels.time_lo_s"), std::string::npos);
   EXPECT_NE(with([](auto& k) { k["feature_set_version"] = 2; }).find("feature_set_version"), std::string::npos);
+  EXPECT_NE(with([](auto& k) { k["layers"][0]["w"] = "not a matrix"; }).find("field 'layers[0].w': unknown field"), std::string::npos);
   EXPECT_NE(load_error("{nope").find("not JSON"), std::string::npos);
 }
 
@@ -230,7 +231,7 @@ TEST(DnnLinearBound, IsSoundAgainstBruteForceOnTheInt8Arithmetic) {
   // Boxes in which 3 inputs vary over a few quantisation steps (the rest fixed): the int8
   // net is run on every grid point; the bound's worst margin never exceeds the smallest
   // margin found, and "certified" implies the exhaustive check says so.
-  int boxes = 0, certified = 0, tight = 0;
+  int boxes = 0, certified = 0, tight = 0, set_certified = 0, set_more = 0;
   for (uint64_t seed = 1; seed <= 12; ++seed) {
     const Model m = random_model(seed);
     const Int8Model q(m);
@@ -247,6 +248,11 @@ TEST(DnnLinearBound, IsSoundAgainstBruteForceOnTheInt8Arithmetic) {
       }
       const Decision d = q.decide(c);
       const Int8Model::LinearBound lb = q.certify_linear(lo, hi, d);
+      // A product set holding d plus random other classes (the level proofs' form).
+      ClassSets set = only(d);
+      for (int h = 0; h < kHeads; ++h) set[static_cast<size_t>(h)] |= static_cast<uint8_t>(rng() % (h == 0 ? 4 : 8));
+      const Int8Model::LinearBound ls = q.certify_linear(lo, hi, set);
+      bool all_in_set = true;
       // Brute force: per varying input, values one quantisation step apart from lo to hi
       // (and hi itself), so every quantised value of the box is hit; each combination goes
       // through the run time's own path (float input -> quantise -> int8 net).
@@ -264,6 +270,7 @@ TEST(DnnLinearBound, IsSoundAgainstBruteForceOnTheInt8Arithmetic) {
         float z[kOutputs];
         q.logits(x, z);
         all_d = all_d && dnn::decide(z) == d;
+        all_in_set = all_in_set && contains(set, dnn::decide(z));
         for (int h = 0; h < kHeads; ++h) {
           const int o = kHeadOffset[static_cast<size_t>(h)], e = kHeadOffset[static_cast<size_t>(h) + 1];
           for (int r = o; r < e; ++r)
@@ -287,10 +294,18 @@ TEST(DnnLinearBound, IsSoundAgainstBruteForceOnTheInt8Arithmetic) {
         ASSERT_EQ(q.certify_exhaustive(lo, hi, d, 1'000'000), std::optional<bool>(true));
       }
       tight += worst - lb.worst_margin < 0.25 * (std::abs(worst) + 0.1);
+      if (ls.certified) {
+        ++set_certified;
+        ASSERT_TRUE(all_in_set) << "set proof, seed " << seed << " box " << k;
+        ASSERT_EQ(q.certify_exhaustive(lo, hi, set, 1'000'000), std::optional<bool>(true));
+      }
+      ASSERT_TRUE(!lb.certified || ls.certified) << "a superset of a proved decision is proved";
+      set_more += ls.certified && !lb.certified;
     }
   }
   EXPECT_EQ(boxes, 480);
   EXPECT_GT(certified, 100);  // not vacuous
+  EXPECT_GT(set_more, 10) << set_certified;  // sets are proved where the single decision is not
   EXPECT_GT(tight, 100);      // and often close to the truth
 }
 
@@ -342,7 +357,7 @@ TEST(DnnRegions, FindIsATreeDescentThatAgreesWithABruteForceLeafSearch) {
     t.nodes.emplace_back();
   }
   for (auto& nd : t.nodes)
-    if (nd.dim < 0 && rng() % 2) nd.certified = true, nd.decision = dec(static_cast<int>(rng() % 2), static_cast<int>(rng() % 3), static_cast<int>(rng() % 3));
+    if (nd.dim < 0 && rng() % 2) nd.certified = true, nd.allowed = only(dec(static_cast<int>(rng() % 2), static_cast<int>(rng() % 3), static_cast<int>(rng() % 3)));
   const auto cells = leaf_cells(t);
   ASSERT_GT(cells.size(), 400u);
   for (int k = 0; k < 3000; ++k) {
@@ -358,7 +373,8 @@ TEST(DnnRegions, FindIsATreeDescentThatAgreesWithABruteForceLeafSearch) {
 }
 
 TEST(DnnRegions, FileRoundTripsAndBadFilesNameTheField) {
-  const Regions r = band_regions("tiny-v1", dec(1, 2, 0));
+  Regions r = band_regions("tiny-v1", dec(1, 2, 0));
+  r.nodes[3].allowed = {2, 5, 6};  // a set: intention yes, time fast or slow, quality medium or high
   const std::string p = tmp("tiny.regions.json");
   save_regions(r, p, "test");
   const Regions l = load_regions(p);
@@ -373,7 +389,7 @@ TEST(DnnRegions, FileRoundTripsAndBadFilesNameTheField) {
       EXPECT_EQ(l.nodes[i].threshold, r.nodes[i].threshold) << i;
     }
     if (r.nodes[i].certified) {
-      EXPECT_EQ(l.nodes[i].decision, r.nodes[i].decision) << i;
+      EXPECT_EQ(l.nodes[i].allowed, r.nodes[i].allowed) << i;
     }
   }
 
@@ -403,8 +419,12 @@ TEST(DnnRegions, FileRoundTripsAndBadFilesNameTheField) {
   EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["left"][2] = 1; }), "field 'nodes[2].left'"));   // points backwards
   EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["left"][2] = 4; }), "field 'nodes[2].left'"));   // right child missing
   EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["left"][0] = 2; }), "field 'nodes[1]': has 0 parents"));           // not a tree
-  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["decision"][3] = 18; }), "field 'nodes[3].decision': 18"));
-  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["decision"][0] = 4; }), "field 'nodes[0].decision'"));  // inner node
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["classes"][3] = 256; }), "field 'nodes[3].classes': 256"));
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["classes"][3] = 3; }), "field 'nodes[3].classes': 3 (no class of head 1)"));
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["classes"][3] = 0xFC; }), "(no class of head 0)"));
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["classes"][0] = 4; }), "field 'nodes[0].classes'"));  // inner node
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"].erase("classes"); }), "field 'nodes.classes': missing"));
+  EXPECT_TRUE(names(error([](auto& k) { k["format_version"] = 2; }), "field 'format_version': 2 (this build reads 3)"));
   EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["threshold"].erase(1); }), "field 'nodes'"));
   EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["dim"] = nlohmann::json::array(); }), "field 'nodes.dim'"));
   EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["threshold"][0] = "x"; }), "field 'nodes.threshold'"));
@@ -560,12 +580,77 @@ TEST(DnnAnalyserTest, ShippedModelAndRegionsLoadAndAgree) {
   // Every certified cell of the shipped file is re-proved here (its finite part: beyond
   // +-127.5 input steps every input quantises like the clamp value).
   const float lim = 127.5f * a.int8().input_step();
+  size_t certified = 0, level_at_any_speed = 0;
   for (const auto& [n, box] : leaf_cells(r)) {
     const Regions::Node& nd = r.nodes[static_cast<size_t>(n)];
     if (!nd.certified) continue;
     const Input lo = box.first.cwiseMax(-lim).array() - r.radius, hi = box.second.cwiseMin(lim).array() + r.radius;
-    EXPECT_EQ(a.int8().decide(0.5f * (lo + hi)), nd.decision) << n;
-    EXPECT_TRUE(a.int8().certify(lo, hi, nd.decision) || a.int8().certify_linear(lo, hi, nd.decision).certified ||
-                a.int8().certify_exhaustive(lo, hi, nd.decision, 4096).value_or(false)) << n;
+    EXPECT_TRUE(contains(nd.allowed, a.int8().decide(0.5f * (lo + hi)))) << n;
+    EXPECT_TRUE(a.int8().certify_linear(lo, hi, nd.allowed).certified ||
+                a.int8().certify_exhaustive(lo, hi, nd.allowed, 4096).value_or(false)) << n;
+    ++certified;
+    if (uniform_level(nd.allowed, a.model().labels, 0.0, 300.0, AttentivenessThresholds{}) != Level::Unknown) ++level_at_any_speed;
   }
+  // The default model's cells certify nothing (docs/dnn.md); those of the IBP-trained one are
+  // re-proved the same way below.
+  const Regions ri = load_regions(resolve_path("models/takeover-v1-ibp.regions.json"));
+  const Model mi = load_model(resolve_path("models/takeover-v1-ibp.model.json"));
+  const Int8Model qi(mi);
+  EXPECT_EQ(ri.model_version, mi.version);
+  const float limi = 127.5f * qi.input_step();
+  for (const auto& [n, box] : leaf_cells(ri)) {
+    const Regions::Node& nd = ri.nodes[static_cast<size_t>(n)];
+    if (!nd.certified) continue;
+    // The verifier's box: the cell widened by r' = radius x 1.0001 + 1e-6 (+-inf stays: it
+    // quantises like the clamp). The bound is not monotone in the box, so the same box.
+    const float e = static_cast<float>(0.02 * 1.0001 + 1e-6);
+    ASSERT_FLOAT_EQ(ri.radius, 0.02f);
+    const Input lo = box.first.array() - e, hi = box.second.array() + e;
+    EXPECT_TRUE(contains(nd.allowed, qi.decide(0.5f * (box.first.cwiseMax(-limi) + box.second.cwiseMin(limi))))) << n;
+    // A single decision may have been proved by the interval bound (sometimes tighter).
+    bool single = true;
+    Decision only_d;
+    for (int h = 0; h < kHeads; ++h) {
+      const unsigned b = nd.allowed[static_cast<size_t>(h)];
+      single = single && (b & (b - 1)) == 0;
+      only_d.cls[static_cast<size_t>(h)] = b == 4 ? 2 : b == 2 ? 1 : 0;
+    }
+    EXPECT_TRUE((single && qi.certify(lo, hi, only_d)) || qi.certify_linear(lo, hi, nd.allowed).certified ||
+                qi.certify_exhaustive(lo, hi, nd.allowed, 4096).value_or(false)) << n;
+    ++certified;
+    if (uniform_level(nd.allowed, mi.labels, 0.0, 300.0, AttentivenessThresholds{}) != Level::Unknown) ++level_at_any_speed;
+  }
+  EXPECT_GT(certified, 100u);  // the shipped IBP cells exist
+  EXPECT_GT(level_at_any_speed, 0u);
+}
+
+TEST(DnnAttentiveness, UniformLevelOfASetAndRobustLevelOfAnInput) {
+  const LabelInfo li = tiny_model().labels;  // time classes 1.8 / 2.8 / 5.3 s, quality 0.3 / 0.65 / 0.8
+  AttentivenessThresholds t;
+  t.semi_max_time_s = {6.0, 5.0};
+  t.attentive_min_quality = 0.6;
+  t.semi_min_quality = 0.2;
+  EXPECT_EQ(uniform_level({2, 1, 4}, li, 60, 60, t), Level::Attentive);
+  EXPECT_EQ(uniform_level({2, 3, 6}, li, 30, 60, t), Level::Attentive);  // fast or medium, medium or high quality
+  EXPECT_EQ(uniform_level({2, 3, 7}, li, 30, 60, t), Level::Unknown);    // low quality makes it S
+  EXPECT_EQ(uniform_level({1, 7, 7}, li, 0, 300, t), Level::Inattentive);  // no intention: I whatever else
+  EXPECT_EQ(uniform_level({3, 1, 4}, li, 60, 60, t), Level::Unknown);
+  // A slow take-over: S at 30 km/h, I at 60: one level only on a narrow speed range.
+  EXPECT_EQ(uniform_level({2, 4, 4}, li, 30, 35, t), Level::Semi);
+  EXPECT_EQ(uniform_level({2, 4, 4}, li, 52, 60, t), Level::Inattentive);
+  EXPECT_EQ(uniform_level({2, 4, 4}, li, 30, 60, t), Level::Unknown);
+  // robust_level: the cell [0.9, 1.1) in input 0 holds {yes} x {slow} x {high}; speed sd
+  // 10 km/h and radius 0.05: +-0.5 km/h.
+  Regions r = band_regions("tiny-v1", dec(1, 2, 2));
+  Input x = Input::Zero();
+  x(0) = 1.0f;
+  EXPECT_TRUE(robust_level(r, x, true, 35.0, 10.0, li, t));
+  EXPECT_TRUE(robust_level(r, x, true, 59.0, 10.0, li, t));
+  // At 40 km/h the S limit is 5.67 s; it reaches 5.3 s at 51 km/h: within 0.5 km/h not robust.
+  EXPECT_TRUE(robust_level(r, x, true, 50.0, 10.0, li, t));
+  EXPECT_FALSE(robust_level(r, x, true, 51.0, 10.0, li, t));
+  EXPECT_TRUE(robust_level(r, x, true, 50.9, 1.0, li, t));     // +-0.05 km/h does not reach the limit
+  EXPECT_TRUE(robust_level(r, x, false, 0.0, 10.0, li, t));     // unknown speed: the fastest, I
+  x(0) = 1.2f;
+  EXPECT_FALSE(robust_level(r, x, true, 35.0, 10.0, li, t));    // outside the certified cell
 }

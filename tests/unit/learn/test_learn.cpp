@@ -4,6 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <iterator>
+#include <sys/wait.h>
 #include <fstream>
 #include <limits>
 #include <random>
@@ -106,18 +109,20 @@ std::vector<std::pair<dnn::Input, dnn::Input>> cell_of_leaf(const dnn::Regions& 
 }
 
 /// Random (half on corners) and projected gradient-sign attacks within `radius` of x, against
-/// every rival class of every head. Returns the number of attacks; fails on a changed decision.
-int attack(const dnn::Model& m, const dnn::Int8Model& q, const dnn::Input& x, float radius, const dnn::Decision& d,
+/// every class outside the allowed set of every head. Returns the number of attacks; fails
+/// when a decision leaves the set.
+int attack(const dnn::Model& m, const dnn::Int8Model& q, const dnn::Input& x, float radius, const dnn::ClassSets& allowed,
            std::mt19937& rng, int* flips = nullptr) {
   std::uniform_real_distribution<float> U(-1.0f, 1.0f);
   const dnn::Input lo = x.array() - radius, hi = x.array() + radius;
+  const dnn::Decision d = q.decide(x);
   int n = 0;
   auto check = [&](const dnn::Input& y) {
     ++n;
     if (flips) {
-      *flips += !(q.decide(y) == d);
+      *flips += !dnn::contains(allowed, q.decide(y));
     } else {
-      EXPECT_EQ(q.decide(y), d) << "attack at distance " << (y - x).cwiseAbs().maxCoeff() << " <= " << radius;
+      EXPECT_TRUE(dnn::contains(allowed, q.decide(y))) << "attack at distance " << (y - x).cwiseAbs().maxCoeff() << " <= " << radius;
     }
   };
   for (int k = 0; k < 20; ++k) {
@@ -129,7 +134,7 @@ int attack(const dnn::Model& m, const dnn::Int8Model& q, const dnn::Input& x, fl
     const int o = dnn::kHeadOffset[static_cast<size_t>(h)], e = dnn::kHeadOffset[static_cast<size_t>(h) + 1];
     const int j = o + d.cls[static_cast<size_t>(h)];
     for (int k = o; k < e; ++k) {
-      if (k == j) continue;
+      if (k == j || (allowed[static_cast<size_t>(h)] >> (k - o) & 1u)) continue;
       dnn::Input y = x;
       for (int step = 0; step < 6; ++step) {  // FGSM first, then smaller projected steps
         const dnn::Input g = margin_gradient(m, y, j, k);
@@ -277,7 +282,7 @@ TEST(LearnVerify, CertifiedCellsResistRandomAndGradientSignAttacksUpToTheRadius)
     const int leaf = r.find(x[k]);
     if (leaf < 0) continue;
     const auto& nd = r.nodes[static_cast<size_t>(leaf)];
-    attacks += attack(m, q, x[k], r.radius, nd.decision, rng), ++starts;
+    attacks += attack(m, q, x[k], r.radius, nd.allowed, rng), ++starts;
     const auto& [clo, chi] = cells[static_cast<size_t>(leaf)];
     dnn::Input y;  // a random point of the same cell
     for (int i = 0; i < dnn::kInputs; ++i) {
@@ -285,7 +290,7 @@ TEST(LearnVerify, CertifiedCellsResistRandomAndGradientSignAttacksUpToTheRadius)
       y(i) = std::min(a + (b - a) * U01(rng), std::nextafter(chi(i), -1e30f));
     }
     ASSERT_EQ(r.find(y), leaf);
-    attacks += attack(m, q, y, r.radius, nd.decision, rng);
+    attacks += attack(m, q, y, r.radius, nd.allowed, rng);
     if (::testing::Test::HasFailure()) return;
   }
   EXPECT_GT(starts, 100);
@@ -294,7 +299,7 @@ TEST(LearnVerify, CertifiedCellsResistRandomAndGradientSignAttacksUpToTheRadius)
   int flips = 0;
   for (size_t k = 0; k < x.size(); k += 13) {
     const int leaf = r.find(x[k]);
-    if (leaf >= 0) attack(m, q, x[k], 20.0f * r.radius, r.nodes[static_cast<size_t>(leaf)].decision, rng, &flips);
+    if (leaf >= 0) attack(m, q, x[k], 20.0f * r.radius, r.nodes[static_cast<size_t>(leaf)].allowed, rng, &flips);
   }
   EXPECT_GT(flips, 0);
 }
@@ -313,7 +318,7 @@ TEST(LearnVerify, OnTheTrainedNetworkTheVerifierIsSoundAndTheLinearBoundBeatsInt
   std::mt19937 rng(3);
   for (size_t k = 0; k < te.x.size(); ++k) {  // whatever is certified holds under attack
     const int leaf = r.find(te.x[k]);
-    if (leaf >= 0) attack(t.model, q, te.x[k], r.radius, r.nodes[static_cast<size_t>(leaf)].decision, rng);
+    if (leaf >= 0) attack(t.model, q, te.x[k], r.radius, r.nodes[static_cast<size_t>(leaf)].allowed, rng);
   }
   // Per input (x +- radius): the linear relaxation proves boxes that intervals cannot, and
   // all its proofs survive the attacks.
@@ -324,7 +329,7 @@ TEST(LearnVerify, OnTheTrainedNetworkTheVerifierIsSoundAndTheLinearBoundBeatsInt
     const bool a = q.certify(lo, hi, d), b = q.certify_linear(lo, hi, d).certified;
     EXPECT_TRUE(!a || b) << "the linear bound is never looser than intervals here";
     ibp += a, linear_only += b && !a;
-    if (b) attack(t.model, q, te.x[k], 0.03f, d, rng);
+    if (b) attack(t.model, q, te.x[k], 0.03f, dnn::only(d), rng);
     if (::testing::Test::HasFailure()) return;
   }
   EXPECT_GT(linear_only, n / 20) << "IBP " << ibp << " of " << n;
@@ -354,3 +359,143 @@ TEST(LearnVerify, CertifiedRandomBoxesHoldUnderSampling) {
   }
   EXPECT_GT(certified, 10);
 }
+
+TEST(LearnTrain, IbpTrainingShrinksTheIntervalBoundGapAndCertifiesMore) {
+  // The same small problem and seed as trained(), with and without the worst-case loss.
+  const Trained& t = trained();
+  TrainSettings s;
+  s.hidden = {16, 16};
+  s.max_epochs = 40;
+  s.seed = 5;
+  s.robust_eps = 0.2;
+  s.robust_weight = 0.5;
+  s.robust_ramp_epochs = 10;
+  TrainReport rep;
+  dnn::Model robust = train(t.split.train, t.split.validation, s, &rep);
+  EXPECT_GT(rep.best_epoch, s.robust_ramp_epochs) << "selection only after the ramp";
+  EXPECT_NE(robust.provenance.find("IBP eps 0.2"), std::string::npos) << robust.provenance;
+  const Encoded e = encode(t.split.test, t.model);
+  const double plain_gap = interval_gap(t.model, e.x, 0.2), ibp_gap = interval_gap(robust, e.x, 0.2);
+  EXPECT_LT(ibp_gap, 0.5 * plain_gap) << "plain " << plain_gap << ", IBP " << ibp_gap;
+  // On the int8 nets that run: more inputs have their own box x +- 0.1 certified.
+  dnn::calibrate(robust, encode(t.split.train, robust).x);
+  const dnn::Int8Model qp(t.model), qr(robust);
+  const double plain_share = pointwise_certified_share(qp, e.x, 0.1), ibp_share = pointwise_certified_share(qr, e.x, 0.1);
+  EXPECT_GT(ibp_share, plain_share + 0.2) << "plain " << plain_share << ", IBP " << ibp_share;
+  // Still a predictor: intention well above the majority class.
+  EXPECT_GT(accuracy(robust, e, &qr)[0], 0.8);
+  // eps 0 is plain training, bit for bit.
+  TrainSettings p = s;
+  p.robust_eps = 0.0;
+  const dnn::Model again = train(t.split.train, t.split.validation, p);
+  ASSERT_EQ(again.layers.size(), t.model.layers.size());
+  for (size_t l = 0; l < again.layers.size(); ++l) EXPECT_EQ(again.layers[l].w, t.model.layers[l].w) << l;
+}
+
+#ifdef SAFESCAD_DEPLOY_DIR
+/// Held-out inputs from drivers the shipped model never saw (generator seed 99): where the
+/// run time says robust (robust_level, default thresholds), no random or projected
+/// gradient-sign perturbation up to the radius changes the derived level, speed included.
+/// Returns the share of inputs that are robust.
+double attack_shipped(const std::string& name) {
+  const std::string dir = std::string(SAFESCAD_DEPLOY_DIR) + "/models/";
+  const dnn::Model m = dnn::load_model(dir + name + ".model.json");
+  const dnn::Regions r = dnn::load_regions(dir + name + ".regions.json");
+  const dnn::Int8Model q(m);
+  const dnn::AttentivenessThresholds th;
+  const auto rows = generate(small(99, 8, 200.0));
+  const Encoded e = encode(rows, m);
+  constexpr int kV = static_cast<int>(analyse::Feature::SpeedMeanKmh);
+  const float sd = m.sd[static_cast<size_t>(kV)], mean = m.mean[static_cast<size_t>(kV)];
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<float> U(-1.0f, 1.0f);
+  int robust = 0, attacks = 0, flips_far = 0;
+  for (size_t i = 0; i < e.x.size(); ++i) {
+    const dnn::Input& x = e.x[i];
+    const bool known = std::isfinite(rows[i].x[static_cast<size_t>(kV)]);
+    const double v = rows[i].x[static_cast<size_t>(kV)];
+    if (!dnn::robust_level(r, x, known, v, sd, m.labels, th)) continue;
+    ++robust;
+    auto level = [&](const dnn::Input& y) {
+      const double vy = known ? static_cast<double>(y(kV)) * sd + mean : th.speeds_kmh[1];
+      return dnn::attentiveness(q.decide(y), m.labels, vy, true, th);
+    };
+    const Level l0 = level(x);
+    const auto& allowed = r.nodes[static_cast<size_t>(r.find(x))].allowed;
+    for (const float rad : {r.radius, 20.0f * r.radius}) {
+      const bool far = rad > r.radius;
+      auto check = [&](const dnn::Input& y) {
+        if (far) {
+          flips_far += level(y) != l0;
+        } else {
+          ++attacks;
+          ASSERT_EQ(level(y), l0) << "input " << i << ", perturbation " << (y - x).cwiseAbs().maxCoeff();
+        }
+      };
+      for (int k = 0; k < 16; ++k) {
+        dnn::Input y;
+        for (int j = 0; j < dnn::kInputs; ++j) y(j) = x(j) + rad * (k % 2 ? U(rng) : (U(rng) > 0 ? 1.0f : -1.0f));
+        check(y);
+      }
+      // Speed alone to both ends (the limits move with it).
+      for (float sgn : {-1.0f, 1.0f}) {
+        dnn::Input y = x;
+        y(kV) += sgn * rad;
+        check(y);
+      }
+      // PGD towards every class outside the cell's set (from the class at x).
+      const dnn::Decision d = q.decide(x);
+      const dnn::Input lo = x.array() - rad, hi = x.array() + rad;
+      for (int h = 0; h < dnn::kHeads; ++h) {
+        const int o = dnn::kHeadOffset[static_cast<size_t>(h)], en = dnn::kHeadOffset[static_cast<size_t>(h) + 1];
+        for (int k = o; k < en; ++k) {
+          if (allowed[static_cast<size_t>(h)] >> (k - o) & 1u) continue;
+          dnn::Input y = x;
+          for (int step = 0; step < 6; ++step) {
+            const dnn::Input g = margin_gradient(m, y, o + d.cls[static_cast<size_t>(h)], k);
+            y = (y + (step == 0 ? rad : rad / 4) * g.cwiseSign()).cwiseMax(lo).cwiseMin(hi);
+            check(y);
+          }
+        }
+      }
+      if (::testing::Test::HasFatalFailure()) return 0.0;
+    }
+  }
+  if (robust > 0) {
+    EXPECT_GT(attacks, 20 * robust);
+    EXPECT_GT(flips_far, 0) << "at 20 x the radius the attacks do change the level";
+  }
+  return static_cast<double>(robust) / static_cast<double>(e.x.size());
+}
+
+TEST(LearnVerify, ShippedModelsKeepTheLevelUnderAttackInsideCertifiedCells) {
+  // The IBP-trained model's cells cover a good share of held-out inputs (docs/dnn.md: 35.7 %
+  // of the test split); the default model's cover none (and so attack nothing).
+  EXPECT_GT(attack_shipped("takeover-v1-ibp"), 0.2);
+  EXPECT_GE(attack_shipped("takeover-v1"), 0.0);
+}
+#endif
+
+#ifdef SAFESCAD_LEARN_BIN
+TEST(LearnCli, RefusesBadRobustnessOptionsNamingThem) {
+  // Exit code 2 and the option named, before any data is generated.
+  auto run = [](const std::string& args, std::string* out) {
+    const std::string log = ::testing::TempDir() + "/learn-cli.txt";
+    const int rc = std::system((std::string(SAFESCAD_LEARN_BIN) + " build --model-out /dev/null --regions-out /dev/null " + args + " > " + log + " 2>&1").c_str());
+    std::ifstream in(log);
+    out->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  };
+  std::string out;
+  EXPECT_EQ(run("--robust-eps -0.1", &out), 2);
+  EXPECT_NE(out.find("--robust-eps"), std::string::npos) << out;
+  EXPECT_EQ(run("--robust-weight 1.5", &out), 2);
+  EXPECT_NE(out.find("--robust-weight"), std::string::npos) << out;
+  EXPECT_EQ(run("--robust-ramp 0", &out), 2);
+  EXPECT_NE(out.find("--robust-ramp"), std::string::npos) << out;
+  EXPECT_EQ(run("--certify maybe", &out), 2);
+  EXPECT_NE(out.find("--certify"), std::string::npos) << out;
+  EXPECT_EQ(run("--data /nonexistent/rows.csv", &out), 2);
+  EXPECT_NE(out.find("/nonexistent/rows.csv"), std::string::npos) << out;
+}
+#endif

@@ -12,14 +12,16 @@
 
 namespace safescad::analyse::dnn {
 
-constexpr int kRegionsFormatVersion = 2;
+constexpr int kRegionsFormatVersion = 3;
 
 /// Verified cells: a k-d partition of the normalised input space (a binary tree of
 /// axis-aligned splits; the root is all of R^12). A certified leaf's cell, widened by
-/// `radius` on every side, is proved (on the int8 arithmetic) to get the leaf's decision:
-/// an input in a certified cell keeps its decision under every L-inf perturbation up to
-/// `radius`. Uncertified leaves (near a decision boundary, or with too little training
-/// data) are "outside every verified region".
+/// `radius` on every side, is proved (on the int8 arithmetic) to get a decision in the
+/// leaf's product set `allowed` (per head a set of classes; one class per head: a single
+/// decision): every input in a certified cell keeps its decision inside that set under
+/// every L-inf perturbation up to `radius`. The verifier chooses sets whose decisions all
+/// map to one attentiveness level, so the run time can conclude that the *level* cannot
+/// change (robust_level). Uncertified leaves are "outside every verified region".
 struct Regions {
   std::string model_version;  // the model the cells were verified for
   float radius = 0.0f;        // certified perturbation radius, normalised units
@@ -28,7 +30,7 @@ struct Regions {
     float threshold = 0.0f;   // x[dim] < threshold: child `left`, else `left + 1`
     int left = -1;
     bool certified = false;   // leaves only
-    Decision decision;        // of a certified leaf
+    ClassSets allowed{};      // of a certified leaf: the proved set of decisions
   };
   std::vector<Node> nodes;    // nodes[0] is the root; children come after their parent
   /// The certified leaf containing xn, or -1 (a tree descent: O(depth)).
@@ -57,6 +59,16 @@ void validate(const AttentivenessThresholds& t);  // throws StartupError
 /// every verified region -> one level lower (A -> S, S -> I).
 Level attentiveness(const Decision& d, const LabelInfo& labels, double speed_kmh, bool robust,
                     const AttentivenessThresholds& t) noexcept;
+/// The level (as if robust) that every decision in `allowed` gets at every speed in
+/// [speed_lo, speed_hi] km/h, or Unknown if two differ. For a fixed decision the level does
+/// not rise with speed (validate(): limits do not grow with speed), so both ends suffice.
+Level uniform_level(const ClassSets& allowed, const LabelInfo& labels, double speed_lo, double speed_hi,
+                    const AttentivenessThresholds& t) noexcept;
+/// Whether no L-inf perturbation up to the regions' radius can change the level of xn: xn
+/// lies in a certified leaf whose set maps to one level over the speeds the radius allows
+/// (speed +- radius x sd_speed; unknown speed: the assumed fastest, speeds_kmh[1]).
+bool robust_level(const Regions& r, const Input& xn, bool speed_known, double speed_kmh, double speed_sd,
+                  const LabelInfo& labels, const AttentivenessThresholds& t) noexcept;
 double interpolate(const std::array<double, 2>& y, const std::array<double, 2>& x, double at) noexcept;
 
 struct DnnSettings {

@@ -50,6 +50,13 @@ struct Decision {
   bool operator==(const Decision&) const = default;
 };
 
+/// Per head a set of classes (bit c of [h]: class c of head h): a product set of decisions.
+using ClassSets = std::array<uint8_t, kHeads>;
+/// The set holding only d.
+ClassSets only(const Decision& d) noexcept;
+/// d's class of every head is in the head's set.
+bool contains(const ClassSets& s, const Decision& d) noexcept;
+
 /// Float model: normalisation, layers (ReLU between, none after the last), labels, and the
 /// calibrated activation ranges the int8 model is derived from.
 struct Model {
@@ -107,6 +114,8 @@ class Int8Model {
   /// `max_points` points, all are run and the answer is exact (true: every input in the box
   /// gets `d`). nullopt: the grid is larger than max_points.
   std::optional<bool> certify_exhaustive(const Input& lo, const Input& hi, const Decision& d, long max_points) const;
+  /// The same for a product set of decisions: every grid point's decision lies in `allowed`.
+  std::optional<bool> certify_exhaustive(const Input& lo, const Input& hi, const ClassSets& allowed, long max_points) const;
 
   /// A linear-relaxation bound (CROWN-style, backward) on the same int8 arithmetic, much
   /// tighter than interval bounds on wide boxes. Each requantisation a = round(clamp(acc m,
@@ -121,6 +130,12 @@ class Int8Model {
     std::array<double, kInputs> split_score{};    // per input: |coefficient| x width in the worst margin's bound
   };
   LinearBound certify_linear(const Input& lo, const Input& hi, const Decision& d) const;
+  /// The same bound for a product set of decisions: for every head and every class k outside
+  /// the head's set, some allowed class j (or the mean of two allowed classes) is proved to
+  /// beat k (logit_j - logit_k, resp. (logit_j1 + logit_j2) / 2 - logit_k, bounded below
+  /// > the float margin), so the argmax of every head stays in its set. For a single
+  /// decision this is exactly certify_linear.
+  LinearBound certify_linear(const Input& lo, const Input& hi, const ClassSets& allowed) const;
 
   int layers() const noexcept { return static_cast<int>(w_.size()); }
   /// The input quantisation step (normalised units): x is quantised to round(x / step),
