@@ -82,5 +82,28 @@ int main(int argc, char** argv) {
     latest.stamp.sim_ns = static_cast<int64_t>(i) * 100'000'000;
     g_sink = g_sink + a.assess(f, latest).intention;
   });
+  // The opt-in IBP-trained model, whose cells do hold inputs: lookup plus the level check.
+  DnnSettings si;
+  si.model = "models/takeover-v1-ibp.model.json";
+  si.regions = "models/takeover-v1-ibp.regions.json";
+  const DnnAnalyser b(si);
+  const Regions& ri = b.regions();
+  // Inputs that are robust (the full check runs: up to 18 decisions x 2 speeds), drawn at a
+  // third of the bench inputs' spread.
+  std::vector<Input> ti;
+  long tried = 0;
+  while (ti.size() < 4096 && tried < 4'000'000) {
+    Input x;
+    for (int i = 0; i < kInputs; ++i) x(i) = 0.3f * N(rng);
+    ++tried;
+    if (robust_level(ri, x, true, 45.0, b.model().sd[7], b.model().labels, si.thresholds)) ti.push_back(x);
+  }
+  if (ti.empty()) ti.push_back(Input::Zero());
+  std::printf("model %s: regions %zu nodes, %zu certified leaves; %zu robust of %ld random inputs\n", b.model().version.c_str(),
+              ri.nodes.size(), ri.certified_leaves(), ti.size(), tried);
+  measure("robust_level (lookup + level check)", n, [&](int i) {
+    g_sink = g_sink + static_cast<float>(robust_level(ri, ti[static_cast<size_t>(i) % ti.size()], true, 45.0, b.model().sd[7],
+                                                      b.model().labels, si.thresholds));
+  });
   return 0;
 }
