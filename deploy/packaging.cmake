@@ -24,9 +24,20 @@ set(SAFESCAD_BIN_DIR "${SAFESCAD_PACKAGE_PREFIX}/bin")
 set(SAFESCAD_DATA_DIR "${SAFESCAD_PACKAGE_PREFIX}/share/safescad")
 set(_d ${CMAKE_CURRENT_LIST_DIR})
 
+# The installed analyse.toml names the dnn model and regions by their installed paths (the
+# relative paths of deploy/config/analyse.toml only resolve in a source tree).
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${_d}/config/analyse.toml)
+file(READ ${_d}/config/analyse.toml _analyse_toml)
+string(REPLACE "model = \"models/" "model = \"${SAFESCAD_DATA_DIR}/models/" _analyse_toml "${_analyse_toml}")
+string(REPLACE "regions = \"models/" "regions = \"${SAFESCAD_DATA_DIR}/models/" _analyse_toml "${_analyse_toml}")
+file(WRITE ${CMAKE_BINARY_DIR}/deploy/config/analyse.toml "${_analyse_toml}")
 foreach(stage monitor analyse plan execute)
   install(TARGETS safescad-${stage} RUNTIME DESTINATION bin COMPONENT ${stage})
-  install(FILES ${_d}/config/${stage}.toml DESTINATION ${SAFESCAD_ETC_DIR} COMPONENT ${stage})
+  if(stage STREQUAL "analyse")
+    install(FILES ${CMAKE_BINARY_DIR}/deploy/config/analyse.toml DESTINATION ${SAFESCAD_ETC_DIR} COMPONENT analyse)
+  else()
+    install(FILES ${_d}/config/${stage}.toml DESTINATION ${SAFESCAD_ETC_DIR} COMPONENT ${stage})
+  endif()
   configure_file(${_d}/systemd/safescad-${stage}.service.in ${CMAKE_BINARY_DIR}/deploy/safescad-${stage}.service @ONLY)
   install(FILES ${CMAKE_BINARY_DIR}/deploy/safescad-${stage}.service DESTINATION ${SAFESCAD_UNIT_DIR} COMPONENT ${stage})
   # Maintainer scripts: enable and (re)start the service on install, stop it on removal.
@@ -42,6 +53,10 @@ foreach(stage monitor analyse plan execute)
   set(CPACK_COMPONENT_${_S}_DESCRIPTION "Safe-SCAD ${stage} stage: executable, configuration and systemd service")
 endforeach()
 install(FILES ${_d}/controllers/default.json DESTINATION share/safescad/controllers COMPONENT plan)
+# Every shipped model with its regions and build report (the default takeover-v1 and the
+# opt-in robustly trained takeover-v1-ibp, docs/dnn.md).
+file(GLOB _models ${_d}/models/*.json)
+install(FILES ${_models} DESTINATION share/safescad/models COMPONENT analyse)
 
 install(TARGETS safescad-up safescad-table safescad-sign safescad-dds-config RUNTIME DESTINATION bin COMPONENT common)
 install(FILES ${_d}/cyclonedds/loopback.xml ${_d}/cyclonedds/multihost.xml ${_d}/cyclonedds/secure.xml
