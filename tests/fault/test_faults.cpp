@@ -435,9 +435,11 @@ TEST(Fault, HotSwapUnderLossNeverAppliesARejectedTableNorLeavesThePlannerWithout
   }
   wait_exit(loop, "monitor", 25.0);
   ASSERT_EQ(loop.stage("monitor").poll().value_or(-1), 0) << loop.log_of("monitor");
-  loop.stage("execute").stop();
+  // Upstream first, execute last: every plan the planner sent is then delivered before
+  // execute stops (it keeps planning after the journey, for the now unknown driver).
   loop.stage("analyse").stop();
   loop.stage("plan").stop();
+  loop.stage("execute").stop();
   safescad::testing::use_loopback_dds();
 
   const auto pl = read_json(loop.stats_path("plan"));

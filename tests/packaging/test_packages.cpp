@@ -181,7 +181,7 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
   std::string dnn_toml = mapped(std::regex_replace(analyse_toml, std::regex("\nanalyser = \"oracle\""), "\nanalyser = \"dnn\""));
   ASSERT_NE(dnn_toml.find("analyser = \"dnn\""), std::string::npos);
   std::ofstream(work() + "/analyse-dnn.toml") << dnn_toml;
-  const Out dnn = run("timeout -s TERM 3 '" + root() + "/usr/bin/safescad-analyse' --config '" + work() +
+  const Out dnn = run("timeout --preserve-status -s TERM 3 '" + root() + "/usr/bin/safescad-analyse' --config '" + work() +
                       "/analyse-dnn.toml' --domain 7 --stats '" + work() + "/dnn.stats.json'");
   EXPECT_EQ(dnn.code, 0) << dnn.text;
   EXPECT_NE(dnn.text.find("model takeover-v1"), std::string::npos) << dnn.text;
