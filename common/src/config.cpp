@@ -44,6 +44,19 @@ std::string non_ascii_problem(std::string_view text) {
   return "";
 }
 
+std::string unreadable_reason(const std::string& path) {
+  constexpr std::uintmax_t kMaxBytes = 4u << 20;
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (ec) return ec.message();
+  if (!std::filesystem::exists(st)) return "file not found";
+  if (!std::filesystem::is_regular_file(st)) return "not a regular file";
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) return ec.message();
+  if (size > kMaxBytes) return "larger than " + std::to_string(kMaxBytes >> 20) + " MiB";
+  return "";
+}
+
 ConfigReader ConfigReader::from_string(std::string_view text, std::string source) {
   if (const std::string why = non_ascii_problem(text); !why.empty())
     throw StartupError("configuration " + source + ": " + why);
@@ -64,13 +77,8 @@ ConfigReader ConfigReader::from_file(const std::string& path) {
   if (path.empty()) return from_string("", "<built-in defaults>");
   // Read here rather than by toml::parse_file, so the text is checked before toml++ sees
   // it and a device, FIFO or huge file is refused instead of hanging the start-up.
-  std::error_code ec;
-  const auto st = std::filesystem::status(path, ec);
-  if (ec || !std::filesystem::exists(st)) throw StartupError("configuration " + path + ": cannot open: file not found");
-  if (!std::filesystem::is_regular_file(st)) throw StartupError("configuration " + path + ": not a regular file");
-  constexpr std::uintmax_t kMaxBytes = 4u << 20;
-  if (std::filesystem::file_size(path, ec) > kMaxBytes)
-    throw StartupError("configuration " + path + ": larger than 4 MiB");
+  if (const std::string why = unreadable_reason(path); !why.empty())
+    throw StartupError("configuration " + path + ": " + why);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw StartupError("configuration " + path + ": cannot open: " + std::strerror(errno));
   std::ostringstream text;

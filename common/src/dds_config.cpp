@@ -1,5 +1,7 @@
 #include "safescad/dds_config.hpp"
 
+#include "safescad/config.hpp"
+
 #include <arpa/inet.h>
 #include <net/if.h>
 
@@ -18,20 +20,6 @@
 
 namespace safescad::ddsconfig {
 namespace {
-// Configuration and security files are small regular files. Anything else (a device such
-// as /dev/zero, a FIFO, a directory, a huge file) is refused before it is read: reading
-// it would hang or exhaust memory at start-up instead of failing with a message.
-constexpr std::uintmax_t kMaxConfigFileBytes = 4u << 20;
-std::string unreadable_reason(const std::string& path) {
-  std::error_code ec;
-  const auto st = std::filesystem::status(path, ec);
-  if (ec) return ec.message();
-  if (!std::filesystem::is_regular_file(st)) return "not a regular file";
-  const auto size = std::filesystem::file_size(path, ec);
-  if (ec) return ec.message();
-  if (size > kMaxConfigFileBytes) return "larger than " + std::to_string(kMaxConfigFileBytes >> 20) + " MiB";
-  return "";
-}
 
 using tinyxml2::XMLElement;
 

@@ -26,6 +26,11 @@ std::string non_ascii_problem(std::string_view text);
 /// `text` without a leading UTF-8 byte-order mark.
 std::string_view strip_bom(std::string_view text);
 
+/// Configuration and security files are small regular files. Anything else (a device such
+/// as /dev/zero, a FIFO, a directory, a file over 4 MiB) would hang or exhaust memory at
+/// start-up if read: returns why `path` must not be read ("" when it may be).
+std::string unreadable_reason(const std::string& path);
+
 class ConfigReader {
  public:
   /// Loads `path`; an empty path gives an empty configuration (all defaults).
