@@ -18,21 +18,19 @@
 
 #include <nlohmann/json.hpp>
 
+#include "fault_support.hpp"
 #include "loop_harness.hpp"
 #include "safescad/controller_table.hpp"
 #include "safescad/launcher/process.hpp"
 #include "safescad/topic_health.hpp"
 
 using namespace safescad;
+using safescad::testing::acoustic_then_both;
 using safescad::testing::Loop;
+using safescad::testing::read_json;
+using safescad::testing::start_downstream;
 
 namespace {
-nlohmann::json read_json(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) return nlohmann::json::object();
-  return nlohmann::json::parse(in);
-}
-
 std::string slurp(const std::string& path) {
   std::ifstream in(path);
   std::stringstream ss;
@@ -70,16 +68,6 @@ Exit run_stage(const std::string& dir, const std::string& stage, std::vector<std
   return {*rc, slurp(log)};
 }
 
-ControllerTable small_table() {
-  ControllerTable t;
-  t.id = "bad-input-test";
-  t.version = 1;
-  t.dims = {3, 2, 2};
-  t.options.assign(8, 4);
-  t.options.insert(t.options.end(), 8, 7);
-  seal(t);
-  return t;
-}
 }  // namespace
 
 TEST(BadInput, CorruptConfigurationStopsTheStageNamingFileKeyAndValue) {
@@ -175,11 +163,7 @@ TEST(BadInput, BadCommandLineValuesAreRefusedNamingTheOption) {
 TEST(BadInput, MalformedSensorValuesOverDdsAreRejectedAndTheLoopRunsOn) {
   constexpr double scale = 10.0;
   Loop loop(31, scale);
-  const std::string table = loop.dir() + "/table.json";
-  save_table_file(small_table(), table).value_or_throw();
-  loop.start("execute");
-  loop.start("plan", {"--table", table});
-  loop.start("analyse", {"--analyser", "oracle"});
+  start_downstream(loop, acoustic_then_both("bad-input-test"));
   loop.observe();
   loop.start("monitor", {"--driver-script", "0:A", "--journey", "25", "--seed", "3"});
 

@@ -13,38 +13,25 @@
 
 #include <nlohmann/json.hpp>
 
+#include "fault_support.hpp"
 #include "loop_harness.hpp"
 #include "safescad/controller_table.hpp"
 
 using namespace safescad;
+using safescad::testing::acoustic_then_both;
 using safescad::testing::Loop;
+using safescad::testing::read_json;
+using safescad::testing::start_downstream;
 using safescad::testing::Received;
 
 namespace {
 constexpr double kLeaseS = 1.0;        // liveliness lease of every writer (qos.hpp default)
 constexpr double kDetectSlackS = 0.6;  // real seconds on top of the lease
 
-nlohmann::json read_json(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) return nlohmann::json::object();
-  return nlohmann::json::parse(in);
-}
-
 std::vector<double> event_times(const nlohmann::json& stats, const std::string& name) {
   std::vector<double> t;
   for (const auto& e : stats.value("events", nlohmann::json::array()))
     if (e.value("event", "") == name) t.push_back(e.value("t_s", 0.0));
-  return t;
-}
-
-ControllerTable acoustic_then_both() {
-  ControllerTable t;
-  t.id = "fault-test";
-  t.version = 1;
-  t.dims = {3, 2, 2};
-  t.options.assign(8, 4);
-  t.options.insert(t.options.end(), 8, 7);
-  seal(t);
   return t;
 }
 
@@ -65,11 +52,7 @@ void wait_exit(Loop& loop, const std::string& stage, double real_s) {
 TEST(Fault, KilledPlannerIsDetectedSafeDefaultThenRejoins) {
   constexpr double scale = 10.0;
   Loop loop(11, scale);
-  const std::string table = loop.dir() + "/table.json";
-  save_table_file(acoustic_then_both(), table).value_or_throw();
-  loop.start("execute");
-  loop.start("plan", {"--table", table, "--state-dir", loop.dir()});
-  loop.start("analyse", {"--analyser", "oracle"});
+  start_downstream(loop, acoustic_then_both(), {}, {"--state-dir", loop.dir()});
   loop.observe();
   loop.start("monitor", {"--driver-script", "0:A,5:S", "--journey", "60", "--seed", "3"});
   loop.wait_until_journey(15);
@@ -156,11 +139,7 @@ TEST(Fault, KilledAnalyserMakesThePlannerEscalateAndRecover) {
   constexpr double scale = 4.0;
   const double stale = effective_silence_s(2.0, scale);  // 4 journey s: the 1 s real floor
   Loop loop(13, scale);
-  const std::string table = loop.dir() + "/table.json";
-  save_table_file(acoustic_then_both(), table).value_or_throw();
-  loop.start("execute");
-  loop.start("plan", {"--table", table});
-  loop.start("analyse", {"--analyser", "oracle"});
+  start_downstream(loop, acoustic_then_both());
   loop.observe();
   loop.start("monitor", {"--driver-script", "0:A", "--journey", "30", "--seed", "3"});
   loop.wait_until_journey(8);
@@ -194,11 +173,7 @@ TEST(Fault, KilledAnalyserMakesThePlannerEscalateAndRecover) {
 TEST(Fault, KilledExecuteRejoinsAndDrivesTheEffectorsAgain) {
   constexpr double scale = 10.0;
   Loop loop(14, scale);
-  const std::string table = loop.dir() + "/table.json";
-  save_table_file(acoustic_then_both(), table).value_or_throw();
-  loop.start("execute");
-  loop.start("plan", {"--table", table});
-  loop.start("analyse", {"--analyser", "oracle"});
+  start_downstream(loop, acoustic_then_both());
   loop.observe();
   loop.start("monitor", {"--driver-script", "0:A,5:S,30:I", "--journey", "50", "--seed", "3"});
   loop.wait_until_journey(15);
@@ -239,11 +214,7 @@ TEST(Fault, KilledMonitorGivesUnknownTakeoverWindowThenRejoins) {
   const double stale = effective_staleness_s(0.5, scale);  // analyse staleness_s, journey s
   constexpr double kRate = 10.0;                            // monitor sample rate, journey Hz
   Loop loop(15, scale);
-  const std::string table = loop.dir() + "/table.json";
-  save_table_file(acoustic_then_both(), table).value_or_throw();
-  loop.start("execute");
-  loop.start("plan", {"--table", table});
-  loop.start("analyse", {"--analyser", "oracle"});
+  start_downstream(loop, acoustic_then_both());
   loop.observe();
   loop.start("monitor", {"--driver-script", "0:A", "--journey", "40", "--seed", "3"});
   const pid_t pids[] = {loop.stage("execute").pid(), loop.stage("plan").pid(), loop.stage("analyse").pid()};
@@ -326,11 +297,7 @@ TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {
   // that long before the journey starts.
   Loop loop(20 + permille / 100, scale, permille >= 500 ? 15.0 : 5.0);
   const std::vector<std::string> env = {lossy_uri(permille)};
-  const std::string table = loop.dir() + "/table.json";
-  save_table_file(acoustic_then_both(), table).value_or_throw();
-  loop.start("execute", {}, env);
-  loop.start("plan", {"--table", table}, env);
-  loop.start("analyse", {"--analyser", "oracle"}, env);
+  start_downstream(loop, acoustic_then_both(), env);
   loop.observe();
   loop.start("monitor", {"--driver-script", "0:A,10:S,40:I", "--journey", "70", "--seed", "3", "--rate", "20"}, env);
   wait_exit(loop, "monitor", 35.0);
@@ -387,11 +354,7 @@ TEST(Fault, HotSwapUnderLossNeverAppliesARejectedTableNorLeavesThePlannerWithout
   constexpr int kPermille = 300;
   Loop loop(27, scale, 6.0);
   const std::vector<std::string> env = {lossy_uri(kPermille)};
-  const std::string table = loop.dir() + "/table.json";
-  save_table_file(acoustic_then_both(), table).value_or_throw();  // version 1
-  loop.start("execute", {}, env);
-  loop.start("plan", {"--table", table}, env);
-  loop.start("analyse", {"--analyser", "oracle"}, env);
+  start_downstream(loop, acoustic_then_both(), env);  // table version 1
   setenv("CYCLONEDDS_URI", lossy_uri(kPermille).substr(std::strlen("CYCLONEDDS_URI=")).c_str(), 1);
   loop.observe();  // this process's participant (observer and table writer) loses 30 % too
   loop.start("monitor",
