@@ -188,8 +188,7 @@ synth::Spec RateEstimator::estimated_spec(const std::string& suffix) const {
           const double w = config_.prior_weight_s;
           const double mean = (w * e.shipped * theta + static_cast<double>(e.n)) / (w + e.exposure);
           auto& x = s.driver[static_cast<size_t>(((f * d.levels + t) * s.alert_sets() + a) * d.speeds + v)];
-          x.value = mean > 0 ? mean : e.mean;
-          x.text = num(x.value);
+          x = synth::number(mean > 0 ? mean : e.mean);
         }
       }
     }

@@ -2,7 +2,6 @@
 
 #include <unistd.h>
 
-#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -26,9 +25,7 @@ Spec load_spec_with_perception(const std::string& spec_path, const PerceptionSou
     s.perception = load_perception_file(p.confusion_path, s, p.redraw_rate);
   } else if (p.redraw_rate) {
     if (!s.perception) throw std::invalid_argument("--redraw-rate: the spec has no perception model (give --confusion FILE)");
-    char buf[32];
-    const auto end = std::to_chars(buf, buf + sizeof buf, *p.redraw_rate).ptr;  // shortest round-trip text
-    s.perception->redraw.assign(s.perception->redraw.size(), Number{*p.redraw_rate, std::string(buf, end)});
+    s.perception->redraw.assign(s.perception->redraw.size(), number(*p.redraw_rate));
     validate_perception(*s.perception, s, "--redraw-rate");
   }
   return s;

@@ -581,6 +581,8 @@ std::string Spec::combination_name(int combination) const {
   return alert_key(a, dims.alerts) + "/" + speed_names[static_cast<size_t>(v)];
 }
 
+Number number(double value) { return Number{value, shortest(value)}; }
+
 Spec parse_spec(std::string_view text, const std::string& source) {
   // ASCII only: Debian 12's toml++ 3.3 has undefined behaviour on some non-ASCII input.
   if (const std::string why = safescad::non_ascii_problem(text); !why.empty()) throw SpecError("spec " + source + ": " + why);

@@ -1,7 +1,6 @@
 #include "safescad/validate/prediction.hpp"
 
 #include <cmath>
-#include <sstream>
 #include <stdexcept>
 
 #include "safescad/synth/design_space.hpp"
@@ -9,19 +8,13 @@
 namespace safescad::validation {
 
 synth::Spec with_journey_length(synth::Spec spec, double journey_s) {
-  std::ostringstream o;
-  o.precision(17);
-  o << journey_s;
-  spec.journey_length = synth::Number{journey_s, o.str()};
+  spec.journey_length = synth::number(journey_s);
   synth::validate_spec(spec);
   return spec;
 }
 
 synth::Spec with_planning_rate(synth::Spec spec, double mu) {
-  std::ostringstream o;
-  o.precision(17);
-  o << mu;
-  spec.planning_rate = synth::Number{mu, o.str()};
+  spec.planning_rate = synth::number(mu);
   synth::validate_spec(spec);
   return spec;
 }

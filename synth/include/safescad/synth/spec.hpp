@@ -30,6 +30,8 @@ struct Number {
   double value = 0;
   std::string text;
 };
+/// A computed value as a Number: its text is the shortest that reads back to it exactly.
+Number number(double value);
 
 /// The analyser's perception model (optional in a spec; docs/synthesis.md, "Perception").
 /// The driver evolves by the true level, the controller acts on the reported level. The
