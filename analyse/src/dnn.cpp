@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "safescad/config.hpp"
 #include "safescad/result.hpp"
 
 #ifndef SAFESCAD_DEPLOY_DIR
@@ -49,6 +50,8 @@ int sets_code(const ClassSets& s) {
 }  // namespace
 
 Regions load_regions(const std::string& path) {
+  if (const std::string why = unreadable_reason(path, kMaxModelFileBytes); !why.empty())
+    throw StartupError("regions file " + path + ": " + why);
   std::ifstream in(path);
   if (!in) throw StartupError("regions file " + path + ": cannot open");
   nlohmann::json j;

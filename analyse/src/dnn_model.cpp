@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "safescad/config.hpp"
 #include "safescad/result.hpp"
 
 namespace safescad::analyse::dnn {
@@ -113,6 +114,8 @@ float head_probability(const float* z, int h, int cls) noexcept {
 }
 
 Model load_model(const std::string& path) {
+  if (const std::string why = unreadable_reason(path, kMaxModelFileBytes); !why.empty())
+    throw StartupError("model file " + path + ": " + why);
   std::ifstream in(path);
   if (!in) throw StartupError("model file " + path + ": cannot open");
   nlohmann::json j;

@@ -44,8 +44,7 @@ std::string non_ascii_problem(std::string_view text) {
   return "";
 }
 
-std::string unreadable_reason(const std::string& path) {
-  constexpr std::uintmax_t kMaxBytes = 4u << 20;
+std::string unreadable_reason(const std::string& path, std::uintmax_t max_bytes) {
   std::error_code ec;
   const auto st = std::filesystem::status(path, ec);
   if (ec) return ec.message();
@@ -53,7 +52,7 @@ std::string unreadable_reason(const std::string& path) {
   if (!std::filesystem::is_regular_file(st)) return "not a regular file";
   const auto size = std::filesystem::file_size(path, ec);
   if (ec) return ec.message();
-  if (size > kMaxBytes) return "larger than " + std::to_string(kMaxBytes >> 20) + " MiB";
+  if (size > max_bytes) return "larger than " + std::to_string(max_bytes >> 20) + " MiB";
   return "";
 }
 

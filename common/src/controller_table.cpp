@@ -1,5 +1,7 @@
 #include "safescad/controller_table.hpp"
 
+#include "safescad/config.hpp"
+
 #include <openssl/evp.h>
 
 #include <cstdio>
@@ -162,6 +164,7 @@ std::string to_json_text(const ControllerTable& t) {
 }
 
 Result<ControllerTable> load_table_file(const std::string& path) {
+  if (const std::string why = unreadable_reason(path); !why.empty()) return make_error("controller table " + path + ": " + why);
   std::ifstream in(path, std::ios::binary);
   if (!in) return make_error("controller table " + path + ": cannot open for reading");
   std::ostringstream ss;

@@ -680,6 +680,7 @@ Spec parse_spec(std::string_view text, const std::string& source) {
 }
 
 Spec load_spec_file(const std::string& path) {
+  if (const std::string why = safescad::unreadable_reason(path); !why.empty()) throw SpecError("spec " + path + ": " + why);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw SpecError("spec " + path + ": cannot open for reading");
   std::ostringstream ss;

@@ -6,6 +6,7 @@
 #include <memory>
 #include <optional>
 #include <set>
+#include <cstdint>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -26,10 +27,11 @@ std::string non_ascii_problem(std::string_view text);
 /// `text` without a leading UTF-8 byte-order mark.
 std::string_view strip_bom(std::string_view text);
 
-/// Configuration and security files are small regular files. Anything else (a device such
-/// as /dev/zero, a FIFO, a directory, a file over 4 MiB) would hang or exhaust memory at
-/// start-up if read: returns why `path` must not be read ("" when it may be).
-std::string unreadable_reason(const std::string& path);
+/// Configuration, security, table, spec and model files are regular files of bounded size.
+/// Anything else (a device such as /dev/zero, a FIFO, a directory, a file over max_bytes)
+/// would hang or exhaust memory at start-up if read: returns why `path` must not be read
+/// ("" when it may be).
+std::string unreadable_reason(const std::string& path, std::uintmax_t max_bytes = 4u << 20);
 
 class ConfigReader {
  public:

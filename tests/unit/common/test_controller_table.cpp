@@ -118,6 +118,15 @@ TEST(ControllerTable, ParserRejectsMalformedFiles) {
   EXPECT_EQ(r->sha256, sample_table().sha256);
 }
 
+TEST(ControllerTable, DevicesAndDirectoriesAreRefusedUnread) {
+  auto dev = load_table_file("/dev/zero");  // reading it would never end
+  ASSERT_FALSE(dev);
+  EXPECT_NE(dev.error().message.find("/dev/zero: not a regular file"), std::string::npos) << dev.error().message;
+  auto dir = load_table_file("/tmp");
+  ASSERT_FALSE(dir);
+  EXPECT_NE(dir.error().message.find("not a regular file"), std::string::npos) << dir.error().message;
+}
+
 TEST(ControllerTable, SaveIsAtomicAndLoadsBack) {
   const std::string path = ::testing::TempDir() + "table_save_test.json";
   ASSERT_TRUE(save_table_file(sample_table(), path));

@@ -19,6 +19,8 @@
 namespace safescad::analyse::dnn {
 
 constexpr int kModelFormatVersion = 1;
+/// Model and regions files larger than this are refused unread (the shipped ones are < 1 MiB).
+constexpr std::uintmax_t kMaxModelFileBytes = 256u << 20;
 constexpr int kInputs = kFeatureCount;
 /// Output layout of the last layer: logits of intention (no, yes), time (fast, medium, slow),
 /// quality (low, medium, high).
