@@ -21,6 +21,26 @@ Adapter::Adapter(const synth::Spec& shipped, ControllerTable running, const Adap
 
 Adapter::~Adapter() = default;
 
+void Adapter::restore(const EstimatorCounts& counts, const synth::Spec& reference, int resyntheses) {
+  if (bg_) throw std::invalid_argument("cannot restore while a re-synthesis runs");
+  if (!(reference.dims == est_.shipped().dims)) throw std::invalid_argument("reference spec " + reference.id + " has other dimensions");
+  if (resyntheses < 0) throw std::invalid_argument("re-synthesis count must be >= 0, got " + std::to_string(resyntheses));
+  synth::validate_spec(reference);
+  est_.restore(counts);
+  reference_ = reference;
+  resyntheses_ = resyntheses;
+}
+
+void Adapter::replace_running(double now, const ControllerTable& t) {
+  if (!(t.dims == est_.shipped().dims)) throw std::invalid_argument("table " + t.id + " does not fit spec " + est_.shipped().id);
+  if (bg_) {
+    bg_.reset();  // cancels and joins
+    log_.push_back({now, "cancelled", "running table replaced by " + t.id + " v" + std::to_string(t.version) +
+                                        " during the re-synthesis"});
+  }
+  running_ = t;
+}
+
 std::optional<ControllerTable> Adapter::finish(double t, Outcome o) {
   bg_.reset();
   outcome_ = o;

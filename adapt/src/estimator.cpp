@@ -111,6 +111,44 @@ void RateEstimator::observe(double t, int level, int combination) {
   combination_ = combination;
 }
 
+EstimatorCounts RateEstimator::counts() const {
+  EstimatorCounts c;
+  c.pooled = pooled_;
+  c.n = n_;
+  c.exposure = exposure_;
+  c.observed_seconds = total_;
+  c.changes = changes_;
+  return c;
+}
+
+void RateEstimator::restore(const EstimatorCounts& c) {
+  if (c.pooled != pooled_)
+    throw std::invalid_argument(std::string("counts are ") + (c.pooled ? "pooled" : "per speed") + " but this estimator is " +
+                                (pooled_ ? "pooled" : "per speed"));
+  if (c.n.size() != n_.size())
+    throw std::invalid_argument("counts have " + std::to_string(c.n.size()) + " change cells, expected " + std::to_string(n_.size()));
+  if (c.exposure.size() != exposure_.size())
+    throw std::invalid_argument("counts have " + std::to_string(c.exposure.size()) + " exposure cells, expected " +
+                                std::to_string(exposure_.size()));
+  long sum = 0;
+  for (size_t i = 0; i < c.n.size(); ++i) {
+    if (c.n[i] < 0) throw std::invalid_argument("change count " + std::to_string(i) + " is negative: " + std::to_string(c.n[i]));
+    sum += c.n[i];
+  }
+  for (size_t i = 0; i < c.exposure.size(); ++i)
+    if (!std::isfinite(c.exposure[i]) || c.exposure[i] < 0)
+      throw std::invalid_argument("exposure " + std::to_string(i) + " must be finite and >= 0, got " + num(c.exposure[i]));
+  if (!std::isfinite(c.observed_seconds) || c.observed_seconds < 0)
+    throw std::invalid_argument("observed seconds must be finite and >= 0, got " + num(c.observed_seconds));
+  if (c.changes != sum)
+    throw std::invalid_argument("changes " + std::to_string(c.changes) + " is not the sum of the change counts " + std::to_string(sum));
+  n_ = c.n;
+  exposure_ = c.exposure;
+  total_ = c.observed_seconds;
+  changes_ = c.changes;
+  started_ = false;
+}
+
 RateEstimate RateEstimator::estimate(int from, int to, uint32_t alerts, int speed, bool interval) const {
   const auto& d = shipped_.dims;
   if (from < 0 || from >= d.levels || to < 0 || to >= d.levels || from == to)

@@ -10,6 +10,7 @@ const char* profile_name(QosProfile p) noexcept {
     case QosProfile::Reliable: return "reliable";
     case QosProfile::Command: return "command";
     case QosProfile::ControllerTable: return "controller-table";
+    case QosProfile::Estimate: return "estimate";
   }
   return "?";
 }
@@ -50,6 +51,11 @@ QosDescription describe(QosProfile p, const QosSettings& s) noexcept {
       d.reliable = true;
       d.transient_local = true;
       d.depth = 1;  // only the active table matters to a late joiner
+      break;
+    case QosProfile::Estimate:
+      d.reliable = true;
+      d.transient_local = true;
+      d.depth = 1;  // only the newest estimate matters
       break;
   }
   // Keep-all only where delivery is reliable: a best-effort stream has nothing to wait for.

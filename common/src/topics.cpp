@@ -73,6 +73,15 @@ const char* TopicTraits<msg::ControllerTable>::check(const msg::ControllerTable&
   if (s.options._length > 4096) return "ControllerTable.options longer than its bound 4096";
   return nullptr;
 }
+const char* TopicTraits<msg::RateEstimate>::check(const msg::RateEstimate& s) noexcept {
+  if (!terminated(s.vehicle_id) || !terminated(s.spec_id) || !terminated(s.reference_id) || !terminated(s.table_id))
+    return "RateEstimate string not terminated";
+  if (s.cells._length > 0 && s.cells._buffer == nullptr) return "RateEstimate.cells has a length but no buffer";
+  if (s.cells._length > 256) return "RateEstimate.cells longer than its bound 256";
+  for (uint32_t i = 0; i < s.cells._length; ++i)
+    if (s.cells._buffer[i].speed < -1) return "RateEstimate.cells[].speed below -1";
+  return nullptr;
+}
 }  // namespace dds
 
 }  // namespace safescad

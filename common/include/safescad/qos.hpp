@@ -17,6 +17,8 @@ enum class QosProfile {
   Command,          // actuator commands: reliable, keep-last (deep), transient-local, so a late
                     // or restarted reader (simulator, restarted planner) learns the effectors' state
   ControllerTable,  // reliable, transient-local, keep-last 1: a late joiner gets the active table
+  Estimate,         // rate estimates (safescad-adapt): reliable, transient-local, keep-last 1, so a
+                    // late reader (dashboard, log) gets the newest estimate at once
 };
 
 const char* profile_name(QosProfile p) noexcept;

@@ -15,6 +15,8 @@ using Attentiveness = safescad_msg_Attentiveness;
 using Plan = safescad_msg_Plan;
 using ActuatorCommand = safescad_msg_ActuatorCommand;
 using ControllerTable = safescad_msg_ControllerTable;
+using RateEstimate = safescad_msg_RateEstimate;
+using RateCell = safescad_msg_RateCell;
 using Stamp = safescad_msg_Stamp;
 }  // namespace msg
 
@@ -77,7 +79,7 @@ inline dds::QosSettings stream_qos_settings(double time_scale, double deadline_j
   s.deadline_ns = static_cast<int64_t>(real_ns < kMinRealDeadlineS * 1e9 ? kMinRealDeadlineS * 1e9 : real_ns);
   return s;
 }
-/// Event topics (plans, commands, tables) are not periodic: liveliness only.
+/// Event topics (plans, commands, tables, rate estimates) are not periodic: liveliness only.
 inline dds::QosSettings event_qos_settings() { return dds::QosSettings{}; }
 
 namespace dds {
@@ -94,6 +96,7 @@ SAFESCAD_TOPIC(Attentiveness, "safescad_Attentiveness", QosProfile::Reliable)
 SAFESCAD_TOPIC(Plan, "safescad_Plan", QosProfile::Reliable)
 SAFESCAD_TOPIC(ActuatorCommand, "safescad_ActuatorCommand", QosProfile::Command)
 SAFESCAD_TOPIC(ControllerTable, "safescad_ControllerTable", QosProfile::ControllerTable)
+SAFESCAD_TOPIC(RateEstimate, "safescad_RateEstimate", QosProfile::Estimate)
 #undef SAFESCAD_TOPIC
 }  // namespace dds
 

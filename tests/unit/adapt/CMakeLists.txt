@@ -1,3 +1,5 @@
 # Unit tests of run-time adaptation (docs/adaptation.md).
 safescad_add_unit_test(adapt_estimator_test SOURCES estimator_test.cpp LIBS safescad_adapt)
 safescad_add_unit_test(adapt_adaptation_test SOURCES adaptation_test.cpp LIBS safescad_adapt)
+safescad_add_unit_test(adapt_process_test SOURCES process_test.cpp LIBS safescad_adapt)
+target_compile_definitions(adapt_process_test PRIVATE SAFESCAD_SOURCE_DIR="${SAFESCAD_SOURCE_DIR}")

@@ -2,6 +2,8 @@
 // design asks for; configured QoS values are validated before they reach DDS.
 #include <gtest/gtest.h>
 
+#include <vector>
+
 #include "safescad/qos.hpp"
 #include "safescad/topics.hpp"
 
@@ -25,6 +27,11 @@ TEST(QosProfiles, MapToTheDesignedPolicies) {
   EXPECT_TRUE(tab.reliable);
   EXPECT_TRUE(tab.transient_local);
   EXPECT_EQ(tab.depth, 1);
+  const auto est = describe(QosProfile::Estimate, s);
+  EXPECT_TRUE(est.reliable);
+  EXPECT_TRUE(est.transient_local);
+  EXPECT_EQ(est.depth, 1);
+  EXPECT_STREQ(profile_name(QosProfile::Estimate), "estimate");
 }
 
 TEST(QosProfiles, RealQosObjectCarriesThePolicies) {
@@ -96,6 +103,28 @@ TEST(Topics, EveryTopicHasItsProfile) {
   EXPECT_EQ(TopicTraits<msg::Plan>::profile, QosProfile::Reliable);
   EXPECT_EQ(TopicTraits<msg::ActuatorCommand>::profile, QosProfile::Command);
   EXPECT_EQ(TopicTraits<msg::ControllerTable>::profile, QosProfile::ControllerTable);
+  EXPECT_EQ(TopicTraits<msg::RateEstimate>::profile, QosProfile::Estimate);
+}
+
+TEST(Topics, RateEstimateBoundsAreCheckedBeforeWriting) {
+  msg::RateEstimate e{};
+  copy_bounded(e.vehicle_id, "v");
+  EXPECT_EQ(TopicTraits<msg::RateEstimate>::check(e), nullptr);
+  std::vector<msg::RateCell> cells(257);
+  e.cells._buffer = cells.data();
+  e.cells._length = 257;
+  EXPECT_STREQ(TopicTraits<msg::RateEstimate>::check(e), "RateEstimate.cells longer than its bound 256");
+  e.cells._length = 2;
+  EXPECT_EQ(TopicTraits<msg::RateEstimate>::check(e), nullptr);
+  cells[1].speed = -2;
+  EXPECT_NE(TopicTraits<msg::RateEstimate>::check(e), nullptr);
+  cells[1].speed = -1;
+  e.cells._buffer = nullptr;
+  EXPECT_NE(TopicTraits<msg::RateEstimate>::check(e), nullptr);
+  e.cells._length = 0;
+  e.table_id[sizeof e.table_id - 1] = 'x';
+  for (char& c : e.table_id) c = 'x';
+  EXPECT_STREQ(TopicTraits<msg::RateEstimate>::check(e), "RateEstimate string not terminated");
 }
 
 TEST(Topics, PreWriteChecksCatchMalformedSamples) {

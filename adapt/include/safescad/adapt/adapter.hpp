@@ -45,6 +45,16 @@ class Adapter {
   std::optional<ControllerTable> poll(double t);
   /// The caller installed `t` (poll()'s table): it becomes the running table.
   void swapped(const ControllerTable& t) { running_ = t; }
+  /// A restart: the persisted counts, the reference rates (same dimensions as the shipped
+  /// spec) and the number of re-syntheses so far (the suffix of the next estimated spec's
+  /// id). Throws std::invalid_argument when they do not fit; nothing changes then. Not
+  /// while a re-synthesis runs.
+  void restore(const EstimatorCounts& counts, const synth::Spec& reference, int resyntheses);
+  /// The caller learnt of another running table (e.g. an operator's, from the topic). A
+  /// re-synthesis in progress is cancelled (it started from the old table).
+  void replace_running(double now, const ControllerTable& t);
+  int resyntheses() const noexcept { return resyntheses_; }
+  RateEstimator& estimator() noexcept { return est_; }
   const RateEstimator& estimator() const noexcept { return est_; }
   const ControllerTable& running() const noexcept { return running_; }
   const synth::Spec& reference() const noexcept { return reference_; }

@@ -61,6 +61,16 @@ struct RateEstimate {
   double lower = 0, upper = 0; ///< credible interval at the configured level (1/s)
 };
 
+/// The estimator's data, for persisting it (safescad-adapt's state file): the counts per
+/// cell and the exposure per (from, alerts[, speed]) in the estimator's internal order.
+struct EstimatorCounts {
+  bool pooled = false;
+  std::vector<long> n;
+  std::vector<double> exposure;
+  double observed_seconds = 0;
+  long changes = 0;
+};
+
 class RateEstimator {
  public:
   /// `shipped` supplies the dimensions and the prior means (its driver rates). Throws
@@ -79,6 +89,14 @@ class RateEstimator {
   /// Observation stops at `t` (end of a journey, lost input): exposure accrues up to t, and
   /// the next observe() starts afresh (no change counted across the gap, no exposure for it).
   void interrupt(double t);
+
+  /// The data so far (the current observation's open interval is not included: advance()
+  /// or interrupt() first to count it).
+  EstimatorCounts counts() const;
+  /// Replaces the data with `c` (a restart); observation restarts with the next observe().
+  /// Throws std::invalid_argument naming what does not fit (pooling, sizes, negative or
+  /// non-finite values) and leaves the estimator unchanged then.
+  void restore(const EstimatorCounts& c);
 
   bool pooled() const noexcept { return pooled_; }
   const EstimatorConfig& config() const noexcept { return config_; }
