@@ -22,3 +22,13 @@ add_test(NAME validate_cli_outputs
   COMMAND ${CMAKE_COMMAND} -DVALIDATE=${_v} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/cli-out
           -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_outputs.cmake)
 set_tests_properties(validate_cli_outputs PROPERTIES LABELS assurance TIMEOUT 60)
+
+# safescad-adapt in the loop (docs/adaptation.md): drifting driver served a signed table the
+# planner swaps in, matching driver none, RateEstimate content, untrusted key refused,
+# restart keeps the counts, bad configuration/state file. About 45-75 s each at 1000x.
+add_executable(test_adapt test_adapt.cpp ${CMAKE_CURRENT_SOURCE_DIR}/../integration/loop_harness.cpp)
+target_include_directories(test_adapt PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../integration)
+target_link_libraries(test_adapt PRIVATE safescad_synth safescad_common safescad_launcher GTest::gtest_main)
+target_compile_definitions(test_adapt PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(test_adapt safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-adapt safescad-sign)
+gtest_discover_tests(test_adapt PROPERTIES LABELS assurance TIMEOUT 150 DISCOVERY_TIMEOUT 30)
