@@ -2,9 +2,11 @@
 //   synth_bench                 evaluation cost, sort cost, search 100 x 100, scaling table
 //   synth_bench --paper [G]     also the paper's budget: population 7000 x G generations (G = 1000)
 //   synth_bench --quick         smaller samples
+//   synth_bench --help          usage
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <map>
 #include <string>
@@ -77,17 +79,48 @@ SearchResult run_search(const DesignSpace& ds, int pop, int gens, uint64_t seed)
   st.threads = 2;
   return nsga2(ds, st);
 }
+
+constexpr const char* kUsage =
+    "usage: synth_bench [--quick] [--paper [G]] [--help]\n"
+    "Prints the synthesiser's performance numbers (docs/synthesis.md, \"Measured numbers\"):\n"
+    "evaluation cost of random and Pareto-front controllers of the default instance (median,\n"
+    "p99, per remainder tier), the non-dominated sort, search 100 x 100 and the scaling table.\n"
+    "  --quick      smaller samples (2,000 instead of 20,000 random controllers)\n"
+    "  --paper [G]  also the paper's budget: population 7000 x G generations (default 1000)\n"
+    "  --help, -h   this text\n";
 }  // namespace
 
 int main(int argc, char** argv) {
   bool quick = false, paper = false;
   int paper_generations = 1000;
   for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--quick")) quick = true;
-    else if (!std::strcmp(argv[i], "--paper")) {
+    if (!std::strcmp(argv[i], "--help") || !std::strcmp(argv[i], "-h")) {
+      std::fputs(kUsage, stdout);
+      return 0;
+    } else if (!std::strcmp(argv[i], "--quick")) {
+      quick = true;
+    } else if (!std::strcmp(argv[i], "--paper")) {
       paper = true;
-      if (i + 1 < argc && argv[i + 1][0] != '-') paper_generations = std::atoi(argv[++i]);
+      if (i + 1 < argc && argv[i + 1][0] != '-') {
+        char* end = nullptr;
+        const long g = std::strtol(argv[i + 1], &end, 10);
+        if (*end != '\0' || g < 1 || g > 1000000) {
+          std::fprintf(stderr, "synth_bench: --paper: '%s' is not a generation count (1..1000000)\n%s", argv[i + 1],
+                       kUsage);
+          return 2;
+        }
+        paper_generations = static_cast<int>(g);
+        ++i;
+      }
+    } else {
+      std::fprintf(stderr, "synth_bench: unknown option '%s'\n%s", argv[i], kUsage);
+      return 2;
     }
+  }
+  if (std::FILE* f = std::fopen("/proc/loadavg", "r")) {  // the machine is shared: say how busy it was
+    char line[128] = {};
+    if (std::fgets(line, sizeof line, f)) std::printf("== load average (1, 5, 15 min, ...): %s", line);
+    std::fclose(f);
   }
   const DesignSpace ds(load_spec_file(default_spec_path()));
   std::printf("== evaluation, default instance (epsilon 1e-10 relative, deviation method)\n");

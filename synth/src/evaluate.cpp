@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include <Eigen/Cholesky>
@@ -199,58 +200,227 @@ Evaluation evaluate_uniformisation(const ReachableChain& ch, double T, double ep
 }
 
 // ---------------------------------------------------------------------------------------
+// Dobrushin tier kernels, single precision. Matrices are row-major, rows padded to a
+// multiple of 4 and the leading dimension to a multiple of 16 (padding entries are zero and
+// stay zero). The squaring keeps a 4 x 16 block of the product in eight 8-wide registers
+// (GCC vector extensions; two SSE registers each without AVX). On x86-64 each kernel is also
+// compiled for x86-64-v3 (AVX2, FMA) and picked at load time; an FMA rounds once where a
+// multiply and an add round twice, which the rounding argument covers as well.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define SAFESCAD_SYNTH_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define SAFESCAD_SYNTH_CLONES
+#endif
 namespace {
+// Start of the squarings, a = Lambda tau0 (1: see the count N below), and the number of series terms there (measured:
+// a = 0.25 ... 2 with the matching K cost the same to within 5 %).
+constexpr double kDobrushinStart = 1.0;
+constexpr int kDobrushinTerms = 12;
+static_assert(kDobrushinStart == 1.0, "dobrushin_bound counts the steps N for a = 1");
+// Internal helpers (never across a library boundary): the AVX-without-AVX ABI note of GCC
+// does not apply.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpsabi"
+using v8f = float __attribute__((vector_size(32), aligned(4)));
+inline v8f load8(const float* p) {
+  v8f v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void store8(float* p, v8f v) { std::memcpy(p, &v, sizeof v); }
+
+// Stored entries and coefficients below this are set to 0, which only lowers a lower bound.
+// Then no product in the kernels underflows (a product of two stored values or of a stored
+// value and a coefficient is 0 or at least 2^-120, normal in single precision), so every
+// rounding error is relative and covered by the deflation factors; subnormal arithmetic
+// would also be slow.
+constexpr float kTiny = 0x1p-60f;
+
+// Entries below kTiny of the n x ld block set to 0; colmin[j] = min over the n rows.
+void clamp_rows(int n, int ld, float* __restrict m, float* __restrict colmin) {
+  for (int j = 0; j < ld; ++j) colmin[j] = std::numeric_limits<float>::infinity();
+  for (int i = 0; i < n; ++i) {
+    float* r = m + static_cast<ptrdiff_t>(i) * ld;
+    for (int j = 0; j < ld; ++j) {
+      const float v = r[j] < kTiny ? 0.0f : r[j];
+      r[j] = v;
+      colmin[j] = std::min(colmin[j], v);
+    }
+  }
+}
+
+// out = (D + N) in for the row-sparse matrix with diagonal d and off-diagonal coef (the
+// term's scale already folded in), entries below kTiny set to 0; acc += out.
+SAFESCAD_SYNTH_CLONES
+void series_term(int n, int ld, const int* row_begin, const int* col, const float* coef, const float* d,
+                 const float* __restrict in, float* __restrict out, float* __restrict acc) {
+  for (int i = 0; i < n; ++i) {
+    const float* x = in + static_cast<ptrdiff_t>(i) * ld;
+    float* o = out + static_cast<ptrdiff_t>(i) * ld;
+    for (int j0 = 0; j0 < ld; j0 += 16) {
+      v8f o0 = d[i] * load8(x + j0), o1 = d[i] * load8(x + j0 + 8);
+      for (int t = row_begin[i]; t < row_begin[i + 1]; ++t) {
+        const float* y = in + static_cast<ptrdiff_t>(col[t]) * ld + j0;
+        o0 += coef[t] * load8(y);
+        o1 += coef[t] * load8(y + 8);
+      }
+      store8(o + j0, o0);
+      store8(o + j0 + 8, o1);
+    }
+    float* s = acc + static_cast<ptrdiff_t>(i) * ld;
+    for (int j = 0; j < ld; ++j) {
+      const float v = o[j] < kTiny ? 0.0f : o[j];
+      o[j] = v;
+      s[j] += v;
+    }
+  }
+}
+
+// C = scale A A for the n x n matrix A (rows padded to 4, zero beyond n).
+SAFESCAD_SYNTH_CLONES
+void square_f(int n, int rows, int ld, const float* __restrict A, float* __restrict C, float scale) {
+  for (int i0 = 0; i0 < rows; i0 += 4) {
+    const float* a0 = A + static_cast<ptrdiff_t>(i0) * ld;
+    const float* a1 = a0 + ld;
+    const float* a2 = a1 + ld;
+    const float* a3 = a2 + ld;
+    for (int j0 = 0; j0 < ld; j0 += 16) {
+      v8f c00 = {}, c01 = {}, c10 = {}, c11 = {}, c20 = {}, c21 = {}, c30 = {}, c31 = {};
+      for (int k = 0; k < n; ++k) {
+        const float* b = A + static_cast<ptrdiff_t>(k) * ld + j0;
+        const v8f b0 = load8(b), b1 = load8(b + 8);
+        c00 += a0[k] * b0;
+        c01 += a0[k] * b1;
+        c10 += a1[k] * b0;
+        c11 += a1[k] * b1;
+        c20 += a2[k] * b0;
+        c21 += a2[k] * b1;
+        c30 += a3[k] * b0;
+        c31 += a3[k] * b1;
+      }
+      float* c = C + static_cast<ptrdiff_t>(i0) * ld + j0;
+      store8(c, c00 * scale);
+      store8(c + 8, c01 * scale);
+      c += ld;
+      store8(c, c10 * scale);
+      store8(c + 8, c11 * scale);
+      c += ld;
+      store8(c, c20 * scale);
+      store8(c + 8, c21 * scale);
+      c += ld;
+      store8(c, c30 * scale);
+      store8(c + 8, c31 * scale);
+    }
+  }
+}
+
+#pragma GCC diagnostic pop
+
+struct DobrushinWork {
+  std::vector<float> cur, next, acc, A, B, colmin, coef, diag;
+};
+
 // Bound on delta(e^{QT}), the Dobrushin ergodicity coefficient, from an entrywise lower
 // bound L <= e^{Q tau}: delta(e^{Q tau}) <= 1 - sum_k min_i L_ik, and delta is
-// submultiplicative, so delta(e^{QT}) <= delta(e^{Q tau})^floor(T / tau). L starts as the
-// truncated uniformisation series at tau = 1 / Lambda (all terms >= 0, so truncation only
-// lowers it) and is squared (products of nonnegative lower bounds are lower bounds); every
-// operation is deflated by a factor covering its rounding, so L stays a lower bound in
-// floating point. Stops as soon as `good(bound)` holds; returns the best bound found.
+// submultiplicative, so delta(e^{QT}) <= delta(e^{Q tau})^floor(T / tau).
+//  - L starts at tau0 = a / Lambda as the uniformisation series
+//    e^{-a} sum_{k <= K} a^k P^k / k!, P = I + Q / Lambda (sparse products): every term is
+//    >= 0, so truncation only lowers it (a = 1, K = 12: the dropped mass is < 1e-10 per row;
+//    after j squarings it costs at most 2^j 1e-10 of beta);
+//  - then it is squared until good (products of nonnegative lower bounds are lower bounds).
+// All in single precision (the bound needs only a few digits). Rounding: every computed
+// entry is a sum of at most n + 1 nonnegative products, with coefficients themselves rounded,
+// so it is at most (1 + (n + 4) u) times the exact value of the same formula (no underflow,
+// see kTiny); each step is deflated by 1 - 4 (n + 2) eps (eps = 2u) below that, so L stays
+// a lower bound in floating point. The sum of the column minima, 1 - beta, the powers and
+// the number of steps N tau0 <= T are rounded the safe way explicitly. Stops as soon as
+// `good(bound)` holds; returns the best bound found and the number of squarings in
+// `squarings`.
 template <class Good>
-double dobrushin_bound(const ReachableChain& ch, double T, Eigen::MatrixXd& L, Eigen::MatrixXd& tmp, Good&& good) {
+double dobrushin_bound(const ReachableChain& ch, double T, DobrushinWork& w, Good&& good, int& squarings) {
   const int n = ch.states();
+  const int ld = (n + 15) / 16 * 16, rows = (n + 3) / 4 * 4;
+  const size_t nn = static_cast<size_t>(rows) * static_cast<size_t>(ld);
   double lambda = 0;
   for (double e : ch.exit) lambda = std::max(lambda, e);
-  const double u = std::numeric_limits<double>::epsilon();
-  const double deflate = 1.0 - 4.0 * (n + 2) * u;
-  // e^{Q/Lambda} = e^{-1} sum_k P^k / k!, P = I + Q / Lambda applied row-sparse: P X.
-  thread_local Eigen::MatrixXd next;
-  tmp = Eigen::MatrixXd::Identity(n, n);
-  L = tmp;
-  next.resize(n, n);
-  for (int k = 1; k <= 18; ++k) {  // truncation only lowers the bound (tail < 1e-16)
-    for (int i = 0; i < n; ++i) {
-      // 2u below the computed diagonal: 1 - exit / Lambda may cancel.
-      next.row(i) = std::max(0.0, 1.0 - ch.exit[static_cast<size_t>(i)] / lambda - 2 * u) * tmp.row(i);
-      for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t)
-        next.row(i) += (ch.rate[static_cast<size_t>(t)] / lambda) * tmp.row(ch.col[static_cast<size_t>(t)]);
+  squarings = 0;
+  if (!(lambda > 0)) return 1.0;
+  const double eps = std::numeric_limits<double>::epsilon();
+  const float epsf = std::numeric_limits<float>::epsilon();
+  const double deflate = 1.0 - 4.0 * (n + 2) * static_cast<double>(epsf);
+  const float deflate_f = static_cast<float>(deflate);  // exact: 1 - (n + 2) 2^-21
+  // a <= Lambda T also after rounding (tau0 <= T); then N = 1 when a < kDobrushinStart.
+  const double a = std::min(kDobrushinStart, lambda * T * (1.0 - 4.0 * eps));
+  const int terms = kDobrushinTerms;
+  w.cur.assign(nn, 0.0f);
+  w.next.assign(nn, 0.0f);
+  for (int i = 0; i < n; ++i) w.cur[static_cast<size_t>(i) * static_cast<size_t>(ld) + static_cast<size_t>(i)] = 1.0f;
+  w.acc = w.cur;
+  const size_t nnz = ch.rate.size();
+  w.coef.resize(nnz);
+  w.diag.resize(static_cast<size_t>(n));
+  for (int k = 1; k <= terms; ++k) {
+    // Term k = (a / k) P term_{k-1}, deflated. The diagonal of P is taken 2 eps below the
+    // computed 1 - exit / Lambda (which may cancel); coefficients below kTiny are dropped.
+    const double s = a / k * deflate;
+    for (size_t t = 0; t < nnz; ++t) {
+      const float c = static_cast<float>(ch.rate[t] / lambda * s);
+      w.coef[t] = c < kTiny ? 0.0f : c;
     }
-    tmp = next * (deflate * deflate / k);
-    L += tmp;
+    for (int i = 0; i < n; ++i) {
+      const double di = std::max(0.0, 1.0 - ch.exit[static_cast<size_t>(i)] / lambda - 2 * eps);
+      const float c = static_cast<float>(di * s);
+      w.diag[static_cast<size_t>(i)] = c < kTiny ? 0.0f : c;
+    }
+    series_term(n, ld, ch.row_begin.data(), ch.col.data(), w.coef.data(), w.diag.data(), w.cur.data(), w.next.data(),
+                w.acc.data());
+    w.cur.swap(w.next);
   }
-  L *= std::exp(-1.0) * deflate * deflate;
-  // The squarings run in single precision (twice the speed; the bound only needs a few
-  // digits), deflated by the single-precision rounding factor.
-  const float uf = std::numeric_limits<float>::epsilon();
-  const float deflate_f = 1.0f - 4.0f * static_cast<float>(n + 2) * uf;
-  thread_local Eigen::MatrixXf Lf, Tf;
-  Lf = (L.cast<float>() * (1.0f - 2.0f * uf)).eval();
-  double tau = 1.0 / lambda, best = 1.0;
-  for (int j = 0; j < 64 && tau <= T; ++j) {
+  // The sum of the K + 1 terms, e^{-a} (exp within an ulp) and its rounding to float.
+  const float final_scale = static_cast<float>(std::exp(-a) * (1.0 - 4.0 * (terms + n + 8) * static_cast<double>(epsf)));
+  w.A.resize(nn);
+  w.B.assign(nn, 0.0f);
+  w.colmin.resize(static_cast<size_t>(ld));
+  for (size_t r = 0; r < nn; ++r) w.A[r] = w.acc[r] * final_scale;
+  clamp_rows(n, ld, w.A.data(), w.colmin.data());
+  // t = N tau0 + r, N = floor(T Lambda / a) rounded down safely; at level j (tau_j = 2^j
+  // tau0), N = q_j 2^j + sum_{i<j} bit_i 2^i, so delta(e^{QT}) <= delta_j^q_j prod_{i<j}
+  // delta_i^bit_i: the lower levels pay for the part of T that q_j tau_j leaves over.
+  double N = 1.0;
+  if (a == kDobrushinStart) {  // a = 1: N = floor of the exact product Lambda T (= p + err)
+    const double p = lambda * T, err = std::fma(lambda, T, -p);
+    N = std::floor(p);
+    if (N - p > err) N -= 1;  // N - p is exact
+  }
+  double low = 1.0, best = 1.0;
+  for (int j = 0;; ++j) {
     double beta = 0;
-    for (int k = 0; k < n; ++k) beta += static_cast<double>(Lf.col(k).minCoeff());
-    const double delta = std::min(1.0, std::max(0.0, 1.0 - beta * deflate_f));
-    const double b = std::pow(delta, std::floor(T / tau));
-    best = std::min(best, b);
-    if (good(best)) break;
-    Tf.noalias() = Lf * Lf;
-    Lf = Tf * deflate_f;
-    tau *= 2;
+    for (int k = 0; k < n; ++k) beta += static_cast<double>(w.colmin[static_cast<size_t>(k)]);
+    beta *= 1.0 - 4.0 * (n + 2) * eps;  // the double sum of n floats
+    // Upwards: 1 - beta rounded to nearest, then one ulp up; pow within an ulp, then 4 up;
+    // never below the smallest normal number (pow's accuracy ends there).
+    const double delta = std::min(1.0, std::nextafter(1.0 - beta, 2.0));
+    const double q = std::floor(std::ldexp(N, -j));  // exact
+    const double b = std::max(std::pow(delta, q) * low * (1.0 + 8.0 * eps), std::numeric_limits<double>::min());
+    best = std::min(best, std::min(1.0, b));
+    if (good(best) || j >= 64 || q < 2) break;
+    if (q - 2 * std::floor(q / 2) != 0) low = std::max(low * delta * (1.0 + 4.0 * eps), std::numeric_limits<double>::min());
+    square_f(n, rows, ld, w.A.data(), w.B.data(), deflate_f);
+    clamp_rows(n, ld, w.B.data(), w.colmin.data());
+    w.A.swap(w.B);
+    ++squarings;
   }
   return best;
 }
 }  // namespace
+
+double dobrushin_coefficient_bound(const ReachableChain& ch, double t, int* squarings) {
+  thread_local DobrushinWork w;
+  int sq = 0;
+  const double b = dobrushin_bound(ch, t, w, [](double) { return false; }, sq);
+  if (squarings) *squarings = sq;
+  return b;
+}
 
 namespace {
 // Stationary vector (unnormalised) of the idle chain G_ij = sum of rates i -> x with
@@ -285,7 +455,8 @@ void gth_stationary(const ReachableChain& ch, Eigen::MatrixXd& A, Eigen::VectorX
 }  // namespace
 
 struct Evaluator::Work {
-  Eigen::MatrixXd M, rhs, Y, A, L, tmp;
+  Eigen::MatrixXd M, rhs, Y, A;
+  DobrushinWork dob;
   Eigen::VectorXd pi, e0, e0w;
   Eigen::PartialPivLU<Eigen::MatrixXd> lu;
   std::vector<double> pif, sq;
@@ -463,10 +634,12 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
       if (delta * osc[o] > target[o] && K[o] > target[o]) return false;
     return true;
   };
-  const double delta = dobrushin_bound(ch, T, w.L, w.tmp, good);
+  int squarings = 0;
+  const double delta = dobrushin_bound(ch, T, w.dob, good, squarings);
   if (good(delta)) {
     e.remainder = "dobrushin";
     e.gap_certified = 0;
+    e.dobrushin_squarings = squarings;
     for (int o = 0; o < 3; ++o) e.bound[o] = std::min(K[o], delta * osc[o]);
     return e;
   }

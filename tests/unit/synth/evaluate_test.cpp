@@ -3,6 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
+
+#include <Eigen/Dense>
 
 #include "safescad/synth/evaluate.hpp"
 #include "safescad/synth/rng.hpp"
@@ -183,5 +186,101 @@ TEST(Evaluate, PoissonWindow) {
     EXPECT_LE(w.right_tail, 1e-18);
     EXPECT_LE(w.left, static_cast<int>(lambda));
     EXPECT_GE(w.right, static_cast<int>(lambda));
+  }
+}
+
+namespace {
+// e^{Qt} by dense uniformisation (Poisson window to 1e-20): entries to ~1e-15.
+Eigen::MatrixXd transition_matrix(const ReachableChain& ch, double t) {
+  const int n = ch.states();
+  double lambda = 0;
+  for (double e : ch.exit) lambda = std::max(lambda, e);
+  Eigen::MatrixXd P = Eigen::MatrixXd::Identity(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int k = ch.row_begin[static_cast<size_t>(i)]; k < ch.row_begin[static_cast<size_t>(i) + 1]; ++k) {
+      P(i, ch.col[static_cast<size_t>(k)]) += ch.rate[static_cast<size_t>(k)] / lambda;
+      P(i, i) -= ch.rate[static_cast<size_t>(k)] / lambda;
+    }
+  const PoissonWindow w = poisson_window(lambda * t, 1e-20);
+  Eigen::MatrixXd E = Eigen::MatrixXd::Zero(n, n), Pk = Eigen::MatrixXd::Identity(n, n), next(n, n);
+  for (int k = 0; k <= w.right; ++k) {
+    if (k >= w.left) E += w.p[static_cast<size_t>(k - w.left)] * Pk;
+    next.noalias() = Pk * P;
+    Pk.swap(next);
+  }
+  return E;
+}
+// delta(E) = max_{i,j} (1/2) sum_k |E_ik - E_jk|.
+double dobrushin_coefficient(const Eigen::MatrixXd& E) {
+  double d = 0;
+  for (int i = 0; i < E.rows(); ++i)
+    for (int j = i + 1; j < E.rows(); ++j) d = std::max(d, 0.5 * (E.row(i) - E.row(j)).cwiseAbs().sum());
+  return d;
+}
+// Controllers of the default instance whose remainder the gap certificate cannot bound
+// (about 0.3 % of random controllers; 2.6 % of Pareto-front ones).
+std::vector<Options> dobrushin_tier_controllers(size_t want) {
+  Evaluator ev(ds());
+  Rng rng(2026);
+  std::vector<Options> out;
+  for (int i = 0; i < 20000 && out.size() < want; ++i) {
+    Options o(16);
+    for (auto& x : o) x = static_cast<uint16_t>(rng.below(8));
+    if (std::string(ev.evaluate(o).remainder) == "dobrushin") out.push_back(o);
+  }
+  return out;
+}
+}  // namespace
+
+TEST(Evaluate, DobrushinCoefficientBoundIsSound) {
+  // The certified bound must be at least the true coefficient of e^{Qt} (computed densely
+  // to ~1e-15) at every horizon, from "hardly mixed" to "mixed", and informative once the
+  // chain has mixed.
+  auto cs = dobrushin_tier_controllers(5);
+  ASSERT_GE(cs.size(), 4u);
+  std::vector<ReachableChain> chains;
+  for (const auto& o : cs) chains.push_back(ds().build(o));
+  chains.push_back(ds().build(Options{4, 4, 4, 4, 4, 4, 4, 4, 7, 7, 7, 7, 7, 7, 7, 7}));  // a gap-tier chain
+  chains.push_back(DesignSpace(two_level(0.3, 0.5, 2, 0.2, 20)).build(Options{0}));
+  for (const auto& ch : chains) {
+    for (double t : {2.0, 20.0, 60.0, 200.0, 800.0, 3000.0}) {
+      int squarings = -1;
+      const double b = dobrushin_coefficient_bound(ch, t, &squarings);
+      const double d = dobrushin_coefficient(transition_matrix(ch, t));
+      EXPECT_GE(b, d - 1e-13) << ch.states() << " states, t = " << t;  // d itself to ~1e-15
+      EXPECT_LE(b, 1.0);
+      EXPECT_GE(squarings, 0);
+      // Informative: within a square root of the truth while that is above its rounding
+      // level (at t = 800 s, 0.17 against 0.097 for the first chains; 1.5e-3 against
+      // 6.6e-5 at 3000 s).
+      if (d > 1e-12) {
+        EXPECT_LE(b, std::sqrt(d)) << ch.states() << " states, t = " << t << ": " << b << " vs " << d;
+      }
+    }
+  }
+}
+
+TEST(Evaluate, DobrushinTierCertifiesWhatTheGapCertificateCannot) {
+  // Without the uniformisation fallback, every such chain is certified by the Dobrushin
+  // tier to the default epsilon and agrees with uniformisation.
+  auto cs = dobrushin_tier_controllers(6);
+  ASSERT_GE(cs.size(), 4u);
+  Evaluator ev(ds());
+  EvalSettings strict;
+  strict.fallback = false;
+  for (const auto& o : cs) {
+    const auto ch = ds().build(o);
+    const Evaluation e = ev.evaluate_chain(ch, strict);
+    EXPECT_STREQ(e.remainder, "dobrushin") << format_options(o);
+    EXPECT_FALSE(e.fallback_used);
+    EXPECT_GT(e.gap_needed, 0);
+    EXPECT_GE(e.dobrushin_squarings, 1);
+    EXPECT_LE(e.dobrushin_squarings, 15);  // tau <= T = 14400 s, Lambda = 2
+    EXPECT_LE(e.max_relative_bound(), 1e-10) << format_options(o);
+    const Evaluation u = evaluate_uniformisation(ch, 14400, 1e-20);
+    for (int k = 0; k < 3; ++k) {
+      if (u.value[k] == 0) continue;
+      EXPECT_LT(rel(e.value[k], u.value[k]), 1e-11) << format_options(o) << " objective " << k;
+    }
   }
 }

@@ -6,7 +6,8 @@
 //    exactly). The remainder (e^{QT} h)(s0) is bounded through a certified lower bound on
 //    the spectral gap of the additive reversibilisation (Cholesky certificate); when that is
 //    too weak, through the Dobrushin ergodicity coefficient of an entrywise lower bound of
-//    e^{Qt} (truncated series + squaring); failing both, computed by uniformisation.
+//    e^{Qt} (truncated series + squaring, single-precision kernels, rounding covered);
+//    failing both, computed by uniformisation.
 //  - uniformisation with Fox-Glynn-style truncation and rigorous tail bounds.
 //  - Monte Carlo simulation (tests only: confidence intervals).
 // Every result carries the bound it achieved; settings are passed per call.
@@ -54,6 +55,8 @@ struct Evaluation {
   /// floating-point error (not part of the certified bound).
   std::array<double, 3> rounding_indicator{};
   int uniformisation_steps = 0;
+  /// deviation, remainder "dobrushin": squarings of the lower bound of e^{Q tau} it took.
+  int dobrushin_squarings = 0;
   double max_relative_bound() const noexcept;
 };
 
@@ -99,6 +102,13 @@ struct MonteCarloResult {
   long runs = 0;
 };
 MonteCarloResult simulate(const ReachableChain& ch, double T, long runs, uint64_t seed);
+
+/// Certified upper bound on the Dobrushin ergodicity coefficient delta(e^{Qt}) =
+/// max_{i,j} (1/2) sum_k |e^{Qt}_ik - e^{Qt}_jk| of the chain (the deviation method's second
+/// remainder tier, without its early stop): from an entrywise lower bound of e^{Q tau},
+/// tau = 2^j / Lambda <= t, with rounding accounted for. 1 when nothing better is certified.
+/// `squarings`, when given, receives the number of squarings done.
+double dobrushin_coefficient_bound(const ReachableChain& ch, double t, int* squarings = nullptr);
 
 /// Strongly connected on its reachable set (every state reaches the initial state).
 bool irreducible(const ReachableChain& ch);
