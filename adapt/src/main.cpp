@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <map>
+#include <set>
 #include <optional>
 #include <vector>
 
@@ -21,7 +23,7 @@
 namespace {
 using namespace safescad;
 using namespace safescad::adapt;
-enum Tag : intptr_t { kShutdown = 1, kAttentiveness, kCommands, kTables };
+enum Tag : intptr_t { kShutdown = 1, kAttentiveness, kCommands, kTables, kPlans };
 
 std::string describe(const ControllerTable& t) {
   return "'" + t.id + "' v" + std::to_string(t.version) + " (sha256 " + t.sha256.substr(0, 12) + ")";
@@ -95,12 +97,12 @@ int run(const CommonOptions& common, const std::string& state_override, Shutdown
   }
   const auto& ac = cfg.adapter;
   spdlog::info("effective configuration: spec {} ({}) table {} from {} signing {} table_public_key='{}' (key-id {}) "
-               "state_file='{}' publish_interval_s={} input_silence_s={} check_interval_s={} prior_weight_s={} "
+               "state_file='{}' publish_interval_s={} save_interval_s={} input_silence_s={} check_interval_s={} prior_weight_s={} "
                "credible_level={} speeds={} factor_prior_events={} margin={} min_events={} min_exposure_s={} "
                "search {}x{} seed {} threads {} local_steps {} min_risk_improvement={} max_nuisance_increase={} "
                "max_progress_loss={}",
                shipped.id, spec_path, describe(running), running_from, signer, pub, trusted, cfg.state_file,
-               cfg.publish_interval_s, cfg.input_silence_s, ac.check_interval_s, ac.estimator.prior_weight_s,
+               cfg.publish_interval_s, cfg.save_interval_s, cfg.input_silence_s, ac.check_interval_s, ac.estimator.prior_weight_s,
                ac.estimator.credible_level, adapter.estimator().pooled() ? "pooled" : "separate",
                ac.estimator.factor_prior_events, ac.deviation.margin, ac.deviation.min_events,
                ac.deviation.min_exposure_s, ac.resynth.population, ac.resynth.generations, ac.resynth.seed,
@@ -117,10 +119,15 @@ int run(const CommonOptions& common, const std::string& state_override, Shutdown
   dds::Topic<msg::ActuatorCommand> t_cmd(pp);
   dds::Topic<msg::ControllerTable> t_tab(pp);
   dds::Topic<msg::RateEstimate> t_est(pp);
+  dds::Topic<msg::Plan> t_plan(pp);
   const auto stream = stream_qos_settings(common.time_scale);
   dds::Reader<msg::Attentiveness> r_att(pp, t_att, dds::Qos(dds::TopicTraits<msg::Attentiveness>::profile, stream));
   dds::Reader<msg::ActuatorCommand> r_cmd(pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event_qos_settings()));
   dds::Reader<msg::ControllerTable> r_tab(pp, t_tab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
+  // Plans say which table the planner runs (table_id, table_version): a table becomes the
+  // running one here only once a plan carries it, so a table the planner refused (bad
+  // signature, wrong key) is never taken for the running one.
+  dds::Reader<msg::Plan> r_plan(pp, t_plan, dds::Qos(dds::TopicTraits<msg::Plan>::profile, event_qos_settings()));
   dds::Writer<msg::ControllerTable> w_tab(pp, t_tab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
   dds::Writer<msg::RateEstimate> w_est(pp, t_est, dds::Qos(dds::TopicTraits<msg::RateEstimate>::profile, event_qos_settings()));
   spdlog::info("QoS {}: {}", t_est.name(),
@@ -131,17 +138,23 @@ int run(const CommonOptions& common, const std::string& state_override, Shutdown
   auto& c_cmd = counters[t_cmd.name()];
   auto& c_tab = counters[t_tab.name()];
   auto& c_est = counters[t_est.name()];
-  SequenceTracker seq_att, seq_cmd, seq_tab;
+  auto& c_plan = counters[t_plan.name()];
+  SequenceTracker seq_att, seq_cmd, seq_tab, seq_plan;
   WriteAccount est_account(t_est.name(), c_est), tab_account(t_tab.name(), c_tab);
   ReaderHealth att_health(t_att.name(), c_att);
   Stamper est_stamper, tab_stamper;
   InputTracker input(adapter, shipped.dims);
-  uint64_t deviations = 0, resyntheses = 0, swaps = 0, keeps = 0, cancelled = 0, tables_adopted = 0, state_saves = 0;
+  uint64_t deviations = 0, resyntheses = 0, swaps = 0, keeps = 0, cancelled = 0, tables_adopted = 0, tables_confirmed = 0, state_saves = 0;
   size_t logged = 0;
+  bool publish_now = false;
   double last_att_t = -1;  // journey time of the newest Attentiveness sample
   bool silent = true;
   // The table most recently published here stays alive: the message points into it.
   std::unique_ptr<TableMessage> table_msg;
+  // Tables the planner may run: ours once published, and valid ones seen on the topic.
+  std::map<std::pair<std::string, uint32_t>, ControllerTable> candidates;
+  std::set<std::pair<std::string, uint32_t>> published;
+  std::pair<std::string, uint32_t> unknown_logged{"", 0};
 
   auto save_state = [&] {
     if (cfg.state_file.empty()) return;
@@ -163,7 +176,10 @@ int run(const CommonOptions& common, const std::string& state_override, Shutdown
     const auto& log = adapter.log();
     for (; logged < log.size(); ++logged) {
       const LogEntry& e = log[logged];
-      if (e.what == "deviation") ++deviations;
+      if (e.what == "deviation") {
+        ++deviations;
+        publish_now = true;  // observers see the flagged cells at once
+      }
       else if (e.what == "resynthesis") ++resyntheses;
       else if (e.what == "swap") ++swaps;
       else if (e.what == "keep") ++keeps;
@@ -230,6 +246,8 @@ int run(const CommonOptions& common, const std::string& state_override, Shutdown
     to_message(t, common.vehicle, tab_stamper.next(clock.now_ns()), *m, sig, key_id);
     if (!write_counted(w_tab, m->m, tab_account)) return false;
     table_msg = std::move(m);
+    candidates[{t.id, t.version}] = t;
+    published.insert({t.id, t.version});
     ++tables_published;
     spdlog::warn("published adapted table {} for spec {}{}", describe(t), t.spec_id,
                  key_id.empty() ? std::string(" (unsigned)") : " (signed, key-id " + key_id + ")");
@@ -241,8 +259,10 @@ int run(const CommonOptions& common, const std::string& state_override, Shutdown
   ws.attach(r_att, kAttentiveness);
   ws.attach(r_cmd, kCommands);
   ws.attach(r_tab, kTables);
+  ws.attach(r_plan, kPlans);
 
   double next_publish = clock.now_s() + cfg.publish_interval_s;
+  double next_save = clock.now_s() + cfg.save_interval_s;
   struct Sample {
     double t;
     bool level;
@@ -264,7 +284,7 @@ int run(const CommonOptions& common, const std::string& state_override, Shutdown
       seq_tab.observe(r_tab.writer_id(info), m.stamp.seq, c_tab);
       auto t = from_message(m);
       Result<void> ok = t ? validate_for(*t, shipped.dims) : Result<void>(t.error());
-      if (ok && t->version <= adapter.running().version) return;  // ours, or not newer
+      if (ok && (candidates.count({t->id, t->version}) || t->version <= adapter.running().version)) return;  // known
       if (ok && !pub.empty()) {
         auto carried = signature_of(m);
         auto v = carried ? signing::verify_received(*t, carried->bytes, carried->key_id, pub)
@@ -276,9 +296,32 @@ int run(const CommonOptions& common, const std::string& state_override, Shutdown
         spdlog::warn("table '{}' v{} on the topic ignored: {}", from_bounded(m.table_id), m.version, ok.error().message);
         return;
       }
-      spdlog::info("running table now {} (seen on the topic)", describe(*t));
-      adapter.replace_running(input.fed_until(), *t);
-      ++tables_adopted;
+      spdlog::info("table {} seen on the topic; it becomes the running table once a plan carries it", describe(*t));
+      candidates[{t->id, t->version}] = *t;
+    }).value_or_throw();
+    r_plan.take_each([&](const msg::Plan& p, const dds_sample_info_t& info) {
+      ++c_plan.received;
+      seq_plan.observe(r_plan.writer_id(info), p.stamp.seq, c_plan);
+      const std::pair<std::string, uint32_t> k{from_bounded(p.table_id), p.table_version};
+      if (k.first == adapter.running().id && k.second == adapter.running().version) return;
+      const auto it = candidates.find(k);
+      if (it == candidates.end()) {
+        if (k != unknown_logged)
+          spdlog::warn("the planner runs table '{}' v{}, which this process has not seen; the search keeps starting "
+                       "from {}",
+                       k.first, k.second, describe(adapter.running()));
+        unknown_logged = k;
+        return;
+      }
+      const bool ours = published.count(k) > 0;
+      spdlog::info("the planner runs {} (plan seq {}): now the running table{}", describe(it->second), p.stamp.seq,
+                   ours ? "" : " (not published by this process)");
+      adapter.replace_running(input.fed_until(), it->second);
+      ours ? ++tables_confirmed : ++tables_adopted;
+      // Older candidates can no longer be swapped in (the planner takes only newer versions).
+      for (auto c = candidates.begin(); c != candidates.end();)
+        c = c->first.second <= k.second ? candidates.erase(c) : std::next(c);
+      save_state();
     }).value_or_throw();
 
     batch.clear();
@@ -320,18 +363,23 @@ int run(const CommonOptions& common, const std::string& state_override, Shutdown
     // Exposure accrues only up to the newest sample: a gap in the input is not observation.
     if (auto t = adapter.poll(input.fed_until())) {
       log_adapter();
-      if (publish_table(*t)) adapter.swapped(*t);
+      publish_table(*t);  // running here once a plan carries it
       save_state();
     }
     log_adapter();
-    if (now >= next_publish) {
+    if (now >= next_publish || publish_now) {
+      publish_now = false;
       publish_estimate();
-      save_state();
       next_publish = now + cfg.publish_interval_s;
+    }
+    if (now >= next_save) {
+      save_state();
+      next_save = now + cfg.save_interval_s;
     }
     take_health(r_att, att_health);
     (void)r_cmd.take_events();
     (void)r_tab.take_events();
+    (void)r_plan.take_events();
   }
 
   // A search still running is cancelled and joined by the adapter's destructor.
@@ -349,6 +397,7 @@ int run(const CommonOptions& common, const std::string& state_override, Shutdown
                           {"keeps", keeps},
                           {"cancelled", cancelled},
                           {"tables_published", tables_published},
+                          {"tables_confirmed", tables_confirmed},
                           {"tables_adopted", tables_adopted},
                           {"estimates_published", c_est.sent},
                           {"interruptions", input.interruptions()},

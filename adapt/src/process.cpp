@@ -25,6 +25,7 @@ AdaptProcessConfig load_adapt_config(const std::string& path) {
   r.get("table_public_key", c.table_public_key);
   r.get("state_file", c.state_file);
   r.get("publish_interval_s", c.publish_interval_s, 0.001, 1e7);
+  r.get("save_interval_s", c.save_interval_s, 0.001, 1e7);
   r.get("input_silence_s", c.input_silence_s, 0.001, 3600.0);
   r.get("check_interval_s", c.adapter.check_interval_s, 0.001, 1e7);
   {

@@ -90,7 +90,7 @@ class AdaptLoop {
     const std::string p = loop.dir() + "/adapt.toml";
     std::ofstream(p) << "table_private_key = \"" << key(signer) << "\"\n"
                      << "state_file = \"" << state << "\"\n"
-                     << "publish_interval_s = 300.0\ncheck_interval_s = 60.0\n"
+                     << "publish_interval_s = 300.0\nsave_interval_s = 3000.0\ncheck_interval_s = 60.0\n"
                      << "[deviation]\nmin_events = 10\n"
                      << "[resynthesis]\npopulation = 40\ngenerations = 40\nlocal_steps = 30\n";
     return p;
@@ -105,8 +105,10 @@ class AdaptLoop {
     loop.observe();
     pp = std::make_unique<dds::Participant>(loop.domain());
     t_est = std::make_unique<dds::Topic<msg::RateEstimate>>(*pp);
-    r_est = std::make_unique<dds::Reader<msg::RateEstimate>>(
-        *pp, *t_est, dds::Qos(dds::TopicTraits<msg::RateEstimate>::profile, event_qos_settings()));
+    // A plain reader, deeper than the writer's keep-last 1 (reliable and transient-local
+    // as the Command profile), so no estimate is overwritten between two takes.
+    r_est = std::make_unique<dds::Reader<msg::RateEstimate>>(*pp, *t_est,
+                                                             dds::Qos(dds::QosProfile::Command, event_qos_settings()));
     loop.start("monitor", {"--config", monitor_toml});
     t0 = std::chrono::steady_clock::now();
   }
@@ -183,7 +185,8 @@ TEST(AdaptProcess, DriftingDriverGetsASignedTableThePlannerSwapsIn) {
   AdaptLoop a(81, kDriftingRates, 7);
   a.start("deploy", "deploy");
   const std::string plan_stats = a.loop.stats_path("plan");
-  const bool swapped = a.run_until([&] { return count(a.loop.log_of("plan"), "controller table swapped") > 0; }, 75);
+  // Detection took 10,000-72,000 journey s (10-72 s here) in the runs measured.
+  const bool swapped = a.run_until([&] { return count(a.loop.log_of("plan"), "controller table swapped") > 0; }, 110);
   const double served_wall = a.wall();
   const double served_journey = a.loop.clock().now_s();
   a.run_until({}, served_wall + 4);  // later plans under the new table
@@ -209,6 +212,10 @@ TEST(AdaptProcess, DriftingDriverGetsASignedTableThePlannerSwapsIn) {
   const auto ad = read_json(a.loop.stats_path("adapt"));
   EXPECT_GE(ad["tables_published"].get<int>(), 1);
   EXPECT_GE(ad["deviations"].get<int>(), 1);
+  // The process takes the table for the running one once the planner's plans carry it.
+  EXPECT_NE(adapt_log.find("the planner runs 'adapted-v2' v2"), std::string::npos) << adapt_log;
+  EXPECT_GE(ad["tables_confirmed"].get<int>(), 1);
+  EXPECT_GE(ad["running_table"]["version"].get<int>(), 2);
   std::printf("adapt stats: %s\n", ad.dump().c_str());
   // Later plans carry the new version; none carries one the adapt process did not publish.
   const auto plans = a.loop.plans();
@@ -264,7 +271,7 @@ TEST(AdaptProcess, TableSignedWithAnUntrustedKeyIsRefusedByThePlanner) {
   AdaptLoop a(83, kDriftingRates, 7);
   a.start("deploy", "other");
   const bool published =
-      a.run_until([&] { return count(a.loop.log_of("adapt"), "published adapted table") > 0; }, 75);
+      a.run_until([&] { return count(a.loop.log_of("adapt"), "published adapted table") > 0; }, 110);
   a.run_until({}, a.wall() + 2);
   a.stop_all();
   const std::string plan_log = a.loop.log_of("plan"), adapt_log = a.loop.log_of("adapt");
@@ -276,6 +283,11 @@ TEST(AdaptProcess, TableSignedWithAnUntrustedKeyIsRefusedByThePlanner) {
   EXPECT_EQ(pl["table_swaps"], 0);
   EXPECT_GE(pl["tables_rejected"].get<int>(), 1);
   for (const auto& p : a.loop.plans()) EXPECT_EQ(p.plan.table_version, 1u);
+  // The refused table is not taken for the running one: the next search starts from v1.
+  const auto ad = read_json(a.loop.stats_path("adapt"));
+  EXPECT_EQ(ad["tables_published"], 1);
+  EXPECT_EQ(ad["tables_confirmed"], 0);
+  EXPECT_EQ(ad["running_table"]["version"], 1);
 }
 
 TEST(AdaptProcess, BadConfigurationOrStateFileStopsTheStart) {

@@ -47,6 +47,7 @@ TEST(AdaptConfig, ShippedFileIsTheDefaults) {
   const AdaptProcessConfig d = load_adapt_config("");
   const AdaptProcessConfig f = load_adapt_config(std::string(SAFESCAD_SOURCE_DIR) + "/deploy/config/adapt.toml");
   EXPECT_EQ(f.publish_interval_s, d.publish_interval_s);
+  EXPECT_EQ(f.save_interval_s, d.save_interval_s);
   EXPECT_EQ(f.input_silence_s, d.input_silence_s);
   EXPECT_EQ(f.adapter.check_interval_s, d.adapter.check_interval_s);
   EXPECT_EQ(f.adapter.estimator.prior_weight_s, d.adapter.estimator.prior_weight_s);

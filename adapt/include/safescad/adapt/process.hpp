@@ -18,7 +18,8 @@ struct AdaptProcessConfig {
   std::string table_private_key;  ///< PEM key the adapted tables are signed with; "": unsigned
   std::string table_public_key;   ///< tables seen on the topic are believed only if signed by it
   std::string state_file;         ///< counts persisted here; "": not persisted
-  double publish_interval_s = 60;  ///< journey seconds between RateEstimate samples (and state saves)
+  double publish_interval_s = 60;  ///< journey seconds between RateEstimate samples
+  double save_interval_s = 600;    ///< journey seconds between state saves (also after a swap and at exit)
   double input_silence_s = 2;      ///< no Attentiveness for this long: observation interrupted
   AdapterConfig adapter;           ///< [estimator], [deviation], [resynthesis], check_interval_s
 };
