@@ -29,8 +29,10 @@ std::string describe(const ControllerTable& t) {
   return "'" + t.id + "' v" + std::to_string(t.version) + " (sha256 " + t.sha256.substr(0, 12) + ")";
 }
 
-int run(const CommonOptions& common, const std::string& state_override, ShutdownSignal& shutdown) {
+int run(const CommonOptions& common, const std::string& table_override, const std::string& state_override,
+        ShutdownSignal& shutdown) {
   AdaptProcessConfig cfg = load_adapt_config(common.config_path);
+  if (!table_override.empty()) cfg.table_file = table_override;
   if (!state_override.empty()) cfg.state_file = state_override;
   const std::string spec_path = cfg.spec_file.empty() ? synth::default_spec_path() : cfg.spec_file;
   if (const std::string why = unreadable_reason(spec_path); !why.empty()) throw StartupError("spec_file " + spec_path + ": " + why);
@@ -418,14 +420,15 @@ int main(int argc, char** argv) {
                "deviate from the rates the running table was synthesised for, re-synthesises in the background and "
                "publishes a signed table on ControllerTable if the swap rule accepts it (docs/adaptation.md)."};
   CommonOptions common;
-  std::string state_file;
+  std::string table_file, state_file;
   add_common_options(app, common);
+  app.add_option("--table", table_file, "the table the planner runs at start (overrides table_file)");
   app.add_option("--state-file", state_file, "file the counts are persisted in (overrides state_file)");
   CLI11_PARSE(app, argc, argv);
   try {
     validate_common_options(common);
     init_logging("adapt", common.log_level);
-    return run(common, state_file, shutdown);
+    return run(common, table_file, state_file, shutdown);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "safescad-adapt: %s\n", e.what());
     return 2;

@@ -47,6 +47,7 @@ struct Options {
   std::string log_level = "info";
   double startup_s = 2.0;
   bool quiet = false;
+  bool adapt = false;  // also start safescad-adapt (docs/adaptation.md)
 };
 
 std::string self_dir() {
@@ -99,12 +100,14 @@ int run(const Options& o) {
       a.insert(a.end(), {"--config", o.config_dir + "/" + stage + ".toml"});
     return a;
   };
-  for (const char* st : {"monitor", "analyse", "plan", "execute"}) fs::remove(logs + "/" + st + ".stats.json");
+  for (const char* st : {"monitor", "analyse", "plan", "execute", "adapt"}) fs::remove(logs + "/" + st + ".stats.json");
 
   auto a_exec = common("execute");
   a_exec.insert(a_exec.end(), {"--journey", fmt(o.journey_s)});
   auto a_plan = common("plan");
   if (!o.controller.empty()) a_plan.insert(a_plan.end(), {"--table", o.controller});
+  auto a_adapt = common("adapt");
+  if (!o.controller.empty()) a_adapt.insert(a_adapt.end(), {"--table", o.controller});
   auto a_an = common("analyse");
   a_an.insert(a_an.end(), {"--analyser", o.analyser});
   auto a_mon = common("monitor");
@@ -114,9 +117,9 @@ int run(const Options& o) {
 
   if (!o.quiet)
     std::printf("safescad-up: %g s journey at %gx (about %.0f s), analyser %s, controller %s, domain %d\n"
-                "             logs and stats in %s\n",
+                "             logs and stats in %s%s\n",
                 o.journey_s, o.time_scale, o.journey_s / o.time_scale + o.startup_s, o.analyser.c_str(),
-                table_desc.c_str(), o.domain, logs.c_str());
+                table_desc.c_str(), o.domain, logs.c_str(), o.adapt ? "\n             with safescad-adapt" : "");
   std::fflush(stdout);
 
   // Downstream first, so nothing the monitor publishes at journey time 0 is missed.
@@ -124,6 +127,7 @@ int run(const Options& o) {
   try {
     kids.emplace_back("execute", a_exec, logs + "/execute.log", env);
     kids.emplace_back("plan", a_plan, logs + "/plan.log", env);
+    if (o.adapt) kids.emplace_back("adapt", a_adapt, logs + "/adapt.log", env);
     kids.emplace_back("analyse", a_an, logs + "/analyse.log", env);
     kids.emplace_back("monitor", a_mon, logs + "/monitor.log", env);
   } catch (const std::exception& e) {
@@ -238,6 +242,8 @@ int main(int argc, char** argv) {
   app.add_option("--startup", o.startup_s, "real seconds allowed for the stages to discover each other")
       ->check(CLI::Range(0.0, 60.0));
   app.add_flag("--quiet", o.quiet, "print nothing but errors");
+  app.add_flag("--adapt", o.adapt,
+               "also start safescad-adapt (run-time adaptation, docs/adaptation.md; adapt.toml from --config-dir)");
   CLI11_PARSE(app, argc, argv);
   struct sigaction sa {};
   sa.sa_handler = on_signal;

@@ -41,6 +41,12 @@ nlohmann::json compose_summary(const std::map<std::string, nlohmann::json>& stat
   s["events"] = ex.value("events", nlohmann::json::array());
   if (const auto& pl = get("plan"); pl.contains("active_table")) s["active_table"] = pl["active_table"];
   if (const auto& pl = get("plan"); pl.contains("table_swaps")) s["table_swaps"] = pl["table_swaps"];
+  if (const auto& ad = get("adapt"); ad.contains("tables_published"))
+    s["adaptation"] = {{"observed_s", num(ad, "observed_seconds")},
+                       {"deviations", static_cast<uint64_t>(num(ad, "deviations"))},
+                       {"tables_published", static_cast<uint64_t>(num(ad, "tables_published"))},
+                       {"tables_confirmed", static_cast<uint64_t>(num(ad, "tables_confirmed"))},
+                       {"running_table", ad.value("running_table", nlohmann::json::object())}};
 
   // Merge topic counters: the stage that sends a topic reports "sent"; every stage that
   // receives it reports its own received/lost.
@@ -87,6 +93,14 @@ std::string format_summary(const nlohmann::json& s) {
                 static_cast<long long>(num(s, "level_changes")), static_cast<long long>(num(s, "alerts_raised")),
                 static_cast<long long>(num(s, "transition_demands")), static_cast<long long>(num(s, "mrms")));
   o << line;
+  if (s.contains("adaptation")) {
+    const auto& a = s["adaptation"];
+    std::snprintf(line, sizeof line, "adaptation: %.0f s observed, %llu deviation(s), %llu table(s) published, %llu taken by the planner\n",
+                  num(a, "observed_s"), static_cast<unsigned long long>(num(a, "deviations")),
+                  static_cast<unsigned long long>(num(a, "tables_published")),
+                  static_cast<unsigned long long>(num(a, "tables_confirmed")));
+    o << line;
+  }
   o << "messages:\n";
   std::snprintf(line, sizeof line, "  %-26s %10s %10s %8s %8s %9s %9s %9s\n", "topic", "sent", "received", "lost",
                 "blocked", "deadline", "episodes", "liveness");

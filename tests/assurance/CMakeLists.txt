@@ -32,3 +32,9 @@ target_link_libraries(test_adapt PRIVATE safescad_synth safescad_common safescad
 target_compile_definitions(test_adapt PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(test_adapt safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-adapt safescad-sign)
 gtest_discover_tests(test_adapt PROPERTIES LABELS assurance TIMEOUT 150 DISCOVERY_TIMEOUT 30)
+# safescad-up --adapt starts safescad-adapt beside the four stages; its summary has the
+# adaptation line and the adapt stage's resources (exit 0 after a clean stop).
+add_test(NAME adapt_safescad_up
+  COMMAND $<TARGET_FILE:safescad-up> --adapt --journey 2000 --time-scale 200 --domain 229)
+set_tests_properties(adapt_safescad_up PROPERTIES LABELS assurance TIMEOUT 60
+  PASS_REGULAR_EXPRESSION "adaptation: [0-9]+ s observed, 0 deviation\\(s\\), 0 table\\(s\\) published.*adapt +peak RSS +[0-9.]+ MiB +CPU +[0-9.]+ s +exit 0")
