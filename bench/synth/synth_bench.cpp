@@ -24,6 +24,7 @@ struct EvalStats {
   double median = 0, p99 = 0, max_rel = 0;
   std::map<std::string, int> tiers;
   std::map<std::string, std::vector<double>> tier_us;
+  long squarings = 0;  // Dobrushin tier
   int n = 0;
 };
 
@@ -42,6 +43,7 @@ EvalStats time_evaluations(const DesignSpace& ds, const std::vector<Options>& cs
         const std::string tier = e.method == Method::uniformisation ? "uniformisation" : e.remainder;
         ++s.tiers[tier];
         s.tier_us[tier].push_back(us.back());
+        s.squarings += e.dobrushin_squarings;
       }
     }
   }
@@ -66,7 +68,9 @@ void print_eval(const char* what, const EvalStats& s) {
   for (const auto& [k, v] : s.tiers) {
     auto t = s.tier_us.at(k);
     std::sort(t.begin(), t.end());
-    std::printf(" %s %d (median %.1f us)", k.c_str(), v, t[t.size() / 2]);
+    std::printf(" %s %d (median %.1f us, max %.1f us", k.c_str(), v, t[t.size() / 2], t.back());
+    if (k == "dobrushin") std::printf(", %.1f squarings on average", static_cast<double>(s.squarings) / v);
+    std::printf(")");
   }
   std::printf(" ]\n");
 }
