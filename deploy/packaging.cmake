@@ -53,8 +53,8 @@ foreach(stage monitor analyse plan execute)
   set(CPACK_COMPONENT_${_S}_DESCRIPTION "Safe-SCAD ${stage} stage: executable, configuration and systemd service")
 endforeach()
 install(FILES ${_d}/controllers/default.json DESTINATION share/safescad/controllers COMPONENT plan)
-# Every shipped model with its regions and build report (the default takeover-v1 and the
-# opt-in robustly trained takeover-v1-ibp, docs/dnn.md).
+# Every shipped model with its regions and build report (the default takeover-v2 and the
+# opt-in robustly trained takeover-v2-ibp, docs/dnn.md).
 file(GLOB _models ${_d}/models/*.json)
 install(FILES ${_models} DESTINATION share/safescad/models COMPONENT analyse)
 

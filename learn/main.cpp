@@ -146,7 +146,7 @@ int main(int argc, char** argv) {
     // thresholds): all inputs, and those the int8 net gets right on all three heads; how
     // often lower_outside_regions fires (a level A or S lowered).
     size_t inside = 0, inside_agree = 0, correct = 0, correct_inside = 0, lowered = 0, a_or_s = 0;
-    std::array<size_t, 3> robust_by_level{}, by_level{};
+    std::array<size_t, 3> robust_by_level{}, by_level{}, robust_fast{}, by_level_fast{};  // fast: speed >= 45 km/h
     for (size_t i = 0; i < ete.x.size(); ++i) {
       const dnn::Decision d = q.decide(ete.x[i]);
       const learn::Row& r = sp.test[i];
@@ -161,6 +161,7 @@ int main(int argc, char** argv) {
       const double speed = known ? r.x[7] : th.speeds_kmh[1];
       const Level l = dnn::attentiveness(d, m.labels, speed, true, th);
       ++by_level[static_cast<size_t>(l)], robust_by_level[static_cast<size_t>(l)] += rob;
+      if (speed >= 45.0) ++by_level_fast[static_cast<size_t>(l)], robust_fast[static_cast<size_t>(l)] += rob;
       if (l != Level::Inattentive) ++a_or_s, lowered += !rob;
     }
     const double n_test = static_cast<double>(std::max<size_t>(1, ete.x.size()));
@@ -178,6 +179,8 @@ int main(int argc, char** argv) {
     if (inside_agree != ete.x.size()) throw StartupError("verifier bug: a test input inside a certified cell has a decision outside its set");
     std::printf("held-out inputs robust by predicted level A / S / I: %zu of %zu, %zu of %zu, %zu of %zu; %ld certified leaves hold a set of decisions\n",
                 robust_by_level[0], by_level[0], robust_by_level[1], by_level[1], robust_by_level[2], by_level[2], vr.set_leaves);
+    std::printf("  of those at speed >= 45 km/h: %zu of %zu, %zu of %zu, %zu of %zu\n", robust_fast[0], by_level_fast[0],
+                robust_fast[1], by_level_fast[1], robust_fast[2], by_level_fast[2]);
     // Why cells cover what they cover: for a sample of held-out inputs, the largest box
     // around each that the proof certifies, against the distance to the nearest training input.
     t0 = std::chrono::steady_clock::now();

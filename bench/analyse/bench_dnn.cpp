@@ -84,8 +84,8 @@ int main(int argc, char** argv) {
   });
   // The opt-in IBP-trained model, whose cells do hold inputs: lookup plus the level check.
   DnnSettings si;
-  si.model = "models/takeover-v1-ibp.model.json";
-  si.regions = "models/takeover-v1-ibp.regions.json";
+  si.model = "models/takeover-v2-ibp.model.json";
+  si.regions = "models/takeover-v2-ibp.regions.json";
   const DnnAnalyser b(si);
   const Regions& ri = b.regions();
   // Inputs that are robust (the full check runs: up to 18 decisions x 2 speeds), drawn at a

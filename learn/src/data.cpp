@@ -176,15 +176,16 @@ std::vector<Row> generate(const GeneratorSettings& s) {
       r.true_level = level;
       for (int i = 0; i < kF; ++i) r.x[static_cast<size_t>(i)] = f.support[static_cast<size_t>(i)] > 0 ? f.value[static_cast<size_t>(i)] : kNaN;
       const double v = car.speed_kmh();
-      // Arousal (heart rate, skin conductance, minus drowsiness): performance follows an
-      // inverted U (Yerkes-Dodson), both take-over time and quality.
-      const double arousal = 0.5 * zh + 0.5 * zs - tp.arousal_level_drop * level;
-      const double qa = arousal - tp.arousal_optimum;
-      // Intention: a drowsy driver whose arousal is very low does not respond.
-      const double zi = arousal + tp.intention_noise * N(rng);
+      // The driver's arousal (heart rate, skin conductance): performance follows an inverted
+      // U around the optimum (Yerkes-Dodson), both take-over time and quality; the level
+      // (out of the loop) sets the readiness the U is centred on.
+      const double trait = 0.5 * zh + 0.5 * zs;
+      const double qa = trait - tp.arousal_optimum;
+      // Intention: a drowsy driver whose arousal (lowered by the level) is very low does not respond.
+      const double zi = trait - tp.arousal_level_drop * level + tp.intention_noise * N(rng);
       // ... and a semi-attentive driver absorbed in a demanding side task (high arousal from
       // the task, not the road) declines too: intention is not monotone in arousal.
-      const double engaged = 0.5 * zh + 0.5 * zs + tp.intention_noise * N(rng);
+      const double engaged = trait + tp.intention_noise * N(rng);
       r.intention = (level == 2 && zi < tp.no_intention_below_i) || (level == 1 && zi < tp.no_intention_below_s) ||
                             (level == 1 && engaged > tp.no_intention_engaged_above_s)
                         ? 0
@@ -193,7 +194,8 @@ std::vector<Row> generate(const GeneratorSettings& s) {
                           tp.time_arousal_curv_s * qa * qa + tp.time_speed_gain_s * (v - 45.0) / 15.0 +
                           tp.time_noise_s * N(rng);
       r.takeover_time_s = std::max(0.5, time);
-      r.takeover_quality = std::clamp(tp.quality_peak - tp.quality_arousal_curv * qa * qa +
+      r.takeover_quality = std::clamp(tp.quality_peak - tp.quality_level_drop[static_cast<size_t>(level)] -
+                                          tp.quality_arousal_curv * qa * qa +
                                           tp.quality_speed_gain * (v - 30.0) / 30.0 + tp.quality_noise * N(rng),
                                       0.0, 1.0);
       rows.push_back(r);

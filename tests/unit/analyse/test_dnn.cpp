@@ -516,6 +516,7 @@ TEST(DnnAnalyserTest, PublishesPredictionsAndGoesUnknownWithoutFeatures) {
   c(0) = 1.0f, c(1) = 1.0f;
   Regions r = band_regions(m.version, Int8Model(m).decide(c));  // certified: 0.9 <= x0 < 1.1
   DnnSettings s;
+  s.robustness = "regions";  // the design-time cells decide (the default proves at run time)
   s.debounce = 1;
   s.debounce_s = 0.0;
   DnnAnalyser a(m, r, s);
@@ -550,6 +551,7 @@ TEST(DnnAnalyserTest, OutsideTheRegionsTheLevelIsOneLowerUnlessSwitchedOff) {
   Regions none;
   none.model_version = m.version;  // no tree: no certified cell at all
   DnnSettings s;
+  s.robustness = "regions";
   s.debounce = 1;
   s.debounce_s = 0.0;
   Features f;
@@ -571,10 +573,10 @@ TEST(DnnAnalyserTest, OutsideTheRegionsTheLevelIsOneLowerUnlessSwitchedOff) {
 
 TEST(DnnAnalyserTest, ShippedModelAndRegionsLoadAndAgree) {
   DnnAnalyser a{DnnSettings{}};
-  EXPECT_EQ(a.model_version(), "takeover-v1");
+  EXPECT_EQ(a.model_version(), "takeover-v2");
   EXPECT_EQ(a.model().layers.size(), 3u);
   const Regions& r = a.regions();
-  EXPECT_EQ(r.model_version, "takeover-v1");
+  EXPECT_EQ(r.model_version, "takeover-v2");
   EXPECT_GT(r.radius, 0.0f);
   ASSERT_GT(r.nodes.size(), 1u);
   // Every certified cell of the shipped file is re-proved here (its finite part: beyond
@@ -593,8 +595,8 @@ TEST(DnnAnalyserTest, ShippedModelAndRegionsLoadAndAgree) {
   }
   // The default model's cells certify nothing (docs/dnn.md); those of the IBP-trained one are
   // re-proved the same way below.
-  const Regions ri = load_regions(resolve_path("models/takeover-v1-ibp.regions.json"));
-  const Model mi = load_model(resolve_path("models/takeover-v1-ibp.model.json"));
+  const Regions ri = load_regions(resolve_path("models/takeover-v2-ibp.regions.json"));
+  const Model mi = load_model(resolve_path("models/takeover-v2-ibp.model.json"));
   const Int8Model qi(mi);
   EXPECT_EQ(ri.model_version, mi.version);
   const float limi = 127.5f * qi.input_step();

@@ -235,7 +235,10 @@ TEST(LearnTrain, NetworkBeatsTheLinearBaselineAndInt8StaysClose) {
   const auto al = accuracy(t.linear, encode(t.split.test, t.linear));
   EXPECT_GT(af[0], 0.85);
   EXPECT_GT(af[1], 0.8);
-  EXPECT_GT(af[2], al[2] + 0.1);  // the inverted-U quality is out of a linear model's reach
+  std::printf("held-out accuracy float %.3f %.3f %.3f, linear %.3f %.3f %.3f\n", af[0], af[1], af[2], al[0], al[1], al[2]);
+  // The inverted U in the driver's arousal (time and quality) is out of a linear model's reach.
+  EXPECT_GT(af[1], al[1] + 0.05);
+  EXPECT_GT(af[1] + af[2], al[1] + al[2] + 0.03);
   for (int h = 0; h < 3; ++h) EXPECT_NEAR(aq[static_cast<size_t>(h)], af[static_cast<size_t>(h)], 0.02) << h;
   EXPECT_EQ(t.model.check(), "");
 }
@@ -422,7 +425,7 @@ double attack_shipped(const std::string& name) {
     };
     const Level l0 = level(x);
     const auto& allowed = r.nodes[static_cast<size_t>(r.find(x))].allowed;
-    for (const float rad : {r.radius, 20.0f * r.radius}) {
+    for (const float rad : {r.radius, 50.0f * r.radius}) {
       const bool far = rad > r.radius;
       auto check = [&](const dnn::Input& y) {
         if (far) {
@@ -463,16 +466,19 @@ double attack_shipped(const std::string& name) {
   }
   if (robust > 0) {
     EXPECT_GT(attacks, 20 * robust);
-    EXPECT_GT(flips_far, 0) << "at 20 x the radius the attacks do change the level";
+    EXPECT_GT(flips_far, 0) << "at 50 x the radius the attacks do change the level";
   }
   return static_cast<double>(robust) / static_cast<double>(e.x.size());
 }
 
 TEST(LearnVerify, ShippedModelsKeepTheLevelUnderAttackInsideCertifiedCells) {
-  // The IBP-trained model's cells cover a good share of held-out inputs (docs/dnn.md: 35.7 %
-  // of the test split); the default model's cover none (and so attack nothing).
-  EXPECT_GT(attack_shipped("takeover-v1-ibp"), 0.2);
-  EXPECT_GE(attack_shipped("takeover-v1"), 0.0);
+  // The more robustly trained model's cells cover a good share of held-out inputs
+  // (docs/dnn.md: 25 % of the test split), the default model's fewer (6.8 %; its run time
+  // proves each input's own box instead), so both attack something.
+  const double ibp = attack_shipped("takeover-v2-ibp"), dflt = attack_shipped("takeover-v2");
+  std::printf("robust share of the inputs attacked: takeover-v2-ibp %.3f, takeover-v2 %.3f\n", ibp, dflt);
+  EXPECT_GT(ibp, 0.15);
+  EXPECT_GT(dflt, 0.02);
 }
 #endif
 

@@ -48,9 +48,9 @@ void save_regions(const Regions& r, const std::string& path, const std::string& 
 /// (held constant outside): a faster car leaves less time to spare.
 struct AttentivenessThresholds {
   std::array<double, 2> speeds_kmh{30.0, 60.0};
-  std::array<double, 2> attentive_max_time_s{3.5, 3.2};  // A needs a predicted time at most this
-  std::array<double, 2> semi_max_time_s{8.0, 6.5};       // S needs at most this (else I)
-  double attentive_min_quality = 0.7;                    // A needs a predicted quality at least this
+  std::array<double, 2> attentive_max_time_s{4.0, 3.5};  // A needs a predicted time at most this
+  std::array<double, 2> semi_max_time_s{8.0, 6.0};       // S needs at most this (else I)
+  double attentive_min_quality = 0.6;                    // A needs a predicted quality at least this
   double semi_min_quality = 0.3;                         // S needs at least this (else I)
 };
 void validate(const AttentivenessThresholds& t);  // throws StartupError
@@ -72,15 +72,16 @@ bool robust_level(const Regions& r, const Input& xn, bool speed_known, double sp
 double interpolate(const std::array<double, 2>& y, const std::array<double, 2>& x, double at) noexcept;
 
 struct DnnSettings {
-  std::string model = "models/takeover-v1.model.json";      // model file (relative: see resolve_path)
-  std::string regions = "models/takeover-v1.regions.json";  // regions file of that model
+  std::string model = "models/takeover-v2.model.json";      // model file (relative: see resolve_path)
+  std::string regions = "models/takeover-v2.regions.json";  // regions file of that model
   AttentivenessThresholds thresholds;
   int min_features = 6;       // fewer available features: UNKNOWN
   bool lower_outside_regions = true;  // the method's rule; false only reports the robust flag
-  /// How `robust` is decided: "regions" (the input lies in a certified cell of the regions
-  /// file: proved at design time) or "proof" (x +- the file's radius is proved at run time
-  /// by the interval, then the linear bound; ~40 us a sample, docs/dnn.md).
-  std::string robustness = "regions";
+  /// How `robust` is decided: "proof" (the default: x +- the regions file's radius is proved
+  /// at run time by the interval, then the linear bound; microseconds a sample, docs/dnn.md)
+  /// or "regions" (the input lies in a certified cell of the regions file, proved at design
+  /// time: 0.1 us, but the cells cover few of the loop's inputs, docs/dnn.md).
+  std::string robustness = "proof";
   int debounce = 3;           // consecutive evaluations a new level needs
   double debounce_s = 0.5;    // ... spanning at least this much journey time
 };

@@ -34,24 +34,28 @@ std::vector<Row> read_csv(const std::string& path);
 /// How a driver at each level takes over (docs/dnn.md): the latent inputs are the level,
 /// the driver's fixed traits drawn by the monitor's signal model (standardised: pupil z_p,
 /// heart rate z_h, skin conductance z_s), the current speed v, and per-event noise.
+/// The level sets the take-over readiness (base time, quality drop); the driver's own
+/// arousal a = 0.5 z_h + 0.5 z_s bends time and quality in an inverted U around it.
 struct TakeoverParams {
   std::array<double, 3> base_time_s{1.8, 3.0, 5.5};  // take-over time at 45 km/h, average driver, per level
   double time_pupil_gain_s = 0.25;     // per -z_p, times (1 + level): small pupils (sleepier) slow more when drowsy
-  double time_arousal_curv_s = 0.35;   // inverted U: + curv * (arousal - optimum)^2
+  double time_arousal_curv_s = 0.7;   // inverted U: + curv * (a - optimum)^2
   double time_speed_gain_s = -0.3;     // per 15 km/h above 45 (less time budget: hastier response)
   double time_noise_s = 0.15;
-  double quality_peak = 0.85;          // quality at optimal arousal
-  double quality_arousal_curv = 0.2;   // inverted U: - curv * (arousal - optimum)^2
-  double arousal_level_drop = 0.9;     // arousal = 0.5 z_h + 0.5 z_s - drop * level
+  double quality_peak = 0.85;          // quality of an attentive driver at optimal arousal, 30 km/h
+  std::array<double, 3> quality_level_drop{0.0, 0.3, 0.6};  // out of the loop: worse take-overs, per level
+  double quality_arousal_curv = 0.3;   // inverted U: - curv * (a - optimum)^2
   double arousal_optimum = 0.0;
-  double quality_speed_gain = -0.12;   // per 30 km/h above 30 (less time budget: worse quality)
+  double quality_speed_gain = -0.05;   // per 30 km/h above 30 (less time budget: worse quality)
   double quality_noise = 0.03;
-  // Intention: no take-over when arousal + N(0, noise) is below the level's threshold (A: never).
+  // Intention: no take-over when the level-lowered arousal a - drop * level + N(0, noise)
+  // is below the level's threshold (A: never).
+  double arousal_level_drop = 0.9;
   double intention_noise = 0.2;
   double no_intention_below_i = -1.8;
   double no_intention_below_s = -2.0;
-  // S: no take-over either when the task engagement 0.5 z_h + 0.5 z_s + noise is above this.
-  double no_intention_engaged_above_s = 0.8;
+  // S: no take-over either when the task engagement a + noise is above this.
+  double no_intention_engaged_above_s = 1.2;
 };
 
 struct GeneratorSettings {

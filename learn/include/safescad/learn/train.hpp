@@ -21,7 +21,7 @@ struct TrainSettings {
   double learning_rate = 2e-3;
   double weight_decay = 1e-5;
   uint64_t seed = 1;
-  std::string version = "takeover-v1";
+  std::string version = "takeover-v2";
   /// Certified (IBP) training, Gowal et al. 2018: loss = (1 - w) CE(logits) + w CE(worst-case
   /// logits over the L-inf ball of radius eps, from interval bounds: the true class at its
   /// lower bound, the others at their upper bounds), per head. eps and w rise linearly from 0
