@@ -122,7 +122,12 @@ int run(const CommonOptions& common, const std::string& table_override, const st
   dds::Topic<msg::ControllerTable> t_tab(pp);
   dds::Topic<msg::RateEstimate> t_est(pp);
   dds::Topic<msg::Plan> t_plan(pp);
-  const auto stream = stream_qos_settings(common.time_scale);
+  // A deep reader history: a stall of this loop (a slow disk while the state file is
+  // written) must not overwrite classifications before they are taken (8192 samples: 8 s
+  // at 1000x with 1 Hz samples, 13 min at 1x and 10 Hz). A gap that still happens
+  // interrupts the observation (below).
+  dds::QosSettings stream = stream_qos_settings(common.time_scale);
+  stream.depth = 8192;
   dds::Reader<msg::Attentiveness> r_att(pp, t_att, dds::Qos(dds::TopicTraits<msg::Attentiveness>::profile, stream));
   dds::Reader<msg::ActuatorCommand> r_cmd(pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event_qos_settings()));
   dds::Reader<msg::ControllerTable> r_tab(pp, t_tab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
@@ -272,7 +277,10 @@ int run(const CommonOptions& common, const std::string& table_override, const st
     uint32_t alerts;
     int speed;
     bool mrm;
+    bool after_gap;  // classifications were lost just before this one
   };
+  std::map<uint64_t, uint64_t> last_att_seq;  // per analyser writer
+  uint64_t gaps = 0;
   std::vector<Sample> batch;
   while (!shutdown.requested()) {
     // Polled every journey second (at most 1 s of wall time apart).
@@ -335,12 +343,15 @@ int run(const CommonOptions& common, const std::string& table_override, const st
         return;
       }
       const int level = a.level == safescad_msg_LEVEL_UNKNOWN ? -1 : static_cast<int>(a.level);
-      batch.push_back({ns_to_seconds(a.stamp.sim_ns), true, level, 0, 0, false});
+      uint64_t& last = last_att_seq[r_att.writer_id(info)];
+      const bool gap = last != 0 && a.stamp.seq > last + 1;
+      last = std::max(last, static_cast<uint64_t>(a.stamp.seq));
+      batch.push_back({ns_to_seconds(a.stamp.sim_ns), true, level, 0, 0, false, gap});
     }).value_or_throw();
     r_cmd.take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t& info) {
       ++c_cmd.received;
       seq_cmd.observe(r_cmd.writer_id(info), c.stamp.seq, c_cmd);
-      batch.push_back({ns_to_seconds(c.stamp.sim_ns), false, 0, c.alerts, c.speed_level, static_cast<bool>(c.mrm)});
+      batch.push_back({ns_to_seconds(c.stamp.sim_ns), false, 0, c.alerts, c.speed_level, static_cast<bool>(c.mrm), false});
     }).value_or_throw();
     std::stable_sort(batch.begin(), batch.end(), [](const Sample& a, const Sample& b) { return a.t < b.t; });
     for (const Sample& s : batch) {
@@ -348,6 +359,13 @@ int run(const CommonOptions& common, const std::string& table_override, const st
         if (silent && last_att_t >= 0) spdlog::info("classifications flowing again at {:.1f} s", s.t);
         silent = false;
         last_att_t = std::max(last_att_t, s.t);
+        if (s.after_gap) {
+          // What the driver did while the lost samples were sent is unknown.
+          if (++gaps <= 10 && input.observing())
+            spdlog::warn("classifications lost before {:.1f} s: observation interrupted at {:.1f} s", s.t,
+                         input.fed_until());
+          input.on_silence();
+        }
         input.on_level(s.t, s.value);
       } else if (!input.on_command(s.t, s.alerts, s.speed, s.mrm)) {
         ++c_cmd.rejected;
@@ -403,6 +421,7 @@ int run(const CommonOptions& common, const std::string& table_override, const st
                           {"tables_adopted", tables_adopted},
                           {"estimates_published", c_est.sent},
                           {"interruptions", input.interruptions()},
+                          {"input_gaps", gaps},
                           {"state_saves", state_saves},
                           {"reference", adapter.reference().id},
                           {"running_table", {{"id", adapter.running().id}, {"version", adapter.running().version},

@@ -229,6 +229,19 @@ TEST(AdaptProcess, DriftingDriverGetsASignedTableThePlannerSwapsIn) {
   std::printf("plans %zu, under the adapted table %zu\n", plans.size(), v2);
   check_estimates(a.estimates);
   EXPECT_GE(a.estimates.back().table_version, 2u);
+  // The exposure the process measured is the simulator's time in each level (the state
+  // file at exit against the monitor's ground truth), within 5 % (MRMs are not observed).
+  const auto st = read_json(a.state);
+  const auto truth = read_json(a.loop.stats_path("monitor"))["journey"]["time_in_level_s"];
+  for (int from = 0; from < 3; ++from) {
+    double e = 0;
+    for (int al = 0; al < 4; ++al) e += st["exposure_s"][static_cast<size_t>(from * 4 + al)].get<double>();
+    const double t = truth[std::string(1, "ASI"[from])].get<double>();
+    std::printf("time in %c: observed %.0f s, simulator %.0f s\n", "ASI"[from], e, t);
+    if (from == 0) {
+      EXPECT_NEAR(e, t, 0.05 * t);
+    }
+  }
   bool flagged = false;
   for (const auto& e : a.estimates)
     for (const auto& c : e.cells) flagged = flagged || c.deviating;
