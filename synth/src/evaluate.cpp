@@ -377,7 +377,8 @@ double dobrushin_bound(const ReachableChain& ch, double T, DobrushinWork& w, Goo
     w.cur.swap(w.next);
   }
   // The sum of the K + 1 terms, e^{-a} (exp within an ulp) and its rounding to float.
-  const float final_scale = static_cast<float>(std::exp(-a) * (1.0 - 4.0 * (terms + n + 8) * static_cast<double>(epsf)));
+  const float final_scale =
+      static_cast<float>(std::exp(-a) * (1.0 - 4.0 * (terms + n + 8) * static_cast<double>(epsf)));
   w.A.resize(nn);
   w.B.assign(nn, 0.0f);
   w.colmin.resize(static_cast<size_t>(ld));
@@ -404,7 +405,8 @@ double dobrushin_bound(const ReachableChain& ch, double T, DobrushinWork& w, Goo
     const double b = std::max(std::pow(delta, q) * low * (1.0 + 8.0 * eps), std::numeric_limits<double>::min());
     best = std::min(best, std::min(1.0, b));
     if (good(best) || j >= 64 || q < 2) break;
-    if (q - 2 * std::floor(q / 2) != 0) low = std::max(low * delta * (1.0 + 4.0 * eps), std::numeric_limits<double>::min());
+    if (q - 2 * std::floor(q / 2) != 0)
+      low = std::max(low * delta * (1.0 + 4.0 * eps), std::numeric_limits<double>::min());
     square_f(n, rows, ld, w.A.data(), w.B.data(), deflate_f);
     clamp_rows(n, ld, w.B.data(), w.colmin.data());
     w.A.swap(w.B);
