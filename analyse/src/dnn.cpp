@@ -299,15 +299,23 @@ Assessment DnnAnalyser::assess(const Features& f, const msg::SensorSample& lates
   float z[kOutputs];
   q_.logits(xn, z);
   const Decision d = decide(z);
-  if (s_.robustness == "proof") {
+  const bool speed_known = f.available(Feature::SpeedMeanKmh);
+  const double speed_sd = model_.sd[static_cast<size_t>(Feature::SpeedMeanKmh)];
+  // A certified design-time cell (0.1 us) is a proof in either mode.
+  a.robust = robust_level(regions_, xn, speed_known, f[Feature::SpeedMeanKmh], speed_sd, model_.labels, s_.thresholds);
+  if (!a.robust && s_.robustness == "proof") {
     // The box the verifier would prove for a point cell: x +- radius, widened the same way
-    // so the float rounding of x +- radius cannot leave a perturbation outside it.
-    const Input e = Input::Constant(regions_.radius * 1.0001f + 1e-6f);
-    const Input lo = xn - e, hi = xn + e;
-    a.robust = q_.certify(lo, hi, d) || q_.certify_linear(lo, hi, d).certified;
-  } else {
-    a.robust = robust_level(regions_, xn, f.available(Feature::SpeedMeanKmh), f[Feature::SpeedMeanKmh],
-                            model_.sd[static_cast<size_t>(Feature::SpeedMeanKmh)], model_.labels, s_.thresholds);
+    // so the float rounding of x +- radius cannot leave a perturbation outside it. The
+    // decision proved constant there keeps the level only if its level is the same over the
+    // speeds the radius allows (the limits move with the speed).
+    const float r = regions_.radius * 1.0001f + 1e-6f;
+    const double dv = speed_known ? static_cast<double>(r) * speed_sd : 0.0;
+    const double v = speed_known ? f[Feature::SpeedMeanKmh] : s_.thresholds.speeds_kmh[1];
+    if (uniform_level(only(d), model_.labels, v - dv, v + dv, s_.thresholds) != Level::Unknown) {
+      const Input e = Input::Constant(r);
+      const Input lo = xn - e, hi = xn + e;
+      a.robust = q_.certify(lo, hi, d) || q_.certify_linear(lo, hi, d).certified;
+    }
   }
   // Unknown speed: assume the fastest (least time to spare).
   const double speed = f.available(Feature::SpeedMeanKmh) ? f[Feature::SpeedMeanKmh] : s_.thresholds.speeds_kmh[1];

@@ -510,6 +510,33 @@ TEST(DnnAnalyserTest, RunTimeProofModeProvesTheInputsOwnNeighbourhood) {
   EXPECT_FALSE(DnnAnalyser(m, none, s).assess(f, latest).robust);
 }
 
+TEST(DnnAnalyserTest, RunTimeProofModeAlsoNeedsTheLevelToHoldOverTheSpeedsTheRadiusAllows) {
+  const Model m = tiny_model();
+  Regions none;
+  none.model_version = m.version;
+  none.radius = 0.05f;  // speed sd 1 km/h: +- 0.05 km/h
+  DnnSettings s;
+  s.debounce = 1;
+  s.debounce_s = 0.0;
+  s.robustness = "proof";
+  s.thresholds.attentive_max_time_s = {3.0, 2.5};  // a medium take-over (2.8 s) is A below 42 km/h
+  DnnAnalyser a(m, none, s);
+  Features f;
+  for (int i = 0; i < kFeatureCount; ++i) f.support[static_cast<size_t>(i)] = 30;
+  f.value[0] = 1.0, f.value[1] = 0.0, f.value[2] = 2.0;  // intention yes, time medium, quality high: far from boundaries
+  msg::SensorSample latest{};
+  f.value[static_cast<size_t>(Feature::SpeedMeanKmh)] = 50.0;
+  Assessment x = a.assess(f, latest);
+  EXPECT_TRUE(x.robust);
+  EXPECT_EQ(x.level, Level::Semi);
+  // At 42 km/h the decision is as safe, but 0.05 km/h faster the same decision is S.
+  f.value[static_cast<size_t>(Feature::SpeedMeanKmh)] = 42.0;
+  x = a.assess(f, latest);
+  EXPECT_FALSE(x.robust);
+  EXPECT_EQ(attentiveness(Int8Model(m).decide(m.normalise(f)), m.labels, 42.0, true, s.thresholds), Level::Attentive);
+  EXPECT_EQ(attentiveness(Int8Model(m).decide(m.normalise(f)), m.labels, 42.05, true, s.thresholds), Level::Semi);
+}
+
 TEST(DnnAnalyserTest, PublishesPredictionsAndGoesUnknownWithoutFeatures) {
   Model m = tiny_model();
   Input c = Input::Zero();
