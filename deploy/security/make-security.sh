@@ -7,6 +7,9 @@
 #   plan      publishes safescad_Plan              subscribes safescad_Attentiveness, safescad_ControllerTable,
 #                                                             safescad_ActuatorCommand
 #   execute   publishes safescad_ActuatorCommand   subscribes safescad_Plan, safescad_Attentiveness
+#   adapt     publishes safescad_RateEstimate,     subscribes safescad_Attentiveness, safescad_ActuatorCommand,
+#                       safescad_ControllerTable              safescad_ControllerTable, safescad_Plan
+#                       (run-time adaptation, docs/adaptation.md; its tables are signed as well)
 #   operator  publishes safescad_ControllerTable   subscribes everything (the synthesis/operator identity)
 # Everything else is denied (<default>DENY</default>); unauthenticated participants are
 # not admitted; discovery, liveliness and data are encrypted.
@@ -49,7 +52,7 @@ openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -sha25
   -keyout "$out/private/ca.key" -out "$out/ca.pem" -subj "$(subj_opt "$org CA")" 2>/dev/null
 chmod 600 "$out/private/ca.key"
 
-ids=(monitor analyse plan execute operator "${readonly_ids[@]}")
+ids=(monitor analyse plan execute adapt operator "${readonly_ids[@]}")
 for n in "${ids[@]}"; do
   openssl req -new -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -sha256 \
     -keyout "$out/identities/$n.key" -out "$out/private/$n.csr" -subj "$(subj_opt "$n")" 2>/dev/null
@@ -114,6 +117,8 @@ GRANT
   grant analyse  "safescad_Attentiveness"   "safescad_SensorSample"
   grant plan     "safescad_Plan"            "safescad_Attentiveness safescad_ControllerTable safescad_ActuatorCommand"
   grant execute  "safescad_ActuatorCommand" "safescad_Plan safescad_Attentiveness"
+  grant adapt    "safescad_RateEstimate safescad_ControllerTable" \
+                 "safescad_Attentiveness safescad_ActuatorCommand safescad_ControllerTable safescad_Plan"
   grant operator "safescad_ControllerTable" "*"
   for n in "${readonly_ids[@]}"; do grant "$n" "" "*"; done
   echo '  </permissions>'
