@@ -240,3 +240,33 @@ TEST(InputTracker, StampsFromTwoClocksNeverGoBackwards) {
   EXPECT_EQ(a.estimator().estimate(0, 1, 0b01, 0).n, 1);
   EXPECT_DOUBLE_EQ(in.fed_until(), 20);
 }
+
+TEST(AdapterRestart, RestoredEvidenceTriggersAndANewRunningTableCancelsTheSearch) {
+  AdapterConfig ac;
+  ac.resynth.population = 2000;  // long enough to be still running when cancelled
+  ac.resynth.generations = 2000;
+  Adapter a(spec(), default_table(), ac);
+  EstimatorCounts c = a.estimator().counts();
+  ASSERT_TRUE(c.pooled);
+  // A->I without alert (1/7200 shipped): 100 changes in 10,000 s in A without alert.
+  c.n[static_cast<size_t>((0 * 3 + 2) * 4 + 0)] = 100;
+  c.exposure[0] = 10000;
+  c.observed_seconds = 10000;
+  c.changes = 100;
+  a.restore(c, spec(), 4);
+  EXPECT_FALSE(a.poll(10000));
+  ASSERT_TRUE(a.busy());
+  ASSERT_GE(a.log().size(), 2u);
+  EXPECT_EQ(a.log()[0].what, "deviation");
+  EXPECT_NE(a.log()[0].reason.find("A->I alerts 00: n 100"), std::string::npos) << a.log()[0].reason;
+  EXPECT_NE(a.log()[1].reason.find("default-instance+est5"), std::string::npos) << a.log()[1].reason;  // numbering continues
+  ControllerTable t = default_table();
+  t.id = "operator";
+  t.version = 5;
+  seal(t);
+  a.replace_running(10001, t);
+  EXPECT_FALSE(a.busy());
+  EXPECT_EQ(a.log().back().what, "cancelled");
+  EXPECT_EQ(a.running().version, 5u);
+  EXPECT_THROW(a.restore(c, spec(), -1), std::invalid_argument);
+}
