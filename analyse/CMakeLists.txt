@@ -17,6 +17,8 @@ target_link_libraries(safescad_analyse_synthetic PUBLIC safescad_common)
 add_executable(safescad-analyse main.cpp)
 target_link_libraries(safescad-analyse PRIVATE safescad_analyse Threads::Threads)
 
-# Prints the rules' accuracy on synthetic drives and the per-sample processing time.
+# Prints an analyser's confusion, detection lag and per-sample cost on scripted drives of the
+# loop's own simulator (monitor signal model; a design-time tool, not a stage: the stage
+# itself shares nothing with monitor) and writes detection-lag perception models.
 add_executable(safescad-analyse-eval eval/main.cpp)
-target_link_libraries(safescad-analyse-eval PRIVATE safescad_analyse safescad_analyse_synthetic)
+target_link_libraries(safescad-analyse-eval PRIVATE safescad_analyse safescad_analyse_synthetic safescad_monitor CLI11::CLI11 nlohmann_json::nlohmann_json)
