@@ -236,7 +236,8 @@ inline void store8(float* p, v8f v) { std::memcpy(p, &v, sizeof v); }
 // would also be slow.
 constexpr float kTiny = 0x1p-60f;
 
-// Entries below kTiny of the n x ld block set to 0; colmin[j] = min over the n rows.
+// Entries below kTiny of the n x ld block set to 0; colmin[j] = min over the n rows (the
+// start of the squarings).
 void clamp_rows(int n, int ld, float* __restrict m, float* __restrict colmin) {
   for (int j = 0; j < ld; ++j) colmin[j] = std::numeric_limits<float>::infinity();
   for (int i = 0; i < n; ++i) {
@@ -264,21 +265,25 @@ void series_term(int n, int ld, const int* row_begin, const int* col, const floa
         o0 += coef[t] * load8(y);
         o1 += coef[t] * load8(y + 8);
       }
+      const v8f zero = {};
+      o0 = o0 < kTiny ? zero : o0;
+      o1 = o1 < kTiny ? zero : o1;
       store8(o + j0, o0);
       store8(o + j0 + 8, o1);
-    }
-    float* s = acc + static_cast<ptrdiff_t>(i) * ld;
-    for (int j = 0; j < ld; ++j) {
-      const float v = o[j] < kTiny ? 0.0f : o[j];
-      o[j] = v;
-      s[j] += v;
+      float* s = acc + static_cast<ptrdiff_t>(i) * ld + j0;
+      store8(s, load8(s) + o0);
+      store8(s + 8, load8(s + 8) + o1);
     }
   }
 }
 
-// C = scale A A for the n x n matrix A (rows padded to 4, zero beyond n).
+// C = scale A A for the n x n matrix A (rows padded to 4, zero beyond n), entries below
+// kTiny set to 0; colmin[j] = min_{i < n} C_ij. Rows of C beyond n are left as they are
+// (zero).
 SAFESCAD_SYNTH_CLONES
-void square_f(int n, int rows, int ld, const float* __restrict A, float* __restrict C, float scale) {
+void square_f(int n, int rows, int ld, const float* __restrict A, float* __restrict C, float scale,
+              float* __restrict colmin) {
+  for (int j = 0; j < ld; ++j) colmin[j] = std::numeric_limits<float>::infinity();
   for (int i0 = 0; i0 < rows; i0 += 4) {
     const float* a0 = A + static_cast<ptrdiff_t>(i0) * ld;
     const float* a1 = a0 + ld;
@@ -298,18 +303,23 @@ void square_f(int n, int rows, int ld, const float* __restrict A, float* __restr
         c30 += a3[k] * b0;
         c31 += a3[k] * b1;
       }
-      float* c = C + static_cast<ptrdiff_t>(i0) * ld + j0;
-      store8(c, c00 * scale);
-      store8(c + 8, c01 * scale);
-      c += ld;
-      store8(c, c10 * scale);
-      store8(c + 8, c11 * scale);
-      c += ld;
-      store8(c, c20 * scale);
-      store8(c + 8, c21 * scale);
-      c += ld;
-      store8(c, c30 * scale);
-      store8(c + 8, c31 * scale);
+      // Scaled, entries below kTiny set to 0, stored; column minima over the rows < n.
+      const v8f zero = {};
+      v8f* acc[8] = {&c00, &c01, &c10, &c11, &c20, &c21, &c30, &c31};
+      for (v8f* v : acc) {
+        *v *= scale;
+        *v = *v < kTiny ? zero : *v;
+      }
+      v8f m0 = load8(colmin + j0), m1 = load8(colmin + j0 + 8);
+      for (int r = 0; r < 4 && i0 + r < n; ++r) {
+        float* c = C + static_cast<ptrdiff_t>(i0 + r) * ld + j0;
+        store8(c, *acc[2 * r]);
+        store8(c + 8, *acc[2 * r + 1]);
+        m0 = *acc[2 * r] < m0 ? *acc[2 * r] : m0;
+        m1 = *acc[2 * r + 1] < m1 ? *acc[2 * r + 1] : m1;
+      }
+      store8(colmin + j0, m0);
+      store8(colmin + j0 + 8, m1);
     }
   }
 }
@@ -407,8 +417,7 @@ double dobrushin_bound(const ReachableChain& ch, double T, DobrushinWork& w, Goo
     if (good(best) || j >= 64 || q < 2) break;
     if (q - 2 * std::floor(q / 2) != 0)
       low = std::max(low * delta * (1.0 + 4.0 * eps), std::numeric_limits<double>::min());
-    square_f(n, rows, ld, w.A.data(), w.B.data(), deflate_f);
-    clamp_rows(n, ld, w.B.data(), w.colmin.data());
+    square_f(n, rows, ld, w.A.data(), w.B.data(), deflate_f, w.colmin.data());
     w.A.swap(w.B);
     ++squarings;
   }
