@@ -4,7 +4,8 @@
 # testable without DDS; the DDS loop in main.cpp).
 # Boost.Math (header-only here) supplies the Gamma quantile (libboost-math-dev).
 find_package(Boost 1.74 REQUIRED)
-add_library(safescad_adapt STATIC src/estimator.cpp src/simulate.cpp src/resynthesis.cpp src/adapter.cpp src/process.cpp)
+add_library(safescad_adapt STATIC src/estimator.cpp src/simulate.cpp src/resynthesis.cpp src/adapter.cpp src/process.cpp
+            src/state.cpp)
 target_include_directories(safescad_adapt PUBLIC include)
 target_link_libraries(safescad_adapt PUBLIC safescad_synth safescad_common Threads::Threads PRIVATE Boost::headers)
 add_executable(safescad-adapt src/main.cpp)

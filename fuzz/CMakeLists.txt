@@ -11,7 +11,7 @@
 #   a few seconds (label fuzz). scripts/fuzz.sh runs them for longer.
 set(SAFESCAD_FUZZ_TARGETS
   monitor_config analyse_config plan_config execute_config synth_spec
-  controller_table csv_replay dnn_model dnn_regions dds_config)
+  controller_table csv_replay dnn_model dnn_regions dds_config adapt_state)
 set(fuzz_libs_monitor_config safescad_monitor)
 set(fuzz_libs_analyse_config safescad_analyse)
 set(fuzz_libs_plan_config safescad_plan)
@@ -22,6 +22,7 @@ set(fuzz_libs_csv_replay safescad_monitor)
 set(fuzz_libs_dnn_model safescad_analyse)
 set(fuzz_libs_dnn_regions safescad_analyse)
 set(fuzz_libs_dds_config safescad_common)
+set(fuzz_libs_adapt_state safescad_adapt)
 string(REPLACE ";" "," SAFESCAD_FUZZ_TARGETS_CSV "${SAFESCAD_FUZZ_TARGETS}")
 set(SAFESCAD_FUZZ_SECONDS 3 CACHE STRING "libFuzzer run time of each fuzz.<target> CTest test (s)")
 

@@ -179,6 +179,18 @@ TEST(AdaptState, DamagedOrForeignFilesAreRefusedByName) {
   std::string neg = good;
   neg.replace(neg.find("\"changes\": 0"), 12, "\"changes\": \"x\"");
   EXPECT_NE(msg("neg.json", neg).find("'changes'"), std::string::npos);
+  // Counts are integers in the file: no silent conversion of 1e300 or 2.5.
+  std::string huge = good;
+  huge.replace(huge.find("\"changes\": 0"), 12, "\"changes\": 1e300");
+  const std::string h = msg("huge.json", huge);
+  EXPECT_NE(h.find("'changes' must be an integer"), std::string::npos) << h;
+  std::string frac = good;
+  frac.replace(frac.find("\"n\": [\n  0"), 10, "\"n\": [\n  2.5");
+  const std::string fr = msg("frac.json", frac);
+  EXPECT_NE(fr.find("'n'[0] must be an integer"), std::string::npos) << fr;
+  std::string minus = good;
+  minus.replace(minus.find("\"resyntheses\": 0"), 16, "\"resyntheses\": -3");
+  EXPECT_NE(msg("minus.json", minus).find("'resyntheses' must be an integer in [0,"), std::string::npos);
   // A file that parses but whose counts do not fit the estimator: restore() says so.
   auto shaped = s;
   shaped.counts.n.pop_back();
