@@ -25,16 +25,12 @@ set_tests_properties(validate_cli_outputs PROPERTIES LABELS assurance TIMEOUT 60
 
 # safescad-adapt in the loop (docs/adaptation.md): drifting driver served a signed table the
 # planner swaps in, matching driver none, RateEstimate content, untrusted key refused,
-# restart keeps the counts, bad configuration/state file. About 45-75 s each at 1000x.
+# restart keeps the counts, bad configuration/state file, safescad-up --adapt. 45-80 s at 1000x
+# with ctest -j2 (docs/adaptation.md).
 add_executable(test_adapt test_adapt.cpp ${CMAKE_CURRENT_SOURCE_DIR}/../integration/loop_harness.cpp)
 target_include_directories(test_adapt PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../integration)
 target_link_libraries(test_adapt PRIVATE safescad_synth safescad_common safescad_launcher GTest::gtest_main)
 target_compile_definitions(test_adapt PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-add_dependencies(test_adapt safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-adapt safescad-sign)
+add_dependencies(test_adapt safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-adapt safescad-sign
+                 safescad-up)
 gtest_discover_tests(test_adapt PROPERTIES LABELS assurance TIMEOUT 150 DISCOVERY_TIMEOUT 30)
-# safescad-up --adapt starts safescad-adapt beside the four stages; its summary has the
-# adaptation line and the adapt stage's resources (exit 0 after a clean stop).
-add_test(NAME adapt_safescad_up
-  COMMAND $<TARGET_FILE:safescad-up> --adapt --journey 2000 --time-scale 200 --domain 229)
-set_tests_properties(adapt_safescad_up PROPERTIES LABELS assurance TIMEOUT 60
-  PASS_REGULAR_EXPRESSION "adaptation: [0-9]+ s observed, 0 deviation\\(s\\), 0 table\\(s\\) published.*adapt +peak RSS +[0-9.]+ MiB +CPU +[0-9.]+ s +exit 0")

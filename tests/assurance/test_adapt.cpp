@@ -342,3 +342,24 @@ TEST(AdaptProcess, BadConfigurationOrStateFileStopsTheStart) {
   EXPECT_NE(m4.find("refusing to start"), std::string::npos) << m4;
   EXPECT_EQ(slurp(state), damaged) << "the damaged state file was changed";
 }
+
+// safescad-up --adapt starts safescad-adapt beside the four stages: the summary has the
+// adaptation line and the adapt stage's resources, and every stage stops cleanly.
+TEST(AdaptProcess, SafescadUpStartsItBesideTheStages) {
+  Loop loop(85, 200.0);  // for its private domain and directory
+  const std::string out = loop.dir() + "/up.txt";
+  const int rc = std::system((bin("safescad-up") + " --adapt --journey 2000 --time-scale 200 --domain " +
+                              std::to_string(loop.domain()) + " --log-dir " + loop.dir() + "/up >" + out + " 2>&1")
+                                 .c_str());
+  const std::string text = slurp(out);
+  EXPECT_EQ(rc, 0) << text;
+  EXPECT_NE(text.find("with safescad-adapt"), std::string::npos) << text;
+  EXPECT_NE(text.find("0 deviation(s), 0 table(s) published, 0 taken by the planner"), std::string::npos) << text;
+  EXPECT_NE(text.find("safescad_RateEstimate"), std::string::npos) << text;
+  const size_t adapt = text.find("  adapt    peak RSS");
+  ASSERT_NE(adapt, std::string::npos) << text;
+  EXPECT_NE(text.substr(adapt, 80).find("exit 0"), std::string::npos) << text.substr(adapt, 80);
+  const auto ad = read_json(loop.dir() + "/up/adapt.stats.json");
+  EXPECT_GT(ad["observed_seconds"].get<double>(), 1800);
+  EXPECT_EQ(ad["tables_published"], 0);
+}
