@@ -52,7 +52,9 @@ foreach(stage monitor analyse plan execute)
   set(CPACK_COMPONENT_${_S}_DEPENDS common)
   set(CPACK_COMPONENT_${_S}_DESCRIPTION "Safe-SCAD ${stage} stage: executable, configuration and systemd service")
 endforeach()
-install(FILES ${_d}/controllers/default.json DESTINATION share/safescad/controllers COMPONENT plan)
+# Every shipped controller table: the knee default and the front members of docs/validation.md.
+file(GLOB _controllers ${_d}/controllers/*.json)
+install(FILES ${_controllers} DESTINATION share/safescad/controllers COMPONENT plan)
 # Every shipped model with its regions and build report (the default takeover-v2 and the
 # opt-in robustly trained takeover-v2-ibp, docs/dnn.md).
 file(GLOB _models ${_d}/models/*.json)

@@ -167,7 +167,9 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
   for (const char* f : {"/usr/bin/safescad-up", "/usr/bin/safescad-table", "/usr/bin/safescad-sign",
                         "/usr/bin/safescad-dds-config", "/etc/safescad/safescad.env",
                         "/etc/safescad/cyclonedds/loopback.xml", "/etc/safescad/cyclonedds/multihost.xml",
-                        "/usr/share/safescad/controllers/default.json", "/usr/share/safescad/models/takeover-v2.model.json",
+                        "/usr/share/safescad/controllers/default.json",
+                        "/usr/share/safescad/controllers/front-low-nuisance.json",
+                        "/usr/share/safescad/controllers/front-low-risk.json", "/usr/share/safescad/models/takeover-v2.model.json",
                         "/usr/share/safescad/models/takeover-v2.regions.json",
                         "/usr/share/safescad/models/takeover-v2-ibp.model.json", "/usr/bin/safescad-synth",
                         "/usr/share/safescad/spec/default-instance.toml"})
