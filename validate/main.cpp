@@ -83,6 +83,12 @@ int run(const Options& o) {
   else if (o.redraw_rate >= 0)
     throw StartupError("--redraw-rate needs --perception FILE");
   const double T = o.journey_s > 0 ? o.journey_s : spec.journey_length.value;
+  if (o.mode == "dds" && o.takeover_s > 600) {
+    char v[32];
+    std::snprintf(v, sizeof v, "%g", o.takeover_s);
+    throw StartupError(std::string("--takeover-window ") + v +
+                       ": the dds mode's execute stage accepts at most 600 s (execute.toml takeover_window_s)");
+  }
   if (!o.config_dir.empty() && !fs::is_directory(o.config_dir))
     throw StartupError("--config-dir " + o.config_dir + " is not a directory");
   if (!table.spec_id.empty() && table.spec_id != spec.id && !o.quiet)
@@ -224,8 +230,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 60.0));
   app.add_option("--takeover-window", o.takeover_s,
                  "take-over window tau in seconds for both modes (default: execute.toml's, 15 s). The spec's design "
-                 "space has no minimum-risk manoeuvre: 600 (the execute stage's maximum) validates the model itself")
-      ->check(CLI::Range(0.1, 600.0));
+                 "space has no minimum-risk manoeuvre: 600 (the execute stage's maximum, the most the dds mode "
+                 "accepts) validates the model itself; in-process, a tau >= the journey length rules MRMs out "
+                 "for controllers that leave an inattentive driver unalerted")
+      ->check(CLI::Range(0.1, 1e6));
   app.add_option("--planning-rate", o.planning_rate,
                  "model the prediction is computed from: spec (default: the spec's planning rate mu), loop (mu = 1 / "
                  "the loop's sample-to-command latency, the model of the loop as built) or a rate in 1/s");

@@ -1,10 +1,13 @@
 # Assurance: the loop keeps the synthesiser's promise (docs/validation.md). Label: assurance.
 # test_validation: oracle prediction inside the measured intervals (in-process), DDS mode
-# and in-process mode agree, an imperfect analyser's confusion matrix and objective shift.
+# and in-process mode agree, an imperfect analyser's confusion matrix and objective shift,
+# the rules detection-lag perception model inside the rules journeys, the oracle prediction
+# inside for the two shipped front controllers (deploy/controllers/front-*.json).
 add_executable(test_validation test_validation.cpp ${CMAKE_CURRENT_SOURCE_DIR}/../integration/loop_harness.cpp)
 target_include_directories(test_validation PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../integration)
 target_link_libraries(test_validation PRIVATE safescad_validate safescad_common safescad_launcher GTest::gtest_main)
-target_compile_definitions(test_validation PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+target_compile_definitions(test_validation PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+                                                  SAFESCAD_DEPLOY_DIR="${SAFESCAD_SOURCE_DIR}/deploy")
 add_dependencies(test_validation safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-validate)
 gtest_discover_tests(test_validation PROPERTIES LABELS assurance TIMEOUT 240 DISCOVERY_TIMEOUT 30)
 
@@ -18,6 +21,9 @@ set_tests_properties(validate_cli_bad_analyser PROPERTIES LABELS assurance
 add_test(NAME validate_cli_bad_planning_rate COMMAND ${_v} --journeys 2 --journey 60 --planning-rate fast)
 set_tests_properties(validate_cli_bad_planning_rate PROPERTIES LABELS assurance
   PASS_REGULAR_EXPRESSION "--planning-rate 'fast' is not spec, loop or a rate")
+add_test(NAME validate_cli_dds_takeover_window COMMAND ${_v} --mode dds --journeys 2 --journey 60 --takeover-window 14400)
+set_tests_properties(validate_cli_dds_takeover_window PROPERTIES LABELS assurance
+  PASS_REGULAR_EXPRESSION "--takeover-window 14400: the dds mode's execute stage accepts at most 600 s")
 add_test(NAME validate_cli_outputs
   COMMAND ${CMAKE_COMMAND} -DVALIDATE=${_v} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/cli-out
           -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_outputs.cmake)

@@ -1,6 +1,8 @@
 // Closed-loop validation (docs/validation.md): the deployed loop achieves what model
 // checking predicted, the in-process simulation and the real DDS loop agree, and an
-// imperfect analyser's confusion matrix and objective shift are measured.
+// imperfect analyser's confusion matrix and objective shift are measured, the detection-lag
+// perception model predicts the rules analyser's loop, and the oracle prediction holds for the
+// two further front controllers shipped in deploy/controllers/.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -20,6 +22,11 @@ namespace {
 // Family-wise error 1 % over the three objectives (Bonferroni): each interval at 1 - 0.01/3.
 constexpr double kFamilyAlpha = 0.01;
 constexpr double kPerObjective = 1 - kFamilyAlpha / 3;
+
+// (d): rules analyser, 4 h journeys; (e): oracle, 1 h journeys (as in (a)).
+constexpr int kRulesJourneys = 50;
+constexpr double kFrontJourneyS = 3600;
+constexpr int kFrontJourneys = 200;
 
 synth::Spec default_spec() { return synth::load_spec_file(synth::default_spec_path()); }
 
@@ -146,4 +153,77 @@ TEST(Validation, RulesAnalyserConfusionAndObjectiveShift) {
                 100 * j["objectives"][o]["relative_difference"].get<double>());
   }
   EXPECT_EQ(j["confusion"]["format"], "safescad-confusion");
+}
+
+namespace {
+// One in-process run of the model's loop (tau 600 s, no MRM) and its report against
+// `spec` evaluated at the loop-matched planning rate, each interval at `confidence`.
+Report loop_report(const ControllerTable& table, const std::string& analyser, const synth::Spec& spec, double T, int k,
+                   double confidence, double tau = 600) {
+  LoopSetup s = load_loop_setup("", analyser, table, T, 100);
+  s.execute.takeover_window_s = tau;
+  EXPECT_TRUE(instance_mismatches(spec, s).empty());
+  const Prediction p = predict(with_planning_rate(spec, loop_planning_rate(s.delays)), table, T);
+  const auto js = run_journeys(s, k, 1, 2);
+  ReportInfo info;
+  info.mode = "in-process";
+  info.analyser = analyser;
+  info.controller = table.id;
+  info.takeover_window_s = tau;
+  info.threads = 2;
+  Report r = make_report(info, p, js, confidence);
+  std::printf("%s", format_table(r).c_str());
+  uint64_t mrms = 0;
+  for (const auto& j : js) mrms += j.mrms;
+  EXPECT_EQ(mrms, 0u) << "tau = " << tau << " s must leave the loop without MRMs, as the model is";
+  return r;
+}
+
+void expect_inside(const Report& r, const char* what) {
+  for (size_t o = 0; o < 3; ++o)
+    EXPECT_TRUE(r.objectives[o].inside) << what << ": " << kObjectives[o] << ": prediction " << r.prediction.value[o]
+                                        << " outside [" << r.objectives[o].measured.lo << ", "
+                                        << r.objectives[o].measured.hi << "]";
+}
+
+ControllerTable shipped_table(const std::string& name) {
+  return load_table_file(std::string(SAFESCAD_DEPLOY_DIR) + "/controllers/" + name).value_or_throw();
+}
+}  // namespace
+
+// (d) Perception-aware prediction against the rules analyser's journeys: the default
+// controller on the spec with deploy/spec/rules-lag-perception.json (identity matrix,
+// on_change = hold, detection lag 2.5 s) lies inside the measured intervals, each at
+// 1 - 0.01/3 (Bonferroni: family-wise false alarm <= 1 % per independent seed set for a
+// correct model; deterministic seeds, so a failure repeats). The perfect-perception
+// prediction is printed beside it (docs/validation.md: outside on nuisance at 99 %).
+TEST(Validation, RulesLagPerceptionPredictionInsideTheRulesJourneys) {
+  const double T = 14400;
+  synth::Spec spec = default_spec();
+  spec.perception = synth::load_perception_file(std::string(SAFESCAD_DEPLOY_DIR) + "/spec/rules-lag-perception.json", spec);
+  const Report r = loop_report(default_table(), "rules", spec, T, kRulesJourneys, kPerObjective);
+  expect_inside(r, "rules-lag-perception");
+  const Prediction perfect = predict(with_planning_rate(default_spec(), r.prediction.planning_rate), default_table(), T);
+  std::printf("perfect-perception prediction: nuisance %.3f, progress %.4f km, risk %.2f\n", perfect.value[0],
+              perfect.value[1], perfect.value[2]);
+  EXPECT_LT(r.confusion.accuracy(), 1.0) << "the rules analyser is imperfect in the loop";
+}
+
+// (e) The oracle prediction lies inside for the two further controllers of the default
+// instance's Pareto front (deploy/controllers/front-*.json, loaded through the normal table
+// file path). Same design and false-alarm rate as (a): 1 % family-wise per controller.
+// The low-nuisance controller leaves an inattentive driver unalerted at reduced speed (I
+// exit 1/200 /s: 5 % of its episodes outlast execute's maximum tau of 600 s, 0.25 MRMs per
+// 4 h journey), so its model's loop is simulated with tau = T: no MRM can happen.
+TEST(Validation, OraclePredictionInsideForTheLowNuisanceFrontController) {
+  const ControllerTable t = shipped_table("front-low-nuisance.json");
+  const Report r =
+      loop_report(t, "oracle", default_spec(), kFrontJourneyS, kFrontJourneys, kPerObjective, kFrontJourneyS);
+  expect_inside(r, t.id.c_str());
+}
+
+TEST(Validation, OraclePredictionInsideForTheLowRiskFrontController) {
+  const ControllerTable t = shipped_table("front-low-risk.json");
+  const Report r = loop_report(t, "oracle", default_spec(), kFrontJourneyS, kFrontJourneys, kPerObjective);
+  expect_inside(r, t.id.c_str());
 }
