@@ -212,8 +212,9 @@ Evaluation evaluate_uniformisation(const ReachableChain& ch, double T, double ep
 #define SAFESCAD_SYNTH_CLONES
 #endif
 namespace {
-// Start of the squarings, a = Lambda tau0 (1: see the count N below), and the number of series terms there (measured:
-// a = 0.25 ... 2 with the matching K cost the same to within 5 %).
+// Start of the squarings, a = Lambda tau0 (1: see the count N below), and the number of
+// series terms there (measured: a = 0.25 ... 2 with the matching K cost the same to within
+// 5 %).
 constexpr double kDobrushinStart = 1.0;
 constexpr int kDobrushinTerms = 12;
 static_assert(kDobrushinStart == 1.0, "dobrushin_bound counts the steps N for a = 1");
