@@ -229,6 +229,13 @@ inline v8f load8(const float* p) {
   return v;
 }
 inline void store8(float* p, v8f v) { std::memcpy(p, &v, sizeof v); }
+using v4d = double __attribute__((vector_size(32), aligned(8)));
+inline v4d load4(const double* p) {
+  v4d v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void store4(double* p, v4d v) { std::memcpy(p, &v, sizeof v); }
 
 // Stored entries and coefficients below this are set to 0, which only lowers a lower bound.
 // Then no product in the kernels underflows (a product of two stored values or of a stored
@@ -236,6 +243,7 @@ inline void store8(float* p, v8f v) { std::memcpy(p, &v, sizeof v); }
 // rounding error is relative and covered by the deflation factors; subnormal arithmetic
 // would also be slow.
 constexpr float kTiny = 0x1p-60f;
+constexpr double kTinyD = 0x1p-400;  // the same for the double-precision series
 
 // Entries below kTiny of the n x ld block set to 0; colmin[j] = min over the n rows (the
 // start of the squarings).
@@ -252,28 +260,31 @@ void clamp_rows(int n, int ld, float* __restrict m, float* __restrict colmin) {
 }
 
 // out = (D + N) in for the row-sparse matrix with diagonal d and off-diagonal coef (the
-// term's scale already folded in), entries below kTiny set to 0; acc += out.
+// term's scale already folded in), entries below kTinyD set to 0; acc += out. In double
+// precision: its deflation is then negligible even after the 2^j-fold compounding of j
+// squarings (in single precision its deflation, ~1e-3 per row on 192-state chains, grew to
+// ~70 % of the mass after 10 squarings and lost certificates the old code had).
 SAFESCAD_SYNTH_CLONES
-void series_term(int n, int ld, const int* row_begin, const int* col, const float* coef, const float* d,
-                 const float* __restrict in, float* __restrict out, float* __restrict acc) {
+void series_term(int n, int ld, const int* row_begin, const int* col, const double* coef, const double* d,
+                 const double* __restrict in, double* __restrict out, double* __restrict acc) {
   for (int i = 0; i < n; ++i) {
-    const float* x = in + static_cast<ptrdiff_t>(i) * ld;
-    float* o = out + static_cast<ptrdiff_t>(i) * ld;
-    for (int j0 = 0; j0 < ld; j0 += 16) {
-      v8f o0 = d[i] * load8(x + j0), o1 = d[i] * load8(x + j0 + 8);
+    const double* x = in + static_cast<ptrdiff_t>(i) * ld;
+    double* o = out + static_cast<ptrdiff_t>(i) * ld;
+    for (int j0 = 0; j0 < ld; j0 += 8) {
+      v4d o0 = d[i] * load4(x + j0), o1 = d[i] * load4(x + j0 + 4);
       for (int t = row_begin[i]; t < row_begin[i + 1]; ++t) {
-        const float* y = in + static_cast<ptrdiff_t>(col[t]) * ld + j0;
-        o0 += coef[t] * load8(y);
-        o1 += coef[t] * load8(y + 8);
+        const double* y = in + static_cast<ptrdiff_t>(col[t]) * ld + j0;
+        o0 += coef[t] * load4(y);
+        o1 += coef[t] * load4(y + 4);
       }
-      const v8f zero = {};
-      o0 = o0 < kTiny ? zero : o0;
-      o1 = o1 < kTiny ? zero : o1;
-      store8(o + j0, o0);
-      store8(o + j0 + 8, o1);
-      float* s = acc + static_cast<ptrdiff_t>(i) * ld + j0;
-      store8(s, load8(s) + o0);
-      store8(s + 8, load8(s + 8) + o1);
+      const v4d zero = {};
+      o0 = o0 < kTinyD ? zero : o0;
+      o1 = o1 < kTinyD ? zero : o1;
+      store4(o + j0, o0);
+      store4(o + j0 + 4, o1);
+      double* s = acc + static_cast<ptrdiff_t>(i) * ld + j0;
+      store4(s, load4(s) + o0);
+      store4(s + 4, load4(s + 4) + o1);
     }
   }
 }
@@ -328,7 +339,8 @@ void square_f(int n, int rows, int ld, const float* __restrict A, float* __restr
 #pragma GCC diagnostic pop
 
 struct DobrushinWork {
-  std::vector<float> cur, next, acc, A, B, colmin, coef, diag;
+  std::vector<double> cur, next, acc, coef, diag;
+  std::vector<float> A, B, colmin;
 };
 
 // Bound on delta(e^{QT}), the Dobrushin ergodicity coefficient, from an entrywise lower
@@ -339,11 +351,12 @@ struct DobrushinWork {
 //    >= 0, so truncation only lowers it (a = 1, K = 12: the dropped mass is < 1e-10 per row;
 //    after j squarings it costs at most 2^j 1e-10 of beta);
 //  - then it is squared until good (products of nonnegative lower bounds are lower bounds).
-// All in single precision (the bound needs only a few digits). Rounding: every computed
-// entry is a sum of at most n + 1 nonnegative products, with coefficients themselves rounded,
-// so it is at most (1 + (n + 4) u) times the exact value of the same formula (no underflow,
-// see kTiny); each step is deflated by 1 - 4 (n + 2) eps (eps = 2u) below that, so L stays
-// a lower bound in floating point. The sum of the column minima, 1 - beta, the powers and
+// The series in double, the squarings in single precision (the bound needs only a few
+// digits). Rounding: every computed entry is a sum of at most n + 1 nonnegative products,
+// with coefficients themselves rounded, so it is at most (1 + (n + 4) u) times the exact
+// value of the same formula (no underflow, see kTiny/kTinyD); each step is deflated by
+// 1 - 4 (n + 2) eps (eps = 2u, per precision) below that, so L stays a lower bound in
+// floating point. The sum of the column minima, 1 - beta, the powers and
 // the number of steps N tau0 <= T are rounded the safe way explicitly. Stops as soon as
 // `good(bound)` holds; returns the best bound found and the number of squarings in
 // `squarings`.
@@ -358,42 +371,43 @@ double dobrushin_bound(const ReachableChain& ch, double T, DobrushinWork& w, Goo
   if (!(lambda > 0)) return 1.0;
   const double eps = std::numeric_limits<double>::epsilon();
   const float epsf = std::numeric_limits<float>::epsilon();
-  const double deflate = 1.0 - 4.0 * (n + 2) * static_cast<double>(epsf);
-  const float deflate_f = static_cast<float>(deflate);  // exact: 1 - (n + 2) 2^-21
+  const double deflate = 1.0 - 4.0 * (n + 2) * eps;  // the series (double)
+  // The squarings (float): exact, 1 - (n + 2) 2^-21.
+  const float deflate_f = static_cast<float>(1.0 - 4.0 * (n + 2) * static_cast<double>(epsf));
   // a <= Lambda T also after rounding (tau0 <= T); then N = 1 when a < kDobrushinStart.
   const double a = std::min(kDobrushinStart, lambda * T * (1.0 - 4.0 * eps));
   const int terms = kDobrushinTerms;
-  w.cur.assign(nn, 0.0f);
-  w.next.assign(nn, 0.0f);
-  for (int i = 0; i < n; ++i) w.cur[static_cast<size_t>(i) * static_cast<size_t>(ld) + static_cast<size_t>(i)] = 1.0f;
+  w.cur.assign(nn, 0.0);
+  w.next.assign(nn, 0.0);
+  for (int i = 0; i < n; ++i) w.cur[static_cast<size_t>(i) * static_cast<size_t>(ld) + static_cast<size_t>(i)] = 1.0;
   w.acc = w.cur;
   const size_t nnz = ch.rate.size();
   w.coef.resize(nnz);
   w.diag.resize(static_cast<size_t>(n));
   for (int k = 1; k <= terms; ++k) {
     // Term k = (a / k) P term_{k-1}, deflated. The diagonal of P is taken 2 eps below the
-    // computed 1 - exit / Lambda (which may cancel); coefficients below kTiny are dropped.
+    // computed 1 - exit / Lambda (which may cancel); coefficients below kTinyD are dropped.
     const double s = a / k * deflate;
     for (size_t t = 0; t < nnz; ++t) {
-      const float c = static_cast<float>(ch.rate[t] / lambda * s);
-      w.coef[t] = c < kTiny ? 0.0f : c;
+      const double c = ch.rate[t] / lambda * s;
+      w.coef[t] = c < kTinyD ? 0.0 : c;
     }
     for (int i = 0; i < n; ++i) {
-      const double di = std::max(0.0, 1.0 - ch.exit[static_cast<size_t>(i)] / lambda - 2 * eps);
-      const float c = static_cast<float>(di * s);
-      w.diag[static_cast<size_t>(i)] = c < kTiny ? 0.0f : c;
+      const double c = std::max(0.0, 1.0 - ch.exit[static_cast<size_t>(i)] / lambda - 2 * eps) * s;
+      w.diag[static_cast<size_t>(i)] = c < kTinyD ? 0.0 : c;
     }
     series_term(n, ld, ch.row_begin.data(), ch.col.data(), w.coef.data(), w.diag.data(), w.cur.data(), w.next.data(),
                 w.acc.data());
     w.cur.swap(w.next);
   }
-  // The sum of the K + 1 terms, e^{-a} (exp within an ulp) and its rounding to float.
-  const float final_scale =
-      static_cast<float>(std::exp(-a) * (1.0 - 4.0 * (terms + n + 8) * static_cast<double>(epsf)));
+  // The sum of the K + 1 terms and e^{-a} (exp within an ulp), then the rounding to float
+  // (half an ulp up at most) and the product with final_scale in float: 2 eps_f lower.
+  const double final_scale = std::exp(-a) * (1.0 - 4.0 * (terms + 4) * eps);
+  const float to_float = 1.0f - 2.0f * epsf;
   w.A.resize(nn);
   w.B.assign(nn, 0.0f);
   w.colmin.resize(static_cast<size_t>(ld));
-  for (size_t r = 0; r < nn; ++r) w.A[r] = w.acc[r] * final_scale;
+  for (size_t r = 0; r < nn; ++r) w.A[r] = static_cast<float>(w.acc[r] * final_scale) * to_float;
   clamp_rows(n, ld, w.A.data(), w.colmin.data());
   // t = N tau0 + r, N = floor(T Lambda / a) rounded down safely; at level j (tau_j = 2^j
   // tau0), N = q_j 2^j + sum_{i<j} bit_i 2^i, so delta(e^{QT}) <= delta_j^q_j prod_{i<j}
