@@ -14,6 +14,7 @@ DesignSpace::DesignSpace(Spec spec) : spec_(std::move(spec)), C_(spec_.dims.comb
   if (const auto& p = spec_.perception) {
     perceived_ = true;
     hold_ = p->hold_on_change;
+    step_ = p->step_on_change;
     R_ = n;
     const int q = spec_.dims.speeds;
     confusion_.resize(static_cast<size_t>(q * n * n));
@@ -71,7 +72,16 @@ template <class F>
     }
     // 2. the report is redrawn while the true level stays (misreport dwell).
     const double kappa = redraw_[static_cast<size_t>(v * n + l)];
-    if (kappa > 0)
+    if (kappa > 0 && step_) {  // on_change = "step": one level towards the drawn x
+      double down = 0, up = 0;
+      for (int x = 0; x < n; ++x) {
+        const double p = confusion_[static_cast<size_t>((v * n + l) * n + x)];
+        if (p > 0 && x < r) down += p;
+        if (p > 0 && x > r) up += p;
+      }
+      if (down > 0) f(state_id(l, r - 1, k, true), kappa * down);
+      if (up > 0) f(state_id(l, r + 1, k, true), kappa * up);
+    } else if (kappa > 0)
       for (int x = 0; x < n; ++x) {
         const double p = confusion_[static_cast<size_t>((v * n + l) * n + x)];
         if (x != r && p > 0) f(state_id(l, x, k, true), kappa * p);

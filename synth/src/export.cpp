@@ -236,7 +236,8 @@ std::string prism_perception_model(const DesignSpace& ds, const Options* control
   m << "\nmodule safescad\n";
   m << "  l : [0.." << n - 1 << "] init 0;\n  r : [0.." << n - 1 << "] init 0;\n  k : [0.." << C - 1
     << "] init 0;\n  c : bool init false;\n\n";
-  m << (pm.hold_on_change ? "  // driver changes; the report lags (on_change = hold): unchanged until the next redraw\n"
+  m << (pm.hold_on_change ? (pm.step_on_change ? "  // driver changes; the report lags (on_change = step): unchanged until the next redraw\n"
+                                               : "  // driver changes; the report lags (on_change = hold): unchanged until the next redraw\n")
                           : "  // driver changes; the report is redrawn from the new level's row, a changed report wakes the controller\n");
   for (int f = 0; f < n; ++f)
     for (int t = 0; t < n; ++t) {
@@ -259,7 +260,9 @@ std::string prism_perception_model(const DesignSpace& ds, const Options* control
           }
       }
     }
-  m << "  // the report is redrawn while the true level stays; a change wakes the controller\n";
+  m << (pm.step_on_change ? "  // the report is redrawn while the true level stays (on_change = step): it moves one level towards the"
+                            " drawn level x; a change wakes the controller\n"
+                          : "  // the report is redrawn while the true level stays; a change wakes the controller\n");
   for (int l = 0; l < n; ++l)
     for (int k = 0; k < C; ++k) {
       const int v = k % q;
@@ -268,7 +271,7 @@ std::string prism_perception_model(const DesignSpace& ds, const Options* control
         for (int x = 0; x < n; ++x)
           if (x != r && pm.probability(n, v, l, x) > 0)
             m << "  [] l=" << l << " & r=" << r << " & k=" << k << " & !c -> " << kname(v, l) << "*" << pname(v, l, x)
-              << " : (r'=" << x << ") & (c'=true);\n";
+              << " : (r'=" << (pm.step_on_change ? r + (x > r ? 1 : -1) : x) << ") & (c'=true);\n";
     }
   m << "  // timer while the reported level is not attentive\n  [] r>0 & !c -> theta : (c'=true);\n";
   m << "  // attentive (as reported) reset\n  [] r=0 & c -> mu : (k'=0) & (c'=false);\n";

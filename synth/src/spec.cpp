@@ -230,9 +230,10 @@ Perception perception_from_toml(const toml::table& t, const Reader& r, const Spe
   p.analyser = r.string(t, "analyser", "perception.analyser", false);
   p.description = r.string(t, "description", "perception.description", false);
   const std::string on_change = r.string(t, "on_change", "perception.on_change", false);
-  if (!on_change.empty() && on_change != "redraw" && on_change != "hold")
-    r.fail("perception.on_change", "\"" + on_change + "\" is neither \"redraw\" nor \"hold\"");
-  p.hold_on_change = on_change == "hold";
+  if (!on_change.empty() && on_change != "redraw" && on_change != "hold" && on_change != "step")
+    r.fail("perception.on_change", "\"" + on_change + "\" is none of \"redraw\", \"hold\", \"step\"");
+  p.hold_on_change = on_change == "hold" || on_change == "step";
+  p.step_on_change = on_change == "step";
   const toml::table& c = r.table(t, "confusion", "perception.confusion");
   r.check_keys(c, std::set<std::string>(s.speed_names.begin(), s.speed_names.end()), "perception.confusion");
   p.confusion.resize(static_cast<size_t>(n * n * q));
@@ -320,7 +321,7 @@ void validate_perception(const Perception& p, const Spec& s, const std::string& 
       const Number& k = p.redraw[static_cast<size_t>(v * n + l)];
       if (p.hold_on_change && std::isfinite(k.value) && !(k.value > 0))
         fail("perception.redraw_rate." + speed + "[" + std::to_string(l) + "]",
-             k.text + ": with on_change = \"hold\" every redraw rate must be > 0 (it is the rate at which the report catches up)");
+             k.text + ": with on_change = \"" + (p.step_on_change ? "step" : "hold") + "\" every redraw rate must be > 0 (it is the rate at which the report catches up)");
       if (!std::isfinite(k.value) || k.value < 0)
         fail("perception.redraw_rate." + speed + "[" + std::to_string(l) + "]",
              k.text + " (true level " + (static_cast<size_t>(l) < s.level_names.size() ? s.level_names[static_cast<size_t>(l)] : std::to_string(l)) +
@@ -461,9 +462,10 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
   p.analyser = text_of("analyser");
   p.description = text_of("description");
   const std::string on_change = text_of("on_change");
-  if (!on_change.empty() && on_change != "redraw" && on_change != "hold")
-    r.fail("on_change", "\"" + on_change + "\" is neither \"redraw\" nor \"hold\"");
-  p.hold_on_change = on_change == "hold";
+  if (!on_change.empty() && on_change != "redraw" && on_change != "hold" && on_change != "step")
+    r.fail("on_change", "\"" + on_change + "\" is none of \"redraw\", \"hold\", \"step\"");
+  p.hold_on_change = on_change == "hold" || on_change == "step";
+  p.step_on_change = on_change == "step";
   if (j.contains("measurement") && !j["measurement"].is_object())
     r.fail("measurement", "expected an object (provenance, not interpreted), got " + j["measurement"].dump());
   auto names = [&](const char* k, const std::vector<std::string>& want) {
@@ -556,7 +558,7 @@ std::string perception_to_json(const Perception& p, const Spec& s) {
   j["format_version"] = 1;
   if (!p.analyser.empty()) j["analyser"] = p.analyser;
   if (!p.description.empty()) j["description"] = p.description;
-  if (p.hold_on_change) j["on_change"] = "hold";
+  if (p.hold_on_change) j["on_change"] = p.step_on_change ? "step" : "hold";
   j["levels"] = s.level_names;
   j["speeds"] = s.speed_names;
   for (int v = 0; v < q; ++v) {
@@ -777,7 +779,7 @@ std::string spec_to_toml(const Spec& s) {
     o << "\n[perception]\n";
     if (!p->analyser.empty()) o << "analyser = " << quoted(p->analyser) << "\n";
     if (!p->description.empty()) o << "description = " << quoted(p->description) << "\n";
-    if (p->hold_on_change) o << "on_change = \"hold\"\n";
+    if (p->hold_on_change) o << "on_change = \"" << (p->step_on_change ? "step" : "hold") << "\"\n";
     o << "\n[perception.redraw_rate]\n";
     for (int v = 0; v < q; ++v) {
       o << s.speed_names[static_cast<size_t>(v)] << " = [";

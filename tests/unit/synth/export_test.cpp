@@ -225,8 +225,10 @@ TEST(Export, PerceptionAwarePrismModelDefinesOurChain) {
     for (const auto& row : sp)
       for (double x : row) p.confusion.push_back(Number{x, ""});
   for (double k : {0.1, 0.05, 0.0, 0.02, 0.02, 0.02}) p.redraw.push_back(Number{k, ""});
-  for (const bool hold : {false, true}) {
+  for (const int mode : {0, 1, 2}) {  // on_change = redraw, hold, step
+  const bool hold = mode > 0;
   p.hold_on_change = hold;
+  p.step_on_change = mode == 2;
   if (hold) p.redraw[2] = Number{0.3, ""};  // "hold" needs every redraw rate > 0
   spec.perception = p;
   const DesignSpace d(spec);

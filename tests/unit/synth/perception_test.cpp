@@ -130,7 +130,8 @@ MonteCarloResult simulate_model(const Spec& s, const Options& o, double T, long 
         const int x = draw(v, l);
         if (x != r) r = x, c = true;
       } else if (event == n) {
-        const int x = draw(v, l);
+        int x = draw(v, l);
+        if (p.step_on_change && x != r) x = r + (x > r ? 1 : -1);  // one level towards the draw
         if (x != r) r = x, c = true;
       } else {
         c = true;
@@ -355,6 +356,122 @@ TEST(Perception, DetectionLagModel) {
   EXPECT_NE(e1.find("must be > 0"), std::string::npos) << e1;
   const std::string e2 = error_of(perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"later\""));
   EXPECT_NE(e2.find("perception.on_change"), std::string::npos) << e2;
+}
+
+TEST(Perception, StepCatchUpModel) {
+  // on_change = "step": a true change keeps the report; each redraw moves it ONE level
+  // towards a level drawn from the true level's row (identity: towards the true level).
+  Perception step;
+  step.analyser = "test";
+  for (int v = 0; v < 2; ++v)
+    for (int l = 0; l < 3; ++l)
+      for (int r = 0; r < 3; ++r) step.confusion.push_back(num(l == r ? 1 : 0));
+  step.redraw.assign(6, num(0.5));
+  step.hold_on_change = step.step_on_change = true;
+  const Spec s = with(step);
+  const DesignSpace d(s);
+  Perception hold = step;
+  hold.step_on_change = false;
+  const DesignSpace dh(with(hold));
+  EXPECT_EQ(d.state_count(), dh.state_count());  // same state space (l, r, k, c)
+  const Options o{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
+  const auto q = d.full_generator(o);
+  const int N = d.state_count();
+  for (int i = 0; i < N; ++i) {
+    double sum = 0;
+    for (int j = 0; j < N; ++j) sum += q[static_cast<size_t>(i) * N + j];
+    EXPECT_NEAR(sum, 0, 1e-15) << d.state_name(i);
+  }
+  auto at = [&](int a, int b) { return q[static_cast<size_t>(a) * N + b]; };
+  // A -> I true change (combination 0, idle): the report stays A, no wake-up ...
+  const double aToI = s.driver_rate(0, 2, 0);
+  ASSERT_GT(aToI, 0);
+  EXPECT_EQ(at(d.state_id(0, 0, 0, false), d.state_id(2, 0, 0, false)), aToI);
+  // ... then catches up A -> S (a report change, wakes the controller), never straight to I ...
+  EXPECT_EQ(at(d.state_id(2, 0, 0, false), d.state_id(2, 1, 0, true)), 0.5);
+  EXPECT_EQ(at(d.state_id(2, 0, 0, false), d.state_id(2, 2, 0, true)), 0);
+  // ... and S -> I from there (with the controller idle again).
+  EXPECT_EQ(at(d.state_id(2, 1, 0, false), d.state_id(2, 2, 0, true)), 0.5);
+  EXPECT_EQ(at(d.state_id(2, 1, 0, false), d.state_id(2, 0, 0, true)), 0);
+  // hold jumps straight to I.
+  const auto qh = dh.full_generator(o);
+  EXPECT_EQ(qh[static_cast<size_t>(d.state_id(2, 0, 0, false)) * N + d.state_id(2, 2, 0, true)], 0.5);
+  // The reachable chain: exact evaluation and uniformisation agree.
+  Evaluator ev(d);
+  const Evaluation e = ev.evaluate(o);
+  const Evaluation u = evaluate_uniformisation(d.build(o), 14400, 1e-20);
+  for (int k = 0; k < 3; ++k) EXPECT_LT(rel(e.value[k], u.value[k]), 1e-11) << k;
+  // Non-identity: the catch-up target x is drawn from row l; the report moves one level
+  // towards it, so r -> r-1 at kappa P(x < r | l) and r -> r+1 at kappa P(x > r | l).
+  Perception noisy = imperfect(default_spec());
+  noisy.hold_on_change = noisy.step_on_change = true;
+  const Spec sn = with(noisy);
+  const DesignSpace dn(sn);
+  const auto qn = dn.full_generator(o);
+  const int NN = dn.state_count();
+  // true I at nominal (v = 0, kappa 0.05), reported A: up at 0.05 (P(S|I) + P(I|I)).
+  EXPECT_NEAR(qn[static_cast<size_t>(dn.state_id(2, 0, 0, false)) * NN + dn.state_id(2, 1, 0, true)], 0.05 * (0.10 + 0.88), 1e-17);
+  EXPECT_EQ(qn[static_cast<size_t>(dn.state_id(2, 0, 0, false)) * NN + dn.state_id(2, 2, 0, true)], 0);
+  // true S, reported I: down at 0.05 (P(A|S) + P(S|S)).
+  EXPECT_NEAR(qn[static_cast<size_t>(dn.state_id(1, 2, 0, false)) * NN + dn.state_id(1, 1, 0, true)], 0.05 * (0.07 + 0.88), 1e-17);
+  Evaluator evn(dn);
+  const Evaluation en = evn.evaluate(o);
+  const Evaluation un = evaluate_uniformisation(dn.build(o), 14400, 1e-20);
+  const MonteCarloResult mc = simulate_model(sn, o, 14400, 8000, 11);
+  const auto hw = mc.half_width(4.5);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_LT(rel(en.value[k], un.value[k]), 1e-11) << k;
+    EXPECT_LE(std::abs(mc.mean[k] - en.value[k]), hw[k]) << k << ": MC " << mc.mean[k] << " +- " << hw[k] << ", exact " << en.value[k];
+  }
+  // Round trips (TOML and JSON) and validation.
+  const Spec t = parse_spec(spec_to_toml(s), "step.toml");
+  EXPECT_TRUE(t.perception->hold_on_change);
+  EXPECT_TRUE(t.perception->step_on_change);
+  const Perception j = parse_perception_json(perception_to_json(step, s), "step.json", s);
+  EXPECT_TRUE(j.hold_on_change && j.step_on_change);
+  EXPECT_NE(perception_to_json(step, s).find("\"on_change\": \"step\""), std::string::npos);
+  std::string txt = perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"step\"");
+  EXPECT_TRUE(parse_spec(txt, "s.toml").perception->step_on_change);
+  txt.replace(txt.find("reduced = 0.02"), 14, "reduced = 0");
+  const std::string e1 = error_of(txt);
+  EXPECT_NE(e1.find("perception.redraw_rate.reduced[0]"), std::string::npos) << e1;
+  EXPECT_NE(e1.find("on_change = \"step\""), std::string::npos) << e1;
+}
+
+TEST(Perception, StepEqualsHoldWithTwoLevels) {
+  // A 2-level instance (levels A, S of the default): one level step reaches any level,
+  // so "step" builds the very chain of "hold" (same states, order and rates).
+  Spec two = default_spec();
+  const int n3 = 3, A = two.alert_sets(), q = two.dims.speeds;
+  two.level_names.resize(2);
+  two.dims.levels = 2;
+  std::vector<Number> drv;
+  for (int f = 0; f < 2; ++f)
+    for (int t = 0; t < 2; ++t)
+      for (int a = 0; a < A; ++a)
+        for (int v = 0; v < q; ++v) drv.push_back(two.driver[static_cast<size_t>(((f * n3 + t) * A + a) * q + v)]);
+  two.driver = drv;
+  two.risk.resize(static_cast<size_t>(2 * q));
+  Perception p;
+  p.analyser = "test";
+  const double m[2][2][2] = {{{0.9, 0.1}, {0.2, 0.8}}, {{1, 0}, {0, 1}}};
+  for (const auto& sp : m)
+    for (const auto& row : sp)
+      for (double x : row) p.confusion.push_back(num(x));
+  for (double k : {0.4, 0.3, 0.5, 0.2}) p.redraw.push_back(num(k));
+  p.hold_on_change = true;
+  const DesignSpace hold(with(p, two));
+  p.step_on_change = true;
+  const DesignSpace step(with(p, two));
+  ASSERT_EQ(step.state_count(), hold.state_count());
+  const int C = step.combinations();
+  for (const Options& o : {Options(static_cast<size_t>(C), 0), Options(static_cast<size_t>(C), C - 1)}) {
+    EXPECT_EQ(step.full_generator(o), hold.full_generator(o));
+    const ReachableChain a = step.build(o), b = hold.build(o);
+    EXPECT_EQ(a.global, b.global);
+    EXPECT_EQ(a.col, b.col);
+    EXPECT_EQ(a.rate, b.rate);
+  }
 }
 
 TEST(Perception, SpecSectionParsesAndRoundTrips) {

@@ -85,6 +85,7 @@ class DesignSpace {
   int C_;
   bool perceived_ = false;
   bool hold_ = false;           // perception: a true change leaves the report (on_change = "hold")
+  bool step_ = false;           // perception: redraws move the report one level (on_change = "step")
   int R_ = 1;                   // reported levels tracked: n with a perception model, else 1
   int level_block_ = 1;         // 2 C R: states per true level (one division in level_of)
   std::vector<double> driver_;  // [(from * n + to) * C + k]

@@ -51,6 +51,12 @@ struct Perception {
   /// wake-up); it is redrawn only at the redraw rate, which is then the rate of the
   /// analyser's detection lag (mean lag 1 / redraw). Default ("redraw"): redrawn at once.
   bool hold_on_change = false;
+  /// on_change = "step" (implies hold_on_change): as "hold", a true change leaves the
+  /// report; each redraw then draws a level x from the true level's row and moves the
+  /// report ONE level from r towards x (r +- 1; nothing when x = r). With the identity
+  /// matrix the report walks towards the true level one level per redraw, each step a
+  /// report change that wakes the controller. With 2 levels it is the same chain as "hold".
+  bool step_on_change = false;
 
   /// The normalised probability P(reported r | true l, speed v); n = number of levels.
   double probability(int n, int v, int l, int r) const noexcept {
