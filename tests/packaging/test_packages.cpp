@@ -1,10 +1,11 @@
 // The Debian packages as a vehicle integrator gets them (issue 6): cpack builds them from
 // this build tree; the test checks each package's metadata (name, dependencies), its
 // maintainer scripts and conffiles, its files, verifies the systemd units with
-// systemd-analyze, and then starts the four services exactly as their units would (the
-// ExecStartPre check, then ExecStart with the unit's Environment= and EnvironmentFile=)
-// from the extracted packages, as one loop on loopback and a private domain, and stops
-// them as systemd does (SIGTERM). Paths under /usr, /etc/safescad and /var/lib/safescad
+// systemd-analyze, and then starts the four services and the optional safescad-adapt
+// exactly as their units would (the ExecStartPre check, then ExecStart with the unit's
+// Environment= and EnvironmentFile=) from the extracted packages, as one loop on loopback
+// and a private domain, and stops them as systemd does (SIGTERM). safescad-adapt is
+// installed but not enabled (its maintainer scripts must not enable or start it). Paths under /usr, /etc/safescad and /var/lib/safescad
 // are mapped into the extraction directory; nothing is installed on the machine.
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -31,6 +32,8 @@ namespace fs = std::filesystem;
 
 namespace {
 const char* const kStages[] = {"monitor", "analyse", "plan", "execute"};
+// Every packaged unit: the four stages and the optional adaptation process.
+const char* const kUnits[] = {"monitor", "analyse", "plan", "execute", "adapt"};
 
 struct Out {
   int code;
@@ -139,7 +142,7 @@ const auto* const kCleanup = ::testing::AddGlobalTestEnvironment(new Cleanup);
 TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
   const auto& debs = packages();
   for (const char* p : {"safescad-common", "safescad-monitor", "safescad-analyse", "safescad-plan", "safescad-execute",
-                        "safescad-synth"})
+                        "safescad-synth", "safescad-adapt"})
     ASSERT_TRUE(debs.count(p)) << p << " was not built";
   for (const char* stage : kStages) {
     const std::string deb = debs.at(std::string("safescad-") + stage);
@@ -174,6 +177,58 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
                         "/usr/share/safescad/models/takeover-v2-ibp.model.json", "/usr/bin/safescad-synth",
                         "/usr/share/safescad/spec/default-instance.toml"})
     EXPECT_TRUE(fs::exists(root() + f)) << f << " is in no package";
+  // safescad-adapt: depends on common and Cyclone DDS; ships binary, conffile and unit; its
+  // postinst reloads systemd but neither enables nor starts the service (the operator does,
+  // once the table signing key is in place); prerm stops and disables it on removal.
+  {
+    const std::string deb = debs.at("safescad-adapt");
+    const std::string depends = run("dpkg-deb -f '" + deb + "' Depends").text;
+    EXPECT_NE(depends.find("safescad-common"), std::string::npos) << "adapt: " << depends;
+    EXPECT_NE(depends.find("libddsc0debian"), std::string::npos) << "adapt does not depend on Cyclone DDS: " << depends;
+    const std::string ctl = work() + "/control-adapt";
+    ASSERT_EQ(run("dpkg-deb -e '" + deb + "' '" + ctl + "'").code, 0);
+    for (const char* script : {"postinst", "prerm", "postrm"}) {
+      ASSERT_TRUE(fs::exists(ctl + "/" + script)) << "adapt has no " << script;
+      EXPECT_EQ(run("sh -n '" + ctl + "/" + script + "'").code, 0) << "adapt " << script << " is not valid sh";
+      // No command (echoed advice aside) that enables or starts the service.
+      std::istringstream lines(slurp(ctl + "/" + script));
+      for (std::string l; std::getline(lines, l);)
+        if (l.find("echo") == std::string::npos) {
+          EXPECT_FALSE(std::regex_search(l, std::regex("systemctl\\s+(enable|start|restart|reenable|reload-or-restart)\\b")))
+              << "adapt " << script << " enables or starts the service: " << l;
+        }
+    }
+    EXPECT_NE(slurp(ctl + "/postinst").find("systemctl daemon-reload"), std::string::npos);
+    EXPECT_NE(slurp(ctl + "/postinst").find("systemctl enable --now safescad-adapt.service"), std::string::npos)
+        << "the postinst does not tell the operator how to enable the service";
+    EXPECT_NE(slurp(ctl + "/prerm").find("systemctl stop safescad-adapt.service"), std::string::npos);
+    EXPECT_NE(slurp(ctl + "/prerm").find("systemctl disable safescad-adapt.service"), std::string::npos);
+    EXPECT_EQ(slurp(ctl + "/conffiles"), "/etc/safescad/adapt.toml\n");
+    const Out files = run("dpkg-deb -c '" + deb + "'");
+    for (const char* f : {"./usr/bin/safescad-adapt", "./etc/safescad/adapt.toml", "./lib/systemd/system/safescad-adapt.service"})
+      EXPECT_NE(files.text.find(std::string(f) + "\n"), std::string::npos) << f << " not in safescad-adapt:\n" << files.text;
+    // The installed adapt.toml names the installed spec and table and a state file in the
+    // unit's StateDirectory; the signing key is the operator's.
+    const std::string adapt_toml = slurp(root() + "/etc/safescad/adapt.toml");
+    for (const char* line : {"\nspec_file = \"/usr/share/safescad/spec/default-instance.toml\"\n",
+                             "\ntable_file = \"/usr/share/safescad/controllers/default.json\"\n",
+                             "\nstate_file = \"/var/lib/safescad/adapt.state.json\"\n", "\ntable_private_key = \"\"\n"})
+      EXPECT_NE(adapt_toml.find(line), std::string::npos) << "installed adapt.toml lacks" << line << adapt_toml;
+  }
+  // No path is shipped by two packages (dpkg would refuse to install the second).
+  {
+    std::map<std::string, std::string> owner;
+    for (const auto& [name, deb] : debs) {
+      std::istringstream lines(run("dpkg-deb -c '" + deb + "'").text);
+      for (std::string l; std::getline(lines, l);) {
+        if (l.empty() || l[0] == 'd') continue;  // directories may be shared
+        if (const auto arrow = l.find(" -> "); arrow != std::string::npos) l.erase(arrow);  // a symlink's target
+        const std::string path = l.substr(l.rfind(' ') + 1);
+        const auto [it, fresh] = owner.emplace(path, name);
+        EXPECT_TRUE(fresh) << path << " is in both " << it->second << " and " << name;
+      }
+    }
+  }
   // The installed analyse.toml names the model by its installed path.
   const std::string analyse_toml = slurp(root() + "/etc/safescad/analyse.toml");
   EXPECT_NE(analyse_toml.find("model = \"/usr/share/safescad/models/takeover-v2.model.json\""), std::string::npos)
@@ -192,7 +247,7 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
 TEST(Packaging, SystemdUnitsVerify) {
   ASSERT_FALSE(packages().empty());
   if (run("command -v systemd-analyze").code != 0) GTEST_SKIP() << "systemd-analyze not installed";
-  for (const char* stage : kStages) {
+  for (const char* stage : kUnits) {
     const Out v = run("systemd-analyze verify --root='" + root() + "' '" + root() + "/lib/systemd/system/safescad-" +
                       stage + ".service'");
     // Without a systemd installation inside the extraction root the targets the units are
@@ -211,9 +266,18 @@ TEST(Packaging, TheFourServicesStartAsTheirUnitsSayAndFormTheLoop) {
   ASSERT_FALSE(packages().empty());
   const int domain = 1 + (getpid() * 7 + 41) % 200;
   std::vector<std::unique_ptr<safescad::launcher::ChildProcess>> services;
-  for (const char* stage : kStages) {
+  // safescad-adapt runs beside them as an operator would enable it; its installed config
+  // names /usr and /var/lib paths, so it runs with a copy mapped into the extraction.
+  const std::string adapt_conf = root() + "/etc/safescad/adapt.toml";
+  std::ofstream(work() + "/adapt-mapped.toml") << mapped(slurp(adapt_conf));
+  for (const char* stage : kUnits) {
     Unit u = read_unit(stage);
     ASSERT_FALSE(u.exec_start.empty()) << stage;
+    if (std::string(stage) == "adapt") {
+      const auto at = u.exec_start.find("--config " + adapt_conf + " ");
+      ASSERT_NE(at, std::string::npos) << "the adapt unit does not run the installed adapt.toml: " << u.exec_start;
+      u.exec_start.replace(at + 9, adapt_conf.size(), work() + "/adapt-mapped.toml");
+    }
     u.env["SAFESCAD_DOMAIN"] = std::to_string(domain);
     EXPECT_NE(u.env["CYCLONEDDS_URI"].find(root() + "/etc/safescad/cyclonedds/loopback.xml"), std::string::npos)
         << "the shipped safescad.env does not select the loopback profile: " << u.env["CYCLONEDDS_URI"];
@@ -234,7 +298,8 @@ TEST(Packaging, TheFourServicesStartAsTheirUnitsSayAndFormTheLoop) {
     EXPECT_TRUE(in.good()) << stage << " wrote no stats to its StateDirectory";
     return in ? nlohmann::json::parse(in) : nlohmann::json::object();
   };
-  const auto mon = stats("monitor"), an = stats("analyse"), pl = stats("plan"), ex = stats("execute");
+  const auto mon = stats("monitor"), an = stats("analyse"), pl = stats("plan"), ex = stats("execute"),
+             ad = stats("adapt");
   // 8 s at the default 10 Hz, real time: the samples flowed through every hop.
   const auto n = [](const nlohmann::json& j, const char* topic, const char* what) {
     return j.contains("topics") && j["topics"].contains(topic) ? j["topics"][topic].value(what, 0) : 0;
@@ -246,6 +311,11 @@ TEST(Packaging, TheFourServicesStartAsTheirUnitsSayAndFormTheLoop) {
   EXPECT_GE(n(ex, "safescad_Attentiveness", "received"), 30) << ex.dump();
   EXPECT_GE(n(mon, "safescad_ActuatorCommand", "received"), 1) << mon.dump();
   EXPECT_EQ(pl["active_table"].value("id", ""), "default-instance-default") << pl.dump();
+  // safescad-adapt observed the loop from the installed spec and table and saved its state.
+  EXPECT_GE(n(ad, "safescad_Attentiveness", "received"), 30) << ad.dump();
+  EXPECT_GT(ad.value("observed_seconds", 0.0), 0.0) << ad.dump();
+  EXPECT_EQ(ad["running_table"].value("id", ""), "default-instance-default") << ad.dump();
+  EXPECT_TRUE(fs::exists(work() + "/var/adapt.state.json")) << "adapt saved no state to its StateDirectory";
   std::printf("packaged services: monitor sent %d samples, analyse %d classifications, execute received %d\n",
               n(mon, "safescad_SensorSample", "sent"), n(an, "safescad_Attentiveness", "sent"),
               n(ex, "safescad_Attentiveness", "received"));
