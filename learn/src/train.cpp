@@ -294,8 +294,23 @@ namespace {
 /// The widened box a cell is certified on: wider than lo - r .. hi + r by a relative margin
 /// so the float rounding of the run time's comparisons cannot admit an unproved point.
 std::pair<dnn::Input, dnn::Input> widened(const dnn::Input& lo, const dnn::Input& hi, double r) {
-  const float e = static_cast<float>(r * 1.0001 + 1e-6);
+  const float e = static_cast<float>(dnn::widened_radius(r));
   return {lo.array() - e, hi.array() + e};
+}
+}  // namespace
+
+namespace {
+/// The largest w in [0, max_w] for which ok(w) holds, by bisection over `steps` halvings
+/// (ok is taken as monotone: a proof on a box holds on every smaller box).
+template <class Ok>
+double largest_certified_halfwidth(const Ok& ok, double max_w, int steps) {
+  double a = 0, b = max_w;
+  if (ok(b)) return b;
+  for (int k = 0; k < steps; ++k) {
+    const double mid = 0.5 * (a + b);
+    (ok(mid) ? a : b) = mid;
+  }
+  return a;
 }
 }  // namespace
 
@@ -333,13 +348,7 @@ double certified_halfwidth_level(const dnn::Model& m, const dnn::Int8Model& q, c
         return true;
     return false;
   };
-  double a = 0, b = max_w;
-  if (ok(b)) return b;
-  for (int k = 0; k < steps; ++k) {
-    const double mid = 0.5 * (a + b);
-    (ok(mid) ? a : b) = mid;
-  }
-  return a;
+  return largest_certified_halfwidth(ok, max_w, steps);
 }
 
 dnn::Regions verify(const dnn::Model& m, const dnn::Int8Model& q, const std::vector<dnn::Input>& x,
@@ -506,13 +515,7 @@ double certified_halfwidth(const dnn::Int8Model& q, const dnn::Input& x, double 
     return q.certify(lo, hi, d) || q.certify_linear(lo, hi, d).certified ||
            (exhaustive_points > 0 && q.certify_exhaustive(lo, hi, d, exhaustive_points).value_or(false));
   };
-  double a = 0, b = max_w;
-  if (ok(b)) return b;
-  for (int k = 0; k < steps; ++k) {
-    const double mid = 0.5 * (a + b);
-    (ok(mid) ? a : b) = mid;
-  }
-  return a;
+  return largest_certified_halfwidth(ok, max_w, steps);
 }
 
 }  // namespace safescad::learn
