@@ -220,7 +220,7 @@ bool robust_level(const Regions& r, const Input& xn, bool speed_known, double sp
   const int n = r.find(xn);
   if (n < 0) return false;
   // The same widening as the verifier's boxes.
-  const double dv = speed_known ? (static_cast<double>(r.radius) * 1.0001 + 1e-6) * speed_sd : 0.0;
+  const double dv = speed_known ? widened_radius(r.radius) * speed_sd : 0.0;
   const double v = speed_known ? speed_kmh : t.speeds_kmh[1];
   return uniform_level(r.nodes[static_cast<size_t>(n)].allowed, labels, v - dv, v + dv, t) != Level::Unknown;
 }
@@ -301,6 +301,8 @@ Assessment DnnAnalyser::assess(const Features& f, const msg::SensorSample& lates
   const Decision d = decide(z);
   const bool speed_known = f.available(Feature::SpeedMeanKmh);
   const double speed_sd = model_.sd[static_cast<size_t>(Feature::SpeedMeanKmh)];
+  // Unknown speed: assume the fastest (least time to spare).
+  const double speed = speed_known ? f[Feature::SpeedMeanKmh] : s_.thresholds.speeds_kmh[1];
   // A certified design-time cell (0.1 us) is a proof in either mode.
   a.robust = robust_level(regions_, xn, speed_known, f[Feature::SpeedMeanKmh], speed_sd, model_.labels, s_.thresholds);
   if (!a.robust && s_.robustness == "proof") {
@@ -308,17 +310,14 @@ Assessment DnnAnalyser::assess(const Features& f, const msg::SensorSample& lates
     // so the float rounding of x +- radius cannot leave a perturbation outside it. The
     // decision proved constant there keeps the level only if its level is the same over the
     // speeds the radius allows (the limits move with the speed).
-    const float r = regions_.radius * 1.0001f + 1e-6f;
-    const double dv = speed_known ? static_cast<double>(r) * speed_sd : 0.0;
-    const double v = speed_known ? f[Feature::SpeedMeanKmh] : s_.thresholds.speeds_kmh[1];
-    if (uniform_level(only(d), model_.labels, v - dv, v + dv, s_.thresholds) != Level::Unknown) {
+    const float r = static_cast<float>(widened_radius(regions_.radius));  // the verifier's box
+    const double dv = speed_known ? widened_radius(regions_.radius) * speed_sd : 0.0;
+    if (uniform_level(only(d), model_.labels, speed - dv, speed + dv, s_.thresholds) != Level::Unknown) {
       const Input e = Input::Constant(r);
       const Input lo = xn - e, hi = xn + e;
       a.robust = q_.certify(lo, hi, d) || q_.certify_linear(lo, hi, d).certified;
     }
   }
-  // Unknown speed: assume the fastest (least time to spare).
-  const double speed = f.available(Feature::SpeedMeanKmh) ? f[Feature::SpeedMeanKmh] : s_.thresholds.speeds_kmh[1];
   a.intention = head_probability(z, kIntention, 1);
   a.takeover_time_s = static_cast<float>(model_.labels.time_class_s[static_cast<size_t>(d.cls[kTime])]);
   a.takeover_quality = static_cast<float>(model_.labels.quality_class[static_cast<size_t>(d.cls[kQuality])]);

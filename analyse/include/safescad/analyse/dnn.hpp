@@ -64,6 +64,11 @@ Level attentiveness(const Decision& d, const LabelInfo& labels, double speed_kmh
 /// not rise with speed (validate(): limits do not grow with speed), so both ends suffice.
 Level uniform_level(const ClassSets& allowed, const LabelInfo& labels, double speed_lo, double speed_hi,
                     const AttentivenessThresholds& t) noexcept;
+/// The half-width every robustness proof is made on for a claimed radius: a little wider
+/// than the radius, so the float rounding of the run time's comparisons cannot admit an
+/// unproved point. One value for the verifier's cells, the run-time proof and the speed
+/// interval of the level check.
+constexpr double widened_radius(double radius) noexcept { return radius * 1.0001 + 1e-6; }
 /// Whether no L-inf perturbation up to the regions' radius can change the level of xn: xn
 /// lies in a certified leaf whose set maps to one level over the speeds the radius allows
 /// (speed +- radius x sd_speed; unknown speed: the assumed fastest, speeds_kmh[1]).
