@@ -28,6 +28,10 @@ add_test(NAME validate_cli_outputs
   COMMAND ${CMAKE_COMMAND} -DVALIDATE=${_v} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/cli-out
           -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_outputs.cmake)
 set_tests_properties(validate_cli_outputs PROPERTIES LABELS assurance TIMEOUT 60)
+add_test(NAME analyse_eval_perception_model
+  COMMAND ${CMAKE_COMMAND} -DEVAL=$<TARGET_FILE:safescad-analyse-eval> -DVALIDATE=${_v}
+          -DOUT=${CMAKE_CURRENT_BINARY_DIR}/eval-perception -P ${CMAKE_CURRENT_SOURCE_DIR}/analyse_eval_perception.cmake)
+set_tests_properties(analyse_eval_perception_model PROPERTIES LABELS assurance TIMEOUT 60)
 
 # safescad-adapt in the loop (docs/adaptation.md): drifting driver served a signed table the
 # planner swaps in, matching driver none, RateEstimate content, untrusted key refused,

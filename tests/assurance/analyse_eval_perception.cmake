@@ -1,0 +1,52 @@
+# safescad-analyse-eval --perception-out: the rules analyser measured on the loop's own
+# simulator at both speeds is written as a detection-lag perception model that the synth
+# library loads (safescad-validate --perception predicts with it); a speed-name list that
+# does not fit the speeds is refused with exit code 2, naming the option.
+file(REMOVE_RECURSE ${OUT})
+file(MAKE_DIRECTORY ${OUT})
+execute_process(COMMAND ${EVAL} --analyser rules --drivers 3 --speeds-kmh 60 30 --perception-out ${OUT}/p.json
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "safescad-analyse-eval failed (${rc}): ${err}")
+endif()
+foreach(word "speed nominal, set-point 60 km/h" "speed reduced, set-point 30 km/h" "detection lag")
+  string(FIND "${out}" "${word}" at)
+  if(at EQUAL -1)
+    message(FATAL_ERROR "the output lacks '${word}':\n${out}")
+  endif()
+endforeach()
+file(READ ${OUT}/p.json j)
+string(JSON fmt GET "${j}" format)
+string(JSON hold GET "${j}" on_change)
+if(NOT fmt STREQUAL "safescad-perception" OR NOT hold STREQUAL "hold")
+  message(FATAL_ERROR "unexpected perception file: format ${fmt}, on_change ${hold}")
+endif()
+# At the default noise the rules analyser is right in steady state (docs/analyse.md) and late
+# by its 3 s window: diagonal 1, redraw rate 1 / lag between 1/5 and 1 per second.
+foreach(speed nominal reduced)
+  foreach(l 0 1 2)
+    string(JSON p GET "${j}" confusion ${speed} ${l} ${l})
+    if(p LESS 0.99)
+      message(FATAL_ERROR "${speed}: true level ${l} reported right only ${p} of the time")
+    endif()
+  endforeach()
+  string(JSON k GET "${j}" redraw_rate ${speed})
+  if(k LESS 0.2 OR k GREATER 1.0)
+    message(FATAL_ERROR "${speed}: redraw rate ${k} is not 1 / a lag of 1..5 s")
+  endif()
+endforeach()
+execute_process(COMMAND ${VALIDATE} --journeys 2 --journey 600 --analyser rules --perception ${OUT}/p.json
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "safescad-validate did not take the written model (${rc}): ${err}")
+endif()
+string(FIND "${out}" "perception-aware" at)
+if(at EQUAL -1)
+  message(FATAL_ERROR "the prediction is not perception-aware:\n${out}")
+endif()
+execute_process(COMMAND ${EVAL} --speeds-kmh 60 30 --speed-names nominal --perception-out ${OUT}/bad.json
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+string(FIND "${err}" "--speed-names: 1 names for 2 --speeds-kmh values" at)
+if(NOT rc EQUAL 2 OR at EQUAL -1 OR EXISTS ${OUT}/bad.json)
+  message(FATAL_ERROR "a misfitting --speed-names gave exit ${rc}, stderr: ${err}")
+endif()
