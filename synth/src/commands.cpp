@@ -41,8 +41,43 @@ std::string perception_summary_json(const Spec& s, const PerceptionSource& p) {
   return j.dump();
 }
 
+void apply_mrm_source(Spec& s, const MrmSource& m) {
+  if (m.off) {
+    if (m.window || m.phases) throw std::invalid_argument("--no-mrm contradicts --mrm-window / --mrm-phases");
+    s.mrm.reset();
+    return;
+  }
+  if (!m.window && !m.phases) return;
+  if (!m.window && !s.mrm)
+    throw std::invalid_argument("--mrm-phases " + std::to_string(*m.phases) +
+                                ": the spec has no [mrm] table, give the window with --mrm-window TAU");
+  Mrm x = s.mrm.value_or(Mrm{Number{}, kDefaultMrmPhases});
+  if (m.window) x.window = number(*m.window);
+  if (m.phases) x.phases = *m.phases;
+  validate_mrm(x, m.phases && !m.window ? "--mrm-phases" : "--mrm-window/--mrm-phases");
+  s.mrm = x;
+}
+
+std::string mrm_summary_json(const Spec& s) {
+  if (!s.mrm) return "null";
+  nlohmann::ordered_json j;
+  j["takeover_window"] = s.mrm->window.value;
+  j["phases"] = s.mrm->phases;
+  j["risk_mrm"] = s.risk_mrm.value;
+  j["timer_level"] = s.level_names.back();
+  return j.dump();
+}
+
+namespace {
+Spec load_spec_for(const std::string& path, const PerceptionSource& p, const MrmSource& m) {
+  Spec s = load_spec_with_perception(path, p);
+  apply_mrm_source(s, m);
+  return s;
+}
+}  // namespace
+
 std::string evaluate_command(const EvaluateOptions& o) {
-  const DesignSpace ds(load_spec_with_perception(o.spec_path, o.perception));
+  const DesignSpace ds(load_spec_for(o.spec_path, o.perception, o.mrm));
   const Options opts = parse_options(o.controller, ds);
   Evaluator ev(ds);
   EvalSettings st;
@@ -70,12 +105,21 @@ std::string evaluate_command(const EvaluateOptions& o) {
   if (e.method == Method::deviation) j["gap_certified"] = e.gap_certified;
   if (e.uniformisation_steps) j["uniformisation_steps"] = e.uniformisation_steps;
   j["microseconds"] = us;
+  j["mrm"] = nlohmann::json::parse(mrm_summary_json(ds.spec()));
+  if (ds.has_mrm()) {
+    // The expected MRM count and the risk without the impulses (what the loop accrues).
+    const MrmMeasures m = ev.mrm_measures(opts, st);
+    j["mrm"]["expected_mrms"] = m.mrms;
+    j["mrm"]["expected_mrms_bound"] = m.mrms_bound;
+    j["mrm"]["risk_without_impulses"] = m.risk_state;
+    j["mrm"]["risk_without_impulses_bound"] = m.risk_state_bound;
+  }
   return j.dump(2) + "\n";
 }
 
 int search_command(const SearchOptions& o, std::ostream& log) {
   if (o.out_dir.empty()) throw std::invalid_argument("--out: an output directory is required");
-  const DesignSpace ds(load_spec_with_perception(o.spec_path, o.perception));
+  const DesignSpace ds(load_spec_for(o.spec_path, o.perception, o.mrm));
   SearchSettings st = o.search;
   const bool tty = o.progress && ::isatty(2);
   auto last = std::chrono::steady_clock::now() - std::chrono::seconds(1);
@@ -95,6 +139,7 @@ int search_command(const SearchOptions& o, std::ostream& log) {
   meta["spec"] = o.spec_path.empty() ? default_spec_path() : o.spec_path;
   // The objectives of every table are predictions under this perception model.
   meta["perception"] = nlohmann::json::parse(perception_summary_json(ds.spec(), o.perception));
+  meta["mrm"] = nlohmann::json::parse(mrm_summary_json(ds.spec()));
   meta["population"] = st.population;
   meta["generations"] = st.generations;
   meta["seed"] = st.seed;
@@ -126,7 +171,7 @@ int search_command(const SearchOptions& o, std::ostream& log) {
 }
 
 void export_prism_command(const ExportOptions& o, std::ostream& log) {
-  const DesignSpace ds(load_spec_with_perception(o.spec_path, o.perception));
+  const DesignSpace ds(load_spec_for(o.spec_path, o.perception, o.mrm));
   Options opts;
   if (!o.controller.empty()) opts = parse_options(o.controller, ds);
   namespace fs = std::filesystem;

@@ -26,9 +26,22 @@ DesignSpace::DesignSpace(Spec spec) : spec_(std::move(spec)), C_(spec_.dims.comb
       }
   }
   level_block_ = 2 * C_ * R_;
+  base_count_ = n * R_ * C_ * 2;
+  if (const auto& m = spec_.mrm) {
+    mrm_ = true;
+    K_ = m->phases;
+    nu_ = K_ / m->window.value;
+    mrm_base_ = base_count_ * K_;
+    if (static_cast<double>(mrm_base_) + n * R_ > 5e7)
+      throw std::invalid_argument("mrm.phases = " + std::to_string(K_) + ": the design space would have " +
+                                  std::to_string(static_cast<double>(base_count_) * K_) + " states (at most 5e7)");
+  }
 }
 
 std::string DesignSpace::state_name(int id) const {
+  if (is_mrm(id))
+    return "(" + spec_.level_names[static_cast<size_t>(level_of(id))] + "," +
+           (perceived_ ? "reported " + spec_.level_names[static_cast<size_t>(reported_of(id))] + "," : std::string()) + "MRM)";
   return "(" + spec_.level_names[static_cast<size_t>(level_of(id))] + "," +
          (perceived_ ? "reported " + spec_.level_names[static_cast<size_t>(reported_of(id))] + "," : std::string()) +
          spec_.combination_name(combination_of(id)) + "," + (active(id) ? "active" : "idle") + ")";
@@ -95,10 +108,112 @@ template <class F>
   }
 }
 
+// The take-over window and the minimum-risk manoeuvre (docs/synthesis.md, "Minimum-risk
+// manoeuvres"), as execute/src/executor.cpp runs them: the timer starts when the level
+// execute sees (the reported one, as the analyser publishes it; the true one without a
+// perception model) becomes the last level n-1 and is reset by any other level; it runs
+// whatever the planner does (idle or deciding). Its end starts the MRM: all alerts, speed
+// level q-1 with set-point 0; plans are ignored; the MRM ends when the level seen is
+// attentive, with alerts off at nominal speed, which is the planner's attentive reset
+// (state (l, A, 00/0, active)). The rules of the other states are those of
+// for_each_transition / perceived_transitions, with the timer phase carried along.
+template <class F>
+[[gnu::noinline]] void DesignSpace::mrm_transitions(int id, const Options& o, F&& f) const {
+  const int n = spec_.dims.levels, L = n - 1, q = spec_.dims.speeds;
+  const double mu = spec_.planning_rate.value;
+  const int l = level_of(id), r = reported_of(id);
+  if (id >= mrm_base_) {
+    const int kM = C_ - 1, vM = q - 1;  // the MRM's conditions: all alerts, lowest speed
+    auto go = [&](int t, int x, double rate) {  // the report x attentive ends the MRM
+      if (x == 0) f(state_id(t, 0, 0, true), rate);
+      else f(mrm_state_id(t, x), rate);
+    };
+    for (int t = 0; t < n; ++t) {
+      const double rate = driver_[static_cast<size_t>((l * n + t) * C_ + kM)];
+      if (t == l || !(rate > 0)) continue;
+      if (!perceived_) go(t, t, rate);
+      else if (hold_) go(t, r, rate);
+      else
+        for (int x = 0; x < n; ++x) {
+          const double p = confusion_[static_cast<size_t>((vM * n + t) * n + x)];
+          if (p > 0) go(t, x, rate * p);
+        }
+    }
+    if (!perceived_) return;
+    const double kappa = redraw_[static_cast<size_t>(vM * n + l)];
+    if (!(kappa > 0)) return;
+    if (step_) {
+      double down = 0, up = 0;
+      for (int x = 0; x < n; ++x) {
+        const double p = confusion_[static_cast<size_t>((vM * n + l) * n + x)];
+        if (p > 0 && x < r) down += p;
+        if (p > 0 && x > r) up += p;
+      }
+      if (down > 0) go(l, r - 1, kappa * down);
+      if (up > 0) go(l, r + 1, kappa * up);
+    } else {
+      for (int x = 0; x < n; ++x) {
+        const double p = confusion_[static_cast<size_t>((vM * n + l) * n + x)];
+        if (x != r && p > 0) go(l, x, kappa * p);
+      }
+    }
+    return;
+  }
+  const int j = id / base_count_, b = id % base_count_;
+  const int k = combination_of(id), v = k % q;
+  const int seen = perceived_ ? r : l;  // the level execute acts on
+  const bool timer = seen == L;
+  auto at = [&](int base, int phase) { return base + phase * base_count_; };
+  if (!active(id)) {
+    for (int t = 0; t < n; ++t) {
+      const double rate = driver_[static_cast<size_t>((l * n + t) * C_ + k)];
+      if (t == l || !(rate > 0)) continue;
+      if (!perceived_) {
+        f(state_id(t, t, k, true), rate);  // entering or leaving the last level: phase 0
+      } else if (hold_) {
+        f(at(state_id(t, r, k, false), j), rate);  // the report (and the timer) unchanged
+      } else {
+        for (int x = 0; x < n; ++x) {
+          const double p = confusion_[static_cast<size_t>((v * n + t) * n + x)];
+          if (p > 0) f(at(state_id(t, x, k, x != r), x == r ? j : 0), rate * p);
+        }
+      }
+    }
+    if (perceived_) {  // redraws change the report: into or out of the last level, phase 0
+      const double kappa = redraw_[static_cast<size_t>(v * n + l)];
+      if (kappa > 0 && step_) {
+        double down = 0, up = 0;
+        for (int x = 0; x < n; ++x) {
+          const double p = confusion_[static_cast<size_t>((v * n + l) * n + x)];
+          if (p > 0 && x < r) down += p;
+          if (p > 0 && x > r) up += p;
+        }
+        if (down > 0) f(state_id(l, r - 1, k, true), kappa * down);
+        if (up > 0) f(state_id(l, r + 1, k, true), kappa * up);
+      } else if (kappa > 0) {
+        for (int x = 0; x < n; ++x) {
+          const double p = confusion_[static_cast<size_t>((v * n + l) * n + x)];
+          if (x != r && p > 0) f(state_id(l, x, k, true), kappa * p);
+        }
+      }
+    }
+    if (seen != 0) f(at(state_id(l, r, k, true), j), spec_.timer_rate.value);
+  } else if (seen == 0) {
+    f(state_id(l, 0, 0, false), mu);  // attentive reset (the timer is not running: phase 0)
+  } else {
+    f(at(state_id(l, r, o[static_cast<size_t>((seen - 1) * C_ + k)], false), j), mu);
+  }
+  if (timer) f(j + 1 < K_ ? at(b, j + 1) : mrm_state_id(l, r), nu_);
+}
+
 // The transition rules of default-instance.md, in one place.
 template <class F>
 void DesignSpace::for_each_transition(int id, const Options& o, F&& f) const {
   const int n = spec_.dims.levels;
+  if (mrm_) {
+    mrm_transitions(id, o, f);  // out of line, as the perception rules
+    return;
+  }
   const int l = level_of(id), k = combination_of(id);
   const double mu = spec_.planning_rate.value;
   if (perceived_) {
@@ -148,7 +263,7 @@ void DesignSpace::build_into(const Options& o, ReachableChain& ch) const {
   // Idle states first (BFS order, so the initial state is 0), then active ones.
   for (int pass = 0; pass < 2; ++pass)
     for (int g : order)
-      if (active(g) == (pass == 1)) {
+      if (eliminable(g) == (pass == 1)) {
         local[static_cast<size_t>(g)] = static_cast<int>(ch.global.size());
         ch.global.push_back(g);
         if (pass == 0) ++ch.idle_count;
@@ -158,6 +273,8 @@ void DesignSpace::build_into(const Options& o, ReachableChain& ch) const {
   ch.exit.assign(static_cast<size_t>(ns), 0);
   ch.successor.assign(static_cast<size_t>(ns), -1);
   for (auto& r : ch.reward) r.resize(static_cast<size_t>(ns));
+  if (mrm_) ch.mrm_rate.assign(static_cast<size_t>(ns), 0.0);
+  else ch.mrm_rate.clear();
   for (int i = 0; i < ns; ++i) {
     const int g = ch.global[static_cast<size_t>(i)];
     ch.row_begin.push_back(static_cast<int>(ch.col.size()));
@@ -165,12 +282,20 @@ void DesignSpace::build_into(const Options& o, ReachableChain& ch) const {
       ch.col.push_back(local[static_cast<size_t>(to)]);
       ch.rate.push_back(r);
       ch.exit[static_cast<size_t>(i)] += r;
+      if (mrm_ && to >= mrm_base_ && g < mrm_base_) ch.mrm_rate[static_cast<size_t>(i)] += r;
     });
-    // Every active state has exactly one exit, to an idle state (the evaluator relies on it).
-    if (active(g)) ch.successor[static_cast<size_t>(i)] = ch.col.back();
+    // Every eliminable (active) state has exactly one exit, to a first-block state (the
+    // evaluator relies on it).
+    if (eliminable(g)) ch.successor[static_cast<size_t>(i)] = ch.col.back();
     for (int ob = 0; ob < 3; ++ob)
       ch.reward[static_cast<size_t>(ob)][static_cast<size_t>(i)] =
           spec_.reward(static_cast<Objective>(ob), level_of(g), combination_of(g));
+    if (mrm_) {
+      if (g >= mrm_base_) ch.reward[static_cast<size_t>(Objective::progress)][static_cast<size_t>(i)] = 0;  // set-point 0
+      // The per-MRM risk as a rate: E[sum of impulses] = integral of impulse x start rate.
+      ch.reward[static_cast<size_t>(Objective::risk)][static_cast<size_t>(i)] +=
+          spec_.risk_mrm.value * ch.mrm_rate[static_cast<size_t>(i)];
+    }
   }
   ch.row_begin.push_back(static_cast<int>(ch.col.size()));
 }

@@ -487,7 +487,7 @@ struct Evaluator::Work {
   Eigen::PartialPivLU<Eigen::MatrixXd> lu;
   std::vector<double> pif, sq;
   std::array<std::vector<double>, 3> hf;
-  ReachableChain chain;
+  ReachableChain chain, mrm_chain;
 };
 
 Evaluator::Evaluator(const DesignSpace& ds) : ds_(ds), w_(new Work) {}
@@ -496,6 +496,26 @@ Evaluator::~Evaluator() { delete w_; }
 Evaluation Evaluator::evaluate(const Options& o, const EvalSettings& settings) {
   ds_.build_into(o, w_->chain);
   return evaluate_chain(w_->chain, settings);
+}
+
+MrmMeasures Evaluator::mrm_measures(const Options& o, const EvalSettings& settings) {
+  if (!ds_.has_mrm()) throw std::invalid_argument("MRM measures: the spec has no [mrm] model");
+  ReachableChain& ch = w_->mrm_chain;
+  ds_.build_into(o, ch);
+  // Objective 0 becomes the MRM count (its start rate as a reward), objective 2 the state
+  // risk alone (the impulse rate taken out again); progress is left as it is.
+  for (size_t i = 0; i < ch.mrm_rate.size(); ++i) {
+    ch.reward[2][i] = ds_.spec().reward(Objective::risk, ds_.level_of(ch.global[i]), ds_.combination_of(ch.global[i]));
+    ch.reward[0][i] = ch.mrm_rate[i];
+  }
+  const Evaluation e = evaluate_chain(ch, settings);
+  MrmMeasures m;
+  m.mrms = e.value[0];
+  m.mrms_bound = e.bound[0];
+  m.risk_state = e.value[2];
+  m.risk_state_bound = e.bound[2];
+  m.remainder = e.method == Method::deviation ? e.remainder : "none (uniformisation)";
+  return m;
 }
 
 Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSettings& st) {

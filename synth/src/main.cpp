@@ -56,6 +56,15 @@ int main(int argc, char** argv) {
            "redraw rate (1/s) of the analyser's report for every level and speed (needed for a safescad-validate counts file)")
         ->check(CLI::Range(0.0, 1e6));
   }
+  for (auto [cmd, src] : {std::pair{e, &ev.mrm}, std::pair{s, &so.mrm}, std::pair{x, &xo.mrm}}) {
+    cmd->add_option_function<double>(
+        "--mrm-window", [src](double t) { src->window = t; },
+        "take-over window tau (s): the chain includes execute's minimum-risk manoeuvre (replaces the spec's [mrm])");
+    cmd->add_option_function<int>(
+        "--mrm-phases", [src](int k) { src->phases = k; },
+        "Erlang phases approximating the deterministic window (default 30)");
+    cmd->add_flag("--no-mrm", src->off, "no minimum-risk manoeuvre in the chain, whatever the spec says");
+  }
 
   CLI11_PARSE(app, argc, argv);
   try {

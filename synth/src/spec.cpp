@@ -599,7 +599,7 @@ Spec parse_spec(std::string_view text, const std::string& source) {
   }
   Reader r(source);
   r.check_keys(root, {"format", "format_version", "id", "description", "journey_length", "planning_rate", "timer_rate",
-                      "dimensions", "driver", "rewards", "perception"},
+                      "dimensions", "driver", "rewards", "perception", "mrm"},
                "");
   Spec s;
   s.source = source;
@@ -677,6 +677,22 @@ Spec parse_spec(std::string_view text, const std::string& source) {
     if (!pn->is_table()) r.fail("perception", "expected a table, got " + Reader::describe(*pn));
     s.perception = perception_from_toml(*pn->as_table(), r, s);
   }
+  if (const toml::node* mn = root.get("mrm")) {
+    if (!mn->is_table()) r.fail("mrm", "expected a table, got " + Reader::describe(*mn));
+    const toml::table& t = *mn->as_table();
+    r.check_keys(t, {"takeover_window", "phases"}, "mrm");
+    Mrm m;
+    m.window = r.number(r.need(t, "takeover_window", "mrm.takeover_window"), "mrm.takeover_window", true);
+    m.phases = kDefaultMrmPhases;
+    if (const toml::node* k = t.get("phases")) {
+      if (!k->is_integer()) r.fail("mrm.phases", "expected an integer 1.." + std::to_string(kMaxMrmPhases) + ", got " + Reader::describe(*k));
+      const int64_t v = *k->value<int64_t>();
+      if (v < 1 || v > kMaxMrmPhases)
+        r.fail("mrm.phases", std::to_string(v) + " is not in 1.." + std::to_string(kMaxMrmPhases));
+      m.phases = static_cast<int>(v);
+    }
+    s.mrm = m;
+  }
   validate_spec(s);
   return s;
 }
@@ -725,6 +741,16 @@ void validate_spec(const Spec& s) {
     if (!any) fail("driver", "level " + s.level_names[l] + " has no outgoing driver rate at all (absorbing level)");
   }
   if (s.perception) validate_perception(*s.perception, s, s.source);
+  finite_nonneg(s.risk_mrm, "rewards.risk_mrm");
+  if (s.mrm) validate_mrm(*s.mrm, "spec " + (s.source.empty() ? std::string("<in code>") : s.source));
+}
+
+void validate_mrm(const Mrm& m, const std::string& source) {
+  if (!std::isfinite(m.window.value) || m.window.value <= 0)
+    throw SpecError(source + ": key 'mrm.takeover_window': " + (m.window.text.empty() ? shortest(m.window.value) : m.window.text) +
+                    " must be finite and > 0 (seconds)");
+  if (m.phases < 1 || m.phases > kMaxMrmPhases)
+    throw SpecError(source + ": key 'mrm.phases': " + std::to_string(m.phases) + " is not in 1.." + std::to_string(kMaxMrmPhases));
 }
 
 std::string spec_to_toml(const Spec& s) {
@@ -774,6 +800,8 @@ std::string spec_to_toml(const Spec& s) {
   o << "\n[rewards.risk]\n";
   for (int l = 0; l < n; ++l)
     o << s.level_names[l] << " = " << speeds([&](int v) { return s.risk[static_cast<size_t>(l * q + v)]; }) << "\n";
+  if (const auto& mm = s.mrm)
+    o << "\n[mrm]\ntakeover_window = " << num(mm->window) << "\nphases = " << mm->phases << "\n";
   if (const auto& p = s.perception) {
     const auto quoted = toml_quoted;
     o << "\n[perception]\n";

@@ -22,9 +22,22 @@ Spec load_spec_with_perception(const std::string& spec_path, const PerceptionSou
 /// JSON description of the perception model in force (null for perfect perception).
 std::string perception_summary_json(const Spec& s, const PerceptionSource& p);
 
+/// The take-over window's MRM model from the command line (docs/synthesis.md,
+/// "Minimum-risk manoeuvres"): replaces or adds the spec's [mrm] table, or removes it.
+struct MrmSource {
+  std::optional<double> window;  ///< --mrm-window TAU (s)
+  std::optional<int> phases;     ///< --mrm-phases K (needs a window from here or the spec)
+  bool off = false;              ///< --no-mrm: no MRM in the chain whatever the spec says
+};
+/// Applies `m` to `s` (validated). Throws SpecError / std::invalid_argument naming the option.
+void apply_mrm_source(Spec& s, const MrmSource& m);
+/// JSON description of the MRM model in force (null when there is none).
+std::string mrm_summary_json(const Spec& s);
+
 struct EvaluateOptions {
   std::string spec_path;      ///< empty: the default instance
   PerceptionSource perception;
+  MrmSource mrm;
   std::string controller;     ///< "o1,...,oL"
   Method method = Method::deviation;
   double epsilon = 1e-10;
@@ -35,6 +48,7 @@ std::string evaluate_command(const EvaluateOptions& o);
 struct SearchOptions {
   std::string spec_path;
   PerceptionSource perception;
+  MrmSource mrm;
   std::string out_dir;
   SearchSettings search;
   Choice choice;
@@ -47,6 +61,7 @@ int search_command(const SearchOptions& o, std::ostream& log);
 struct ExportOptions {
   std::string spec_path;
   PerceptionSource perception;
+  MrmSource mrm;
   std::string controller;  ///< empty: option constants left undefined
   std::string out_dir = ".";
 };

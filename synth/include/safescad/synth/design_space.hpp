@@ -8,6 +8,10 @@
 // (docs/synthesis.md, "Perception"): state (l, r, k, c), global id ((l n + r) C + k) 2 + c;
 // the driver moves by the true level l, the controller acts on r (option (r - 1) C + k),
 // the timer runs while r is not attentive, and every change of r wakes the controller.
+// With an MRM model (spec.mrm, docs/synthesis.md "Minimum-risk manoeuvres") the state also
+// carries the take-over timer's Erlang phase j (0..k-1; it runs while the level execute sees,
+// the reported one with a perception model, is the last level n-1): global id = base + N0 j
+// with base the id above and N0 its count; and the MRM states (l, r), id N0 k + l R + r.
 #pragma once
 #include <array>
 #include <cstdint>
@@ -22,6 +26,9 @@ using Options = std::vector<uint16_t>;
 
 /// The reachable CTMC of one controller. Local state 0 is the initial state; idle states
 /// come first (0 .. idle_count-1), active states after. Off-diagonal transitions in CSR form.
+/// "Active" here means eliminable: an active state with a single exit. With an MRM model the
+/// active states whose take-over timer runs (two exits: decision and timer phase) and the
+/// MRM states are in the first block with the idle ones.
 struct ReachableChain {
   std::vector<int> global;       ///< global state id per local state
   int idle_count = 0;
@@ -31,6 +38,10 @@ struct ReachableChain {
   std::vector<double> exit;      ///< total exit rate per local state
   std::vector<int> successor;    ///< active states: their single target; idle: -1
   std::array<std::vector<double>, 3> reward;  ///< state reward rate per objective
+  /// With an MRM model: the rate at which an MRM starts from each state (its expected
+  /// count over [0, T] is the integral of this "reward"); the risk reward includes
+  /// risk_mrm times it (the per-MRM impulse as a rate). Empty without an MRM model.
+  std::vector<double> mrm_rate;
   int states() const noexcept { return static_cast<int>(global.size()); }
 };
 
@@ -41,18 +52,30 @@ class DesignSpace {
   const Dimensions& dims() const noexcept { return spec_.dims; }
   int combinations() const noexcept { return C_; }
   int option_count() const noexcept { return (spec_.dims.levels - 1) * C_; }
-  int state_count() const noexcept { return spec_.dims.levels * R_ * C_ * 2; }
+  int state_count() const noexcept { return mrm_ ? mrm_base_ + spec_.dims.levels * R_ : base_count_; }
   /// Perfect perception: (level, combination, active). With a perception model this is the
   /// state whose reported level equals the true one.
   int state_id(int level, int combination, bool active) const noexcept { return state_id(level, level, combination, active); }
   int state_id(int level, int reported, int combination, bool active) const noexcept {
     return ((level * R_ + (perceived_ ? reported : 0)) * C_ + combination) * 2 + (active ? 1 : 0);
   }
-  int level_of(int id) const noexcept { return id / level_block_; }
+  int level_of(int id) const noexcept { return base_of(id) / level_block_; }
   /// The level the controller acts on: the reported one (the true one without a model).
-  int reported_of(int id) const noexcept { return perceived_ ? (id / 2 / C_) % R_ : level_of(id); }
-  int combination_of(int id) const noexcept { return (id / 2) % C_; }
-  bool active(int id) const noexcept { return id & 1; }
+  int reported_of(int id) const noexcept { return perceived_ ? (base_of(id) / 2 / C_) % R_ : level_of(id); }
+  /// The alert/speed combination; in an MRM state the MRM's conditions (all alerts, speed q-1).
+  int combination_of(int id) const noexcept { return (base_of(id) / 2) % C_; }
+  bool active(int id) const noexcept { return base_of(id) & 1; }
+  /// Whether the spec's MRM model is part of the chain.
+  bool has_mrm() const noexcept { return mrm_; }
+  int mrm_phases() const noexcept { return K_; }
+  bool is_mrm(int id) const noexcept { return mrm_ && id >= mrm_base_; }
+  /// The take-over timer's phase (0 without an MRM model and in MRM states).
+  int phase_of(int id) const noexcept { return mrm_ && id < mrm_base_ ? id / base_count_ : 0; }
+  /// With an MRM model: the state (l, r, k, c) in timer phase j, and the MRM state (l, r).
+  int state_id(int level, int reported, int combination, bool active, int phase) const noexcept {
+    return state_id(level, reported, combination, active) + phase * base_count_;
+  }
+  int mrm_state_id(int level, int reported) const noexcept { return mrm_base_ + level * R_ + (perceived_ ? reported : 0); }
   /// Whether the spec's perception model is part of the chain.
   bool perceived() const noexcept { return perceived_; }
   std::string state_name(int id) const;
@@ -80,7 +103,21 @@ class DesignSpace {
   void for_each_transition(int id, const Options& o, F&& f) const;
   template <class F>
   void perceived_transitions(int id, const Options& o, F&& f) const;
+  template <class F>
+  void mrm_transitions(int id, const Options& o, F&& f) const;
   int perfect_id(int level, int combination, bool active) const noexcept { return (level * C_ + combination) * 2 + (active ? 1 : 0); }
+  /// The state without its timer phase; an MRM state maps to (l, r, C-1, idle).
+  int base_of(int id) const noexcept {
+    if (!mrm_) return id;
+    if (id < mrm_base_) return id % base_count_;
+    return ((id - mrm_base_) * C_ + C_ - 1) * 2;
+  }
+  /// In the second (eliminated) block of a reachable chain: single exit.
+  bool eliminable(int id) const noexcept {
+    if (!mrm_) return id & 1;
+    if (id >= mrm_base_ || !(base_of(id) & 1)) return false;
+    return (perceived_ ? reported_of(id) : level_of(id)) != spec_.dims.levels - 1;
+  }
   Spec spec_;
   int C_;
   bool perceived_ = false;
@@ -91,6 +128,11 @@ class DesignSpace {
   std::vector<double> driver_;  // [(from * n + to) * C + k]
   std::vector<double> confusion_;  // normalised P(r | l, v): [(v * n + l) * n + r]
   std::vector<double> redraw_;     // [v * n + l]
+  bool mrm_ = false;            // the take-over window and its MRM are in the chain
+  int K_ = 0;                   // Erlang phases of the window
+  double nu_ = 0;               // phase rate K / tau
+  int base_count_ = 0;          // N0 = n R C 2: states of one phase
+  int mrm_base_ = 0;            // N0 K: id of the first MRM state
 };
 
 /// "o1,o2,...": parses a controller option list; errors name the position and value.

@@ -60,6 +60,15 @@ struct Evaluation {
   double max_relative_bound() const noexcept;
 };
 
+/// With an MRM model (spec.mrm): the expected number of MRMs started in [0, T] and the risk
+/// without the risk_mrm impulses (what the loop's journey account accrues), from the same
+/// chain by the same method, each with its certified bound.
+struct MrmMeasures {
+  double mrms = 0, mrms_bound = 0;
+  double risk_state = 0, risk_state_bound = 0;
+  const char* remainder = "gap";
+};
+
 /// Reusable workspace; one per thread (not thread-safe).
 class Evaluator {
  public:
@@ -69,6 +78,8 @@ class Evaluator {
   Evaluator& operator=(const Evaluator&) = delete;
   Evaluation evaluate(const Options& o, const EvalSettings& settings = {});
   Evaluation evaluate_chain(const ReachableChain& ch, const EvalSettings& settings = {});
+  /// Throws std::invalid_argument when the design space has no MRM model.
+  MrmMeasures mrm_measures(const Options& o, const EvalSettings& settings = {});
 
  private:
   struct Work;

@@ -74,6 +74,21 @@ struct Perception {
 /// the file); larger deviations are errors.
 inline constexpr double kConfusionRowTolerance = 1e-9;
 
+/// The execute stage's take-over window in the chain (optional in a spec; docs/synthesis.md,
+/// "Minimum-risk manoeuvres"). While the level execute acts on is the least attentive one
+/// (n - 1, I for the default instance) a timer runs; when it reaches tau a minimum-risk
+/// manoeuvre (MRM) starts: all alerts on, the lowest speed's conditions, progress 0; it ends
+/// when the level is attentive again. The deterministic window is approximated by an Erlang
+/// distribution of `phases` exponential phases of rate phases / tau (mean tau, relative
+/// standard deviation 1 / sqrt(phases)).
+struct Mrm {
+  Number window;                ///< tau (s), > 0 and finite
+  int phases = 0;               ///< k, 1 .. kMaxMrmPhases
+};
+inline constexpr int kMaxMrmPhases = 1000;
+/// Phases used when a spec or the command line gives a window but no phase count.
+inline constexpr int kDefaultMrmPhases = 30;
+
 struct Spec {
   std::string id;           ///< goes into controller tables as spec_id
   std::string description;  ///< free text
@@ -90,10 +105,14 @@ struct Spec {
   std::vector<Number> nuisance;  ///< per alert_bits (2^m)
   std::vector<Number> progress;  ///< per speed (q)
   std::vector<Number> risk;      ///< per level * q + speed
-  Number risk_mrm;               ///< only for models with minimum-risk manoeuvres (kept, unused here)
+  /// Risk of one minimum-risk manoeuvre: an impulse per MRM started (used only with `mrm`).
+  Number risk_mrm;
   /// The analyser's perception model; empty: perfect perception (the controller acts on
   /// the true level), the design space of default-instance.md.
   std::optional<Perception> perception;
+  /// The take-over window and its MRM; empty: no MRM in the chain (default-instance.md's
+  /// design space, the same chain bit for bit).
+  std::optional<Mrm> mrm;
 
   int alert_sets() const noexcept { return 1 << dims.alerts; }
   double driver_rate(int from, int to, int combination) const noexcept {
@@ -144,6 +163,10 @@ Perception identity_perception(const Spec& spec, double redraw_rate);
 /// One redraw rate for every speed and level. Throws SpecError naming the wrong entry.
 Perception perception_from_counts(const std::vector<std::vector<std::vector<uint64_t>>>& counts, const Spec& spec,
                                   double redraw_rate, const std::string& analyser = {});
+
+/// Checks an MRM model (window finite and > 0, phases 1..kMaxMrmPhases); `source` names the
+/// origin in the error ("spec FILE", "--mrm-window"). Throws SpecError naming key and value.
+void validate_mrm(const Mrm& m, const std::string& source);
 
 /// Writes the spec back as TOML in the documented format (round-trips through parse_spec).
 std::string spec_to_toml(const Spec& s);

@@ -1,0 +1,447 @@
+// The MRM-aware design space (docs/synthesis.md, "Minimum-risk manoeuvres"): without [mrm]
+// the chain is today's bit for bit; with it, the take-over timer's Erlang phases and the MRM
+// states follow execute/src/executor.cpp; a two-level chain whose MRM probability per
+// inattentive episode is (1 + lambda tau / k)^-k by hand; k -> large converges; deviation,
+// uniformisation and Monte Carlo agree (also with a perception model); the PRISM export is
+// interpreted back; bad values are refused naming key and value.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "safescad/synth/commands.hpp"
+#include "safescad/synth/evaluate.hpp"
+#include "safescad/synth/export.hpp"
+
+using namespace safescad::synth;
+
+namespace {
+const Spec& default_spec() {
+  static const Spec s = load_spec_file(default_spec_path());
+  return s;
+}
+std::string default_text() {
+  std::ifstream in(default_spec_path());
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+double rel(double x, double y) { return std::abs(x - y) / std::max(std::abs(y), 1e-300); }
+const Options kDefault{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
+// The low-nuisance front controller (deploy/controllers/front-low-nuisance.json).
+const Options kLowNuisance{0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+
+Spec with_mrm(double tau, int k, Spec s = default_spec()) {
+  s.mrm = Mrm{number(tau), k};
+  return s;
+}
+
+// Two levels A, I, no alerts, one speed: A -> I at a, I -> A at lambda, the controller
+// fast (mu) and its timer slow (theta), so the inattentive episode is Exp(lambda) up to
+// O(theta / mu, 1 / (mu episode)) and an MRM ends at the same rate lambda.
+Spec two_level(double a, double lambda, double T, double mu, double theta) {
+  std::ostringstream t;
+  t.precision(17);
+  t << "format = \"safescad-synth-spec\"\nformat_version = 1\nid = \"two-level\"\njourney_length = " << T
+    << "\nplanning_rate = " << mu << "\ntimer_rate = " << theta
+    << "\n[dimensions]\nlevels = [\"A\", \"I\"]\nalerts = []\nspeeds = [\"only\"]\n[driver.\"-\"]\n\"A->I\" = " << a
+    << "\n\"I->A\" = " << lambda << "\n[rewards]\nprogress = [0.01]\nrisk_mrm = 500\n[rewards.nuisance]\n\"-\" = 0\n"
+    << "[rewards.risk]\nA = 0\nI = 1\n";
+  return parse_spec(t.str(), "two-level.toml");
+}
+}  // namespace
+
+TEST(Mrm, OffIsTodaysChainBitForBit) {
+  // A spec that had an [mrm] table and dropped it builds exactly the default chain, and the
+  // deployed default's values are those of docs/synthesis.md.
+  Spec s = with_mrm(15, 5);
+  s.mrm.reset();
+  const DesignSpace a(default_spec()), b(s);
+  EXPECT_FALSE(a.has_mrm());
+  EXPECT_EQ(a.state_count(), 48);
+  const ReachableChain x = a.build(kDefault), y = b.build(kDefault);
+  EXPECT_EQ(x.global, y.global);
+  EXPECT_EQ(x.row_begin, y.row_begin);
+  EXPECT_EQ(x.col, y.col);
+  EXPECT_EQ(x.rate, y.rate);
+  EXPECT_EQ(x.successor, y.successor);
+  EXPECT_TRUE(x.mrm_rate.empty());
+  for (int i = 0; i < x.states(); ++i) EXPECT_EQ(a.active(x.global[static_cast<size_t>(i)]), i >= x.idle_count);
+  Evaluator ev(a);
+  const Evaluation e = ev.evaluate(kDefault);
+  EXPECT_NEAR(e.value[0], 122.17103369431, 1e-9);
+  EXPECT_NEAR(e.value[1], 238.82131334364, 1e-9);
+  EXPECT_NEAR(e.value[2], 2768.2476278225, 1e-8);
+  // The spec text without [mrm] parses to no MRM; spec_to_toml writes none.
+  EXPECT_EQ(spec_to_toml(default_spec()).find("[mrm]"), std::string::npos);
+}
+
+TEST(Mrm, ChainStructureFollowsTheExecutor) {
+  const int K = 4;
+  const double tau = 15, nu = K / tau;
+  const DesignSpace ds(with_mrm(tau, K));
+  ASSERT_TRUE(ds.has_mrm());
+  EXPECT_EQ(ds.state_count(), 48 * K + 3);
+  const ReachableChain ch = ds.build(kDefault);
+  const Spec& s = ds.spec();
+  const int C = ds.combinations(), I = 2;
+  int mrm_states = 0, starts = 0;
+  for (int i = 0; i < ch.states(); ++i) {
+    const int g = ch.global[static_cast<size_t>(i)];
+    const int l = ds.level_of(g), j = ds.phase_of(g);
+    std::map<int, double> out;
+    for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t)
+      out[ch.global[static_cast<size_t>(ch.col[static_cast<size_t>(t)])]] += ch.rate[static_cast<size_t>(t)];
+    if (i >= ch.idle_count) {  // eliminated: a single exit into the first block, timer not running
+      ASSERT_EQ(out.size(), 1u) << ds.state_name(g);
+      EXPECT_LT(ch.successor[static_cast<size_t>(i)], ch.idle_count);
+      EXPECT_NE(l, I);
+    }
+    if (ds.is_mrm(g)) {
+      ++mrm_states;
+      EXPECT_NE(l, 0);
+      EXPECT_EQ(ds.combination_of(g), C - 1);  // all alerts, reduced speed
+      EXPECT_EQ(ch.reward[0][static_cast<size_t>(i)], 4.0);
+      EXPECT_EQ(ch.reward[1][static_cast<size_t>(i)], 0.0);  // set-point 0
+      EXPECT_EQ(ch.reward[2][static_cast<size_t>(i)], s.reward(Objective::risk, l, C - 1));
+      EXPECT_EQ(ch.mrm_rate[static_cast<size_t>(i)], 0.0);
+      // Driver rates under both alerts at 30 km/h; attentive ends the MRM in the planner's reset.
+      for (int t = 0; t < 3; ++t) {
+        if (t == l) continue;
+        const double r = s.driver_rate(l, t, C - 1);
+        const int to = t == 0 ? ds.state_id(0, 0, 0, true) : ds.mrm_state_id(t, t);
+        EXPECT_DOUBLE_EQ(out[to], r) << ds.state_name(g) << " -> " << ds.state_name(to);
+      }
+      continue;
+    }
+    // The timer runs in I only, idle or active, and its last phase starts the MRM.
+    if (l == I) {
+      const int next = j + 1 < K ? g + (ds.state_count() - 3) / K : ds.mrm_state_id(I, I);
+      EXPECT_DOUBLE_EQ(out[next], nu) << ds.state_name(g);
+      if (j + 1 == K) {
+        ++starts;
+        EXPECT_DOUBLE_EQ(ch.mrm_rate[static_cast<size_t>(i)], nu);
+        EXPECT_DOUBLE_EQ(ch.reward[2][static_cast<size_t>(i)],
+                         s.reward(Objective::risk, l, ds.combination_of(g)) + 500.0 * nu);
+      }
+    } else {
+      EXPECT_EQ(j, 0) << ds.state_name(g);  // leaving I resets the timer
+      EXPECT_EQ(ch.mrm_rate[static_cast<size_t>(i)], 0.0);
+    }
+  }
+  EXPECT_EQ(mrm_states, 2);  // (S, MRM) and (I, MRM)
+  EXPECT_GT(starts, 0);
+  const DesignSpace base(default_spec());
+  EXPECT_GT(ch.states(), base.build(kDefault).states());
+}
+
+TEST(Mrm, TwoLevelChainMatchesTheErlangFormula) {
+  // Long-run MRM rate g = P(MRM per episode) / E[cycle], P = (1 + lambda tau / k)^-k for the
+  // Erlang window (exp(-lambda tau) for the deterministic one), E[cycle] = 1/a + 1/lambda.
+  // g from the exact values at T and 2T: E[N(2T)] - E[N(T)] = g T + O(e^{-gap T}).
+  const double a = 0.1, lambda = 0.05, tau = 15, T = 2000;
+  for (int k : {1, 5, 30}) {
+    std::array<double, 2> n{};
+    for (int i = 0; i < 2; ++i) {
+      const DesignSpace ds(with_mrm(tau, k, two_level(a, lambda, T * (i + 1), 1e6, 1e-6)));
+      Evaluator ev(ds);
+      const MrmMeasures m = ev.mrm_measures(Options{0});
+      n[static_cast<size_t>(i)] = m.mrms;
+      // The impulse is the count times risk_mrm.
+      const Evaluation e = ev.evaluate(Options{0});
+      EXPECT_NEAR(e.value[2], m.risk_state + 500 * m.mrms, 1e-9 * e.value[2]);
+    }
+    const double g = (n[1] - n[0]) / T;
+    const double p = std::pow(1 + lambda * tau / k, -k);
+    EXPECT_NEAR(g, p / (1 / a + 1 / lambda), 2e-6 * g) << "k = " << k;
+    EXPECT_GT(rel(p, std::exp(-lambda * tau)), 0.004) << "k = " << k;  // not the deterministic value
+  }
+}
+
+TEST(Mrm, LargeKConverges) {
+  // The expected MRM count of the deployed default at tau = 15 s: differences between k and
+  // 2k shrink about twofold (error ~ 1/k), and the extrapolation is stable.
+  std::vector<double> n;
+  for (int k : {15, 30, 60, 120}) {
+    const DesignSpace ds(with_mrm(15, k));
+    Evaluator ev(ds);
+    n.push_back(ev.mrm_measures(kDefault).mrms);
+  }
+  const double d1 = n[1] - n[0], d2 = n[2] - n[1], d3 = n[3] - n[2];
+  EXPECT_GT(std::abs(d1), std::abs(d2));
+  EXPECT_GT(std::abs(d2), std::abs(d3));
+  EXPECT_NEAR(d2 / d1, 0.5, 0.05);
+  EXPECT_NEAR(d3 / d2, 0.5, 0.05);
+  EXPECT_LT(std::abs(d3), 0.01 * n[3]);
+}
+
+TEST(Mrm, MethodsAgreeAndMonteCarloContainsTheValue) {
+  for (const bool perceived : {false, true}) {
+    Spec s = with_mrm(15, 5);
+    if (perceived) {
+      Perception p = identity_perception(s, 0.4);
+      p.hold_on_change = true;  // detection lag: a different chain, exercised on its own
+      s.perception = p;
+    }
+    s.journey_length = number(3600);
+    const DesignSpace ds(s);
+    Evaluator ev(ds);
+    const ReachableChain ch = ds.build(kDefault);
+    const Evaluation d = ev.evaluate(kDefault);
+    const Evaluation u = evaluate_uniformisation(ch, 3600, 1e-12);
+    for (int o = 0; o < 3; ++o) {
+      EXPECT_LT(rel(d.value[o], u.value[o]), 1e-10) << o;
+      EXPECT_LE(d.bound[o], 1e-10 * std::abs(d.value[o]) * 1.0001);
+    }
+    const MonteCarloResult mc = simulate(ch, 3600, 20000, 7);
+    const auto hw = mc.half_width(4.5);
+    for (int o = 0; o < 3; ++o) EXPECT_NEAR(mc.mean[o], d.value[o], hw[o]) << "objective " << o << " perceived " << perceived;
+  }
+}
+
+TEST(Mrm, IdentityPerceptionIsThePerfectChainsValue) {
+  // With the identity matrix (report redrawn at once, any kappa), the perception-aware MRM
+  // chain has the perfect one's values: the timer follows the report, which is the truth.
+  const Spec perfect = with_mrm(15, 6);
+  for (double kappa : {0.0, 0.3}) {
+    Spec s = perfect;
+    s.perception = identity_perception(s, kappa);
+    const DesignSpace a(perfect), b(s);
+    Evaluator ea(a), eb(b);
+    for (const Options& o : {kDefault, kLowNuisance, Options(16, 7)}) {
+      const Evaluation x = ea.evaluate(o), y = eb.evaluate(o);
+      for (int i = 0; i < 3; ++i) EXPECT_LT(rel(y.value[i], x.value[i]), 1e-10) << i;
+      EXPECT_LT(rel(eb.mrm_measures(o).mrms, ea.mrm_measures(o).mrms), 1e-10);
+    }
+  }
+}
+
+TEST(Mrm, LowNuisanceControllerHasMrmsEvenAtTau600) {
+  // The low-nuisance controller leaves I unalerted: MRMs even with a 600 s window, which the
+  // chain without MRMs cannot express.
+  const DesignSpace ds(with_mrm(600, 30));
+  Evaluator ev(ds);
+  const MrmMeasures m = ev.mrm_measures(kLowNuisance);
+  EXPECT_GT(m.mrms, 0.05);
+  EXPECT_LT(m.mrms, 1.0);
+  EXPECT_LT(ev.mrm_measures(kDefault).mrms, 1e-3);
+}
+
+TEST(Mrm, SpecFormatRoundTripsAndBadValuesAreRefused) {
+  const std::string base = default_text();
+  const Spec s = parse_spec(base + "\n[mrm]\ntakeover_window = \"15\"\nphases = 12\n", "m.toml");
+  ASSERT_TRUE(s.mrm);
+  EXPECT_EQ(s.mrm->window.value, 15);
+  EXPECT_EQ(s.mrm->phases, 12);
+  EXPECT_EQ(parse_spec(base + "\n[mrm]\ntakeover_window = 15\n", "m.toml").mrm->phases, kDefaultMrmPhases);
+  const Spec back = parse_spec(spec_to_toml(s), "back.toml");
+  ASSERT_TRUE(back.mrm);
+  EXPECT_EQ(back.mrm->window.value, 15);
+  EXPECT_EQ(back.mrm->phases, 12);
+  auto error = [&](const std::string& table) {
+    try {
+      parse_spec(base + "\n[mrm]\n" + table, "bad.toml");
+    } catch (const SpecError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(error("takeover_window = 0\n").find("key 'mrm.takeover_window': 0 must be > 0"), std::string::npos)
+      << error("takeover_window = 0\n");
+  EXPECT_NE(error("takeover_window = -3\n").find("key 'mrm.takeover_window': -3 is negative"), std::string::npos);
+  EXPECT_NE(error("takeover_window = \"x\"\n").find("key 'mrm.takeover_window': \"x\" is not a number"), std::string::npos);
+  EXPECT_NE(error("takeover_window = inf\n").find("key 'mrm.takeover_window': inf is not finite"), std::string::npos);
+  EXPECT_NE(error("phases = 5\n").find("key 'mrm.takeover_window': missing"), std::string::npos);
+  EXPECT_NE(error("takeover_window = 15\nphases = 0\n").find("key 'mrm.phases': 0 is not in 1..1000"), std::string::npos);
+  EXPECT_NE(error("takeover_window = 15\nphases = 1001\n").find("key 'mrm.phases': 1001 is not in 1..1000"), std::string::npos);
+  EXPECT_NE(error("takeover_window = 15\nphases = 2.5\n").find("key 'mrm.phases': expected an integer"), std::string::npos);
+  EXPECT_NE(error("takeover_window = 15\nwindow = 3\n").find("key 'mrm.window': unknown key"), std::string::npos);
+  try {
+    parse_spec("mrm = 3\n" + base, "bad.toml");
+    ADD_FAILURE() << "no error";
+  } catch (const SpecError& e) {
+    EXPECT_NE(std::string(e.what()).find("key 'mrm': expected a table"), std::string::npos) << e.what();
+  }
+  // The command-line form.
+  Spec c = default_spec();
+  EXPECT_THROW(apply_mrm_source(c, MrmSource{std::nullopt, 5, false}), std::invalid_argument);
+  EXPECT_THROW(apply_mrm_source(c, MrmSource{15.0, std::nullopt, true}), std::invalid_argument);
+  try {
+    apply_mrm_source(c, MrmSource{-1.0, std::nullopt, false});
+    ADD_FAILURE() << "no error";
+  } catch (const SpecError& e) {
+    EXPECT_NE(std::string(e.what()).find("key 'mrm.takeover_window': -1 must be finite and > 0"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_THROW(apply_mrm_source(c, MrmSource{15.0, 0, false}), SpecError);
+  apply_mrm_source(c, MrmSource{15.0, std::nullopt, false});
+  ASSERT_TRUE(c.mrm);
+  EXPECT_EQ(c.mrm->phases, kDefaultMrmPhases);
+  apply_mrm_source(c, MrmSource{std::nullopt, 7, false});
+  EXPECT_EQ(c.mrm->phases, 7);
+  EXPECT_EQ(c.mrm->window.value, 15);
+  apply_mrm_source(c, MrmSource{std::nullopt, std::nullopt, true});
+  EXPECT_FALSE(c.mrm);
+}
+
+TEST(Mrm, EvaluateCommandReportsTheMrmMeasures) {
+  EvaluateOptions o;
+  o.controller = "0,0,5,6,7,1,2,2,5,0,5,1,7,5,6,1";
+  o.mrm.window = 15;
+  o.mrm.phases = 5;
+  const auto j = nlohmann::json::parse(evaluate_command(o));
+  ASSERT_TRUE(j["mrm"].is_object());
+  EXPECT_EQ(j["mrm"]["phases"], 5);
+  EXPECT_GT(j["mrm"]["expected_mrms"].get<double>(), 1.0);
+  EXPECT_NEAR(j["risk"].get<double>(),
+              j["mrm"]["risk_without_impulses"].get<double>() + 500 * j["mrm"]["expected_mrms"].get<double>(), 1e-6);
+  o.mrm = MrmSource{};
+  EXPECT_TRUE(nlohmann::json::parse(evaluate_command(o))["mrm"].is_null());
+}
+
+namespace {
+// Interprets the exporter's MRM model (variables l, k, c, j, z) back into rates between
+// the design space's states.
+struct MrmPrism {
+  std::map<std::string, double> consts;
+  struct Command {
+    std::string label;
+    std::vector<std::string> guard;
+    std::string rate;
+    std::vector<std::pair<std::string, std::string>> updates;
+  };
+  std::vector<Command> commands;
+  std::map<std::string, std::vector<std::tuple<std::string, std::vector<std::string>, std::string>>> rewards;
+  static std::vector<std::string> split_and(const std::string& s) {
+    std::vector<std::string> out;
+    size_t p = 0;
+    for (;;) {
+      const size_t q = s.find(" & ", p);
+      out.push_back(s.substr(p, q == std::string::npos ? std::string::npos : q - p));
+      if (q == std::string::npos) return out;
+      p = q + 3;
+    }
+  }
+  double value(const std::string& e) const {
+    if (auto it = consts.find(e); it != consts.end()) return it->second;
+    if (const auto sl = e.find(" / "); sl != std::string::npos) return value(e.substr(0, sl)) / value(e.substr(sl + 3));
+    if (const auto sl = e.find('/'); sl != std::string::npos) return std::stod(e.substr(0, sl)) / std::stod(e.substr(sl + 1));
+    return std::stod(e);
+  }
+  void parse(const std::string& text) {
+    std::istringstream in(text);
+    std::string line, reward;
+    const std::regex konst(R"(const (int|double) (\w+)( = ([^;]+))?;.*)");
+    const std::regex cmd(R"(\s*\[(\w*)\] (.+) -> (\S+) : (.+);)");
+    const std::regex rew(R"(\s*(\[(\w+)\] )?(.+) : (\S+);)");
+    std::smatch m;
+    while (std::getline(in, line)) {
+      if (line.empty() || line.find_first_not_of(" ") == line.find("//")) continue;
+      if (std::regex_match(line, m, konst)) {
+        consts[m[2]] = m[3].matched ? value(m[4]) : -1;
+      } else if (line.rfind("rewards \"", 0) == 0) {
+        reward = line.substr(9, line.size() - 10);
+      } else if (line == "endrewards") {
+        reward.clear();
+      } else if (!reward.empty() && std::regex_match(line, m, rew)) {
+        rewards[reward].push_back({m[2], split_and(m[3]), m[4]});
+      } else if (std::regex_match(line, m, cmd)) {
+        Command c{m[1], split_and(m[2]), m[3], {}};
+        for (const auto& u : split_and(m[4])) {
+          const auto eq = u.find("'=");
+          c.updates.push_back({u.substr(1, eq - 1), u.substr(eq + 2, u.size() - eq - 3)});
+        }
+        commands.push_back(c);
+      }
+    }
+  }
+  // Variables: l, k, c, j, z.
+  bool holds(const std::vector<std::string>& guard, const std::map<std::string, int>& v) const {
+    for (const auto& g : guard) {
+      if (g == "true") continue;
+      if (g == "c" || g == "z") { if (!v.at(g)) return false; continue; }
+      if (g == "!c" || g == "!z") { if (v.at(g.substr(1))) return false; continue; }
+      const std::string var(1, g[0]);
+      const char op = g[1];
+      const std::string rhs = g.substr(2);
+      const int x = rhs == "K-1" ? static_cast<int>(consts.at("K")) - 1 : std::stoi(rhs);
+      if (op == '=' && v.at(var) != x) return false;
+      if (op == '>' && !(v.at(var) > x)) return false;
+      if (op == '<' && !(v.at(var) < x)) return false;
+    }
+    return true;
+  }
+};
+}  // namespace
+
+TEST(Mrm, PrismExportIsTheSameChain) {
+  const int K = 3;
+  const DesignSpace ds(with_mrm(15, K));
+  MrmPrism p;
+  p.parse(prism_model(ds, &kDefault));
+  EXPECT_NE(prism_properties(ds).find("R{\"mrms\"}=? [ C<=T ]"), std::string::npos);
+  const int C = ds.combinations();
+  auto id_of = [&](const std::map<std::string, int>& v) {
+    return v.at("z") ? ds.mrm_state_id(v.at("l"), v.at("l")) : ds.state_id(v.at("l"), v.at("l"), v.at("k"), v.at("c") != 0, v.at("j"));
+  };
+  const ReachableChain ch = ds.build(kDefault);
+  std::map<int, int> local;
+  for (int i = 0; i < ch.states(); ++i) local[ch.global[static_cast<size_t>(i)]] = i;
+  int compared = 0;
+  for (int i = 0; i < ch.states(); ++i) {
+    const int g = ch.global[static_cast<size_t>(i)];
+    std::map<std::string, int> v{{"l", ds.level_of(g)}, {"k", ds.combination_of(g)}, {"c", ds.active(g)},
+                                 {"j", ds.phase_of(g)}, {"z", ds.is_mrm(g)}};
+    if (ds.is_mrm(g)) v["k"] = C - 1, v["c"] = 0;
+    std::map<int, double> prism, ours;
+    double mrm_impulse = 0, mrm_count = 0;
+    for (const auto& c : p.commands) {
+      if (!p.holds(c.guard, v)) continue;
+      auto w = v;
+      for (const auto& [var, e] : c.updates) {
+        if (e == "true" || e == "false") w[var] = e == "true";
+        else if (e == "j+1") w[var] = v.at("j") + 1;
+        else if (e.rfind("o_", 0) == 0) w[var] = static_cast<int>(p.consts.at(e));
+        else w[var] = std::stoi(e);
+      }
+      const double rate = p.value(c.rate);
+      prism[id_of(w)] += rate;
+      if (c.label == "mrm") {
+        for (const auto& [label, guard, val] : p.rewards["risk"])
+          if (label == "mrm") mrm_impulse += rate * p.value(val);
+        for (const auto& [label, guard, val] : p.rewards["mrms"])
+          if (label == "mrm") mrm_count += rate * p.value(val);
+      }
+    }
+    for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t)
+      ours[ch.global[static_cast<size_t>(ch.col[static_cast<size_t>(t)])]] += ch.rate[static_cast<size_t>(t)];
+    ASSERT_EQ(prism.size(), ours.size()) << ds.state_name(g);
+    for (const auto& [to, r] : ours) EXPECT_LT(rel(prism[to], r), 1e-15) << ds.state_name(g) << " -> " << ds.state_name(to);
+    // State rewards plus the transition rewards as rates.
+    const char* names[3] = {"nuisance", "progress", "risk"};
+    for (int o = 0; o < 3; ++o) {
+      double r = o == 2 ? mrm_impulse : 0;
+      for (const auto& [label, guard, val] : p.rewards[names[o]])
+        if (label.empty() && p.holds(guard, v)) r += p.value(val);
+      EXPECT_NEAR(r, ch.reward[static_cast<size_t>(o)][static_cast<size_t>(i)], 1e-12) << names[o] << " " << ds.state_name(g);
+    }
+    EXPECT_NEAR(mrm_count, ch.mrm_rate[static_cast<size_t>(i)], 1e-15);
+    ++compared;
+  }
+  EXPECT_EQ(compared, ch.states());
+  // With a perception model the export is refused, naming the way out.
+  Spec s = with_mrm(15, K);
+  s.perception = identity_perception(s, 0.3);
+  try {
+    prism_model(DesignSpace(s), nullptr);
+    ADD_FAILURE() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("--no-mrm"), std::string::npos);
+  }
+}
