@@ -47,6 +47,8 @@ struct Options {
   std::string planning_rate = "spec";
   std::string perception;    // perception model / confusion counts for a perception-aware prediction
   double redraw_rate = -1;   // -1: the file's
+  bool mrm = false;  // --mrm: predict with the MRM model at the run's take-over window
+  int mrm_phases = synth::kDefaultMrmPhases;
   bool check = false;
   bool quiet = false;
 };
@@ -100,6 +102,9 @@ int run(const Options& o) {
   LoopSetup setup = load_loop_setup(o.config_dir, o.analyser, table, T, o.time_scale);
   if (o.hop_s >= 0) setup.delays = LoopDelays::uniform(o.hop_s);
   if (o.takeover_s > 0) setup.execute.takeover_window_s = o.takeover_s;
+  // --mrm: the design space with execute's take-over window at this run's tau and its
+  // minimum-risk manoeuvre (docs/synthesis.md); every prediction below then includes MRMs.
+  if (o.mrm) spec = with_mrm(spec, setup.execute.takeover_window_s, o.mrm_phases);
   const std::vector<std::string> mismatches = instance_mismatches(spec, setup);
   const Prediction spec_pred = predict(spec, table, T);
   std::optional<Prediction> matched;
@@ -165,7 +170,13 @@ int run(const Options& o) {
   Report rep = make_report(info, pred, std::move(js), o.confidence, mismatches);
   if (matched) rep.spec_prediction = spec_pred;
   if (!o.quiet) std::printf("%s", format_table(rep).c_str());
-  if (!o.json_path.empty()) write_file(o.json_path, to_json(rep).dump(2) + "\n", "JSON report");
+  nlohmann::json report_json = to_json(rep);
+  if (pred.mrms) {  // --mrm: MRMs per journey, predicted vs measured
+    const MrmComparison mc = compare_mrms(pred, rep.journeys, o.confidence);
+    if (!o.quiet) std::printf("%s", mc.line().c_str());
+    report_json["mrm"] = mc.to_json();
+  }
+  if (!o.json_path.empty()) write_file(o.json_path, report_json.dump(2) + "\n", "JSON report");
   if (!o.svg_path.empty()) write_file(o.svg_path, to_svg(rep), "SVG picture");
   if (!o.confusion_path.empty()) {
     if (rep.confusion.total() == 0)
@@ -234,6 +245,12 @@ int main(int argc, char** argv) {
                  "accepts) validates the model itself; in-process, a tau >= the journey length rules MRMs out "
                  "for controllers that leave an inattentive driver unalerted")
       ->check(CLI::Range(0.1, 1e6));
+  app.add_flag("--mrm", o.mrm,
+               "predict with the MRM-aware design space at the run's take-over window (execute's timer and "
+               "minimum-risk manoeuvre in the chain; the risk compared is then without the per-MRM impulse, and MRMs "
+               "per journey are compared too). Default: the spec's design space without MRMs");
+  app.add_option("--mrm-phases", o.mrm_phases, "with --mrm: Erlang phases approximating the deterministic window (default 30)")
+      ->check(CLI::Range(1, 1000));
   app.add_option("--planning-rate", o.planning_rate,
                  "model the prediction is computed from: spec (default: the spec's planning rate mu), loop (mu = 1 / "
                  "the loop's sample-to-command latency, the model of the loop as built) or a rate in 1/s");

@@ -1,6 +1,7 @@
 #include "safescad/validate/prediction.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 
 #include "safescad/synth/design_space.hpp"
@@ -15,6 +16,12 @@ synth::Spec with_journey_length(synth::Spec spec, double journey_s) {
 
 synth::Spec with_planning_rate(synth::Spec spec, double mu) {
   spec.planning_rate = synth::number(mu);
+  synth::validate_spec(spec);
+  return spec;
+}
+
+synth::Spec with_mrm(synth::Spec spec, double tau, int phases) {
+  spec.mrm = synth::Mrm{synth::number(tau), phases};
   synth::validate_spec(spec);
   return spec;
 }
@@ -45,7 +52,49 @@ Prediction predict(const synth::Spec& spec, const ControllerTable& table, double
   p.method = std::string(synth::method_name(e.method)) + (e.fallback_used ? " (uniformisation fallback)" : "");
   p.states = e.states;
   p.planning_rate = spec.planning_rate.value;
+  if (ds.has_mrm()) {
+    // The loop's journey account has no per-MRM impulse: compare its risk with the state
+    // part, and the MRM count separately.
+    const synth::MrmMeasures m = ev.mrm_measures(opts, st);
+    p.risk_with_impulses = e.value[2];
+    p.value[2] = m.risk_state;
+    p.bound[2] = m.risk_state_bound;
+    p.mrms = m.mrms;
+    p.mrms_bound = m.mrms_bound;
+    p.takeover_window_s = spec.mrm->window.value;
+    p.mrm_phases = spec.mrm->phases;
+  }
   return p;
+}
+
+MrmComparison compare_mrms(const Prediction& p, const std::vector<JourneyResult>& journeys, double confidence) {
+  if (!p.mrms) throw std::invalid_argument("compare_mrms: the prediction has no MRM model");
+  MrmComparison c;
+  c.predicted = *p.mrms;
+  c.bound = p.mrms_bound;
+  c.takeover_window_s = p.takeover_window_s;
+  c.phases = p.mrm_phases;
+  std::vector<double> x;
+  for (const auto& j : journeys) {
+    x.push_back(static_cast<double>(j.mrms));
+    c.total += j.mrms;
+  }
+  c.measured = summarise(x, confidence);
+  return c;
+}
+
+nlohmann::json MrmComparison::to_json() const {
+  return {{"takeover_window_s", takeover_window_s}, {"phases", phases},     {"predicted", predicted},
+          {"bound", bound},                         {"measured", validation::to_json(measured)}, {"total", total},
+          {"inside", inside()}};
+}
+
+std::string MrmComparison::line() const {
+  char b[256];
+  std::snprintf(b, sizeof b, "MRMs per journey (MRM model: tau %g s, %d Erlang phases): predicted %.4f, measured %.4f [%.4f, %.4f] (%llu in all), %s\n",
+                takeover_window_s, phases, predicted, measured.mean, measured.lo, measured.hi,
+                static_cast<unsigned long long>(total), inside() ? "inside" : "OUTSIDE");
+  return b;
 }
 
 std::vector<std::string> instance_mismatches(const synth::Spec& spec, const LoopSetup& setup) {

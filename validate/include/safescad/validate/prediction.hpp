@@ -5,6 +5,7 @@
 // speeds), so a prediction is never compared with journeys of another driver by accident.
 #pragma once
 #include <array>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -12,6 +13,7 @@
 #include "safescad/synth/evaluate.hpp"
 #include "safescad/synth/spec.hpp"
 #include "safescad/validate/loop.hpp"
+#include "safescad/validate/stats.hpp"
 
 namespace safescad::validation {
 
@@ -25,13 +27,40 @@ struct Prediction {
   std::string method;
   int states = 0;
   double planning_rate = 0;       ///< mu of the model evaluated (1/s)
+  /// With an MRM model in the spec (with_mrm: the run's take-over window): the expected
+  /// number of MRMs per journey and its certified bound; `value[2]` is then the risk WITHOUT
+  /// the risk_mrm impulses (the loop's journey account has none), `risk_with_impulses` the
+  /// synthesiser's risk objective.
+  std::optional<double> mrms;
+  double mrms_bound = 0;
+  double risk_with_impulses = 0;
+  double takeover_window_s = 0;   ///< tau of the MRM model (0: none)
+  int mrm_phases = 0;             ///< Erlang phases of the MRM model
 };
+
+/// MRMs per journey: the prediction against the journeys' counts.
+struct MrmComparison {
+  double predicted = 0, bound = 0;
+  double takeover_window_s = 0;
+  int phases = 0;
+  Summary measured;               ///< per-journey MRM counts, Student-t interval
+  uint64_t total = 0;             ///< MRMs over all journeys
+  bool inside() const noexcept { return measured.lo <= predicted + bound && predicted - bound <= measured.hi; }
+  nlohmann::json to_json() const;
+  std::string line() const;       ///< one line for the table
+};
+/// Throws std::invalid_argument when the prediction has no MRM model.
+MrmComparison compare_mrms(const Prediction& p, const std::vector<JourneyResult>& journeys, double confidence);
 
 /// `spec` with journey_length = journey_s (validated). Throws synth::SpecError.
 synth::Spec with_journey_length(synth::Spec spec, double journey_s);
 /// `spec` with planning_rate = mu (validated): the loop-matched model, whose controller
 /// reacts as fast as the loop does (docs/validation.md, "Systematic differences").
 synth::Spec with_planning_rate(synth::Spec spec, double mu);
+/// `spec` with the MRM model of take-over window tau (s) and `phases` Erlang phases
+/// (docs/synthesis.md, "Minimum-risk manoeuvres"), validated: predict() then also gives the
+/// MRMs per journey and the risk as the loop accrues it. Throws synth::SpecError.
+synth::Spec with_mrm(synth::Spec spec, double tau, int phases = synth::kDefaultMrmPhases);
 /// The planning rate matching the loop's reaction: 1 / (journey seconds from a sample to
 /// the command it causes, four hops), capped at 1000 /s for a loop without delays.
 double loop_planning_rate(const LoopDelays& d) noexcept;
