@@ -2,13 +2,21 @@
 // the same Pipeline the stage uses, and prints, per car speed, the steady-state confusion
 // matrix, spurious level changes, the detection lag after a level change, and the
 // per-sample processing time. Numbers, not a test (conventions: benchmarks print).
+// The lag is also split per step: for each scripted change, the time from the true change
+// to each published report change on the way (a two-level change A <-> I is published
+// through S: the time to the intermediate S, then from S to the final level), per speed and
+// per true (target) level, and the start-up time before the first known level.
 //
 // Signals: by default the loop's own simulator (the monitor's SignalModel and VehicleModel,
 // the same the dnn's training data come from) at a fixed speed set-point; `--signals
 // synthetic` uses the analyse stage's test-support driver instead. `--perception-out`
-// writes what was measured as a detection-lag perception model (safescad-perception file,
-// on_change "hold"; docs/synthesis.md) for safescad-synth and safescad-validate.
+// writes what was measured as a perception model (safescad-perception file; docs/synthesis.md)
+// for safescad-synth and safescad-validate: by default a detection-lag model (on_change
+// "hold", rate 1 / mean lag), with `--on-change step` a stepwise catch-up model whose redraw
+// rate per speed and true level is 1 / the mean time per published step.
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstdio>
 #include <exception>
 #include <fstream>
@@ -72,7 +80,54 @@ class Source {
   bool started_ = false;
 };
 
+/// Count, mean, sample standard deviation and range of a set of durations (seconds).
+struct Durations {
+  uint64_t n = 0;
+  double sum = 0, sumsq = 0, min = std::numeric_limits<double>::infinity(), max = 0;
+  void add(double x) noexcept {
+    ++n, sum += x, sumsq += x * x;
+    min = std::min(min, x), max = std::max(max, x);
+  }
+  void merge(const Durations& o) noexcept {
+    n += o.n, sum += o.sum, sumsq += o.sumsq;
+    min = std::min(min, o.min), max = std::max(max, o.max);
+  }
+  double mean() const noexcept { return n ? sum / static_cast<double>(n) : 0.0; }
+  double sd() const noexcept {
+    if (n < 2) return 0.0;
+    const double m = mean();
+    return std::sqrt(std::max(0.0, (sumsq - static_cast<double>(n) * m * m) / static_cast<double>(n - 1)));
+  }
+  nlohmann::ordered_json to_json() const {
+    nlohmann::ordered_json j;
+    j["n"] = n;
+    j["mean_s"] = mean();
+    j["sd_s"] = sd();
+    j["min_s"] = n ? min : 0.0;
+    j["max_s"] = max;
+    return j;
+  }
+};
+
+/// The per-step lags of the scripted changes towards one true (target) level at one speed.
+struct StepLags {
+  Durations one_level;       // one-level change: true change -> report at the target
+  Durations two_to_mid;      // two-level change: true change -> report at the intermediate level
+  Durations two_mid_to_end;  // ... intermediate report -> report at the target
+  Durations two_total;       // ... true change -> report at the target (also when no intermediate was published)
+  uint64_t two_direct = 0;   // two-level changes published without the intermediate level
+  uint64_t never = 0;        // changes whose target was never published within the segment
+  uint64_t extra_changes = 0;  // published changes beyond the 1 or 2 the change needs
+  /// Steps of the step model taken while the true level is the target: one per one-level
+  /// change, two per two-level change; their total time is the sum of the lags to the target.
+  uint64_t steps() const noexcept { return one_level.n + 2 * two_total.n; }
+  double step_time() const noexcept { return one_level.sum + two_total.sum; }
+};
+
 struct SpeedResult {
+  StepLags step[3];       // by true (target) level
+  Durations startup;      // from the first sample to the first published known level, per drive
+  uint64_t startup_first[3] = {};  // which level that first known report was
   uint64_t confusion[3][4] = {};
   uint64_t raw_ok = 0, raw_n = 0, changes = 0, transitions = 0, lag_n = 0, never_reached = 0;
   double lag_sum = 0, lag_max = 0;
@@ -84,6 +139,69 @@ struct SpeedResult {
     return n ? static_cast<double>(ok) / static_cast<double>(n) : 0.0;
   }
 };
+
+void print_durations(const char* what, const Durations& d) {
+  if (d.n == 0) {
+    std::printf("    %-36s n %3d\n", what, 0);
+    return;
+  }
+  std::printf("    %-36s n %3llu  mean %.3f s  sd %.3f s  min %.2f  max %.2f  (cv %.2f)\n", what, (unsigned long long)d.n,
+              d.mean(), d.sd(), d.min, d.max, d.mean() > 0 ? d.sd() / d.mean() : 0.0);
+}
+
+/// The per-step split of the lag, per true (target) level, and the step model's rate per
+/// level (steps towards the level / their total time) and pooled over the levels.
+void print_steps(const SpeedResult& res) {
+  std::printf("per-step lags (time from the true change to each published report change on the way):\n");
+  uint64_t steps = 0;
+  double time = 0;
+  for (int l = 0; l < 3; ++l) {
+    const StepLags& sl = res.step[l];
+    const char* n = level_name(static_cast<Level>(l));
+    std::printf("  to true %s:\n", n);
+    print_durations("one-level change, lag", sl.one_level);
+    if (sl.two_total.n || sl.never) {
+      print_durations("two-level change, to intermediate S", sl.two_to_mid);
+      print_durations("two-level change, S to final", sl.two_mid_to_end);
+      print_durations("two-level change, total", sl.two_total);
+      std::printf("    two-level changes without the intermediate report: %llu\n", (unsigned long long)sl.two_direct);
+    }
+    std::printf("    never reached %llu, extra published changes %llu; step model: %llu steps in %.2f s, mean %.3f s per step, "
+                "kappa %.4f /s\n",
+                (unsigned long long)sl.never, (unsigned long long)sl.extra_changes, (unsigned long long)sl.steps(),
+                sl.step_time(), sl.steps() ? sl.step_time() / static_cast<double>(sl.steps()) : 0.0,
+                sl.step_time() > 0 ? static_cast<double>(sl.steps()) / sl.step_time() : 0.0);
+    steps += sl.steps();
+    time += sl.step_time();
+  }
+  std::printf("  step model pooled over the true levels: %llu steps in %.2f s, mean %.3f s per step, kappa %.4f /s\n",
+              (unsigned long long)steps, time, steps ? time / static_cast<double>(steps) : 0.0,
+              time > 0 ? static_cast<double>(steps) / time : 0.0);
+  std::printf("start-up: first known level after mean %.3f s (sd %.3f, min %.2f, max %.2f) over %llu drives; first known "
+              "level A %llu, S %llu, I %llu\n",
+              res.startup.mean(), res.startup.sd(), res.startup.n ? res.startup.min : 0.0, res.startup.max,
+              (unsigned long long)res.startup.n, (unsigned long long)res.startup_first[0],
+              (unsigned long long)res.startup_first[1], (unsigned long long)res.startup_first[2]);
+}
+
+nlohmann::ordered_json steps_json(const SpeedResult& res) {
+  nlohmann::ordered_json j;
+  for (int l = 0; l < 3; ++l) {
+    const StepLags& sl = res.step[l];
+    nlohmann::ordered_json e;
+    e["one_level_lag"] = sl.one_level.to_json();
+    e["two_level_to_intermediate"] = sl.two_to_mid.to_json();
+    e["two_level_intermediate_to_final"] = sl.two_mid_to_end.to_json();
+    e["two_level_total"] = sl.two_total.to_json();
+    e["two_level_without_intermediate"] = sl.two_direct;
+    e["never_reached"] = sl.never;
+    e["extra_published_changes"] = sl.extra_changes;
+    e["steps"] = sl.steps();
+    e["step_time_s"] = sl.step_time();
+    j[level_name(static_cast<Level>(l))] = e;
+  }
+  return j;
+}
 
 }  // namespace
 
@@ -112,8 +230,20 @@ int main(int argc, char** argv) {
     app.add_option("--spread", syn.driver_spread, "synthetic signals: inter-driver spread scale")->check(CLI::Range(0.0, 10.0));
     app.add_option("--dropout", syn.dropout, "synthetic signals: per-field dropout probability")->check(CLI::Range(0.0, 1.0));
     app.add_option("--seed", seed, "first driver's seed (default 1)");
-    app.add_option("--perception-out", perception_out, "write the measurement as a detection-lag perception model (safescad-perception JSON)");
+    app.add_option("--perception-out", perception_out, "write the measurement as a perception model (safescad-perception JSON)");
+    std::string on_change = "hold", step_rates = "level";
+    app.add_option("--on-change", on_change,
+                   "--perception-out model: hold (default: report held, caught up after 1 / mean lag) or step (one level "
+                   "per redraw, rate 1 / mean time per step)")
+        ->check(CLI::IsMember({"hold", "step"}));
+    app.add_option("--step-rates", step_rates,
+                   "--on-change step: level (default: one rate per speed and true level) or speed (pooled over the levels)")
+        ->check(CLI::IsMember({"level", "speed"}));
     CLI11_PARSE(app, argc, argv);
+    if (app.count("--step-rates") && on_change != "step") {
+      std::fprintf(stderr, "safescad-analyse-eval: --step-rates: only for --on-change step\n");
+      return 2;
+    }
     if (signals == "synthetic" && speeds_kmh.size() != 1) {
       std::fprintf(stderr, "safescad-analyse-eval: --speeds-kmh: synthetic signals have one speed (60 km/h)\n");
       return 2;
@@ -148,23 +278,47 @@ int main(int argc, char** argv) {
         const auto* rules = dynamic_cast<const RulesAnalyser*>(&pipe.analyser());
         int64_t t = 0;
         Level prev_pub = Level::Unknown;
-        bool first_seg = true;
+        bool first_seg = true, known = false;
+        Level from = Level::Unknown;
         for (Level L : plan) {
           const int64_t seg_start = t;
           bool reached = false;
+          // The step split: a change of `span` levels; the intermediate level of a two-level one.
+          const int span = first_seg ? 0 : std::abs(static_cast<int>(L) - static_cast<int>(from));
+          const Level mid = span == 2 ? Level::Semi : Level::Unknown;
+          double t_mid = -1;
+          uint64_t seg_changes = 0;
+          StepLags& sl = res.step[static_cast<int>(L)];
           for (; t < seg_start + seconds_to_ns(segment_s); t += drv.period_ns()) {
             auto m = pipe.on_sample(drv.next(L, t), t);
             if (!m) continue;
             const Level pub = static_cast<Level>(static_cast<int>(m->level));
-            if (pub != prev_pub && prev_pub != Level::Unknown) ++res.changes;
+            if (pub != prev_pub && prev_pub != Level::Unknown) ++res.changes, ++seg_changes;
             prev_pub = pub;
             const double since = ns_to_seconds(t - seg_start);
+            if (!known && pub != Level::Unknown) {
+              known = true;
+              res.startup.add(since);
+              ++res.startup_first[static_cast<int>(pub)];
+            }
+            if (span == 2 && !reached && t_mid < 0 && pub == mid) t_mid = since;
             if (!reached && pub == L) {
               reached = true;
               if (!first_seg) {
                 res.lag_sum += since;
                 res.lag_max = std::max(res.lag_max, since);
                 ++res.lag_n;
+                if (span == 1) {
+                  sl.one_level.add(since);
+                } else {
+                  sl.two_total.add(since);
+                  if (t_mid >= 0) {
+                    sl.two_to_mid.add(t_mid);
+                    sl.two_mid_to_end.add(since - t_mid);
+                  } else {
+                    ++sl.two_direct;
+                  }
+                }
               }
             }
             if (since >= settle_s) {
@@ -177,6 +331,9 @@ int main(int argc, char** argv) {
           }
           if (!first_seg) ++res.transitions;
           if (!reached) ++res.never_reached;
+          if (!first_seg && !reached) ++sl.never;
+          if (!first_seg && seg_changes > static_cast<uint64_t>(span)) sl.extra_changes += seg_changes - static_cast<uint64_t>(span);
+          from = L;
           first_seg = false;
         }
         proc.merge(pipe.stats().processing);
@@ -198,6 +355,7 @@ int main(int argc, char** argv) {
                   res.transitions ? static_cast<double>(res.changes) / static_cast<double>(res.transitions) : 0.0);
       std::printf("detection lag after a change: mean %.2f s, max %.2f s; segments whose level was never published: %llu\n",
                   res.lag_mean(), res.lag_max, (unsigned long long)res.never_reached);
+      print_steps(res);
     }
     std::printf("per-sample processing (%llu samples): mean %.0f ns, median %lld ns, p99 %lld ns, max %lld ns\n",
                 (unsigned long long)proc.count(), proc.mean(), (long long)proc.quantile(0.5),
@@ -213,12 +371,31 @@ int main(int argc, char** argv) {
       j["analyser"] = st.analyser;
       std::ostringstream cmd;
       for (int i = 0; i < argc; ++i) cmd << (i ? " " : "") << argv[i];
-      j["description"] = "Detection-lag model of the " + st.analyser + " analyser measured by safescad-analyse-eval on " + signals +
-                         " signals: steady-state confusion after the window settles, the report held on a true change and caught up "
-                         "after an exponential lag with the measured mean (docs/synthesis.md, 'Perception-aware design space').";
+      const bool step = on_change == "step";
+      if (!step)
+        j["description"] = "Detection-lag model of the " + st.analyser + " analyser measured by safescad-analyse-eval on " + signals +
+                           " signals: steady-state confusion after the window settles, the report held on a true change and caught up "
+                           "after an exponential lag with the measured mean (docs/synthesis.md, 'Perception-aware design space').";
+      else
+        j["description"] =
+            "Stepwise catch-up model of the " + st.analyser + " analyser measured by safescad-analyse-eval on " + signals +
+            " signals: steady-state confusion after the window settles; a true change keeps the report, which then moves one "
+            "level per redraw (on_change = step: A -> I is reported A -> S -> I), each step an exponential time whose rate is "
+            "1 / the measured mean time per step, " +
+            (step_rates == "level" ? std::string("per speed and true level") : std::string("per speed, pooled over the true levels")) +
+            " (measurement.redraw_rate_fit; docs/synthesis.md, 'Perception-aware design space'). The start-up time before the "
+            "first known report (measurement.<speed>.startup_first_known) is not part of the model.";
       nlohmann::ordered_json meas;
       meas["tool"] = cmd.str();
-      j["on_change"] = "hold";
+      if (step)
+        meas["redraw_rate_fit"] =
+            "kappa(speed, true level l) = (number of steps towards l) / (their total time): every scripted change to l "
+            "at that speed whose target was published counts 1 step (one-level change, its lag) or 2 steps (two-level "
+            "change, its lag to the final report = time to the intermediate report + time from it to the final one)" +
+            std::string(step_rates == "speed" ? "; pooled over the three true levels of the speed" : "") +
+            ". Changes never published (never_reached) are left out. Exponential steps are the model's assumption; "
+            "per_step_lags gives the measured mean, sd and range.";
+      j["on_change"] = on_change;
       j["levels"] = {"A", "S", "I"};
       j["speeds"] = speed_names;
       for (size_t v = 0; v < speeds_kmh.size(); ++v) {
@@ -238,7 +415,28 @@ int main(int argc, char** argv) {
           rows.push_back(row);
         }
         j["confusion"][speed_names[v]] = rows;
-        j["redraw_rate"][speed_names[v]] = 1.0 / res.lag_mean();
+        if (!step) {
+          j["redraw_rate"][speed_names[v]] = 1.0 / res.lag_mean();
+        } else {
+          uint64_t steps = 0;
+          double time = 0;
+          nlohmann::json per_level = nlohmann::json::array();
+          for (int l = 0; l < 3; ++l) {
+            const StepLags& sl = res.step[l];
+            if (sl.steps() == 0 || !(sl.step_time() > 0)) {
+              std::fprintf(stderr, "safescad-analyse-eval: --on-change step: at %s no change to true level %s was published, so there is no step to measure\n",
+                           speed_names[v].c_str(), level_name(static_cast<Level>(l)));
+              return 2;
+            }
+            steps += sl.steps();
+            time += sl.step_time();
+            per_level.push_back(static_cast<double>(sl.steps()) / sl.step_time());
+          }
+          if (step_rates == "level")
+            j["redraw_rate"][speed_names[v]] = per_level;
+          else
+            j["redraw_rate"][speed_names[v]] = static_cast<double>(steps) / time;
+        }
         nlohmann::ordered_json m;
         m["speed_kmh"] = speeds_kmh[v];
         m["steady_state_accuracy"] = res.accuracy();
@@ -246,6 +444,10 @@ int main(int argc, char** argv) {
         m["detection_lag_max_s"] = res.lag_max;
         m["segments_never_published"] = res.never_reached;
         m["counts_rows_true_cols_A_S_I_unknown"] = res.confusion;
+        m["per_step_lags"] = steps_json(res);
+        nlohmann::ordered_json su = res.startup.to_json();
+        su["first_known_level_counts_A_S_I"] = res.startup_first;
+        m["startup_first_known"] = su;
         meas[speed_names[v]] = m;
       }
       j["measurement"] = meas;
