@@ -11,6 +11,17 @@ target_compile_definitions(test_validation PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUN
 add_dependencies(test_validation safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-validate)
 gtest_discover_tests(test_validation PROPERTIES LABELS assurance TIMEOUT 240 DISCOVERY_TIMEOUT 30)
 
+# test_validation_step: the rules analyser's stepwise perception model
+# (deploy/spec/rules-step-perception.json, fitted by safescad-analyse-eval --on-change step)
+# inside the rules journeys of the front controllers; the tool's step output loadable with
+# the rates it printed.
+add_executable(test_validation_step test_validation_step.cpp)
+target_link_libraries(test_validation_step PRIVATE safescad_validate safescad_common GTest::gtest_main)
+target_compile_definitions(test_validation_step PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+                                                       SAFESCAD_DEPLOY_DIR="${SAFESCAD_SOURCE_DIR}/deploy")
+add_dependencies(test_validation_step safescad-analyse-eval)
+gtest_discover_tests(test_validation_step PROPERTIES LABELS assurance TIMEOUT 120 DISCOVERY_TIMEOUT 30)
+
 # The command line: bad values get a clear error, the JSON and SVG outputs are written.
 set(_v $<TARGET_FILE:safescad-validate>)
 add_test(NAME validate_cli_bad_journeys COMMAND ${_v} --journeys 0)
