@@ -2,8 +2,10 @@
 //   synth_bench                 evaluation cost, sort cost, search 100 x 100, scaling table
 //   synth_bench --paper [G]     also the paper's budget: population 7000 x G generations (G = 1000)
 //   synth_bench --quick         smaller samples
+//   synth_bench --mrm           only the MRM-aware design space: Erlang error and cost vs phases k
 //   synth_bench --help          usage
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -84,13 +86,59 @@ SearchResult run_search(const DesignSpace& ds, int pop, int gens, uint64_t seed)
   return nsga2(ds, st);
 }
 
+// The MRM-aware design space (docs/synthesis.md, "Minimum-risk manoeuvres"): for the three
+// shipped controllers and tau 15 s / 600 s, the values and the expected MRM count by number
+// of Erlang phases k, the extrapolation k -> infinity (error ~ c / k: 2 f(2k) - f(k)) and
+// the evaluation time (median of repeated evaluations, deviation method, epsilon 1e-10).
+void mrm_bench() {
+  const Spec base = load_spec_file(default_spec_path());
+  const std::pair<const char*, Options> ctl[] = {
+      {"default", Options{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1}},
+      {"low-nuisance", Options{1, 1, 1, 4, 7, 0, 4, 0, 5, 1, 1, 3, 6, 5, 5, 7}},
+      {"low-risk", Options{4, 1, 1, 2, 4, 3, 6, 4, 7, 6, 5, 7, 6, 4, 7, 7}}};
+  const int ks[] = {1, 5, 15, 30, 60, 120, 240};
+  for (const double mu : {2.0, 100.0 / 3.0})
+    for (const double tau : {15.0, 600.0})
+      for (const auto& [name, o] : ctl) {
+        std::printf("== MRM model, %s controller, tau %g s, mu %.4g /s\n", name, tau, mu);
+        std::printf("  | k | states | MRMs | nuisance | progress | risk (with impulses) | risk without | eval median (us) | tier |\n");
+        std::vector<std::array<double, 5>> v;
+        for (int k : ks) {
+          Spec s = base;
+          s.planning_rate = number(mu);
+          s.mrm = Mrm{number(tau), k};
+          const DesignSpace ds(s);
+          Evaluator ev(ds);
+          Evaluation e = ev.evaluate(o);
+          const MrmMeasures m = ev.mrm_measures(o);
+          std::vector<double> us;
+          const int reps = k <= 30 ? 41 : k <= 60 ? 11 : 5;
+          for (int r = 0; r < reps; ++r) {
+            const auto t0 = Clock::now();
+            e = ev.evaluate(o);
+            us.push_back(since(t0) * 1e6);
+          }
+          std::sort(us.begin(), us.end());
+          v.push_back({m.mrms, e.value[0], e.value[1], e.value[2], m.risk_state});
+          std::printf("  | %d | %d | %.5f | %.3f | %.4f | %.2f | %.2f | %.0f | %s |\n", k, e.states, m.mrms, e.value[0],
+                      e.value[1], e.value[2], m.risk_state, us[us.size() / 2],
+                      e.method == Method::uniformisation ? "uniformisation" : e.remainder);
+        }
+        const auto& a = v[v.size() - 2];
+        const auto& b = v.back();
+        std::printf("  | extrapolated (2 f(240) - f(120)) | | %.5f | %.3f | %.4f | %.2f | %.2f | | |\n", 2 * b[0] - a[0],
+                    2 * b[1] - a[1], 2 * b[2] - a[2], 2 * b[3] - a[3], 2 * b[4] - a[4]);
+      }
+}
+
 constexpr const char* kUsage =
-    "usage: synth_bench [--quick] [--paper [G]] [--help]\n"
+    "usage: synth_bench [--quick] [--paper [G]] [--mrm] [--help]\n"
     "Prints the synthesiser's performance numbers (docs/synthesis.md, \"Measured numbers\"):\n"
     "evaluation cost of random and Pareto-front controllers of the default instance (median,\n"
     "p99, per remainder tier), the non-dominated sort, search 100 x 100 and the scaling table.\n"
     "  --quick      smaller samples (2,000 instead of 20,000 random controllers)\n"
     "  --paper [G]  also the paper's budget: population 7000 x G generations (default 1000)\n"
+    "  --mrm        only the MRM-aware design space: Erlang approximation error and cost vs phases\n"
     "  --help, -h   this text\n";
 }  // namespace
 
@@ -103,6 +151,9 @@ int main(int argc, char** argv) {
       return 0;
     } else if (!std::strcmp(argv[i], "--quick")) {
       quick = true;
+    } else if (!std::strcmp(argv[i], "--mrm")) {
+      mrm_bench();
+      return 0;
     } else if (!std::strcmp(argv[i], "--paper")) {
       paper = true;
       if (i + 1 < argc && argv[i + 1][0] != '-') {

@@ -589,10 +589,21 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
       const int x = ch.col[static_cast<size_t>(t)];
       if (x >= ni) w.pif[static_cast<size_t>(x)] += w.pi(i) * ch.rate[static_cast<size_t>(t)] / ch.exit[static_cast<size_t>(x)];
     }
-  for (int i = 0; i < ns; ++i)
-    if (!(w.pif[static_cast<size_t>(i)] > 0) || !std::isfinite(w.pif[static_cast<size_t>(i)]))
-      throw UnsupportedChain("deviation method: stationary solve failed (pi[" + std::to_string(i) +
-                             "] = " + std::to_string(w.pif[static_cast<size_t>(i)]) + ")");
+  // A probability that underflows to exactly 0 (GTH is subtraction-free, so it is >= 0) is
+  // allowed: such a state (e.g. an MRM chain's controller still undecided after hundreds of
+  // seconds, e^{-1000}) adds nothing to the value, but rules out the gap certificate, which
+  // divides by sqrt(pi); the Dobrushin and uniformisation tiers do not use pi.
+  bool pi_zero = false;
+  for (int i = 0; i < ns; ++i) {
+    const double p = w.pif[static_cast<size_t>(i)];
+    if (p == 0 && i > 0) {
+      pi_zero = true;
+      continue;
+    }
+    if (!(p > 0) || !std::isfinite(p))
+      throw UnsupportedChain("deviation method: stationary solve failed (pi[" + std::to_string(i) + "] = " +
+                             std::to_string(p) + ")");
+  }
 
   std::array<double, 3> K{}, g{};
   for (int o = 0; o < 3; ++o) {
@@ -632,7 +643,9 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
   bool certified = true;
   double s_cert = 0;
   e.gap_needed = s_need;
-  if (s_need > 0) {
+  if (s_need > 0 && pi_zero) {
+    certified = false;  // no gap certificate with a zero probability: the next tier
+  } else if (s_need > 0) {
     // Certificate: A = -S_hat - s I + (s + c) u u^T positive definite, u = sqrt(pi), where
     // S_hat = Pi^{1/2} ((Q + Q*) / 2) Pi^{-1/2} is the symmetrised additive reversibilisation
     // (u is its null vector). Then <x, Q x>_pi <= -s ||x||_pi^2 for pi x = 0. A margin covers

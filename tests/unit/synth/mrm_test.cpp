@@ -35,7 +35,7 @@ std::string default_text() {
 double rel(double x, double y) { return std::abs(x - y) / std::max(std::abs(y), 1e-300); }
 const Options kDefault{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
 // The low-nuisance front controller (deploy/controllers/front-low-nuisance.json).
-const Options kLowNuisance{0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+const Options kLowNuisance{1, 1, 1, 4, 7, 0, 4, 0, 5, 1, 1, 3, 6, 5, 5, 7};
 
 Spec with_mrm(double tau, int k, Spec s = default_spec()) {
   s.mrm = Mrm{number(tau), k};
@@ -205,6 +205,23 @@ TEST(Mrm, MethodsAgreeAndMonteCarloContainsTheValue) {
   }
 }
 
+TEST(Mrm, UnderflowingProbabilitiesFallToTheNextTier) {
+  // At tau = 600 s with 240 phases and the loop's planning rate (100/3 /s), the default
+  // controller's chain has states whose stationary probability underflows to 0 (the
+  // controller undecided for minutes: e^{-1000} and less): no gap certificate, the next tier
+  // bounds the remainder, and the values agree with plain uniformisation.
+  Spec s = with_mrm(600, 240);
+  s.planning_rate = number(100.0 / 3.0);
+  s.journey_length = number(3600);
+  const DesignSpace ds(s);
+  Evaluator ev(ds);
+  const Evaluation e = ev.evaluate(kDefault);
+  EXPECT_STRNE(e.remainder, "gap");
+  EXPECT_LE(e.max_relative_bound(), 1.0001e-10);
+  const Evaluation u = evaluate_uniformisation(ds.build(kDefault), 3600, 1e-12);
+  for (int o = 0; o < 3; ++o) EXPECT_LT(rel(e.value[o], u.value[o]), 1e-9) << o;
+}
+
 TEST(Mrm, IdentityPerceptionIsThePerfectChainsValue) {
   // With the identity matrix (report redrawn at once, any kappa), the perception-aware MRM
   // chain has the perfect one's values: the timer follows the report, which is the truth.
@@ -228,8 +245,8 @@ TEST(Mrm, LowNuisanceControllerHasMrmsEvenAtTau600) {
   const DesignSpace ds(with_mrm(600, 30));
   Evaluator ev(ds);
   const MrmMeasures m = ev.mrm_measures(kLowNuisance);
-  EXPECT_GT(m.mrms, 0.05);
-  EXPECT_LT(m.mrms, 1.0);
+  EXPECT_GT(m.mrms, 0.2);  // 0.254 at k = 30 (extrapolated k -> infinity: 0.225)
+  EXPECT_LT(m.mrms, 0.3);
   EXPECT_LT(ev.mrm_measures(kDefault).mrms, 1e-3);
 }
 
