@@ -16,6 +16,7 @@
 #include "safescad/result.hpp"
 #include "safescad/synth/spec.hpp"
 #include "safescad/validate/dds_runner.hpp"
+#include "safescad/validate/driver_perception.hpp"
 #include "safescad/validate/loop.hpp"
 #include "safescad/validate/prediction.hpp"
 #include "safescad/validate/report.hpp"
@@ -47,6 +48,7 @@ struct Options {
   std::string planning_rate = "spec";
   std::string perception;    // perception model / confusion counts for a perception-aware prediction
   double redraw_rate = -1;   // -1: the file's
+  CalibrationSettings calibration;  // --perception per-driver
   bool mrm = false;  // --mrm: predict with the MRM model at the run's take-over window
   int mrm_phases = synth::kDefaultMrmPhases;
   bool check = false;
@@ -79,7 +81,12 @@ int run(const Options& o) {
   if (!o.controller.empty()) table = load_table_file(o.controller).value_or_throw();
   const std::string spec_path = o.spec.empty() ? default_spec() : o.spec;
   synth::Spec spec = synth::load_spec_file(spec_path);
-  if (!o.perception.empty())
+  const bool per_driver = o.perception == "per-driver";
+  if (per_driver && o.redraw_rate >= 0)
+    throw StartupError("--redraw-rate: --perception per-driver measures each driver's own lag");
+  if (!o.perception.empty() && !per_driver && !fs::is_regular_file(o.perception))
+    throw StartupError("--perception " + o.perception + ": no such file (or use --perception per-driver)");
+  if (!o.perception.empty() && !per_driver)
     spec.perception = synth::load_perception_file(o.perception, spec,
                                                   o.redraw_rate >= 0 ? std::optional<double>(o.redraw_rate) : std::nullopt);
   else if (o.redraw_rate >= 0)
@@ -108,8 +115,8 @@ int run(const Options& o) {
   const std::vector<std::string> mismatches = instance_mismatches(spec, setup);
   const Prediction spec_pred = predict(spec, table, T);
   std::optional<Prediction> matched;
+  double mu = spec.planning_rate.value;
   if (o.planning_rate != "spec") {
-    double mu = 0;
     if (o.planning_rate == "loop") {
       mu = loop_planning_rate(setup.delays);
     } else {
@@ -169,15 +176,6 @@ int run(const Options& o) {
   info.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   Report rep = make_report(info, pred, std::move(js), o.confidence, mismatches);
   if (matched) rep.spec_prediction = spec_pred;
-  if (!o.quiet) std::printf("%s", format_table(rep).c_str());
-  nlohmann::json report_json = to_json(rep);
-  if (pred.mrms) {  // --mrm: MRMs per journey, predicted vs measured
-    const MrmComparison mc = compare_mrms(pred, rep.journeys, o.confidence);
-    if (!o.quiet) std::printf("%s", mc.line().c_str());
-    report_json["mrm"] = mc.to_json();
-  }
-  if (!o.json_path.empty()) write_file(o.json_path, report_json.dump(2) + "\n", "JSON report");
-  if (!o.svg_path.empty()) write_file(o.svg_path, to_svg(rep), "SVG picture");
   if (!o.confusion_path.empty()) {
     if (rep.confusion.total() == 0)
       throw StartupError("--confusion: no classifications were observed (the dds mode does not observe them; use "
@@ -189,6 +187,36 @@ int run(const Options& o) {
                    "\n",
                "confusion matrix");
   }
+  if (per_driver) {
+    // Each journey's driver on its own calibration drive, then its own exact prediction.
+    const auto c0 = std::chrono::steady_clock::now();
+    const std::vector<DriverCalibration> cal = calibrate_drivers(setup, spec, o.seed, o.journeys, o.calibration, o.threads);
+    const synth::Spec model_spec = with_planning_rate(spec, mu);
+    std::vector<Prediction> preds(cal.size());
+    nlohmann::json models = nlohmann::json::array();
+    for (size_t i = 0; i < cal.size(); ++i) {
+      synth::Spec s = model_spec;
+      s.perception = cal[i].model;
+      preds[i] = predict(s, table, T);
+      models.push_back(cal[i].to_json());
+    }
+    char how[160];
+    std::snprintf(how, sizeof how, "per-driver hold models, %d x A S I S A I A with %g s segments per speed, %.1f s",
+                  o.calibration.rounds, o.calibration.segment_s,
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count());
+    set_paired(rep, preds, how, std::move(models));
+    if (!o.quiet) std::printf("%s", format_table(rep).c_str());
+  } else if (!o.quiet) {
+    std::printf("%s", format_table(rep).c_str());
+  }
+  nlohmann::json report_json = to_json(rep);
+  if (pred.mrms) {  // --mrm: MRMs per journey, predicted vs measured
+    const MrmComparison mc = compare_mrms(pred, rep.journeys, o.confidence);
+    if (!o.quiet) std::printf("%s", mc.line().c_str());
+    report_json["mrm"] = mc.to_json();
+  }
+  if (!o.json_path.empty()) write_file(o.json_path, report_json.dump(2) + "\n", "JSON report");
+  if (!o.svg_path.empty()) write_file(o.svg_path, to_svg(rep), "SVG picture");
   if (o.check && !rep.all_inside()) {
     std::fprintf(stderr, "safescad-validate: the prediction is outside the measured interval for at least one objective\n");
     return 3;
@@ -256,8 +284,15 @@ int main(int argc, char** argv) {
                  "the loop's sample-to-command latency, the model of the loop as built) or a rate in 1/s");
   app.add_option("--perception", o.perception,
                  "perception-aware prediction: the spec with this analyser model (safescad-perception file, or the "
-                 "safescad-confusion counts --confusion writes; docs/synthesis.md)")
-      ->check(CLI::ExistingFile);
+                 "safescad-confusion counts --confusion writes; docs/synthesis.md), or per-driver: each journey's "
+                 "driver calibrated on its own scripted drive and its journey predicted with that model, compared "
+                 "journey by journey");
+  app.add_option("--calibration-segment", o.calibration.segment_s,
+                 "with --perception per-driver: journey seconds per level of each driver's calibration drive (default 60)")
+      ->check(CLI::Range(1.0, 36000.0));
+  app.add_option("--calibration-rounds", o.calibration.rounds,
+                 "with --perception per-driver: times the calibration script A S I S A I A is driven per speed (default 4)")
+      ->check(CLI::Range(1, 1000));
   app.add_option("--redraw-rate", o.redraw_rate,
                  "with --perception: rate (1/s) at which the reported level is redrawn while the true level stays")
       ->check(CLI::Range(0.0, 1e6));

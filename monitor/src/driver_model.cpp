@@ -14,6 +14,11 @@ SignalModel::SignalModel(const SignalParams& p, uint64_t seed) : p_(p), rng_(see
   lane_offset_ = normal(0, p_.lane_offset_sd_m);
 }
 
+SignalModel::SignalModel(const SignalParams& p, const DriverTraits& traits, uint64_t noise_seed)
+    : p_(p), rng_(noise_seed), traits_(traits) {
+  lane_offset_ = normal(0, p_.lane_offset_sd_m);
+}
+
 void SignalModel::physiology(Level level, Sample& s) {
   const LevelSignature& sig = kLevelSignatures[static_cast<size_t>(std::clamp(static_cast<int>(level), 0, 2))];
   if (chance(p_.eye_dropout)) {

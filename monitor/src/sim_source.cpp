@@ -33,6 +33,10 @@ SimSource::SimSource(const SimParams& p)
   vehicle_.set_setpoint(effective_setpoint(cmd_));
 }
 
+DriverTraits SimSource::driver_traits(const SimParams& p) {
+  return SignalModel(p.signals, stream_seed(p.seed, 2)).traits();
+}
+
 void SimSource::advance_to(double t) {
   while (t > t_s_ || driver_->next_change_s() <= t_s_) {
     const double e = driver_->next_change_s();

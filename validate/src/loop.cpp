@@ -3,13 +3,14 @@
 #include <cmath>
 #include <filesystem>
 #include <stdexcept>
-#include <thread>
 
 #include "safescad/clock.hpp"
 #include "safescad/config.hpp"
 #include "safescad/execute/config.hpp"
 #include "safescad/monitor/config.hpp"
 #include "safescad/plan/config.hpp"
+
+#include "parallel.hpp"
 
 namespace safescad::validation {
 
@@ -278,26 +279,10 @@ std::vector<JourneyResult> run_journeys(const LoopSetup& setup, int journeys, ui
   if (journeys < 1) throw std::invalid_argument("journeys must be >= 1");
   setup.validate();
   std::vector<JourneyResult> out(static_cast<size_t>(journeys));
-  threads = std::max(1, std::min(threads, journeys));
-  std::atomic<int> next{0};
-  std::vector<std::exception_ptr> errors(static_cast<size_t>(threads));
-  auto work = [&](int w) {
-    try {
-      for (int i; (i = next.fetch_add(1)) < journeys;) {
-        InProcessLoop loop(setup, first_seed + static_cast<uint64_t>(i));
-        out[static_cast<size_t>(i)] = loop.finish();
-      }
-    } catch (...) {
-      errors[static_cast<size_t>(w)] = std::current_exception();
-      next = journeys;
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int w = 1; w < threads; ++w) pool.emplace_back(work, w);
-  work(0);
-  for (auto& th : pool) th.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);
+  detail::parallel_for(journeys, threads, [&](int i) {
+    InProcessLoop loop(setup, first_seed + static_cast<uint64_t>(i));
+    out[static_cast<size_t>(i)] = loop.finish();
+  });
   return out;
 }
 

@@ -67,6 +67,43 @@ Report make_report(const ReportInfo& info, const Prediction& p, std::vector<Jour
   return r;
 }
 
+void set_paired(Report& r, const std::vector<Prediction>& per_journey, std::string model, nlohmann::json per_journey_models) {
+  if (per_journey.size() != r.journeys.size())
+    throw std::invalid_argument("paired comparison: " + std::to_string(per_journey.size()) + " predictions for " +
+                                std::to_string(r.journeys.size()) + " journeys");
+  if (per_journey.size() < 2) throw std::invalid_argument("paired comparison: needs at least 2 journeys");
+  PairedComparison pc;
+  pc.model = std::move(model);
+  pc.per_journey_models = std::move(per_journey_models);
+  const double conf = r.objectives[0].measured.confidence;
+  Prediction mean = per_journey.front();
+  for (size_t o = 0; o < 3; ++o) {
+    std::vector<double> d;
+    double sum = 0;
+    for (size_t i = 0; i < per_journey.size(); ++i) {
+      const double p = per_journey[i].value[o];
+      d.push_back(r.journeys[i].value(static_cast<int>(o)) - p);
+      sum += p;
+      pc.max_bound[o] = std::max(pc.max_bound[o], per_journey[i].bound[o]);
+    }
+    pc.difference[o] = summarise(d, conf);
+    mean.value[o] = sum / static_cast<double>(per_journey.size());
+    mean.bound[o] = pc.max_bound[o];
+    ObjectiveResult& res = r.objectives[o];
+    res.predicted = mean.value[o];
+    res.predicted_bound = pc.max_bound[o];
+    // Paired: 0 must lie in the differences' interval, widened by the predictions' bound.
+    res.inside = pc.difference[o].lo - pc.max_bound[o] <= 0 && pc.difference[o].hi + pc.max_bound[o] >= 0;
+    res.relative_difference = res.predicted != 0 ? (res.measured.mean - res.predicted) / res.predicted
+                                                 : std::numeric_limits<double>::quiet_NaN();
+  }
+  for (const auto& p : per_journey) mean.states = std::max(mean.states, p.states);
+  pc.predicted.reserve(per_journey.size());
+  for (const auto& p : per_journey) pc.predicted.push_back(p.value);
+  r.prediction = mean;
+  r.paired = std::move(pc);
+}
+
 std::string format_table(const Report& r) {
   std::ostringstream o;
   const size_t k = r.journeys.size();
@@ -95,6 +132,16 @@ std::string format_table(const Report& r) {
       << pad(num(x.measured.half_width()), 12)
       << pad(std::isnan(x.relative_difference) ? std::string("-") : fmt("%+.2f %%", 100 * x.relative_difference), 14)
       << (x.inside ? "yes" : "NO") << "\n";
+  }
+  if (r.paired) {
+    o << "\npaired comparison (" << r.paired->model << "): per journey measured - predicted; the prediction column is "
+      << "the mean of the " << k << " per-journey predictions\n";
+    for (int i = 0; i < 3; ++i) {
+      const Summary& d = r.paired->difference[static_cast<size_t>(i)];
+      o << "  " << pad(kObjectives[static_cast<size_t>(i)], 10) << "difference " << pad(num(d.mean) + kUnits[i], 14)
+        << pad("[" + num(d.lo) + ", " + num(d.hi) + "]", 28) << "sd " << pad(num(d.stddev), 12)
+        << (r.objectives[static_cast<size_t>(i)].inside ? "0 inside" : "0 OUTSIDE") << "\n";
+    }
   }
   // Events per journey.
   double mrms = 0, demands = 0, raised = 0, lw = 0, tw = 0, sw = 0, changes = 0;
@@ -179,6 +226,22 @@ nlohmann::json to_json(const Report& r) {
     objs[kObjectives[i]] = o;
   }
   j["objectives"] = objs;
+  if (r.paired) {
+    nlohmann::ordered_json p;
+    p["model"] = r.paired->model;
+    nlohmann::ordered_json diff = nlohmann::ordered_json::object();
+    for (size_t i = 0; i < 3; ++i) {
+      diff[kObjectives[i]] = nlohmann::ordered_json::parse(validation::to_json(r.paired->difference[i]).dump());
+      diff[kObjectives[i]]["max_prediction_bound"] = r.paired->max_bound[i];
+    }
+    p["difference_measured_minus_predicted"] = diff;
+    nlohmann::ordered_json pj = nlohmann::ordered_json::array();
+    for (const auto& v : r.paired->predicted) pj.push_back({{"nuisance", v[0]}, {"progress", v[1]}, {"risk", v[2]}});
+    p["predicted_per_journey"] = pj;
+    if (!r.paired->per_journey_models.is_null())
+      p["models_per_journey"] = nlohmann::ordered_json::parse(r.paired->per_journey_models.dump());
+    j["paired"] = p;
+  }
   j["all_inside"] = r.all_inside();
   j["instance_mismatches"] = r.instance_mismatches;
   j["confusion"] = nlohmann::ordered_json::parse(r.confusion.to_json({{"analyser", r.info.analyser}}).dump());

@@ -97,6 +97,31 @@ TEST(MonitorSignalModel, DriversDifferAndSeedsReproduce) {
   EXPECT_EQ(sa.valid_mask, sb.valid_mask);
 }
 
+TEST(MonitorSignalModel, SameDriverWithIndependentNoise) {
+  // The per-driver calibration of safescad-validate sees a journey's driver again: the same
+  // offsets, another noise stream. Its heart rate then averages to the same driver's mean.
+  const SignalParams p;
+  SignalModel journey(p, 77);
+  SignalModel again(p, journey.traits(), 12345);
+  EXPECT_EQ(again.traits().heart_rate_bpm, journey.traits().heart_rate_bpm);
+  EXPECT_EQ(again.traits().skin_conductance_us, journey.traits().skin_conductance_us);
+  EXPECT_EQ(again.traits().pupil_mm, journey.traits().pupil_mm);
+  double hr_j = 0, hr_a = 0, n_j = 0, n_a = 0;
+  bool all_equal = true;
+  for (int k = 0; k < 20000; ++k) {
+    Sample sj, sa;
+    journey.physiology(Level::Attentive, sj);
+    again.physiology(Level::Attentive, sa);
+    all_equal = all_equal && sj.value == sa.value;
+    if (sj.valid(Field::HeartRate)) hr_j += sj[Field::HeartRate], n_j += 1;
+    if (sa.valid(Field::HeartRate)) hr_a += sa[Field::HeartRate], n_a += 1;
+  }
+  EXPECT_FALSE(all_equal) << "the noise streams must differ";
+  const double expected = kLevelSignatures[0].heart_rate_bpm + journey.traits().heart_rate_bpm;
+  EXPECT_NEAR(hr_j / n_j, expected, 0.1);
+  EXPECT_NEAR(hr_a / n_a, expected, 0.1);
+}
+
 TEST(MonitorSignalModel, DropoutsClearValidBitsAtConfiguredRates) {
   SignalParams p;
   p.eye_dropout = 0.2;

@@ -177,3 +177,22 @@ TEST(MonitorCommand, ValidatesReceivedCommands) {
   c.speed_setpoint_kmh = -1.0f;
   EXPECT_FALSE(command_from_message(c, 2, 2).ok());
 }
+
+TEST(MonitorSimSource, DriverTraitsAreTheJourneysDriver) {
+  // safescad-validate's per-driver calibration asks which driver a journey seed simulates:
+  // the heart rate of that journey's samples averages to the population mean plus exactly
+  // those traits' offset, and other seeds give other drivers.
+  SimParams p = scripted("0:A");
+  const DriverTraits t = SimSource::driver_traits(p);
+  SimSource src(p);
+  double hr = 0, n = 0;
+  for (int k = 0; k < 20000; ++k) {
+    const Sample s = src.take_sample();
+    if (s.valid(Field::HeartRate)) hr += s[Field::HeartRate], n += 1;
+  }
+  EXPECT_NEAR(hr / n, kLevelSignatures[0].heart_rate_bpm + t.heart_rate_bpm, 0.1);
+  SimParams q = p;
+  q.seed = p.seed + 1;
+  EXPECT_NE(SimSource::driver_traits(q).heart_rate_bpm, t.heart_rate_bpm);
+  EXPECT_EQ(SimSource::driver_traits(p).skin_conductance_us, t.skin_conductance_us);
+}

@@ -88,3 +88,43 @@ TEST(DdsRunner, BadOptionsNameTheField) {
   o.time_scale = 0;
   EXPECT_THROW(o.validate(), std::invalid_argument);
 }
+
+TEST(Report, PairedComparisonByHand) {
+  // Three journeys with their own predictions: the differences measured - predicted are
+  // nuisance {1, -1, 0} (mean 0: inside), progress {-10, -11, -9} (mean -10, sd 1: outside),
+  // and the prediction column becomes the mean of the per-journey predictions.
+  ReportInfo info;
+  info.mode = "in-process";
+  info.analyser = "dnn";
+  info.controller = "t v1";
+  Prediction base;
+  base.value = {0, 0, 0};
+  base.journey_s = 600;
+  std::vector<JourneyResult> js = {journey(11, 90, 49), journey(19, 99, 51), journey(30, 91, 50)};
+  Report r = make_report(info, base, js, 0.99);
+  std::vector<Prediction> per(3, base);
+  per[0].value = {10, 100, 50};
+  per[1].value = {20, 110, 50};
+  per[2].value = {30, 100, 50};
+  per[1].bound = {1e-9, 1e-9, 2e-9};
+  set_paired(r, per, "test models", nlohmann::json::array({1, 2, 3}));
+  ASSERT_TRUE(r.paired);
+  EXPECT_DOUBLE_EQ(r.paired->difference[0].mean, 0.0);
+  EXPECT_DOUBLE_EQ(r.paired->difference[1].mean, -10.0);
+  EXPECT_DOUBLE_EQ(r.paired->difference[1].stddev, 1.0);
+  EXPECT_DOUBLE_EQ(r.paired->max_bound[2], 2e-9);
+  EXPECT_DOUBLE_EQ(r.objectives[0].predicted, 20.0);
+  EXPECT_NEAR(r.objectives[1].predicted, 310.0 / 3, 1e-12);
+  EXPECT_TRUE(r.objectives[0].inside);
+  EXPECT_FALSE(r.objectives[1].inside);
+  EXPECT_TRUE(r.objectives[2].inside);
+  EXPECT_FALSE(r.all_inside());
+  const std::string table = format_table(r);
+  EXPECT_NE(table.find("paired comparison (test models)"), std::string::npos) << table;
+  EXPECT_NE(table.find("0 OUTSIDE"), std::string::npos) << table;
+  const nlohmann::json j = to_json(r);
+  EXPECT_DOUBLE_EQ(j["paired"]["difference_measured_minus_predicted"]["progress"]["mean"].get<double>(), -10.0);
+  EXPECT_EQ(j["paired"]["predicted_per_journey"].size(), 3u);
+  EXPECT_EQ(j["paired"]["models_per_journey"].size(), 3u);
+  EXPECT_THROW(set_paired(r, std::vector<Prediction>(2, base), "x"), std::invalid_argument);
+}

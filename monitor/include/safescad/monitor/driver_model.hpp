@@ -63,6 +63,9 @@ class SignalModel {
  public:
   /// Draws this driver's traits from `seed`.
   SignalModel(const SignalParams& p, uint64_t seed);
+  /// The driver with these traits, with its own stream of within-driver noise (e.g. the
+  /// driver of a journey seen again on another drive: same offsets, independent noise).
+  SignalModel(const SignalParams& p, const DriverTraits& traits, uint64_t noise_seed);
   const DriverTraits& traits() const noexcept { return traits_; }
   const SignalParams& params() const noexcept { return p_; }
   /// Eye, cardiac and electrodermal fields of s for a driver at `level` (A, S or I).

@@ -66,6 +66,9 @@ class SimSource final : public SensorSource {
 
   Level level() const noexcept { return driver_->level(); }
   const VehicleModel& vehicle() const noexcept { return vehicle_; }
+  /// The traits of the driver a SimSource with these parameters (and p.seed) simulates,
+  /// without running it.
+  static DriverTraits driver_traits(const SimParams& p);
   /// Advances the hidden state and the account to journey time t_s (never backwards).
   void advance_to(double t_s);
 

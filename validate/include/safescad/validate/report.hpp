@@ -41,6 +41,17 @@ struct ObjectiveResult {
   double relative_difference = 0;
 };
 
+/// Journey-by-journey comparison with per-journey predictions (the per-driver
+/// perception-aware prediction, driver_perception.hpp): per objective the differences
+/// measured_i - predicted_i, whose interval must contain 0.
+struct PairedComparison {
+  std::vector<std::array<double, 3>> predicted;  ///< per journey, in journey order
+  std::array<double, 3> max_bound{};             ///< largest certified bound of a per-journey prediction
+  std::array<Summary, 3> difference;             ///< measured - predicted over the journeys
+  std::string model;                             ///< how the per-journey models were obtained
+  nlohmann::json per_journey_models;             ///< what each journey's model was measured from
+};
+
 struct Report {
   ReportInfo info;
   Prediction prediction;                         ///< the one compared with
@@ -50,6 +61,9 @@ struct Report {
   std::vector<std::string> instance_mismatches;  ///< loop vs spec (should be empty)
   std::vector<JourneyResult> journeys;
   Confusion confusion;                           ///< summed over the journeys
+  /// Set by set_paired: then `prediction` holds the mean of the per-journey predictions and
+  /// each objective's `inside` is whether 0 lies in the interval of the differences.
+  std::optional<PairedComparison> paired;
   bool all_inside() const noexcept;
 };
 
@@ -57,6 +71,10 @@ struct Report {
 Report make_report(const ReportInfo& info, const Prediction& p, std::vector<JourneyResult> journeys,
                    double confidence, std::vector<std::string> mismatches = {});
 
+/// Replaces the comparison by the paired one: per_journey[i] is journey i's prediction
+/// (same order as r.journeys). Throws std::invalid_argument on a size mismatch.
+void set_paired(Report& r, const std::vector<Prediction>& per_journey, std::string model,
+                nlohmann::json per_journey_models = nullptr);
 std::string format_table(const Report& r);
 /// Everything, including the per-journey values and the confusion matrix (Confusion::to_json format).
 nlohmann::json to_json(const Report& r);

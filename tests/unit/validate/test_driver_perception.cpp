@@ -1,0 +1,74 @@
+// Per-driver calibration (driver_perception.hpp): a journey seed's driver, driven on the
+// calibration script through the loop's own analyser, gives that driver's hold model.
+#include <gtest/gtest.h>
+
+#include "safescad/synth/spec.hpp"
+#include "safescad/validate/driver_perception.hpp"
+#include "safescad/validate/loop.hpp"
+
+using namespace safescad;
+using namespace safescad::validation;
+
+namespace {
+const synth::Spec& spec() {
+  static const synth::Spec s = synth::load_spec_file(synth::default_spec_path());
+  return s;
+}
+CalibrationSettings quick() {
+  CalibrationSettings c;
+  c.segment_s = 30;
+  c.rounds = 2;
+  return c;
+}
+}  // namespace
+
+TEST(DriverCalibration, OracleIsPerfectWithoutLag) {
+  const LoopSetup s = load_loop_setup("", "oracle", default_table(), 600, 1);
+  const DriverCalibration c = calibrate_driver(s, spec(), 3, quick());
+  ASSERT_EQ(c.counts.size(), 2u);
+  for (int v = 0; v < 2; ++v) {
+    for (int l = 0; l < 3; ++l)
+      for (int r = 0; r < 4; ++r)
+        if (l == r)
+          EXPECT_GT(c.counts[v][l][r], 0u) << v << l;
+        else
+          EXPECT_EQ(c.counts[v][l][r], 0u) << v << l << r;
+    // 6 changes per round, every one to a different report; the oracle publishes the new
+    // level with the first sample after it (t = 0 of the segment).
+    EXPECT_EQ(c.lag_n[v], 12u);
+    EXPECT_LT(c.lag_mean_s[v], 0.11);
+  }
+  EXPECT_TRUE(c.model.identity(3));
+  EXPECT_TRUE(c.model.hold_on_change);
+}
+
+TEST(DriverCalibration, RulesAnalyserLagsByItsWindowAndIsReproducible) {
+  const LoopSetup s = load_loop_setup("", "rules", default_table(), 600, 1);
+  const DriverCalibration a = calibrate_driver(s, spec(), 8, quick());
+  const DriverCalibration b = calibrate_driver(s, spec(), 8, quick());
+  EXPECT_EQ(a.counts, b.counts);
+  // The rules analyser's 3 s window: the new level is published 1-3 s after a change.
+  EXPECT_GT(a.lag_mean_s[0], 1.0);
+  EXPECT_LT(a.lag_mean_s[0], 3.5);
+  EXPECT_NEAR(a.model.redraw_rate(3, 0, 1), 1.0 / a.lag_mean_s[0], 1e-12);
+  // Another seed is another driver with its own noise: the rules analyser is right in steady
+  // state for both, but its lags differ.
+  const DriverCalibration c = calibrate_driver(s, spec(), 9, quick());
+  EXPECT_NE(a.lag_mean_s, c.lag_mean_s);
+  // Results in seed order, independent of the thread count.
+  const auto many = calibrate_drivers(s, spec(), 8, 2, quick(), 2);
+  ASSERT_EQ(many.size(), 2u);
+  EXPECT_EQ(many[0].counts, a.counts);
+  EXPECT_EQ(many[1].counts, c.counts);
+  EXPECT_EQ(many[1].lag_mean_s, c.lag_mean_s);
+}
+
+TEST(DriverCalibration, BadSettingsAreRefused) {
+  const LoopSetup s = load_loop_setup("", "oracle", default_table(), 600, 1);
+  CalibrationSettings c = quick();
+  c.segment_s = 0;
+  EXPECT_THROW(calibrate_driver(s, spec(), 1, c), std::invalid_argument);
+  c = quick();
+  c.rounds = 0;
+  EXPECT_THROW(calibrate_driver(s, spec(), 1, c), std::invalid_argument);
+}
