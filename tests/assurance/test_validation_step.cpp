@@ -12,17 +12,16 @@
 // d x (reward at (A, table[I][0]) - reward at (A, 0)), d being the start-up time the same tool
 // measured (measurement.nominal.startup_first_known.mean_s in the model file).
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <regex>
 #include <sstream>
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <nlohmann/json.hpp>
 
 #include "safescad/synth/spec.hpp"
 #include "safescad/validate/loop.hpp"
@@ -84,8 +83,8 @@ Report step_report(const ControllerTable& table, double T, int k, double tau) {
   const double d = startup_seconds();
   const std::array<double, 3> off = startup_offset(spec, table, d);
   std::printf("%s: step model %.4f / %.5f / %.3f, start-up offset (%.3f s of option %d) %+.4f / %+.5f / %+.4f\n",
-              table.id.c_str(), p.value[0], p.value[1], p.value[2], d, table.next(table.dims.levels - 1, 0), off[0], off[1],
-              off[2]);
+              table.id.c_str(), p.value[0], p.value[1], p.value[2], d, table.next(table.dims.levels - 1, 0), off[0],
+              off[1], off[2]);
   for (size_t o = 0; o < 3; ++o) p.value[o] += off[o];
   const auto js = run_journeys(s, k, 1, 2);
   ReportInfo info;
@@ -170,8 +169,10 @@ std::map<std::string, std::vector<double>> printed_kappas(const std::string& out
   std::string line, cur;
   std::smatch m;
   while (std::getline(in, line)) {
-    if (std::regex_search(line, m, speed)) cur = m[1];
-    else if (!cur.empty() && std::regex_search(line, m, kappa)) k[cur].push_back(std::stod(m[1]));
+    if (std::regex_search(line, m, speed))
+      cur = m[1];
+    else if (!cur.empty() && std::regex_search(line, m, kappa))
+      k[cur].push_back(std::stod(m[1]));
   }
   return k;
 }
@@ -183,7 +184,8 @@ TEST(ValidationStep, AnalyseEvalStepOutputIsLoadableAndCarriesThePrintedRates) {
   const std::filesystem::path dir =
       std::filesystem::temp_directory_path() / ("safescad-step-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
-  const std::string eval = std::string(SAFESCAD_BIN_DIR) + "/safescad-analyse-eval --analyser rules --drivers 3 --speeds-kmh 60 30";
+  const std::string eval =
+      std::string(SAFESCAD_BIN_DIR) + "/safescad-analyse-eval --analyser rules --drivers 3 --speeds-kmh 60 30";
   const synth::Spec spec = default_spec();
   for (const char* rates : {"level", "speed"}) {
     const std::string file = (dir / (std::string("p-") + rates + ".json")).string();
@@ -199,7 +201,8 @@ TEST(ValidationStep, AnalyseEvalStepOutputIsLoadableAndCarriesThePrintedRates) {
       ASSERT_EQ(k.size(), 4u) << r.out;  // A, S, I, pooled
       for (int l = 0; l < spec.dims.levels; ++l) {
         const double expect = std::string(rates) == "level" ? k[static_cast<size_t>(l)] : k[3];
-        EXPECT_NEAR(p.redraw_rate(spec.dims.levels, v, l), expect, 5.01e-5) << rates << " speed " << v << " level " << l;
+        EXPECT_NEAR(p.redraw_rate(spec.dims.levels, v, l), expect, 5.01e-5)
+            << rates << " speed " << v << " level " << l;
         // A step of the 3 s window: between 0.2 and 2 per second.
         EXPECT_GT(expect, 0.2);
         EXPECT_LT(expect, 2.0);
