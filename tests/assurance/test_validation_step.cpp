@@ -3,7 +3,9 @@
 // the report catches up one level per step (A -> I is published A -> S -> I), each step at
 // the rate safescad-analyse-eval measured per speed and true level on scripted drives, so the
 // model is fitted without the validation journeys. Its prediction, plus the start-up offset
-// (below), must lie inside the rules journeys' intervals for the front controllers.
+// (below), must lie inside the rules journeys' intervals for the low-nuisance front controller
+// and the default one; for the low-risk front controller nuisance inside, and its known risk
+// and progress misses (docs/validation.md) bounded.
 //
 // The start-up offset: before its 3 s window holds enough samples the rules analyser publishes
 // UNKNOWN, which the planner reads as the least attentive level (docs/failsafe.md), so for the
