@@ -11,6 +11,12 @@ target_compile_definitions(test_validation PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUN
 add_dependencies(test_validation safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-validate)
 gtest_discover_tests(test_validation PROPERTIES LABELS assurance TIMEOUT 240 DISCOVERY_TIMEOUT 30)
 
+# test_validation_mrm: the MRM-aware design space (docs/synthesis.md) predicts the loop as
+# shipped (oracle, default controller, take-over window 15 s with its minimum-risk manoeuvres).
+add_executable(test_validation_mrm test_validation_mrm.cpp)
+target_link_libraries(test_validation_mrm PRIVATE safescad_validate safescad_common GTest::gtest_main)
+gtest_discover_tests(test_validation_mrm PROPERTIES LABELS assurance TIMEOUT 120 DISCOVERY_TIMEOUT 30)
+
 # test_validation_step: the rules analyser's stepwise perception model
 # (deploy/spec/rules-step-perception.json, fitted by safescad-analyse-eval --on-change step)
 # inside the rules journeys of the front controllers; the tool's step output loadable with

@@ -1,0 +1,69 @@
+// Closed-loop validation of the MRM-aware design space (docs/synthesis.md, "Minimum-risk
+// manoeuvres"; docs/validation.md, "The shipped take-over window"): the loop as shipped,
+// with execute's 15 s take-over window and its minimum-risk manoeuvres, is predicted by the
+// chain that includes them.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "safescad/controller_table.hpp"
+#include "safescad/synth/spec.hpp"
+#include "safescad/validate/loop.hpp"
+#include "safescad/validate/prediction.hpp"
+#include "safescad/validate/report.hpp"
+
+using namespace safescad;
+using namespace safescad::validation;
+
+namespace {
+// Bonferroni over the three objectives: each interval at 1 - 0.01/3, so a correct model
+// fails the three-objective check with probability at most 1 % per independent seed set.
+// The MRM count is checked at the same level as a fourth comparison (family-wise at most
+// 1.33 % with it).
+constexpr double kPerObjective = 1 - 0.01 / 3;
+constexpr double kJourneyS = 3600;
+constexpr int kJourneys = 300;
+}  // namespace
+
+// Oracle analyser, the deployed default controller, the shipped take-over window tau = 15 s
+// (execute.toml's default), 300 journeys of 1 h (seeds 1..300), prediction of the
+// loop-matched model (mu = 1 / the loop's sample-to-command latency) with the MRM model at
+// the run's tau (30 Erlang phases, the default): nuisance, progress and risk (the risk as the
+// journey account accrues it: without the per-MRM impulse) inside their 99.667 % intervals,
+// and the predicted MRMs per journey inside the measured count's interval. Deterministic
+// for a given build (fixed seeds), so a failure repeats: the loop or the model changed, or,
+// with probability <= 1 % (1.33 % with the count), a change of the random streams drew an
+// unlucky seed set. The prediction without MRMs must be far outside (nuisance), so the test
+// tells the two models apart.
+TEST(ValidationMrm, ShippedTakeoverWindowPredictedByTheMrmModel) {
+  LoopSetup s = load_loop_setup("", "oracle", default_table(), kJourneyS, 100);
+  ASSERT_EQ(s.execute.takeover_window_s, 15.0) << "the shipped execute.toml default";
+  const synth::Spec spec = synth::load_spec_file(synth::default_spec_path());
+  ASSERT_TRUE(instance_mismatches(spec, s).empty());
+  const synth::Spec loop_spec = with_planning_rate(spec, loop_planning_rate(s.delays));
+  const Prediction p = predict(with_mrm(loop_spec, s.execute.takeover_window_s), default_table(), kJourneyS);
+  const Prediction no_mrm = predict(loop_spec, default_table(), kJourneyS);
+  ASSERT_TRUE(p.mrms.has_value());
+  EXPECT_EQ(p.mrm_phases, synth::kDefaultMrmPhases);
+  const auto js = run_journeys(s, kJourneys, 1, 2);
+  ReportInfo info;
+  info.mode = "in-process";
+  info.analyser = "oracle";
+  info.controller = default_table().id;
+  info.takeover_window_s = s.execute.takeover_window_s;
+  info.threads = 2;
+  const Report r = make_report(info, p, js, kPerObjective);
+  std::printf("%s", format_table(r).c_str());
+  const MrmComparison m = compare_mrms(p, js, kPerObjective);
+  std::printf("%s", m.line().c_str());
+  std::printf("without the MRM model: nuisance %.3f, progress %.4f, risk %.2f\n", no_mrm.value[0], no_mrm.value[1],
+              no_mrm.value[2]);
+  EXPECT_GT(m.total, 0u) << "the shipped window must produce MRMs for this test to mean anything";
+  for (size_t o = 0; o < 3; ++o)
+    EXPECT_TRUE(r.objectives[o].inside) << kObjectives[o] << ": prediction " << p.value[o] << " outside ["
+                                        << r.objectives[o].measured.lo << ", " << r.objectives[o].measured.hi << "]";
+  EXPECT_TRUE(m.inside()) << "MRMs per journey: prediction " << m.predicted << " outside [" << m.measured.lo << ", "
+                          << m.measured.hi << "]";
+  EXPECT_FALSE(r.objectives[0].measured.contains(no_mrm.value[0]))
+      << "the MRM-free prediction " << no_mrm.value[0] << " should not fit the shipped loop's nuisance";
+}
