@@ -50,7 +50,7 @@ struct Options {
   double redraw_rate = -1;   // -1: the file's
   CalibrationSettings calibration;  // --perception per-driver
   bool mrm = false;  // --mrm: predict with the MRM model at the run's take-over window
-  int mrm_phases = synth::kDefaultMrmPhases;
+  int mrm_phases = 0;  // 0: not given (synth::kDefaultMrmPhases)
   bool check = false;
   bool quiet = false;
 };
@@ -111,7 +111,9 @@ int run(const Options& o) {
   if (o.takeover_s > 0) setup.execute.takeover_window_s = o.takeover_s;
   // --mrm: the design space with execute's take-over window at this run's tau and its
   // minimum-risk manoeuvre (docs/synthesis.md); every prediction below then includes MRMs.
-  if (o.mrm) spec = with_mrm(spec, setup.execute.takeover_window_s, o.mrm_phases);
+  if (o.mrm_phases && !o.mrm) throw StartupError("--mrm-phases " + std::to_string(o.mrm_phases) + ": needs --mrm");
+  if (o.mrm)
+    spec = with_mrm(spec, setup.execute.takeover_window_s, o.mrm_phases ? o.mrm_phases : synth::kDefaultMrmPhases);
   const std::vector<std::string> mismatches = instance_mismatches(spec, setup);
   const Prediction spec_pred = predict(spec, table, T);
   std::optional<Prediction> matched;
@@ -268,8 +270,8 @@ int main(int argc, char** argv) {
   app.add_option("--startup", o.startup_s, "dds: real seconds for discovery before each journey (default 1.5)")
       ->check(CLI::Range(0.0, 60.0));
   app.add_option("--takeover-window", o.takeover_s,
-                 "take-over window tau in seconds for both modes (default: execute.toml's, 15 s). The spec's design "
-                 "space has no minimum-risk manoeuvre: 600 (the execute stage's maximum, the most the dds mode "
+                 "take-over window tau in seconds for both modes (default: execute.toml's, 15 s). Without --mrm the "
+                 "design space has no minimum-risk manoeuvre: 600 (the execute stage's maximum, the most the dds mode "
                  "accepts) validates the model itself; in-process, a tau >= the journey length rules MRMs out "
                  "for controllers that leave an inattentive driver unalerted")
       ->check(CLI::Range(0.1, 1e6));

@@ -462,3 +462,43 @@ TEST(Mrm, PrismExportIsTheSameChain) {
     EXPECT_NE(std::string(e.what()).find("--no-mrm"), std::string::npos);
   }
 }
+
+TEST(Mrm, SearchAndExportCommandsCarryTheModel) {
+  namespace fs = std::filesystem;
+  const std::string dir = (fs::temp_directory_path() / "synth-mrm-test-search").string();
+  fs::remove_all(dir);
+  SearchOptions so;
+  so.out_dir = dir;
+  so.search.population = 12;
+  so.search.generations = 3;
+  so.progress = false;
+  so.mrm.window = 15;
+  so.mrm.phases = 4;
+  std::ostringstream log;
+  ASSERT_EQ(search_command(so, log), 0) << log.str();
+  std::ifstream in(dir + "/front.json");
+  const auto j = nlohmann::json::parse(in);
+  ASSERT_TRUE(j["meta"]["mrm"].is_object());
+  EXPECT_EQ(j["meta"]["mrm"]["phases"], 4);
+  EXPECT_EQ(j["meta"]["mrm"]["takeover_window"], 15.0);
+  // Every member's objectives are the MRM-aware values.
+  const DesignSpace ds(with_mrm(15, 4));
+  Evaluator ev(ds);
+  for (const auto& m : j["members"]) {
+    const Options o = m["options"].get<Options>();
+    const Evaluation e = ev.evaluate(o);
+    EXPECT_NEAR(m["risk"].get<double>(), e.value[2], 1e-9 * e.value[2]);
+    EXPECT_NEAR(m["nuisance"].get<double>(), e.value[0], 1e-9 * std::max(1.0, e.value[0]));
+  }
+  ExportOptions xo;
+  xo.out_dir = dir + "/prism";
+  xo.mrm.window = 15;
+  xo.mrm.phases = 4;
+  export_prism_command(xo, log);
+  std::ifstream model(dir + "/prism/design-space.prism");
+  std::ostringstream text;
+  text << model.rdbuf();
+  EXPECT_NE(text.str().find("const int K = 4;"), std::string::npos);
+  EXPECT_NE(text.str().find("[mrm] !z & l=2 & j=K-1 -> nu"), std::string::npos);
+  fs::remove_all(dir);
+}
