@@ -49,6 +49,7 @@ struct Options {
   std::string perception;    // perception model / confusion counts for a perception-aware prediction
   double redraw_rate = -1;   // -1: the file's
   CalibrationSettings calibration;  // --perception per-driver
+  std::string calibration_model = "hold";
   bool mrm = false;  // --mrm: predict with the MRM model at the run's take-over window
   int mrm_phases = 0;  // 0: not given (synth::kDefaultMrmPhases)
   bool check = false;
@@ -82,6 +83,7 @@ int run(const Options& o) {
   const std::string spec_path = o.spec.empty() ? default_spec() : o.spec;
   synth::Spec spec = synth::load_spec_file(spec_path);
   const bool per_driver = o.perception == "per-driver";
+  if (!per_driver && o.calibration_model != "hold") throw StartupError("--calibration-model needs --perception per-driver");
   if (per_driver && o.redraw_rate >= 0)
     throw StartupError("--redraw-rate: --perception per-driver measures each driver's own lag");
   if (!o.perception.empty() && !per_driver && !fs::is_regular_file(o.perception))
@@ -192,7 +194,9 @@ int run(const Options& o) {
   if (per_driver) {
     // Each journey's driver on its own calibration drive, then its own exact prediction.
     const auto c0 = std::chrono::steady_clock::now();
-    const std::vector<DriverCalibration> cal = calibrate_drivers(setup, spec, o.seed, o.journeys, o.calibration, o.threads);
+    CalibrationSettings cs = o.calibration;
+    cs.step = o.calibration_model == "step";
+    const std::vector<DriverCalibration> cal = calibrate_drivers(setup, spec, o.seed, o.journeys, cs, o.threads);
     const synth::Spec model_spec = with_planning_rate(spec, mu);
     std::vector<Prediction> preds(cal.size());
     nlohmann::json models = nlohmann::json::array();
@@ -203,8 +207,8 @@ int run(const Options& o) {
       models.push_back(cal[i].to_json());
     }
     char how[160];
-    std::snprintf(how, sizeof how, "per-driver hold models, %d x A S I S A I A with %g s segments per speed, %.1f s",
-                  o.calibration.rounds, o.calibration.segment_s,
+    std::snprintf(how, sizeof how, "per-driver %s models, %d x A S I S A I A with %g s segments per speed, %.1f s",
+                  o.calibration_model.c_str(), o.calibration.rounds, o.calibration.segment_s,
                   std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count());
     set_paired(rep, preds, how, std::move(models));
     if (!o.quiet) std::printf("%s", format_table(rep).c_str());
@@ -292,6 +296,10 @@ int main(int argc, char** argv) {
   app.add_option("--calibration-segment", o.calibration.segment_s,
                  "with --perception per-driver: journey seconds per level of each driver's calibration drive (default 60)")
       ->check(CLI::Range(1.0, 36000.0));
+  app.add_option("--calibration-model", o.calibration_model,
+                 "with --perception per-driver: hold (default: one catch-up per change) or step (the report moves one "
+                 "level per step, A -> S -> I, rate per true level)")
+      ->check(CLI::IsMember({"hold", "step"}));
   app.add_option("--calibration-rounds", o.calibration.rounds,
                  "with --perception per-driver: times the calibration script A S I S A I A is driven per speed (default 4)")
       ->check(CLI::Range(1, 1000));

@@ -1,8 +1,9 @@
 // Closed-loop validation (docs/validation.md): the deployed loop achieves what model
 // checking predicted, the in-process simulation and the real DDS loop agree, and an
 // imperfect analyser's confusion matrix and objective shift are measured, the detection-lag
-// perception model predicts the rules analyser's loop, and the oracle prediction holds for the
-// two further front controllers shipped in deploy/controllers/.
+// perception model predicts the rules analyser's loop, the oracle prediction holds for the
+// two further front controllers shipped in deploy/controllers/, and the dnn analyser's loop
+// is predicted journey by journey from each driver's own perception model.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -11,6 +12,7 @@
 #include "loop_harness.hpp"
 #include "safescad/synth/spec.hpp"
 #include "safescad/validate/dds_runner.hpp"
+#include "safescad/validate/driver_perception.hpp"
 #include "safescad/validate/loop.hpp"
 #include "safescad/validate/prediction.hpp"
 #include "safescad/validate/report.hpp"
@@ -27,6 +29,9 @@ constexpr double kPerObjective = 1 - kFamilyAlpha / 3;
 constexpr int kRulesJourneys = 50;
 constexpr double kFrontJourneyS = 3600;
 constexpr int kFrontJourneys = 200;
+// (f): dnn analyser, 1 h journeys.
+constexpr double kDnnJourneyS = 3600;
+constexpr int kDnnJourneys = 60;
 
 synth::Spec default_spec() { return synth::load_spec_file(synth::default_spec_path()); }
 
@@ -226,4 +231,42 @@ TEST(Validation, OraclePredictionInsideForTheLowRiskFrontController) {
   const ControllerTable t = shipped_table("front-low-risk.json");
   const Report r = loop_report(t, "oracle", default_spec(), kFrontJourneyS, kFrontJourneys, kPerObjective);
   expect_inside(r, t.id.c_str());
+}
+
+// (f) dnn analyser: the per-driver perception-aware prediction (driver_perception.hpp,
+// `safescad-validate --perception per-driver`). Each journey's driver is calibrated on its
+// own scripted drive (same traits as the journey's, independent noise), the journey is
+// predicted with that driver's hold model, and per objective the paired differences
+// measured - predicted must have 0 inside their interval at 1 - 0.01/3 (Bonferroni, as in
+// (a): family-wise false alarm <= 1 % for a correct model; fixed seeds, so a failure
+// repeats). That the per-driver models carry the driver, not just the population average,
+// is checked too: the paired differences' spread is well below the spread of the measured
+// values themselves, and below what the same predictions give when each journey is paired
+// with the next journey's driver.
+TEST(Validation, DnnPerDriverPredictionMatchesJourneyByJourney) {
+  const double T = kDnnJourneyS;
+  const int k = kDnnJourneys;
+  const synth::Spec spec = default_spec();
+  Report r = loop_report(default_table(), "dnn", spec, T, k, kPerObjective);
+  LoopSetup s = load_loop_setup("", "dnn", default_table(), T, 100);
+  const synth::Spec model = with_planning_rate(spec, loop_planning_rate(s.delays));
+  const std::vector<DriverCalibration> cal = calibrate_drivers(s, spec, 1, k, CalibrationSettings{}, 2);
+  std::vector<Prediction> own(cal.size()), shifted(cal.size());
+  for (size_t i = 0; i < cal.size(); ++i) {
+    synth::Spec m = model;
+    m.perception = cal[i].model;
+    own[i] = predict(m, default_table(), T);
+  }
+  for (size_t i = 0; i < cal.size(); ++i) shifted[i] = own[(i + 1) % cal.size()];
+  Report wrong = r;
+  set_paired(wrong, shifted, "each journey with the next journey's driver");
+  set_paired(r, own, "per-driver hold models");
+  std::printf("%s", format_table(r).c_str());
+  expect_inside(r, "dnn, per-driver perception");
+  const double measured_sd = r.objectives[0].measured.stddev, paired_sd = r.paired->difference[0].stddev,
+               wrong_sd = wrong.paired->difference[0].stddev;
+  std::printf("nuisance sd: measured %.1f, paired with the own driver %.1f, with the next journey's driver %.1f\n",
+              measured_sd, paired_sd, wrong_sd);
+  EXPECT_LT(paired_sd, 0.6 * measured_sd) << "the per-driver predictions must explain the journeys' nuisance";
+  EXPECT_LT(paired_sd, 0.6 * wrong_sd) << "the driver's own model must beat another driver's";
 }

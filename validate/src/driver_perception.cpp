@@ -55,7 +55,8 @@ nlohmann::json DriverCalibration::to_json() const {
   for (size_t v = 0; v < counts.size(); ++v)
     speeds.push_back({{"counts_rows_true_cols_A_S_I_unknown", counts[v]},
                       {"lag_mean_s", lag_mean_s[v]},
-                      {"lag_changes", lag_n[v]}});
+                      {"lag_changes", lag_n[v]},
+                      {"redraw_rate", {model.redraw[v * 3].value, model.redraw[v * 3 + 1].value, model.redraw[v * 3 + 2].value}}});
   return {{"seed", seed}, {"speeds", speeds}};
 }
 
@@ -82,6 +83,8 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
   out.counts.assign(static_cast<size_t>(q), {});
   out.lag_mean_s.assign(static_cast<size_t>(q), 0.0);
   out.lag_n.assign(static_cast<size_t>(q), 0);
+  out.steps.assign(static_cast<size_t>(q * 3), 0);
+  out.step_time_s.assign(static_cast<size_t>(q * 3), 0.0);
   std::vector<std::vector<Change>> changes(static_cast<size_t>(q));
 
   for (int v = 0; v < q; ++v) {
@@ -138,11 +141,16 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
     uint64_t k = 0;
     for (const Change& ch : changes[static_cast<size_t>(v)]) {
       const int to = usual_report(c[static_cast<size_t>(ch.to)]);
-      if (to == usual_report(c[static_cast<size_t>(ch.from)])) continue;
+      const int from = usual_report(c[static_cast<size_t>(ch.from)]);
+      if (to == from) continue;
       const double first = ch.first[static_cast<size_t>(to)];
       // Not published within the segment: count the segment (a lower bound on the lag).
-      sum += first >= 0 ? first : settings.segment_s;
+      const double lag = first >= 0 ? first : settings.segment_s;
+      sum += lag;
       ++k;
+      const size_t cell = static_cast<size_t>(v * 3 + ch.to);
+      out.steps[cell] += static_cast<uint64_t>(std::abs(to - from));
+      out.step_time_s[cell] += lag;
     }
     out.lag_n[static_cast<size_t>(v)] = k;
     out.lag_mean_s[static_cast<size_t>(v)] = k ? sum / static_cast<double>(k) : 0.0;
@@ -162,10 +170,18 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
                                                   out.counts[static_cast<size_t>(v)][static_cast<size_t>(l)].end());
   out.model = synth::perception_from_counts(counts, spec, 1.0, setup.analyse.analyser);
   out.model.hold_on_change = true;
+  out.model.step_on_change = settings.step;
   for (int v = 0; v < q; ++v)
-    for (int l = 0; l < n; ++l)
-      out.model.redraw[static_cast<size_t>(v * n + l)] = synth::number(1.0 / out.lag_mean_s[static_cast<size_t>(v)]);
-  out.model.description = "per-driver hold model of journey seed " + std::to_string(journey_seed) + "'s driver (" +
+    for (int l = 0; l < n; ++l) {
+      const size_t cell = static_cast<size_t>(v * n + l);
+      // Step model: this level's own step rate where steps towards it were seen, else one
+      // step per the speed's mean lag.
+      const double rate = settings.step && out.steps[cell] > 0 && out.step_time_s[cell] > 0
+                              ? static_cast<double>(out.steps[cell]) / out.step_time_s[cell]
+                              : 1.0 / out.lag_mean_s[static_cast<size_t>(v)];
+      out.model.redraw[cell] = synth::number(rate);
+    }
+  out.model.description = std::string("per-driver ") + (settings.step ? "step" : "hold") + " model of journey seed " + std::to_string(journey_seed) + "'s driver (" +
                           std::to_string(settings.rounds) + " x A S I S A I A, " + std::to_string(settings.segment_s) +
                           " s segments per speed; safescad-validate --perception per-driver). " + out.model.description;
   return out;

@@ -63,6 +63,28 @@ TEST(DriverCalibration, RulesAnalyserLagsByItsWindowAndIsReproducible) {
   EXPECT_EQ(many[1].lag_mean_s, c.lag_mean_s);
 }
 
+TEST(DriverCalibration, StepModelCountsTwoStepsForATwoLevelChange) {
+  // The script A S I S A I A per round has, towards A: S->A (1 step) and I->A (2 steps);
+  // towards S: A->S and I->S (1 each); towards I: S->I (1) and A->I (2). The rules analyser
+  // reports each level correctly in steady state, so with 2 rounds: 6, 4 and 6 steps.
+  const LoopSetup s = load_loop_setup("", "rules", default_table(), 600, 1);
+  CalibrationSettings st = quick();
+  st.step = true;
+  const DriverCalibration c = calibrate_driver(s, spec(), 8, st);
+  EXPECT_TRUE(c.model.step_on_change);
+  for (int v = 0; v < 2; ++v) {
+    EXPECT_EQ(c.steps[v * 3 + 0], 6u);
+    EXPECT_EQ(c.steps[v * 3 + 1], 4u);
+    EXPECT_EQ(c.steps[v * 3 + 2], 6u);
+    for (int l = 0; l < 3; ++l)
+      EXPECT_NEAR(c.model.redraw_rate(3, v, l), static_cast<double>(c.steps[v * 3 + l]) / c.step_time_s[v * 3 + l], 1e-12);
+  }
+  // Same drive, hold model: one rate per speed, and the same counts.
+  const DriverCalibration h = calibrate_driver(s, spec(), 8, quick());
+  EXPECT_FALSE(h.model.step_on_change);
+  EXPECT_EQ(h.counts, c.counts);
+}
+
 TEST(DriverCalibration, BadSettingsAreRefused) {
   const LoopSetup s = load_loop_setup("", "oracle", default_table(), 600, 1);
   CalibrationSettings c = quick();

@@ -29,6 +29,10 @@ struct CalibrationSettings {
   /// Mixed into the journey seed for the calibration drive's sensor noise (so the drive is
   /// independent of the journey's own samples, but reproducible).
   uint64_t noise_salt = 0xca11b7a7e5eedULL;
+  /// false: hold model (one catch-up per change, rate 1 / mean lag per speed); true: step
+  /// model (the report moves one level per redraw, as the analyser publishes A -> S -> I;
+  /// rate per speed and true level = report steps towards that level / their total time).
+  bool step = false;
   /// Throws std::invalid_argument naming the field.
   void validate() const;
 };
@@ -39,7 +43,10 @@ struct DriverCalibration {
   std::vector<std::array<std::array<uint64_t, 4>, 3>> counts;
   std::vector<double> lag_mean_s;  ///< per speed: mean time from a true change to the new level's usual report
   std::vector<uint64_t> lag_n;     ///< per speed: changes that went into lag_mean_s
-  synth::Perception model;         ///< hold model: counts per speed, redraw rate 1 / lag_mean_s[v]
+  /// step model: per speed and true level (v * 3 + l), report steps towards l and their total time.
+  std::vector<uint64_t> steps;
+  std::vector<double> step_time_s;
+  synth::Perception model;         ///< counts per speed; hold: redraw rate 1 / lag_mean_s[v]; step: steps / step time
   nlohmann::json to_json() const;
 };
 
