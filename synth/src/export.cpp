@@ -286,9 +286,90 @@ std::string prism_perception_model(const DesignSpace& ds, const Options* control
 
 namespace {
 // The design space with the take-over window and its MRM (docs/synthesis.md, "Minimum-risk
-// manoeuvres"), perfect perception: the timer phase is the counter j (0..K-1), z the MRM.
+// manoeuvres"): the timer phase is the counter j (0..K-1), z the MRM. With a perception model
+// also r, the reported level, as in prism_perception_model; the timer follows r.
 // In an MRM, k = C-1 (all alerts, lowest speed) and c = false; an MRM starts by the action
 // [mrm] (transition rewards: risk_mrm per MRM, and the count "mrms").
+template <class P, class Kn>
+void prism_mrm_perceived_commands(const DesignSpace& ds, std::ostringstream& m, P&& pname, Kn&& kname) {
+  const Spec& s = ds.spec();
+  const Perception& pm = *s.perception;
+  const int n = s.dims.levels, C = ds.combinations(), q = s.dims.speeds, L = n - 1;
+  const int vM = q - 1, kM = C - 1;
+  const char* end = " & (z'=false) & (k'=0) & (c'=true)";  // the report attentive: the MRM ends in the reset
+  m << (pm.hold_on_change ? "  // driver changes; the report lags: unchanged (and so the timer)\n"
+                          : "  // driver changes; the report is redrawn from the new level's row, a changed report wakes the"
+                            " controller and restarts or resets the timer\n");
+  for (int f = 0; f < n; ++f)
+    for (int t = 0; t < n; ++t) {
+      if (f == t) continue;
+      for (int k = 0; k < C; ++k) {
+        const int a = k / q, v = k % q;
+        const Number& rate = s.driver[static_cast<size_t>(((f * n + t) * s.alert_sets() + a) * q + v)];
+        if (rate.value <= 0) continue;
+        if (pm.hold_on_change) {
+          m << "  [] !z & l=" << f << " & k=" << k << " & !c -> " << prism_number(rate) << " : (l'=" << t << ");\n";
+          continue;
+        }
+        for (int r = 0; r < n; ++r)
+          for (int x = 0; x < n; ++x) {
+            if (!(pm.probability(n, v, t, x) > 0)) continue;
+            m << "  [] !z & l=" << f << " & r=" << r << " & k=" << k << " & !c -> (" << prism_number(rate) << ")*"
+              << pname(v, t, x) << " : (l'=" << t << ")";
+            if (x != r) m << " & (r'=" << x << ") & (c'=true) & (j'=0)";
+            m << ";\n";
+          }
+      }
+    }
+  m << "  // the report is redrawn while the true level stays; a change wakes the controller, phase 0\n";
+  for (int l = 0; l < n; ++l)
+    for (int k = 0; k < C; ++k) {
+      const int v = k % q;
+      if (!(pm.redraw_rate(n, v, l) > 0)) continue;
+      for (int r = 0; r < n; ++r)
+        for (int x = 0; x < n; ++x)
+          if (x != r && pm.probability(n, v, l, x) > 0)
+            m << "  [] !z & l=" << l << " & r=" << r << " & k=" << k << " & !c -> " << kname(v, l) << "*" << pname(v, l, x)
+              << " : (r'=" << (pm.step_on_change ? r + (x > r ? 1 : -1) : x) << ") & (c'=true) & (j'=0);\n";
+    }
+  m << "  // timer while the reported level is not attentive\n  [] !z & r>0 & !c -> theta : (c'=true);\n";
+  m << "  // attentive (as reported) reset\n  [] !z & r=0 & c -> mu : (k'=0) & (c'=false);\n";
+  m << "  // controller options, by the reported level\n";
+  for (int l = 1; l < n; ++l)
+    for (int k = 0; k < C; ++k)
+      m << "  [] !z & r=" << l << " & k=" << k << " & c -> mu : (k'=o_" << (l - 1) * C + k + 1 << ") & (c'=false);\n";
+  m << "  // take-over timer while the reported level is " << L << " (whatever the controller does) and the MRM's start\n";
+  m << "  [] !z & r=" << L << " & j<K-1 -> nu : (j'=j+1);\n";
+  m << "  [mrm] !z & r=" << L << " & j=K-1 -> nu : (z'=true) & (j'=0) & (k'=" << kM << ") & (c'=false);\n";
+  m << "  // during the MRM: all alerts at the lowest speed; the report follows the same rules; attentive ends it\n";
+  for (int f = 0; f < n; ++f)
+    for (int t = 0; t < n; ++t) {
+      if (f == t) continue;
+      const Number& rate = s.driver[static_cast<size_t>(((f * n + t) * s.alert_sets() + kM / q) * q + vM)];
+      if (rate.value <= 0) continue;
+      if (pm.hold_on_change) {
+        m << "  [] z & l=" << f << " -> " << prism_number(rate) << " : (l'=" << t << ");\n";
+        continue;
+      }
+      for (int r = 1; r < n; ++r)
+        for (int x = 0; x < n; ++x) {
+          if (!(pm.probability(n, vM, t, x) > 0)) continue;
+          m << "  [] z & l=" << f << " & r=" << r << " -> (" << prism_number(rate) << ")*" << pname(vM, t, x) << " : (l'=" << t
+            << ") & (r'=" << x << ")" << (x == 0 ? end : "") << ";\n";
+        }
+    }
+  for (int l = 0; l < n; ++l) {
+    if (!(pm.redraw_rate(n, vM, l) > 0)) continue;
+    for (int r = 1; r < n; ++r)
+      for (int x = 0; x < n; ++x) {
+        if (x == r || !(pm.probability(n, vM, l, x) > 0)) continue;
+        const int to = pm.step_on_change ? r + (x > r ? 1 : -1) : x;
+        m << "  [] z & l=" << l << " & r=" << r << " -> " << kname(vM, l) << "*" << pname(vM, l, x) << " : (r'=" << to << ")"
+          << (to == 0 ? end : "") << ";\n";
+      }
+  }
+}
+
 std::string prism_mrm_model(const DesignSpace& ds, const Options* controller) {
   const Spec& s = ds.spec();
   const int n = s.dims.levels, C = ds.combinations(), q = s.dims.speeds, L = n - 1, K = ds.mrm_phases();
@@ -298,6 +379,9 @@ std::string prism_mrm_model(const DesignSpace& ds, const Options* controller) {
     << s.level_names[0] << "),\n// k = index(a, v) = (a1..am) * q + v, c = controller active, j = phase of the take-over"
     << " timer (Erlang, K = " << K << " phases\n// of rate nu = K / tau, running while l = " << L
     << "), z = minimum-risk manoeuvre (then k = " << C - 1 << ": all alerts, lowest speed; progress 0).\n"
+    << (ds.perceived() ? "// With the perception model of analyser '" + s.perception->analyser +
+                             "': r is the reported level; the controller, the timer and the MRM's end follow it.\n"
+                       : std::string())
     << "// Options o_1..o_" << ds.option_count() << " in parameter order (levels 1..n-1, combinations 0..C-1).\nctmc\n\n";
   m << "const double T = " << prism_number(s.journey_length) << "; // journey length (s)\n";
   m << "const double mu = " << prism_number(s.planning_rate) << "; // planning rate\n";
@@ -305,6 +389,31 @@ std::string prism_mrm_model(const DesignSpace& ds, const Options* controller) {
   m << "const double tau = " << prism_number(s.mrm->window) << "; // take-over window (s)\n";
   m << "const int K = " << K << "; // Erlang phases of the window\n";
   m << "const double nu = K / tau; // phase rate\n\n";
+  const bool per = ds.perceived();
+  auto pname = [&](int v, int l, int r) {
+    return "p_" + s.speed_names[static_cast<size_t>(v)] + "_" + s.level_names[static_cast<size_t>(l)] + "_" +
+           s.level_names[static_cast<size_t>(r)];
+  };
+  auto kname = [&](int v, int l) {
+    return "kappa_" + s.speed_names[static_cast<size_t>(v)] + "_" + s.level_names[static_cast<size_t>(l)];
+  };
+  if (per) {
+    const Perception& pm = *s.perception;
+    for (int v = 0; v < q; ++v)
+      for (int l = 0; l < n; ++l) {
+        double sum = 0;
+        for (int r = 0; r < n; ++r) sum += pm.confusion[static_cast<size_t>((v * n + l) * n + r)].value;
+        for (int r = 0; r < n; ++r)
+          m << "const double " << pname(v, l, r) << " = "
+            << (sum == 1.0 ? prism_number(pm.confusion[static_cast<size_t>((v * n + l) * n + r)])
+                           : prism_number(Number{pm.probability(n, v, l, r), ""}))
+            << "; // P(reported " << s.level_names[static_cast<size_t>(r)] << " | true "
+            << s.level_names[static_cast<size_t>(l)] << ", speed " << s.speed_names[static_cast<size_t>(v)] << ")\n";
+        m << "const double " << kname(v, l) << " = " << prism_number(pm.redraw[static_cast<size_t>(v * n + l)])
+          << "; // redraw rate of the report while the true level stays\n";
+      }
+    m << "\n";
+  }
   for (int l = 1; l < n; ++l)
     for (int k = 0; k < C; ++k) {
       const int idx = (l - 1) * C + k;
@@ -314,8 +423,12 @@ std::string prism_mrm_model(const DesignSpace& ds, const Options* controller) {
         << ")\n";
     }
   m << "\nmodule safescad\n";
-  m << "  l : [0.." << n - 1 << "] init 0;\n  k : [0.." << C - 1 << "] init 0;\n  c : bool init false;\n  j : [0.." << K - 1
-    << "] init 0;\n  z : bool init false;\n\n";
+  m << "  l : [0.." << n - 1 << "] init 0;\n";
+  if (per) m << "  r : [0.." << n - 1 << "] init 0;\n";
+  m << "  k : [0.." << C - 1 << "] init 0;\n  c : bool init false;\n  j : [0.." << K - 1 << "] init 0;\n  z : bool init false;\n\n";
+  if (per) {
+    prism_mrm_perceived_commands(ds, m, pname, kname);
+  } else {
   m << "  // driver changes (the controller wakes up; the timer starts or is reset: phase 0)\n";
   for (int f = 0; f < n; ++f)
     for (int t = 0; t < n; ++t) {
@@ -349,6 +462,7 @@ std::string prism_mrm_model(const DesignSpace& ds, const Options* controller) {
       if (t == 0) m << " & (z'=false) & (k'=0) & (c'=true)";
       m << ";\n";
     }
+  }
   m << "endmodule\n\n";
   m << "rewards \"nuisance\"\n";
   for (int k = 0; k < C; ++k)
@@ -373,12 +487,7 @@ std::string prism_mrm_model(const DesignSpace& ds, const Options* controller) {
 std::string prism_model(const DesignSpace& ds, const Options* controller) {
   const Spec& s = ds.spec();
   const int n = s.dims.levels, C = ds.combinations(), q = s.dims.speeds;
-  if (ds.has_mrm()) {
-    if (ds.perceived())
-      throw std::invalid_argument("export-prism: a perception model together with [mrm] is not exported (evaluate and search"
-                                  " handle it); give --perfect-perception or --no-mrm");
-    return prism_mrm_model(ds, controller);
-  }
+  if (ds.has_mrm()) return prism_mrm_model(ds, controller);
   std::ostringstream m;
   if (ds.perceived()) {
     m << prism_perception_model(ds, controller);

@@ -347,6 +347,10 @@ struct MrmPrism {
   }
   double value(const std::string& e) const {
     if (auto it = consts.find(e); it != consts.end()) return it->second;
+    // Products: "(1/900)*p_nominal_S_S", "kappa_nominal_S*p_nominal_S_A".
+    if (const auto star = e.find(")*"); star != std::string::npos && e.front() == '(')
+      return value(e.substr(1, star - 1)) * value(e.substr(star + 2));
+    if (const auto star = e.find('*'); star != std::string::npos) return value(e.substr(0, star)) * value(e.substr(star + 1));
     if (const auto sl = e.find(" / "); sl != std::string::npos) return value(e.substr(0, sl)) / value(e.substr(sl + 3));
     if (const auto sl = e.find('/'); sl != std::string::npos) return std::stod(e.substr(0, sl)) / std::stod(e.substr(sl + 1));
     return std::stod(e);
@@ -397,24 +401,25 @@ struct MrmPrism {
 };
 }  // namespace
 
-TEST(Mrm, PrismExportIsTheSameChain) {
-  const int K = 3;
-  const DesignSpace ds(with_mrm(15, K));
+namespace {
+// Every reachable state of ds's chain for `o`: the exported commands give the same rates to
+// the same states, the same state rewards plus transition rewards as rates, and the count.
+void expect_export_is_the_chain(const DesignSpace& ds, const Options& o) {
   MrmPrism p;
-  p.parse(prism_model(ds, &kDefault));
+  p.parse(prism_model(ds, &o));
   EXPECT_NE(prism_properties(ds).find("R{\"mrms\"}=? [ C<=T ]"), std::string::npos);
   const int C = ds.combinations();
+  const bool per = ds.perceived();
   auto id_of = [&](const std::map<std::string, int>& v) {
-    return v.at("z") ? ds.mrm_state_id(v.at("l"), v.at("l")) : ds.state_id(v.at("l"), v.at("l"), v.at("k"), v.at("c") != 0, v.at("j"));
+    const int r = per ? v.at("r") : v.at("l");
+    return v.at("z") ? ds.mrm_state_id(v.at("l"), r) : ds.state_id(v.at("l"), r, v.at("k"), v.at("c") != 0, v.at("j"));
   };
-  const ReachableChain ch = ds.build(kDefault);
-  std::map<int, int> local;
-  for (int i = 0; i < ch.states(); ++i) local[ch.global[static_cast<size_t>(i)]] = i;
-  int compared = 0;
+  const ReachableChain ch = ds.build(o);
   for (int i = 0; i < ch.states(); ++i) {
     const int g = ch.global[static_cast<size_t>(i)];
     std::map<std::string, int> v{{"l", ds.level_of(g)}, {"k", ds.combination_of(g)}, {"c", ds.active(g)},
                                  {"j", ds.phase_of(g)}, {"z", ds.is_mrm(g)}};
+    if (per) v["r"] = ds.reported_of(g);
     if (ds.is_mrm(g)) v["k"] = C - 1, v["c"] = 0;
     std::map<int, double> prism, ours;
     double mrm_impulse = 0, mrm_count = 0;
@@ -439,27 +444,53 @@ TEST(Mrm, PrismExportIsTheSameChain) {
     for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t)
       ours[ch.global[static_cast<size_t>(ch.col[static_cast<size_t>(t)])]] += ch.rate[static_cast<size_t>(t)];
     ASSERT_EQ(prism.size(), ours.size()) << ds.state_name(g);
-    for (const auto& [to, r] : ours) EXPECT_LT(rel(prism[to], r), 1e-15) << ds.state_name(g) << " -> " << ds.state_name(to);
-    // State rewards plus the transition rewards as rates.
+    for (const auto& [to, r] : ours) EXPECT_LT(rel(prism[to], r), 1e-14) << ds.state_name(g) << " -> " << ds.state_name(to);
     const char* names[3] = {"nuisance", "progress", "risk"};
-    for (int o = 0; o < 3; ++o) {
-      double r = o == 2 ? mrm_impulse : 0;
-      for (const auto& [label, guard, val] : p.rewards[names[o]])
+    for (int ob = 0; ob < 3; ++ob) {
+      double r = ob == 2 ? mrm_impulse : 0;
+      for (const auto& [label, guard, val] : p.rewards[names[ob]])
         if (label.empty() && p.holds(guard, v)) r += p.value(val);
-      EXPECT_NEAR(r, ch.reward[static_cast<size_t>(o)][static_cast<size_t>(i)], 1e-12) << names[o] << " " << ds.state_name(g);
+      EXPECT_NEAR(r, ch.reward[static_cast<size_t>(ob)][static_cast<size_t>(i)], 1e-12) << names[ob] << " " << ds.state_name(g);
     }
     EXPECT_NEAR(mrm_count, ch.mrm_rate[static_cast<size_t>(i)], 1e-15);
-    ++compared;
   }
-  EXPECT_EQ(compared, ch.states());
-  // With a perception model the export is refused, naming the way out.
-  Spec s = with_mrm(15, K);
-  s.perception = identity_perception(s, 0.3);
-  try {
-    prism_model(DesignSpace(s), nullptr);
-    ADD_FAILURE() << "no error";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("--no-mrm"), std::string::npos);
+}
+
+// A test matrix (rows true A, S, I; columns reported) with misreports at both speeds.
+Perception test_perception(const Spec& s, const std::string& on_change) {
+  Perception p;
+  p.analyser = "test";
+  const double nominal[3][3] = {{0.96, 0.03, 0.01}, {0.07, 0.88, 0.05}, {0.02, 0.10, 0.88}};
+  const double reduced[3][3] = {{0.98, 0.015, 0.005}, {0.05, 0.92, 0.03}, {0.01, 0.05, 0.94}};
+  for (int v = 0; v < s.dims.speeds; ++v)
+    for (int l = 0; l < 3; ++l)
+      for (int r = 0; r < 3; ++r) p.confusion.push_back(number(v == 0 ? nominal[l][r] : reduced[l][r]));
+  for (double k : {0.1, 0.05, 0.05, 0.02, 0.02, 0.02}) p.redraw.push_back(number(k));
+  p.hold_on_change = on_change != "redraw";
+  p.step_on_change = on_change == "step";
+  return p;
+}
+}  // namespace
+
+TEST(Mrm, PrismExportIsTheSameChain) {
+  expect_export_is_the_chain(DesignSpace(with_mrm(15, 3)), kDefault);
+  expect_export_is_the_chain(DesignSpace(with_mrm(15, 3)), kLowNuisance);
+}
+
+TEST(Mrm, PrismExportWithPerceptionIsTheSameChain) {
+  // The timer and the MRM's end follow the reported level: redraw, hold and step models.
+  for (const char* mode : {"redraw", "hold", "step"}) {
+    SCOPED_TRACE(mode);
+    Spec s = with_mrm(15, 3);
+    s.perception = test_perception(s, mode);
+    const DesignSpace ds(s);
+    expect_export_is_the_chain(ds, kDefault);
+    // The perception-aware MRM chain is evaluated exactly: deviation and uniformisation agree.
+    Evaluator ev(ds);
+    const Evaluation d = ev.evaluate(kDefault);
+    const Evaluation u = evaluate_uniformisation(ds.build(kDefault), 14400, 1e-12);
+    for (int o = 0; o < 3; ++o) EXPECT_LT(rel(d.value[o], u.value[o]), 1e-9) << o;
+    EXPECT_GT(ev.mrm_measures(kDefault).mrms, 0.1);
   }
 }
 
