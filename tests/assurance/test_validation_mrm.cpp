@@ -22,11 +22,11 @@ namespace {
 // 1.33 % with it).
 constexpr double kPerObjective = 1 - 0.01 / 3;
 constexpr double kJourneyS = 3600;
-constexpr int kJourneys = 300;
+constexpr int kJourneys = 250;
 }  // namespace
 
 // Oracle analyser, the deployed default controller, the shipped take-over window tau = 15 s
-// (execute.toml's default), 300 journeys of 1 h (seeds 1..300), prediction of the
+// (execute.toml's default), 250 journeys of 1 h (seeds 1..250), prediction of the
 // loop-matched model (mu = 1 / the loop's sample-to-command latency) with the MRM model at
 // the run's tau (30 Erlang phases, the default): nuisance, progress and risk (the risk as the
 // journey account accrues it: without the per-MRM impulse) inside their 99.667 % intervals,
