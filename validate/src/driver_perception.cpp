@@ -56,6 +56,8 @@ nlohmann::json DriverCalibration::to_json() const {
     speeds.push_back({{"counts_rows_true_cols_A_S_I_unknown", counts[v]},
                       {"lag_mean_s", lag_mean_s[v]},
                       {"lag_changes", lag_n[v]},
+                      {"two_level_changes", two_level[v]},
+                      {"two_level_via_middle", two_level_via_middle[v]},
                       {"redraw_rate", {model.redraw[v * 3].value, model.redraw[v * 3 + 1].value, model.redraw[v * 3 + 2].value}}});
   return {{"seed", seed}, {"speeds", speeds}};
 }
@@ -85,6 +87,8 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
   out.lag_n.assign(static_cast<size_t>(q), 0);
   out.steps.assign(static_cast<size_t>(q * 3), 0);
   out.step_time_s.assign(static_cast<size_t>(q * 3), 0.0);
+  out.two_level.assign(static_cast<size_t>(q), 0);
+  out.two_level_via_middle.assign(static_cast<size_t>(q), 0);
   std::vector<std::vector<Change>> changes(static_cast<size_t>(q));
 
   for (int v = 0; v < q; ++v) {
@@ -151,6 +155,11 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
       const size_t cell = static_cast<size_t>(v * 3 + ch.to);
       out.steps[cell] += static_cast<uint64_t>(std::abs(to - from));
       out.step_time_s[cell] += lag;
+      if (std::abs(to - from) == 2) {
+        ++out.two_level[static_cast<size_t>(v)];
+        const double mid = ch.first[1];
+        if (mid >= 0 && (first < 0 || mid < first)) ++out.two_level_via_middle[static_cast<size_t>(v)];
+      }
     }
     out.lag_n[static_cast<size_t>(v)] = k;
     out.lag_mean_s[static_cast<size_t>(v)] = k ? sum / static_cast<double>(k) : 0.0;

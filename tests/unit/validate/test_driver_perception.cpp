@@ -37,6 +37,8 @@ TEST(DriverCalibration, OracleIsPerfectWithoutLag) {
     // level with the first sample after it (t = 0 of the segment).
     EXPECT_EQ(c.lag_n[v], 12u);
     EXPECT_LT(c.lag_mean_s[v], 0.11);
+    EXPECT_EQ(c.two_level[v], 4u);  // A -> I and I -> A, twice
+    EXPECT_EQ(c.two_level_via_middle[v], 0u) << "the oracle jumps";
   }
   EXPECT_TRUE(c.model.identity(3));
   EXPECT_TRUE(c.model.hold_on_change);
@@ -79,6 +81,9 @@ TEST(DriverCalibration, StepModelCountsTwoStepsForATwoLevelChange) {
     for (int l = 0; l < 3; ++l)
       EXPECT_NEAR(c.model.redraw_rate(3, v, l), static_cast<double>(c.steps[v * 3 + l]) / c.step_time_s[v * 3 + l], 1e-12);
   }
+  // The rules analyser publishes A -> I as A -> S -> I (its window passes through S).
+  EXPECT_EQ(c.two_level[0], 4u);
+  EXPECT_EQ(c.two_level_via_middle[0], 4u);
   // Same drive, hold model: one rate per speed, and the same counts.
   const DriverCalibration h = calibrate_driver(s, spec(), 8, quick());
   EXPECT_FALSE(h.model.step_on_change);

@@ -46,6 +46,9 @@ struct DriverCalibration {
   /// step model: per speed and true level (v * 3 + l), report steps towards l and their total time.
   std::vector<uint64_t> steps;
   std::vector<double> step_time_s;
+  /// per speed: changes whose usual reports are two levels apart (A <-> I for a driver read
+  /// right), and how many of them published the level between before the final one.
+  std::vector<uint64_t> two_level, two_level_via_middle;
   synth::Perception model;         ///< counts per speed; hold: redraw rate 1 / lag_mean_s[v]; step: steps / step time
   nlohmann::json to_json() const;
 };
