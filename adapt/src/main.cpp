@@ -99,12 +99,12 @@ int run(const CommonOptions& common, const std::string& table_override, const st
   }
   const auto& ac = cfg.adapter;
   spdlog::info("effective configuration: spec {} ({}) table {} from {} signing {} table_public_key='{}' (key-id {}) "
-               "state_file='{}' publish_interval_s={} save_interval_s={} input_silence_s={} check_interval_s={} prior_weight_s={} "
+               "state_file='{}' publish_interval_s={} save_interval_s={} input_silence_s={} report_settle_s={} check_interval_s={} prior_weight_s={} "
                "credible_level={} speeds={} factor_prior_events={} margin={} min_events={} min_exposure_s={} "
                "search {}x{} seed {} threads {} local_steps {} min_risk_improvement={} max_nuisance_increase={} "
                "max_progress_loss={}",
                shipped.id, spec_path, describe(running), running_from, signer, pub, trusted, cfg.state_file,
-               cfg.publish_interval_s, cfg.save_interval_s, cfg.input_silence_s, ac.check_interval_s, ac.estimator.prior_weight_s,
+               cfg.publish_interval_s, cfg.save_interval_s, cfg.input_silence_s, cfg.report_settle_s, ac.check_interval_s, ac.estimator.prior_weight_s,
                ac.estimator.credible_level, adapter.estimator().pooled() ? "pooled" : "separate",
                ac.estimator.factor_prior_events, ac.deviation.margin, ac.deviation.min_events,
                ac.deviation.min_exposure_s, ac.resynth.population, ac.resynth.generations, ac.resynth.seed,
@@ -150,7 +150,7 @@ int run(const CommonOptions& common, const std::string& table_override, const st
   WriteAccount est_account(t_est.name(), c_est), tab_account(t_tab.name(), c_tab);
   ReaderHealth att_health(t_att.name(), c_att);
   Stamper est_stamper, tab_stamper;
-  InputTracker input(adapter, shipped.dims);
+  InputTracker input(adapter, shipped.dims, cfg.report_settle_s);
   uint64_t deviations = 0, resyntheses = 0, swaps = 0, keeps = 0, cancelled = 0, tables_adopted = 0, tables_confirmed = 0, state_saves = 0;
   size_t logged = 0;
   bool publish_now = false;
@@ -278,6 +278,7 @@ int run(const CommonOptions& common, const std::string& table_override, const st
     int speed;
     bool mrm;
     bool after_gap;  // classifications were lost just before this one
+    bool exact;      // the simulator's ground truth (oracle): not debounced
   };
   std::map<uint64_t, uint64_t> last_att_seq;  // per analyser writer
   uint64_t gaps = 0;
@@ -346,12 +347,12 @@ int run(const CommonOptions& common, const std::string& table_override, const st
       uint64_t& last = last_att_seq[r_att.writer_id(info)];
       const bool gap = last != 0 && a.stamp.seq > last + 1;
       last = std::max(last, static_cast<uint64_t>(a.stamp.seq));
-      batch.push_back({ns_to_seconds(a.stamp.sim_ns), true, level, 0, 0, false, gap});
+      batch.push_back({ns_to_seconds(a.stamp.sim_ns), true, level, 0, 0, false, gap, static_cast<bool>(a.from_ground_truth)});
     }).value_or_throw();
     r_cmd.take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t& info) {
       ++c_cmd.received;
       seq_cmd.observe(r_cmd.writer_id(info), c.stamp.seq, c_cmd);
-      batch.push_back({ns_to_seconds(c.stamp.sim_ns), false, 0, c.alerts, c.speed_level, static_cast<bool>(c.mrm), false});
+      batch.push_back({ns_to_seconds(c.stamp.sim_ns), false, 0, c.alerts, c.speed_level, static_cast<bool>(c.mrm), false, false});
     }).value_or_throw();
     std::stable_sort(batch.begin(), batch.end(), [](const Sample& a, const Sample& b) { return a.t < b.t; });
     for (const Sample& s : batch) {
@@ -366,7 +367,7 @@ int run(const CommonOptions& common, const std::string& table_override, const st
                          input.fed_until());
           input.on_silence();
         }
-        input.on_level(s.t, s.value);
+        input.on_level(s.t, s.value, s.exact);
       } else if (!input.on_command(s.t, s.alerts, s.speed, s.mrm)) {
         ++c_cmd.rejected;
         spdlog::error("command at {:.1f} s rejected: alerts {}, speed level {} outside the spec's dimensions", s.t,
@@ -422,6 +423,9 @@ int run(const CommonOptions& common, const std::string& table_override, const st
                           {"estimates_published", c_est.sent},
                           {"interruptions", input.interruptions()},
                           {"input_gaps", gaps},
+                          {"report_chains_merged", input.debouncer().merged()},
+                          {"report_chains_cancelled", input.debouncer().cancelled()},
+                          {"report_chains_dropped", input.debouncer().dropped()},
                           {"state_saves", state_saves},
                           {"reference", adapter.reference().id},
                           {"running_table", {{"id", adapter.running().id}, {"version", adapter.running().version},

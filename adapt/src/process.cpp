@@ -27,6 +27,7 @@ AdaptProcessConfig load_adapt_config(const std::string& path) {
   r.get("publish_interval_s", c.publish_interval_s, 0.001, 1e7);
   r.get("save_interval_s", c.save_interval_s, 0.001, 1e7);
   r.get("input_silence_s", c.input_silence_s, 0.001, 3600.0);
+  r.get("report_settle_s", c.report_settle_s, 0.0, 600.0);
   r.get("check_interval_s", c.adapter.check_interval_s, 0.001, 1e7);
   {
     auto s = r.section("estimator");
@@ -79,23 +80,75 @@ AdaptProcessConfig load_adapt_config(const std::string& path) {
   return c;
 }
 
+ReportDebouncer::ReportDebouncer(Adapter& a, double settle_s) : a_(a), settle_(settle_s) {
+  if (!std::isfinite(settle_s) || settle_s < 0)
+    throw std::invalid_argument("report_settle_s must be finite and >= 0, got " + std::to_string(settle_s));
+}
+
+void ReportDebouncer::resolve() {
+  // Every event of the chain is passed on at the level that settled: the first one counts
+  // the one transition (or none, back to the settled level), the rest only split the
+  // exposure by combination.
+  const int final_level = chain_.back().level;
+  for (const Event& e : chain_) a_.observe(e.t, final_level, e.combination);
+  if (final_level == settled_) ++cancelled_;
+  else if (changes_ > 1) ++merged_;
+  settled_ = final_level;
+  chain_.clear();
+  changes_ = 0;
+}
+
+void ReportDebouncer::release(double t) {
+  if (!chain_.empty() && t - last_change_ >= settle_) resolve();
+}
+
+void ReportDebouncer::observe(double t, int level, int combination, bool exact) {
+  release(t);
+  if (exact && !chain_.empty()) resolve();
+  if (exact || settle_ <= 0 || settled_ < 0 || (chain_.empty() && level == settled_)) {
+    a_.observe(t, level, combination);  // a start afresh or a combination change: nothing to settle
+    settled_ = level;
+    return;
+  }
+  const int current = chain_.empty() ? settled_ : chain_.back().level;
+  if (level != current) {
+    last_change_ = t;
+    ++changes_;
+  }
+  chain_.push_back({t, level, combination});
+}
+
+void ReportDebouncer::interrupt(double t) {
+  release(t);
+  if (!chain_.empty()) {
+    a_.interrupt(chain_.front().t);
+    chain_.clear();
+    changes_ = 0;
+    ++dropped_;
+  } else {
+    a_.interrupt(t);
+  }
+  settled_ = -1;
+}
+
 void InputTracker::interrupt(double t) {
   if (observing_) {
-    a_.interrupt(t);
+    deb_.interrupt(t);
     ++interruptions_;
   }
   observing_ = false;
 }
 
-void InputTracker::on_level(double t, int level) {
+void InputTracker::on_level(double t, int level, bool ground_truth) {
   t = clamp(t);
+  deb_.release(t);
   if (level < 0 || level >= dims_.levels) {
     interrupt(t);
     level_ = -1;
     return;
   }
   if (!mrm_ && (!observing_ || level != level_)) {
-    a_.observe(t, level, combination_);
+    deb_.observe(t, level, combination_, ground_truth);
     observing_ = true;
   }
   level_ = level;
@@ -104,6 +157,7 @@ void InputTracker::on_level(double t, int level) {
 bool InputTracker::on_command(double t, uint32_t alerts, int speed_level, bool mrm) {
   if (speed_level < 0 || speed_level >= dims_.speeds || alerts >= (1u << dims_.alerts)) return false;
   t = clamp(t);
+  deb_.release(t);
   mrm_ = mrm;
   if (mrm) {
     interrupt(t);
@@ -113,7 +167,7 @@ bool InputTracker::on_command(double t, uint32_t alerts, int speed_level, bool m
   const bool changed = c != combination_;
   combination_ = c;
   if (level_ >= 0 && (changed || !observing_)) {
-    a_.observe(t, level_, combination_);
+    deb_.observe(t, level_, combination_);
     observing_ = true;
   }
   return true;

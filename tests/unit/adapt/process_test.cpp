@@ -49,6 +49,8 @@ TEST(AdaptConfig, ShippedFileIsTheDefaults) {
   EXPECT_EQ(f.publish_interval_s, d.publish_interval_s);
   EXPECT_EQ(f.save_interval_s, d.save_interval_s);
   EXPECT_EQ(f.input_silence_s, d.input_silence_s);
+  EXPECT_EQ(f.report_settle_s, d.report_settle_s);
+  EXPECT_EQ(d.report_settle_s, 4);
   EXPECT_EQ(f.adapter.check_interval_s, d.adapter.check_interval_s);
   EXPECT_EQ(f.adapter.estimator.prior_weight_s, d.adapter.estimator.prior_weight_s);
   EXPECT_EQ(f.adapter.estimator.credible_level, d.adapter.estimator.credible_level);
@@ -71,10 +73,11 @@ TEST(AdaptConfig, ShippedFileIsTheDefaults) {
 
 TEST(AdaptConfig, ValuesAreRead) {
   const auto c = load_adapt_config(write("ok.toml",
-                                         "publish_interval_s = 5\nstate_file = \"/x/s.json\"\n[estimator]\nprior_weight_s = 30\n"
+                                         "publish_interval_s = 5\nreport_settle_s = 2.5\nstate_file = \"/x/s.json\"\n[estimator]\nprior_weight_s = 30\n"
                                          "speeds = \"separate\"\n[deviation]\nmin_events = 4\nmargin = 1.2\n"
                                          "[resynthesis]\npopulation = 40\nmax_risk = 900\n"));
   EXPECT_EQ(c.publish_interval_s, 5);
+  EXPECT_EQ(c.report_settle_s, 2.5);
   EXPECT_EQ(c.state_file, "/x/s.json");
   EXPECT_EQ(c.adapter.estimator.prior_weight_s, 30);
   EXPECT_EQ(c.adapter.estimator.speeds, SpeedPooling::separate);
@@ -98,6 +101,9 @@ TEST(AdaptConfig, BadValuesNameTheKeyAndValue) {
   EXPECT_NE(speeds.find("fast"), std::string::npos) << speeds;
   const std::string type = error_of([] { load_adapt_config(write("t.toml", "publish_interval_s = \"often\"\n")); });
   EXPECT_NE(type.find("publish_interval_s"), std::string::npos) << type;
+  const std::string settle = error_of([] { load_adapt_config(write("r.toml", "report_settle_s = -1\n")); });
+  EXPECT_NE(settle.find("report_settle_s"), std::string::npos) << settle;
+  EXPECT_NE(settle.find("-1"), std::string::npos) << settle;
   const std::string missing = error_of([] { load_adapt_config(tmp_dir() + "/nosuch.toml"); });
   EXPECT_NE(missing.find("nosuch.toml"), std::string::npos) << missing;
 }

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "safescad/adapt/adapter.hpp"
 #include "safescad/controller_table.hpp"
@@ -21,6 +22,9 @@ struct AdaptProcessConfig {
   double publish_interval_s = 60;  ///< journey seconds between RateEstimate samples
   double save_interval_s = 600;    ///< journey seconds between state saves (also after a swap and at exit)
   double input_silence_s = 2;      ///< no Attentiveness for this long: observation interrupted
+  /// Reported levels held shorter than this are transients of one change (ReportDebouncer);
+  /// 0: every report change is a level change.
+  double report_settle_s = 4;
   AdapterConfig adapter;           ///< [estimator], [deviation], [resynthesis], check_interval_s
 };
 /// Reads `path` ("" = all defaults) strictly: unknown keys, wrong types and out-of-range
@@ -48,23 +52,76 @@ std::optional<AdaptState> load_state_file(const std::string& path, const synth::
 /// Writes atomically: `<path>.tmp` then rename. Throws std::runtime_error naming the file.
 void save_state_file(const AdaptState& s, const std::string& path);
 
+/// Between the reported level and the estimator (docs/adaptation.md, "Reported levels"): an
+/// analyser publishes a two-level change A -> I as A -> S -> I (the intermediate S for 1-3 s)
+/// and may flicker (A -> S -> A), so the reported path has more, and other, changes than the
+/// driver made. A reported level counts once it has held for `settle_s`; levels held shorter
+/// are transients. A chain of report changes, each within settle_s of the previous one, is
+/// one transition from the last settled level to the level that settles (A -> S -> I: one
+/// A -> I; A -> S -> A: none), counted at the chain's first report change under the
+/// combination in force before it; the chain's time is exposure of the settled level, split
+/// by the combinations in force. Observations are held back until their chain resolves, so
+/// the adapter lags the input by up to the chain's length plus settle_s. settle_s = 0:
+/// everything passes through unchanged.
+class ReportDebouncer {
+ public:
+  ReportDebouncer(Adapter& a, double settle_s);
+  /// As Adapter::observe (non-decreasing t). `exact`: the level is the simulator's ground
+  /// truth (the oracle analyser, Attentiveness.from_ground_truth), which has no perception
+  /// artefacts: it passes through at once (a pending chain is resolved first).
+  void observe(double t, int level, int combination, bool exact = false);
+  /// As Adapter::interrupt. A chain not settled by t is dropped: observation ends at its
+  /// first report change (which transition the driver made is unknown).
+  void interrupt(double t);
+  /// Time has reached t with no new report: resolves a chain whose last level has held settle_s.
+  void release(double t);
+  /// The time up to which the adapter has been fed, given the input has reached t.
+  double settled_until(double t) const noexcept { return chain_.empty() ? t : chain_.front().t; }
+  bool pending() const noexcept { return !chain_.empty(); }
+  double settle_s() const noexcept { return settle_; }
+  /// Chains of two or more report changes resolved to one transition.
+  uint64_t merged() const noexcept { return merged_; }
+  /// Chains that returned to the settled level (no transition counted).
+  uint64_t cancelled() const noexcept { return cancelled_; }
+  /// Chains dropped by an interruption before they settled.
+  uint64_t dropped() const noexcept { return dropped_; }
+
+ private:
+  struct Event {
+    double t;
+    int level, combination;
+  };
+  void resolve();
+  Adapter& a_;
+  double settle_;
+  std::vector<Event> chain_;
+  int settled_ = -1;  // the level last passed on; -1: not observing
+  double last_change_ = 0;
+  int changes_ = 0;
+  uint64_t merged_ = 0, cancelled_ = 0, dropped_ = 0;
+};
+
 /// Feeds the adapter from the two input streams. Levels: 0..n-1, or -1 for unknown. The
 /// combination in force is the newest command's; before the first command it is 0 (the
 /// effectors' initial state: nominal speed, no alert). Times are journey seconds (the
-/// samples' stamps) and are clamped to be non-decreasing (two publishers' clocks).
+/// samples' stamps) and are clamped to be non-decreasing (two publishers' clocks). Level
+/// changes pass through a ReportDebouncer with `settle_s` (0: none).
 class InputTracker {
  public:
-  InputTracker(Adapter& a, const Dimensions& dims) : a_(a), dims_(dims) {}
-  /// An Attentiveness sample at t. Unknown (-1) interrupts observation.
-  void on_level(double t, int level);
+  InputTracker(Adapter& a, const Dimensions& dims, double settle_s = 0) : deb_(a, settle_s), dims_(dims) {}
+  /// An Attentiveness sample at t. Unknown (-1) interrupts observation. `ground_truth`: the
+  /// level is the simulator's truth (Attentiveness.from_ground_truth): not debounced.
+  void on_level(double t, int level, bool ground_truth = false);
   /// An ActuatorCommand at t; returns false (and changes nothing) when alerts/speed are
   /// outside the dimensions. A minimum-risk manoeuvre is outside the table's model: it
   /// interrupts observation until a command without it.
   bool on_command(double t, uint32_t alerts, int speed_level, bool mrm);
   /// No input since the last sample (silence detected): interrupts at the last sample's time.
   void on_silence();
-  /// Journey time up to which the adapter has been fed (the last sample's time).
-  double fed_until() const noexcept { return last_t_; }
+  /// Journey time up to which the adapter has been fed: the last sample's time, or the start
+  /// of a report chain that has not settled yet.
+  double fed_until() const noexcept { return deb_.settled_until(last_t_); }
+  const ReportDebouncer& debouncer() const noexcept { return deb_; }
   bool observing() const noexcept { return observing_; }
   uint64_t interruptions() const noexcept { return interruptions_; }
   int combination() const noexcept { return combination_; }
@@ -72,7 +129,7 @@ class InputTracker {
  private:
   double clamp(double t) noexcept { return last_t_ = t > last_t_ ? t : last_t_; }
   void interrupt(double t);
-  Adapter& a_;
+  ReportDebouncer deb_;
   Dimensions dims_;
   double last_t_ = -1e300;
   int level_ = -1;
