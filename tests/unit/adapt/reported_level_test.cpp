@@ -56,6 +56,7 @@ struct DriverRun {
   EstimatorCounts counts;
   uint64_t merged = 0, cancelled = 0, dropped = 0, mrms = 0;
   std::vector<RateEstimate> estimates;
+  std::vector<RateEstimate> true_path;  ///< the same journeys' TRUE level through the same tracker (oracle path)
 };
 
 // One car: journeys of 4 h (seeds seed, seed + 1, ...) until `hours`, one Adapter across
@@ -69,6 +70,11 @@ DriverRun drive(const std::string& analyser, const monitor::DriverRates& rates, 
   cfg.adapter.synchronous = true;
   Adapter ad(spec(), default_table(), cfg.adapter);
   InputTracker in(ad, spec().dims, settle_s);
+  // The same journeys' true level (the simulator's, at each classification) through the
+  // oracle path, for comparing the reported estimate with what the driver did.
+  AdapterConfig quiet = cfg.adapter;
+  Adapter truth(spec(), default_table(), quiet);
+  InputTracker tin(truth, spec().dims, settle_s);
   DriverRun r;
   const double T = 14400;
   ControllerTable running = default_table();
@@ -81,9 +87,11 @@ DriverRun drive(const std::string& analyser, const monitor::DriverRates& rates, 
     loop.on_classification = [&](double t, Level l) {
       // As main.cpp: the oracle's Attentiveness has from_ground_truth set.
       in.on_level(offset + t, l == Level::Unknown ? -1 : static_cast<int>(l), analyser == "oracle");
+      tin.on_level(offset + t, static_cast<int>(loop.source().level()), true);
     };
     loop.on_command = [&](double t, const monitor::Command& c) {
       in.on_command(offset + t, c.alerts, c.speed_level, c.mrm);
+      tin.on_command(offset + t, c.alerts, c.speed_level, c.mrm);
     };
     bool stop = false;
     for (double t = 60; !stop; t += 60) {
@@ -110,11 +118,13 @@ DriverRun drive(const std::string& analyser, const monitor::DriverRates& rates, 
     const JourneyResult jr = loop.finish();
     r.mrms += jr.mrms;
     in.on_silence();  // the car stops: no change across journeys
+    tin.on_silence();
     r.hours += T / 3600;
     if (stop) break;
   }
   r.counts = ad.estimator().counts();
   r.estimates = ad.estimator().estimates(true);
+  r.true_path = truth.estimator().estimates(false);
   r.merged = in.debouncer().merged();
   r.cancelled = in.debouncer().cancelled();
   r.dropped = in.debouncer().dropped();
@@ -142,7 +152,13 @@ std::string alerts_of(uint32_t a) { return std::string(1, (a & 2) ? '1' : '0') +
 // Per transition (pooled over alert sets): observed n / exposure against the true rate x
 // exposure (the expected n), over all cars.
 void print_estimates(const std::vector<DriverRun>& runs, const monitor::DriverRates& truth) {
-  std::map<std::string, std::array<double, 3>> by;  // key -> n, expected, exposure
+  std::map<std::string, std::array<double, 5>> by;  // key -> n, expected, exposure, true-path n, exposure
+  for (const auto& r : runs)
+    for (const auto& e : r.true_path) {
+      const std::string k = std::string(1, kLevel[e.from]) + "->" + kLevel[e.to] + " " + alerts_of(e.alerts);
+      by[k][3] += static_cast<double>(e.n);
+      by[k][4] += e.exposure;
+    }
   for (const auto& r : runs)
     for (const auto& e : r.estimates) {
       const std::string k = std::string(1, kLevel[e.from]) + "->" + kLevel[e.to] + " " + alerts_of(e.alerts);
@@ -152,9 +168,12 @@ void print_estimates(const std::vector<DriverRun>& runs, const monitor::DriverRa
       x[2] += e.exposure;
     }
   for (const auto& [k, x] : by)
-    if (x[1] >= 1 || x[0] >= 1)
-      std::printf("  %s: n %.0f in %.0f s (rate %.3g/s), true rate x exposure %.1f: observed/true %.2f\n", k.c_str(),
-                  x[0], x[2], x[0] / std::max(x[2], 1.0), x[1], x[0] / std::max(x[1], 1e-9));
+    if (x[1] >= 1 || x[0] >= 1 || x[3] >= 1)
+      std::printf(
+          "  %s: reported n %.0f in %.0f s (rate %.3g/s), true rate x exposure %.1f: observed/true %.2f; "
+          "true path n %.0f in %.0f s (rate %.3g/s)\n",
+          k.c_str(), x[0], x[2], x[0] / std::max(x[2], 1.0), x[1], x[0] / std::max(x[1], 1e-9), x[3], x[4],
+          x[3] / std::max(x[4], 1.0));
 }
 
 void summarise(const char* what, const std::vector<DriverRun>& runs, const monitor::DriverRates& truth) {
