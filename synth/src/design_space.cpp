@@ -19,6 +19,8 @@ DesignSpace::DesignSpace(Spec spec) : spec_(std::move(spec)), C_(spec_.dims.comb
     const int q = spec_.dims.speeds;
     confusion_.resize(static_cast<size_t>(q * n * n));
     redraw_.resize(static_cast<size_t>(q * n));
+    step_fraction_.resize(static_cast<size_t>(q));
+    for (int v = 0; v < q; ++v) step_fraction_[static_cast<size_t>(v)] = p->step_fraction_at(v);
     for (int v = 0; v < q; ++v)
       for (int l = 0; l < n; ++l) {
         redraw_[static_cast<size_t>(v * n + l)] = p->redraw_rate(n, v, l);
@@ -57,6 +59,38 @@ void DesignSpace::check(const Options& o) const {
                                   " is not a combination index 0.." + std::to_string(C_ - 1));
 }
 
+// on_change = "step": a redraw (rate kappa) draws x from row (v, l). A draw one level away
+// moves the report there; a draw two or more levels away moves it one level towards x with
+// probability f (the step fraction at v) and straight to x with 1 - f. go(x, rate) in
+// ascending order of the new report. f = 1 takes the sums as the one-level rule always did
+// (the same rates bit for bit); f = 0 gives the rates of "hold" in its order.
+template <class G>
+void DesignSpace::step_redraws(int v, int l, int r, double kappa, G&& go) const {
+  const int n = spec_.dims.levels;
+  const double* row = &confusion_[static_cast<size_t>((v * n + l) * n)];
+  const double fr = step_fraction_[static_cast<size_t>(v)];
+  if (fr == 1) {
+    double down = 0, up = 0;
+    for (int x = 0; x < n; ++x) {
+      const double p = row[x];
+      if (p > 0 && x < r) down += p;
+      if (p > 0 && x > r) up += p;
+    }
+    if (down > 0) go(r - 1, kappa * down);
+    if (up > 0) go(r + 1, kappa * up);
+    return;
+  }
+  double down = r > 0 ? kappa * row[r - 1] : 0, up = r + 1 < n ? kappa * row[r + 1] : 0;
+  for (int x = 0; x < r - 1; ++x) down += kappa * row[x] * fr;
+  for (int x = r + 2; x < n; ++x) up += kappa * row[x] * fr;
+  for (int x = 0; x < r - 1; ++x)
+    if (const double jump = kappa * row[x] * (1 - fr); jump > 0) go(x, jump);
+  if (down > 0) go(r - 1, down);
+  if (up > 0) go(r + 1, up);
+  for (int x = r + 2; x < n; ++x)
+    if (const double jump = kappa * row[x] * (1 - fr); jump > 0) go(x, jump);
+}
+
 // The perception-aware rules (docs/synthesis.md, "Perception"): the same rules with the
 // controller acting on the reported level r (plan/src/controller.cpp: it decides on every
 // change of the reported level, on the timer while the level it acted on is not attentive,
@@ -85,15 +119,8 @@ template <class F>
     }
     // 2. the report is redrawn while the true level stays (misreport dwell).
     const double kappa = redraw_[static_cast<size_t>(v * n + l)];
-    if (kappa > 0 && step_) {  // on_change = "step": one level towards the drawn x
-      double down = 0, up = 0;
-      for (int x = 0; x < n; ++x) {
-        const double p = confusion_[static_cast<size_t>((v * n + l) * n + x)];
-        if (p > 0 && x < r) down += p;
-        if (p > 0 && x > r) up += p;
-      }
-      if (down > 0) f(state_id(l, r - 1, k, true), kappa * down);
-      if (up > 0) f(state_id(l, r + 1, k, true), kappa * up);
+    if (kappa > 0 && step_) {  // on_change = "step": one level towards the drawn x (or, at f < 1, to x)
+      step_redraws(v, l, r, kappa, [&](int x, double rate) { f(state_id(l, x, k, true), rate); });
     } else if (kappa > 0)
       for (int x = 0; x < n; ++x) {
         const double p = confusion_[static_cast<size_t>((v * n + l) * n + x)];
@@ -143,14 +170,7 @@ template <class F>
     const double kappa = redraw_[static_cast<size_t>(vM * n + l)];
     if (!(kappa > 0)) return;
     if (step_) {
-      double down = 0, up = 0;
-      for (int x = 0; x < n; ++x) {
-        const double p = confusion_[static_cast<size_t>((vM * n + l) * n + x)];
-        if (p > 0 && x < r) down += p;
-        if (p > 0 && x > r) up += p;
-      }
-      if (down > 0) go(l, r - 1, kappa * down);
-      if (up > 0) go(l, r + 1, kappa * up);
+      step_redraws(vM, l, r, kappa, [&](int x, double rate) { go(l, x, rate); });
     } else {
       for (int x = 0; x < n; ++x) {
         const double p = confusion_[static_cast<size_t>((vM * n + l) * n + x)];
@@ -182,14 +202,7 @@ template <class F>
     if (perceived_) {  // redraws change the report: into or out of the last level, phase 0
       const double kappa = redraw_[static_cast<size_t>(v * n + l)];
       if (kappa > 0 && step_) {
-        double down = 0, up = 0;
-        for (int x = 0; x < n; ++x) {
-          const double p = confusion_[static_cast<size_t>((v * n + l) * n + x)];
-          if (p > 0 && x < r) down += p;
-          if (p > 0 && x > r) up += p;
-        }
-        if (down > 0) f(state_id(l, r - 1, k, true), kappa * down);
-        if (up > 0) f(state_id(l, r + 1, k, true), kappa * up);
+        step_redraws(v, l, r, kappa, [&](int x, double rate) { f(state_id(l, x, k, true), rate); });
       } else if (kappa > 0) {
         for (int x = 0; x < n; ++x) {
           const double p = confusion_[static_cast<size_t>((v * n + l) * n + x)];

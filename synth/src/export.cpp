@@ -186,6 +186,32 @@ std::string prism_number(const Number& x) {
 }  // namespace
 
 namespace {
+// on_change = "step" with a step fraction (docs/synthesis.md): its constants sf_<speed> (the
+// probability of one level for a draw two or more levels away) and sj_<speed> = 1 - sf.
+void prism_step_fraction_constants(const Perception& pm, const Spec& s, std::ostringstream& m) {
+  if (!pm.step_on_change || pm.step_fraction.empty()) return;
+  for (int v = 0; v < s.dims.speeds; ++v) {
+    const std::string& sp = s.speed_names[static_cast<size_t>(v)];
+    m << "const double sf_" << sp << " = " << prism_number(pm.step_fraction[static_cast<size_t>(v)])
+      << "; // step_fraction: a redraw two or more levels away moves the report one level\n";
+    m << "const double sj_" << sp << " = 1 - sf_" << sp << "; // ... and jumps to the drawn level with this probability\n";
+  }
+}
+// The updates of the redraw of x from report r at speed v: {rate factor, new report}. Without
+// "step" straight to x; with it one level towards x, or for a draw two or more levels away
+// split by the step fraction: one level at sf, to x at sj (a zero share is left out).
+std::vector<std::pair<std::string, int>> prism_redraw_updates(const Perception& pm, const Spec& s, int v, int r, int x) {
+  if (!pm.step_on_change) return {{"", x}};
+  const int one = r + (x > r ? 1 : -1);
+  if (pm.step_fraction.empty() || std::abs(x - r) < 2) return {{"", one}};
+  const std::string& sp = s.speed_names[static_cast<size_t>(v)];
+  const double f = pm.step_fraction_at(v);
+  std::vector<std::pair<std::string, int>> out;
+  if (f > 0) out.push_back({"*sf_" + sp, one});
+  if (f < 1) out.push_back({"*sj_" + sp, x});
+  return out;
+}
+
 // The perception-aware design space (docs/synthesis.md, "Perception"): variable r is the
 // reported level. Probabilities are constants p_<speed>_<true>_<reported> (normalised
 // to row sum 1 exactly as the evaluator uses them), redraw rates kappa_<speed>_<true>.
@@ -224,6 +250,7 @@ std::string prism_perception_model(const DesignSpace& ds, const Options* control
       m << "const double " << kname(v, l) << " = " << prism_number(pm.redraw[static_cast<size_t>(v * n + l)])
         << "; // redraw rate of the report while the true level stays\n";
     }
+  prism_step_fraction_constants(pm, s, m);
   m << "\n";
   for (int l = 1; l < n; ++l)
     for (int k = 0; k < C; ++k) {
@@ -260,8 +287,12 @@ std::string prism_perception_model(const DesignSpace& ds, const Options* control
           }
       }
     }
-  m << (pm.step_on_change ? "  // the report is redrawn while the true level stays (on_change = step): it moves one level towards the"
-                            " drawn level x; a change wakes the controller\n"
+  m << (pm.step_on_change ? (pm.step_fraction.empty()
+                                 ? "  // the report is redrawn while the true level stays (on_change = step): it moves one level towards the"
+                                   " drawn level x; a change wakes the controller\n"
+                                 : "  // the report is redrawn while the true level stays (on_change = step): it moves one level towards the"
+                                   " drawn level x, or for x two or more levels away\n  // one level at sf and to x at sj; a change wakes"
+                                   " the controller\n")
                           : "  // the report is redrawn while the true level stays; a change wakes the controller\n");
   for (int l = 0; l < n; ++l)
     for (int k = 0; k < C; ++k) {
@@ -270,8 +301,9 @@ std::string prism_perception_model(const DesignSpace& ds, const Options* control
       for (int r = 0; r < n; ++r)
         for (int x = 0; x < n; ++x)
           if (x != r && pm.probability(n, v, l, x) > 0)
-            m << "  [] l=" << l << " & r=" << r << " & k=" << k << " & !c -> " << kname(v, l) << "*" << pname(v, l, x)
-              << " : (r'=" << (pm.step_on_change ? r + (x > r ? 1 : -1) : x) << ") & (c'=true);\n";
+            for (const auto& [factor, to] : prism_redraw_updates(pm, s, v, r, x))
+              m << "  [] l=" << l << " & r=" << r << " & k=" << k << " & !c -> " << kname(v, l) << "*" << pname(v, l, x) << factor
+                << " : (r'=" << to << ") & (c'=true);\n";
     }
   m << "  // timer while the reported level is not attentive\n  [] r>0 & !c -> theta : (c'=true);\n";
   m << "  // attentive (as reported) reset\n  [] r=0 & c -> mu : (k'=0) & (c'=false);\n";
@@ -329,8 +361,9 @@ void prism_mrm_perceived_commands(const DesignSpace& ds, std::ostringstream& m, 
       for (int r = 0; r < n; ++r)
         for (int x = 0; x < n; ++x)
           if (x != r && pm.probability(n, v, l, x) > 0)
-            m << "  [] !z & l=" << l << " & r=" << r << " & k=" << k << " & !c -> " << kname(v, l) << "*" << pname(v, l, x)
-              << " : (r'=" << (pm.step_on_change ? r + (x > r ? 1 : -1) : x) << ") & (c'=true) & (j'=0);\n";
+            for (const auto& [factor, to] : prism_redraw_updates(pm, s, v, r, x))
+              m << "  [] !z & l=" << l << " & r=" << r << " & k=" << k << " & !c -> " << kname(v, l) << "*" << pname(v, l, x)
+                << factor << " : (r'=" << to << ") & (c'=true) & (j'=0);\n";
     }
   m << "  // timer while the reported level is not attentive\n  [] !z & r>0 & !c -> theta : (c'=true);\n";
   m << "  // attentive (as reported) reset\n  [] !z & r=0 & c -> mu : (k'=0) & (c'=false);\n";
@@ -363,9 +396,9 @@ void prism_mrm_perceived_commands(const DesignSpace& ds, std::ostringstream& m, 
     for (int r = 1; r < n; ++r)
       for (int x = 0; x < n; ++x) {
         if (x == r || !(pm.probability(n, vM, l, x) > 0)) continue;
-        const int to = pm.step_on_change ? r + (x > r ? 1 : -1) : x;
-        m << "  [] z & l=" << l << " & r=" << r << " -> " << kname(vM, l) << "*" << pname(vM, l, x) << " : (r'=" << to << ")"
-          << (to == 0 ? end : "") << ";\n";
+        for (const auto& [factor, to] : prism_redraw_updates(pm, s, vM, r, x))
+          m << "  [] z & l=" << l << " & r=" << r << " -> " << kname(vM, l) << "*" << pname(vM, l, x) << factor << " : (r'=" << to
+            << ")" << (to == 0 ? end : "") << ";\n";
       }
   }
 }
@@ -412,6 +445,7 @@ std::string prism_mrm_model(const DesignSpace& ds, const Options* controller) {
         m << "const double " << kname(v, l) << " = " << prism_number(pm.redraw[static_cast<size_t>(v * n + l)])
           << "; // redraw rate of the report while the true level stays\n";
       }
+    prism_step_fraction_constants(pm, s, m);
     m << "\n";
   }
   for (int l = 1; l < n; ++l)

@@ -214,6 +214,13 @@ std::string toml_quoted(const std::string& t) {
   return r + "\"";
 }
 
+// Every speed's step fraction written the same (then written as one number).
+bool step_fraction_uniform(const Perception& p) {
+  for (const Number& x : p.step_fraction)
+    if (x.value != p.step_fraction[0].value || x.text != p.step_fraction[0].text) return false;
+  return true;
+}
+
 std::string join_names(const std::vector<std::string>& v) {
   std::string r = "[";
   for (size_t i = 0; i < v.size(); ++i) r += (i ? ", \"" : "\"") + v[i] + "\"";
@@ -225,7 +232,7 @@ std::string join_names(const std::vector<std::string>& v) {
 // one per true level, or a table per speed name of either.
 Perception perception_from_toml(const toml::table& t, const Reader& r, const Spec& s) {
   const int n = s.dims.levels, q = s.dims.speeds;
-  r.check_keys(t, {"analyser", "description", "redraw_rate", "confusion", "on_change"}, "perception");
+  r.check_keys(t, {"analyser", "description", "redraw_rate", "confusion", "on_change", "step_fraction"}, "perception");
   Perception p;
   p.analyser = r.string(t, "analyser", "perception.analyser", false);
   p.description = r.string(t, "description", "perception.description", false);
@@ -278,6 +285,26 @@ Perception perception_from_toml(const toml::table& t, const Reader& r, const Spe
   } else {
     for (int v = 0; v < q; ++v) per_level(rd, "perception.redraw_rate", v);
   }
+  // step_fraction: one number or a table per speed name (validate_perception checks the
+  // rest: only with on_change = "step").
+  if (const toml::node* sf = t.get("step_fraction")) {
+    auto fraction = [&](const toml::node& node, const std::string& key) {
+      const Number x = r.number(node, key, false);
+      if (x.value > 1) r.fail(key, x.text + " is not a probability in [0, 1] (the share of multi-level catch-ups made one level at a time)");
+      return x;
+    };
+    p.step_fraction.resize(static_cast<size_t>(q));
+    if (const toml::table* per_speed = sf->as_table()) {
+      r.check_keys(*per_speed, std::set<std::string>(s.speed_names.begin(), s.speed_names.end()), "perception.step_fraction");
+      for (int v = 0; v < q; ++v) {
+        const std::string key = "perception.step_fraction." + s.speed_names[static_cast<size_t>(v)];
+        p.step_fraction[static_cast<size_t>(v)] = fraction(r.need(*per_speed, s.speed_names[static_cast<size_t>(v)], key), key);
+      }
+    } else {
+      const Number x = fraction(*sf, "perception.step_fraction");
+      p.step_fraction.assign(static_cast<size_t>(q), x);
+    }
+  }
   return p;
 }
 
@@ -301,6 +328,20 @@ void validate_perception(const Perception& p, const Spec& s, const std::string& 
                                      std::to_string(n * n * q) + " (an n x n matrix per speed)");
   if (p.redraw.size() != static_cast<size_t>(n * q))
     fail("perception.redraw_rate", "has " + std::to_string(p.redraw.size()) + " entries, expected n*q = " + std::to_string(n * q));
+  if (!p.step_fraction.empty()) {
+    if (!p.step_on_change)
+      fail("perception.step_fraction", std::string("is only valid with on_change = \"step\" (on_change is \"") +
+                                           (p.hold_on_change ? "hold" : "redraw") + "\")");
+    if (p.step_fraction.size() != static_cast<size_t>(q))
+      fail("perception.step_fraction", "has " + std::to_string(p.step_fraction.size()) + " entries, expected one per speed (q = " +
+                                           std::to_string(q) + ")");
+    for (int v = 0; v < q; ++v) {
+      const Number& x = p.step_fraction[static_cast<size_t>(v)];
+      if (!std::isfinite(x.value) || x.value < 0 || x.value > 1)
+        fail("perception.step_fraction." + (s.speed_names.size() == static_cast<size_t>(q) ? s.speed_names[static_cast<size_t>(v)] : std::to_string(v)),
+             (x.text.empty() ? shortest(x.value) : x.text) + " is not a probability in [0, 1]");
+    }
+  }
   for (int v = 0; v < q; ++v) {
     const std::string speed = s.speed_names.size() == static_cast<size_t>(q) ? s.speed_names[static_cast<size_t>(v)] : std::to_string(v);
     for (int l = 0; l < n; ++l) {
@@ -440,7 +481,7 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
   if (!j.is_object()) r.fail_top("expected a JSON object, got " + std::string(j.type_name()));
   if (j.contains("format") && j["format"] == "safescad-confusion") return perception_from_validate_json(j, r, s, redraw);
   const std::set<std::string> known = {"format", "format_version", "analyser", "description", "levels", "speeds",
-                                       "confusion", "redraw_rate", "on_change", "measurement"};
+                                       "confusion", "redraw_rate", "on_change", "step_fraction", "measurement"};
   for (const auto& [k, v] : j.items())
     if (!known.count(k)) {
       std::string list;
@@ -527,6 +568,27 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
     for (int v = 0; v < q; ++v) per_level(rd, "redraw_rate", v);
   }
   if (redraw) p.redraw.assign(static_cast<size_t>(n * q), Number{*redraw, shortest(*redraw)});
+  if (j.contains("step_fraction")) {
+    auto fraction = [&](const nlohmann::json& node, const std::string& key) {
+      const Number x = r.number(node, key);
+      if (x.value > 1) r.fail(key, x.text + " is not a probability in [0, 1] (the share of multi-level catch-ups made one level at a time)");
+      return x;
+    };
+    const nlohmann::json& sf = j["step_fraction"];
+    p.step_fraction.resize(static_cast<size_t>(q));
+    if (sf.is_object()) {
+      for (const auto& [k, v] : sf.items())
+        if (std::find(s.speed_names.begin(), s.speed_names.end(), k) == s.speed_names.end())
+          r.fail("step_fraction." + k, "unknown speed (expected one of " + join_names(s.speed_names) + ")");
+      for (int v = 0; v < q; ++v) {
+        const std::string& sp = s.speed_names[static_cast<size_t>(v)];
+        if (!sf.contains(sp)) r.fail("step_fraction." + sp, "missing");
+        p.step_fraction[static_cast<size_t>(v)] = fraction(sf.at(sp), "step_fraction." + sp);
+      }
+    } else {
+      p.step_fraction.assign(static_cast<size_t>(q), fraction(sf, "step_fraction"));
+    }
+  }
   try {
     validate_perception(p, s, source);
   } catch (const SpecError& e) {
@@ -559,6 +621,14 @@ std::string perception_to_json(const Perception& p, const Spec& s) {
   if (!p.analyser.empty()) j["analyser"] = p.analyser;
   if (!p.description.empty()) j["description"] = p.description;
   if (p.hold_on_change) j["on_change"] = p.step_on_change ? "step" : "hold";
+  if (!p.step_fraction.empty()) {
+    if (step_fraction_uniform(p)) {
+      j["step_fraction"] = num(p.step_fraction[0]);
+    } else {
+      for (int v = 0; v < q && static_cast<size_t>(v) < p.step_fraction.size(); ++v)
+        j["step_fraction"][s.speed_names[static_cast<size_t>(v)]] = num(p.step_fraction[static_cast<size_t>(v)]);
+    }
+  }
   j["levels"] = s.level_names;
   j["speeds"] = s.speed_names;
   for (int v = 0; v < q; ++v) {
@@ -808,6 +878,17 @@ std::string spec_to_toml(const Spec& s) {
     if (!p->analyser.empty()) o << "analyser = " << quoted(p->analyser) << "\n";
     if (!p->description.empty()) o << "description = " << quoted(p->description) << "\n";
     if (p->hold_on_change) o << "on_change = \"" << (p->step_on_change ? "step" : "hold") << "\"\n";
+    if (!p->step_fraction.empty()) {
+      o << "step_fraction = ";
+      if (step_fraction_uniform(*p)) {
+        o << num(p->step_fraction[0]) << "\n";
+      } else {
+        o << "{";
+        for (int v = 0; v < q && static_cast<size_t>(v) < p->step_fraction.size(); ++v)
+          o << (v ? ", " : "") << s.speed_names[static_cast<size_t>(v)] << " = " << num(p->step_fraction[static_cast<size_t>(v)]);
+        o << "}\n";
+      }
+    }
     o << "\n[perception.redraw_rate]\n";
     for (int v = 0; v < q; ++v) {
       o << s.speed_names[static_cast<size_t>(v)] << " = [";

@@ -37,6 +37,8 @@ struct MiniPrism {
   int modules = 0, endmodules = 0;
 
   double value(const std::string& e) const {
+    // A difference (the jump share of a step model): "1 - sf_nominal".
+    if (const auto minus = e.find(" - "); minus != std::string::npos) return value(e.substr(0, minus)) - value(e.substr(minus + 3));
     // Products of factors, a factor optionally in parentheses: "(1/900)*p_nominal_S_S".
     if (const auto star = e.find(")*"); star != std::string::npos && e.front() == '(')
       return value(e.substr(1, star - 1)) * value(e.substr(star + 2));
@@ -225,10 +227,11 @@ TEST(Export, PerceptionAwarePrismModelDefinesOurChain) {
     for (const auto& row : sp)
       for (double x : row) p.confusion.push_back(Number{x, ""});
   for (double k : {0.1, 0.05, 0.0, 0.02, 0.02, 0.02}) p.redraw.push_back(Number{k, ""});
-  for (const int mode : {0, 1, 2}) {  // on_change = redraw, hold, step
+  for (const int mode : {0, 1, 2, 3}) {  // on_change = redraw, hold, step, step with step_fraction
   const bool hold = mode > 0;
   p.hold_on_change = hold;
-  p.step_on_change = mode == 2;
+  p.step_on_change = mode >= 2;
+  if (mode == 3) p.step_fraction = {Number{0.3, "3/10"}, Number{0.75, ""}};  // strictly between 0 and 1
   if (hold) p.redraw[2] = Number{0.3, ""};  // "hold" needs every redraw rate > 0
   spec.perception = p;
   const DesignSpace d(spec);
@@ -241,6 +244,13 @@ TEST(Export, PerceptionAwarePrismModelDefinesOurChain) {
   EXPECT_EQ(pm.endmodules, 1);
   EXPECT_DOUBLE_EQ(pm.consts.at("p_reduced_S_I"), 0.03);
   EXPECT_EQ(pm.consts.at("kappa_nominal_I"), hold ? 0.3 : 0.0);
+  if (mode == 3) {
+    EXPECT_EQ(pm.consts.at("sf_nominal"), 0.3);
+    EXPECT_EQ(pm.consts.at("sj_reduced"), 0.25);
+    EXPECT_NE(text.find("*sj_nominal : (r'=2)"), std::string::npos);  // the jump A -> I
+  } else {
+    EXPECT_EQ(pm.consts.count("sf_nominal"), 0u);
+  }
   const int n = 3, C = d.combinations(), N = d.state_count();
   std::vector<double> q(static_cast<size_t>(N) * N, 0.0);
   for (int l = 0; l < n; ++l)

@@ -347,6 +347,8 @@ struct MrmPrism {
   }
   double value(const std::string& e) const {
     if (auto it = consts.find(e); it != consts.end()) return it->second;
+    // A difference (the jump share of a step model): "1 - sf_nominal".
+    if (const auto minus = e.find(" - "); minus != std::string::npos) return value(e.substr(0, minus)) - value(e.substr(minus + 3));
     // Products: "(1/900)*p_nominal_S_S", "kappa_nominal_S*p_nominal_S_A".
     if (const auto star = e.find(")*"); star != std::string::npos && e.front() == '(')
       return value(e.substr(1, star - 1)) * value(e.substr(star + 2));
@@ -467,7 +469,8 @@ Perception test_perception(const Spec& s, const std::string& on_change) {
       for (int r = 0; r < 3; ++r) p.confusion.push_back(number(v == 0 ? nominal[l][r] : reduced[l][r]));
   for (double k : {0.1, 0.05, 0.05, 0.02, 0.02, 0.02}) p.redraw.push_back(number(k));
   p.hold_on_change = on_change != "redraw";
-  p.step_on_change = on_change == "step";
+  p.step_on_change = on_change.rfind("step", 0) == 0;
+  if (on_change == "step-fraction") p.step_fraction = {number(0.3), number(0.75)};  // jumps at 0.7 and 0.25
   return p;
 }
 }  // namespace
@@ -479,7 +482,7 @@ TEST(Mrm, PrismExportIsTheSameChain) {
 
 TEST(Mrm, PrismExportWithPerceptionIsTheSameChain) {
   // The timer and the MRM's end follow the reported level: redraw, hold and step models.
-  for (const char* mode : {"redraw", "hold", "step"}) {
+  for (const char* mode : {"redraw", "hold", "step", "step-fraction"}) {
     SCOPED_TRACE(mode);
     Spec s = with_mrm(15, 3);
     s.perception = test_perception(s, mode);

@@ -131,7 +131,9 @@ MonteCarloResult simulate_model(const Spec& s, const Options& o, double T, long 
         if (x != r) r = x, c = true;
       } else if (event == n) {
         int x = draw(v, l);
-        if (p.step_on_change && x != r) x = r + (x > r ? 1 : -1);  // one level towards the draw
+        // one level towards the draw; a draw two or more levels away only with the step
+        // fraction, else straight to it
+        if (p.step_on_change && x != r && (std::abs(x - r) == 1 || rng.uniform() < p.step_fraction_at(v))) x = r + (x > r ? 1 : -1);
         if (x != r) r = x, c = true;
       } else {
         c = true;
@@ -436,6 +438,182 @@ TEST(Perception, StepCatchUpModel) {
   const std::string e1 = error_of(txt);
   EXPECT_NE(e1.find("perception.redraw_rate.reduced[0]"), std::string::npos) << e1;
   EXPECT_NE(e1.find("on_change = \"step\""), std::string::npos) << e1;
+}
+
+namespace {
+// The chain arrays a search evaluates, compared exactly (bit for bit).
+void expect_same_chain(const DesignSpace& a, const DesignSpace& b, const Options& o) {
+  const ReachableChain x = a.build(o), y = b.build(o);
+  EXPECT_EQ(x.global, y.global);
+  EXPECT_EQ(x.idle_count, y.idle_count);
+  EXPECT_EQ(x.row_begin, y.row_begin);
+  EXPECT_EQ(x.col, y.col);
+  EXPECT_EQ(x.rate, y.rate);
+  EXPECT_EQ(x.exit, y.exit);
+  EXPECT_EQ(x.successor, y.successor);
+  for (int ob = 0; ob < 3; ++ob) EXPECT_EQ(x.reward[static_cast<size_t>(ob)], y.reward[static_cast<size_t>(ob)]);
+  EXPECT_EQ(x.mrm_rate, y.mrm_rate);
+}
+Perception step_model(double kappa, std::vector<Number> fraction) {
+  Perception p = imperfect(default_spec());
+  for (auto& k : p.redraw) k = num(kappa);
+  p.hold_on_change = p.step_on_change = true;
+  p.step_fraction = std::move(fraction);
+  return p;
+}
+}  // namespace
+
+TEST(Perception, StepFractionOneIsTheStepChainAndZeroIsTheHoldChain) {
+  // step_fraction 1 (every multi-level catch-up one level at a time) is the step model as it
+  // was; 0 (every one straight to the drawn level) is "hold": the same CSR arrays, bit for bit,
+  // with and without the take-over window's MRM.
+  for (const bool mrm : {false, true}) {
+    SCOPED_TRACE(mrm ? "with MRM" : "without MRM");
+    Spec base = default_spec();
+    if (mrm) base.mrm = Mrm{num(15), 3};
+    const DesignSpace step(with(step_model(0.4, {}), base));
+    const DesignSpace one(with(step_model(0.4, {num(1), num(1)}), base));
+    const DesignSpace zero(with(step_model(0.4, {num(0), num(0)}), base));
+    Perception h = step_model(0.4, {});
+    h.step_on_change = false;
+    const DesignSpace hold(with(h, base));
+    for (const Options& o : controllers(12, 5)) {
+      expect_same_chain(one, step, o);
+      expect_same_chain(zero, hold, o);
+    }
+    // ... and the two differ (A -> I is a jump in one, two steps in the other).
+    const Options o = controllers(0, 0)[0];
+    EXPECT_NE(step.build(o).rate, hold.build(o).rate);
+  }
+}
+
+TEST(Perception, StepFractionSplitsMultiLevelCatchUps) {
+  // At 0.5 half of the catch-ups two levels away go one level, half straight to the draw.
+  const Options o{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
+  const Spec s = with(step_model(0.4, {num(0.5), Number{0.25, "1/4"}}));  // nominal 0.5, reduced 0.25
+  const DesignSpace d(s);
+  const auto q = d.full_generator(o);
+  const int N = d.state_count();
+  auto at = [&](int a, int b) { return q[static_cast<size_t>(a) * N + b]; };
+  // true I at nominal (row 0.02 0.10 0.88), reported A: to S at 0.4 (0.10 + 0.5 * 0.88), to I at 0.4 * 0.5 * 0.88.
+  EXPECT_NEAR(at(d.state_id(2, 0, 0, false), d.state_id(2, 1, 0, true)), 0.4 * (0.10 + 0.5 * 0.88), 1e-16);
+  EXPECT_NEAR(at(d.state_id(2, 0, 0, false), d.state_id(2, 2, 0, true)), 0.4 * 0.5 * 0.88, 1e-16);
+  // reduced speed (combination 1), true A (row 0.98 0.015 0.005), reported I: A at 0.4 * 0.75 * 0.98.
+  EXPECT_NEAR(at(d.state_id(0, 2, 1, false), d.state_id(0, 0, 1, true)), 0.4 * 0.75 * 0.98, 1e-16);
+  EXPECT_NEAR(at(d.state_id(0, 2, 1, false), d.state_id(0, 1, 1, true)), 0.4 * (0.015 + 0.25 * 0.98), 1e-16);
+  // The draw decides, not the true level: true S (row 0.07 0.88 0.05), reported A, draw I.
+  EXPECT_NEAR(at(d.state_id(1, 0, 0, false), d.state_id(1, 1, 0, true)), 0.4 * (0.88 + 0.5 * 0.05), 1e-16);
+  EXPECT_NEAR(at(d.state_id(1, 0, 0, false), d.state_id(1, 2, 0, true)), 0.4 * 0.5 * 0.05, 1e-16);
+  // Draws one level away are unchanged by the fraction: true A, reported S: to A, to I.
+  EXPECT_NEAR(at(d.state_id(0, 1, 0, false), d.state_id(0, 0, 0, true)), 0.4 * 0.96, 1e-16);
+  EXPECT_NEAR(at(d.state_id(0, 1, 0, false), d.state_id(0, 2, 0, true)), 0.4 * 0.01, 1e-16);
+  for (int i = 0; i < N; ++i) {
+    double sum = 0;
+    for (int j = 0; j < N; ++j) sum += q[static_cast<size_t>(i) * N + j];
+    EXPECT_NEAR(sum, 0, 1e-15) << d.state_name(i);
+  }
+  // The objectives at 0.5 lie strictly between those at 0 and 1 for this controller.
+  const DesignSpace d0(with(step_model(0.4, {num(0), num(0)}))), d1(with(step_model(0.4, {num(1), num(1)})));
+  const DesignSpace dh(with(step_model(0.4, {num(0.5), num(0.5)})));
+  Evaluator e0(d0), e1(d1), eh(dh);
+  const Evaluation half = eh.evaluate(o), zero = e0.evaluate(o), one = e1.evaluate(o);
+  for (int k = 0; k < 3; ++k) {
+    SCOPED_TRACE(kObjectiveNames[static_cast<size_t>(k)]);
+    EXPECT_GT(std::abs(one.value[k] - zero.value[k]), 1e-6 * std::abs(one.value[k]));
+    EXPECT_GT(half.value[k], std::min(zero.value[k], one.value[k]));
+    EXPECT_LT(half.value[k], std::max(zero.value[k], one.value[k]));
+  }
+  // Exact evaluation, uniformisation and a Monte Carlo of the model's description agree.
+  for (const DesignSpace* m : {&d, &dh}) {
+    Evaluator e(*m);
+    const Evaluation x = e.evaluate(o);
+    const Evaluation u = evaluate_uniformisation(m->build(o), 14400, 1e-20);
+    const MonteCarloResult mc = simulate_model(m->spec(), o, 14400, 8000, 13);
+    const auto hw = mc.half_width(4.5);
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_LT(rel(x.value[k], u.value[k]), 1e-11) << k;
+      EXPECT_LE(std::abs(mc.mean[k] - x.value[k]), hw[k]) << k << ": MC " << mc.mean[k] << " +- " << hw[k] << ", exact " << x.value[k];
+    }
+  }
+}
+
+TEST(Perception, StepFractionFormatRoundTripsAndErrorsNameTheKey) {
+  const std::string step = perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"step\"\nstep_fraction = 0.83");
+  const Spec a = parse_spec(step, "s.toml");
+  ASSERT_EQ(a.perception->step_fraction.size(), 2u);
+  EXPECT_EQ(a.perception->step_fraction_at(0), 0.83);
+  EXPECT_EQ(a.perception->step_fraction_at(1), 0.83);
+  // Per speed name, exact fractions kept as written; TOML and JSON round trips.
+  const Spec b = parse_spec(perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"step\"\n"
+                                            "step_fraction = {nominal = \"83/100\", reduced = 1}"),
+                            "s.toml");
+  EXPECT_EQ(b.perception->step_fraction_at(0), 0.83);
+  EXPECT_EQ(b.perception->step_fraction[0].text, "83/100");
+  EXPECT_EQ(b.perception->step_fraction_at(1), 1.0);
+  for (const Spec* s : {&a, &b}) {
+    const Spec t = parse_spec(spec_to_toml(*s), "t.toml");
+    const Perception j = parse_perception_json(perception_to_json(*s->perception, *s), "t.json", *s);
+    for (const Perception* p : {&*t.perception, &j}) {
+      ASSERT_EQ(p->step_fraction.size(), 2u);
+      EXPECT_TRUE(p->step_on_change);
+      for (int v = 0; v < 2; ++v) {
+        EXPECT_EQ(p->step_fraction_at(v), s->perception->step_fraction_at(v));
+        EXPECT_EQ(p->step_fraction[static_cast<size_t>(v)].text, s->perception->step_fraction[static_cast<size_t>(v)].text);
+      }
+    }
+  }
+  EXPECT_NE(perception_to_json(*a.perception, a).find("\"step_fraction\": 0.83"), std::string::npos);
+  EXPECT_NE(perception_to_json(*b.perception, b).find("\"nominal\": \"83/100\""), std::string::npos);
+  // Not given: empty, 1 at every speed, and not written.
+  const Spec c = parse_spec(perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"step\""), "s.toml");
+  EXPECT_TRUE(c.perception->step_fraction.empty());
+  EXPECT_EQ(c.perception->step_fraction_at(1), 1.0);
+  EXPECT_EQ(spec_to_toml(c).find("step_fraction"), std::string::npos);
+  EXPECT_EQ(perception_to_json(*c.perception, c).find("step_fraction"), std::string::npos);
+  // Errors name the key (and the value).
+  auto toml_error = [&](const std::string& lines) {
+    return error_of(perception_spec("analyser = \"rules\"", "analyser = \"rules\"\n" + lines));
+  };
+  for (const auto& [lines, want] : std::vector<std::pair<std::string, std::vector<std::string>>>{
+           {"on_change = \"hold\"\nstep_fraction = 0.5", {"'perception.step_fraction'", "only valid with on_change = \"step\"", "\"hold\""}},
+           {"step_fraction = 0.5", {"'perception.step_fraction'", "only valid with on_change = \"step\"", "\"redraw\""}},
+           {"on_change = \"step\"\nstep_fraction = 1.5", {"'perception.step_fraction'", "1.5 is not a probability in [0, 1]"}},
+           {"on_change = \"step\"\nstep_fraction = -0.1", {"'perception.step_fraction'", "-0.1 is negative"}},
+           {"on_change = \"step\"\nstep_fraction = nan", {"'perception.step_fraction'", "not finite"}},
+           {"on_change = \"step\"\nstep_fraction = \"6/5\"", {"'perception.step_fraction'", "6/5 is not a probability"}},
+           {"on_change = \"step\"\nstep_fraction = {nominal = 0.5}", {"'perception.step_fraction.reduced'", "missing"}},
+           {"on_change = \"step\"\nstep_fraction = {nominal = 0.5, reduced = 2}", {"'perception.step_fraction.reduced'", "2 is not a probability"}},
+           {"on_change = \"step\"\nstep_fraction = {nominal = 0.5, reduced = 0.5, fast = 1}", {"'perception.step_fraction.fast'", "unknown key"}},
+           {"on_change = \"step\"\nstep_fraction = [0.5, 0.5]", {"'perception.step_fraction'", "expected a number"}}}) {
+    const std::string e = toml_error(lines);
+    for (const auto& w : want) EXPECT_NE(e.find(w), std::string::npos) << lines << "\n -> " << e;
+  }
+  nlohmann::json j = nlohmann::json::parse(perception_to_json(*a.perception, a));
+  for (const auto& [value, want] : std::vector<std::pair<nlohmann::json, std::vector<std::string>>>{
+           {2, {"key 'step_fraction'", "2 is not a probability in [0, 1]"}},
+           {{{"nominal", 0.5}, {"slow", 0.5}}, {"key 'step_fraction.slow'", "unknown speed"}},
+           {{{"nominal", 0.5}}, {"key 'step_fraction.reduced'", "missing"}},
+           {{{"nominal", 0.5}, {"reduced", -1}}, {"key 'step_fraction.reduced'", "negative"}}}) {
+    j["step_fraction"] = value;
+    const std::string e = json_error_of(j.dump());
+    for (const auto& w : want) EXPECT_NE(e.find(w), std::string::npos) << value.dump() << " -> " << e;
+  }
+  j["step_fraction"] = 0.5;
+  j["on_change"] = "hold";
+  const std::string e = json_error_of(j.dump());
+  EXPECT_NE(e.find("perception p.json: key 'step_fraction': is only valid with on_change = \"step\""), std::string::npos) << e;
+  // Built in code: validate_perception checks the same (and the count per speed).
+  Perception p = *a.perception;
+  p.step_fraction = {num(0.5)};
+  EXPECT_THROW(validate_perception(p, a, "x"), SpecError);
+  p.step_fraction = {num(0.5), Number{std::nan(""), "nan"}};
+  try {
+    validate_perception(p, a, "x");
+    ADD_FAILURE() << "NaN accepted";
+  } catch (const SpecError& err) {
+    EXPECT_NE(std::string(err.what()).find("key 'perception.step_fraction.reduced': nan is not a probability in [0, 1]"), std::string::npos)
+        << err.what();
+  }
 }
 
 TEST(Perception, StepEqualsHoldWithTwoLevels) {

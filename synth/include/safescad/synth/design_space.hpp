@@ -105,6 +105,8 @@ class DesignSpace {
   void perceived_transitions(int id, const Options& o, F&& f) const;
   template <class F>
   void mrm_transitions(int id, const Options& o, F&& f) const;
+  template <class G>
+  void step_redraws(int v, int l, int r, double kappa, G&& go) const;
   int perfect_id(int level, int combination, bool active) const noexcept { return (level * C_ + combination) * 2 + (active ? 1 : 0); }
   /// The state without its timer phase; an MRM state maps to (l, r, C-1, idle).
   int base_of(int id) const noexcept {
@@ -128,6 +130,7 @@ class DesignSpace {
   std::vector<double> driver_;  // [(from * n + to) * C + k]
   std::vector<double> confusion_;  // normalised P(r | l, v): [(v * n + l) * n + r]
   std::vector<double> redraw_;     // [v * n + l]
+  std::vector<double> step_fraction_;  // on_change = "step": per speed, P(one level) for a draw >= 2 levels away
   bool mrm_ = false;            // the take-over window and its MRM are in the chain
   int K_ = 0;                   // Erlang phases of the window
   double nu_ = 0;               // phase rate K / tau

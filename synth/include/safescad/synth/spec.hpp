@@ -57,6 +57,13 @@ struct Perception {
   /// matrix the report walks towards the true level one level per redraw, each step a
   /// report change that wakes the controller. With 2 levels it is the same chain as "hold".
   bool step_on_change = false;
+  /// Only with on_change = "step" (step_on_change): per speed v, step_fraction[v] in [0, 1].
+  /// At a redraw that draws x with |x - r| >= 2 the report moves one level towards x with
+  /// probability step_fraction[v] and jumps straight to x with probability 1 - step_fraction[v]
+  /// (draws with |x - r| = 1 move one level either way). Empty: 1 for every speed (every
+  /// catch-up one level at a time, the step model as it was); all 0: the "hold" chain.
+  /// Written as one number or one per speed name (JSON "step_fraction", TOML key in [perception]).
+  std::vector<Number> step_fraction;
 
   /// The normalised probability P(reported r | true l, speed v); n = number of levels.
   double probability(int n, int v, int l, int r) const noexcept {
@@ -66,6 +73,10 @@ struct Perception {
     return confusion[row + static_cast<size_t>(r)].value / sum;
   }
   double redraw_rate(int n, int v, int l) const noexcept { return redraw[static_cast<size_t>(v * n + l)].value; }
+  /// The step fraction at speed v (1 when step_fraction is empty).
+  double step_fraction_at(int v) const noexcept {
+    return step_fraction.empty() ? 1.0 : step_fraction[static_cast<size_t>(v)].value;
+  }
   /// Every row a unit vector on its own level (perfect perception, as a model).
   bool identity(int n) const noexcept;
 };
