@@ -21,6 +21,8 @@
 
 #include <toml++/toml.h>
 
+#include "parallel.hpp"
+
 namespace fs = std::filesystem;
 
 namespace safescad::validation {
@@ -211,32 +213,19 @@ std::vector<JourneyResult> run_dds_journeys(const DdsOptions& o, int journeys, u
   const int base = o.first_domain >= 0 ? o.first_domain : 1 + static_cast<int>(getpid() * 13 % 190);
   std::vector<JourneyResult> out(static_cast<size_t>(journeys));
   const int workers = std::min(o.parallel, journeys);
-  std::atomic<int> next{0}, done{0};
+  std::atomic<int> done{0};
   std::mutex mu;
-  std::vector<std::exception_ptr> errors(static_cast<size_t>(workers));
-  auto work_fn = [&](int w) {
-    try {
-      for (int i; (i = next.fetch_add(1)) < journeys;) {
-        const uint64_t seed = first_seed + static_cast<uint64_t>(i);
-        out[static_cast<size_t>(i)] =
-            run_one(o, work + "/journey-" + std::to_string(seed), base + w, seed);
-        const int d = ++done;
-        if (progress) {
-          std::lock_guard<std::mutex> lk(mu);
-          progress(d, journeys);
-        }
-      }
-    } catch (...) {
-      errors[static_cast<size_t>(w)] = std::current_exception();
-      next = journeys;
+  // One worker per concurrent loop; worker w always uses domain base + w. An exception
+  // leaves the work directory for the logs.
+  detail::parallel_for(journeys, workers, [&](int i, int w) {
+    const uint64_t seed = first_seed + static_cast<uint64_t>(i);
+    out[static_cast<size_t>(i)] = run_one(o, work + "/journey-" + std::to_string(seed), base + w, seed);
+    const int d = ++done;
+    if (progress) {
+      std::lock_guard<std::mutex> lk(mu);
+      progress(d, journeys);
     }
-  };
-  std::vector<std::thread> pool;
-  for (int w = 1; w < workers; ++w) pool.emplace_back(work_fn, w);
-  work_fn(0);
-  for (auto& t : pool) t.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);  // the work directory stays for the logs
+  });
   if (own_dir && !o.keep_logs) fs::remove_all(work);
   return out;
 }

@@ -279,7 +279,7 @@ std::vector<JourneyResult> run_journeys(const LoopSetup& setup, int journeys, ui
   if (journeys < 1) throw std::invalid_argument("journeys must be >= 1");
   setup.validate();
   std::vector<JourneyResult> out(static_cast<size_t>(journeys));
-  detail::parallel_for(journeys, threads, [&](int i) {
+  detail::parallel_for(journeys, threads, [&](int i, int) {
     InProcessLoop loop(setup, first_seed + static_cast<uint64_t>(i));
     out[static_cast<size_t>(i)] = loop.finish();
   });

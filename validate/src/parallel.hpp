@@ -1,6 +1,6 @@
-// Runs fn(i) for i = 0 .. count-1 on `threads` threads (the calling one included), each
-// index exactly once; the first exception stops the others from taking new indices and is
-// rethrown. Internal to the validate library.
+// Runs fn(i, w) for i = 0 .. count-1 on `threads` threads (the calling one included, w =
+// 0 .. threads-1 the worker running it), each index exactly once; the first exception stops
+// the others from taking new indices and is rethrown. Internal to the validate library.
 #pragma once
 #include <algorithm>
 #include <atomic>
@@ -17,7 +17,7 @@ void parallel_for(int count, int threads, Fn&& fn) {
   std::vector<std::exception_ptr> errors(static_cast<size_t>(threads));
   auto work = [&](int w) {
     try {
-      for (int i; (i = next.fetch_add(1)) < count;) fn(i);
+      for (int i; (i = next.fetch_add(1)) < count;) fn(i, w);
     } catch (...) {
       errors[static_cast<size_t>(w)] = std::current_exception();
       next = count;
