@@ -85,12 +85,25 @@ ReportDebouncer::ReportDebouncer(Adapter& a, double settle_s) : a_(a), settle_(s
     throw std::invalid_argument("report_settle_s must be finite and >= 0, got " + std::to_string(settle_s));
 }
 
+void ReportDebouncer::pass(const Event& e) {
+  if (settle_ <= 0 || exact_) {
+    forward(e);
+  } else {
+    held_.push_back(e);
+  }
+}
+
+void ReportDebouncer::forward(const Event& e) {
+  a_.observe(e.t, e.level, e.combination);
+  last_fwd_ = e.t;
+}
+
 void ReportDebouncer::resolve() {
   // Every event of the chain is passed on at the level that settled: the first one counts
   // the one transition (or none, back to the settled level), the rest only split the
   // exposure by combination.
   const int final_level = chain_.back().level;
-  for (const Event& e : chain_) a_.observe(e.t, final_level, e.combination);
+  for (const Event& e : chain_) pass({e.t, final_level, e.combination});
   if (final_level == settled_) ++cancelled_;
   else if (changes_ > 1) ++merged_;
   settled_ = final_level;
@@ -99,14 +112,38 @@ void ReportDebouncer::resolve() {
 }
 
 void ReportDebouncer::release(double t) {
+  now_ = std::max(now_, t);
   if (!chain_.empty() && t - last_change_ >= settle_) resolve();
+  // The delay line: what the report says about [t - settle_s, t] may still change.
+  size_t k = 0;
+  for (; k < held_.size() && held_[k].t <= now_ - settle_; ++k) forward(held_[k]);
+  held_.erase(held_.begin(), held_.begin() + static_cast<std::ptrdiff_t>(k));
+}
+
+double ReportDebouncer::settled_until(double t) const noexcept {
+  if (settle_ <= 0 || exact_) return t;
+  double until = t - settle_;
+  if (!held_.empty()) until = std::min(until, held_.front().t);
+  if (!chain_.empty()) until = std::min(until, chain_.front().t);
+  return std::max(until, last_fwd_);
 }
 
 void ReportDebouncer::observe(double t, int level, int combination, bool exact) {
+  if (exact) {
+    // Ground truth: whatever is held is resolved and passed on now, then this at once.
+    now_ = std::max(now_, t);
+    if (!chain_.empty()) resolve();
+    for (const Event& e : held_) forward(e);
+    held_.clear();
+    exact_ = true;
+    forward({t, level, combination});
+    settled_ = level;
+    return;
+  }
+  exact_ = false;
   release(t);
-  if (exact && !chain_.empty()) resolve();
-  if (exact || settle_ <= 0 || settled_ < 0 || (chain_.empty() && level == settled_)) {
-    a_.observe(t, level, combination);  // a start afresh or a combination change: nothing to settle
+  if (settle_ <= 0 || settled_ < 0 || (chain_.empty() && level == settled_)) {
+    pass({t, level, combination});  // a start afresh or a combination change: nothing to settle
     settled_ = level;
     return;
   }
@@ -120,14 +157,18 @@ void ReportDebouncer::observe(double t, int level, int combination, bool exact) 
 
 void ReportDebouncer::interrupt(double t) {
   release(t);
-  if (!chain_.empty()) {
-    a_.interrupt(chain_.front().t);
-    chain_.clear();
-    changes_ = 0;
-    ++dropped_;
-  } else {
-    a_.interrupt(t);
-  }
+  // Observation ends where the report is settled: at an unsettled chain's first change, and
+  // never within the last settle_s (a change there may not have been reported yet; this is
+  // what keeps the interruption an MRM causes, timed by the late report, from being an
+  // informative censoring of the I episode).
+  const double cut = settled_until(t);
+  if (!chain_.empty()) ++dropped_;
+  chain_.clear();
+  changes_ = 0;
+  for (const Event& e : held_)
+    if (e.t <= cut) forward(e);
+  held_.clear();
+  a_.interrupt(std::max(cut, last_fwd_));
   settled_ = -1;
 }
 
@@ -152,6 +193,7 @@ void InputTracker::on_level(double t, int level, bool ground_truth) {
     observing_ = true;
   }
   level_ = level;
+  ground_truth_ = ground_truth;
 }
 
 bool InputTracker::on_command(double t, uint32_t alerts, int speed_level, bool mrm) {
@@ -167,7 +209,7 @@ bool InputTracker::on_command(double t, uint32_t alerts, int speed_level, bool m
   const bool changed = c != combination_;
   combination_ = c;
   if (level_ >= 0 && (changed || !observing_)) {
-    deb_.observe(t, level_, combination_);
+    deb_.observe(t, level_, combination_, ground_truth_);
     observing_ = true;
   }
   return true;

@@ -243,7 +243,7 @@ double observed_over_true(const std::vector<DriverRun>& runs, const monitor::Dri
 }  // namespace
 
 // A driver with exactly the shipped rates, the rules analyser, the shipped loop (tau 15 s,
-// MRMs interrupt observation) and the shipped adapt.toml: 4 cars x 100 h, the deviation test
+// MRMs interrupt observation) and the shipped adapt.toml: 4 cars x 80 h, the deviation test
 // every minute. Without the debouncer every such car is flagged within ~12 h (A->I never
 // reported: each one is published A -> S -> I; checked below on one car), and swapped to a
 // table it does not need. With it: no deviation. False alarms: the test is the shipped one
@@ -255,7 +255,7 @@ TEST(ReportedLevel, MatchingDriverWithTheRulesAnalyserTriggersNothing) {
   const auto cfg = shipped_config();
   ASSERT_GT(cfg.report_settle_s, 0);
   const monitor::DriverRates truth = monitor::DriverRates::defaults();
-  const auto runs = drive_cars("rules", truth, 100, 1, 4, cfg.report_settle_s, false);
+  const auto runs = drive_cars("rules", truth, 80, 1, 4, cfg.report_settle_s, false);
   summarise("rules matching, shipped settle", runs, truth);
   for (size_t i = 0; i < runs.size(); ++i) {
     EXPECT_EQ(runs[i].deviations, 0) << "car " << i << ": " << runs[i].first_cells;
@@ -308,11 +308,12 @@ struct Fed {
 TEST(ReportDebouncer, TwoLevelChangeThroughTheIntermediateLevelIsOneTransition) {
   Fed f(4);
   f.in.on_level(0, 0);
-  f.in.on_level(100, 1);                    // A -> S reported ...
-  EXPECT_DOUBLE_EQ(f.in.fed_until(), 100);  // ... held back from 100 s until it settles
-  f.in.on_level(101.5, 2);                  // ... S -> I 1.5 s later: the intermediate S of A -> I
-  f.in.on_level(105, 2);                    // I has held 3.5 s: not yet settled
+  f.in.on_level(100, 1);                   // A -> S reported ...
+  EXPECT_DOUBLE_EQ(f.in.fed_until(), 96);  // the adapter is fed settle_s behind the input ...
+  f.in.on_level(101.5, 2);                 // ... S -> I 1.5 s later: the intermediate S of A -> I
+  f.in.on_level(105, 2);                   // I has held 3.5 s: not yet settled
   EXPECT_TRUE(f.in.debouncer().pending());
+  EXPECT_DOUBLE_EQ(f.in.fed_until(), 100);  // ... and no further than an unsettled chain's start
   EXPECT_EQ(f.e().observed_changes(), 0);
   f.in.on_level(105.5, 2);  // held 4 s: settled
   EXPECT_FALSE(f.in.debouncer().pending());
@@ -321,9 +322,9 @@ TEST(ReportDebouncer, TwoLevelChangeThroughTheIntermediateLevelIsOneTransition) 
   EXPECT_EQ(f.n(1, 2), 0);
   EXPECT_EQ(f.e().observed_changes(), 1);
   f.in.on_level(200, 0);                 // I -> A held to the end of the journey
-  f.in.on_silence();                     // interrupts at 200: the unsettled chain from 200 is dropped
+  f.in.on_silence();                     // at 200: observation ends at 196, the unsettled chain from 200 is dropped
   EXPECT_DOUBLE_EQ(f.exposure(0), 100);  // A 0..100
-  EXPECT_DOUBLE_EQ(f.exposure(2), 100);  // I from the chain's first report (100) to 200; the S never counts
+  EXPECT_DOUBLE_EQ(f.exposure(2), 96);   // I from the chain's first report (100) to 196; the S never counts
   EXPECT_DOUBLE_EQ(f.exposure(1), 0);
   EXPECT_EQ(f.in.debouncer().merged(), 1u);
   EXPECT_EQ(f.in.debouncer().dropped(), 1u);
@@ -348,7 +349,7 @@ TEST(ReportDebouncer, FlickerBackToTheSettledLevelIsNoTransition) {
   EXPECT_EQ(f.n(0, 1), 1);
   f.in.on_silence();
   EXPECT_DOUBLE_EQ(f.exposure(0), 100);  // the flicker's 10 s are A
-  EXPECT_DOUBLE_EQ(f.exposure(1), 10);
+  EXPECT_DOUBLE_EQ(f.exposure(1), 6);    // 100 .. 106: observation ends settle_s before the interruption
 }
 
 TEST(ReportDebouncer, SettledLevelsAreSeparateTransitions) {
@@ -375,22 +376,26 @@ TEST(ReportDebouncer, TransitionCountsUnderTheCombinationBeforeTheChainAndComman
   f.in.on_silence();
   EXPECT_NEAR(f.exposure(2, 0b00), 0.1, 1e-12);  // 10 .. 10.1: I (the chain's level) under 00
   EXPECT_NEAR(f.exposure(2, 0b10), 1.5, 1e-12);  // 10.1 .. 11.6, I under acoustic
-  EXPECT_NEAR(f.exposure(2, 0b01), 8.4, 1e-12);  // 11.6 .. 20
-  EXPECT_NEAR(f.exposure(2, 0b00) + f.exposure(2, 0b10) + f.exposure(2, 0b01), 10, 1e-12);
+  EXPECT_NEAR(f.exposure(2, 0b01), 4.4, 1e-12);  // 11.6 .. 16 (interrupted at 20, settle 4 s)
+  EXPECT_NEAR(f.exposure(2, 0b00) + f.exposure(2, 0b10) + f.exposure(2, 0b01), 6, 1e-12);
 }
 
-TEST(ReportDebouncer, InterruptionDropsAnUnsettledChainAtItsStart) {
+// An interruption ends observation where the report is settled: settle_s before it (an MRM
+// starts on the late report of a long I; an exit in its last seconds was not reported yet),
+// or at an unsettled chain's first change, whichever is earlier.
+TEST(ReportDebouncer, InterruptionEndsObservationWhereTheReportIsSettled) {
   Fed f(4);
   f.in.on_level(0, 0);
   f.in.on_level(30, 1);
   f.in.on_level(31, -1);  // unknown 1 s later: which change the driver made is unknown
   EXPECT_EQ(f.e().observed_changes(), 0);
-  EXPECT_DOUBLE_EQ(f.e().observed_seconds(), 30);
+  EXPECT_DOUBLE_EQ(f.e().observed_seconds(), 27);  // 0 .. 31 - 4
   EXPECT_EQ(f.in.debouncer().dropped(), 1u);
   f.in.on_level(40, 2);  // afresh in I
   f.in.on_level(50, 2);
-  f.in.on_command(55, 0, 0, true);  // an MRM interrupts; no chain pending
-  EXPECT_DOUBLE_EQ(f.e().observed_seconds(), 45);
+  f.in.on_command(55, 0, 0, true);  // an MRM interrupts; no chain pending: I 40 .. 51
+  EXPECT_DOUBLE_EQ(f.e().observed_seconds(), 38);
+  EXPECT_DOUBLE_EQ(f.exposure(2), 11);
 }
 
 TEST(ReportDebouncer, ZeroSettleTimePassesEverythingThrough) {

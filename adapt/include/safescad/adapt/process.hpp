@@ -61,8 +61,9 @@ void save_state_file(const AdaptState& s, const std::string& path);
 /// A -> I; A -> S -> A: none), counted at the chain's first report change under the
 /// combination in force before it; the chain's time is exposure of the settled level, split
 /// by the combinations in force. Observations are held back until their chain resolves, so
-/// the adapter lags the input by up to the chain's length plus settle_s. settle_s = 0:
-/// everything passes through unchanged.
+/// the adapter lags the input by settle_s, or by the chain's length plus settle_s; an
+/// interruption ends observation settle_s before it (or at an unsettled chain's start).
+/// settle_s = 0: everything passes through unchanged.
 class ReportDebouncer {
  public:
   ReportDebouncer(Adapter& a, double settle_s);
@@ -70,13 +71,15 @@ class ReportDebouncer {
   /// truth (the oracle analyser, Attentiveness.from_ground_truth), which has no perception
   /// artefacts: it passes through at once (a pending chain is resolved first).
   void observe(double t, int level, int combination, bool exact = false);
-  /// As Adapter::interrupt. A chain not settled by t is dropped: observation ends at its
-  /// first report change (which transition the driver made is unknown).
+  /// As Adapter::interrupt, but observation ends at settled_until(t): settle_s before t, or
+  /// at an unsettled chain's first report change (which transition the driver made is
+  /// unknown; the chain is dropped).
   void interrupt(double t);
   /// Time has reached t with no new report: resolves a chain whose last level has held settle_s.
   void release(double t);
-  /// The time up to which the adapter has been fed, given the input has reached t.
-  double settled_until(double t) const noexcept { return chain_.empty() ? t : chain_.front().t; }
+  /// The time up to which the adapter has been fed, given the input has reached t: t -
+  /// settle_s, or an unsettled chain's first change if earlier (t for ground truth or 0).
+  double settled_until(double t) const noexcept;
   bool pending() const noexcept { return !chain_.empty(); }
   double settle_s() const noexcept { return settle_; }
   /// Chains of two or more report changes resolved to one transition.
@@ -92,9 +95,14 @@ class ReportDebouncer {
     int level, combination;
   };
   void resolve();
+  void pass(const Event& e);     // into the delay line
+  void forward(const Event& e);  // to the adapter
   Adapter& a_;
   double settle_;
-  std::vector<Event> chain_;
+  std::vector<Event> chain_;     // the unsettled chain, from its first change
+  std::vector<Event> held_;      // settled events younger than settle_s (the delay line)
+  double now_ = -1e300, last_fwd_ = -1e300;
+  bool exact_ = false;
   int settled_ = -1;  // the level last passed on; -1: not observing
   double last_change_ = 0;
   int changes_ = 0;
@@ -136,6 +144,7 @@ class InputTracker {
   int combination_ = 0;
   bool mrm_ = false;
   bool observing_ = false;
+  bool ground_truth_ = false;  // the last level was ground truth: its commands are not delayed either
   uint64_t interruptions_ = 0;
 };
 
