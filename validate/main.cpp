@@ -50,6 +50,7 @@ struct Options {
   double redraw_rate = -1;   // -1: the file's
   CalibrationSettings calibration;  // --perception per-driver
   std::string calibration_model = "hold";
+  std::string calibration_out;  // directory for the per-driver models
   bool mrm = false;  // --mrm: predict with the MRM model at the run's take-over window
   int mrm_phases = 0;  // 0: not given (synth::kDefaultMrmPhases)
   bool check = false;
@@ -84,6 +85,9 @@ int run(const Options& o) {
   synth::Spec spec = synth::load_spec_file(spec_path);
   const bool per_driver = o.perception == "per-driver";
   if (!per_driver && o.calibration_model != "hold") throw StartupError("--calibration-model needs --perception per-driver");
+  if (!per_driver && !o.calibration_out.empty()) throw StartupError("--calibration-out needs --perception per-driver");
+  if (!o.calibration_out.empty() && !fs::is_directory(o.calibration_out))
+    throw StartupError("--calibration-out " + o.calibration_out + " is not a directory");
   if (per_driver && o.redraw_rate >= 0)
     throw StartupError("--redraw-rate: --perception per-driver measures each driver's own lag");
   if (!o.perception.empty() && !per_driver && !fs::is_regular_file(o.perception))
@@ -205,6 +209,11 @@ int run(const Options& o) {
       s.perception = cal[i].model;
       preds[i] = predict(s, table, T);
       models.push_back(cal[i].to_json());
+      // Each driver's model as a perception file: safescad-synth search --confusion FILE
+      // synthesises a controller for that driver.
+      if (!o.calibration_out.empty())
+        write_file(o.calibration_out + "/driver-" + std::to_string(cal[i].seed) + ".json",
+                   synth::perception_to_json(cal[i].model, spec), "driver's perception model");
     }
     char how[160];
     std::snprintf(how, sizeof how, "per-driver %s models, %d x A S I S A I A with %g s segments per speed, %.1f s",
@@ -300,6 +309,9 @@ int main(int argc, char** argv) {
                  "with --perception per-driver: hold (default: one catch-up per change) or step (the report moves one "
                  "level per step, A -> S -> I, rate per true level)")
       ->check(CLI::IsMember({"hold", "step"}));
+  app.add_option("--calibration-out", o.calibration_out,
+                 "with --perception per-driver: write each driver's model to DIR/driver-SEED.json (a safescad-perception "
+                 "file for safescad-synth --confusion)");
   app.add_option("--calibration-rounds", o.calibration.rounds,
                  "with --perception per-driver: times the calibration script A S I S A I A is driven per speed (default 4)")
       ->check(CLI::Range(1, 1000));

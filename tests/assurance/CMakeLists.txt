@@ -45,6 +45,10 @@ add_test(NAME validate_cli_outputs
   COMMAND ${CMAKE_COMMAND} -DVALIDATE=${_v} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/cli-out
           -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_outputs.cmake)
 set_tests_properties(validate_cli_outputs PROPERTIES LABELS assurance TIMEOUT 60)
+add_test(NAME validate_cli_per_driver
+  COMMAND ${CMAKE_COMMAND} -DVALIDATE=${_v} -DSYNTH=$<TARGET_FILE:safescad-synth> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/cli-per-driver
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_per_driver.cmake)
+set_tests_properties(validate_cli_per_driver PROPERTIES LABELS assurance TIMEOUT 60)
 add_test(NAME analyse_eval_perception_model
   COMMAND ${CMAKE_COMMAND} -DEVAL=$<TARGET_FILE:safescad-analyse-eval> -DVALIDATE=${_v}
           -DOUT=${CMAKE_CURRENT_BINARY_DIR}/eval-perception -P ${CMAKE_CURRENT_SOURCE_DIR}/analyse_eval_perception.cmake)
