@@ -86,10 +86,14 @@ void Loop::pump() {
   ws.attach(*r_cmd_, 2);
   while (!stop_) {
     ws.wait(50'000'000);
-    const double t = clock_.now_s();
     std::lock_guard<std::mutex> lk(mu_);
-    (void)r_plan_->take_each([&](const msg::Plan& p, const dds_sample_info_t&) { plans_.push_back({t, p, {}}); });
-    (void)r_cmd_->take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t&) { cmds_.push_back({t, {}, c}); });
+    // The journey time is read per sample, once it is in hand: a time read before the take
+    // could precede the sample's arrival (a sample arriving between the two, with this
+    // thread descheduled under load, was once stamped 20 ms before its cause).
+    (void)r_plan_->take_each(
+        [&](const msg::Plan& p, const dds_sample_info_t&) { plans_.push_back({clock_.now_s(), p, {}}); });
+    (void)r_cmd_->take_each(
+        [&](const msg::ActuatorCommand& c, const dds_sample_info_t&) { cmds_.push_back({clock_.now_s(), {}, c}); });
   }
 }
 
