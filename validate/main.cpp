@@ -199,7 +199,8 @@ int run(const Options& o) {
     // Each journey's driver on its own calibration drive, then its own exact prediction.
     const auto c0 = std::chrono::steady_clock::now();
     CalibrationSettings cs = o.calibration;
-    cs.step = o.calibration_model == "step";
+    cs.step = o.calibration_model != "hold";
+    cs.measured_step_fraction = o.calibration_model == "mixed";
     const std::vector<DriverCalibration> cal = calibrate_drivers(setup, spec, o.seed, o.journeys, cs, o.threads);
     const synth::Spec model_spec = with_planning_rate(spec, mu);
     std::vector<Prediction> preds(cal.size());
@@ -306,9 +307,10 @@ int main(int argc, char** argv) {
                  "with --perception per-driver: journey seconds per level of each driver's calibration drive (default 60)")
       ->check(CLI::Range(1.0, 36000.0));
   app.add_option("--calibration-model", o.calibration_model,
-                 "with --perception per-driver: hold (default: one catch-up per change) or step (the report moves one "
-                 "level per step, A -> S -> I, rate per true level)")
-      ->check(CLI::IsMember({"hold", "step"}));
+                 "with --perception per-driver: hold (default: one catch-up per change), step (the report moves one "
+                 "level per step, A -> S -> I, rate per true level) or mixed (step, with the driver's own fraction of "
+                 "two-level changes that pass the level between; the rest jump)")
+      ->check(CLI::IsMember({"hold", "step", "mixed"}));
   app.add_option("--calibration-out", o.calibration_out,
                  "with --perception per-driver: write each driver's model to DIR/driver-SEED.json (a safescad-perception "
                  "file for safescad-synth --confusion)");

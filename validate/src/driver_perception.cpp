@@ -79,6 +79,7 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
   const int64_t period_ns = static_cast<int64_t>(std::llround(1e9 / setup.sim.rate_hz));
   const int64_t segment_ns = seconds_to_ns(settings.segment_s);
   const double settle_s = setup.analyse.window.length_s + 1.0;  // the window refills after a change
+  const double period_s = ns_to_seconds(period_ns);
 
   DriverCalibration out;
   out.seed = journey_seed;
@@ -148,17 +149,24 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
       const int from = usual_report(c[static_cast<size_t>(ch.from)]);
       if (to == from) continue;
       const double first = ch.first[static_cast<size_t>(to)];
-      // Not published within the segment: count the segment (a lower bound on the lag).
-      const double lag = first >= 0 ? first : settings.segment_s;
+      // Not published within the segment: count the segment (a lower bound on the lag). At
+      // least one sample period (an analyser that answers on the first sample, the oracle,
+      // would otherwise get an infinite rate).
+      const double lag = first >= 0 ? std::max(first, period_s) : settings.segment_s;
       sum += lag;
       ++k;
       const size_t cell = static_cast<size_t>(v * 3 + ch.to);
-      out.steps[cell] += static_cast<uint64_t>(std::abs(to - from));
+      const bool two = std::abs(to - from) == 2;
+      const double mid = ch.first[1];
+      const bool via_middle = two && mid >= 0 && (first < 0 || mid < first);
+      // Redraws the chain needs: one per level passed, but a direct jump is one redraw when
+      // the model carries the driver's own fraction of such jumps.
+      const bool jumped = two && !via_middle && settings.measured_step_fraction;
+      out.steps[cell] += jumped ? 1u : static_cast<uint64_t>(std::abs(to - from));
       out.step_time_s[cell] += lag;
-      if (std::abs(to - from) == 2) {
+      if (two) {
         ++out.two_level[static_cast<size_t>(v)];
-        const double mid = ch.first[1];
-        if (mid >= 0 && (first < 0 || mid < first)) ++out.two_level_via_middle[static_cast<size_t>(v)];
+        if (via_middle) ++out.two_level_via_middle[static_cast<size_t>(v)];
       }
     }
     out.lag_n[static_cast<size_t>(v)] = k;
@@ -180,6 +188,13 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
   out.model = synth::perception_from_counts(counts, spec, 1.0, setup.analyse.analyser);
   out.model.hold_on_change = true;
   out.model.step_on_change = settings.step;
+  if (settings.step && settings.measured_step_fraction)
+    for (int v = 0; v < q; ++v) {
+      const uint64_t t2 = out.two_level[static_cast<size_t>(v)];
+      out.model.step_fraction.push_back(
+          t2 ? synth::number(static_cast<double>(out.two_level_via_middle[static_cast<size_t>(v)]) / static_cast<double>(t2))
+             : synth::number(1.0));
+    }
   for (int v = 0; v < q; ++v)
     for (int l = 0; l < n; ++l) {
       const size_t cell = static_cast<size_t>(v * n + l);
@@ -190,7 +205,9 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
                               : 1.0 / out.lag_mean_s[static_cast<size_t>(v)];
       out.model.redraw[cell] = synth::number(rate);
     }
-  out.model.description = std::string("per-driver ") + (settings.step ? "step" : "hold") + " model of journey seed " + std::to_string(journey_seed) + "'s driver (" +
+  out.model.description = std::string("per-driver ") +
+                          (settings.step ? (settings.measured_step_fraction ? "mixed step" : "step") : "hold") +
+                          " model of journey seed " + std::to_string(journey_seed) + "'s driver (" +
                           std::to_string(settings.rounds) + " x A S I S A I A, " + std::to_string(settings.segment_s) +
                           " s segments per speed; safescad-validate --perception per-driver). " + out.model.description;
   return out;

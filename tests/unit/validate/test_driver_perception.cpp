@@ -34,12 +34,20 @@ TEST(DriverCalibration, OracleIsPerfectWithoutLag) {
         else
           EXPECT_EQ(c.counts[v][l][r], 0u) << v << l << r;
     // 6 changes per round, every one to a different report; the oracle publishes the new
-    // level with the first sample after it (t = 0 of the segment).
+    // level with the first sample after it (t = 0 of the segment), counted as one period.
     EXPECT_EQ(c.lag_n[v], 12u);
-    EXPECT_LT(c.lag_mean_s[v], 0.11);
+    EXPECT_DOUBLE_EQ(c.lag_mean_s[v], 0.1);  // one sample period at 10 Hz: the floor
+    EXPECT_DOUBLE_EQ(c.model.redraw_rate(3, v, 0), 10.0);
     EXPECT_EQ(c.two_level[v], 4u);  // A -> I and I -> A, twice
     EXPECT_EQ(c.two_level_via_middle[v], 0u) << "the oracle jumps";
   }
+  // Mixed model of the oracle: fraction 0 (every two-level change jumps), one redraw each.
+  CalibrationSettings st = quick();
+  st.step = st.measured_step_fraction = true;
+  const DriverCalibration m = calibrate_driver(s, spec(), 3, st);
+  EXPECT_DOUBLE_EQ(m.model.step_fraction_at(0), 0.0);
+  EXPECT_DOUBLE_EQ(m.model.step_fraction_at(1), 0.0);
+  EXPECT_EQ(m.steps[2], 4u);  // towards I: S->I and A->I, twice, one redraw each
   EXPECT_TRUE(c.model.identity(3));
   EXPECT_TRUE(c.model.hold_on_change);
 }
@@ -84,6 +92,13 @@ TEST(DriverCalibration, StepModelCountsTwoStepsForATwoLevelChange) {
   // The rules analyser publishes A -> I as A -> S -> I (its window passes through S).
   EXPECT_EQ(c.two_level[0], 4u);
   EXPECT_EQ(c.two_level_via_middle[0], 4u);
+  // Mixed: the rules analyser always passes the middle level, so its fraction is 1 and the
+  // steps are those of the step model.
+  st.measured_step_fraction = true;
+  const DriverCalibration mx = calibrate_driver(s, spec(), 8, st);
+  ASSERT_EQ(mx.model.step_fraction.size(), 2u);
+  EXPECT_DOUBLE_EQ(mx.model.step_fraction_at(0), 1.0);
+  EXPECT_EQ(mx.steps, c.steps);
   // Same drive, hold model: one rate per speed, and the same counts.
   const DriverCalibration h = calibrate_driver(s, spec(), 8, quick());
   EXPECT_FALSE(h.model.step_on_change);

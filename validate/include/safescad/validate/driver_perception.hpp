@@ -33,6 +33,9 @@ struct CalibrationSettings {
   /// model (the report moves one level per redraw, as the analyser publishes A -> S -> I;
   /// rate per speed and true level = report steps towards that level / their total time).
   bool step = false;
+  /// With step: the fraction of multi-level catch-ups that pass the level between, as
+  /// measured for the driver (per speed; synth's step_fraction) instead of 1 (always).
+  bool measured_step_fraction = false;
   /// Throws std::invalid_argument naming the field.
   void validate() const;
 };
