@@ -183,6 +183,30 @@ std::string prism_number(const Number& x) {
   o << std::setprecision(17) << x.value;
   return o.str();
 }
+
+// The reward structures: nuisance by the alerts, progress by the speed (none during an MRM:
+// the car stops), risk by the true level and speed; with MRMs also the per-MRM risk impulse
+// and the MRM count, both on the [mrm] action.
+void prism_rewards(const Spec& s, bool mrm, std::ostringstream& m) {
+  const int n = s.dims.levels, q = s.dims.speeds, C = s.alert_sets() * q;
+  m << "rewards \"nuisance\"\n";
+  for (int k = 0; k < C; ++k)
+    if (s.nuisance[static_cast<size_t>(k / q)].value != 0)
+      m << "  k=" << k << " : " << prism_number(s.nuisance[static_cast<size_t>(k / q)]) << ";\n";
+  m << "endrewards\n\nrewards \"progress\"\n";
+  for (int k = 0; k < C; ++k)
+    if (s.progress[static_cast<size_t>(k % q)].value != 0)
+      m << "  " << (mrm ? "!z & " : "") << "k=" << k << " : " << prism_number(s.progress[static_cast<size_t>(k % q)]) << ";\n";
+  m << "endrewards\n\nrewards \"risk\"\n";
+  for (int l = 0; l < n; ++l)
+    for (int k = 0; k < C; ++k) {
+      const Number& r = s.risk[static_cast<size_t>(l * q + k % q)];
+      if (r.value != 0) m << "  l=" << l << " & k=" << k << " : " << prism_number(r) << ";\n";
+    }
+  if (mrm && s.risk_mrm.value != 0) m << "  [mrm] true : " << prism_number(s.risk_mrm) << ";\n";
+  m << "endrewards\n";
+  if (mrm) m << "\nrewards \"mrms\"\n  [mrm] true : 1;\nendrewards\n";
+}
 }  // namespace
 
 namespace {
@@ -498,22 +522,7 @@ std::string prism_mrm_model(const DesignSpace& ds, const Options* controller) {
     }
   }
   m << "endmodule\n\n";
-  m << "rewards \"nuisance\"\n";
-  for (int k = 0; k < C; ++k)
-    if (s.nuisance[static_cast<size_t>(k / q)].value != 0)
-      m << "  k=" << k << " : " << prism_number(s.nuisance[static_cast<size_t>(k / q)]) << ";\n";
-  m << "endrewards\n\nrewards \"progress\"\n";
-  for (int k = 0; k < C; ++k)
-    if (s.progress[static_cast<size_t>(k % q)].value != 0)
-      m << "  !z & k=" << k << " : " << prism_number(s.progress[static_cast<size_t>(k % q)]) << ";\n";
-  m << "endrewards\n\nrewards \"risk\"\n";
-  for (int l = 0; l < n; ++l)
-    for (int k = 0; k < C; ++k) {
-      const Number& r = s.risk[static_cast<size_t>(l * q + k % q)];
-      if (r.value != 0) m << "  l=" << l << " & k=" << k << " : " << prism_number(r) << ";\n";
-    }
-  if (s.risk_mrm.value != 0) m << "  [mrm] true : " << prism_number(s.risk_mrm) << ";\n";
-  m << "endrewards\n\nrewards \"mrms\"\n  [mrm] true : 1;\nendrewards\n";
+  prism_rewards(s, true, m);
   return m.str();
 }
 }  // namespace
@@ -564,21 +573,7 @@ std::string prism_model(const DesignSpace& ds, const Options* controller) {
     m << "endmodule\n\n";
   }
   // Rewards depend on the true level and the combination only (with or without perception).
-  m << "rewards \"nuisance\"\n";
-  for (int k = 0; k < C; ++k)
-    if (s.nuisance[static_cast<size_t>(k / q)].value != 0)
-      m << "  k=" << k << " : " << prism_number(s.nuisance[static_cast<size_t>(k / q)]) << ";\n";
-  m << "endrewards\n\nrewards \"progress\"\n";
-  for (int k = 0; k < C; ++k)
-    if (s.progress[static_cast<size_t>(k % q)].value != 0)
-      m << "  k=" << k << " : " << prism_number(s.progress[static_cast<size_t>(k % q)]) << ";\n";
-  m << "endrewards\n\nrewards \"risk\"\n";
-  for (int l = 0; l < n; ++l)
-    for (int k = 0; k < C; ++k) {
-      const Number& r = s.risk[static_cast<size_t>(l * q + k % q)];
-      if (r.value != 0) m << "  l=" << l << " & k=" << k << " : " << prism_number(r) << ";\n";
-    }
-  m << "endrewards\n";
+  prism_rewards(s, false, m);
   return m.str();
 }
 
