@@ -5,10 +5,11 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <regex>
 #include <sstream>
 
 #include "safescad/synth/export.hpp"
+
+#include "prism_interpreter.hpp"
 
 using namespace safescad::synth;
 
@@ -24,90 +25,6 @@ std::string slurp(const std::string& p) {
   return s.str();
 }
 
-// A deliberately small interpreter for exactly the PRISM subset the exporter writes.
-struct MiniPrism {
-  std::map<std::string, double> consts;
-  struct Command {
-    std::vector<std::string> guard;
-    std::string rate;
-    std::vector<std::pair<std::string, std::string>> updates;
-  };
-  std::vector<Command> commands;
-  std::map<std::string, std::vector<std::pair<std::vector<std::string>, std::string>>> rewards;
-  int modules = 0, endmodules = 0;
-
-  double value(const std::string& e) const {
-    // A difference (the jump share of a step model): "1 - sf_nominal".
-    if (const auto minus = e.find(" - "); minus != std::string::npos) return value(e.substr(0, minus)) - value(e.substr(minus + 3));
-    // Products of factors, a factor optionally in parentheses: "(1/900)*p_nominal_S_S".
-    if (const auto star = e.find(")*"); star != std::string::npos && e.front() == '(')
-      return value(e.substr(1, star - 1)) * value(e.substr(star + 2));
-    if (const auto star = e.find('*'); star != std::string::npos) return value(e.substr(0, star)) * value(e.substr(star + 1));
-    if (auto it = consts.find(e); it != consts.end()) return it->second;
-    const auto slash = e.find('/');
-    if (slash != std::string::npos) return std::stod(e.substr(0, slash)) / std::stod(e.substr(slash + 1));
-    return std::stod(e);
-  }
-  static std::vector<std::string> split_and(const std::string& s) {
-    std::vector<std::string> out;
-    size_t p = 0;
-    for (;;) {
-      const size_t q = s.find(" & ", p);
-      out.push_back(s.substr(p, q == std::string::npos ? std::string::npos : q - p));
-      if (q == std::string::npos) return out;
-      p = q + 3;
-    }
-  }
-  void parse(const std::string& text) {
-    std::istringstream in(text);
-    std::string line, reward;
-    const std::regex konst(R"(const (int|double) (\w+)( = ([^;]+))?;.*)");
-    const std::regex cmd(R"(\s*\[\] (.+) -> (\S+) : (.+);)");
-    const std::regex rew(R"(\s*(.+) : (\S+);)");
-    std::smatch m;
-    while (std::getline(in, line)) {
-      if (line.empty() || line.find_first_not_of(" ") == line.find("//")) continue;
-      if (std::regex_match(line, m, konst)) {
-        if (m[3].matched) consts[m[2]] = value(m[4]);
-        else consts[m[2]] = -1;  // undefined
-      } else if (line.rfind("module ", 0) == 0) {
-        ++modules;
-      } else if (line == "endmodule") {
-        ++endmodules;
-      } else if (line.rfind("rewards \"", 0) == 0) {
-        reward = line.substr(9, line.size() - 10);
-        rewards[reward];
-      } else if (line == "endrewards") {
-        reward.clear();
-      } else if (!reward.empty() && std::regex_match(line, m, rew)) {
-        rewards[reward].push_back({split_and(m[1]), m[2]});
-      } else if (std::regex_match(line, m, cmd)) {
-        Command c;
-        c.guard = split_and(m[1]);
-        c.rate = m[2];
-        for (const auto& u : split_and(m[3])) {
-          const auto eq = u.find("'=");
-          ASSERT_EQ(u.front(), '(') << u;
-          c.updates.push_back({u.substr(1, eq - 1), u.substr(eq + 2, u.size() - eq - 3)});
-        }
-        commands.push_back(c);
-      } else if (line != "ctmc" && line.find(" : [0..") == std::string::npos && line.find(" : bool") == std::string::npos) {
-        ADD_FAILURE() << "unexpected line: " << line;
-      }
-    }
-  }
-  bool holds(const std::vector<std::string>& guard, int l, int k, bool c, int r = -1) const {
-    for (const auto& g : guard) {
-      if (g == "c") { if (!c) return false; continue; }
-      if (g == "!c") { if (c) return false; continue; }
-      if (g[0] == 'r' && r < 0) ADD_FAILURE() << "guard on r in a model without it: " << g;
-      const int v = g[0] == 'l' ? l : g[0] == 'r' ? r : k;
-      if (g[1] == '=' && v != std::stoi(g.substr(2))) return false;
-      if (g[1] == '>' && !(v > std::stoi(g.substr(2)))) return false;
-    }
-    return true;
-  }
-};
 }  // namespace
 
 TEST(Export, TablesLoadWithThePlannersLoader) {
@@ -168,7 +85,7 @@ TEST(Export, PrismModelIsWellFormedAndDefinesOurChain) {
   for (const DesignSpace* d : {&ds(), &scaled}) {
     Options o(static_cast<size_t>(d->option_count()));
     for (size_t i = 0; i < o.size(); ++i) o[i] = static_cast<uint16_t>((i * 5 + 3) % static_cast<size_t>(d->combinations()));
-    MiniPrism p;
+    PrismInterpreter p;
     p.parse(prism_model(*d, &o));
     EXPECT_EQ(p.modules, 1);
     EXPECT_EQ(p.endmodules, 1);
@@ -179,6 +96,7 @@ TEST(Export, PrismModelIsWellFormedAndDefinesOurChain) {
       for (int k = 0; k < C; ++k)
         for (int c = 0; c < 2; ++c)
           for (const auto& cmd : p.commands) {
+            EXPECT_TRUE(cmd.label.empty()) << "an action label in a model without MRMs: " << cmd.label;
             if (!p.holds(cmd.guard, l, k, c)) continue;
             int l2 = l, k2 = k;
             bool c2 = c;
@@ -202,8 +120,10 @@ TEST(Export, PrismModelIsWellFormedAndDefinesOurChain) {
       for (int l = 0; l < n; ++l)
         for (int k = 0; k < C; ++k) {
           double r = 0;
-          for (const auto& [guard, v] : items)
+          for (const auto& [label, guard, v] : items) {
+            EXPECT_TRUE(label.empty()) << "a transition reward in a model without MRMs: " << label;
             if (p.holds(guard, l, k, false)) r += p.value(v);
+          }
           EXPECT_NEAR(r, d->spec().reward(static_cast<Objective>(ob), l, k), 1e-15);
         }
     }
@@ -238,7 +158,7 @@ TEST(Export, PerceptionAwarePrismModelDefinesOurChain) {
   const Options o{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
   const std::string text = prism_model(d, &o);
   EXPECT_NE(text.find("  r : [0..2] init 0;"), std::string::npos);
-  MiniPrism pm;
+  PrismInterpreter pm;
   pm.parse(text);
   EXPECT_EQ(pm.modules, 1);
   EXPECT_EQ(pm.endmodules, 1);
@@ -258,6 +178,7 @@ TEST(Export, PerceptionAwarePrismModelDefinesOurChain) {
       for (int k = 0; k < C; ++k)
         for (int c = 0; c < 2; ++c)
           for (const auto& cmd : pm.commands) {
+            EXPECT_TRUE(cmd.label.empty()) << "an action label in a model without MRMs: " << cmd.label;
             if (!pm.holds(cmd.guard, l, k, c, r)) continue;
             int l2 = l, r2 = r, k2 = k;
             bool c2 = c;
@@ -284,8 +205,10 @@ TEST(Export, PerceptionAwarePrismModelDefinesOurChain) {
       for (int r = 0; r < n; ++r)
         for (int k = 0; k < C; ++k) {
           double v = 0;
-          for (const auto& [guard, x] : items)
+          for (const auto& [label, guard, x] : items) {
+            EXPECT_TRUE(label.empty()) << "a transition reward in a model without MRMs: " << label;
             if (pm.holds(guard, l, k, false, r)) v += pm.value(x);
+          }
           EXPECT_NEAR(v, d.spec().reward(static_cast<Objective>(ob), l, k), 1e-15);
         }
   }

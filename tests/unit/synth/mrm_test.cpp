@@ -10,7 +10,6 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <regex>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -18,6 +17,8 @@
 #include "safescad/synth/commands.hpp"
 #include "safescad/synth/evaluate.hpp"
 #include "safescad/synth/export.hpp"
+
+#include "prism_interpreter.hpp"
 
 using namespace safescad::synth;
 
@@ -323,91 +324,10 @@ TEST(Mrm, EvaluateCommandReportsTheMrmMeasures) {
 }
 
 namespace {
-// Interprets the exporter's MRM model (variables l, k, c, j, z) back into rates between
-// the design space's states.
-struct MrmPrism {
-  std::map<std::string, double> consts;
-  struct Command {
-    std::string label;
-    std::vector<std::string> guard;
-    std::string rate;
-    std::vector<std::pair<std::string, std::string>> updates;
-  };
-  std::vector<Command> commands;
-  std::map<std::string, std::vector<std::tuple<std::string, std::vector<std::string>, std::string>>> rewards;
-  static std::vector<std::string> split_and(const std::string& s) {
-    std::vector<std::string> out;
-    size_t p = 0;
-    for (;;) {
-      const size_t q = s.find(" & ", p);
-      out.push_back(s.substr(p, q == std::string::npos ? std::string::npos : q - p));
-      if (q == std::string::npos) return out;
-      p = q + 3;
-    }
-  }
-  double value(const std::string& e) const {
-    if (auto it = consts.find(e); it != consts.end()) return it->second;
-    // A difference (the jump share of a step model): "1 - sf_nominal".
-    if (const auto minus = e.find(" - "); minus != std::string::npos) return value(e.substr(0, minus)) - value(e.substr(minus + 3));
-    // Products: "(1/900)*p_nominal_S_S", "kappa_nominal_S*p_nominal_S_A".
-    if (const auto star = e.find(")*"); star != std::string::npos && e.front() == '(')
-      return value(e.substr(1, star - 1)) * value(e.substr(star + 2));
-    if (const auto star = e.find('*'); star != std::string::npos) return value(e.substr(0, star)) * value(e.substr(star + 1));
-    if (const auto sl = e.find(" / "); sl != std::string::npos) return value(e.substr(0, sl)) / value(e.substr(sl + 3));
-    if (const auto sl = e.find('/'); sl != std::string::npos) return std::stod(e.substr(0, sl)) / std::stod(e.substr(sl + 1));
-    return std::stod(e);
-  }
-  void parse(const std::string& text) {
-    std::istringstream in(text);
-    std::string line, reward;
-    const std::regex konst(R"(const (int|double) (\w+)( = ([^;]+))?;.*)");
-    const std::regex cmd(R"(\s*\[(\w*)\] (.+) -> (\S+) : (.+);)");
-    const std::regex rew(R"(\s*(\[(\w+)\] )?(.+) : (\S+);)");
-    std::smatch m;
-    while (std::getline(in, line)) {
-      if (line.empty() || line.find_first_not_of(" ") == line.find("//")) continue;
-      if (std::regex_match(line, m, konst)) {
-        consts[m[2]] = m[3].matched ? value(m[4]) : -1;
-      } else if (line.rfind("rewards \"", 0) == 0) {
-        reward = line.substr(9, line.size() - 10);
-      } else if (line == "endrewards") {
-        reward.clear();
-      } else if (!reward.empty() && std::regex_match(line, m, rew)) {
-        rewards[reward].push_back({m[2], split_and(m[3]), m[4]});
-      } else if (std::regex_match(line, m, cmd)) {
-        Command c{m[1], split_and(m[2]), m[3], {}};
-        for (const auto& u : split_and(m[4])) {
-          const auto eq = u.find("'=");
-          c.updates.push_back({u.substr(1, eq - 1), u.substr(eq + 2, u.size() - eq - 3)});
-        }
-        commands.push_back(c);
-      }
-    }
-  }
-  // Variables: l, k, c, j, z.
-  bool holds(const std::vector<std::string>& guard, const std::map<std::string, int>& v) const {
-    for (const auto& g : guard) {
-      if (g == "true") continue;
-      if (g == "c" || g == "z") { if (!v.at(g)) return false; continue; }
-      if (g == "!c" || g == "!z") { if (v.at(g.substr(1))) return false; continue; }
-      const std::string var(1, g[0]);
-      const char op = g[1];
-      const std::string rhs = g.substr(2);
-      const int x = rhs == "K-1" ? static_cast<int>(consts.at("K")) - 1 : std::stoi(rhs);
-      if (op == '=' && v.at(var) != x) return false;
-      if (op == '>' && !(v.at(var) > x)) return false;
-      if (op == '<' && !(v.at(var) < x)) return false;
-    }
-    return true;
-  }
-};
-}  // namespace
-
-namespace {
 // Every reachable state of ds's chain for `o`: the exported commands give the same rates to
 // the same states, the same state rewards plus transition rewards as rates, and the count.
 void expect_export_is_the_chain(const DesignSpace& ds, const Options& o) {
-  MrmPrism p;
+  PrismInterpreter p;
   p.parse(prism_model(ds, &o));
   EXPECT_NE(prism_properties(ds).find("R{\"mrms\"}=? [ C<=T ]"), std::string::npos);
   const int C = ds.combinations();
