@@ -236,6 +236,75 @@ std::vector<std::pair<std::string, int>> prism_redraw_updates(const Perception& 
   return out;
 }
 
+// The perception-aware commands outside an MRM (docs/synthesis.md, "Perception"): driver
+// changes, the report's redraws, the timer, the attentive reset and the options, all by the
+// reported level r. With `mrm` (prism_mrm_perceived_commands) each is guarded by !z, and a
+// report change also restarts the take-over timer (j'=0).
+template <class P, class Kn>
+void prism_perceived_commands(const DesignSpace& ds, std::ostringstream& m, P&& pname, Kn&& kname, bool mrm) {
+  const Spec& s = ds.spec();
+  const Perception& pm = *s.perception;
+  const int n = s.dims.levels, C = ds.combinations(), q = s.dims.speeds;
+  const char* z = mrm ? "!z & " : "";
+  const char* restart = mrm ? " & (j'=0)" : "";
+  if (mrm)
+    m << (pm.hold_on_change ? "  // driver changes; the report lags: unchanged (and so the timer)\n"
+                            : "  // driver changes; the report is redrawn from the new level's row, a changed report wakes the"
+                              " controller and restarts or resets the timer\n");
+  else
+    m << (pm.hold_on_change ? (pm.step_on_change ? "  // driver changes; the report lags (on_change = step): unchanged until the next redraw\n"
+                                                 : "  // driver changes; the report lags (on_change = hold): unchanged until the next redraw\n")
+                            : "  // driver changes; the report is redrawn from the new level's row, a changed report wakes the controller\n");
+  for (int f = 0; f < n; ++f)
+    for (int t = 0; t < n; ++t) {
+      if (f == t) continue;
+      for (int k = 0; k < C; ++k) {
+        const int a = k / q, v = k % q;
+        const Number& rate = s.driver[static_cast<size_t>(((f * n + t) * s.alert_sets() + a) * q + v)];
+        if (rate.value <= 0) continue;
+        if (pm.hold_on_change) {  // the report lags: unchanged, the controller stays idle
+          m << "  [] " << z << "l=" << f << " & k=" << k << " & !c -> " << prism_number(rate) << " : (l'=" << t << ");\n";
+          continue;
+        }
+        for (int r = 0; r < n; ++r)
+          for (int x = 0; x < n; ++x) {
+            if (!(pm.probability(n, v, t, x) > 0)) continue;
+            m << "  [] " << z << "l=" << f << " & r=" << r << " & k=" << k << " & !c -> (" << prism_number(rate) << ")*"
+              << pname(v, t, x) << " : (l'=" << t << ")";
+            if (x != r) m << " & (r'=" << x << ") & (c'=true)" << restart;
+            m << ";\n";
+          }
+      }
+    }
+  if (mrm)
+    m << "  // the report is redrawn while the true level stays; a change wakes the controller, phase 0\n";
+  else
+    m << (pm.step_on_change ? (pm.step_fraction.empty()
+                                   ? "  // the report is redrawn while the true level stays (on_change = step): it moves one level towards the"
+                                     " drawn level x; a change wakes the controller\n"
+                                   : "  // the report is redrawn while the true level stays (on_change = step): it moves one level towards the"
+                                     " drawn level x, or for x two or more levels away\n  // one level at sf and to x at sj; a change wakes"
+                                     " the controller\n")
+                            : "  // the report is redrawn while the true level stays; a change wakes the controller\n");
+  for (int l = 0; l < n; ++l)
+    for (int k = 0; k < C; ++k) {
+      const int v = k % q;
+      if (!(pm.redraw_rate(n, v, l) > 0)) continue;
+      for (int r = 0; r < n; ++r)
+        for (int x = 0; x < n; ++x)
+          if (x != r && pm.probability(n, v, l, x) > 0)
+            for (const auto& [factor, to] : prism_redraw_updates(pm, s, v, r, x))
+              m << "  [] " << z << "l=" << l << " & r=" << r << " & k=" << k << " & !c -> " << kname(v, l) << "*"
+                << pname(v, l, x) << factor << " : (r'=" << to << ") & (c'=true)" << restart << ";\n";
+    }
+  m << "  // timer while the reported level is not attentive\n  [] " << z << "r>0 & !c -> theta : (c'=true);\n";
+  m << "  // attentive (as reported) reset\n  [] " << z << "r=0 & c -> mu : (k'=0) & (c'=false);\n";
+  m << "  // controller options, by the reported level\n";
+  for (int l = 1; l < n; ++l)
+    for (int k = 0; k < C; ++k)
+      m << "  [] " << z << "r=" << l << " & k=" << k << " & c -> mu : (k'=o_" << (l - 1) * C + k + 1 << ") & (c'=false);\n";
+}
+
 // The perception-aware design space (docs/synthesis.md, "Perception"): variable r is the
 // reported level. Probabilities are constants p_<speed>_<true>_<reported> (normalised
 // to row sum 1 exactly as the evaluator uses them), redraw rates kappa_<speed>_<true>.
@@ -287,54 +356,7 @@ std::string prism_perception_model(const DesignSpace& ds, const Options* control
   m << "\nmodule safescad\n";
   m << "  l : [0.." << n - 1 << "] init 0;\n  r : [0.." << n - 1 << "] init 0;\n  k : [0.." << C - 1
     << "] init 0;\n  c : bool init false;\n\n";
-  m << (pm.hold_on_change ? (pm.step_on_change ? "  // driver changes; the report lags (on_change = step): unchanged until the next redraw\n"
-                                               : "  // driver changes; the report lags (on_change = hold): unchanged until the next redraw\n")
-                          : "  // driver changes; the report is redrawn from the new level's row, a changed report wakes the controller\n");
-  for (int f = 0; f < n; ++f)
-    for (int t = 0; t < n; ++t) {
-      if (f == t) continue;
-      for (int k = 0; k < C; ++k) {
-        const int a = k / q, v = k % q;
-        const Number& rate = s.driver[static_cast<size_t>(((f * n + t) * s.alert_sets() + a) * q + v)];
-        if (rate.value <= 0) continue;
-        if (pm.hold_on_change) {  // the report lags: unchanged, the controller stays idle
-          m << "  [] l=" << f << " & k=" << k << " & !c -> " << prism_number(rate) << " : (l'=" << t << ");\n";
-          continue;
-        }
-        for (int r = 0; r < n; ++r)
-          for (int x = 0; x < n; ++x) {
-            if (!(pm.probability(n, v, t, x) > 0)) continue;
-            m << "  [] l=" << f << " & r=" << r << " & k=" << k << " & !c -> (" << prism_number(rate) << ")*" << pname(v, t, x)
-              << " : (l'=" << t << ")";
-            if (x != r) m << " & (r'=" << x << ") & (c'=true)";
-            m << ";\n";
-          }
-      }
-    }
-  m << (pm.step_on_change ? (pm.step_fraction.empty()
-                                 ? "  // the report is redrawn while the true level stays (on_change = step): it moves one level towards the"
-                                   " drawn level x; a change wakes the controller\n"
-                                 : "  // the report is redrawn while the true level stays (on_change = step): it moves one level towards the"
-                                   " drawn level x, or for x two or more levels away\n  // one level at sf and to x at sj; a change wakes"
-                                   " the controller\n")
-                          : "  // the report is redrawn while the true level stays; a change wakes the controller\n");
-  for (int l = 0; l < n; ++l)
-    for (int k = 0; k < C; ++k) {
-      const int v = k % q;
-      if (!(pm.redraw_rate(n, v, l) > 0)) continue;
-      for (int r = 0; r < n; ++r)
-        for (int x = 0; x < n; ++x)
-          if (x != r && pm.probability(n, v, l, x) > 0)
-            for (const auto& [factor, to] : prism_redraw_updates(pm, s, v, r, x))
-              m << "  [] l=" << l << " & r=" << r << " & k=" << k << " & !c -> " << kname(v, l) << "*" << pname(v, l, x) << factor
-                << " : (r'=" << to << ") & (c'=true);\n";
-    }
-  m << "  // timer while the reported level is not attentive\n  [] r>0 & !c -> theta : (c'=true);\n";
-  m << "  // attentive (as reported) reset\n  [] r=0 & c -> mu : (k'=0) & (c'=false);\n";
-  m << "  // controller options, by the reported level\n";
-  for (int l = 1; l < n; ++l)
-    for (int k = 0; k < C; ++k)
-      m << "  [] r=" << l << " & k=" << k << " & c -> mu : (k'=o_" << (l - 1) * C + k + 1 << ") & (c'=false);\n";
+  prism_perceived_commands(ds, m, pname, kname, false);
   m << "endmodule\n\n";
   return m.str();
 }
@@ -353,48 +375,7 @@ void prism_mrm_perceived_commands(const DesignSpace& ds, std::ostringstream& m, 
   const int n = s.dims.levels, C = ds.combinations(), q = s.dims.speeds, L = n - 1;
   const int vM = q - 1, kM = C - 1;
   const char* end = " & (z'=false) & (k'=0) & (c'=true)";  // the report attentive: the MRM ends in the reset
-  m << (pm.hold_on_change ? "  // driver changes; the report lags: unchanged (and so the timer)\n"
-                          : "  // driver changes; the report is redrawn from the new level's row, a changed report wakes the"
-                            " controller and restarts or resets the timer\n");
-  for (int f = 0; f < n; ++f)
-    for (int t = 0; t < n; ++t) {
-      if (f == t) continue;
-      for (int k = 0; k < C; ++k) {
-        const int a = k / q, v = k % q;
-        const Number& rate = s.driver[static_cast<size_t>(((f * n + t) * s.alert_sets() + a) * q + v)];
-        if (rate.value <= 0) continue;
-        if (pm.hold_on_change) {
-          m << "  [] !z & l=" << f << " & k=" << k << " & !c -> " << prism_number(rate) << " : (l'=" << t << ");\n";
-          continue;
-        }
-        for (int r = 0; r < n; ++r)
-          for (int x = 0; x < n; ++x) {
-            if (!(pm.probability(n, v, t, x) > 0)) continue;
-            m << "  [] !z & l=" << f << " & r=" << r << " & k=" << k << " & !c -> (" << prism_number(rate) << ")*"
-              << pname(v, t, x) << " : (l'=" << t << ")";
-            if (x != r) m << " & (r'=" << x << ") & (c'=true) & (j'=0)";
-            m << ";\n";
-          }
-      }
-    }
-  m << "  // the report is redrawn while the true level stays; a change wakes the controller, phase 0\n";
-  for (int l = 0; l < n; ++l)
-    for (int k = 0; k < C; ++k) {
-      const int v = k % q;
-      if (!(pm.redraw_rate(n, v, l) > 0)) continue;
-      for (int r = 0; r < n; ++r)
-        for (int x = 0; x < n; ++x)
-          if (x != r && pm.probability(n, v, l, x) > 0)
-            for (const auto& [factor, to] : prism_redraw_updates(pm, s, v, r, x))
-              m << "  [] !z & l=" << l << " & r=" << r << " & k=" << k << " & !c -> " << kname(v, l) << "*" << pname(v, l, x)
-                << factor << " : (r'=" << to << ") & (c'=true) & (j'=0);\n";
-    }
-  m << "  // timer while the reported level is not attentive\n  [] !z & r>0 & !c -> theta : (c'=true);\n";
-  m << "  // attentive (as reported) reset\n  [] !z & r=0 & c -> mu : (k'=0) & (c'=false);\n";
-  m << "  // controller options, by the reported level\n";
-  for (int l = 1; l < n; ++l)
-    for (int k = 0; k < C; ++k)
-      m << "  [] !z & r=" << l << " & k=" << k << " & c -> mu : (k'=o_" << (l - 1) * C + k + 1 << ") & (c'=false);\n";
+  prism_perceived_commands(ds, m, pname, kname, true);
   m << "  // take-over timer while the reported level is " << L << " (whatever the controller does) and the MRM's start\n";
   m << "  [] !z & r=" << L << " & j<K-1 -> nu : (j'=j+1);\n";
   m << "  [mrm] !z & r=" << L << " & j=K-1 -> nu : (z'=true) & (j'=0) & (k'=" << kM << ") & (c'=false);\n";
