@@ -64,7 +64,6 @@ TEST(Loop, SemiThenInattentiveGivesAlertsSpeedAndMrm) {
   const std::string tf = write_table(loop, table(1, 4, 7, "scenario"), "scenario.json");
   start_loop(loop, tf, "0:A,10:S,40:I", 70);
   loop.wait_until_journey(70);
-  ASSERT_TRUE(loop.stage("monitor").exit_code() || true);
   // Wait for the monitor to finish its journey.
   for (int i = 0; i < 200 && !loop.stage("monitor").poll(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   ASSERT_EQ(loop.stage("monitor").poll().value_or(-1), 0) << loop.log_of("monitor");
