@@ -6,7 +6,7 @@
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=${SAFESCAD_BUILD_DIR:-"$here/build"}
-"$here/scripts/setup.sh" "$build"
+"$here/scripts/setup.sh" --run "$build"
 controller=()
 [ -f "$here/deploy/controllers/default.json" ] && controller=(--controller "$here/deploy/controllers/default.json")
 exec "$build/bin/safescad-up" --journey 14400 --time-scale 100 "${controller[@]}" \

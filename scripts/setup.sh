@@ -1,11 +1,23 @@
 #!/usr/bin/env bash
-# Installs every build and run dependency from Debian 12's archive, then configures and
+# Installs the build and run dependencies from Debian 12's archive, then configures and
 # builds the project. Idempotent: packages already present are skipped by apt-get and an
-# existing build directory is reused. Usage: scripts/setup.sh [BUILD_DIR]
+# existing build directory is reused.
+#
+# Usage: scripts/setup.sh [--run | --test] [BUILD_DIR]
+#   --run   what the main job needs (scripts/run.sh): the packages the stages build with and
+#           only the executables safescad-up starts, so a newcomer sees a journey in minutes;
+#   --test  (default) everything: test, fuzz and benchmark packages and every target.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
+mode=test
+case "${1:-}" in
+  --run) mode=run; shift ;;
+  --test) mode=test; shift ;;
+  -*) echo "setup: unknown option $1 (use --run or --test)" >&2; exit 2 ;;
+esac
 build=${1:-"$here/build"}
 
+# Everything a stage executable builds with (CMake configures only with all of these).
 packages=(
   build-essential cmake pkg-config git
   cyclonedds-dev cyclonedds-tools          # DDS middleware (C API), idlc, ddsperf
@@ -14,14 +26,21 @@ packages=(
   nlohmann-json3-dev                       # JSON files (tables, summaries)
   libcli11-dev                             # command lines
   libtomlplusplus-dev                      # configuration files
-  libssl-dev openssl                       # table digests and signatures; security test certificates
+  libssl-dev                               # table digests and signatures
   libtinyxml2-dev                          # start-up check of the Cyclone DDS configuration
-  libgtest-dev libgmock-dev libbenchmark-dev
+  libgtest-dev libgmock-dev libbenchmark-dev  # CMake finds them at configure time
   libboost-math-dev                        # Gamma quantiles of the driver-rate estimator (adapt/)
+)
+# Only the tests, fuzzers and benchmarks need these.
+test_packages=(
+  openssl                                  # security test certificates
   clang libclang-rt-14-dev                 # fuzz targets: libFuzzer, AddressSanitizer, UBSan (fuzz/)
   iproute2 procps                          # tests: ip, ps, pkill
 )
+# The executables the main job runs (safescad-up starts the stages, and adapt with --adapt).
+run_targets=(safescad-up safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-adapt)
 
+[ "$mode" = test ] && packages+=("${test_packages[@]}")
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -35,4 +54,8 @@ if ((${#missing[@]})); then
 fi
 
 cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=${CMAKE_BUILD_TYPE:-RelWithDebInfo} ${SAFESCAD_CMAKE_ARGS:-}
-cmake --build "$build" -j "$(nproc)"
+if [ "$mode" = run ]; then
+  cmake --build "$build" -j "$(nproc)" --target "${run_targets[@]}"
+else
+  cmake --build "$build" -j "$(nproc)"
+fi

@@ -5,7 +5,7 @@
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=${SAFESCAD_BUILD_DIR:-"$here/build"}
-"$here/scripts/setup.sh" "$build"
+"$here/scripts/setup.sh" --test "$build"
 cd "$build"
 status=0
 ctest -L unit -j "$(nproc)" --output-on-failure --timeout 300 || status=1
