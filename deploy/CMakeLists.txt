@@ -1,9 +1,7 @@
-# Deployment support: the operator tools built on the DDS configuration check and the
-# controller-table signatures (both in safescad_common). Included from deploy/packaging.cmake.
-# The check and the signatures live in safescad_common; this target remains for the
-# tools and tests that name it.
+# Deployment support: the operator tools built on the DDS configuration check (safescad_dds)
+# and the controller-table signatures (safescad_signing). Included from deploy/packaging.cmake.
 add_library(safescad_deploy_support INTERFACE)
-target_link_libraries(safescad_deploy_support INTERFACE safescad_common OpenSSL::Crypto)
+target_link_libraries(safescad_deploy_support INTERFACE safescad_dds safescad_signing CLI11::CLI11 OpenSSL::Crypto)
 
 # safescad-sign: sign / verify controller tables (and make a signing key pair).
 add_executable(safescad-sign tools/safescad-sign.cpp)

@@ -1,6 +1,6 @@
 # launcher: safescad-up (process supervision, journey summary). It has no DDS participant.
-add_library(safescad_launcher STATIC src/process.cpp src/summary.cpp)
+add_library(safescad_launcher STATIC src/process.cpp src/loop.cpp src/summary.cpp)
 target_include_directories(safescad_launcher PUBLIC include)
 target_link_libraries(safescad_launcher PUBLIC nlohmann_json::nlohmann_json)
 add_executable(safescad-up src/main.cpp)
-target_link_libraries(safescad-up PRIVATE safescad_launcher safescad_common)
+target_link_libraries(safescad-up PRIVATE safescad_launcher safescad_dds CLI11::CLI11)

@@ -6,7 +6,7 @@ add_library(safescad_monitor STATIC
   src/sample.cpp src/vehicle.cpp src/journey.cpp src/driver_process.cpp src/driver_model.cpp
   src/csv.cpp src/sim_source.cpp src/replay_source.cpp src/config.cpp)
 target_include_directories(safescad_monitor PUBLIC include)
-target_link_libraries(safescad_monitor PUBLIC safescad_common spdlog::spdlog nlohmann_json::nlohmann_json)
+target_link_libraries(safescad_monitor PUBLIC safescad_dds spdlog::spdlog nlohmann_json::nlohmann_json)
 
 add_executable(safescad-monitor src/main.cpp)
-target_link_libraries(safescad-monitor PRIVATE safescad_monitor)
+target_link_libraries(safescad-monitor PRIVATE safescad_monitor safescad_stage)

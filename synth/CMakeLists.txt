@@ -5,7 +5,7 @@ add_library(safescad_synth STATIC
 target_include_directories(safescad_synth PUBLIC include)
 target_compile_definitions(safescad_synth PRIVATE SAFESCAD_SOURCE_DIR="${SAFESCAD_SOURCE_DIR}")
 target_link_libraries(safescad_synth
-  PUBLIC safescad_common Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
+  PUBLIC safescad_core Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE tomlplusplus::tomlplusplus)
 # Numerical kernels: optimise even in RelWithDebInfo (the default -O2 is kept otherwise).
 target_compile_options(safescad_synth PRIVATE $<$<NOT:$<CONFIG:Debug>>:-O3>)

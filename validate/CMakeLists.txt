@@ -7,7 +7,7 @@ add_library(safescad_validate STATIC
 target_include_directories(safescad_validate PUBLIC include)
 target_link_libraries(safescad_validate
   PUBLIC safescad_monitor safescad_analyse safescad_plan safescad_execute safescad_synth safescad_launcher
-         safescad_common nlohmann_json::nlohmann_json Threads::Threads
+         nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE tomlplusplus::tomlplusplus)
 add_executable(safescad-validate main.cpp)
 target_link_libraries(safescad-validate PRIVATE safescad_validate CLI11::CLI11)

@@ -220,4 +220,17 @@ void InputTracker::on_silence() {
   level_ = -1;
 }
 
+void TableCandidates::offer(const ControllerTable& t, bool ours) {
+  tables_[{t.id, t.version}] = t;
+  if (ours) ours_.insert({t.id, t.version});
+}
+
+std::optional<TableCandidates::Confirmed> TableCandidates::on_plan(const Key& k) {
+  const auto it = tables_.find(k);
+  if (it == tables_.end()) return std::nullopt;
+  Confirmed c{it->second, ours_.count(k) != 0};
+  for (auto t = tables_.begin(); t != tables_.end();) t = t->first.second <= k.second ? tables_.erase(t) : std::next(t);
+  return c;
+}
+
 }  // namespace safescad::adapt

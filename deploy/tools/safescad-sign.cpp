@@ -1,6 +1,6 @@
 // safescad-sign: the synthesiser's / operator's signing tool for controller tables.
 // `keygen` makes an Ed25519 key pair, `sign` writes the detached `<table>.sig`
-// (format: common/include/safescad/table_signature.hpp, docs/deploy.md), `verify`
+// (format: common/signing/include/safescad/table_signature.hpp, docs/deploy.md), `verify`
 // checks a table and its signature as the planner does.
 #include <sys/stat.h>
 

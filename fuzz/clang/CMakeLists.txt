@@ -22,12 +22,12 @@ set(S ${SAFESCAD_SOURCE_DIR})
 add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
                     -Wall -Wextra)
 add_link_options(-fsanitize=address,undefined)
-include_directories(${S}/common/include ${S}/monitor/include ${S}/analyse/include ${S}/plan/include
+include_directories(${S}/common/core/include ${S}/common/dds/include ${S}/monitor/include ${S}/analyse/include ${S}/plan/include
                     ${S}/execute/include ${S}/synth/include ${SAFESCAD_IDL_INCLUDE})
 
 add_library(fz_common STATIC ${SAFESCAD_DEFAULT_TABLE_CPP}
-  ${S}/common/src/config.cpp ${S}/common/src/controller_table.cpp ${S}/common/src/dds_config.cpp
-  ${S}/common/src/topics.cpp ${S}/common/src/qos.cpp ${S}/common/src/stats.cpp)
+  ${S}/common/core/src/config.cpp ${S}/common/core/src/controller_table.cpp ${S}/common/dds/src/dds_config.cpp
+  ${S}/common/dds/src/topics.cpp ${S}/common/dds/src/qos.cpp ${S}/common/core/src/stats.cpp)
 target_link_libraries(fz_common PUBLIC CycloneDDS::ddsc nlohmann_json::nlohmann_json spdlog::spdlog
                       OpenSSL::Crypto tinyxml2::tinyxml2 Threads::Threads)
 add_library(fz_monitor STATIC

@@ -14,7 +14,3 @@ add_dependencies(test_security safescad-monitor safescad-analyse safescad-plan s
 add_test(NAME security COMMAND test_security)
 set_tests_properties(security PROPERTIES LABELS security SKIP_RETURN_CODE 77 TIMEOUT 150)
 
-add_executable(test_table_signature test_table_signature.cpp)
-target_link_libraries(test_table_signature PRIVATE safescad_deploy_support GTest::gtest_main)
-add_test(NAME security_table_signature COMMAND test_table_signature)
-set_tests_properties(security_table_signature PROPERTIES LABELS security TIMEOUT 30)

@@ -288,3 +288,35 @@ TEST(AdapterRestart, RestoredEvidenceTriggersAndANewRunningTableCancelsTheSearch
   EXPECT_EQ(a.running().version, 5u);
   EXPECT_THROW(a.restore(c, spec(), -1), std::invalid_argument);
 }
+
+// A table becomes the running one only once a plan carries it; older candidates go then.
+TEST(TableCandidates, RunningOnlyOnceAPlanCarriesIt) {
+  auto table = [](const std::string& id, uint32_t v) {
+    ControllerTable t = default_table();
+    t.id = id;
+    t.version = v;
+    seal(t);
+    return t;
+  };
+  TableCandidates c;
+  EXPECT_TRUE(c.known({"anything", 1}, 1));  // not newer than the running table (v1)
+  EXPECT_FALSE(c.known({"operator", 2}, 1));
+  c.offer(table("operator", 2), false);
+  c.offer(table("adapted", 3), true);
+  EXPECT_TRUE(c.known({"operator", 2}, 1));
+  EXPECT_EQ(c.size(), 2u);
+  // A plan naming a table never offered (the planner's own, or one refused here): nothing.
+  EXPECT_FALSE(c.on_plan({"elsewhere", 5}).has_value());
+  EXPECT_EQ(c.size(), 2u);
+  // The planner runs ours: confirmed as ours, and every candidate up to v3 is dropped.
+  const auto ours = c.on_plan({"adapted", 3});
+  ASSERT_TRUE(ours.has_value());
+  EXPECT_TRUE(ours->ours);
+  EXPECT_EQ(ours->table.version, 3u);
+  EXPECT_EQ(c.size(), 0u);
+  // One seen on the topic and then run by the planner is adopted, not ours.
+  c.offer(table("operator", 4), false);
+  const auto adopted = c.on_plan({"operator", 4});
+  ASSERT_TRUE(adopted.has_value());
+  EXPECT_FALSE(adopted->ours);
+}

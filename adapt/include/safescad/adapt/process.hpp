@@ -4,8 +4,11 @@
 // Attentiveness and ActuatorCommand streams into Adapter::observe()/interrupt() calls.
 #pragma once
 #include <cstdint>
+#include <map>
+#include <set>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "safescad/adapt/adapter.hpp"
@@ -146,6 +149,33 @@ class InputTracker {
   bool observing_ = false;
   bool ground_truth_ = false;  // the last level was ground truth: its commands are not delayed either
   uint64_t interruptions_ = 0;
+};
+
+/// The tables the planner may be running, as the adaptation process learns them: its own
+/// once published, and valid ones seen on the ControllerTable topic. A table becomes the
+/// running one only once a plan carries its id and version, so a table the planner refused
+/// (bad signature, wrong key) is never taken for the running one.
+class TableCandidates {
+ public:
+  using Key = std::pair<std::string, uint32_t>;  // table id, version
+  /// Known: a candidate already, or not newer than the running table's version.
+  bool known(const Key& k, uint32_t running_version) const {
+    return tables_.count(k) != 0 || k.second <= running_version;
+  }
+  /// A valid table seen on the topic (ours = false) or published here (ours = true).
+  void offer(const ControllerTable& t, bool ours);
+  struct Confirmed {
+    ControllerTable table;
+    bool ours;  // published by this process
+  };
+  /// A plan that carries table k: the candidate it names, if there is one. Candidates of
+  /// that version and older are then dropped (the planner only takes newer versions).
+  std::optional<Confirmed> on_plan(const Key& k);
+  size_t size() const noexcept { return tables_.size(); }
+
+ private:
+  std::map<Key, ControllerTable> tables_;
+  std::set<Key> ours_;
 };
 
 }  // namespace safescad::adapt

@@ -76,6 +76,28 @@ void ShutdownSignal::request() noexcept {
   if (auto* g = guard_ptr_.load()) g->trigger();
 }
 
+int run_stage(const std::string& stage, const std::string& description, int argc, char** argv,
+              const std::function<void(CLI::App&)>& add_options, const NodeFn& node) {
+  ShutdownSignal shutdown;  // first: every later thread inherits the blocked signals
+  CLI::App app{description};
+  CommonOptions common;
+  add_common_options(app, common);
+  if (add_options) add_options(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  try {
+    validate_common_options(common);
+    init_logging(stage, common.log_level);
+    return node(common, shutdown);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "safescad-%s: %s\n", stage.c_str(), e.what());
+    return 2;
+  }
+}
+
 void write_stats_file(const std::string& path, const std::string& stage, const StageCounters& counters,
                       const nlohmann::json& extra) {
   if (path.empty()) return;

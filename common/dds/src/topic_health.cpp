@@ -4,6 +4,22 @@
 
 namespace safescad {
 
+void FailureLog::error(const std::string& what) noexcept {
+  const auto now = std::chrono::steady_clock::now();
+  if (logged_ < 10 || now - last_ >= std::chrono::seconds(5)) {
+    try {
+      spdlog::error("{}{}", what,
+                    suppressed_ ? " (" + std::to_string(suppressed_) + " similar failures not logged)" : std::string());
+    } catch (...) {
+    }
+    ++logged_;
+    suppressed_ = 0;
+    last_ = now;
+  } else {
+    ++suppressed_;
+  }
+}
+
 bool WriteAccount::record(const Result<void>& r, uint64_t seq, int64_t took_ns, bool timed_out) noexcept {
   if (took_ns >= kBlockedWriteNs || timed_out) ++c_.blocked_writes;
   if (r) {
@@ -12,22 +28,28 @@ bool WriteAccount::record(const Result<void>& r, uint64_t seq, int64_t took_ns, 
   }
   ++c_.send_failures;
   if (timed_out) ++c_.write_timeouts;
-  const auto now = std::chrono::steady_clock::now();
-  if (failures_logged_ < 10 || now - last_log_ >= std::chrono::seconds(5)) {
-    try {
-      spdlog::error("{} seq {} not sent{}: {}{}", topic_, seq,
-                    timed_out ? " (blocked " + std::to_string(took_ns / 1'000'000) + " ms, timed out)" : std::string(),
-                    r.error().message,
-                    suppressed_ ? " (" + std::to_string(suppressed_) + " similar failures not logged)" : std::string());
-    } catch (...) {
-    }
-    ++failures_logged_;
-    suppressed_ = 0;
-    last_log_ = now;
-  } else {
-    ++suppressed_;
+  try {
+    log_.error(topic_ + " seq " + std::to_string(seq) + " not sent" +
+               (timed_out ? " (blocked " + std::to_string(took_ns / 1'000'000) + " ms, timed out)" : std::string()) +
+               ": " + r.error().message);
+  } catch (...) {
   }
   return false;
+}
+
+void ReadAccount::callback_failed(const char* what) noexcept {
+  ++c_.rejected;
+  try {
+    log_.error(topic_ + ": a received sample could not be handled and is dropped: " + what);
+  } catch (...) {
+  }
+}
+
+void ReadAccount::take_failed(const std::string& what) noexcept {
+  try {
+    log_.error(topic_ + ": taking samples failed: " + what);
+  } catch (...) {
+  }
 }
 
 const dds::ReaderEvents& ReaderHealth::update(const dds::ReaderEvents& ev) noexcept {

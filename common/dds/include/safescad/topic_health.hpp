@@ -18,9 +18,20 @@ namespace safescad {
 /// descheduled that long - either way the stage's loop stalled for a millisecond or more.
 constexpr int64_t kBlockedWriteNs = 1'000'000;
 
-/// Counts and logs the outcome of one topic's writes. Failures are logged, the first ten
-/// each, then at most one line per 5 s with the number left out, so a stalled reader
-/// cannot flood the log from a 1 kHz loop.
+/// Failures of one kind are logged the first ten each, then at most one line per 5 s with
+/// the number left out, so a failing topic cannot flood the log from a 1 kHz loop.
+class FailureLog {
+ public:
+  /// Logs `what` at error level unless limited (then it only counts it). Never throws.
+  void error(const std::string& what) noexcept;
+
+ private:
+  uint64_t logged_ = 0;
+  uint64_t suppressed_ = 0;
+  std::chrono::steady_clock::time_point last_{};
+};
+
+/// Counts and logs the outcome of one topic's writes (failures through a FailureLog).
 class WriteAccount {
  public:
   WriteAccount(std::string topic, TopicCounters& c) : topic_(std::move(topic)), c_(c) {}
@@ -31,10 +42,44 @@ class WriteAccount {
  private:
   std::string topic_;
   TopicCounters& c_;
-  uint64_t failures_logged_ = 0;
-  uint64_t suppressed_ = 0;
-  std::chrono::steady_clock::time_point last_log_{};
+  FailureLog log_;
 };
+
+/// The one rule for reading in a stage's hot loop (conventions 17: reader callbacks never
+/// throw): a sample whose handling throws is counted as rejected and logged, a take that
+/// the middleware fails is logged, and the loop goes on; a stage never ends on a bad
+/// sample, and what it could not act on is covered by the fail-safe (deadlines, staleness).
+class ReadAccount {
+ public:
+  ReadAccount(std::string topic, TopicCounters& c) : topic_(std::move(topic)), c_(c) {}
+  void callback_failed(const char* what) noexcept;
+  void take_failed(const std::string& what) noexcept;
+
+ private:
+  std::string topic_;
+  TopicCounters& c_;
+  FailureLog log_;
+};
+
+/// Takes every available sample of r through fn(const T&, const dds_sample_info_t&) under
+/// ReadAccount's rule. Returns the number of samples taken (those whose fn threw included).
+template <class T, class Fn>
+size_t take_counted(dds::Reader<T>& r, ReadAccount& account, Fn&& fn) noexcept {
+  const Result<size_t> taken = r.take_each([&](const T& sample, const dds_sample_info_t& info) {
+    try {
+      fn(sample, info);
+    } catch (const std::exception& e) {
+      account.callback_failed(e.what());
+    } catch (...) {
+      account.callback_failed("unknown exception");
+    }
+  });
+  if (!taken) {
+    account.take_failed(taken.error().message);
+    return 0;
+  }
+  return *taken;
+}
 
 /// Writes `sample` (an IDL type with a Stamp `stamp`) and accounts for it.
 template <class T>

@@ -1,6 +1,8 @@
-// safescad-analyse: subscribes to SensorSample, runs the configured analyser over a
-// sliding window of samples and publishes one Attentiveness per sample (UNKNOWN while
-// the sensor stream is stale). All logic is in safescad_analyse (pipeline.hpp).
+// The analyse node: subscribes to SensorSample, runs the configured analyser over a sliding
+// window of samples and publishes one Attentiveness per sample (UNKNOWN while the sensor
+// stream is stale). The logic is analyse::Pipeline (pipeline.hpp).
+#include "safescad/analyse/node.hpp"
+
 #include <cstdio>
 #include <exception>
 
@@ -16,29 +18,15 @@
 #include "safescad/topic_health.hpp"
 #include "safescad/topics.hpp"
 
+namespace safescad::analyse {
 namespace {
-
 constexpr intptr_t kTagSensor = 1;
 constexpr intptr_t kTagShutdown = 2;
+}  // namespace
 
-int run(int argc, char** argv, safescad::ShutdownSignal& shutdown) {
-  using namespace safescad;
+int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& shutdown) {
   const analyse::AnalyserRegistry registry = analyse::builtin_registry();
-
-  CLI::App app{"safescad-analyse: sensor samples -> features -> analyser -> attentiveness level"};
-  CommonOptions common;
-  std::string analyser_name;
-  add_common_options(app, common);
-  app.add_option("--analyser", analyser_name,
-                 "analyser to run, overriding the configuration's 'analyser' (known: " + registry.names_joined() + ")");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : 2;
-  }
-  validate_common_options(common);
-  init_logging("analyse", common.log_level);
+  const std::string& analyser_name = o.analyser;
 
   ConfigReader cfg = ConfigReader::from_file(common.config_path);
   analyse::LoadedConfig loaded = analyse::load_config(cfg, registry, analyser_name);
@@ -82,6 +70,7 @@ int run(int argc, char** argv, safescad::ShutdownSignal& shutdown) {
   int32_t writers_alive = -1;
   WriteAccount att_account(att_topic.name(), ac);
   ReaderHealth sensor_health(sensor_topic.name(), sc);
+  ReadAccount sensor_read(sensor_topic.name(), sc);
   auto publish = [&](const msg::Attentiveness& m) { write_counted(writer, m, att_account); };
 
   while (!shutdown.requested()) {
@@ -89,12 +78,11 @@ int run(int argc, char** argv, safescad::ShutdownSignal& shutdown) {
     int64_t wait_ns = clock.to_real_ns(pipe.time_to_next_tick_ns(clock.now_ns()));
     wait_ns = std::clamp<int64_t>(wait_ns, 100'000, 1'000'000'000);
     (void)ws.wait(wait_ns);
-    auto taken = reader.take_each([&](const msg::SensorSample& s, const dds_sample_info_t& info) {
+    take_counted(reader, sensor_read, [&](const msg::SensorSample& s, const dds_sample_info_t& info) {
       ++sc.received;
       if (seqs.observe(reader.writer_id(info), s.stamp.seq, sc) == SequenceTracker::Verdict::Duplicate) return;
       if (auto m = pipe.on_sample(s, clock.now_ns())) publish(*m);
     });
-    if (!taken) spdlog::error("{}", taken.error().message);
     const dds::ReaderEvents ev = take_health(reader, sensor_health);
     if (ev.writers_alive != writers_alive) {
       spdlog::info("{}: {} live writer(s), {} matched", sensor_topic.name(), ev.writers_alive, ev.matched);
@@ -117,14 +105,4 @@ int run(int argc, char** argv, safescad::ShutdownSignal& shutdown) {
   return 0;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  safescad::ShutdownSignal shutdown;  // first, so every later thread inherits the signal mask
-  try {
-    return run(argc, argv, shutdown);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "safescad-analyse: %s\n", e.what());
-    return 2;
-  }
-}
+}  // namespace safescad::analyse

@@ -3,6 +3,7 @@
 #pragma once
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <thread>
@@ -53,6 +54,15 @@ class ShutdownSignal {
   std::atomic<dds::GuardCondition*> guard_ptr_{nullptr};
   std::thread waiter_;
 };
+
+/// The stage runtime that every stage executable's main is: the shutdown signal first (so
+/// every thread inherits the blocked signals), the command line (the common options plus
+/// the stage's own, which add_options adds), their validation, logging, then the node.
+/// `--help` exits 0; a command-line error, a StartupError or any other exception from the
+/// node is printed as "safescad-<stage>: ..." and exits 2.
+using NodeFn = std::function<int(const CommonOptions&, ShutdownSignal&)>;
+int run_stage(const std::string& stage, const std::string& description, int argc, char** argv,
+              const std::function<void(CLI::App&)>& add_options, const NodeFn& node);
 
 /// {"stage": name, "topics": {...counters...}, ...extra}; atomically replaced.
 void write_stats_file(const std::string& path, const std::string& stage, const StageCounters& counters,
