@@ -21,7 +21,7 @@
 
 #include "safescad/clock.hpp"
 #include "safescad/dds.hpp"
-#include "safescad/launcher/process.hpp"
+#include "safescad/launcher/loop.hpp"
 #include "safescad/topics.hpp"
 
 using namespace safescad;
@@ -100,22 +100,17 @@ RunResult run_once(const std::string& bin, uint32_t domain, double rate, double 
     std::snprintf(b, sizeof b, ",%.3f:%s", t, semi ? "S" : "A");
     script += b;
   }
-  const int64_t epoch = wall_now_ns() + 2'000'000'000;
-  auto args = [&](const std::string& stage) {
-    return std::vector<std::string>{bin + "/safescad-" + stage, "--domain", std::to_string(domain), "--time-scale", "1",
-                                    "--epoch-ns", std::to_string(epoch), "--log-level", "warn",
-                                    "--stats", dir + "/" + stage + ".stats.json"};
-  };
-  auto a_mon = args("monitor");
-  a_mon.insert(a_mon.end(), {"--rate", std::to_string(rate), "--journey", std::to_string(duration), "--driver-script",
-                             script});
-  auto a_an = args("analyse");
-  a_an.insert(a_an.end(), {"--analyser", "oracle"});
-
-  std::vector<ChildProcess> kids;
-  kids.emplace_back("execute", args("execute"), dir + "/execute.log");
-  kids.emplace_back("plan", args("plan"), dir + "/plan.log");
-  kids.emplace_back("analyse", a_an, dir + "/analyse.log");
+  launcher::LoopOptions lo;
+  lo.bin_dir = bin;
+  lo.dir = dir;
+  lo.domain = domain;
+  lo.time_scale = 1;
+  lo.epoch_ns = wall_now_ns() + 2'000'000'000;
+  lo.log_level = "warn";
+  launcher::LoopLauncher loop(lo);
+  loop.start("execute");
+  loop.start("plan");
+  loop.start("analyse", {"--analyser", "oracle"});
 
   dds::Participant pp(domain);
   dds::Topic<msg::Plan> t_plan(pp);
@@ -126,13 +121,13 @@ RunResult run_once(const std::string& bin, uint32_t domain, double rate, double 
   dds::WaitSet ws(pp);
   ws.attach(r_plan, 1);
   ws.attach(r_cmd, 2);
-  kids.emplace_back("monitor", a_mon, dir + "/monitor.log");
+  ChildProcess& mon = loop.start("monitor", {"--rate", std::to_string(rate), "--journey", std::to_string(duration),
+                                             "--driver-script", script});
 
   std::map<uint64_t, bool> level_change;  // plan seq -> woken by a level change
   std::vector<std::pair<uint64_t, std::pair<int64_t, int64_t>>> pending;  // plan seq, (origin, receipt/publish)
   std::vector<msg::ActuatorCommand> cmds;
   std::vector<int64_t> receipt;
-  ChildProcess& mon = kids.back();
   auto last_sample = std::chrono::steady_clock::now();
   while (!mon.poll()) {
     ws.wait(20'000'000);
@@ -148,15 +143,13 @@ RunResult run_once(const std::string& bin, uint32_t domain, double rate, double 
       receipt.push_back(now);
     });
     if (std::chrono::steady_clock::now() - last_sample > std::chrono::milliseconds(500)) {
-      for (auto& k : kids) k.sample_resources();
+      loop.sample_resources();
       last_sample = std::chrono::steady_clock::now();
     }
   }
-  for (auto& k : kids) {
-    k.sample_resources();
-    r.resources[k.name()] = {k.peak_rss_kib(), k.cpu_s()};
-  }
-  for (auto& k : kids) k.stop(3000);
+  loop.sample_resources();
+  for (ChildProcess* k : loop.stages()) r.resources[k->name()] = {k->peak_rss_kib(), k->cpu_s()};
+  loop.stop_all(3000);
   for (size_t i = 0; i < cmds.size(); ++i) {
     const auto& c = cmds[i];
     auto it = level_change.find(c.plan_seq);

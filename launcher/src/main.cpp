@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <thread>
 
 #include <CLI/CLI.hpp>
@@ -17,7 +18,7 @@
 #include "safescad/clock.hpp"
 #include "safescad/controller_table.hpp"
 #include "safescad/dds.hpp"
-#include "safescad/launcher/process.hpp"
+#include "safescad/launcher/loop.hpp"
 #include "safescad/launcher/summary.hpp"
 
 namespace fs = std::filesystem;
@@ -27,8 +28,6 @@ using namespace safescad::launcher;
 namespace {
 volatile sig_atomic_t g_stop = 0;
 void on_signal(int) { g_stop = 1; }
-
-
 
 struct Options {
   double journey_s = 14400;
@@ -56,12 +55,6 @@ std::string self_dir() {
   return ec ? std::string(".") : p.parent_path().string();
 }
 
-std::string fmt(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.17g", v);
-  return b;
-}
-
 int run(const Options& o) {
   // Validate what the stages would only discover later.
   std::string table_desc = default_table().id + " v" + std::to_string(default_table().version) + " (built-in)";
@@ -73,7 +66,6 @@ int run(const Options& o) {
     }
     table_desc = t->id + " v" + std::to_string(t->version);
   }
-  const std::string bin = o.bin_dir.empty() ? self_dir() : o.bin_dir;
   std::string logs = o.log_dir;
   if (logs.empty()) {
     char tmpl[] = "/tmp/safescad-up-XXXXXX";
@@ -82,36 +74,23 @@ int run(const Options& o) {
       return 1;
     }
     logs = tmpl;
-  } else {
-    fs::create_directories(logs);
   }
-  std::vector<std::string> env;
-  if (!std::getenv("CYCLONEDDS_URI")) env.push_back(std::string("CYCLONEDDS_URI=") + dds::kLoopbackConfig);
+  LoopOptions lo;
+  lo.bin_dir = o.bin_dir.empty() ? self_dir() : o.bin_dir;
+  lo.dir = logs;
+  lo.domain = static_cast<uint32_t>(o.domain);
+  lo.time_scale = o.time_scale;
+  lo.epoch_ns = wall_now_ns() + seconds_to_ns(o.startup_s);
+  lo.log_level = o.log_level;
+  lo.config_dir = o.config_dir;
+  if (!std::getenv("CYCLONEDDS_URI")) lo.env.push_back(std::string("CYCLONEDDS_URI=") + dds::kLoopbackConfig);
 
-  const int64_t epoch = wall_now_ns() + seconds_to_ns(o.startup_s);
-  auto common = [&](const std::string& stage) {
-    std::vector<std::string> a = {bin + "/safescad-" + stage,
-                                  "--domain", std::to_string(o.domain),
-                                  "--time-scale", fmt(o.time_scale),
-                                  "--epoch-ns", std::to_string(epoch),
-                                  "--log-level", o.log_level,
-                                  "--stats", logs + "/" + stage + ".stats.json"};
-    if (!o.config_dir.empty() && fs::exists(o.config_dir + "/" + stage + ".toml"))
-      a.insert(a.end(), {"--config", o.config_dir + "/" + stage + ".toml"});
-    return a;
-  };
-  for (const char* st : {"monitor", "analyse", "plan", "execute", "adapt"}) fs::remove(logs + "/" + st + ".stats.json");
-
-  auto a_exec = common("execute");
-  a_exec.insert(a_exec.end(), {"--journey", fmt(o.journey_s)});
-  auto a_plan = common("plan");
-  if (!o.controller.empty()) a_plan.insert(a_plan.end(), {"--table", o.controller});
-  auto a_adapt = common("adapt");
-  if (!o.controller.empty()) a_adapt.insert(a_adapt.end(), {"--table", o.controller});
-  auto a_an = common("analyse");
-  a_an.insert(a_an.end(), {"--analyser", o.analyser});
-  auto a_mon = common("monitor");
-  a_mon.insert(a_mon.end(), {"--journey", fmt(o.journey_s), "--seed", std::to_string(o.seed), "--rate", fmt(o.rate_hz)});
+  std::vector<std::string> a_exec = {"--journey", exact_arg(o.journey_s)};
+  std::vector<std::string> a_plan, a_adapt;
+  if (!o.controller.empty()) a_plan = a_adapt = {"--table", o.controller};
+  const std::vector<std::string> a_an = {"--analyser", o.analyser};
+  std::vector<std::string> a_mon = {"--journey", exact_arg(o.journey_s), "--seed", std::to_string(o.seed), "--rate",
+                                    exact_arg(o.rate_hz)};
   if (!o.driver_script.empty()) a_mon.insert(a_mon.end(), {"--driver-script", o.driver_script});
   if (!o.replay.empty()) a_mon.insert(a_mon.end(), {"--source", "replay", "--replay", o.replay});
 
@@ -122,41 +101,30 @@ int run(const Options& o) {
                 table_desc.c_str(), o.domain, logs.c_str(), o.adapt ? "\n             with safescad-adapt" : "");
   std::fflush(stdout);
 
+  std::optional<LoopLauncher> loop;
   // Downstream first, so nothing the monitor publishes at journey time 0 is missed.
-  std::vector<ChildProcess> kids;
   try {
-    kids.emplace_back("execute", a_exec, logs + "/execute.log", env);
-    kids.emplace_back("plan", a_plan, logs + "/plan.log", env);
-    if (o.adapt) kids.emplace_back("adapt", a_adapt, logs + "/adapt.log", env);
-    kids.emplace_back("analyse", a_an, logs + "/analyse.log", env);
-    kids.emplace_back("monitor", a_mon, logs + "/monitor.log", env);
+    loop.emplace(lo);
+    loop->start("execute", a_exec);
+    loop->start("plan", a_plan);
+    if (o.adapt) loop->start("adapt", a_adapt);
+    loop->start("analyse", a_an);
+    loop->start("monitor", a_mon);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "safescad-up: %s\n", e.what());
     return 1;
   }
-  ChildProcess& monitor = kids.back();
 
-  const ScaledClock clock(epoch, o.time_scale);
-  bool failed = false;
+  const ScaledClock clock(lo.epoch_ns, o.time_scale);
   std::string failure;
   auto last_progress = std::chrono::steady_clock::now();
   const bool tty = isatty(STDOUT_FILENO);
   while (!g_stop) {
-    for (auto& k : kids) k.sample_resources();
-    if (auto rc = monitor.poll()) {
-      if (*rc != 0) {
-        failed = true;
-        failure = "stage monitor exited with code " + std::to_string(*rc);
-      }
+    loop->sample_resources();
+    if (auto end = loop->check("monitor")) {
+      failure = *end;
       break;
     }
-    for (auto& k : kids)
-      if (&k != &monitor)
-        if (auto rc = k.poll()) {
-          failed = true;
-          failure = "stage " + k.name() + " exited early with code " + std::to_string(*rc);
-        }
-    if (failed) break;
     const auto now = std::chrono::steady_clock::now();
     if (!o.quiet && now - last_progress > std::chrono::seconds(tty ? 1 : 15)) {
       last_progress = now;
@@ -169,26 +137,16 @@ int run(const Options& o) {
   }
   if (!o.quiet && tty) std::printf("\n");
   const bool interrupted = g_stop != 0;
+  const bool failed = !failure.empty();
 
-  // Stop upstream first (monitor, analyse, plan, execute), so every stage's counters see
-  // all that its upstream sent, and no stage reacts to its upstream's shutdown.
+  // Upstream first (monitor, analyse, plan, execute), so every stage's counters see all
+  // that its upstream sent, and no stage reacts to its upstream's shutdown.
+  const auto rcs = loop->stop_all(5000);
   std::map<std::string, StageResources> res;
-  for (auto it = kids.rbegin(); it != kids.rend(); ++it) {
-    ChildProcess& k = *it;
-    k.sample_resources();
-    const int rc = k.stop(5000);
-    res[k.name()] = StageResources{k.peak_rss_kib(), k.cpu_s(), rc};
-  }
-  std::map<std::string, nlohmann::json> stats;
-  for (auto& k : kids) {
-    std::ifstream in(logs + "/" + k.name() + ".stats.json");
-    if (!in) continue;
-    try {
-      stats[k.name()] = nlohmann::json::parse(in);
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "safescad-up: stats of %s unreadable: %s\n", k.name().c_str(), e.what());
-    }
-  }
+  for (ChildProcess* k : loop->stages()) res[k->name()] = StageResources{k->peak_rss_kib(), k->cpu_s(), rcs.at(k->name())};
+  std::vector<std::string> unreadable;
+  const auto stats = loop->read_stats(&unreadable);
+  for (const auto& why : unreadable) std::fprintf(stderr, "safescad-up: %s\n", why.c_str());
   nlohmann::json info = {{"journey_s", o.journey_s}, {"time_scale", o.time_scale}, {"analyser", o.analyser},
                          {"seed", o.seed},           {"domain", o.domain},         {"controller_file", o.controller},
                          {"log_dir", logs},          {"interrupted", interrupted}, {"failed", failed}};
@@ -205,10 +163,7 @@ int run(const Options& o) {
     if (!o.quiet) std::printf("summary written to %s\n", o.summary_path.c_str());
   }
   if (failed) {
-    std::fprintf(stderr, "safescad-up: %s\n", failure.c_str());
-    for (auto& k : kids)
-      if (k.exit_code() && *k.exit_code() != 0 && *k.exit_code() != 128 + SIGTERM)
-        std::fprintf(stderr, "  last lines of %s:\n%s", k.log_path().c_str(), k.log_tail().c_str());
+    std::fprintf(stderr, "safescad-up: %s\n%s", failure.c_str(), loop->failure_logs().c_str());
     return 1;
   }
   return interrupted ? 130 : 0;

@@ -3,9 +3,8 @@
 # and in-process mode agree, an imperfect analyser's confusion matrix and objective shift,
 # the rules detection-lag perception model inside the rules journeys, the oracle prediction
 # inside for the two shipped front controllers (deploy/controllers/front-*.json).
-add_executable(test_validation test_validation.cpp ${CMAKE_CURRENT_SOURCE_DIR}/../integration/loop_harness.cpp)
-target_include_directories(test_validation PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../integration)
-target_link_libraries(test_validation PRIVATE safescad_validate safescad_common safescad_launcher GTest::gtest_main)
+add_executable(test_validation test_validation.cpp)
+target_link_libraries(test_validation PRIVATE safescad_validate safescad_test_harness GTest::gtest_main)
 target_compile_definitions(test_validation PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
                                                   SAFESCAD_DEPLOY_DIR="${SAFESCAD_SOURCE_DIR}/deploy")
 add_dependencies(test_validation safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-validate)
@@ -58,9 +57,8 @@ set_tests_properties(analyse_eval_perception_model PROPERTIES LABELS assurance T
 # planner swaps in, matching driver none, RateEstimate content, untrusted key refused,
 # restart keeps the counts, bad configuration/state file, safescad-up --adapt. 45-80 s at 1000x
 # with ctest -j2 (docs/adaptation.md).
-add_executable(test_adapt test_adapt.cpp ${CMAKE_CURRENT_SOURCE_DIR}/../integration/loop_harness.cpp)
-target_include_directories(test_adapt PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../integration)
-target_link_libraries(test_adapt PRIVATE safescad_synth safescad_common safescad_launcher GTest::gtest_main)
+add_executable(test_adapt test_adapt.cpp)
+target_link_libraries(test_adapt PRIVATE safescad_synth safescad_test_harness GTest::gtest_main)
 target_compile_definitions(test_adapt PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(test_adapt safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-adapt safescad-sign
                  safescad-up)

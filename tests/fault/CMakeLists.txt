@@ -1,8 +1,7 @@
 # Fault-injection tests: killed and hung stages, message loss, bad input, blocking writes
 # (real processes, real DDS, loopback, private domain per run). Label: fault.
-add_executable(test_faults test_faults.cpp test_bad_input.cpp ${CMAKE_CURRENT_SOURCE_DIR}/../integration/loop_harness.cpp)
-target_include_directories(test_faults PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../integration)
-target_link_libraries(test_faults PRIVATE safescad_common safescad_launcher GTest::gtest_main)
+add_executable(test_faults test_faults.cpp test_bad_input.cpp)
+target_link_libraries(test_faults PRIVATE safescad_test_harness GTest::gtest_main)
 target_compile_definitions(test_faults PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
                                                SAFESCAD_SOURCE_DIR="${SAFESCAD_SOURCE_DIR}")
 add_dependencies(test_faults safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-up)

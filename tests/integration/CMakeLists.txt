@@ -1,14 +1,14 @@
 # Multi-process tests over real Cyclone DDS on loopback, each run on its own domain id.
-add_executable(test_loop test_loop.cpp loop_harness.cpp)
-target_link_libraries(test_loop PRIVATE safescad_common safescad_launcher GTest::gtest_main)
+add_executable(test_loop test_loop.cpp)
+target_link_libraries(test_loop PRIVATE safescad_test_harness GTest::gtest_main)
 target_compile_definitions(test_loop PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(test_loop safescad-monitor safescad-analyse safescad-plan safescad-execute)
 gtest_discover_tests(test_loop PROPERTIES LABELS integration TIMEOUT 120 DISCOVERY_TIMEOUT 30)
 include(analyser_swap.cmake OPTIONAL)
 
 # Signed controller tables end to end (issue 6): the planner with table_public_key.
-add_executable(test_signed_tables test_signed_tables.cpp loop_harness.cpp)
-target_link_libraries(test_signed_tables PRIVATE safescad_common safescad_launcher GTest::gtest_main)
+add_executable(test_signed_tables test_signed_tables.cpp)
+target_link_libraries(test_signed_tables PRIVATE safescad_test_harness GTest::gtest_main)
 target_compile_definitions(test_signed_tables PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(test_signed_tables safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-table
                  safescad-sign)

@@ -17,7 +17,7 @@
 
 #include "safescad/clock.hpp"
 #include "safescad/dds.hpp"
-#include "safescad/launcher/process.hpp"
+#include "safescad/launcher/loop.hpp"
 
 #include <toml++/toml.h>
 
@@ -28,12 +28,6 @@ namespace fs = std::filesystem;
 namespace safescad::validation {
 
 namespace {
-std::string fmt17(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.17g", v);
-  return b;
-}
-
 nlohmann::json read_json(const std::string& path, const std::string& stage) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error("stage " + stage + " wrote no stats file " + path);
@@ -111,7 +105,6 @@ JourneyResult journey_from_stats(uint64_t seed, const nlohmann::json& mon, const
 namespace {
 JourneyResult run_one(const DdsOptions& o, const std::string& dir, int domain, uint64_t seed) {
   fs::create_directories(dir);
-  for (const char* st : {"monitor", "analyse", "plan", "execute"}) fs::remove(dir + "/" + st + ".stats.json");
   std::vector<std::string> env;
   // Loopback only, whatever the caller's environment says: a validation run never talks
   // to another machine's loop.
@@ -132,50 +125,36 @@ JourneyResult run_one(const DdsOptions& o, const std::string& dir, int domain, u
     out << t << "\n";
     if (!out) throw std::runtime_error("cannot write " + dir + "/execute.toml");
   }
-  const int64_t epoch = wall_now_ns() + seconds_to_ns(o.startup_s);
-  auto common = [&](const std::string& stage) {
-    std::vector<std::string> a = {o.bin_dir + "/safescad-" + stage, "--domain", std::to_string(domain), "--time-scale",
-                                  fmt17(o.time_scale), "--epoch-ns", std::to_string(epoch), "--log-level", "warn",
-                                  "--stats", dir + "/" + stage + ".stats.json"};
-    if (stage == "execute" && o.takeover_window_s > 0)
-      a.insert(a.end(), {"--config", dir + "/execute.toml"});
-    else if (!o.config_dir.empty() && fs::exists(o.config_dir + "/" + stage + ".toml"))
-      a.insert(a.end(), {"--config", o.config_dir + "/" + stage + ".toml"});
-    return a;
-  };
-  auto a_exec = common("execute");
-  a_exec.insert(a_exec.end(), {"--journey", fmt17(o.journey_s)});
-  auto a_plan = common("plan");
-  if (!o.controller_file.empty()) a_plan.insert(a_plan.end(), {"--table", o.controller_file});
-  auto a_an = common("analyse");
-  a_an.insert(a_an.end(), {"--analyser", o.analyser});
-  auto a_mon = common("monitor");
-  a_mon.insert(a_mon.end(), {"--journey", fmt17(o.journey_s), "--seed", std::to_string(seed)});
+  launcher::LoopOptions lo;
+  lo.bin_dir = o.bin_dir;
+  lo.dir = dir;
+  lo.domain = static_cast<uint32_t>(domain);
+  lo.time_scale = o.time_scale;
+  lo.epoch_ns = wall_now_ns() + seconds_to_ns(o.startup_s);
+  lo.log_level = "warn";
+  lo.config_dir = o.config_dir;
+  lo.env = env;
+  std::vector<std::string> a_exec = {"--journey", launcher::exact_arg(o.journey_s)};
+  if (o.takeover_window_s > 0) a_exec.insert(a_exec.end(), {"--config", dir + "/execute.toml"});
+  std::vector<std::string> a_plan;
+  if (!o.controller_file.empty()) a_plan = {"--table", o.controller_file};
 
   // Downstream first, so nothing the monitor publishes at journey time 0 is missed.
-  std::vector<std::unique_ptr<launcher::ChildProcess>> kids;
-  kids.push_back(std::make_unique<launcher::ChildProcess>("execute", a_exec, dir + "/execute.log", env));
-  kids.push_back(std::make_unique<launcher::ChildProcess>("plan", a_plan, dir + "/plan.log", env));
-  kids.push_back(std::make_unique<launcher::ChildProcess>("analyse", a_an, dir + "/analyse.log", env));
-  kids.push_back(std::make_unique<launcher::ChildProcess>("monitor", a_mon, dir + "/monitor.log", env));
-  launcher::ChildProcess& monitor = *kids.back();
-  auto stop_all = [&] {
-    for (auto it = kids.rbegin(); it != kids.rend(); ++it) (*it)->stop(5000);
-  };
+  launcher::LoopLauncher loop(lo);
+  loop.start("execute", a_exec);
+  loop.start("plan", a_plan);
+  loop.start("analyse", {"--analyser", o.analyser});
+  loop.start("monitor", {"--journey", launcher::exact_arg(o.journey_s), "--seed", std::to_string(seed)});
   // The monitor ends the journey by itself; a stage that dies first fails the journey.
   // Generous real-time limit: the journey plus startup, three times over, plus 30 s.
   const auto limit = std::chrono::steady_clock::now() +
                      std::chrono::duration<double>(3 * (o.journey_s / o.time_scale + o.startup_s) + 30);
   std::string failure;
   while (true) {
-    if (auto rc = monitor.poll()) {
-      if (*rc != 0) failure = "stage monitor exited with code " + std::to_string(*rc);
+    if (auto end = loop.check("monitor")) {
+      failure = *end;
       break;
     }
-    for (auto& k : kids)
-      if (k.get() != &monitor)
-        if (auto rc = k->poll()) failure = "stage " + k->name() + " exited early with code " + std::to_string(*rc);
-    if (!failure.empty()) break;
     if (std::chrono::steady_clock::now() > limit) {
       failure = "journey (seed " + std::to_string(seed) + ") did not end within the real-time limit";
       break;
@@ -183,13 +162,10 @@ JourneyResult run_one(const DdsOptions& o, const std::string& dir, int domain, u
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   // Upstream first, so every stage's counters see what its upstream sent.
-  stop_all();
-  if (!failure.empty()) {
-    std::string tails;
-    for (auto& k : kids) tails += "\n  last lines of " + k->log_path() + ":\n" + k->log_tail(10);
+  loop.stop_all(5000);
+  if (!failure.empty())
     throw std::runtime_error("DDS journey seed " + std::to_string(seed) + " on domain " + std::to_string(domain) + ": " +
-                             failure + tails);
-  }
+                             failure + "\n" + loop.failure_logs(10, true));
   return journey_from_stats(seed, read_json(dir + "/monitor.stats.json", "monitor"),
                             read_json(dir + "/plan.stats.json", "plan"), read_json(dir + "/execute.stats.json", "execute"),
                             o.speeds);

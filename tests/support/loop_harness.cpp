@@ -25,39 +25,31 @@ void use_loopback_dds() {
 
 Loop::Loop(int salt, double time_scale, double startup_s)
     : domain_(private_domain(salt)),
-      scale_(time_scale),
       epoch_(wall_now_ns() + seconds_to_ns(startup_s)),
       clock_(epoch_, time_scale) {
   use_loopback_dds();
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
   dir_ = ::testing::TempDir() + "safescad-" + std::to_string(getpid()) + "-" + (info ? info->name() : "loop");
   std::filesystem::remove_all(dir_);
-  std::filesystem::create_directories(dir_);
+  launcher::LoopOptions o;
+  o.bin_dir = SAFESCAD_BIN_DIR;
+  o.dir = dir_;
+  o.domain = domain_;
+  o.time_scale = time_scale;
+  o.epoch_ns = epoch_;
+  loop_ = std::make_unique<launcher::LoopLauncher>(o);
 }
 
 Loop::~Loop() {
   stop_ = true;
   if (pump_.joinable()) pump_.join();
-  for (auto& [n, k] : kids_) k->stop(3000);
+  loop_->stop_all(3000);
 }
 
-void Loop::restart(const std::string& stage) {
-  const auto [argv, env] = args_.at(stage);
-  kids_[stage]->poll();
-  kids_[stage] = std::make_unique<launcher::ChildProcess>(stage, argv, dir_ + "/" + stage + ".log", env);
-}
+void Loop::restart(const std::string& stage) { loop_->restart(stage); }
 
 void Loop::start(const std::string& stage, const std::vector<std::string>& extra, const std::vector<std::string>& env) {
-  char scale[32];
-  std::snprintf(scale, sizeof scale, "%.17g", scale_);
-  std::vector<std::string> argv = {std::string(SAFESCAD_BIN_DIR) + "/safescad-" + stage,
-                                   "--domain", std::to_string(domain_),
-                                   "--time-scale", scale,
-                                   "--epoch-ns", std::to_string(epoch_),
-                                   "--stats", stats_path(stage)};
-  argv.insert(argv.end(), extra.begin(), extra.end());
-  args_[stage] = {argv, env};
-  kids_[stage] = std::make_unique<launcher::ChildProcess>(stage, argv, dir_ + "/" + stage + ".log", env);
+  loop_->start(stage, extra, env);
 }
 
 std::string Loop::log_of(const std::string& stage) const {

@@ -15,7 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "safescad/clock.hpp"
-#include "safescad/launcher/process.hpp"
+#include "safescad/launcher/loop.hpp"
 #include "safescad/topics.hpp"
 
 namespace safescad::deploytest {
@@ -73,9 +73,9 @@ class Rig {
   /// `extra` arguments and extra environment entries.
   void start(const std::string& stage, const std::vector<std::string>& extra, const std::vector<std::string>& env,
              const std::string& netns = "");
-  launcher::ChildProcess& stage(const std::string& s) { return *kids_.at(s); }
+  launcher::ChildProcess& stage(const std::string& s) { return loop_->stage(s); }
   std::string log_of(const std::string& stage) const { return read_text(dir_ + "/" + stage + ".log"); }
-  std::string stats_path(const std::string& stage) const { return dir_ + "/" + stage + ".stats.json"; }
+  std::string stats_path(const std::string& stage) const { return loop_->stats_path(stage); }
   /// Stops the stages upstream first (monitor, analyse, plan, execute) so stats are complete.
   void stop_all();
   /// Observer participant on a thread of its own, inside lab's `host` namespace when given.
@@ -92,11 +92,10 @@ class Rig {
 
  private:
   uint32_t domain_;
-  double scale_;
   int64_t epoch_;
   ScaledClock clock_;
   std::string dir_;
-  std::map<std::string, std::unique_ptr<launcher::ChildProcess>> kids_;
+  std::unique_ptr<launcher::LoopLauncher> loop_;
   std::thread observer_;
   std::atomic<bool> stop_{false};
   std::atomic<bool> ready_{false};

@@ -12,7 +12,7 @@
 #include "safescad/clock.hpp"
 #include "safescad/controller_table.hpp"
 #include "safescad/dds.hpp"
-#include "safescad/launcher/process.hpp"
+#include "safescad/launcher/loop.hpp"
 #include "safescad/topics.hpp"
 
 namespace safescad::testing {
@@ -38,9 +38,9 @@ class Loop {
              const std::vector<std::string>& env = {});
   /// Restarts a stage (after it was killed) with the arguments it had first.
   void restart(const std::string& stage);
-  launcher::ChildProcess& stage(const std::string& name) { return *kids_.at(name); }
+  launcher::ChildProcess& stage(const std::string& name) { return loop_->stage(name); }
   std::string log_of(const std::string& stage) const;
-  std::string stats_path(const std::string& stage) const { return dir_ + "/" + stage + ".stats.json"; }
+  std::string stats_path(const std::string& stage) const { return loop_->stats_path(stage); }
 
   /// Creates the test's own participant and starts recording plans and commands.
   void observe();
@@ -59,12 +59,10 @@ class Loop {
  private:
   void pump();
   uint32_t domain_;
-  double scale_;
   int64_t epoch_;
   ScaledClock clock_;
   std::string dir_;
-  std::map<std::string, std::unique_ptr<launcher::ChildProcess>> kids_;
-  std::map<std::string, std::pair<std::vector<std::string>, std::vector<std::string>>> args_;
+  std::unique_ptr<launcher::LoopLauncher> loop_;
   std::unique_ptr<dds::Participant> pp_;
   std::unique_ptr<dds::Topic<msg::Plan>> t_plan_;
   std::unique_ptr<dds::Topic<msg::ActuatorCommand>> t_cmd_;

@@ -137,38 +137,35 @@ void NetnsLab::enter(const std::string& host) const {
 
 Rig::Rig(const std::string& tag, uint32_t domain, double time_scale, double startup_s)
     : domain_(domain),
-      scale_(time_scale),
       epoch_(wall_now_ns() + seconds_to_ns(startup_s)),
       clock_(epoch_, time_scale) {
   dir_ = std::filesystem::temp_directory_path().string() + "/safescad-" + tag + "-" + std::to_string(getpid());
   std::filesystem::remove_all(dir_);
-  std::filesystem::create_directories(dir_);
+  launcher::LoopOptions o;
+  o.bin_dir = SAFESCAD_BIN_DIR;
+  o.dir = dir_;
+  o.domain = domain_;
+  o.time_scale = time_scale;
+  o.epoch_ns = epoch_;
+  loop_ = std::make_unique<launcher::LoopLauncher>(o);
 }
 
 Rig::~Rig() {
   stop_ = true;
   if (observer_.joinable()) observer_.join();
-  for (auto& [n, k] : kids_) k->stop(3000);
+  loop_->stop_all(3000);
 }
 
 std::string Rig::bin(const std::string& exe) const { return std::string(SAFESCAD_BIN_DIR) + "/" + exe; }
 
 void Rig::start(const std::string& stage, const std::vector<std::string>& extra, const std::vector<std::string>& env,
                 const std::string& netns) {
-  char scale[32];
-  std::snprintf(scale, sizeof scale, "%.17g", scale_);
-  std::vector<std::string> argv;
-  if (!netns.empty()) argv = {"/usr/sbin/ip", "netns", "exec", netns};  // ip execs the stage: same pid
-  argv.insert(argv.end(), {bin("safescad-" + stage), "--domain", std::to_string(domain_), "--time-scale", scale,
-                           "--epoch-ns", std::to_string(epoch_), "--stats", stats_path(stage)});
-  argv.insert(argv.end(), extra.begin(), extra.end());
-  kids_[stage] = std::make_unique<launcher::ChildProcess>(stage, argv, dir_ + "/" + stage + ".log", env);
+  std::vector<std::string> prefix;
+  if (!netns.empty()) prefix = {"/usr/sbin/ip", "netns", "exec", netns};  // ip execs the stage: same pid
+  loop_->start(stage, extra, env, prefix);
 }
 
-void Rig::stop_all() {
-  for (const char* s : {"monitor", "analyse", "plan", "execute"})
-    if (kids_.count(s)) kids_.at(s)->stop(5000);
-}
+void Rig::stop_all() { loop_->stop_all(5000); }
 
 void Rig::observe(const std::string& uri, const NetnsLab* lab, const std::string& host) {
   setenv("CYCLONEDDS_URI", uri.c_str(), 1);
