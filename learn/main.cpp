@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "safescad/learn/data.hpp"
+#include "safescad/learn/dnn_design.hpp"
 #include "safescad/learn/train.hpp"
 
 namespace {

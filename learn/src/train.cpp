@@ -9,6 +9,7 @@
 #include <numeric>
 #include <random>
 
+#include "safescad/learn/dnn_design.hpp"
 #include "safescad/result.hpp"
 
 namespace safescad::learn {
@@ -344,7 +345,7 @@ double certified_halfwidth_level(const dnn::Model& m, const dnn::Int8Model& q, c
     const auto sets = level_sets(m, {d}, lo(kSpeed), hi(kSpeed), t);
     for (size_t k = 0; k < sets.size() && k < 3; ++k)
       if (q.certify_linear(lo, hi, sets[k]).certified ||
-          (exhaustive_points > 0 && q.certify_exhaustive(lo, hi, sets[k], exhaustive_points).value_or(false)))
+          (exhaustive_points > 0 && certify_exhaustive(q, lo, hi, sets[k], exhaustive_points).value_or(false)))
         return true;
     return false;
   };
@@ -425,7 +426,7 @@ dnn::Regions verify(const dnn::Model& m, const dnn::Int8Model& q, const std::vec
         have_lb = true, ok = b.certified;
       }
       if (!ok && s.exhaustive_points > 0) {
-        const auto ex = q.certify_exhaustive(lo, hi, cs, s.exhaustive_points);
+        const auto ex = certify_exhaustive(q, lo, hi, cs, s.exhaustive_points);
         ok = ex.value_or(false);
         R.exhaustive_calls += ex.has_value();
       }
@@ -513,7 +514,7 @@ double certified_halfwidth(const dnn::Int8Model& q, const dnn::Input& x, double 
   auto ok = [&](double w) {
     const dnn::Input lo = x.array() - static_cast<float>(w), hi = x.array() + static_cast<float>(w);
     return q.certify(lo, hi, d) || q.certify_linear(lo, hi, d).certified ||
-           (exhaustive_points > 0 && q.certify_exhaustive(lo, hi, d, exhaustive_points).value_or(false));
+           (exhaustive_points > 0 && certify_exhaustive(q, lo, hi, d, exhaustive_points).value_or(false));
   };
   return largest_certified_halfwidth(ok, max_w, steps);
 }

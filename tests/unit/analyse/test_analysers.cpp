@@ -7,7 +7,7 @@
 #include "safescad/analyse/analyser.hpp"
 #include "safescad/analyse/oracle.hpp"
 #include "safescad/analyse/rules.hpp"
-#include "safescad/analyse/synthetic.hpp"
+#include "safescad/learn/synthetic.hpp"
 #include "safescad/result.hpp"
 
 using namespace safescad;

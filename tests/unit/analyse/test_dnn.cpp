@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "safescad/analyse/dnn.hpp"
+#include "safescad/learn/dnn_design.hpp"
 #include "safescad/result.hpp"
 
 using namespace safescad;
@@ -190,12 +191,12 @@ TEST(DnnInt8, ExhaustiveGridCheckIsExactAndAgreesWithIbp) {
   const Decision d = q.decide(c);
   Input lo = c, hi = c;
   lo(0) = 0.8f, hi(0) = 1.2f;  // only input 0 varies: ~26 grid points
-  EXPECT_EQ(q.certify_exhaustive(lo, hi, d, 1000), std::optional<bool>(true));
+  EXPECT_EQ(certify_exhaustive(q, lo, hi, d, 1000), std::optional<bool>(true));
   EXPECT_TRUE(q.certify(lo, hi, d));
   lo(0) = -0.2f;  // crosses zero: the intention head flips
-  EXPECT_EQ(q.certify_exhaustive(lo, hi, d, 1000), std::optional<bool>(false));
+  EXPECT_EQ(certify_exhaustive(q, lo, hi, d, 1000), std::optional<bool>(false));
   EXPECT_FALSE(q.certify(lo, hi, d));
-  EXPECT_FALSE(q.certify_exhaustive(c - Input::Constant(0.5f), c + Input::Constant(0.5f), d, 1000).has_value());
+  EXPECT_FALSE(certify_exhaustive(q, c - Input::Constant(0.5f), c + Input::Constant(0.5f), d, 1000).has_value());
 }
 
 TEST(DnnModelFile, RoundTripsAndNamesTheBadField) {
@@ -291,13 +292,13 @@ TEST(DnnLinearBound, IsSoundAgainstBruteForceOnTheInt8Arithmetic) {
       if (lb.certified) {
         ++certified;
         ASSERT_TRUE(all_d) << "seed " << seed << " box " << k;
-        ASSERT_EQ(q.certify_exhaustive(lo, hi, d, 1'000'000), std::optional<bool>(true));
+        ASSERT_EQ(certify_exhaustive(q, lo, hi, d, 1'000'000), std::optional<bool>(true));
       }
       tight += worst - lb.worst_margin < 0.25 * (std::abs(worst) + 0.1);
       if (ls.certified) {
         ++set_certified;
         ASSERT_TRUE(all_in_set) << "set proof, seed " << seed << " box " << k;
-        ASSERT_EQ(q.certify_exhaustive(lo, hi, set, 1'000'000), std::optional<bool>(true));
+        ASSERT_EQ(certify_exhaustive(q, lo, hi, set, 1'000'000), std::optional<bool>(true));
       }
       ASSERT_TRUE(!lb.certified || ls.certified) << "a superset of a proved decision is proved";
       set_more += ls.certified && !lb.certified;
@@ -616,7 +617,7 @@ TEST(DnnAnalyserTest, ShippedModelAndRegionsLoadAndAgree) {
     const Input lo = box.first.cwiseMax(-lim).array() - r.radius, hi = box.second.cwiseMin(lim).array() + r.radius;
     EXPECT_TRUE(contains(nd.allowed, a.int8().decide(0.5f * (lo + hi)))) << n;
     EXPECT_TRUE(a.int8().certify_linear(lo, hi, nd.allowed).certified ||
-                a.int8().certify_exhaustive(lo, hi, nd.allowed, 4096).value_or(false)) << n;
+                certify_exhaustive(a.int8(), lo, hi, nd.allowed, 4096).value_or(false)) << n;
     ++certified;
     if (uniform_level(nd.allowed, a.model().labels, 0.0, 300.0, AttentivenessThresholds{}) != Level::Unknown) ++level_at_any_speed;
   }
@@ -645,7 +646,7 @@ TEST(DnnAnalyserTest, ShippedModelAndRegionsLoadAndAgree) {
       only_d.cls[static_cast<size_t>(h)] = b == 4 ? 2 : b == 2 ? 1 : 0;
     }
     EXPECT_TRUE((single && qi.certify(lo, hi, only_d)) || qi.certify_linear(lo, hi, nd.allowed).certified ||
-                qi.certify_exhaustive(lo, hi, nd.allowed, 4096).value_or(false)) << n;
+                certify_exhaustive(qi, lo, hi, nd.allowed, 4096).value_or(false)) << n;
     ++certified;
     if (uniform_level(nd.allowed, mi.labels, 0.0, 300.0, AttentivenessThresholds{}) != Level::Unknown) ++level_at_any_speed;
   }

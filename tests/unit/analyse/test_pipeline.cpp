@@ -7,7 +7,7 @@
 #include "safescad/analyse/oracle.hpp"
 #include "safescad/analyse/pipeline.hpp"
 #include "safescad/analyse/rules.hpp"
-#include "safescad/analyse/synthetic.hpp"
+#include "safescad/learn/synthetic.hpp"
 #include "safescad/clock.hpp"
 
 using namespace safescad;

@@ -14,6 +14,7 @@
 
 #include "safescad/learn/data.hpp"
 #include "safescad/learn/train.hpp"
+#include "safescad/learn/dnn_design.hpp"
 #include "safescad/result.hpp"
 
 using namespace safescad;

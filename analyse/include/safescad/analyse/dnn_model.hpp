@@ -83,13 +83,9 @@ Decision decide(const float* logits) noexcept;
 /// Softmax probability of class `cls` of head `h`.
 float head_probability(const float* logits, int h, int cls) noexcept;
 
-/// Reads / writes the JSON model file; errors name the file, the field and the value.
+/// Reads the JSON model file; errors name the file, the field and the value. Its writer,
+/// calibration and the exhaustive certifier are design-time code (learn/: dnn_design.hpp).
 Model load_model(const std::string& path);  // throws StartupError
-void save_model(const Model& m, const std::string& path);
-
-/// Sets m.act_range from the float activations of `calib` (rows: normalised inputs): per
-/// layer input, the `quantile` of the absolute values (1.0: the maximum).
-void calibrate(Model& m, const std::vector<Input>& calib, double quantile = 0.999);
 
 /// The int8 network that runs: per-layer symmetric activation scale s_a = range/127, per
 /// output-channel symmetric weight scale s_w = max|w_row|/127, int32 bias at s_a * s_w, int32
@@ -112,12 +108,6 @@ class Int8Model {
   /// linear function per class difference (tighter than separate logit intervals).
   /// True if every input in the box gives decision `d`.
   bool certify(const Input& lo, const Input& hi, const Decision& d) const;
-  /// Complete check: the box maps to a finite grid of quantised inputs; if it has at most
-  /// `max_points` points, all are run and the answer is exact (true: every input in the box
-  /// gets `d`). nullopt: the grid is larger than max_points.
-  std::optional<bool> certify_exhaustive(const Input& lo, const Input& hi, const Decision& d, long max_points) const;
-  /// The same for a product set of decisions: every grid point's decision lies in `allowed`.
-  std::optional<bool> certify_exhaustive(const Input& lo, const Input& hi, const ClassSets& allowed, long max_points) const;
 
   /// A linear-relaxation bound (CROWN-style, backward) on the same int8 arithmetic, much
   /// tighter than interval bounds on wide boxes. Each requantisation a = round(clamp(acc m,
@@ -143,6 +133,8 @@ class Int8Model {
   /// The input quantisation step (normalised units): x is quantised to round(x / step),
   /// clamped to [-127, 127].
   float input_step() const noexcept { return 1.0f / inv_in_scale_; }
+  /// x quantised as the forward pass quantises its inputs (the int8 value, in an int16).
+  int16_t quantise(float x) const noexcept { return quantise_input(x, inv_in_scale_); }
 
  private:
   static int8_t quantise_input(float x, float inv_scale) noexcept;

@@ -28,7 +28,7 @@
 #include "safescad/analyse/analyser.hpp"
 #include "safescad/analyse/pipeline.hpp"
 #include "safescad/analyse/rules.hpp"
-#include "safescad/analyse/synthetic.hpp"
+#include "safescad/learn/synthetic.hpp"
 #include "safescad/clock.hpp"
 #include "safescad/monitor/driver_model.hpp"
 #include "safescad/monitor/sample.hpp"

@@ -1,4 +1,4 @@
-#include "safescad/analyse/synthetic.hpp"
+#include "safescad/learn/synthetic.hpp"
 
 #include <algorithm>
 #include <cmath>
