@@ -68,9 +68,20 @@ if(SAFESCAD_LIBFUZZER)
                -DSAFESCAD_DEFAULT_TABLE_CPP=${CMAKE_BINARY_DIR}/common/default_table_json.cpp
                "-DSAFESCAD_FUZZ_TARGETS=${SAFESCAD_FUZZ_TARGETS_CSV}"
     LIST_SEPARATOR ,
-    BUILD_ALWAYS ON
     INSTALL_COMMAND ""
-    DEPENDS safescad_msgs safescad_common)
+    DEPENDS safescad_msgs safescad_core safescad_dds)
+  # The clang build compiles the parsers' sources from the source tree: its build step runs
+  # again when one of them changes (not on every build, as BUILD_ALWAYS would).
+  file(GLOB_RECURSE _fz_inputs CONFIGURE_DEPENDS
+       ${SAFESCAD_SOURCE_DIR}/common/*.cpp ${SAFESCAD_SOURCE_DIR}/common/*.hpp
+       ${SAFESCAD_SOURCE_DIR}/monitor/*.cpp ${SAFESCAD_SOURCE_DIR}/monitor/*.hpp
+       ${SAFESCAD_SOURCE_DIR}/analyse/*.cpp ${SAFESCAD_SOURCE_DIR}/analyse/*.hpp
+       ${SAFESCAD_SOURCE_DIR}/plan/*.cpp ${SAFESCAD_SOURCE_DIR}/plan/*.hpp
+       ${SAFESCAD_SOURCE_DIR}/execute/*.cpp ${SAFESCAD_SOURCE_DIR}/execute/*.hpp
+       ${SAFESCAD_SOURCE_DIR}/synth/*.cpp ${SAFESCAD_SOURCE_DIR}/synth/*.hpp
+       ${SAFESCAD_SOURCE_DIR}/adapt/*.cpp ${SAFESCAD_SOURCE_DIR}/adapt/*.hpp
+       ${CMAKE_CURRENT_SOURCE_DIR}/targets/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/clang/*)
+  ExternalProject_Add_StepDependencies(safescad_fuzzers build ${_fz_inputs} ${CMAKE_BINARY_DIR}/idl/safescad.h)
   foreach(t ${SAFESCAD_FUZZ_TARGETS})
     # A fresh output corpus per run (libFuzzer writes new inputs into its first directory:
     # never the checked-in one); crashes go to artifacts/ with the target's name.
