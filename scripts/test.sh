@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Sets up (Debian packages + build) and runs every test: unit tests in parallel, then the
-# multi-process tests (integration, and later fault/multihost/security) one at a time,
-# since they measure timing on real processes. Exit code non-zero on any failure.
+# Sets up (Debian packages + build) and runs every test: unit tests in parallel, the
+# in-process closed-loop tests in parallel, then the multi-process tests (integration,
+# fault, multihost, security, assurance, packaging, ...) one at a time, since they measure
+# timing on real processes. Exit code non-zero on any failure.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=${SAFESCAD_BUILD_DIR:-"$here/build"}
@@ -9,5 +10,6 @@ build=${SAFESCAD_BUILD_DIR:-"$here/build"}
 cd "$build"
 status=0
 ctest -L unit -j "$(nproc)" --output-on-failure --timeout 300 || status=1
-ctest -LE unit --output-on-failure --timeout 600 || status=1
+ctest -L closedloop -j "$(nproc)" --output-on-failure --timeout 300 || status=1
+ctest -LE 'unit|closedloop' --output-on-failure --timeout 600 || status=1
 exit $status

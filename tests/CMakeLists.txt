@@ -1,11 +1,20 @@
 # Tests mirror the source tree. Labels: unit, integration (later: fault, multihost, security).
 include(GoogleTest)
-# safescad_add_unit_test(NAME SOURCES... LIBS ...)
+# safescad_add_unit_test(NAME SOURCES... LIBS ... [CLOSED_LOOP PATTERN...])
+# Its tests get the label `unit`; those matching a CLOSED_LOOP gtest pattern (in-process
+# journeys of the whole loop, tens of seconds each) get `closedloop` instead, so `unit` stays
+# the fast tests of one component. scripts/test.sh runs both in parallel.
 function(safescad_add_unit_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS;CLOSED_LOOP" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main GTest::gmock)
-  gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
+  if(T_CLOSED_LOOP)
+    list(JOIN T_CLOSED_LOOP ":" _loop)
+    gtest_discover_tests(${name} TEST_FILTER "-${_loop}" PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
+    gtest_discover_tests(${name} TEST_FILTER "${_loop}" PROPERTIES LABELS closedloop DISCOVERY_TIMEOUT 30)
+  else()
+    gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
+  endif()
 endfunction()
 file(GLOB unit_dirs LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/unit/*)
 foreach(d ${unit_dirs})
@@ -13,6 +22,7 @@ foreach(d ${unit_dirs})
     add_subdirectory(${d})
   endif()
 endforeach()
+add_subdirectory(support)
 # Multi-process suites, each labelled by its folder name.
 foreach(suite integration fault multihost security assurance packaging)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${suite}/CMakeLists.txt)
