@@ -13,6 +13,7 @@
 #include <map>
 #include <string>
 
+#include "safescad/synth/complete.hpp"
 #include "safescad/synth/rng.hpp"
 #include "safescad/synth/search.hpp"
 
@@ -131,13 +132,94 @@ void mrm_bench() {
       }
 }
 
+// The completed search (seeds + NSGA-II + Pareto local search) as the search command runs
+// it by default (commands.hpp), on a design space.
+SearchResult run_complete(const DesignSpace& ds, int pop, int gens, uint64_t seed, long budget, double* seed_build) {
+  SearchSettings st;
+  st.population = pop;
+  st.generations = gens;
+  st.seed = seed;
+  st.threads = 2;
+  const Seeds sd = structural_seeds(ds);
+  st.seeds = sd.all;
+  st.local_search_budget = budget;
+  if (seed_build) *seed_build = sd.seconds;
+  return nsga2(ds, st);
+}
+
+// Distance of searched fronts to the exact front on enumerable instances, and the cost of
+// the completion steps on the default instance.
+void complete_bench(const std::vector<uint64_t>& seeds) {
+  struct Inst {
+    const char* name;
+    Spec spec;
+  };
+  std::vector<Inst> insts = {{"scaled (3,1,2)", make_scaled_spec(3, 1, 2)},
+                             {"scaled (2,2,2)", make_scaled_spec(2, 2, 2)},
+                             {"scaled (2,1,3)", make_scaled_spec(2, 1, 3)},
+                             {"scaled (4,1,1)", make_scaled_spec(4, 1, 1)}};
+  for (auto& in : insts) {
+    const DesignSpace ds(in.spec);
+    const Normalisation norm = Normalisation::from_spec(ds.spec());
+    ExhaustiveSettings ex;
+    const ExhaustiveResult exact = exhaustive_front(ds, ex);
+    std::printf("== %s: %ld controllers up to equivalence (%d^%d option vectors), exhaustive %.2f s, exact front %zu, hypervolume %.9f\n",
+                in.name, exact.controllers, ds.combinations(), ds.option_count(), exact.seconds, exact.front.size(),
+                exact.hypervolume);
+    for (uint64_t seed : seeds) {
+      const SearchResult plain = run_search(ds, 100, 100, seed);
+      const FrontComparison a = compare_to_exact(exact.front, plain.front, norm);
+      double build = 0;
+      const SearchResult done = run_complete(ds, 100, 100, seed, 20000, &build);
+      const FrontComparison b = compare_to_exact(exact.front, done.front, norm);
+      std::printf("  seed %llu: NSGA-II 100x100 %.3f s, %ld paid: found %d/%d (%.2f %%), hv ratio %.7f (front box %.6f) | "
+                  "completed %.3f s (seeds %.3f + %.3f s, local %.3f s, %s), %ld paid: found %d/%d (%.2f %%), hv ratio %.7f (front box %.6f)\n",
+                  static_cast<unsigned long long>(seed), plain.stats.seconds, plain.stats.unique_evaluations, a.found_points,
+                  a.exact_points, 100 * a.fraction, a.hv_ratio, a.hv_ratio_front_box, done.stats.seconds + build, build,
+                  done.seconds_seeding, done.local.seconds, done.local.converged ? "converged" : "budget spent",
+                  done.stats.unique_evaluations, b.found_points, b.exact_points, 100 * b.fraction, b.hv_ratio,
+                  b.hv_ratio_front_box);
+    }
+  }
+  for (auto [n, m, q] : {std::tuple{3, 2, 2}, {3, 3, 2}, {4, 2, 3}}) {
+    const DesignSpace ds = n == 3 && m == 2 ? DesignSpace(load_spec_file(default_spec_path())) : DesignSpace(make_scaled_spec(n, m, q));
+    std::printf("== %s (%d,%d,%d): plain NSGA-II 100 x 100 against the completed search\n",
+                n == 3 && m == 2 ? "default instance" : "scaled", n, m, q);
+    for (uint64_t seed : seeds) {
+      const SearchResult plain = run_search(ds, 100, 100, seed);
+      double build = 0;
+      const SearchResult done = run_complete(ds, 100, 100, seed, 20000, &build);
+      // Hand-written families: are they weakly dominated?
+      const Seeds sd = structural_seeds(ds);
+      Evaluator ev(ds);
+      const Normalisation norm = Normalisation::from_spec(ds.spec());
+      int plain_miss = 0, done_miss = 0;
+      for (const auto& o : sd.all) {
+        const Evaluation e = ev.evaluate(o);
+        plain_miss += !weakly_dominated_by(plain.front, e.value, e.bound, norm).dominated;
+        done_miss += !weakly_dominated_by(done.front, e.value, e.bound, norm).dominated;
+      }
+      std::printf("  seed %llu: plain %.3f s, %ld paid, front %zu, hv %.7f, %d of %zu family controllers undominated | completed %.3f s "
+                  "(building seeds %.3f s, evaluating %ld seeds %.3f s, local search %.3f s / %ld paid / %s), %ld paid, front %zu, hv %.7f, %d undominated\n",
+                  static_cast<unsigned long long>(seed), plain.stats.seconds, plain.stats.unique_evaluations, plain.front.size(),
+                  plain.stats.hypervolume, plain_miss, sd.all.size(), done.stats.seconds + build, build, done.seed_count,
+                  done.seconds_seeding, done.local.seconds, done.local.unique_evaluations,
+                  done.local.converged ? "converged" : "budget spent", done.stats.unique_evaluations, done.front.size(),
+                  done.stats.hypervolume, done_miss);
+    }
+  }
+}
+
 constexpr const char* kUsage =
-    "usage: synth_bench [--quick] [--paper [G]] [--mrm] [--help]\n"
+    "usage: synth_bench [--quick] [--paper [G]] [--complete [SEEDS...]] [--mrm] [--help]\n"
     "Prints the synthesiser's performance numbers (docs/synthesis.md, \"Measured numbers\"):\n"
     "evaluation cost of random and Pareto-front controllers of the default instance (median,\n"
     "p99, per remainder tier), the non-dominated sort, search 100 x 100 and the scaling table.\n"
     "  --quick      smaller samples (2,000 instead of 20,000 random controllers)\n"
     "  --paper [G]  also the paper's budget: population 7000 x G generations (default 1000)\n"
+    "  --complete [SEEDS...]  only the completed front: exhaustive fronts of small instances against\n"
+    "               the plain and the completed search (default seeds 11 12 13), and the cost of seeding\n"
+    "               and local search on the default, (3,3,2) and (4,2,3) instances\n"
     "  --mrm        only the MRM-aware design space: Erlang approximation error and cost vs phases\n"
     "  --help, -h   this text\n";
 }  // namespace
@@ -151,6 +233,12 @@ int main(int argc, char** argv) {
       return 0;
     } else if (!std::strcmp(argv[i], "--quick")) {
       quick = true;
+    } else if (!std::strcmp(argv[i], "--complete")) {
+      std::vector<uint64_t> seeds;
+      for (int k = i + 1; k < argc; ++k) seeds.push_back(std::strtoull(argv[k], nullptr, 10));
+      if (seeds.empty()) seeds = {11, 12, 13};
+      complete_bench(seeds);
+      return 0;
     } else if (!std::strcmp(argv[i], "--mrm")) {
       mrm_bench();
       return 0;

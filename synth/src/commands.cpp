@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "safescad/synth/complete.hpp"
 #include "safescad/synth/export.hpp"
 
 namespace safescad::synth {
@@ -133,20 +134,78 @@ int search_command(const SearchOptions& o, std::ostream& log) {
       if (p.generation == p.generations) std::fprintf(stderr, "\n");
     };
   }
-  const SearchResult res = nsga2(ds, st);
+  st.local_search_budget = o.exhaustive ? 0 : o.local_search_budget;
+  Seeds seeds;
+  long user_seeds = 0;
+  SearchResult res;
+  long exhaustive_count = -1;
+  if (o.exhaustive) {
+    ExhaustiveSettings ex;
+    ex.max_controllers = o.max_controllers;
+    ex.threads = st.threads;
+    ex.eval = st.eval;
+    ExhaustiveResult er = exhaustive_front(ds, ex);
+    res.front = std::move(er.front);
+    res.stats.evaluations = res.stats.unique_evaluations = er.controllers;
+    res.stats.front_size = static_cast<int>(res.front.size());
+    res.stats.hypervolume = er.hypervolume;
+    res.stats.seconds = er.seconds;
+    res.max_relative_bound = er.max_relative_bound;
+    exhaustive_count = er.controllers;
+  } else {
+    if (o.structural_seeds) {
+      SeedSettings ss;
+      ss.stateless_limit = o.stateless_limit;
+      ss.weight_divisions = o.weight_divisions;
+      seeds = structural_seeds(ds, ss);
+      st.seeds = seeds.all;
+    }
+    if (!o.seed_controllers_path.empty()) {
+      for (auto& c : load_controllers_file(o.seed_controllers_path, ds)) st.seeds.push_back(std::move(c));
+      user_seeds = static_cast<long>(st.seeds.size() - seeds.all.size());
+    }
+    res = nsga2(ds, st);
+  }
   const int chosen = choose_default(res.front, o.choice);
   nlohmann::ordered_json meta;
   meta["spec"] = o.spec_path.empty() ? default_spec_path() : o.spec_path;
   // The objectives of every table are predictions under this perception model.
   meta["perception"] = nlohmann::json::parse(perception_summary_json(ds.spec(), o.perception));
   meta["mrm"] = nlohmann::json::parse(mrm_summary_json(ds.spec()));
-  meta["population"] = st.population;
-  meta["generations"] = st.generations;
-  meta["seed"] = st.seed;
-  meta["threads"] = st.threads;
-  meta["epsilon"] = st.eval.epsilon;
-  meta["archive"] = st.archive;
-  meta["archive_limit"] = st.archive_limit;
+  if (o.exhaustive) {
+    meta["exhaustive"] = {{"controllers", exhaustive_count},
+                          {"equivalence", "controllers agreeing on every option their chain reaches"},
+                          {"threads", st.threads},
+                          {"epsilon", st.eval.epsilon}};
+  } else {
+    meta["population"] = st.population;
+    meta["generations"] = st.generations;
+    meta["seed"] = st.seed;
+    meta["threads"] = st.threads;
+    meta["epsilon"] = st.eval.epsilon;
+    meta["archive"] = st.archive;
+    meta["archive_limit"] = st.archive_limit;
+    if (res.archive_epsilon > 0) meta["archive_epsilon"] = res.archive_epsilon;
+    if (!st.seeds.empty())
+      meta["seeds"] = {{"stateless", seeds.stateless},
+                       {"ladders", seeds.ladders},
+                       {"weighted_sum", seeds.weighted},
+                       {"weighted_sum_skipped", seeds.weighted_skipped},
+                       {"user", user_seeds},
+                       {"paid_evaluations", res.seed_unique_evaluations},
+                       {"seconds_building", seeds.seconds},
+                       {"seconds_evaluating", res.seconds_seeding}};
+    if (st.local_search_budget > 0)
+      meta["local_search"] = {{"budget", st.local_search_budget},
+                              {"pairs", st.local_search_pairs},
+                              {"evaluations", res.local.evaluations},
+                              {"paid_evaluations", res.local.unique_evaluations},
+                              {"rounds", res.local.rounds},
+                              {"explored", res.local.explored},
+                              {"entered", res.local.entered},
+                              {"converged", res.local.converged},
+                              {"seconds", res.local.seconds}};
+  }
   meta["choice_rule"] =
       "knee: among members meeting the bounds, the one nearest the ideal point after scaling each objective to [0,1] "
       "over those members";
@@ -155,6 +214,17 @@ int search_command(const SearchOptions& o, std::ostream& log) {
   meta["min_progress"] = bound(o.choice.min_progress);
   meta["max_risk"] = bound(o.choice.max_risk);
   const FrontFiles files = write_front(o.out_dir, ds, res, chosen, meta.dump());
+  if (o.exhaustive)
+    log << "exhaustive: " << exhaustive_count << " controllers up to chain equivalence\n";
+  if (!st.seeds.empty())
+    log << "seeds: " << st.seeds.size() << " (" << seeds.stateless << " stateless, " << seeds.ladders << " ladders, "
+        << seeds.weighted << " weighted-sum" << (seeds.weighted_skipped.empty() ? "" : " [skipped: " + seeds.weighted_skipped + "]")
+        << ", " << user_seeds << " user), " << res.seed_unique_evaluations << " paid, built in " << seeds.seconds
+        << " s, evaluated in " << res.seconds_seeding << " s\n";
+  if (st.local_search_budget > 0)
+    log << "local search: " << res.local.evaluations << " neighbours (" << res.local.unique_evaluations << " paid), "
+        << res.local.explored << " members explored, " << res.local.entered << " entered the front, "
+        << (res.local.converged ? "converged" : "budget spent") << ", " << res.local.seconds << " s\n";
   log << "search: " << res.stats.evaluations << " evaluations (" << res.stats.unique_evaluations << " paid) in "
       << res.stats.seconds << " s; front of " << res.front.size() << " controllers, hypervolume " << res.stats.hypervolume
       << "; max relative bound " << res.max_relative_bound << "\n";

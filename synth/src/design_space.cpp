@@ -346,6 +346,11 @@ std::vector<bool> DesignSpace::reachable_options(const Options& o) const {
   return used;
 }
 
+void DesignSpace::successors(int id, const Options& o, std::vector<int>& out) const {
+  out.clear();
+  for_each_transition(id, o, [&](int to, double) { out.push_back(to); });
+}
+
 std::string DesignSpace::equivalence_key(const Options& o) const {
   thread_local std::vector<bool> used;
   used = reachable_options(o);

@@ -1,5 +1,5 @@
 // safescad-synth: the offline controller synthesiser. Sub-commands: evaluate, search,
-// export-prism (docs/synthesis.md).
+// export-prism, dominated (docs/synthesis.md).
 #include <cmath>
 #include <iostream>
 #include <limits>
@@ -40,6 +40,23 @@ int main(int argc, char** argv) {
   s->add_option("--archive-limit", so.search.archive_limit, "cap on the archive (front) size")->check(CLI::Range(2, 100000000));
   s->add_flag("--no-archive", no_archive, "front = final population's first front (textbook NSGA-II)");
   s->add_flag("--quiet", quiet, "no progress line");
+  bool no_seeds = false;
+  s->add_flag("--no-seeds", no_seeds, "no structural seeds (stateless controllers, ladders, weighted-sum optima)");
+  s->add_option("--local-search-budget", so.local_search_budget,
+                "Pareto local search after the generations: paid evaluations (0: none; default 20000)")
+      ->check(CLI::Range(0L, 1000000000L));
+  s->add_option("--seed-controllers", so.seed_controllers_path, "file of controllers to seed the search with (one o1,...,oL per line)");
+  s->add_option("--weight-divisions", so.weight_divisions, "weighted-sum seeds: simplex lattice steps (0: none)")->check(CLI::Range(0, 200));
+  s->add_flag("--exhaustive", so.exhaustive, "enumerate every controller up to chain equivalence (small design spaces only)");
+  s->add_option("--max-controllers", so.max_controllers, "--exhaustive: refuse above this many controllers")
+      ->check(CLI::Range(1L, 1000000000000L));
+
+  DominatedOptions dom;
+  auto* d = app.add_subcommand("dominated", "is a controller weakly dominated by a written front? exit 0 yes, 4 no");
+  d->add_option("--spec", dom.spec_path, "spec file (default: the default instance)");
+  d->add_option("--front", dom.front_dir, "front directory written by search --out")->required();
+  d->add_option("--controller", dom.controllers, "options o1,...,oL (repeatable)");
+  d->add_option("--controllers", dom.controllers_path, "file: one controller o1,...,oL per line");
 
   ExportOptions xo;
   auto* x = app.add_subcommand("export-prism", "write the design space in the PRISM language + CSL properties");
@@ -47,7 +64,8 @@ int main(int argc, char** argv) {
   x->add_option("--controller", xo.controller, "define the option constants (default: left undefined)");
   x->add_option("--out", xo.out_dir, "output directory (default: .)");
 
-  for (auto [cmd, src] : {std::pair{e, &ev.perception}, std::pair{s, &so.perception}, std::pair{x, &xo.perception}}) {
+  for (auto [cmd, src] : {std::pair{e, &ev.perception}, std::pair{s, &so.perception}, std::pair{x, &xo.perception},
+                          std::pair{d, &dom.perception}}) {
     cmd->add_option("--confusion", src->confusion_path,
                     "analyser perception model (JSON, docs/synthesis.md): the controller acts on the reported level");
     cmd->add_flag("--perfect-perception", src->perfect, "ignore the spec's perception model (controller sees the true level)");
@@ -56,7 +74,7 @@ int main(int argc, char** argv) {
            "redraw rate (1/s) of the analyser's report for every level and speed (needed for a safescad-validate counts file)")
         ->check(CLI::Range(0.0, 1e6));
   }
-  for (auto [cmd, src] : {std::pair{e, &ev.mrm}, std::pair{s, &so.mrm}, std::pair{x, &xo.mrm}}) {
+  for (auto [cmd, src] : {std::pair{e, &ev.mrm}, std::pair{s, &so.mrm}, std::pair{x, &xo.mrm}, std::pair{d, &dom.mrm}}) {
     cmd->add_option_function<double>(
         "--mrm-window", [src](double t) { src->window = t; },
         "take-over window tau (s): the chain includes execute's minimum-risk manoeuvre (replaces the spec's [mrm])");
@@ -76,8 +94,10 @@ int main(int argc, char** argv) {
     if (s->parsed()) {
       so.progress = !quiet;
       so.search.archive = !no_archive;
+      so.structural_seeds = !no_seeds;
       return search_command(so, std::cout);
     }
+    if (d->parsed()) return dominated_command(dom, std::cout);
     if (x->parsed()) {
       export_prism_command(xo, std::cout);
       return 0;

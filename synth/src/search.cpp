@@ -13,6 +13,7 @@
 #include <thread>
 #include <unordered_map>
 
+#include "safescad/synth/complete.hpp"
 #include "safescad/synth/rng.hpp"
 
 namespace safescad::synth {
@@ -490,21 +491,43 @@ std::vector<Individual> merge_front(std::vector<Individual>&& a, const std::vect
   return out;
 }
 
-// Keeps the `keep` members of a (non-dominated, distinct) front with the largest crowding
-// distance, in their original order.
-void thin(std::vector<Individual>& front, size_t keep) {
+// The epsilon-grid archive (docs/synthesis.md "Archive"): keeps one member per occupied box
+// of side eps (spec-normalised objectives), eps = 2^-j the finest dyadic grid, not finer than
+// the one already in use, with at most `keep` occupied boxes. In each box the member with
+// the smallest sum of normalised objectives (nearest the box's lower corner) stays, so
+// every member dropped is within eps in every objective of the one kept in its box. Dyadic
+// grids nest, so a coarser grid later merges whole boxes. Original order kept.
+void thin(std::vector<Individual>& front, size_t keep, const Normalisation& norm, double& eps) {
+  if (front.size() <= keep) return;
   std::vector<Point> f(front.size());
-  for (size_t i = 0; i < front.size(); ++i) f[i] = front[i].f();
-  std::vector<int> all(front.size());
-  std::iota(all.begin(), all.end(), 0);
-  const auto d = crowding_distance(f, all);
-  std::vector<int> order = all;
-  std::sort(order.begin(), order.end(), [&](int a, int b) { return d[a] > d[b] || (d[a] == d[b] && a < b); });
-  order.resize(std::min(keep, order.size()));
+  for (size_t i = 0; i < front.size(); ++i) f[i] = norm(front[i].value);
+  using Box = std::array<int64_t, 3>;
+  auto box_of = [&](size_t i, double e) {
+    Box b;
+    for (int o = 0; o < 3; ++o) b[o] = static_cast<int64_t>(std::floor(f[i][o] / e));
+    return b;
+  };
+  double e = eps > 0 ? eps : std::ldexp(1.0, -30);
+  std::map<Box, size_t> best;
+  for (;; e *= 2) {
+    best.clear();
+    for (size_t i = 0; i < front.size(); ++i) {
+      auto [it, fresh] = best.emplace(box_of(i, e), i);
+      if (!fresh) {
+        const size_t j = it->second;
+        if (f[i][0] + f[i][1] + f[i][2] < f[j][0] + f[j][1] + f[j][2]) it->second = i;
+      }
+    }
+    if (best.size() <= keep) break;
+  }
+  eps = e;
+  std::vector<size_t> order;
+  order.reserve(best.size());
+  for (const auto& [b, i] : best) order.push_back(i);
   std::sort(order.begin(), order.end());
   std::vector<Individual> out;
   out.reserve(order.size());
-  for (int i : order) out.push_back(std::move(front[static_cast<size_t>(i)]));
+  for (size_t i : order) out.push_back(std::move(front[i]));
   front.swap(out);
 }
 
@@ -516,6 +539,26 @@ double front_hv(const std::vector<Individual>& front, const Normalisation& norm)
 }
 }  // namespace
 
+struct BatchEvaluation::Impl {
+  Impl(const DesignSpace& ds, const EvalSettings& eval, int threads) : pool(threads), be(ds, eval, pool) {}
+  Pool pool;
+  BatchEvaluator be;
+};
+BatchEvaluation::BatchEvaluation(const DesignSpace& ds, const EvalSettings& eval, int threads)
+    : p_(new Impl(ds, eval, threads)) {}
+BatchEvaluation::~BatchEvaluation() { delete p_; }
+void BatchEvaluation::evaluate(std::vector<Individual>& batch) { p_->be.evaluate(batch); }
+long BatchEvaluation::requested() const { return p_->be.requested(); }
+long BatchEvaluation::unique() const { return p_->be.unique(); }
+double BatchEvaluation::max_relative_bound() const { return p_->be.max_relative_bound(); }
+void BatchEvaluation::parallel_for(int n, const std::function<void(int, int)>& fn) { p_->pool.run(n, fn); }
+int BatchEvaluation::threads() const { return p_->pool.threads(); }
+
+std::vector<Individual> nondominated_union(std::vector<Individual>&& a, const std::vector<Individual>& b) {
+  return merge_front(std::move(a), b);
+}
+double front_hypervolume(const std::vector<Individual>& front, const Normalisation& norm) { return front_hv(front, norm); }
+
 SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
   const auto t0 = std::chrono::steady_clock::now();
   const int L = ds.option_count();
@@ -524,8 +567,13 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
   const double pm = st.mutation_probability < 0 ? 1.0 / L : st.mutation_probability;
   const Normalisation norm = Normalisation::from_spec(ds.spec());
   Rng rng(st.seed);
-  Pool pool(st.threads);
-  BatchEvaluator be(ds, st.eval, pool);
+  BatchEvaluation batch(ds, st.eval, st.threads);
+  BatchEvaluation& be = batch;
+  double archive_eps = 0;
+  const size_t cap = static_cast<size_t>(std::max(1, st.archive_limit));
+  auto capped = [&](std::vector<Individual>& a) {
+    if (a.size() * 4 > cap * 5) thin(a, cap, norm, archive_eps);
+  };
 
   std::vector<Individual> pop(N);
   for (auto& ind : pop) {
@@ -535,6 +583,27 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
   be.evaluate(pop);
   std::vector<Individual> archive;
   if (st.archive) archive = merge_front({}, pop);
+  // Seeds: evaluated like any member; they enter the archive and compete with the random
+  // population for the N places (no random draw depends on them).
+  std::vector<Individual> seeded(st.seeds.size());
+  double seconds_seeding = 0;
+  long seed_paid = 0;
+  if (!st.seeds.empty()) {
+    const auto s0 = std::chrono::steady_clock::now();
+    for (size_t i = 0; i < st.seeds.size(); ++i) {
+      ds.check(st.seeds[i]);
+      seeded[i].options = st.seeds[i];
+    }
+    const long before = be.unique();
+    be.evaluate(seeded);
+    seed_paid = be.unique() - before;
+    if (st.archive) {
+      archive = merge_front(std::move(archive), seeded);
+      capped(archive);
+    }
+    for (auto& x : seeded) pop.push_back(std::move(x));
+    seconds_seeding = std::chrono::duration<double>(std::chrono::steady_clock::now() - s0).count();
+  }
   std::vector<int> rank;
   std::vector<double> crowd;
   select(pop, N, rank, crowd);
@@ -576,7 +645,7 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
     lap(prog.seconds_evaluating);
     if (st.archive) {
       archive = merge_front(std::move(archive), kids);
-      if (archive.size() * 4 > static_cast<size_t>(std::max(1, st.archive_limit)) * 5) thin(archive, static_cast<size_t>(st.archive_limit));
+      capped(archive);
     }
     for (auto& k : kids) pop.push_back(std::move(k));
     select(pop, N, rank, crowd);
@@ -598,6 +667,13 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
   SearchResult res;
   res.front = st.archive ? std::move(archive) : first_front(pop);
   res.population = std::move(pop);
+  if (st.local_search_budget > 0)
+    res.local = pareto_local_search(ds, res.front, batch, st.local_search_budget, st.local_search_pairs,
+                                    [&](std::vector<Individual>& a) { capped(a); });
+  res.archive_epsilon = archive_eps;
+  res.seed_count = static_cast<long>(st.seeds.size());
+  res.seed_unique_evaluations = seed_paid;
+  res.seconds_seeding = seconds_seeding;
   prog.generation = st.generations;
   prog.evaluations = be.requested();
   prog.unique_evaluations = be.unique();

@@ -5,6 +5,7 @@
 #include <ostream>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "safescad/synth/search.hpp"
 
@@ -45,18 +46,52 @@ struct EvaluateOptions {
 /// The three values, bounds and method as one JSON object (text).
 std::string evaluate_command(const EvaluateOptions& o);
 
+/// Local-search budget (paid evaluations) of the search command when none is given.
+inline constexpr long kDefaultLocalSearchBudget = 20000;
+
 struct SearchOptions {
   std::string spec_path;
   PerceptionSource perception;
   MrmSource mrm;
   std::string out_dir;
+  /// The NSGA-II settings; local_search_budget is overridden by `local_search_budget` below.
   SearchSettings search;
   Choice choice;
   bool progress = true;  ///< progress line on stderr when it is a terminal
+  /// Structural seeds (complete.hpp: stateless, ladders, weighted-sum optima) before the
+  /// first generation. On by default (docs/synthesis.md "Complete fronts").
+  bool structural_seeds = true;
+  long stateless_limit = 20000;  ///< seed every stateless controller when there are at most this many
+  int weight_divisions = 8;      ///< weighted-sum seeds: simplex lattice steps (0: none)
+  /// Pareto local search after the generations, paid evaluations (0: none).
+  long local_search_budget = kDefaultLocalSearchBudget;
+  /// Controllers of the user's to seed the search with (file: one "o1,...,oL" per line).
+  std::string seed_controllers_path;
+  /// Enumerate every controller up to chain equivalence instead of searching (small spaces
+  /// only: refused above max_controllers, naming the size).
+  bool exhaustive = false;
+  long max_controllers = 3'000'000;
 };
 /// Runs the search and writes the outputs; prints a summary on `log`. Returns the process
 /// exit code (0; 3 when no front member meets the --max/--min bounds: outputs still written).
 int search_command(const SearchOptions& o, std::ostream& log);
+
+/// `dominated`: is a user's controller weakly dominated by a written front?
+struct DominatedOptions {
+  std::string spec_path;
+  PerceptionSource perception;
+  MrmSource mrm;
+  std::string front_dir;                 ///< a search --out directory (its front.json)
+  std::vector<std::string> controllers;  ///< "o1,...,oL" each
+  std::string controllers_path;          ///< file: one controller per line ('#' comments)
+};
+/// Prints one verdict per controller on `log`. Returns 0 when every controller is weakly
+/// dominated, 4 when some is not (it says how to add it). Throws std::invalid_argument /
+/// std::runtime_error naming the file, line or option on bad input.
+int dominated_command(const DominatedOptions& o, std::ostream& log);
+/// Reads controllers, one "o1,...,oL" per line (blank lines and '#' comments skipped);
+/// errors name the file and line.
+std::vector<Options> load_controllers_file(const std::string& path, const DesignSpace& ds);
 
 struct ExportOptions {
   std::string spec_path;

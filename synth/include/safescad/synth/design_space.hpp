@@ -97,6 +97,16 @@ class DesignSpace {
   std::array<uint64_t, 2> equivalence_fingerprint(const Options& o) const;
   /// Which options are reachable (one flag per option).
   std::vector<bool> reachable_options(const Options& o) const;
+  /// The option a state decides with (-1: none; an active state whose acting level is not
+  /// attentive decides with option (reported - 1) C + combination).
+  int option_of(int id) const noexcept {
+    return !is_mrm(id) && active(id) && reported_of(id) != 0 ? (reported_of(id) - 1) * C_ + combination_of(id) : -1;
+  }
+  /// The targets of every transition out of state `id` under `o` (into `out`, cleared);
+  /// only option_of(id) of `o` is read. For enumerations over partial controllers.
+  void successors(int id, const Options& o, std::vector<int>& out) const;
+  /// The initial state (A, 00, 0, idle).
+  int initial_state() const noexcept { return state_id(0, 0, false); }
 
  private:
   template <class F>

@@ -69,11 +69,35 @@ struct SearchSettings {
   /// true: the result front is the non-dominated set of every controller evaluated (an
   /// external archive); false: the final population's first front (textbook NSGA-II).
   bool archive = true;
-  /// Archive cap: above 1.25 x this many members it is thinned to this many by crowding
-  /// distance (extremes kept), so large searches stay fast and write a bounded front.
+  /// Archive cap: above 1.25 x this many members the archive becomes an epsilon-grid archive
+  /// (docs/synthesis.md "Archive"): in the spec-normalised objectives it keeps one member per
+  /// box of side epsilon = 2^-j (the finest dyadic grid with at most this many occupied
+  /// boxes), the one nearest the box's lower corner, so every member it drops was within
+  /// epsilon in every normalised objective of one it keeps. SearchResult::archive_epsilon
+  /// reports the grid (0: never thinned, the front is the exact non-dominated set).
   int archive_limit = 10000;
+  /// Controllers evaluated before the first generation (exactly, like any member): merged
+  /// into the archive and competing for the initial population (environmental selection over
+  /// the random population plus the seeds). Empty: the search is the unseeded NSGA-II, bit
+  /// for bit. complete.hpp builds the structural seeds.
+  std::vector<Options> seeds;
+  /// Pareto local search after the last generation (complete.hpp): at most this many paid
+  /// evaluations (0: none); `local_search_pairs` adds the selected two-option moves.
+  long local_search_budget = 0;
+  bool local_search_pairs = true;
   /// Called after every generation from the search thread (progress display).
   std::function<void(const SearchProgress&)> on_generation;
+};
+
+/// What the Pareto local search did (complete.hpp).
+struct LocalSearchStats {
+  long evaluations = 0;       ///< neighbours requested
+  long unique_evaluations = 0;  ///< paid for (cache misses)
+  int rounds = 0;             ///< batches of members explored
+  int explored = 0;           ///< front members whose whole neighbourhood was tried
+  int entered = 0;            ///< neighbours that entered the front
+  bool converged = false;     ///< every member explored: no neighbour enters the front
+  double seconds = 0;
 };
 
 struct SearchResult {
@@ -81,7 +105,41 @@ struct SearchResult {
   std::vector<Individual> front;       ///< non-dominated, one per distinct point, by nuisance (see archive)
   SearchProgress stats;
   double max_relative_bound = 0;       ///< over every evaluation made
+  double archive_epsilon = 0;          ///< 0: never thinned; else the epsilon grid (normalised units)
+  long seed_count = 0;                 ///< seeds evaluated (settings.seeds)
+  long seed_unique_evaluations = 0;    ///< of them paid (distinct chains)
+  double seconds_seeding = 0;          ///< evaluating the seeds (building them: complete.hpp)
+  LocalSearchStats local;              ///< the local search, when settings asked for one
 };
+
+/// Evaluates batches of controllers on a thread pool with the search's memo (controllers
+/// equivalent on the reachable options are evaluated once). Deterministic for any thread
+/// count. Used by the search, the exhaustive enumeration and the local search.
+class BatchEvaluation {
+ public:
+  BatchEvaluation(const DesignSpace& ds, const EvalSettings& eval, int threads);
+  ~BatchEvaluation();
+  BatchEvaluation(const BatchEvaluation&) = delete;
+  BatchEvaluation& operator=(const BatchEvaluation&) = delete;
+  /// Fills value and bound of every member of `batch` from its options.
+  void evaluate(std::vector<Individual>& batch);
+  long requested() const;
+  long unique() const;
+  double max_relative_bound() const;
+  /// Runs fn(thread, i) for i in [0, n) on the pool.
+  void parallel_for(int n, const std::function<void(int, int)>& fn);
+  int threads() const;
+
+ private:
+  struct Impl;
+  Impl* p_;
+};
+
+/// The non-dominated members of a and b, one per distinct point, in lexicographic order of
+/// (nuisance, -progress, risk); on equal points a's member wins, then the earlier one.
+std::vector<Individual> nondominated_union(std::vector<Individual>&& a, const std::vector<Individual>& b);
+/// Hypervolume of a front in the spec's normalisation (reference (1, 1, 1)).
+double front_hypervolume(const std::vector<Individual>& front, const Normalisation& norm);
 
 SearchResult nsga2(const DesignSpace& ds, const SearchSettings& settings);
 
