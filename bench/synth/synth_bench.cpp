@@ -13,6 +13,7 @@
 #include <map>
 #include <string>
 
+#include "safescad/synth/commands.hpp"
 #include "safescad/synth/complete.hpp"
 #include "safescad/synth/rng.hpp"
 #include "safescad/synth/search.hpp"
@@ -149,7 +150,7 @@ SearchResult run_complete(const DesignSpace& ds, int pop, int gens, uint64_t see
 
 // Distance of searched fronts to the exact front on enumerable instances, and the cost of
 // the completion steps on the default instance.
-void complete_bench(const std::vector<uint64_t>& seeds) {
+void complete_bench(const std::vector<uint64_t>& seeds, long budget) {
   struct Inst {
     const char* name;
     Spec spec;
@@ -170,7 +171,7 @@ void complete_bench(const std::vector<uint64_t>& seeds) {
       const SearchResult plain = run_search(ds, 100, 100, seed);
       const FrontComparison a = compare_to_exact(exact.front, plain.front, norm);
       double build = 0;
-      const SearchResult done = run_complete(ds, 100, 100, seed, 20000, &build);
+      const SearchResult done = run_complete(ds, 100, 100, seed, budget, &build);
       const FrontComparison b = compare_to_exact(exact.front, done.front, norm);
       std::printf("  seed %llu: NSGA-II 100x100 %.3f s, %ld paid: found %d/%d (%.2f %%), hv ratio %.7f (front box %.6f) | "
                   "completed %.3f s (seeds %.3f + %.3f s, local %.3f s, %s), %ld paid: found %d/%d (%.2f %%), hv ratio %.7f (front box %.6f)\n",
@@ -188,7 +189,7 @@ void complete_bench(const std::vector<uint64_t>& seeds) {
     for (uint64_t seed : seeds) {
       const SearchResult plain = run_search(ds, 100, 100, seed);
       double build = 0;
-      const SearchResult done = run_complete(ds, 100, 100, seed, 20000, &build);
+      const SearchResult done = run_complete(ds, 100, 100, seed, budget, &build);
       // Hand-written families: are they weakly dominated?
       const Seeds sd = structural_seeds(ds);
       Evaluator ev(ds);
@@ -217,7 +218,7 @@ constexpr const char* kUsage =
     "p99, per remainder tier), the non-dominated sort, search 100 x 100 and the scaling table.\n"
     "  --quick      smaller samples (2,000 instead of 20,000 random controllers)\n"
     "  --paper [G]  also the paper's budget: population 7000 x G generations (default 1000)\n"
-    "  --complete [SEEDS...]  only the completed front: exhaustive fronts of small instances against\n"
+    "  --complete [--budget B] [SEEDS...]  only the completed front: exhaustive fronts of small instances against\n"
     "               the plain and the completed search (default seeds 11 12 13), and the cost of seeding\n"
     "               and local search on the default, (3,3,2) and (4,2,3) instances\n"
     "  --mrm        only the MRM-aware design space: Erlang approximation error and cost vs phases\n"
@@ -235,9 +236,14 @@ int main(int argc, char** argv) {
       quick = true;
     } else if (!std::strcmp(argv[i], "--complete")) {
       std::vector<uint64_t> seeds;
-      for (int k = i + 1; k < argc; ++k) seeds.push_back(std::strtoull(argv[k], nullptr, 10));
+      long budget = kDefaultLocalSearchBudget;
+      for (int k = i + 1; k < argc; ++k) {
+        if (!std::strcmp(argv[k], "--budget") && k + 1 < argc) budget = std::strtol(argv[++k], nullptr, 10);
+        else seeds.push_back(std::strtoull(argv[k], nullptr, 10));
+      }
       if (seeds.empty()) seeds = {11, 12, 13};
-      complete_bench(seeds);
+      std::printf("== local-search budget %ld paid evaluations\n", budget);
+      complete_bench(seeds, budget);
       return 0;
     } else if (!std::strcmp(argv[i], "--mrm")) {
       mrm_bench();

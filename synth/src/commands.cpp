@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -118,6 +119,11 @@ std::string evaluate_command(const EvaluateOptions& o) {
   return j.dump(2) + "\n";
 }
 
+long default_local_search_budget(const SearchSettings& s) {
+  const long n = std::max(2, s.population + (s.population & 1));
+  return std::min(kDefaultLocalSearchBudget, 5 * n * (static_cast<long>(s.generations) + 1));
+}
+
 int search_command(const SearchOptions& o, std::ostream& log) {
   if (o.out_dir.empty()) throw std::invalid_argument("--out: an output directory is required");
   const DesignSpace ds(load_spec_for(o.spec_path, o.perception, o.mrm));
@@ -134,7 +140,7 @@ int search_command(const SearchOptions& o, std::ostream& log) {
       if (p.generation == p.generations) std::fprintf(stderr, "\n");
     };
   }
-  st.local_search_budget = o.exhaustive ? 0 : o.local_search_budget;
+  st.local_search_budget = o.exhaustive ? 0 : o.local_search_budget < 0 ? default_local_search_budget(st) : o.local_search_budget;
   Seeds seeds;
   long user_seeds = 0;
   SearchResult res;

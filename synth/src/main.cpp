@@ -43,7 +43,7 @@ int main(int argc, char** argv) {
   bool no_seeds = false;
   s->add_flag("--no-seeds", no_seeds, "no structural seeds (stateless controllers, ladders, weighted-sum optima)");
   s->add_option("--local-search-budget", so.local_search_budget,
-                "Pareto local search after the generations: paid evaluations (0: none; default 20000)")
+                "Pareto local search after the generations: paid evaluations (0: none; default 5 x population x (generations + 1), at most 50000)")
       ->check(CLI::Range(0L, 1000000000L));
   s->add_option("--seed-controllers", so.seed_controllers_path, "file of controllers to seed the search with (one o1,...,oL per line)");
   s->add_option("--weight-divisions", so.weight_divisions, "weighted-sum seeds: simplex lattice steps (0: none)")->check(CLI::Range(0, 200));

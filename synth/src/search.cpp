@@ -497,7 +497,11 @@ std::vector<Individual> merge_front(std::vector<Individual>&& a, const std::vect
 // the smallest sum of normalised objectives (nearest the box's lower corner) stays, so
 // every member dropped is within eps in every objective of the one kept in its box. Dyadic
 // grids nest, so a coarser grid later merges whole boxes. Original order kept.
-void thin(std::vector<Individual>& front, size_t keep, const Normalisation& norm, double& eps) {
+// `protect`: points (minimisation form) of which, when some member weakly dominates one, a
+// member that does is always kept (the seeds: no hand-written controller the search was
+// given is left undominated by the cap).
+void thin(std::vector<Individual>& front, size_t keep, const Normalisation& norm, double& eps,
+          const std::vector<Point>& protect = {}) {
   if (front.size() <= keep) return;
   std::vector<Point> f(front.size());
   for (size_t i = 0; i < front.size(); ++i) f[i] = norm(front[i].value);
@@ -525,6 +529,28 @@ void thin(std::vector<Individual>& front, size_t keep, const Normalisation& norm
   order.reserve(best.size());
   for (const auto& [b, i] : best) order.push_back(i);
   std::sort(order.begin(), order.end());
+  if (!protect.empty()) {
+    // The front is in lexicographic order of f, so a point's weak dominators are a prefix.
+    std::vector<char> kept(front.size(), 0);
+    for (size_t i : order) kept[i] = 1;
+    for (const Point& p : protect) {
+      long any = -1;
+      bool covered = false;
+      for (size_t i = 0; i < front.size() && !covered; ++i) {
+        const Point q = front[i].f();
+        if (q[0] > p[0]) break;
+        if (q[1] <= p[1] && q[2] <= p[2]) {
+          if (kept[i]) covered = true;
+          else if (any < 0) any = static_cast<long>(i);
+        }
+      }
+      if (!covered && any >= 0) {
+        kept[static_cast<size_t>(any)] = 1;
+        order.push_back(static_cast<size_t>(any));
+      }
+    }
+    std::sort(order.begin(), order.end());
+  }
   std::vector<Individual> out;
   out.reserve(order.size());
   for (size_t i : order) out.push_back(std::move(front[i]));
@@ -558,6 +584,9 @@ std::vector<Individual> nondominated_union(std::vector<Individual>&& a, const st
   return merge_front(std::move(a), b);
 }
 double front_hypervolume(const std::vector<Individual>& front, const Normalisation& norm) { return front_hv(front, norm); }
+void epsilon_grid_thin(std::vector<Individual>& front, size_t keep, const Normalisation& norm, double& eps) {
+  thin(front, keep, norm, eps);
+}
 
 SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -571,8 +600,9 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
   BatchEvaluation& be = batch;
   double archive_eps = 0;
   const size_t cap = static_cast<size_t>(std::max(1, st.archive_limit));
+  std::vector<Point> protect;  // the seeds' points, once evaluated
   auto capped = [&](std::vector<Individual>& a) {
-    if (a.size() * 4 > cap * 5) thin(a, cap, norm, archive_eps);
+    if (a.size() * 4 > cap * 5) thin(a, cap, norm, archive_eps, protect);
   };
 
   std::vector<Individual> pop(N);
@@ -597,6 +627,7 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
     const long before = be.unique();
     be.evaluate(seeded);
     seed_paid = be.unique() - before;
+    for (const auto& x : seeded) protect.push_back(x.f());
     if (st.archive) {
       archive = merge_front(std::move(archive), seeded);
       capped(archive);

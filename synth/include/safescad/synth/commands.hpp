@@ -46,8 +46,11 @@ struct EvaluateOptions {
 /// The three values, bounds and method as one JSON object (text).
 std::string evaluate_command(const EvaluateOptions& o);
 
-/// Local-search budget (paid evaluations) of the search command when none is given.
-inline constexpr long kDefaultLocalSearchBudget = 20000;
+/// Local-search budget (paid evaluations) of the search command when none is given: five
+/// times the NSGA-II's population x (generations + 1), at most this many (the default
+/// 100 x 100 search gets all of it).
+inline constexpr long kDefaultLocalSearchBudget = 50000;
+long default_local_search_budget(const SearchSettings& s);
 
 struct SearchOptions {
   std::string spec_path;
@@ -63,8 +66,9 @@ struct SearchOptions {
   bool structural_seeds = true;
   long stateless_limit = 20000;  ///< seed every stateless controller when there are at most this many
   int weight_divisions = 8;      ///< weighted-sum seeds: simplex lattice steps (0: none)
-  /// Pareto local search after the generations, paid evaluations (0: none).
-  long local_search_budget = kDefaultLocalSearchBudget;
+  /// Pareto local search after the generations, paid evaluations (0: none; < 0: the
+  /// default_local_search_budget of `search`).
+  long local_search_budget = -1;
   /// Controllers of the user's to seed the search with (file: one "o1,...,oL" per line).
   std::string seed_controllers_path;
   /// Enumerate every controller up to chain equivalence instead of searching (small spaces

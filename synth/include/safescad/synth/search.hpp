@@ -73,8 +73,10 @@ struct SearchSettings {
   /// (docs/synthesis.md "Archive"): in the spec-normalised objectives it keeps one member per
   /// box of side epsilon = 2^-j (the finest dyadic grid with at most this many occupied
   /// boxes), the one nearest the box's lower corner, so every member it drops was within
-  /// epsilon in every normalised objective of one it keeps. SearchResult::archive_epsilon
-  /// reports the grid (0: never thinned, the front is the exact non-dominated set).
+  /// epsilon in every normalised objective of one it keeps. Besides, for every seed that a
+  /// member weakly dominates, one such member is always kept (so no seed is left
+  /// undominated by the cap). SearchResult::archive_epsilon reports the grid (0: never
+  /// thinned, the front is the exact non-dominated set).
   int archive_limit = 10000;
   /// Controllers evaluated before the first generation (exactly, like any member): merged
   /// into the archive and competing for the initial population (environmental selection over
@@ -138,6 +140,12 @@ class BatchEvaluation {
 /// The non-dominated members of a and b, one per distinct point, in lexicographic order of
 /// (nuisance, -progress, risk); on equal points a's member wins, then the earlier one.
 std::vector<Individual> nondominated_union(std::vector<Individual>&& a, const std::vector<Individual>& b);
+/// The archive cap's thinning (SearchSettings::archive_limit): when `front` (non-dominated,
+/// distinct) has more than `keep` members, keeps one per occupied box of the finest dyadic
+/// grid eps = 2^-j >= `eps` with at most `keep` boxes (in `norm`'s units), the member with
+/// the least sum of normalised objectives, and sets `eps` to that grid. Every member
+/// dropped is within eps in every normalised objective of the member kept in its box.
+void epsilon_grid_thin(std::vector<Individual>& front, size_t keep, const Normalisation& norm, double& eps);
 /// Hypervolume of a front in the spec's normalisation (reference (1, 1, 1)).
 double front_hypervolume(const std::vector<Individual>& front, const Normalisation& norm);
 
