@@ -221,6 +221,7 @@ constexpr const char* kUsage =
     "  --complete [--budget B] [SEEDS...]  only the completed front: exhaustive fronts of small instances against\n"
     "               the plain and the completed search (default seeds 11 12 13), and the cost of seeding\n"
     "               and local search on the default, (3,3,2) and (4,2,3) instances\n"
+    "  --write-scaled-spec N M Q FILE  write make_scaled_spec(N, M, Q) as a spec file\n"
     "  --mrm        only the MRM-aware design space: Erlang approximation error and cost vs phases\n"
     "  --help, -h   this text\n";
 }  // namespace
@@ -234,6 +235,15 @@ int main(int argc, char** argv) {
       return 0;
     } else if (!std::strcmp(argv[i], "--quick")) {
       quick = true;
+    } else if (!std::strcmp(argv[i], "--write-scaled-spec") && i + 4 < argc) {
+      // The synthetic instances as spec files, for the command line (safescad-synth --spec).
+      const Spec sp = make_scaled_spec(std::atoi(argv[i + 1]), std::atoi(argv[i + 2]), std::atoi(argv[i + 3]));
+      std::FILE* f = std::fopen(argv[i + 4], "w");
+      if (!f || std::fputs(spec_to_toml(sp).c_str(), f) < 0 || std::fclose(f) != 0) {
+        std::fprintf(stderr, "synth_bench: %s: cannot write\n", argv[i + 4]);
+        return 2;
+      }
+      return 0;
     } else if (!std::strcmp(argv[i], "--complete")) {
       std::vector<uint64_t> seeds;
       long budget = kDefaultLocalSearchBudget;
