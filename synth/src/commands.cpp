@@ -224,7 +224,7 @@ int search_command(const SearchOptions& o, std::ostream& log) {
     log << "exhaustive: " << exhaustive_count << " controllers up to chain equivalence\n";
   if (!st.seeds.empty())
     log << "seeds: " << st.seeds.size() << " (" << seeds.stateless << " stateless, " << seeds.ladders << " ladders, "
-        << seeds.weighted << " weighted-sum" << (seeds.weighted_skipped.empty() ? "" : " [skipped: " + seeds.weighted_skipped + "]")
+        << seeds.weighted << " new weighted-sum optima" << (seeds.weighted_skipped.empty() ? "" : " [skipped: " + seeds.weighted_skipped + "]")
         << ", " << user_seeds << " user), " << res.seed_unique_evaluations << " paid, built in " << seeds.seconds
         << " s, evaluated in " << res.seconds_seeding << " s\n";
   if (st.local_search_budget > 0)

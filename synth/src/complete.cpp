@@ -321,14 +321,19 @@ LocalSearchStats pareto_local_search(const DesignSpace& ds, std::vector<Individu
                                      long budget, bool pairs, const std::function<void(std::vector<Individual>&)>& cap) {
   const auto t0 = std::chrono::steady_clock::now();
   LocalSearchStats st;
-  const long paid0 = be.unique(), req0 = be.requested();
+  const long paid0 = be.unique();
   const int C = ds.combinations();
   // Members are tracked by their option vectors (hashing them costs far less than the
   // reachability search of a fingerprint; the front is rescanned every round).
   std::unordered_set<Options, OptionsHash> explored;
+  // Neighbourhoods of members one option apart overlap; a raw vector is requested once.
+  std::unordered_set<Options, OptionsHash> tried;
+  auto push = [&](std::vector<Individual>& batch, Options&& z) {
+    if (tried.insert(z).second) batch.push_back(Individual{std::move(z), {}, {}});
+  };
   for (;;) {
-    const long paid = be.unique() - paid0, req = be.requested() - req0;
-    if (paid >= budget || req >= 20 * budget) break;
+    const long paid = be.unique() - paid0;
+    if (paid >= budget || st.evaluations >= 20 * budget) break;
     // A batch grows with the front (every round rescans and re-merges the front), up to
     // what the budget has left.
     const size_t target = static_cast<size_t>(std::clamp<long>(std::min<long>(static_cast<long>(front.size()) * 8, budget - paid), 2048, 65536));
@@ -354,12 +359,12 @@ LocalSearchStats pareto_local_search(const DesignSpace& ds, std::vector<Individu
                   if (c2 != y[k]) {
                     Options z = y;
                     z[k] = static_cast<uint16_t>(c2);
-                    batch.push_back(Individual{std::move(z), {}, {}});
+                    push(batch, std::move(z));
                   }
                 break;
               }
           }
-          batch.push_back(Individual{std::move(y), {}, {}});
+          push(batch, std::move(y));
         }
       }
     }
@@ -367,6 +372,7 @@ LocalSearchStats pareto_local_search(const DesignSpace& ds, std::vector<Individu
       st.converged = true;
       break;
     }
+    st.evaluations += static_cast<long>(batch.size());
     be.evaluate(batch);
     ++st.rounds;
     st.explored += picked;
@@ -377,7 +383,6 @@ LocalSearchStats pareto_local_search(const DesignSpace& ds, std::vector<Individu
     if (cap) cap(front);
     for (const auto& m : front) st.entered += !before.count(m.options);
   }
-  st.evaluations = be.requested() - req0;
   st.unique_evaluations = be.unique() - paid0;
   st.seconds = seconds_since(t0);
   return st;
