@@ -135,8 +135,10 @@ void mrm_bench() {
 
 // The completed search (seeds + NSGA-II + Pareto local search) as the search command runs
 // it by default (commands.hpp), on a design space.
-SearchResult run_complete(const DesignSpace& ds, int pop, int gens, uint64_t seed, long budget, double* seed_build) {
+SearchResult run_complete(const DesignSpace& ds, int pop, int gens, uint64_t seed, long budget, double* seed_build,
+                          int archive_limit = 10000) {
   SearchSettings st;
+  st.archive_limit = archive_limit;
   st.population = pop;
   st.generations = gens;
   st.seed = seed;
@@ -180,6 +182,14 @@ void complete_bench(const std::vector<uint64_t>& seeds, long budget) {
                   done.seconds_seeding, done.local.seconds, done.local.converged ? "converged" : "budget spent",
                   done.stats.unique_evaluations, b.found_points, b.exact_points, 100 * b.fraction, b.hv_ratio,
                   b.hv_ratio_front_box);
+      if (exact.front.size() > 10000) {  // above the default cap: the same with a cap that holds it
+        const int cap = static_cast<int>(2 * exact.front.size());
+        const SearchResult big = run_complete(ds, 100, 100, seed, budget, nullptr, cap);
+        const FrontComparison d = compare_to_exact(exact.front, big.front, norm);
+        std::printf("    with --archive-limit %d: completed %.3f s, %ld paid: found %d/%d (%.2f %%), hv ratio %.7f (front box %.6f)\n",
+                    cap, big.stats.seconds, big.stats.unique_evaluations, d.found_points, d.exact_points, 100 * d.fraction,
+                    d.hv_ratio, d.hv_ratio_front_box);
+      }
     }
   }
   for (auto [n, m, q] : {std::tuple{3, 2, 2}, {3, 3, 2}, {4, 2, 3}}) {
@@ -362,9 +372,21 @@ int main(int argc, char** argv) {
         std::fflush(stdout);
       }
     };
+    // As the search command runs it by default: structural seeds and the local search.
+    const Seeds sd = structural_seeds(ds);
+    st.seeds = sd.all;
+    st.local_search_budget = kDefaultLocalSearchBudget;
+    const auto t0 = Clock::now();
     const SearchResult r = nsga2(ds, st);
-    std::printf("  7000 x %d: %.1f s, %ld evaluations (%ld paid), front %zu, hypervolume %.6f\n", paper_generations,
-                r.stats.seconds, r.stats.evaluations, r.stats.unique_evaluations, r.front.size(), r.stats.hypervolume);
+    const double wall = since(t0);
+    std::printf("  7000 x %d: %.1f s, %ld evaluations (%ld paid), front %zu, hypervolume %.6f, archive epsilon %g\n",
+                paper_generations, wall + sd.seconds, r.stats.evaluations, r.stats.unique_evaluations, r.front.size(),
+                r.stats.hypervolume, r.archive_epsilon);
+    std::printf("    of which: seeds built %.3f s, evaluated %.3f s (%ld, %ld paid); NSGA-II evaluation batches %.1f s, "
+                "selection and sorting %.1f s, variation %.1f s; local search %.2f s (%ld neighbours, %ld paid, %s)\n",
+                sd.seconds, r.seconds_seeding, r.seed_count, r.seed_unique_evaluations, r.stats.seconds_evaluating,
+                r.stats.seconds_selecting, r.stats.seconds_varying, r.local.seconds, r.local.evaluations,
+                r.local.unique_evaluations, r.local.converged ? "converged" : "budget spent");
   }
 
   std::printf("== scaling (synthetic instances of make_scaled_spec; search 100 x 100, 2 threads)\n");
