@@ -182,6 +182,14 @@ void complete_bench(const std::vector<uint64_t>& seeds, long budget) {
                   done.seconds_seeding, done.local.seconds, done.local.converged ? "converged" : "budget spent",
                   done.stats.unique_evaluations, b.found_points, b.exact_points, 100 * b.fraction, b.hv_ratio,
                   b.hv_ratio_front_box);
+      {  // the completed search held to 10,000 paid evaluations in all (local search gets what the seeded NSGA-II left)
+        const long p0 = run_complete(ds, 100, 100, seed, 0, nullptr).stats.unique_evaluations;
+        const SearchResult ten = run_complete(ds, 100, 100, seed, std::max(0L, 10000 - p0), nullptr);
+        const FrontComparison t = compare_to_exact(exact.front, ten.front, norm);
+        std::printf("    10,000 paid evaluations (seeded NSGA-II %ld + local search): %.3f s, %ld paid: found %d/%d (%.2f %%), hv ratio %.7f (front box %.6f)\n",
+                    p0, ten.stats.seconds, ten.stats.unique_evaluations, t.found_points, t.exact_points, 100 * t.fraction,
+                    t.hv_ratio, t.hv_ratio_front_box);
+      }
       if (exact.front.size() > 10000) {  // above the default cap: the same with a cap that holds it
         const int cap = static_cast<int>(2 * exact.front.size());
         const SearchResult big = run_complete(ds, 100, 100, seed, budget, nullptr, cap);
@@ -192,6 +200,7 @@ void complete_bench(const std::vector<uint64_t>& seeds, long budget) {
       }
     }
   }
+  if (std::getenv("SYNTH_BENCH_EXACT_ONLY")) return;
   for (auto [n, m, q] : {std::tuple{3, 2, 2}, {3, 3, 2}, {4, 2, 3}}) {
     const DesignSpace ds = n == 3 && m == 2 ? DesignSpace(load_spec_file(default_spec_path())) : DesignSpace(make_scaled_spec(n, m, q));
     std::printf("== %s (%d,%d,%d): plain NSGA-II 100 x 100 against the completed search\n",
