@@ -20,6 +20,8 @@ packages=(
   libboost-math-dev                        # Gamma quantiles of the driver-rate estimator (adapt/)
   clang libclang-rt-14-dev                 # fuzz targets: libFuzzer, AddressSanitizer, UBSan (fuzz/)
   iproute2 procps                          # tests: ip, ps, pkill
+  libcpp-httplib-dev                       # HTTP server of safescad-dashboard (dashboard/; 0.7 MB)
+  chromium chromium-driver                 # browser tests of the dashboard (tests/browser; ~380 MB installed)
 )
 
 missing=()
