@@ -3,7 +3,7 @@
 # without DDS; safescad-dashboard wires it to DDS readers. HTTP: Debian's cpp-httplib
 # (libcpp-httplib-dev; a compiled library there, so its flags come from pkg-config).
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 
 # Every page, script and style sheet is compiled into the binary (no file is served from
 # disk, nothing is fetched from elsewhere). Regenerated when an asset changes.

@@ -10,7 +10,7 @@ function niceTicks(lo, hi, maxTicks) {
   if (hi < lo) { const t = lo; lo = hi; hi = t; }
   if (hi === lo) return { step: 1, values: [lo], decimals: 0 };
   const raw = (hi - lo) / (maxTicks - 1);
-  for (let k = Math.floor(Math.log10(raw)); ; ++k) {
+  for (let k = Math.floor(Math.log10(raw)) - 1; ; ++k) {
     for (const m of [1, 2, 5]) {
       const step = m * Math.pow(10, k);
       const first = Math.ceil(lo / step - 1e-9), last = Math.floor(hi / step + 1e-9);

@@ -218,6 +218,12 @@ void Server::start() {
   m.svr.set_write_timeout(m.o.io_timeout_s, 0);
   m.svr.set_keep_alive_timeout(m.o.io_timeout_s);
   m.svr.set_payload_max_length(64 * 1024);
+  // SO_REUSEADDR only: httplib's default adds SO_REUSEPORT, with which a second process
+  // could bind the same port and take a share of the connections.
+  m.svr.set_socket_options([](socket_t sock) {
+    int yes = 1;
+    setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+  });
   if (m.o.port == 0) {
     m.port = m.svr.bind_to_any_port(m.o.bind);
     if (m.port < 0) throw StartupError("cannot bind " + m.o.bind + " (any port)");
@@ -227,6 +233,9 @@ void Server::start() {
     m.port = m.o.port;
   }
   m.listener = std::thread([&m] { m.svr.listen_after_bind(); });
+  // httplib's stop() does nothing before the listener runs: wait for it, so a stop right
+  // after start cannot leave the listener running forever.
+  for (int i = 0; i < 5000 && !m.svr.is_running(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
   m.broadcaster = std::thread([&m] { m.broadcast_loop(); });
 }
 

@@ -16,7 +16,9 @@ Ticks nice_ticks(double lo, double hi, int max_ticks) {
   }
   // The smallest 1-2-5 step that puts at most max_ticks multiples inside [lo, hi].
   const double raw = (hi - lo) / (max_ticks - 1);
-  int k = static_cast<int>(std::floor(std::log10(raw)));
+  // A step just below raw can still fit (the multiples need not fill the ends): start one
+  // decade lower.
+  int k = static_cast<int>(std::floor(std::log10(raw))) - 1;
   for (;; ++k) {
     bool found = false;
     for (double m : {1.0, 2.0, 5.0}) {
@@ -24,7 +26,7 @@ Ticks nice_ticks(double lo, double hi, int max_ticks) {
       const double first = std::ceil(lo / step - 1e-9), last = std::floor(hi / step + 1e-9);
       if (last - first + 1 <= max_ticks) {
         t.step = step;
-        for (double i = first; i <= last; ++i) t.values.push_back(i * step);
+        for (double i = first; i <= last; ++i) t.values.push_back(i * step + 0.0);  // + 0.0: no -0
         t.decimals = k < 0 ? -k : 0;
         found = true;
         break;
