@@ -24,6 +24,34 @@ std::string fmt(double v, int digits = 17) {
   return o.str();
 }
 const char* kUnits[3] = {"nuisance (alert-seconds weighted)", "progress (km)", "risk"};
+
+// Axis ticks at the multiples of the finest 1, 2 or 5 x 10^k step that puts at most six
+// inside [lo, hi] (0, 100, 200 rather than -43.04, 146.3), printed with just the decimals
+// the step needs. The dashboard's explorer uses the same rule (dashboard/src/ticks.cpp).
+struct RoundTicks {
+  std::vector<double> values;
+  int decimals = 0;
+};
+RoundTicks round_ticks(double lo, double hi, int max_ticks = 6) {
+  RoundTicks t;
+  if (!(hi > lo) || !std::isfinite(lo) || !std::isfinite(hi)) return t;
+  const double raw = (hi - lo) / (max_ticks - 1);
+  for (int k = static_cast<int>(std::floor(std::log10(raw))) - 1;; ++k)
+    for (const double m : {1.0, 2.0, 5.0}) {
+      const double step = m * std::pow(10.0, k);
+      const double first = std::ceil(lo / step - 1e-9), last = std::floor(hi / step + 1e-9);
+      if (last - first + 1 <= max_ticks) {
+        for (double i = first; i <= last; ++i) t.values.push_back(i * step + 0.0);
+        t.decimals = k < 0 ? -k : 0;
+        return t;
+      }
+    }
+}
+std::string tick_label(double v, int decimals) {
+  std::ostringstream o;
+  o << std::fixed << std::setprecision(decimals) << v;
+  return o.str();
+}
 }  // namespace
 
 ControllerTable make_table(const DesignSpace& ds, const Options& o, const std::array<double, 3>& value, const std::string& id) {
@@ -68,15 +96,15 @@ std::string front_svg(const Spec& spec, const std::vector<Individual>& front, in
     << " controllers)</text>\n";
   s << "<rect x=\"" << ml << "\" y=\"" << mt << "\" width=\"" << W - ml - mr << "\" height=\"" << H - mt - mb
     << "\" fill=\"none\" stroke=\"black\"/>\n";
-  for (int t = 0; t <= 5; ++t) {
-    const double vx = lo[x] + (hi[x] - lo[x]) * t / 5, vy = lo[y] + (hi[y] - lo[y]) * t / 5;
+  const RoundTicks tx = round_ticks(lo[x], hi[x]), ty = round_ticks(lo[y], hi[y]);
+  for (const double vx : tx.values)
     s << "<line x1=\"" << px(vx) << "\" y1=\"" << H - mb << "\" x2=\"" << px(vx) << "\" y2=\"" << H - mb + 5
-      << "\" stroke=\"black\"/><text x=\"" << px(vx) << "\" y=\"" << H - mb + 18 << "\" text-anchor=\"middle\">" << fmt(vx, 4)
-      << "</text>\n";
+      << "\" stroke=\"black\"/><text x=\"" << px(vx) << "\" y=\"" << H - mb + 18 << "\" text-anchor=\"middle\">"
+      << tick_label(vx, tx.decimals) << "</text>\n";
+  for (const double vy : ty.values)
     s << "<line x1=\"" << ml - 5 << "\" y1=\"" << py(vy) << "\" x2=\"" << ml << "\" y2=\"" << py(vy)
-      << "\" stroke=\"black\"/><text x=\"" << ml - 8 << "\" y=\"" << py(vy) + 4 << "\" text-anchor=\"end\">" << fmt(vy, 4)
-      << "</text>\n";
-  }
+      << "\" stroke=\"black\"/><text x=\"" << ml - 8 << "\" y=\"" << py(vy) + 4 << "\" text-anchor=\"end\">"
+      << tick_label(vy, ty.decimals) << "</text>\n";
   s << "<text x=\"" << (ml + W - mr) / 2 << "\" y=\"" << H - 15 << "\" text-anchor=\"middle\">" << kUnits[x] << "</text>\n";
   s << "<text transform=\"translate(18," << (mt + H - mb) / 2 << ") rotate(-90)\" text-anchor=\"middle\">" << kUnits[y]
     << "</text>\n";

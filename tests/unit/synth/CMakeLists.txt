@@ -7,3 +7,4 @@ safescad_add_unit_test(synth_export_test SOURCES export_test.cpp LIBS safescad_s
 safescad_add_unit_test(synth_commands_test SOURCES commands_test.cpp LIBS safescad_synth)
 safescad_add_unit_test(synth_perception_test SOURCES perception_test.cpp LIBS safescad_synth)
 safescad_add_unit_test(synth_mrm_test SOURCES mrm_test.cpp LIBS safescad_synth)
+safescad_add_unit_test(synth_plot_ticks_test SOURCES plot_ticks_test.cpp LIBS safescad_synth)
