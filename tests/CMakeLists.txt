@@ -14,7 +14,7 @@ foreach(d ${unit_dirs})
   endif()
 endforeach()
 # Multi-process suites, each labelled by its folder name.
-foreach(suite integration fault multihost security assurance packaging)
+foreach(suite integration fault multihost security assurance packaging browser)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${suite}/CMakeLists.txt)
     add_subdirectory(${suite})
   endif()

@@ -4,7 +4,8 @@ const LEVELS = ['A', 'S', 'I', 'unknown'];
 const MAX_POINTS = 20000;
 let state = { vehicles: {}, health: {}, config: {} };
 let selected = new URLSearchParams(location.search).get('vehicle');
-window.__latencies = [];   // ms from a sample's publication to its arrival here
+window.__latencies = [];         // ms from the newest sample's publication to its arrival here
+window.__oldest_latencies = [];  // the same for the oldest sample of each update (the worst case)
 window.__updates = 0;
 
 const $ = id => document.getElementById(id);
@@ -30,8 +31,10 @@ function merge(d) {
     }
     state.vehicles[id] = cur;
     if (v.wall_ns) window.__latencies.push(Date.now() - v.wall_ns / 1e6);
+    if (v.oldest_wall_ns) window.__oldest_latencies.push(Date.now() - v.oldest_wall_ns / 1e6);
   }
   if (window.__latencies.length > 10000) window.__latencies = window.__latencies.slice(-5000);
+  if (window.__oldest_latencies.length > 10000) window.__oldest_latencies = window.__oldest_latencies.slice(-5000);
   if (d.health) state.health = d.health;
 }
 
@@ -123,6 +126,8 @@ function render() {
       r.deadline_missed, r.deadline_episodes, r.liveliness_changes, r.writers_alive] };
   }));
   const e = v.estimate;
+  $('estimate').hidden = !e;
+  $('estimate-chart').hidden = !e;
   if (e) {
     text('estimate-summary', `t = ${fmt(e.t, 0)} s: ${fmt(e.observed_s, 0)} s observed, ${e.changes} level changes, ` +
       `${Math.round(e.credible_level * 100)} % credible intervals; running ${e.table_id} v${e.table_version}; ` +
@@ -133,9 +138,10 @@ function render() {
     drawEstimate(e);
   }
   const t1 = v.t, t0 = Math.max(0, t1 - 600);
+  // The true level on top (dashed), so it shows where it and the report agree.
   levelTimeline($('level-chart'), [
-    { points: v.series.truth.map(([t, l]) => [t, l]), cls: 'truth' },
-    { points: v.series.level.map(([t, l]) => [t, l]), cls: 'reported' }], t0, t1, LEVELS);
+    { points: v.series.level.map(([t, l]) => [t, l]), cls: 'reported' },
+    { points: v.series.truth.map(([t, l]) => [t, l]), cls: 'truth' }], t0, t1, LEVELS);
   stepChart($('setpoint-chart'), v.series.command.map(q => [q[0], q[1]]), t0, t1, 'set-point km/h', [0, 65]);
   document.body.dataset.live = '1';
   window.__updates++;
@@ -183,7 +189,9 @@ function connect() {
   es.addEventListener('delta', ev => {
     merge(JSON.parse(ev.data));
     const l = window.__latencies;
-    if (l.length) text('latency', 'update latency ' + Math.round(l[l.length - 1]) + ' ms');
+    const o = window.__oldest_latencies;
+    if (l.length) text('latency', 'update latency ' + Math.round(l[l.length - 1]) + ' ms' +
+                       (o.length ? ' (oldest sample ' + Math.round(o[o.length - 1]) + ' ms)' : ''));
     schedule();
   });
   es.onerror = () => { $('status').textContent = 'reconnecting…'; $('status').className = 'status down'; };

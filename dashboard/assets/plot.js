@@ -54,7 +54,7 @@ function axes(svg, box, xr, yr, xlabel, ylabel) {
   const px = v => x0 + (v - xr[0]) / (xr[1] - xr[0]) * w;
   const py = v => y0 + h - (v - yr[0]) / (yr[1] - yr[0]) * h;
   el('rect', { x: x0, y: y0, width: w, height: h, fill: 'none', stroke: '#444' }, svg);
-  const xt = niceTicks(xr[0], xr[1], Math.max(2, Math.floor(w / 70)));
+  const xt = niceTicks(xr[0], xr[1], Math.max(2, Math.floor(w / 55)));
   for (const v of xt.values) {
     el('line', { x1: px(v), y1: y0 + h, x2: px(v), y2: y0 + h + 4, stroke: '#444' }, svg);
     el('line', { x1: px(v), y1: y0, x2: px(v), y2: y0 + h, stroke: '#eee' }, svg);

@@ -92,6 +92,7 @@ void Observer::append(Vehicle& v, Series s, nlohmann::json point) {
   const double t = journey_s(MSG.stamp);                                               \
   if (t > v.now_t) v.now_t = t;                                                        \
   v.last_wall_ns = MSG.stamp.wall_ns;                                                  \
+  if (v.oldest_unsent_wall_ns == 0) v.oldest_unsent_wall_ns = MSG.stamp.wall_ns;      \
   ++v.revision;                                                                        \
   ++revision_;
 
@@ -415,6 +416,9 @@ nlohmann::json Observer::delta_locked(Cursor& cursor) const {
       c.end[static_cast<size_t>(s)] = d.end();
     }
     c.revision = v.revision;
+    // The oldest sample in this delta has waited longest: the page's worst-case latency.
+    vj["oldest_wall_ns"] = v.oldest_unsent_wall_ns;
+    v.oldest_unsent_wall_ns = 0;
     vs[id] = std::move(vj);
   }
   nlohmann::json j = {{"type", "delta"}, {"vehicles", std::move(vs)}};

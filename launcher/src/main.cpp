@@ -3,6 +3,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -48,6 +49,7 @@ struct Options {
   double startup_s = 2.0;
   bool quiet = false;
   bool adapt = false;  // also start safescad-adapt (docs/adaptation.md)
+  int dashboard_port = -1;  // >= 0: also start safescad-dashboard on 127.0.0.1:port (docs/dashboard.md)
 };
 
 std::string self_dir() {
@@ -100,7 +102,7 @@ int run(const Options& o) {
       a.insert(a.end(), {"--config", o.config_dir + "/" + stage + ".toml"});
     return a;
   };
-  for (const char* st : {"monitor", "analyse", "plan", "execute", "adapt"}) fs::remove(logs + "/" + st + ".stats.json");
+  for (const char* st : {"monitor", "analyse", "plan", "execute", "adapt", "dashboard"}) fs::remove(logs + "/" + st + ".stats.json");
 
   auto a_exec = common("execute");
   a_exec.insert(a_exec.end(), {"--journey", fmt(o.journey_s)});
@@ -122,9 +124,19 @@ int run(const Options& o) {
                 table_desc.c_str(), o.domain, logs.c_str(), o.adapt ? "\n             with safescad-adapt" : "");
   std::fflush(stdout);
 
-  // Downstream first, so nothing the monitor publishes at journey time 0 is missed.
+  // Downstream first, so nothing the monitor publishes at journey time 0 is missed; the
+  // read-only dashboard before all (and so stopped last: it sees the whole journey).
   std::vector<ChildProcess> kids;
   try {
+    if (o.dashboard_port >= 0) {
+      auto a = common("dashboard");
+      // It has no --epoch-ns (it reads the journey time from the samples) and no config file.
+      for (const char* opt : {"--epoch-ns", "--config"})
+        if (auto it = std::find(a.begin(), a.end(), opt); it != a.end()) a.erase(it, it + 2);
+      a.insert(a.end(), {"--port", std::to_string(o.dashboard_port), "--journey", fmt(o.journey_s)});
+      kids.emplace_back("dashboard", a, logs + "/dashboard.log", env);
+      if (!o.quiet) std::printf("             dashboard on http://127.0.0.1:%d/\n", o.dashboard_port);
+    }
     kids.emplace_back("execute", a_exec, logs + "/execute.log", env);
     kids.emplace_back("plan", a_plan, logs + "/plan.log", env);
     if (o.adapt) kids.emplace_back("adapt", a_adapt, logs + "/adapt.log", env);
@@ -244,6 +256,9 @@ int main(int argc, char** argv) {
   app.add_flag("--quiet", o.quiet, "print nothing but errors");
   app.add_flag("--adapt", o.adapt,
                "also start safescad-adapt (run-time adaptation, docs/adaptation.md; adapt.toml from --config-dir)");
+  app.add_option("--dashboard", o.dashboard_port,
+                 "also start safescad-dashboard (read-only live view) on 127.0.0.1:PORT for the journey")
+      ->check(CLI::Range(1, 65535));
   CLI11_PARSE(app, argc, argv);
   struct sigaction sa {};
   sa.sa_handler = on_signal;

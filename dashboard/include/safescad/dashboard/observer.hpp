@@ -97,6 +97,7 @@ class Observer {
     std::array<SequenceTracker, kTopicCount> seq;
     double now_t = 0;  // newest journey time seen from this vehicle
     int64_t last_wall_ns = 0;  // wall stamp of the newest sample (for latency on the page)
+    mutable int64_t oldest_unsent_wall_ns = 0;  // of the oldest sample not yet in a delta
     std::optional<msg::Attentiveness> att;
     double level_since_t = 0;
     int last_level = -1, last_truth = -1;
