@@ -3,7 +3,7 @@
 #  - its CPU (share of one core) with N open event streams (what an open page holds) at a
 #    given sensor rate, from safescad-up's per-stage CPU accounting;
 #  - the update latency from a sample's publication (its wall stamp) to its arrival at a
-#    stream reader, for every update one stream receives.
+#    stream reader, for every update one stream receives (newest and oldest sample in it).
 # usage: bench/dashboard/bench_dashboard.sh BUILD_DIR [PAGES=10] [SECONDS=60] [RATE_HZ=100] [UPDATE_MS=100]
 set -euo pipefail
 build=${1:?build dir}
@@ -23,19 +23,25 @@ for i in $(seq 2 "$pages"); do
   curl -sN --max-time "$((secs + 3))" "http://127.0.0.1:$port/api/events" > /dev/null &
   pids+=($!)
 done
-# One stream timed line by line: now - wall_ns of the vehicle's newest sample.
+# One stream timed by a reader that stamps each update on arrival: now - wall stamp of the
+# newest and of the oldest sample the update carries (the worst case of that update).
 if [ "$pages" -ge 1 ]; then
-  (curl -sN --max-time "$((secs + 3))" "http://127.0.0.1:$port/api/events" | while IFS= read -r line; do
-     case $line in
-       "event: delta") delta=1 ;;
-       data:*) if [ "${delta:-0}" = 1 ]; then
-                 now=$(date +%s%N)
-                 w=$(grep -o '"wall_ns":[0-9]*' <<<"$line" | head -1 | cut -d: -f2)
-                 [ -n "$w" ] && [ "$w" != 0 ] && echo $(( (now - w) / 1000 ))
-               fi
-               delta=0 ;;
-     esac
-   done > "$dir/latency_us.txt") &
+  timeout "$((secs + 5))" python3 -u -c '
+import json, sys, time, urllib.request
+out = open(sys.argv[2], "w")
+with urllib.request.urlopen(sys.argv[1]) as r:
+    event = None
+    for raw in r:
+        line = raw.decode().rstrip("\n")
+        if line.startswith("event: "):
+            event = line[7:]
+        elif line.startswith("data: ") and event == "delta":
+            now = time.time_ns()
+            for v in json.loads(line[6:])["vehicles"].values():
+                if v.get("wall_ns") and v.get("oldest_wall_ns"):
+                    out.write(f"{(now - v[\"wall_ns\"]) / 1e6:.3f} {(now - v[\"oldest_wall_ns\"]) / 1e6:.3f}\n")
+            out.flush()
+' "http://127.0.0.1:$port/api/events" "$dir/latency_ms.txt" || true &
   pids+=($!)
 fi
 wait "$up"
@@ -50,11 +56,14 @@ cpu = {k: v["cpu_s"] for k, v in st.items()}
 print(f"{pages} streams, {rate:g} Hz, {secs:g} s: dashboard CPU {100*cpu.get('dashboard',0)/secs:.2f} % of one core; "
       + ", ".join(f"{k} {100*v/secs:.2f} %" for k, v in sorted(cpu.items()) if k != "dashboard"))
 try:
-    lat = sorted(int(x) / 1000 for x in open(d + "/latency_us.txt") if x.strip())
+    rows = [tuple(map(float, x.split())) for x in open(d + "/latency_ms.txt") if x.strip()]
 except FileNotFoundError:
-    lat = []
-if lat:
-    q = lambda p: lat[min(len(lat) - 1, int(p * len(lat)))]
-    print(f"update latency sample -> stream reader over {len(lat)} updates: median {q(.5):.0f} ms, p95 {q(.95):.0f} ms, max {lat[-1]:.0f} ms")
+    rows = []
+for name, col in (("newest", 0), ("oldest", 1)):
+    lat = sorted(r[col] for r in rows)
+    if lat:
+        q = lambda p: lat[min(len(lat) - 1, int(p * len(lat)))]
+        print(f"update latency, {name} sample of each update -> stream reader over {len(lat)} updates: "
+              f"median {q(.5):.0f} ms, p95 {q(.95):.0f} ms, max {lat[-1]:.0f} ms")
 PY
 rm -rf "$dir"
