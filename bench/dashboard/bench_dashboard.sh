@@ -39,7 +39,7 @@ with urllib.request.urlopen(sys.argv[1]) as r:
             now = time.time_ns()
             for v in json.loads(line[6:])["vehicles"].values():
                 if v.get("wall_ns") and v.get("oldest_wall_ns"):
-                    out.write(f"{(now - v[\"wall_ns\"]) / 1e6:.3f} {(now - v[\"oldest_wall_ns\"]) / 1e6:.3f}\n")
+                    out.write("%.3f %.3f\n" % ((now - v["wall_ns"]) / 1e6, (now - v["oldest_wall_ns"]) / 1e6))
             out.flush()
 ' "http://127.0.0.1:$port/api/events" "$dir/latency_ms.txt" || true &
   pids+=($!)
