@@ -185,3 +185,47 @@ TEST(Observer, JourneyEndStopsTheCountsLikeExecute) {
   EXPECT_EQ(c["transition_demands"], 0);
   EXPECT_EQ(c["commands"], 3);
 }
+
+TEST(Observer, RateEstimateCellsWithTheirIntervals) {
+  Observer obs;
+  msg::RateEstimate e{};
+  copy_bounded(e.vehicle_id, "car");
+  e.stamp = stamp(1, 3600);
+  copy_bounded(e.table_id, "personalised");
+  e.table_version = 2;
+  e.observed_seconds = 3500;
+  e.changes = 12;
+  e.credible_level = 0.99;
+  e.swaps = 1;
+  msg::RateCell cells[2]{};
+  cells[0].from_level = 1;
+  cells[0].to_level = 0;
+  cells[0].alerts = 2;
+  cells[0].speed = -1;
+  cells[0].n = 5;
+  cells[0].shipped = 0.05;
+  cells[0].mean = 0.02;
+  cells[0].lower = 0.01;
+  cells[0].upper = 0.03;
+  cells[0].deviating = true;
+  cells[1].from_level = 2;
+  cells[1].to_level = 1;
+  e.cells._buffer = cells;
+  e.cells._length = 2;
+  e.cells._maximum = 2;
+  obs.on_estimate(e, 1);
+  const auto est = obs.snapshot()["vehicles"]["car"]["estimate"];
+  EXPECT_EQ(est["table_id"], "personalised");
+  EXPECT_EQ(est["swaps"], 1);
+  ASSERT_EQ(est["cells"].size(), 2u);
+  EXPECT_EQ(est["cells"][0]["from"], "S");
+  EXPECT_EQ(est["cells"][0]["to"], "A");
+  EXPECT_EQ(est["cells"][0]["deviating"], true);
+  EXPECT_DOUBLE_EQ(est["cells"][0]["upper"].get<double>(), 0.03);
+  EXPECT_EQ(est["cells"][1]["from"], "I");
+  // A sequence with a length and no buffer (malformed) yields no cells, not a crash.
+  e.cells._buffer = nullptr;
+  e.stamp = stamp(2, 3700);
+  obs.on_estimate(e, 1);
+  EXPECT_TRUE(obs.snapshot()["vehicles"]["car"]["estimate"]["cells"].empty());
+}
