@@ -30,15 +30,19 @@ packages=(
   libtinyxml2-dev                          # start-up check of the Cyclone DDS configuration
   libgtest-dev libgmock-dev libbenchmark-dev  # CMake finds them at configure time
   libboost-math-dev                        # Gamma quantiles of the driver-rate estimator (adapt/)
+  libcpp-httplib-dev                       # HTTP server of safescad-dashboard (dashboard/; 0.7 MB)
 )
 # Only the tests, fuzzers and benchmarks need these.
 test_packages=(
   openssl                                  # security test certificates
   clang libclang-rt-14-dev                 # fuzz targets: libFuzzer, AddressSanitizer, UBSan (fuzz/)
   iproute2 procps                          # tests: ip, ps, pkill
+  chromium chromium-driver                 # browser tests of the dashboard (tests/browser; ~380 MB installed)
 )
-# The executables the main job runs (safescad-up starts the stages, and adapt with --adapt).
-run_targets=(safescad-up safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-adapt)
+# The executables the main job runs (safescad-up starts the stages, adapt with --adapt and
+# the dashboard with --dashboard PORT).
+run_targets=(safescad-up safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-adapt
+             safescad-dashboard)
 
 [ "$mode" = test ] && packages+=("${test_packages[@]}")
 missing=()

@@ -24,7 +24,7 @@ foreach(d ${unit_dirs})
 endforeach()
 add_subdirectory(support)
 # Multi-process suites, each labelled by its folder name.
-foreach(suite integration fault multihost security assurance packaging)
+foreach(suite integration fault multihost security assurance packaging browser)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${suite}/CMakeLists.txt)
     add_subdirectory(${suite})
   endif()

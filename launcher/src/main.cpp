@@ -47,6 +47,7 @@ struct Options {
   double startup_s = 2.0;
   bool quiet = false;
   bool adapt = false;  // also start safescad-adapt (docs/adaptation.md)
+  int dashboard_port = -1;  // >= 0: also start safescad-dashboard on 127.0.0.1:port (docs/dashboard.md)
 };
 
 std::string self_dir() {
@@ -102,9 +103,14 @@ int run(const Options& o) {
   std::fflush(stdout);
 
   std::optional<LoopLauncher> loop;
-  // Downstream first, so nothing the monitor publishes at journey time 0 is missed.
+  // Downstream first, so nothing the monitor publishes at journey time 0 is missed; the
+  // read-only dashboard before all (and so stopped last: it sees the whole journey).
   try {
     loop.emplace(lo);
+    if (o.dashboard_port >= 0) {
+      loop->start_observer("dashboard", {"--port", std::to_string(o.dashboard_port), "--journey", exact_arg(o.journey_s)});
+      if (!o.quiet) std::printf("             dashboard on http://127.0.0.1:%d/\n", o.dashboard_port);
+    }
     loop->start("execute", a_exec);
     loop->start("plan", a_plan);
     if (o.adapt) loop->start("adapt", a_adapt);
@@ -199,6 +205,9 @@ int main(int argc, char** argv) {
   app.add_flag("--quiet", o.quiet, "print nothing but errors");
   app.add_flag("--adapt", o.adapt,
                "also start safescad-adapt (run-time adaptation, docs/adaptation.md; adapt.toml from --config-dir)");
+  app.add_option("--dashboard", o.dashboard_port,
+                 "also start safescad-dashboard (read-only live view) on 127.0.0.1:PORT for the journey")
+      ->check(CLI::Range(1, 65535));
   CLI11_PARSE(app, argc, argv);
   struct sigaction sa {};
   sa.sa_handler = on_signal;
