@@ -144,13 +144,44 @@ MonitorConfig load_monitor_config(ConfigReader& r) {
 
   ConfigReader signals = r.section("signals");
   read_signals(signals, c.sim.signals);
+
+  ConfigReader cam = r.section("camera");
+  CameraParams& k = c.camera;
+  cam.get("video", k.video);
+  cam.get("device", k.device, -1, 255);
+  cam.get("width", k.width, 16, 8192);
+  cam.get("height", k.height, 16, 8192);
+  cam.get("features_out", k.features_out);
+  cam.get("face_lost_s", k.face_lost_s, 0.0, 3600.0);
+  cam.get("cascade", k.face.cascade);
+  cam.get("landmarks", k.face.landmarks);
+  cam.get("dark_level", k.face.dark_level, 0.0, 255.0);
+  cam.get("min_face_contrast", k.face.min_face_contrast, 0.0, 128.0);
+  cam.get("min_face_frac", k.face.min_face_frac, 0.01, 1.0);
+  cam.get("frozen_frames", k.face.frozen_frames, 2, 1000);
+  cam.get("calibration_s", k.eyes.calibration_s, 0.1, 600.0);
+  cam.get("closed_ratio", k.eyes.closed_ratio, 0.05, 0.95);
+  cam.get("min_contrast", k.eyes.min_contrast, 0.0, 0.95);
+  cam.get("min_calibration_blinks", k.eyes.min_calibration_blinks, 0, 100);
+  cam.get("microsleep_s", k.eyes.microsleep_s, 0.05, 60.0);
+  cam.get("perclos_window_s", k.eyes.perclos_window_s, 1.0, 3600.0);
+  cam.get("gaze_window_s", k.eyes.gaze_window_s, 0.1, 600.0);
+  cam.get("max_gaze_deg", k.eyes.max_gaze_deg, 1.0, 90.0);
+  cam.finish();
   r.finish();
   return c;
 }
 
 void validate_monitor_config(const MonitorConfig& c) {
-  if (c.source != "sim" && c.source != "replay")
-    throw StartupError("source must be 'sim' or 'replay', got '" + c.source + "'");
+  if (c.source != "sim" && c.source != "replay" && c.source != "camera")
+    throw StartupError("source must be 'sim', 'replay' or 'camera', got '" + c.source + "'");
+  const bool has_video = !c.camera.video.empty(), has_device = c.camera.device >= 0;
+  if (c.source == "camera" && has_video == has_device)
+    throw StartupError(has_video ? "source 'camera' takes --device N or --video FILE, not both"
+                                 : "source 'camera' needs --device N (V4L2) or --video FILE");
+  if (c.source != "camera" && (has_video || has_device || !c.camera.features_out.empty()))
+    throw StartupError(std::string(has_video ? "--video" : has_device ? "--device" : "--features-out") +
+                       " given but the source is '" + c.source + "' (add --source camera)");
   if (c.source == "replay" && c.replay_path.empty()) throw StartupError("source 'replay' needs a file (--replay FILE)");
   if (c.source == "sim" && !c.replay_path.empty())
     throw StartupError("--replay " + c.replay_path + " given but the source is 'sim' (add --source replay)");
@@ -163,6 +194,19 @@ nlohmann::json describe(const MonitorConfig& c) {
   j["source"] = c.source;
   if (!c.replay_path.empty()) j["replay"] = c.replay_path;
   if (!c.record_path.empty()) j["record"] = c.record_path;
+  if (c.source == "camera") {
+    const CameraParams& k = c.camera;
+    j["camera"] = {{"input", k.video.empty() ? "/dev/video" + std::to_string(k.device) : k.video},
+                   {"width", k.width}, {"height", k.height}, {"features_out", k.features_out},
+                   {"face_lost_s", k.face_lost_s}, {"stop_at_video_end", k.stop_at_video_end},
+                   {"cascade", k.face.cascade}, {"landmarks", k.face.landmarks},
+                   {"dark_level", k.face.dark_level}, {"min_face_contrast", k.face.min_face_contrast},
+                   {"min_face_frac", k.face.min_face_frac}, {"frozen_frames", k.face.frozen_frames},
+                   {"calibration_s", k.eyes.calibration_s}, {"closed_ratio", k.eyes.closed_ratio},
+                   {"min_contrast", k.eyes.min_contrast}, {"min_calibration_blinks", k.eyes.min_calibration_blinks},
+                   {"microsleep_s", k.eyes.microsleep_s}, {"perclos_window_s", k.eyes.perclos_window_s},
+                   {"gaze_window_s", k.eyes.gaze_window_s}, {"max_gaze_deg", k.eyes.max_gaze_deg}};
+  }
   j["journey_s"] = c.journey_s;
   j["rate_hz"] = c.sim.rate_hz;
   j["seed"] = c.sim.seed;

@@ -70,18 +70,26 @@ void EyeStateTracker::finish_calibration() {
   const bool first = !cal_.done;
   cal_.baseline_ear = median(cal_ear_);
   const double thr = s_.closed_ratio * cal_.baseline_ear;
+  // Closures: runs below the closed threshold; deep ones reach below (1 - min_contrast).
+  const double deep = (1.0 - s_.min_contrast) * cal_.baseline_ear;
   int closures = 0;
   bool in = false;
-  for (double e : cal_ear_) {
-    if (e < thr && !in) ++closures;
-    in = e < thr;
+  double run_min = 1e9;
+  for (size_t i = 0; i <= cal_ear_.size(); ++i) {
+    const bool below = i < cal_ear_.size() && cal_ear_[i] < thr;
+    if (below) run_min = std::min(run_min, cal_ear_[i]);
+    if (in && !below) {
+      closures += run_min < deep;
+      run_min = 1e9;
+    }
+    in = below;
   }
   cal_.closures = closures;
   cal_.min_ear = cal_ear_.empty() ? 0.0 : *std::min_element(cal_ear_.begin(), cal_ear_.end());
   const double contrast = cal_.baseline_ear > 0 ? 1.0 - cal_.min_ear / cal_.baseline_ear : 0.0;
-  // The ratio must have shown that it sees the lids: at least one closure, and one deep
-  // enough. Glasses that flatten it (frames, reflections) fail here, and the eye state
-  // then stays unknown instead of reading "open" forever.
+  // The ratio must have shown that it sees the lids: min_calibration_blinks closures that
+  // each dip deep enough. Glasses that flatten it (frames, reflections) fail here, and the
+  // eye state then stays unknown instead of reading "open" forever; calibration retries.
   cal_.informative = cal_.baseline_ear > 0.05 && closures >= s_.min_calibration_blinks && contrast >= s_.min_contrast;
   if (first) {
     cal_.forward_yaw_deg = median(cal_yaw_);
@@ -122,11 +130,15 @@ EyeState EyeStateTracker::update(const EyeFrame& f) {
     if (std::fabs(out.gaze_x_deg) > s_.max_gaze_deg || std::fabs(out.gaze_y_deg) > s_.max_gaze_deg) usable = false;
     out.gaze_known = usable;
   }
+  out.usable = usable;
   out.calibrated = cal_.done && cal_.informative;
   if (usable && out.calibrated) {
     out.ear = (f.ear[0] + f.ear[1]) / 2.0;
-    out.closed = out.ear < s_.closed_ratio * cal_.baseline_ear;
+    const bool was_closed = !marks_.empty() && marks_.back().state == 1;
+    out.closed = out.ear < (was_closed ? s_.open_ratio : s_.closed_ratio) * cal_.baseline_ear;
     out.closure = closure_of(out.ear);
+    // Held closed by the hysteresis: still above 0.8 on the wire, as the rule promises.
+    if (out.closed) out.closure = std::max(out.closure, static_cast<double>(std::nextafter(0.8f, 1.0f)));
     out.confidence = f.quality;
     out.eyes_known = true;
     state = out.closed ? 1 : 0;

@@ -10,6 +10,7 @@
 #include <optional>
 
 #include "safescad/config.hpp"
+#include "safescad/monitor/camera_source.hpp"
 #include "safescad/monitor/config.hpp"
 #include "safescad/monitor/source.hpp"
 #include "safescad/stage.hpp"
@@ -25,15 +26,22 @@ constexpr intptr_t kTagCommand = 1;
 constexpr intptr_t kTagShutdown = 2;
 
 int run(int argc, char** argv, ShutdownSignal& shutdown) {
-  CLI::App app{"safescad-monitor: sensor stage of the Safe-SCAD loop (simulated driver and vehicle, or CSV replay)"};
+  CLI::App app{"safescad-monitor: sensor stage of the Safe-SCAD loop (simulated driver and vehicle, CSV replay, or a camera)"};
   CommonOptions common;
   add_common_options(app, common);
-  std::string source, replay, record, script;
+  std::string source, replay, record, script, video, features_out;
+  int device = -1;
   double rate = 0, journey = 0;
   uint64_t seed = 0;
-  auto* o_source = app.add_option("--source", source, "sensor source: sim (built-in simulator, default) or replay")
-                       ->check(CLI::IsMember({"sim", "replay"}));
-  auto* o_replay = app.add_option("--replay", replay, "CSV drive to replay (with --source replay; docs/monitor.md)");
+  auto* o_source = app.add_option("--source", source, "sensor source: sim (built-in simulator, default), replay or camera")
+                       ->check(CLI::IsMember({"sim", "replay", "camera"}));
+  auto* o_replay = app.add_option("--replay", replay,
+                                  "CSV drive to replay (with --source replay; with camera: the non-camera fields; docs/monitor.md)");
+  auto* o_device = app.add_option("--device", device, "camera: V4L2 device index N (/dev/videoN; needs --time-scale 1)")
+                       ->check(CLI::Range(0, 255));
+  auto* o_video = app.add_option("--video", video, "camera: a video file, played at its own frame rate on the journey clock");
+  auto* o_features = app.add_option("--features-out", features_out,
+                                    "camera: write every derived sample to this CSV file (the replay format)");
   auto* o_record = app.add_option("--record", record, "write every published sample to this CSV file");
   auto* o_rate = app.add_option("--rate", rate, "sample rate in journey-time Hz (default 10)");
   auto* o_journey = app.add_option("--journey", journey, "journey length in journey seconds; 0: until stopped (default 14400)");
@@ -60,18 +68,36 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
   if (*o_journey) cfg.journey_s = journey;
   if (*o_seed) cfg.sim.seed = seed;
   if (*o_script) cfg.sim.script = parse_driver_script(script).value_or_throw();
+  if (*o_device) cfg.camera.device = device, cfg.camera.video.clear();
+  if (*o_video) cfg.camera.video = video, cfg.camera.device = *o_device ? device : -1;
+  if (*o_features) cfg.camera.features_out = features_out;
+  cfg.camera.stop_at_video_end = cfg.journey_s == 0;
   validate_monitor_config(cfg);
+  if (cfg.source == "camera" && cfg.camera.device >= 0 && common.time_scale != 1.0)
+    throw StartupError("--device: a live camera runs in real time; --time-scale must be 1, not " +
+                       std::to_string(common.time_scale));
 
   init_logging("safescad-monitor", common.log_level);
   spdlog::info("domain {}, vehicle {}, time scale {}, config {}", common.domain, common.vehicle, common.time_scale,
                common.config_path.empty() ? "<built-in defaults>" : common.config_path);
   spdlog::info("effective configuration: {}", describe(cfg).dump());
 
+  // The camera's frames are dropped when they fall behind the journey clock, which starts
+  // after the DDS set-up below: the source reads it through this pointer.
+  const ScaledClock* journey_clock = nullptr;
+  auto now = [&journey_clock]() -> int64_t { return journey_clock ? journey_clock->now_ns() : 0; };
   std::unique_ptr<SensorSource> src;
-  if (cfg.source == "sim")
+  if (cfg.source == "sim" || (cfg.source == "camera" && cfg.replay_path.empty()))
     src = std::make_unique<SimSource>(cfg.sim);
   else
     src = std::make_unique<ReplaySource>(cfg.replay_path, cfg.sim.rewards);
+  if (cfg.source == "camera") {
+    auto frames = cfg.camera.device >= 0 ? open_device(cfg.camera.device, cfg.camera.width, cfg.camera.height, now)
+                                         : open_video(cfg.camera.video);
+    spdlog::info("camera: {} at {:.3f} fps; loading {}", frames->describe(), frames->fps(), cfg.camera.face.landmarks);
+    src = std::make_unique<CameraSource>(cfg.camera, std::move(frames), std::move(src),
+                                         load_landmark_model(cfg.camera.face.landmarks), now);
+  }
   std::optional<CsvWriter> rec;
   if (!cfg.record_path.empty()) rec.emplace(cfg.record_path);
 
@@ -88,6 +114,7 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
   ws.attach(commands, kTagCommand);
   shutdown.attach(pp, ws, kTagShutdown);
   const ScaledClock clock = make_clock(common);  // after the DDS set-up: journey time 0 is "ready"
+  journey_clock = &clock;
 
   StageCounters counters;
   TopicCounters& sent = counters[SensorTraits::name];
@@ -140,7 +167,7 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
     }
     const std::optional<int64_t> next = src->next_sample_ns();
     if (!next) {
-      end_reason = "replay end";
+      end_reason = cfg.source == "camera" ? "video end" : "replay end";
       break;
     }
     const int64_t due = std::min(*next, end_ns);

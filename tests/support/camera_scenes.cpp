@@ -55,21 +55,30 @@ std::string photo_path(const std::string& name) {
 FaceScene::FaceScene(const std::string& photo, const monitor::LandmarkModel& model, cv::Size frame) : size_(frame) {
   const cv::Mat img = cv::imread(photo, cv::IMREAD_COLOR);
   if (img.empty()) throw std::runtime_error("cannot read photo " + photo);
-  const double k = static_cast<double>(frame.height) / img.rows;
+  // Crop around the face (2.4 face heights) so the face fills ~40 % of the frame height.
+  cv::CascadeClassifier cascade(monitor::FaceSettings{}.cascade);
+  auto find = [&](const cv::Mat& bgr) {
+    cv::Mat g;
+    cv::cvtColor(bgr, g, cv::COLOR_BGR2GRAY);
+    std::vector<cv::Rect> faces;
+    cascade.detectMultiScale(g, faces, 1.1, 3, 0, cv::Size(g.rows / 8, g.rows / 8));
+    if (faces.empty()) throw std::runtime_error("no face found in " + photo);
+    return *std::max_element(faces.begin(), faces.end(), [](auto& a, auto& b) { return a.area() < b.area(); });
+  };
+  const cv::Rect f0 = find(img);
+  const int side = std::min({static_cast<int>(f0.height * 2.4), img.rows, img.cols});
+  const cv::Point c0(f0.x + f0.width / 2, f0.y + f0.height / 2);
+  const cv::Rect crop = cv::Rect(std::clamp(c0.x - side / 2, 0, img.cols - side), std::clamp(c0.y - side / 2, 0, img.rows - side), side, side);
+  const double k = static_cast<double>(frame.height) / side;
   cv::Mat scaled;
-  cv::resize(img, scaled, cv::Size(), k, k, cv::INTER_AREA);
+  cv::resize(img(crop), scaled, cv::Size(), k, k, cv::INTER_AREA);
   cv::Mat canvas(frame, CV_8UC3, cv::Scalar::all(kBackground));
   const int x0 = (frame.width - scaled.cols) / 2;
   const cv::Rect dst = cv::Rect(x0, 0, scaled.cols, scaled.rows) & cv::Rect(0, 0, frame.width, frame.height);
   scaled(cv::Rect(dst.x - x0, 0, dst.width, dst.height)).copyTo(canvas(dst));
-
-  cv::CascadeClassifier cascade(monitor::FaceSettings{}.cascade);
+  box_ = find(canvas);
   cv::Mat grey;
   cv::cvtColor(canvas, grey, cv::COLOR_BGR2GRAY);
-  std::vector<cv::Rect> faces;
-  cascade.detectMultiScale(grey, faces, 1.1, 3, 0, cv::Size(80, 80));
-  if (faces.empty()) throw std::runtime_error("no face found in " + photo);
-  box_ = *std::max_element(faces.begin(), faces.end(), [](auto& a, auto& b) { return a.area() < b.area(); });
   lm_ = monitor::fit_landmarks(model, grey, box_);
   for (size_t i = 0; i < painted_.size(); ++i) {
     painted_[i] = canvas.clone();
@@ -88,24 +97,34 @@ cv::Mat FaceScene::render(const Spec& s, cv::RNG& rng, double noise_sd) {
     out = src.clone();
   } else {
     const cv::Point2f c(static_cast<float>(box_.x + box_.width / 2.0), static_cast<float>(box_.y + box_.height / 2.0));
-    // Yaw: the face plane (at depth f = frame width) turned about the vertical through its centre.
-    const double f = size_.width, W = size_.width, H = size_.height, a = s.yaw_deg * CV_PI / 180.0;
-    const cv::Point3d C(c.x - W / 2, c.y - H / 2, f);
-    std::vector<cv::Point2f> from, to;
-    for (cv::Point2f q : {cv::Point2f(0, 0), cv::Point2f(static_cast<float>(W), 0), cv::Point2f(static_cast<float>(W), static_cast<float>(H)),
-                          cv::Point2f(0, static_cast<float>(H))}) {
-      const cv::Point3d P(q.x - W / 2 - C.x, q.y - H / 2 - C.y, 0);
-      const cv::Point3d R(std::cos(a) * P.x + std::sin(a) * P.z + C.x, P.y + C.y, -std::sin(a) * P.x + std::cos(a) * P.z + C.z);
-      from.push_back(q);
-      to.emplace_back(static_cast<float>(f * R.x / R.z + W / 2), static_cast<float>(f * R.y / R.z + H / 2));
+    // Yaw: the head as a sphere around the face centre, turned about the vertical axis;
+    // points nearer the camera (the nose) move more than the cheeks, as on a real head.
+    cv::Mat turned;  // never src itself: remap into it would repaint the cached frame
+    if (s.yaw_deg == 0) {
+      turned = src;
+    } else {
+      const double a = s.yaw_deg * CV_PI / 180.0, R = 0.8 * box_.width;
+      cv::Mat mx(size_, CV_32F), my(size_, CV_32F);
+      for (int v = 0; v < size_.height; ++v)
+        for (int u = 0; u < size_.width; ++u) {
+          const double y = v - c.y, r2 = R * R - y * y, xo = u - c.x;
+          double xs = xo;
+          if (r2 > 0 && xo * xo < r2) {
+            const double r = std::sqrt(r2), zo = std::sqrt(r2 - xo * xo);
+            const double w = std::clamp(2.0 * (1.0 - std::fabs(xo) / r), 0.0, 1.0);  // fade out at the rim
+            xs = w * (xo * std::cos(a) - zo * std::sin(a)) + (1 - w) * xo;
+          }
+          mx.at<float>(v, u) = static_cast<float>(xs + c.x);
+          my.at<float>(v, u) = static_cast<float>(v);
+        }
+      cv::remap(src, turned, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(kBackground));
     }
-    cv::Mat Hy = cv::getPerspectiveTransform(from, to);
     cv::Mat Rr = cv::Mat::eye(3, 3, CV_64F);
     cv::getRotationMatrix2D(c, s.roll_deg, 1.0).copyTo(Rr(cv::Rect(0, 0, 3, 2)));
     cv::Mat T = cv::Mat::eye(3, 3, CV_64F);
-    T.at<double>(0, 2) = s.shift_x * W;
-    const cv::Mat M = T * Hy * Rr;
-    cv::warpPerspective(src, out, M, size_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(kBackground));
+    T.at<double>(0, 2) = s.shift_x * size_.width;
+    const cv::Mat M = T * Rr;
+    cv::warpPerspective(turned, out, M, size_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(kBackground));
   }
   if (s.gain != 1) out.convertTo(out, -1, s.gain, 0);
   if (noise_sd > 0) {

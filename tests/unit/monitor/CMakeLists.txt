@@ -7,5 +7,5 @@ target_compile_definitions(monitor_unit_tests PRIVATE SAFESCAD_SOURCE_DIR="${SAF
 
 # The camera source on real faces (issue 12): scenes generated at test time from Debian's photos.
 safescad_add_unit_test(monitor_camera_tests
-  SOURCES test_eye_state.cpp
+  SOURCES test_eye_state.cpp test_camera.cpp
   LIBS safescad_monitor_camera safescad_camera_scenes)

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <deque>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -40,12 +41,24 @@ struct EyeFrame {
   double quality = 0;           // 0..1: lighting and landmark plausibility of this face
 };
 
+struct FaceSettings {
+  std::string cascade = "/usr/share/opencv4/haarcascades/haarcascade_frontalface_alt2.xml";
+  std::string landmarks = "/usr/share/dlib/shape_predictor_68_face_landmarks.dat";
+  double dark_level = 30.0;      // mean grey (0..255) of the frame below this: dark, no search
+  double min_face_contrast = 12; // grey standard deviation of the face box below this: quality 0
+  double min_face_frac = 0.12;   // smallest face searched, as a fraction of the frame height
+  double track_margin = 0.4;     // tracked search region: last box grown by this fraction per side
+  int full_search_width = 320;   // a whole-frame search runs on the frame scaled to this width
+  int frozen_frames = 3;         // this many identical frames in a row: frozen (the last ones carry nothing)
+};
+
 struct EyeSettings {
   double calibration_s = 10.0;      // usable-face time the open-eye baseline is taken over
   double closed_ratio = 0.65;       // eye closed: EAR below this fraction of the baseline
+  double open_ratio = 0.75;         // a closed eye reopens above this fraction (hysteresis against flicker)
   double min_quality = 0.5;         // frames below: eye state unknown
   double min_contrast = 0.45;       // calibration: EAR dip (1 - min / baseline) that proves the ratio sees lids
-  int min_calibration_blinks = 1;   // closures (below closed_ratio) the calibration must have seen
+  int min_calibration_blinks = 2;   // deep closures the calibration must have seen (one can be a landmark glitch)
   double microsleep_s = 0.5;        // a closure at least this long is a microsleep, not a blink
   double perclos_window_s = 60.0;   // rolling window of PERCLOS, blink rate and blink duration
   double min_window_support = 0.5;  // PERCLOS needs known eye state for this fraction of its window
@@ -53,8 +66,21 @@ struct EyeSettings {
   double max_gaze_deg = 60.0;       // head pose beyond this from the forward pose: not a usable face
 };
 
+/// The camera source as configured ([camera] in monitor.toml, --device / --video).
+struct CameraParams {
+  std::string video;               // a file OpenCV's FFMPEG backend decodes; or
+  int device = -1;                 // a V4L2 device index (/dev/videoN)
+  int width = 640, height = 480;   // requested from a device
+  FaceSettings face;
+  EyeSettings eyes;
+  double face_lost_s = 2.0;        // without a usable face this long: no driver-state fields at all
+  bool stop_at_video_end = false;  // the journey ends with the video (else: no face until journey end)
+  std::string features_out;        // write every derived sample here, in the CSV replay format
+};
+
 /// One frame's output.
 struct EyeState {
+  bool usable = false;            // a face fit to measure (found, lit, landmarks plausible, facing the camera)
   bool calibrated = false;
   bool eyes_known = false;        // eye state measured with confidence this frame
   bool closed = false;            // meaningful only if eyes_known

@@ -13,16 +13,6 @@
 
 namespace safescad::monitor {
 
-struct FaceSettings {
-  std::string cascade = "/usr/share/opencv4/haarcascades/haarcascade_frontalface_alt2.xml";
-  std::string landmarks = "/usr/share/dlib/shape_predictor_68_face_landmarks.dat";
-  double dark_level = 30.0;      // mean grey (0..255) of the frame below this: dark, no search
-  double min_face_contrast = 12; // grey standard deviation of the face box below this: quality 0
-  double min_face_frac = 0.12;   // smallest face searched, as a fraction of the frame height
-  double track_margin = 0.4;     // tracked search region: last box grown by this fraction per side
-  int full_search_width = 320;   // a whole-frame search runs on the frame scaled to this width
-  int frozen_frames = 3;         // this many identical frames in a row: frozen (the last ones carry nothing)
-};
 
 enum class FrameVerdict { Face = 0, NoFace, Dark, Frozen };
 const char* verdict_name(FrameVerdict v) noexcept;
