@@ -44,6 +44,9 @@ struct Options {
   std::string log_dir;
   std::string driver_script;
   std::string replay;
+  std::string source;        // "camera": passed to the monitor with the three below
+  std::string video, features_out;
+  int device = -1;
   std::string log_level = "info";
   double startup_s = 2.0;
   bool quiet = false;
@@ -113,7 +116,15 @@ int run(const Options& o) {
   auto a_mon = common("monitor");
   a_mon.insert(a_mon.end(), {"--journey", fmt(o.journey_s), "--seed", std::to_string(o.seed), "--rate", fmt(o.rate_hz)});
   if (!o.driver_script.empty()) a_mon.insert(a_mon.end(), {"--driver-script", o.driver_script});
-  if (!o.replay.empty()) a_mon.insert(a_mon.end(), {"--source", "replay", "--replay", o.replay});
+  if (o.source == "camera") {
+    a_mon.insert(a_mon.end(), {"--source", "camera"});
+    if (!o.replay.empty()) a_mon.insert(a_mon.end(), {"--replay", o.replay});  // the non-camera fields
+  } else if (!o.replay.empty()) {
+    a_mon.insert(a_mon.end(), {"--source", "replay", "--replay", o.replay});
+  }
+  if (!o.video.empty()) a_mon.insert(a_mon.end(), {"--video", o.video});
+  if (o.device >= 0) a_mon.insert(a_mon.end(), {"--device", std::to_string(o.device)});
+  if (!o.features_out.empty()) a_mon.insert(a_mon.end(), {"--features-out", o.features_out});
 
   if (!o.quiet)
     std::printf("safescad-up: %g s journey at %gx (about %.0f s), analyser %s, controller %s, domain %d\n"
@@ -237,6 +248,12 @@ int main(int argc, char** argv) {
   app.add_option("--log-dir", o.log_dir, "directory for the stages' logs and stats (default: a new one in /tmp)");
   app.add_option("--driver-script", o.driver_script, "force the simulated driver's level, e.g. \"0:A,20:S,60:I\"");
   app.add_option("--replay", o.replay, "replay a recorded CSV drive instead of simulating");
+  // Camera options are the monitor's own (docs/monitor.md), passed through unchanged.
+  app.add_option("--source", o.source, "monitor source: camera (with --video or --device); default: sim or --replay")
+      ->check(CLI::IsMember({"camera"}));
+  app.add_option("--video", o.video, "camera: a video file, at its own frame rate");
+  app.add_option("--device", o.device, "camera: V4L2 device index (needs --time-scale 1)")->check(CLI::Range(0, 255));
+  app.add_option("--features-out", o.features_out, "camera: the monitor writes its derived samples to this CSV file");
   app.add_option("--log-level", o.log_level, "log level of the stages")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
   app.add_option("--startup", o.startup_s, "real seconds allowed for the stages to discover each other")

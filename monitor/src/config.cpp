@@ -161,6 +161,7 @@ MonitorConfig load_monitor_config(ConfigReader& r) {
   cam.get("frozen_frames", k.face.frozen_frames, 2, 1000);
   cam.get("calibration_s", k.eyes.calibration_s, 0.1, 600.0);
   cam.get("closed_ratio", k.eyes.closed_ratio, 0.05, 0.95);
+  cam.get("open_ratio", k.eyes.open_ratio, 0.05, 0.99);
   cam.get("min_contrast", k.eyes.min_contrast, 0.0, 0.95);
   cam.get("min_calibration_blinks", k.eyes.min_calibration_blinks, 0, 100);
   cam.get("microsleep_s", k.eyes.microsleep_s, 0.05, 60.0);
@@ -186,6 +187,9 @@ void validate_monitor_config(const MonitorConfig& c) {
   if (c.source == "sim" && !c.replay_path.empty())
     throw StartupError("--replay " + c.replay_path + " given but the source is 'sim' (add --source replay)");
   if (!(c.sim.rate_hz > 0 && c.sim.rate_hz <= 100000)) throw StartupError("--rate must be in (0, 100000] Hz");
+  if (!(c.camera.eyes.open_ratio >= c.camera.eyes.closed_ratio))
+    throw StartupError("[camera] open_ratio " + std::to_string(c.camera.eyes.open_ratio) + " must be >= closed_ratio " +
+                       std::to_string(c.camera.eyes.closed_ratio));
   if (!(c.journey_s >= 0 && std::isfinite(c.journey_s))) throw StartupError("--journey must be >= 0 seconds");
 }
 
@@ -202,7 +206,7 @@ nlohmann::json describe(const MonitorConfig& c) {
                    {"cascade", k.face.cascade}, {"landmarks", k.face.landmarks},
                    {"dark_level", k.face.dark_level}, {"min_face_contrast", k.face.min_face_contrast},
                    {"min_face_frac", k.face.min_face_frac}, {"frozen_frames", k.face.frozen_frames},
-                   {"calibration_s", k.eyes.calibration_s}, {"closed_ratio", k.eyes.closed_ratio},
+                   {"calibration_s", k.eyes.calibration_s}, {"closed_ratio", k.eyes.closed_ratio}, {"open_ratio", k.eyes.open_ratio},
                    {"min_contrast", k.eyes.min_contrast}, {"min_calibration_blinks", k.eyes.min_calibration_blinks},
                    {"microsleep_s", k.eyes.microsleep_s}, {"perclos_window_s", k.eyes.perclos_window_s},
                    {"gaze_window_s", k.eyes.gaze_window_s}, {"max_gaze_deg", k.eyes.max_gaze_deg}};

@@ -13,3 +13,10 @@ target_compile_definitions(test_signed_tables PRIVATE SAFESCAD_BIN_DIR="${CMAKE_
 add_dependencies(test_signed_tables safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-table
                  safescad-sign)
 gtest_discover_tests(test_signed_tables PROPERTIES LABELS integration TIMEOUT 120 DISCOVERY_TIMEOUT 30)
+
+# The camera path end to end (issue 12): a generated "falling asleep" video through the loop.
+add_executable(test_camera_loop test_camera_loop.cpp loop_harness.cpp)
+target_link_libraries(test_camera_loop PRIVATE safescad_common safescad_launcher safescad_camera_scenes GTest::gtest_main)
+target_compile_definitions(test_camera_loop PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(test_camera_loop safescad-monitor safescad-analyse safescad-plan safescad-execute)
+gtest_discover_tests(test_camera_loop PROPERTIES LABELS integration TIMEOUT 120 DISCOVERY_TIMEOUT 30)
