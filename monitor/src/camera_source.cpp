@@ -101,6 +101,7 @@ CameraSource::CameraSource(const CameraParams& p, std::unique_ptr<FrameReader> f
       eyes_(p.eyes),
       now_(std::move(now_ns)) {
   period_ns_ = static_cast<int64_t>(std::llround(1e9 / frames_->fps()));
+  live_ = !frames_->due_ns() && !frames_->ended();
   if (!p.features_out.empty()) features_.emplace(p.features_out);
 }
 
@@ -148,7 +149,8 @@ Sample CameraSource::take_sample() {
   if (f) {
     t = f->t_ns;
     ++frames_in_;
-    if (last_t_ns_ >= 0 && period_ns_ > 0 && t - last_t_ns_ > period_ns_ * 3 / 2)  // frames the device delivered we never got
+    // A device's frames we never got (a file's are counted where they are skipped).
+    if (live_ && last_t_ns_ >= 0 && period_ns_ > 0 && t - last_t_ns_ > period_ns_ * 3 / 2)
       dropped_ += static_cast<uint64_t>(std::llround(static_cast<double>(t - last_t_ns_) / static_cast<double>(period_ns_))) - 1;
     const FaceResult r = face_.process(f->image, t);
     verdict_ = r.verdict;
