@@ -193,6 +193,7 @@ void CameraSource::start_at(int64_t t_ns) {
     const auto due = frames_->due_ns();
     if (!due || *due >= t_ns) break;
     if (!frames_->skip()) break;
+    ++skipped_;
   }
   last_usable_ns_ = t_ns;
   last_t_ns_ = t_ns - period_ns_;
@@ -213,6 +214,7 @@ nlohmann::json CameraSource::stats() const {
           {"fps", frames_->fps()},
           {"frames", frames_in_},
           {"dropped_frames", dropped_},
+          {"skipped_frames", skipped_},
           {"read_failures", read_failures_},
           {"samples_after_end", after_end_},
           {"verdicts", v},

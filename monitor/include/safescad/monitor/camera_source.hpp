@@ -80,7 +80,7 @@ class CameraSource final : public SensorSource {
   int64_t period_ns_ = 0;
   bool ended_ = false;
   bool live_ = false;                // a device: frame times are arrival times
-  uint64_t frames_in_ = 0, dropped_ = 0, withheld_ = 0, read_failures_ = 0, after_end_ = 0;
+  uint64_t frames_in_ = 0, dropped_ = 0, skipped_ = 0, withheld_ = 0, read_failures_ = 0, after_end_ = 0;
   uint64_t verdicts_[4] = {0, 0, 0, 0};
 };
 
