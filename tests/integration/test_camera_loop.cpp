@@ -6,6 +6,7 @@
 // alerts once the eyes close, then a transition demand and a minimum-risk manoeuvre.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 
@@ -69,6 +70,9 @@ TEST(CameraLoop, FallingAsleepVideoGivesAlertsThenTakeOverAndMrm) {
   std::ifstream ain(loop.stats_path("analyse"));
   const auto an = nlohmann::json::parse(ain);
   const auto& pub = an["published"];
+  // The agreement with the story (the simulator's truth is the video's script), for docs.
+  std::printf("camera loop: analyser published %s; against the script %s\n", pub.dump().c_str(),
+              an.contains("truth") ? an["truth"].dump().c_str() : "{}");
   EXPECT_GT(pub["A"].get<int>(), 50) << an.dump();    // > 5 s of the ~13 s awake (10 Hz)
   EXPECT_GT(pub["I"].get<int>(), 150) << an.dump();   // > 15 s of the ~34 s asleep
   EXPECT_LT(pub["I"].get<int>(), 340) << an.dump();   // not while awake
