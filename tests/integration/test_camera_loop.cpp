@@ -72,7 +72,7 @@ TEST(CameraLoop, FallingAsleepVideoGivesAlertsThenTakeOverAndMrm) {
   const auto& pub = an["published"];
   // The agreement with the story (the simulator's truth is the video's script), for docs.
   std::printf("camera loop: analyser published %s; against the script %s\n", pub.dump().c_str(),
-              an.contains("truth") ? an["truth"].dump().c_str() : "{}");
+              an["truth_agreement"].dump().c_str());
   EXPECT_GT(pub["A"].get<int>(), 20) << an.dump();    // > 2 s of the ~13 s awake (10 Hz; start-up and calibration eat some)
   EXPECT_GT(pub["I"].get<int>(), 150) << an.dump();   // > 15 s of the ~34 s asleep
   EXPECT_LT(pub["I"].get<int>(), 340) << an.dump();   // not while awake
