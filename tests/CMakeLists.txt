@@ -16,6 +16,18 @@ function(safescad_add_unit_test name)
     gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
   endif()
 endfunction()
+# Test-time camera scenes from Debian's face photographs (unit, integration, bench): built
+# with the camera source (monitor/CMakeLists.txt), so always in CI (scripts/setup.sh --test).
+if(TARGET safescad_monitor_camera)
+  set(SAFESCAD_TESTDATA_DIR ${CMAKE_BINARY_DIR}/testdata)
+  find_library(SAFESCAD_OPENCV_photo opencv_photo REQUIRED)
+  find_library(SAFESCAD_OPENCV_imgcodecs opencv_imgcodecs REQUIRED)
+  add_library(safescad_camera_scenes STATIC support/camera_scenes.cpp)
+  target_include_directories(safescad_camera_scenes PUBLIC support)
+  target_link_libraries(safescad_camera_scenes PUBLIC safescad_monitor_camera ${SAFESCAD_OPENCV_photo}
+                                                      ${SAFESCAD_OPENCV_imgcodecs})
+  target_compile_definitions(safescad_camera_scenes PRIVATE SAFESCAD_TESTDATA_DIR="${SAFESCAD_TESTDATA_DIR}")
+endif()
 file(GLOB unit_dirs LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/unit/*)
 foreach(d ${unit_dirs})
   if(IS_DIRECTORY ${d} AND EXISTS ${d}/CMakeLists.txt)

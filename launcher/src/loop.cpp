@@ -42,20 +42,38 @@ std::vector<std::string> LoopLauncher::argv(const std::string& stage, const std:
   return a;
 }
 
+std::vector<std::string> LoopLauncher::observer_argv(const std::string& name,
+                                                     const std::vector<std::string>& extra) const {
+  std::vector<std::string> a = {o_.bin_dir + "/safescad-" + name, "--domain", std::to_string(o_.domain),
+                                "--time-scale", exact_arg(o_.time_scale)};
+  if (!o_.log_level.empty()) a.insert(a.end(), {"--log-level", o_.log_level});
+  a.insert(a.end(), {"--stats", stats_path(name)});
+  a.insert(a.end(), extra.begin(), extra.end());
+  return a;
+}
+
+ChildProcess& LoopLauncher::spawn(const std::string& name, std::vector<std::string> cmd, std::vector<std::string> env) {
+  if (auto it = kids_.find(name); it != kids_.end() && !it->second->poll())
+    throw std::logic_error("LoopLauncher: stage " + name + " is already running");
+  std::vector<std::string> e = o_.env;
+  e.insert(e.end(), env.begin(), env.end());
+  fs::remove(stats_path(name));
+  started_[name] = {cmd, e};
+  auto kid = std::make_unique<ChildProcess>(name, cmd, log_path(name), e);
+  if (std::find(order_.begin(), order_.end(), name) == order_.end()) order_.push_back(name);
+  return *(kids_[name] = std::move(kid));
+}
+
 ChildProcess& LoopLauncher::start(const std::string& stage, const std::vector<std::string>& extra,
                                   const std::vector<std::string>& env, const std::vector<std::string>& prefix) {
-  if (auto it = kids_.find(stage); it != kids_.end() && !it->second->poll())
-    throw std::logic_error("LoopLauncher: stage " + stage + " is already running");
   std::vector<std::string> cmd = prefix;
   const auto a = argv(stage, extra);
   cmd.insert(cmd.end(), a.begin(), a.end());
-  std::vector<std::string> e = o_.env;
-  e.insert(e.end(), env.begin(), env.end());
-  fs::remove(stats_path(stage));
-  started_[stage] = {cmd, e};
-  auto kid = std::make_unique<ChildProcess>(stage, cmd, log_path(stage), e);
-  if (std::find(order_.begin(), order_.end(), stage) == order_.end()) order_.push_back(stage);
-  return *(kids_[stage] = std::move(kid));
+  return spawn(stage, std::move(cmd), env);
+}
+
+ChildProcess& LoopLauncher::start_observer(const std::string& name, const std::vector<std::string>& extra) {
+  return spawn(name, observer_argv(name, extra), {});
 }
 
 ChildProcess& LoopLauncher::restart(const std::string& stage) {

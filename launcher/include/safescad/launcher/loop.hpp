@@ -43,11 +43,15 @@ class LoopLauncher {
   /// The command line of safescad-<stage>: the executable, the shared options (domain, time
   /// scale, epoch, log level, stats file, the config_dir file) and then `extra`.
   std::vector<std::string> argv(const std::string& stage, const std::vector<std::string>& extra) const;
+  std::vector<std::string> observer_argv(const std::string& name, const std::vector<std::string>& extra) const;
   /// Starts safescad-<stage> with argv(stage, extra), the loop's environment plus `env`, and
   /// `prefix` in front of the command (e.g. {"/usr/sbin/ip", "netns", "exec", NS}). Removes a
   /// stats file left by an earlier run first. A stage of that name already running is an error.
   ChildProcess& start(const std::string& stage, const std::vector<std::string>& extra = {},
                       const std::vector<std::string>& env = {}, const std::vector<std::string>& prefix = {});
+  /// Starts a read-only observer of the loop (safescad-dashboard): like start(), but with
+  /// only the domain, time scale, log level and stats file (no journey clock, no config file).
+  ChildProcess& start_observer(const std::string& name, const std::vector<std::string>& extra = {});
   /// Starts a stage again (after it exited or was killed) with the command it had first.
   ChildProcess& restart(const std::string& stage);
 
@@ -80,6 +84,7 @@ class LoopLauncher {
   struct Started {
     std::vector<std::string> argv, env;
   };
+  ChildProcess& spawn(const std::string& name, std::vector<std::string> cmd, std::vector<std::string> env);
   LoopOptions o_;
   std::vector<std::string> order_;  // start order
   std::map<std::string, std::unique_ptr<ChildProcess>> kids_;
