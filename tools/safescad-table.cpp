@@ -93,13 +93,15 @@ int main(int argc, char** argv) {
       sig = signing::load(signature).value_or_throw();
       if (sig->table_id != t.id || sig->table_version != t.version)
         throw StartupError(signature + " is the signature of table '" + sig->table_id + "' v" +
-                           std::to_string(sig->table_version) + ", not of '" + t.id + "' v" + std::to_string(t.version));
+                           std::to_string(sig->table_version) + ", not of '" + t.id + "' v" +
+                           std::to_string(t.version));
       if (!unchecked && sig->sha256 != t.sha256)
         throw StartupError(signature + ": signed sha256 " + sig->sha256 + " is not the table's " + t.sha256);
     }
     dds::Participant pp(domain);
     dds::Topic<msg::ControllerTable> topic(pp);
-    dds::Writer<msg::ControllerTable> w(pp, topic, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
+    dds::Writer<msg::ControllerTable> w(
+        pp, topic, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
     const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(wait_s);
     while (w.matched_readers() == 0 && std::chrono::steady_clock::now() < until)
       std::this_thread::sleep_for(std::chrono::milliseconds(20));

@@ -46,13 +46,13 @@ struct Options {
   double startup_s = 1.5;
   double takeover_s = 0;  // 0: the configured tau
   std::string planning_rate = "spec";
-  std::string perception;    // perception model / confusion counts for a perception-aware prediction
-  double redraw_rate = -1;   // -1: the file's
+  std::string perception;           // perception model / confusion counts for a perception-aware prediction
+  double redraw_rate = -1;          // -1: the file's
   CalibrationSettings calibration;  // --perception per-driver
   std::string calibration_model = "hold";
   std::string calibration_out;  // directory for the per-driver models
-  bool mrm = false;  // --mrm: predict with the MRM model at the run's take-over window
-  int mrm_phases = 0;  // 0: not given (synth::kDefaultMrmPhases)
+  bool mrm = false;             // --mrm: predict with the MRM model at the run's take-over window
+  int mrm_phases = 0;           // 0: not given (synth::kDefaultMrmPhases)
   bool check = false;
   bool quiet = false;
 };
@@ -84,7 +84,8 @@ int run(const Options& o) {
   const std::string spec_path = o.spec.empty() ? default_spec() : o.spec;
   synth::Spec spec = synth::load_spec_file(spec_path);
   const bool per_driver = o.perception == "per-driver";
-  if (!per_driver && o.calibration_model != "hold") throw StartupError("--calibration-model needs --perception per-driver");
+  if (!per_driver && o.calibration_model != "hold")
+    throw StartupError("--calibration-model needs --perception per-driver");
   if (!per_driver && !o.calibration_out.empty()) throw StartupError("--calibration-out needs --perception per-driver");
   if (!o.calibration_out.empty() && !fs::is_directory(o.calibration_out))
     throw StartupError("--calibration-out " + o.calibration_out + " is not a directory");
@@ -93,8 +94,8 @@ int run(const Options& o) {
   if (!o.perception.empty() && !per_driver && !fs::is_regular_file(o.perception))
     throw StartupError("--perception " + o.perception + ": no such file (or use --perception per-driver)");
   if (!o.perception.empty() && !per_driver)
-    spec.perception = synth::load_perception_file(o.perception, spec,
-                                                  o.redraw_rate >= 0 ? std::optional<double>(o.redraw_rate) : std::nullopt);
+    spec.perception = synth::load_perception_file(
+        o.perception, spec, o.redraw_rate >= 0 ? std::optional<double>(o.redraw_rate) : std::nullopt);
   else if (o.redraw_rate >= 0)
     throw StartupError("--redraw-rate needs --perception FILE");
   const double T = o.journey_s > 0 ? o.journey_s : spec.journey_length.value;
@@ -107,7 +108,8 @@ int run(const Options& o) {
   if (!o.config_dir.empty() && !fs::is_directory(o.config_dir))
     throw StartupError("--config-dir " + o.config_dir + " is not a directory");
   if (!table.spec_id.empty() && table.spec_id != spec.id && !o.quiet)
-    std::fprintf(stderr, "safescad-validate: warning: controller '%s' was synthesised for spec '%s', predicting with '%s'\n",
+    std::fprintf(stderr,
+                 "safescad-validate: warning: controller '%s' was synthesised for spec '%s', predicting with '%s'\n",
                  table.id.c_str(), table.spec_id.c_str(), spec.id.c_str());
 
   // The loop's instance (what the stage libraries simulate, from the same configuration
@@ -186,11 +188,16 @@ int run(const Options& o) {
   if (matched) rep.spec_prediction = spec_pred;
   if (!o.confusion_path.empty()) {
     if (rep.confusion.total() == 0)
-      throw StartupError("--confusion: no classifications were observed (the dds mode does not observe them; use "
-                         "--mode in-process)");
+      throw StartupError(
+          "--confusion: no classifications were observed (the dds mode does not observe them; use "
+          "--mode in-process)");
     write_file(o.confusion_path,
-               rep.confusion.to_json({{"analyser", info.analyser}, {"journeys", rep.journeys.size()},
-                                      {"journey_s", T}, {"first_seed", o.seed}, {"controller", info.controller}})
+               rep.confusion
+                       .to_json({{"analyser", info.analyser},
+                                 {"journeys", rep.journeys.size()},
+                                 {"journey_s", T},
+                                 {"first_seed", o.seed},
+                                 {"controller", info.controller}})
                        .dump(2) +
                    "\n",
                "confusion matrix");
@@ -234,7 +241,8 @@ int run(const Options& o) {
   if (!o.json_path.empty()) write_file(o.json_path, report_json.dump(2) + "\n", "JSON report");
   if (!o.svg_path.empty()) write_file(o.svg_path, to_svg(rep), "SVG picture");
   if (o.check && !rep.all_inside()) {
-    std::fprintf(stderr, "safescad-validate: the prediction is outside the measured interval for at least one objective\n");
+    std::fprintf(stderr,
+                 "safescad-validate: the prediction is outside the measured interval for at least one objective\n");
     return 3;
   }
   return 0;
@@ -243,22 +251,25 @@ int run(const Options& o) {
 
 int main(int argc, char** argv) {
   Options o;
-  CLI::App app{"safescad-validate: closed-loop validation. Runs K simulated journeys of the Safe-SCAD loop with a "
-               "controller and reports per objective (nuisance, progress, risk) the mean and a confidence interval of "
-               "the per-journey values beside the synthesiser's exact prediction R{x}[C<=T] for the same controller "
-               "and spec (docs/validation.md)."};
+  CLI::App app{
+      "safescad-validate: closed-loop validation. Runs K simulated journeys of the Safe-SCAD loop with a "
+      "controller and reports per objective (nuisance, progress, risk) the mean and a confidence interval of "
+      "the per-journey values beside the synthesiser's exact prediction R{x}[C<=T] for the same controller "
+      "and spec (docs/validation.md)."};
   app.add_option("--controller", o.controller, "controller table file (default: the built-in default table)")
       ->check(CLI::ExistingFile);
   app.add_option("--journeys,-k", o.journeys, "number of journeys K (default 100)")->check(CLI::Range(2, 10000000));
   app.add_option("--analyser", o.analyser, "analyser: oracle (default), rules or dnn");
-  app.add_option("--journey", o.journey_s, "journey length T in seconds (default: the spec's, 14400 for the default instance)")
+  app.add_option("--journey", o.journey_s,
+                 "journey length T in seconds (default: the spec's, 14400 for the default instance)")
       ->check(CLI::Range(1.0, 1e7));
   app.add_option("--seed", o.seed, "seed of the first journey; journey i has seed + i (default 1)");
   app.add_option("--mode", o.mode,
                  "in-process (default: the stage libraries in a discrete-event simulation, fast) or dds (the four "
                  "stage processes over loopback DDS, accelerated)")
       ->check(CLI::IsMember({"in-process", "dds"}));
-  app.add_option("--spec", o.spec, "problem spec the prediction is computed from (default: the shipped default instance)")
+  app.add_option("--spec", o.spec,
+                 "problem spec the prediction is computed from (default: the shipped default instance)")
       ->check(CLI::ExistingFile);
   app.add_option("--config-dir", o.config_dir,
                  "stage configuration (monitor.toml, analyse.toml, plan.toml, execute.toml; a missing file means that "
@@ -274,9 +285,11 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 60.0));
   app.add_option("--json", o.json_path, "write the report as JSON to this file");
   app.add_option("--svg", o.svg_path, "write the picture (prediction vs measured, with intervals) to this SVG file");
-  app.add_option("--confusion", o.confusion_path, "in-process: write the analyser's confusion matrix (JSON) to this file");
+  app.add_option("--confusion", o.confusion_path,
+                 "in-process: write the analyser's confusion matrix (JSON) to this file");
   app.add_option("--bin-dir", o.bin_dir, "dds: where the stage executables are (default: next to safescad-validate)");
-  app.add_option("--log-dir", o.log_dir, "dds: keep the stages' logs and stats here (default: a temporary directory, removed)");
+  app.add_option("--log-dir", o.log_dir,
+                 "dds: keep the stages' logs and stats here (default: a temporary directory, removed)");
   app.add_option("--parallel", o.parallel, "dds: loops run at the same time, each on its own domain (default 1)")
       ->check(CLI::Range(1, 16));
   app.add_option("--domain", o.domain, "dds: first DDS domain id (default: derived from the process id)")
@@ -293,7 +306,8 @@ int main(int argc, char** argv) {
                "predict with the MRM-aware design space at the run's take-over window (execute's timer and "
                "minimum-risk manoeuvre in the chain; the risk compared is then without the per-MRM impulse, and MRMs "
                "per journey are compared too). Default: the spec's design space without MRMs");
-  app.add_option("--mrm-phases", o.mrm_phases, "with --mrm: Erlang phases approximating the deterministic window (default 30)")
+  app.add_option("--mrm-phases", o.mrm_phases,
+                 "with --mrm: Erlang phases approximating the deterministic window (default 30)")
       ->check(CLI::Range(1, 1000));
   app.add_option("--planning-rate", o.planning_rate,
                  "model the prediction is computed from: spec (default: the spec's planning rate mu), loop (mu = 1 / "
@@ -303,19 +317,22 @@ int main(int argc, char** argv) {
                  "safescad-confusion counts --confusion writes; docs/synthesis.md), or per-driver: each journey's "
                  "driver calibrated on its own scripted drive and its journey predicted with that model, compared "
                  "journey by journey");
-  app.add_option("--calibration-segment", o.calibration.segment_s,
-                 "with --perception per-driver: journey seconds per level of each driver's calibration drive (default 60)")
+  app.add_option(
+         "--calibration-segment", o.calibration.segment_s,
+         "with --perception per-driver: journey seconds per level of each driver's calibration drive (default 60)")
       ->check(CLI::Range(1.0, 36000.0));
   app.add_option("--calibration-model", o.calibration_model,
                  "with --perception per-driver: hold (default: one catch-up per change), step (the report moves one "
                  "level per step, A -> S -> I, rate per true level) or mixed (step, with the driver's own fraction of "
                  "two-level changes that pass the level between; the rest jump)")
       ->check(CLI::IsMember({"hold", "step", "mixed"}));
-  app.add_option("--calibration-out", o.calibration_out,
-                 "with --perception per-driver: write each driver's model to DIR/driver-SEED.json (a safescad-perception "
-                 "file for safescad-synth --confusion)");
-  app.add_option("--calibration-rounds", o.calibration.rounds,
-                 "with --perception per-driver: times the calibration script A S I S A I A is driven per speed (default 4)")
+  app.add_option(
+      "--calibration-out", o.calibration_out,
+      "with --perception per-driver: write each driver's model to DIR/driver-SEED.json (a safescad-perception "
+      "file for safescad-synth --confusion)");
+  app.add_option(
+         "--calibration-rounds", o.calibration.rounds,
+         "with --perception per-driver: times the calibration script A S I S A I A is driven per speed (default 4)")
       ->check(CLI::Range(1, 1000));
   app.add_option("--redraw-rate", o.redraw_rate,
                  "with --perception: rate (1/s) at which the reported level is redrawn while the true level stays")

@@ -16,15 +16,18 @@ void validate(const AdapterConfig& c) {
 Adapter::Adapter(const synth::Spec& shipped, ControllerTable running, const AdapterConfig& config)
     : config_(config), est_(shipped, config.estimator), running_(std::move(running)), reference_(shipped) {
   validate(config_);
-  if (!(running_.dims == shipped.dims)) throw std::invalid_argument("running table " + running_.id + " does not fit spec " + shipped.id);
+  if (!(running_.dims == shipped.dims))
+    throw std::invalid_argument("running table " + running_.id + " does not fit spec " + shipped.id);
 }
 
 Adapter::~Adapter() = default;
 
 void Adapter::restore(const EstimatorCounts& counts, const synth::Spec& reference, int resyntheses) {
   if (bg_) throw std::invalid_argument("cannot restore while a re-synthesis runs");
-  if (!(reference.dims == est_.shipped().dims)) throw std::invalid_argument("reference spec " + reference.id + " has other dimensions");
-  if (resyntheses < 0) throw std::invalid_argument("re-synthesis count must be >= 0, got " + std::to_string(resyntheses));
+  if (!(reference.dims == est_.shipped().dims))
+    throw std::invalid_argument("reference spec " + reference.id + " has other dimensions");
+  if (resyntheses < 0)
+    throw std::invalid_argument("re-synthesis count must be >= 0, got " + std::to_string(resyntheses));
   synth::validate_spec(reference);
   est_.restore(counts);
   reference_ = reference;
@@ -32,11 +35,13 @@ void Adapter::restore(const EstimatorCounts& counts, const synth::Spec& referenc
 }
 
 void Adapter::replace_running(double now, const ControllerTable& t) {
-  if (!(t.dims == est_.shipped().dims)) throw std::invalid_argument("table " + t.id + " does not fit spec " + est_.shipped().id);
+  if (!(t.dims == est_.shipped().dims))
+    throw std::invalid_argument("table " + t.id + " does not fit spec " + est_.shipped().id);
   if (bg_) {
     bg_.reset();  // cancels and joins
-    log_.push_back({now, "cancelled", "running table replaced by " + t.id + " v" + std::to_string(t.version) +
-                                        " during the re-synthesis"});
+    log_.push_back(
+        {now, "cancelled",
+         "running table replaced by " + t.id + " v" + std::to_string(t.version) + " during the re-synthesis"});
   }
   running_ = t;
 }

@@ -22,25 +22,30 @@ std::string short_num(double x) {
 
 void validate(const EstimatorConfig& c) {
   if (!std::isfinite(c.prior_weight_s) || c.prior_weight_s <= 0)
-    throw ConfigError("prior_weight_s must be finite and > 0 (seconds of equivalent exposure), got " + num(c.prior_weight_s));
+    throw ConfigError("prior_weight_s must be finite and > 0 (seconds of equivalent exposure), got " +
+                      num(c.prior_weight_s));
   if (!std::isfinite(c.credible_level) || c.credible_level <= 0 || c.credible_level >= 1)
     throw ConfigError("credible_level must be in (0, 1), got " + num(c.credible_level));
   if (!std::isfinite(c.factor_prior_events) || c.factor_prior_events < 0)
     throw ConfigError("factor_prior_events must be finite and >= 0, got " + num(c.factor_prior_events));
   if (c.speeds != SpeedPooling::automatic && c.speeds != SpeedPooling::separate && c.speeds != SpeedPooling::pooled)
-    throw ConfigError("speeds must be automatic, separate or pooled, got " + std::to_string(static_cast<int>(c.speeds)));
+    throw ConfigError("speeds must be automatic, separate or pooled, got " +
+                      std::to_string(static_cast<int>(c.speeds)));
 }
 
 void validate(const DeviationConfig& c) {
-  if (!std::isfinite(c.margin) || c.margin < 1) throw ConfigError("margin must be finite and >= 1, got " + num(c.margin));
+  if (!std::isfinite(c.margin) || c.margin < 1)
+    throw ConfigError("margin must be finite and >= 1, got " + num(c.margin));
   if (c.min_events < 1) throw ConfigError("min_events must be >= 1, got " + std::to_string(c.min_events));
   if (!std::isfinite(c.min_exposure_s) || c.min_exposure_s <= 0)
     throw ConfigError("min_exposure_s must be finite and > 0, got " + num(c.min_exposure_s));
 }
 
 double gamma_quantile(double shape, double rate, double q) {
-  if (!(shape > 0) || !std::isfinite(shape)) throw std::invalid_argument("gamma_quantile: shape must be > 0, got " + num(shape));
-  if (!(rate > 0) || !std::isfinite(rate)) throw std::invalid_argument("gamma_quantile: rate must be > 0, got " + num(rate));
+  if (!(shape > 0) || !std::isfinite(shape))
+    throw std::invalid_argument("gamma_quantile: shape must be > 0, got " + num(shape));
+  if (!(rate > 0) || !std::isfinite(rate))
+    throw std::invalid_argument("gamma_quantile: rate must be > 0, got " + num(rate));
   if (!(q > 0 && q < 1)) throw std::invalid_argument("gamma_quantile: q must be in (0, 1), got " + num(q));
   // Boost's default policy throws on domain errors and returns tiny values on underflow
   // (a shape near 0 puts almost all its mass at 0): both are what we want.
@@ -58,7 +63,8 @@ RateEstimator::RateEstimator(const synth::Spec& shipped, const EstimatorConfig& 
     for (int t = 0; t < d.levels; ++t)
       for (int a = 0; a < shipped_.alert_sets(); ++a)
         for (int v = 1; v < d.speeds; ++v)
-          if (shipped_.driver_rate(f, t, a * d.speeds + v) != shipped_.driver_rate(f, t, a * d.speeds)) speed_free = false;
+          if (shipped_.driver_rate(f, t, a * d.speeds + v) != shipped_.driver_rate(f, t, a * d.speeds))
+            speed_free = false;
   pooled_ = config_.speeds == SpeedPooling::pooled || (config_.speeds == SpeedPooling::automatic && speed_free);
   speeds_cells_ = pooled_ ? 1 : d.speeds;
   n_.assign(static_cast<size_t>(d.levels * d.levels * shipped_.alert_sets() * speeds_cells_), 0);
@@ -67,7 +73,8 @@ RateEstimator::RateEstimator(const synth::Spec& shipped, const EstimatorConfig& 
 
 size_t RateEstimator::cell(int from, int to, uint32_t alerts, int speed) const noexcept {
   const auto& d = shipped_.dims;
-  return static_cast<size_t>(((from * d.levels + to) * shipped_.alert_sets() + static_cast<int>(alerts)) * speeds_cells_ +
+  return static_cast<size_t>(((from * d.levels + to) * shipped_.alert_sets() + static_cast<int>(alerts)) *
+                                 speeds_cells_ +
                              (pooled_ ? 0 : speed));
 }
 size_t RateEstimator::exposure_cell(int from, int combination) const noexcept {
@@ -123,25 +130,29 @@ EstimatorCounts RateEstimator::counts() const {
 
 void RateEstimator::restore(const EstimatorCounts& c) {
   if (c.pooled != pooled_)
-    throw std::invalid_argument(std::string("counts are ") + (c.pooled ? "pooled" : "per speed") + " but this estimator is " +
-                                (pooled_ ? "pooled" : "per speed"));
+    throw std::invalid_argument(std::string("counts are ") + (c.pooled ? "pooled" : "per speed") +
+                                " but this estimator is " + (pooled_ ? "pooled" : "per speed"));
   if (c.n.size() != n_.size())
-    throw std::invalid_argument("counts have " + std::to_string(c.n.size()) + " change cells, expected " + std::to_string(n_.size()));
+    throw std::invalid_argument("counts have " + std::to_string(c.n.size()) + " change cells, expected " +
+                                std::to_string(n_.size()));
   if (c.exposure.size() != exposure_.size())
     throw std::invalid_argument("counts have " + std::to_string(c.exposure.size()) + " exposure cells, expected " +
                                 std::to_string(exposure_.size()));
   long sum = 0;
   for (size_t i = 0; i < c.n.size(); ++i) {
-    if (c.n[i] < 0) throw std::invalid_argument("change count " + std::to_string(i) + " is negative: " + std::to_string(c.n[i]));
+    if (c.n[i] < 0)
+      throw std::invalid_argument("change count " + std::to_string(i) + " is negative: " + std::to_string(c.n[i]));
     sum += c.n[i];
   }
   for (size_t i = 0; i < c.exposure.size(); ++i)
     if (!std::isfinite(c.exposure[i]) || c.exposure[i] < 0)
-      throw std::invalid_argument("exposure " + std::to_string(i) + " must be finite and >= 0, got " + num(c.exposure[i]));
+      throw std::invalid_argument("exposure " + std::to_string(i) + " must be finite and >= 0, got " +
+                                  num(c.exposure[i]));
   if (!std::isfinite(c.observed_seconds) || c.observed_seconds < 0)
     throw std::invalid_argument("observed seconds must be finite and >= 0, got " + num(c.observed_seconds));
   if (c.changes != sum)
-    throw std::invalid_argument("changes " + std::to_string(c.changes) + " is not the sum of the change counts " + std::to_string(sum));
+    throw std::invalid_argument("changes " + std::to_string(c.changes) + " is not the sum of the change counts " +
+                                std::to_string(sum));
   n_ = c.n;
   exposure_ = c.exposure;
   total_ = c.observed_seconds;
@@ -250,7 +261,8 @@ std::string Deviation::describe(const synth::Spec& spec) const {
 std::vector<Deviation> deviations(const RateEstimator& est, const DeviationConfig& c, const synth::Spec* reference) {
   validate(c);
   const auto& d0 = est.shipped().dims;
-  if (reference && !(reference->dims == d0)) throw std::invalid_argument("reference spec " + reference->id + " has other dimensions");
+  if (reference && !(reference->dims == d0))
+    throw std::invalid_argument("reference spec " + reference->id + " has other dimensions");
   std::vector<Deviation> out;
   for (const RateEstimate& e0 : est.estimates(false)) {
     if (e0.n < c.min_events && e0.exposure < c.min_exposure_s) continue;

@@ -15,5 +15,7 @@ int main(int argc, char** argv) {
         app.add_option("--table", o.table_file, "the table the planner runs at start (overrides table_file)");
         app.add_option("--state-file", o.state_file, "file the counts are persisted in (overrides state_file)");
       },
-      [&](const safescad::CommonOptions& c, safescad::ShutdownSignal& s) { return safescad::adapt::run_node(c, o, s); });
+      [&](const safescad::CommonOptions& c, safescad::ShutdownSignal& s) {
+        return safescad::adapt::run_node(c, o, s);
+      });
 }

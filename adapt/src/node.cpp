@@ -38,14 +38,16 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   if (!o.table_file.empty()) cfg.table_file = o.table_file;
   if (!o.state_file.empty()) cfg.state_file = o.state_file;
   const std::string spec_path = cfg.spec_file.empty() ? synth::default_spec_path() : cfg.spec_file;
-  if (const std::string why = unreadable_reason(spec_path); !why.empty()) throw StartupError("spec_file " + spec_path + ": " + why);
+  if (const std::string why = unreadable_reason(spec_path); !why.empty())
+    throw StartupError("spec_file " + spec_path + ": " + why);
   synth::Spec shipped;
   try {
     shipped = synth::load_spec_file(spec_path);
   } catch (const std::exception& e) {
     throw StartupError(std::string("spec_file: ") + e.what());
   }
-  if (shipped.perception) spdlog::warn("spec {} has a perception model; the estimate is of the reported level's rates", shipped.id);
+  if (shipped.perception)
+    spdlog::warn("spec {} has a perception model; the estimate is of the reported level's rates", shipped.id);
 
   const TableTrust trust(cfg.table_public_key);
   ControllerTable running;
@@ -95,21 +97,24 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
                  saved->resyntheses);
   }
   const auto& ac = cfg.adapter;
-  spdlog::info("effective configuration: spec {} ({}) table {} from {} signing {} table_public_key='{}' (key-id {}) "
-               "state_file='{}' publish_interval_s={} save_interval_s={} input_silence_s={} report_settle_s={} check_interval_s={} prior_weight_s={} "
-               "credible_level={} speeds={} factor_prior_events={} margin={} min_events={} min_exposure_s={} "
-               "search {}x{} seed {} threads {} local_steps {} min_risk_improvement={} max_nuisance_increase={} "
-               "max_progress_loss={}",
-               shipped.id, spec_path, describe(running), running_from, signer, trust.public_key(), trust.key_description(), cfg.state_file,
-               cfg.publish_interval_s, cfg.save_interval_s, cfg.input_silence_s, cfg.report_settle_s, ac.check_interval_s, ac.estimator.prior_weight_s,
-               ac.estimator.credible_level, adapter.estimator().pooled() ? "pooled" : "separate",
-               ac.estimator.factor_prior_events, ac.deviation.margin, ac.deviation.min_events,
-               ac.deviation.min_exposure_s, ac.resynth.population, ac.resynth.generations, ac.resynth.seed,
-               ac.resynth.threads, ac.resynth.local_steps, ac.resynth.min_risk_improvement,
-               ac.resynth.max_nuisance_increase, ac.resynth.max_progress_loss);
+  spdlog::info(
+      "effective configuration: spec {} ({}) table {} from {} signing {} table_public_key='{}' (key-id {}) "
+      "state_file='{}' publish_interval_s={} save_interval_s={} input_silence_s={} report_settle_s={} "
+      "check_interval_s={} prior_weight_s={} "
+      "credible_level={} speeds={} factor_prior_events={} margin={} min_events={} min_exposure_s={} "
+      "search {}x{} seed {} threads {} local_steps {} min_risk_improvement={} max_nuisance_increase={} "
+      "max_progress_loss={}",
+      shipped.id, spec_path, describe(running), running_from, signer, trust.public_key(), trust.key_description(),
+      cfg.state_file, cfg.publish_interval_s, cfg.save_interval_s, cfg.input_silence_s, cfg.report_settle_s,
+      ac.check_interval_s, ac.estimator.prior_weight_s, ac.estimator.credible_level,
+      adapter.estimator().pooled() ? "pooled" : "separate", ac.estimator.factor_prior_events, ac.deviation.margin,
+      ac.deviation.min_events, ac.deviation.min_exposure_s, ac.resynth.population, ac.resynth.generations,
+      ac.resynth.seed, ac.resynth.threads, ac.resynth.local_steps, ac.resynth.min_risk_improvement,
+      ac.resynth.max_nuisance_increase, ac.resynth.max_progress_loss);
   if (cfg.table_private_key.empty())
-    spdlog::warn("table_private_key is not set: adapted tables are published unsigned (a planner with "
-                 "table_public_key refuses them)");
+    spdlog::warn(
+        "table_private_key is not set: adapted tables are published unsigned (a planner with "
+        "table_public_key refuses them)");
 
   const ScaledClock clock = make_clock(common);
   const double silence_s = effective_silence_s(cfg.input_silence_s, common.time_scale);
@@ -126,14 +131,18 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   dds::QosSettings stream = stream_qos_settings(common.time_scale);
   stream.depth = 8192;
   dds::Reader<msg::Attentiveness> r_att(pp, t_att, dds::Qos(dds::TopicTraits<msg::Attentiveness>::profile, stream));
-  dds::Reader<msg::ActuatorCommand> r_cmd(pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event_qos_settings()));
-  dds::Reader<msg::ControllerTable> r_tab(pp, t_tab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
+  dds::Reader<msg::ActuatorCommand> r_cmd(
+      pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event_qos_settings()));
+  dds::Reader<msg::ControllerTable> r_tab(
+      pp, t_tab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
   // Plans say which table the planner runs (table_id, table_version): a table becomes the
   // running one here only once a plan carries it, so a table the planner refused (bad
   // signature, wrong key) is never taken for the running one.
   dds::Reader<msg::Plan> r_plan(pp, t_plan, dds::Qos(dds::TopicTraits<msg::Plan>::profile, event_qos_settings()));
-  dds::Writer<msg::ControllerTable> w_tab(pp, t_tab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
-  dds::Writer<msg::RateEstimate> w_est(pp, t_est, dds::Qos(dds::TopicTraits<msg::RateEstimate>::profile, event_qos_settings()));
+  dds::Writer<msg::ControllerTable> w_tab(
+      pp, t_tab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
+  dds::Writer<msg::RateEstimate> w_est(pp, t_est,
+                                       dds::Qos(dds::TopicTraits<msg::RateEstimate>::profile, event_qos_settings()));
   spdlog::info("QoS {}: {}", t_est.name(),
                dds::to_string(dds::describe(dds::TopicTraits<msg::RateEstimate>::profile, event_qos_settings())));
 
@@ -150,7 +159,8 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
       read_plan(t_plan.name(), c_plan);
   Stamper est_stamper, tab_stamper;
   InputTracker input(adapter, shipped.dims, cfg.report_settle_s);
-  uint64_t deviations = 0, resyntheses = 0, swaps = 0, keeps = 0, cancelled = 0, tables_adopted = 0, tables_confirmed = 0, state_saves = 0;
+  uint64_t deviations = 0, resyntheses = 0, swaps = 0, keeps = 0, cancelled = 0, tables_adopted = 0,
+           tables_confirmed = 0, state_saves = 0;
   size_t logged = 0;
   bool publish_now = false;
   double last_att_t = -1;  // journey time of the newest Attentiveness sample
@@ -183,13 +193,18 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
       if (e.what == "deviation") {
         ++deviations;
         publish_now = true;  // observers see the flagged cells at once
-      }
-      else if (e.what == "resynthesis") ++resyntheses;
-      else if (e.what == "swap") ++swaps;
-      else if (e.what == "keep") ++keeps;
-      else if (e.what == "cancelled") ++cancelled;
-      if (e.what == "resynthesis") spdlog::info("[{:.0f} s] {}: {}", e.t, e.what, e.reason);
-      else spdlog::warn("[{:.0f} s] {}: {}", e.t, e.what, e.reason);
+      } else if (e.what == "resynthesis")
+        ++resyntheses;
+      else if (e.what == "swap")
+        ++swaps;
+      else if (e.what == "keep")
+        ++keeps;
+      else if (e.what == "cancelled")
+        ++cancelled;
+      if (e.what == "resynthesis")
+        spdlog::info("[{:.0f} s] {}: {}", e.t, e.what, e.reason);
+      else
+        spdlog::warn("[{:.0f} s] {}: {}", e.t, e.what, e.reason);
     }
   };
   auto publish_estimate = [&] {
@@ -296,7 +311,8 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
         if (auto v = trust.verify(*t, m); !v) ok = v.error();
       if (!ok) {
         ++c_tab.rejected;
-        spdlog::warn("table '{}' v{} on the topic ignored: {}", from_bounded(m.table_id), m.version, ok.error().message);
+        spdlog::warn("table '{}' v{} on the topic ignored: {}", from_bounded(m.table_id), m.version,
+                     ok.error().message);
         return;
       }
       spdlog::info("table {} seen on the topic; it becomes the running table once a plan carries it", describe(*t));
@@ -310,9 +326,10 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
       const auto confirmed = candidates.on_plan(k);
       if (!confirmed) {
         if (k != unknown_logged)
-          spdlog::warn("the planner runs table '{}' v{}, which this process has not seen; the search keeps starting "
-                       "from {}",
-                       k.first, k.second, describe(adapter.running()));
+          spdlog::warn(
+              "the planner runs table '{}' v{}, which this process has not seen; the search keeps starting "
+              "from {}",
+              k.first, k.second, describe(adapter.running()));
         unknown_logged = k;
         return;
       }
@@ -335,12 +352,14 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
       uint64_t& last = last_att_seq[r_att.writer_id(info)];
       const bool gap = last != 0 && a.stamp.seq > last + 1;
       last = std::max(last, static_cast<uint64_t>(a.stamp.seq));
-      batch.push_back({ns_to_seconds(a.stamp.sim_ns), true, level, 0, 0, false, gap, static_cast<bool>(a.from_ground_truth)});
+      batch.push_back(
+          {ns_to_seconds(a.stamp.sim_ns), true, level, 0, 0, false, gap, static_cast<bool>(a.from_ground_truth)});
     });
     take_counted(r_cmd, read_cmd, [&](const msg::ActuatorCommand& c, const dds_sample_info_t& info) {
       ++c_cmd.received;
       seq_cmd.observe(r_cmd.writer_id(info), c.stamp.seq, c_cmd);
-      batch.push_back({ns_to_seconds(c.stamp.sim_ns), false, 0, c.alerts, c.speed_level, static_cast<bool>(c.mrm), false, false});
+      batch.push_back(
+          {ns_to_seconds(c.stamp.sim_ns), false, 0, c.alerts, c.speed_level, static_cast<bool>(c.mrm), false, false});
     });
     std::stable_sort(batch.begin(), batch.end(), [](const Sample& a, const Sample& b) { return a.t < b.t; });
     for (const Sample& s : batch) {
@@ -395,29 +414,31 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   if (input.observing()) input.on_silence();
   save_state();
   const RateEstimator& est = adapter.estimator();
-  spdlog::info("stopping: {:.0f} s observed, {} level changes, {} deviation(s), {} re-synthesis(es), {} swap(s), {} "
-               "keep(s), {} table(s) published",
-               est.observed_seconds(), est.observed_changes(), deviations, resyntheses, swaps, keeps, tables_published);
-  nlohmann::json extra = {{"observed_seconds", est.observed_seconds()},
-                          {"changes", est.observed_changes()},
-                          {"deviations", deviations},
-                          {"resyntheses", resyntheses},
-                          {"swaps", swaps},
-                          {"keeps", keeps},
-                          {"cancelled", cancelled},
-                          {"tables_published", tables_published},
-                          {"tables_confirmed", tables_confirmed},
-                          {"tables_adopted", tables_adopted},
-                          {"estimates_published", c_est.sent},
-                          {"interruptions", input.interruptions()},
-                          {"input_gaps", gaps},
-                          {"report_chains_merged", input.debouncer().merged()},
-                          {"report_chains_cancelled", input.debouncer().cancelled()},
-                          {"report_chains_dropped", input.debouncer().dropped()},
-                          {"state_saves", state_saves},
-                          {"reference", adapter.reference().id},
-                          {"running_table", {{"id", adapter.running().id}, {"version", adapter.running().version},
-                                             {"sha256", adapter.running().sha256}}}};
+  spdlog::info(
+      "stopping: {:.0f} s observed, {} level changes, {} deviation(s), {} re-synthesis(es), {} swap(s), {} "
+      "keep(s), {} table(s) published",
+      est.observed_seconds(), est.observed_changes(), deviations, resyntheses, swaps, keeps, tables_published);
+  nlohmann::json extra = {
+      {"observed_seconds", est.observed_seconds()},
+      {"changes", est.observed_changes()},
+      {"deviations", deviations},
+      {"resyntheses", resyntheses},
+      {"swaps", swaps},
+      {"keeps", keeps},
+      {"cancelled", cancelled},
+      {"tables_published", tables_published},
+      {"tables_confirmed", tables_confirmed},
+      {"tables_adopted", tables_adopted},
+      {"estimates_published", c_est.sent},
+      {"interruptions", input.interruptions()},
+      {"input_gaps", gaps},
+      {"report_chains_merged", input.debouncer().merged()},
+      {"report_chains_cancelled", input.debouncer().cancelled()},
+      {"report_chains_dropped", input.debouncer().dropped()},
+      {"state_saves", state_saves},
+      {"reference", adapter.reference().id},
+      {"running_table",
+       {{"id", adapter.running().id}, {"version", adapter.running().version}, {"sha256", adapter.running().sha256}}}};
   write_stats_file(common.stats_path, "adapt", counters, extra);
   log_counters(counters);
   return 0;

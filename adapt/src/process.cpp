@@ -36,12 +36,15 @@ AdaptProcessConfig load_adapt_config(const std::string& path) {
     s.get("factor_prior_events", c.adapter.estimator.factor_prior_events, 0.0, 1e6);
     std::string speeds = "automatic";
     s.get("speeds", speeds);
-    if (speeds == "automatic") c.adapter.estimator.speeds = SpeedPooling::automatic;
-    else if (speeds == "separate") c.adapter.estimator.speeds = SpeedPooling::separate;
-    else if (speeds == "pooled") c.adapter.estimator.speeds = SpeedPooling::pooled;
+    if (speeds == "automatic")
+      c.adapter.estimator.speeds = SpeedPooling::automatic;
+    else if (speeds == "separate")
+      c.adapter.estimator.speeds = SpeedPooling::separate;
+    else if (speeds == "pooled")
+      c.adapter.estimator.speeds = SpeedPooling::pooled;
     else
-      throw StartupError("configuration " + s.where() + ": key 'speeds': expected automatic, separate or pooled, got '" +
-                         speeds + "'");
+      throw StartupError("configuration " + s.where() +
+                         ": key 'speeds': expected automatic, separate or pooled, got '" + speeds + "'");
     s.finish();
   }
   {
@@ -104,8 +107,10 @@ void ReportDebouncer::resolve() {
   // exposure by combination.
   const int final_level = chain_.back().level;
   for (const Event& e : chain_) pass({e.t, final_level, e.combination});
-  if (final_level == settled_) ++cancelled_;
-  else if (changes_ > 1) ++merged_;
+  if (final_level == settled_)
+    ++cancelled_;
+  else if (changes_ > 1)
+    ++merged_;
   settled_ = final_level;
   chain_.clear();
   changes_ = 0;

@@ -20,10 +20,12 @@ struct Cancelled {};
 }  // namespace
 
 void validate(const ResynthConfig& c) {
-  if (c.population < 2 || c.population > 100000) throw ConfigError("population must be in 2..100000, got " + std::to_string(c.population));
+  if (c.population < 2 || c.population > 100000)
+    throw ConfigError("population must be in 2..100000, got " + std::to_string(c.population));
   if (c.generations < 1 || c.generations > 100000)
     throw ConfigError("generations must be in 1..100000, got " + std::to_string(c.generations));
-  if (c.local_steps < 0 || c.local_steps > 1000) throw ConfigError("local_steps must be in 0..1000, got " + std::to_string(c.local_steps));
+  if (c.local_steps < 0 || c.local_steps > 1000)
+    throw ConfigError("local_steps must be in 0..1000, got " + std::to_string(c.local_steps));
   if (c.threads < 1 || c.threads > 64) throw ConfigError("threads must be in 1..64, got " + std::to_string(c.threads));
   if (!std::isfinite(c.min_risk_improvement) || c.min_risk_improvement < 0 || c.min_risk_improvement >= 1)
     throw ConfigError("min_risk_improvement must be in [0, 1), got " + num(c.min_risk_improvement));
@@ -33,8 +35,8 @@ void validate(const ResynthConfig& c) {
     throw ConfigError("max_progress_loss must be in [0, 1), got " + num(c.max_progress_loss));
   if (!std::isfinite(c.tolerance) || c.tolerance < 0 || c.tolerance > 1e-3)
     throw ConfigError("tolerance must be in [0, 1e-3], got " + num(c.tolerance));
-  for (auto [key, v] : {std::pair{"max_nuisance", c.choice.max_nuisance}, std::pair{"min_progress", c.choice.min_progress},
-                        std::pair{"max_risk", c.choice.max_risk}})
+  for (auto [key, v] : {std::pair{"max_nuisance", c.choice.max_nuisance},
+                        std::pair{"min_progress", c.choice.min_progress}, std::pair{"max_risk", c.choice.max_risk}})
     if (std::isinf(v)) throw ConfigError(std::string(key) + " must be finite or unset (NaN), got " + num(v));
 }
 
@@ -43,7 +45,8 @@ Outcome resynthesise(const synth::Spec& estimated, const ControllerTable& runnin
   validate(c);
   const auto t0 = std::chrono::steady_clock::now();
   const synth::DesignSpace ds(estimated);
-  if (!(running.dims == ds.dims())) throw std::invalid_argument("running table " + running.id + " has other dimensions than spec " + estimated.id);
+  if (!(running.dims == ds.dims()))
+    throw std::invalid_argument("running table " + running.id + " has other dimensions than spec " + estimated.id);
   ds.check(running.options);
   Outcome out;
   synth::Evaluator ev(ds);
@@ -75,8 +78,10 @@ Outcome resynthesise(const synth::Spec& estimated, const ControllerTable& runnin
   // counted against the candidate: risk lower by the required fraction; nuisance at most
   // (1 + max_nuisance_increase) and progress at least (1 - max_progress_loss) times the
   // running table's; the user's bounds. Then the knee among the eligible members.
-  const double nuisance_cap = run_eval.value[0] * (1 + c.max_nuisance_increase) + c.tolerance * std::max(run_eval.value[0], 1.0);
-  const double progress_floor = run_eval.value[1] * (1 - c.max_progress_loss) - c.tolerance * std::max(run_eval.value[1], 1.0);
+  const double nuisance_cap =
+      run_eval.value[0] * (1 + c.max_nuisance_increase) + c.tolerance * std::max(run_eval.value[0], 1.0);
+  const double progress_floor =
+      run_eval.value[1] * (1 - c.max_progress_loss) - c.tolerance * std::max(run_eval.value[1], 1.0);
   const double risk_cap = run_eval.value[2] * (1 - c.min_risk_improvement);
   auto eligible_point = [&](const std::array<double, 3>& v, const std::array<double, 3>& b) {
     return v[0] + b[0] + run_eval.bound[0] <= nuisance_cap && v[1] - b[1] - run_eval.bound[1] >= progress_floor &&
@@ -123,15 +128,15 @@ Outcome resynthesise(const synth::Spec& estimated, const ControllerTable& runnin
   const int chosen = synth::choose_default(eligible, c.choice);
   out.eligible = static_cast<int>(eligible.size());
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const std::string searched = "search " + std::to_string(c.population) + " x " + std::to_string(c.generations) + " and local search on " +
-                               estimated.id + ": front " + std::to_string(out.front_size) + ", " +
-                               std::to_string(out.eligible) + " with risk at least " + num(100 * c.min_risk_improvement) +
-                               " % lower, nuisance at most " + num(100 * c.max_nuisance_increase) +
-                               " % higher and progress at most " + num(100 * c.max_progress_loss) +
-                               " % lower than the running table";
+  const std::string searched = "search " + std::to_string(c.population) + " x " + std::to_string(c.generations) +
+                               " and local search on " + estimated.id + ": front " + std::to_string(out.front_size) +
+                               ", " + std::to_string(out.eligible) + " with risk at least " +
+                               num(100 * c.min_risk_improvement) + " % lower, nuisance at most " +
+                               num(100 * c.max_nuisance_increase) + " % higher and progress at most " +
+                               num(100 * c.max_progress_loss) + " % lower than the running table";
   if (chosen < 0) {
-    out.reason = searched + (eligible.empty() ? "" : ", none within the user's bounds") + "; running table " + running.id +
-                 " kept (under the estimate: " + triple(out.running) + ")";
+    out.reason = searched + (eligible.empty() ? "" : ", none within the user's bounds") + "; running table " +
+                 running.id + " kept (under the estimate: " + triple(out.running) + ")";
     return out;
   }
   const auto& best = eligible[static_cast<size_t>(chosen)];

@@ -17,7 +17,8 @@ void LoopSimulator::new_journey() {
 }
 
 void LoopSimulator::run(const ControllerTable& table, double seconds, const Observer& observe) {
-  if (!(table.dims == s_.dims)) throw std::invalid_argument("simulate: table " + table.id + " has other dimensions than the spec");
+  if (!(table.dims == s_.dims))
+    throw std::invalid_argument("simulate: table " + table.id + " has other dimensions than the spec");
   if (!(seconds >= 0)) throw std::invalid_argument("simulate: seconds must be >= 0");
   const int n = s_.dims.levels;
   const double mu = s_.planning_rate.value, theta = s_.timer_rate.value;
@@ -32,7 +33,8 @@ void LoopSimulator::run(const ControllerTable& table, double seconds, const Obse
     const double total = driver + ctrl;
     const double dt = total > 0 ? rng_.exponential(total) : end - t_;
     const double step = std::min(dt, end - t_);
-    for (int o = 0; o < 3; ++o) acc_[static_cast<size_t>(o)] += step * s_.reward(static_cast<synth::Objective>(o), level_, comb_);
+    for (int o = 0; o < 3; ++o)
+      acc_[static_cast<size_t>(o)] += step * s_.reward(static_cast<synth::Objective>(o), level_, comb_);
     if (t_ + dt >= end) {
       t_ = end;
       return;

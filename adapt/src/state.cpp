@@ -21,8 +21,9 @@ namespace {
 using nlohmann::json;
 
 [[noreturn]] void bad(const std::string& source, const std::string& what) {
-  throw StartupError("state file " + source + ": " + what +
-                     " (refusing to start; it is left as it is: repair it, or move it away to start the estimate afresh)");
+  throw StartupError(
+      "state file " + source + ": " + what +
+      " (refusing to start; it is left as it is: repair it, or move it away to start the estimate afresh)");
 }
 
 const json& member(const json& j, const char* key, const std::string& source) {
@@ -103,7 +104,8 @@ AdaptState parse_state_json(const std::string& text, const std::string& source, 
   const json& n = array_field(j, "n", source);
   const json& e = array_field(j, "exposure_s", source);
   if (n.size() > kMaxCells || e.size() > kMaxCells) bad(source, "'n' or 'exposure_s' is larger than any spec's");
-  for (size_t i = 0; i < n.size(); ++i) s.counts.n.push_back(count_value(n[i], "'n'[" + std::to_string(i) + "]", source));
+  for (size_t i = 0; i < n.size(); ++i)
+    s.counts.n.push_back(count_value(n[i], "'n'[" + std::to_string(i) + "]", source));
   for (size_t i = 0; i < e.size(); ++i)
     s.counts.exposure.push_back(seconds_value(e[i], "'exposure_s'[" + std::to_string(i) + "]", source));
   s.counts.observed_seconds = seconds_value(member(j, "observed_seconds", source), "'observed_seconds'", source);
@@ -167,6 +169,5 @@ void save_state_file(const AdaptState& s, const std::string& path) {
   std::filesystem::rename(tmp, path, ec);
   if (ec) throw std::runtime_error("state file " + path + ": cannot replace it with " + tmp + ": " + ec.message());
 }
-
 
 }  // namespace safescad::adapt

@@ -74,10 +74,9 @@ std::unique_ptr<Analyser> AnalyserRegistry::create_default(std::string_view name
 
 AnalyserRegistry builtin_registry() {
   AnalyserRegistry r;
-  r.add("oracle", "passes the simulator's ground truth (for validating the rest of the loop)",
-        [](ConfigReader&) {
-          return ConfiguredAnalyser{[] { return std::unique_ptr<Analyser>(new OracleAnalyser()); }, "no settings"};
-        });
+  r.add("oracle", "passes the simulator's ground truth (for validating the rest of the loop)", [](ConfigReader&) {
+    return ConfiguredAnalyser{[] { return std::unique_ptr<Analyser>(new OracleAnalyser()); }, "no settings"};
+  });
   r.add("rules", "weighted feature scores against per-level anchors, with hysteresis and debounce",
         [](ConfigReader& section) {
           RulesSettings s = load_rules_settings(section);

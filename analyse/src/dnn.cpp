@@ -77,11 +77,13 @@ Regions load_regions(const std::string& path) {
     const std::string format = j.value("format", "");
     if (format != "safescad-dnn-regions") fail("format", "value \"" + format + "\" is not safescad-dnn-regions");
     const int fv = get(j, "format_version", "format_version", static_cast<int*>(nullptr));
-    if (fv != kRegionsFormatVersion) fail("format_version", std::to_string(fv) + " (this build reads " + std::to_string(kRegionsFormatVersion) + ")");
+    if (fv != kRegionsFormatVersion)
+      fail("format_version", std::to_string(fv) + " (this build reads " + std::to_string(kRegionsFormatVersion) + ")");
     Regions r;
     r.model_version = get(j, "model_version", "model_version", static_cast<std::string*>(nullptr));
     r.radius = get(j, "radius", "radius", static_cast<float*>(nullptr));
-    if (!(r.radius >= 0.0f) || !std::isfinite(r.radius)) fail("radius", std::to_string(r.radius) + " (must be finite and >= 0)");
+    if (!(r.radius >= 0.0f) || !std::isfinite(r.radius))
+      fail("radius", std::to_string(r.radius) + " (must be finite and >= 0)");
     if (!j.contains("nodes") || !j["nodes"].is_object()) fail("nodes", "missing or not an object");
     const auto& nj = j["nodes"];
     const auto dim = get(nj, "dim", "nodes.dim", static_cast<std::vector<int>*>(nullptr));
@@ -97,7 +99,8 @@ Regions load_regions(const std::string& path) {
       const std::string w = "nodes[" + std::to_string(i) + "]";
       Regions::Node nd;
       nd.dim = dim[i];
-      if (nd.dim < -1 || nd.dim >= kInputs) fail(w + ".dim", std::to_string(nd.dim) + " (must be -1 or 0.." + std::to_string(kInputs - 1) + ")");
+      if (nd.dim < -1 || nd.dim >= kInputs)
+        fail(w + ".dim", std::to_string(nd.dim) + " (must be -1 or 0.." + std::to_string(kInputs - 1) + ")");
       if (nd.dim >= 0) {
         nd.threshold = thr[i];
         nd.left = left[i];
@@ -108,12 +111,14 @@ Regions load_regions(const std::string& path) {
         ++parents[static_cast<size_t>(nd.left)], ++parents[static_cast<size_t>(nd.left) + 1];
         if (dec[i] != -1) fail(w + ".classes", "an inner node has no classes (-1)");
       } else {
-        if (dec[i] < -1 || dec[i] > 255) fail(w + ".classes", std::to_string(dec[i]) + " (must be -1 or an 8-bit mask)");
+        if (dec[i] < -1 || dec[i] > 255)
+          fail(w + ".classes", std::to_string(dec[i]) + " (must be -1 or an 8-bit mask)");
         nd.certified = dec[i] >= 0;
         if (nd.certified) {
           for (int h = 0; h < kHeads; ++h) {
             const int width = kHeadOffset[static_cast<size_t>(h) + 1] - kHeadOffset[static_cast<size_t>(h)];
-            nd.allowed[static_cast<size_t>(h)] = static_cast<uint8_t>(dec[i] >> kHeadOffset[static_cast<size_t>(h)] & ((1 << width) - 1));
+            nd.allowed[static_cast<size_t>(h)] =
+                static_cast<uint8_t>(dec[i] >> kHeadOffset[static_cast<size_t>(h)] & ((1 << width) - 1));
             if (nd.allowed[static_cast<size_t>(h)] == 0)
               fail(w + ".classes", std::to_string(dec[i]) + " (no class of head " + std::to_string(h) + ")");
           }
@@ -122,7 +127,9 @@ Regions load_regions(const std::string& path) {
       r.nodes.push_back(nd);
     }
     for (size_t i = 1; i < n; ++i)
-      if (parents[i] != 1) fail("nodes[" + std::to_string(i) + "]", "has " + std::to_string(parents[i]) + " parents (a tree needs exactly 1)");
+      if (parents[i] != 1)
+        fail("nodes[" + std::to_string(i) + "]",
+             "has " + std::to_string(parents[i]) + " parents (a tree needs exactly 1)");
     return r;
   } catch (const nlohmann::json::exception& e) {
     throw StartupError("regions file " + path + ": " + e.what());
@@ -134,9 +141,10 @@ void save_regions(const Regions& r, const std::string& path, const std::string& 
   j["format"] = "safescad-dnn-regions";
   j["format_version"] = kRegionsFormatVersion;
   j["model_version"] = r.model_version;
-  j["space"] = "normalised features (x - mean) / sd of the model file; k-d tree: x[dim] < threshold -> left, else left + 1; "
-               "a leaf's classes: -1 if not certified, else the mask of classes (bits 0-1 intention, 2-4 time, 5-7 quality) "
-               "the int8 argmax of each head is proved to stay in on the cell widened by radius";
+  j["space"] =
+      "normalised features (x - mean) / sd of the model file; k-d tree: x[dim] < threshold -> left, else left + 1; "
+      "a leaf's classes: -1 if not certified, else the mask of classes (bits 0-1 intention, 2-4 time, 5-7 quality) "
+      "the int8 argmax of each head is proved to stay in on the cell widened by radius";
   j["provenance"] = provenance;
   j["radius"] = r.radius;
   std::vector<int> dim, left, dec;
@@ -164,7 +172,8 @@ void validate(const AttentivenessThresholds& t) {
   if (!(t.speeds_kmh[0] >= 0.0 && t.speeds_kmh[0] < t.speeds_kmh[1] && t.speeds_kmh[1] <= 300.0))
     fail("speeds_kmh must be 0 <= low < high <= 300");
   for (int i = 0; i < 2; ++i) {
-    if (!(t.attentive_max_time_s[static_cast<size_t>(i)] > 0.0) || !(t.semi_max_time_s[static_cast<size_t>(i)] >= t.attentive_max_time_s[static_cast<size_t>(i)]))
+    if (!(t.attentive_max_time_s[static_cast<size_t>(i)] > 0.0) ||
+        !(t.semi_max_time_s[static_cast<size_t>(i)] >= t.attentive_max_time_s[static_cast<size_t>(i)]))
       fail("need 0 < attentive_max_time_s <= semi_max_time_s at both speeds");
   }
   if (!(t.attentive_max_time_s[1] <= t.attentive_max_time_s[0]) || !(t.semi_max_time_s[1] <= t.semi_max_time_s[0]))
@@ -206,8 +215,10 @@ Level uniform_level(const ClassSets& allowed, const LabelInfo& labels, double sp
         d.cls = {i, tc, qc};
         for (double s : {speed_lo, speed_hi}) {
           const Level l = attentiveness(d, labels, s, true, t);
-          if (first) level = l, first = false;
-          else if (l != level) return Level::Unknown;
+          if (first)
+            level = l, first = false;
+          else if (l != level)
+            return Level::Unknown;
         }
       }
     }
@@ -230,7 +241,9 @@ void get_pair(ConfigReader& s, const char* key, std::array<double, 2>& out) {
   std::vector<double> v;
   s.get(key, v);
   if (v.empty()) return;
-  if (v.size() != 2) throw StartupError("configuration " + s.where() + ": key '" + key + "': needs 2 values (at speeds_kmh[0], speeds_kmh[1]), got " + std::to_string(v.size()));
+  if (v.size() != 2)
+    throw StartupError("configuration " + s.where() + ": key '" + key +
+                       "': needs 2 values (at speeds_kmh[0], speeds_kmh[1]), got " + std::to_string(v.size()));
   out = {v[0], v[1]};
 }
 }  // namespace
@@ -243,7 +256,8 @@ DnnSettings load_dnn_settings(ConfigReader& section) {
   section.get("lower_outside_regions", s.lower_outside_regions);
   section.get("robustness", s.robustness);
   if (s.robustness != "regions" && s.robustness != "proof")
-    throw StartupError("configuration " + section.where() + ": key 'robustness': \"" + s.robustness + "\" (must be \"regions\" or \"proof\")");
+    throw StartupError("configuration " + section.where() + ": key 'robustness': \"" + s.robustness +
+                       "\" (must be \"regions\" or \"proof\")");
   section.get("debounce", s.debounce, 1, 1000);
   section.get("debounce_s", s.debounce_s, 0.0, 60.0);
   get_pair(section, "speeds_kmh", s.thresholds.speeds_kmh);
@@ -260,13 +274,14 @@ DnnSettings load_dnn_settings(ConfigReader& section) {
 std::string describe(const DnnSettings& s) {
   std::ostringstream o;
   const auto& t = s.thresholds;
-  o << "model " << s.model << ", regions " << s.regions << (s.robustness == "proof" ? " (robust: proved at run time)" : "")
-    << (s.lower_outside_regions ? " (one level lower outside them)" : " (flag only)")
-    << ", min_features " << s.min_features << ", debounce "
-    << s.debounce << " / " << s.debounce_s << " s, A: time <= " << t.attentive_max_time_s[0] << ".."
-    << t.attentive_max_time_s[1] << " s and quality >= " << t.attentive_min_quality << ", S: time <= "
-    << t.semi_max_time_s[0] << ".." << t.semi_max_time_s[1] << " s and quality >= " << t.semi_min_quality
-    << " (speeds " << t.speeds_kmh[0] << ".." << t.speeds_kmh[1] << " km/h)";
+  o << "model " << s.model << ", regions " << s.regions
+    << (s.robustness == "proof" ? " (robust: proved at run time)" : "")
+    << (s.lower_outside_regions ? " (one level lower outside them)" : " (flag only)") << ", min_features "
+    << s.min_features << ", debounce " << s.debounce << " / " << s.debounce_s
+    << " s, A: time <= " << t.attentive_max_time_s[0] << ".." << t.attentive_max_time_s[1]
+    << " s and quality >= " << t.attentive_min_quality << ", S: time <= " << t.semi_max_time_s[0] << ".."
+    << t.semi_max_time_s[1] << " s and quality >= " << t.semi_min_quality << " (speeds " << t.speeds_kmh[0] << ".."
+    << t.speeds_kmh[1] << " km/h)";
   return o.str();
 }
 
@@ -279,9 +294,14 @@ std::string resolve_path(const std::string& p) {
 }
 
 DnnAnalyser::DnnAnalyser(Model m, Regions r, const DnnSettings& s)
-    : s_(s), model_(std::move(m)), q_(model_), regions_(std::move(r)), deb_(s.debounce, static_cast<int64_t>(s.debounce_s * 1e9)) {
+    : s_(s),
+      model_(std::move(m)),
+      q_(model_),
+      regions_(std::move(r)),
+      deb_(s.debounce, static_cast<int64_t>(s.debounce_s * 1e9)) {
   if (regions_.model_version != model_.version)
-    throw StartupError("regions were verified for model '" + regions_.model_version + "', not for '" + model_.version + "'");
+    throw StartupError("regions were verified for model '" + regions_.model_version + "', not for '" + model_.version +
+                       "'");
 }
 
 DnnAnalyser::DnnAnalyser(const DnnSettings& s)

@@ -64,9 +64,12 @@ std::string Model::check() const {
   int in = kInputs;
   for (size_t l = 0; l < layers.size(); ++l) {
     const Layer& L = layers[l];
-    if (L.w.cols() != in) return "layer " + std::to_string(l) + " has " + std::to_string(L.w.cols()) + " inputs, expected " + std::to_string(in);
+    if (L.w.cols() != in)
+      return "layer " + std::to_string(l) + " has " + std::to_string(L.w.cols()) + " inputs, expected " +
+             std::to_string(in);
     if (L.b.size() != L.w.rows()) return "layer " + std::to_string(l) + " bias size";
-    if (L.w.rows() < 1 || L.w.rows() > kMaxWidth) return "layer " + std::to_string(l) + " width out of 1.." + std::to_string(kMaxWidth);
+    if (L.w.rows() < 1 || L.w.rows() > kMaxWidth)
+      return "layer " + std::to_string(l) + " width out of 1.." + std::to_string(kMaxWidth);
     if (!L.w.allFinite() || !L.b.allFinite()) return "layer " + std::to_string(l) + " has non-finite values";
     in = static_cast<int>(L.w.rows());
   }
@@ -94,7 +97,8 @@ Decision decide(const float* z) noexcept {
 
 ClassSets only(const Decision& d) noexcept {
   ClassSets s{};
-  for (int h = 0; h < kHeads; ++h) s[static_cast<size_t>(h)] = static_cast<uint8_t>(1u << d.cls[static_cast<size_t>(h)]);
+  for (int h = 0; h < kHeads; ++h)
+    s[static_cast<size_t>(h)] = static_cast<uint8_t>(1u << d.cls[static_cast<size_t>(h)]);
   return s;
 }
 
@@ -127,16 +131,20 @@ Model load_model(const std::string& path) {
   const std::string format = need<std::string>(j, "format", path, "");
   if (format != "safescad-dnn-model") bad(path, "format", "'" + format + "' is not 'safescad-dnn-model'");
   const int fv = need<int>(j, "format_version", path, "");
-  if (fv != kModelFormatVersion) bad(path, "format_version", std::to_string(fv) + " (this build reads " + std::to_string(kModelFormatVersion) + ")");
+  if (fv != kModelFormatVersion)
+    bad(path, "format_version", std::to_string(fv) + " (this build reads " + std::to_string(kModelFormatVersion) + ")");
   Model m;
   m.version = need<std::string>(j, "model_version", path, "");
   m.feature_set_version = need<int>(j, "feature_set_version", path, "");
   if (j.contains("provenance")) m.provenance = need<std::string>(j, "provenance", path, "");
   const auto names = need<std::vector<std::string>>(j, "features", path, "");
-  if (names.size() != static_cast<size_t>(kInputs)) bad(path, "features", std::to_string(names.size()) + " names, expected " + std::to_string(kInputs));
+  if (names.size() != static_cast<size_t>(kInputs))
+    bad(path, "features", std::to_string(names.size()) + " names, expected " + std::to_string(kInputs));
   for (int i = 0; i < kInputs; ++i)
     if (names[static_cast<size_t>(i)] != feature_name(static_cast<Feature>(i)))
-      bad(path, "features[" + std::to_string(i) + "]", "'" + names[static_cast<size_t>(i)] + "', expected '" + std::string(feature_name(static_cast<Feature>(i))) + "'");
+      bad(path, "features[" + std::to_string(i) + "]",
+          "'" + names[static_cast<size_t>(i)] + "', expected '" + std::string(feature_name(static_cast<Feature>(i))) +
+              "'");
   const auto& nj = j.contains("normalisation") ? j["normalisation"] : nlohmann::json();
   const auto mean = need<std::vector<float>>(nj, "mean", path, "normalisation");
   const auto sd = need<std::vector<float>>(nj, "sd", path, "normalisation");
@@ -160,17 +168,22 @@ Model load_model(const std::string& path) {
         if (key != "in" && key != "out" && key != "activation" && key != "weights" && key != "bias")
           bad(path, where + "." + key, "unknown field (a layer has in, out, activation, weights, bias)");
     const int rows = need<int>(L, "out", path, where), cols = need<int>(L, "in", path, where);
-    if (rows < 1 || rows > kMaxWidth || cols < 1 || cols > kMaxWidth) bad(path, where, "shape " + std::to_string(rows) + "x" + std::to_string(cols));
+    if (rows < 1 || rows > kMaxWidth || cols < 1 || cols > kMaxWidth)
+      bad(path, where, "shape " + std::to_string(rows) + "x" + std::to_string(cols));
     const auto w = need<std::vector<float>>(L, "weights", path, where);
     const auto b = need<std::vector<float>>(L, "bias", path, where);
-    if (w.size() != static_cast<size_t>(rows * cols)) bad(path, where + ".weights", std::to_string(w.size()) + " values, expected out*in = " + std::to_string(rows * cols));
-    if (b.size() != static_cast<size_t>(rows)) bad(path, where + ".bias", std::to_string(b.size()) + " values, expected " + std::to_string(rows));
+    if (w.size() != static_cast<size_t>(rows * cols))
+      bad(path, where + ".weights",
+          std::to_string(w.size()) + " values, expected out*in = " + std::to_string(rows * cols));
+    if (b.size() != static_cast<size_t>(rows))
+      bad(path, where + ".bias", std::to_string(b.size()) + " values, expected " + std::to_string(rows));
     Layer layer;
     layer.w = Eigen::Map<const Mat>(w.data(), rows, cols);
     layer.b = Eigen::Map<const Vec>(b.data(), rows);
     m.layers.push_back(std::move(layer));
   }
-  if (j.contains("quantisation")) m.act_range = need<std::vector<float>>(j["quantisation"], "activation_range", path, "quantisation");
+  if (j.contains("quantisation"))
+    m.act_range = need<std::vector<float>>(j["quantisation"], "activation_range", path, "quantisation");
   if (std::string p = m.check(); !p.empty()) throw StartupError("model file " + path + ": " + p);
   return m;
 }
@@ -294,7 +307,8 @@ bool Int8Model::certify(const Input& lo, const Input& hi, const Decision& d) con
         const double wj = w_[l][static_cast<size_t>(j * cols + c)], wk = w_[l][static_cast<size_t>(k * cols + c)];
         const double coef = mj * wj - mk * wk;
         low += coef * (coef >= 0 ? qlo[static_cast<size_t>(c)] : qhi[static_cast<size_t>(c)]);
-        const double qm = std::max(std::abs(static_cast<double>(qlo[static_cast<size_t>(c)])), std::abs(static_cast<double>(qhi[static_cast<size_t>(c)])));
+        const double qm = std::max(std::abs(static_cast<double>(qlo[static_cast<size_t>(c)])),
+                                   std::abs(static_cast<double>(qhi[static_cast<size_t>(c)])));
         mag += (std::abs(mj * wj) + std::abs(mk * wk)) * qm;
       }
       // The run time computes each logit in float (one rounding of float(acc) * m, relative
@@ -324,24 +338,36 @@ Relax relax(double L, double U, float mf) {
   if (L >= 0 && U <= Q) {
     R.al = m, R.bl = -e;  // linear part: exact up to rounding
   } else if (U <= Q) {    // ReLU-shaped (L < 0): the line through 0 with slope m or 0, as CROWN does
-    if (U > -L) R.al = m, R.bl = -e; else R.al = 0, R.bl = fL;
-  } else if (L >= 0) {    // saturating at 127 (concave): the chord lies below
+    if (U > -L)
+      R.al = m, R.bl = -e;
+    else
+      R.al = 0, R.bl = fL;
+  } else if (L >= 0) {  // saturating at 127 (concave): the chord lies below
     const double s = (h(U) - h(L)) / (U - L);
     R.al = s, R.bl = h(L) - s * L - e;
-  } else {                // both kinks: slope 127/U through 0 lies below the clamp on [L, U]
-    if (U > -L) R.al = 127.0 / U, R.bl = -e; else R.al = 0, R.bl = fL;
+  } else {  // both kinks: slope 127/U through 0 lies below the clamp on [L, U]
+    if (U > -L)
+      R.al = 127.0 / U, R.bl = -e;
+    else
+      R.al = 0, R.bl = fL;
   }
   // Upper line.
   if (L >= 0 && U <= Q) {
     R.au = m, R.bu = e;
-  } else if (U <= Q) {    // ReLU-shaped: the chord lies above
+  } else if (U <= Q) {  // ReLU-shaped: the chord lies above
     const double s = h(U) / (U - L);
     R.au = s, R.bu = -s * L + e;
-  } else if (L >= 0) {    // concave: the slope-m line through (L, h(L)) or the constant f(U)
-    if (U - Q > Q - L) R.au = 0, R.bu = fU; else R.au = m, R.bu = h(L) - m * L + e;
-  } else {                // both kinks: the line through (Q, 127) with slope 127/(Q - L) lies above
+  } else if (L >= 0) {  // concave: the slope-m line through (L, h(L)) or the constant f(U)
+    if (U - Q > Q - L)
+      R.au = 0, R.bu = fU;
+    else
+      R.au = m, R.bu = h(L) - m * L + e;
+  } else {  // both kinks: the line through (Q, 127) with slope 127/(Q - L) lies above
     const double s = 127.0 / (Q - L);
-    if (-L > U - Q) R.au = s, R.bu = 127.0 - s * Q + e; else R.au = 0, R.bu = fU;
+    if (-L > U - Q)
+      R.au = s, R.bu = 127.0 - s * Q + e;
+    else
+      R.au = 0, R.bu = fU;
   }
   return R;
 }
@@ -389,7 +415,8 @@ Int8Model::LinearBound Int8Model::certify_linear(const Input& lo, const Input& h
         for (int col = 0; col < cols; ++col) {
           const double a = lam[static_cast<size_t>(col)];
           B.k += a * (a >= 0 ? ql[static_cast<size_t>(col)] : qh[static_cast<size_t>(col)]);
-          B.mag += lab[static_cast<size_t>(col)] * std::max(std::abs(ql[static_cast<size_t>(col)]), std::abs(qh[static_cast<size_t>(col)]));
+          B.mag += lab[static_cast<size_t>(col)] *
+                   std::max(std::abs(ql[static_cast<size_t>(col)]), std::abs(qh[static_cast<size_t>(col)]));
         }
         if (coef) *coef = std::move(lam);
         return B;
@@ -470,7 +497,8 @@ Int8Model::LinearBound Int8Model::certify_linear(const Input& lo, const Input& h
     for (int k = o; k < e; ++k) {
       if (set >> (k - o) & 1u) continue;
       const double mk = requant_[l][static_cast<size_t>(k)];
-      const double magk = mk * std::max(std::abs(lastL[static_cast<size_t>(k)]), std::abs(lastU[static_cast<size_t>(k)]));
+      const double magk =
+          mk * std::max(std::abs(lastL[static_cast<size_t>(k)]), std::abs(lastU[static_cast<size_t>(k)]));
       double best = -std::numeric_limits<double>::infinity();
       std::vector<double> best_coef;
       for (const auto& combo : combos) {

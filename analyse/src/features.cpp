@@ -8,30 +8,38 @@ namespace safescad::analyse {
 
 namespace {
 constexpr std::array<std::string_view, kFieldCount> kFieldNames = {
-    "gaze_x_deg", "gaze_y_deg", "fixation_ms",   "pupil_mm",     "eye_closure", "heart_rate_bpm", "rr_ms",
-    "skin_conductance_us", "speed_kmh", "steering_deg", "lane_offset_m", "throttle", "brake"};
+    "gaze_x_deg",          "gaze_y_deg", "fixation_ms",  "pupil_mm",      "eye_closure", "heart_rate_bpm", "rr_ms",
+    "skin_conductance_us", "speed_kmh",  "steering_deg", "lane_offset_m", "throttle",    "brake"};
 // Plausibility limits: wide enough for any real driver or vehicle, narrow enough to catch
 // unit mistakes, sign errors and garbage. Speed: the ALKS runs 0..60 km/h, but the field
 // describes the vehicle, so anything a road car can do is accepted.
 constexpr std::array<FieldRange, kFieldCount> kRanges = {{
-    {-90.0f, 90.0f},     // gaze_x_deg
-    {-90.0f, 90.0f},     // gaze_y_deg
-    {0.0f, 10000.0f},    // fixation_ms
-    {1.0f, 10.0f},       // pupil_mm
-    {0.0f, 1.0f},        // eye_closure
-    {20.0f, 250.0f},     // heart_rate_bpm
-    {200.0f, 3000.0f},   // rr_ms
-    {0.0f, 100.0f},      // skin_conductance_us
-    {0.0f, 300.0f},      // speed_kmh
-    {-900.0f, 900.0f},   // steering_deg (steering-wheel angle)
-    {-10.0f, 10.0f},     // lane_offset_m
-    {0.0f, 1.0f},        // throttle
-    {0.0f, 1.0f},        // brake
+    {-90.0f, 90.0f},    // gaze_x_deg
+    {-90.0f, 90.0f},    // gaze_y_deg
+    {0.0f, 10000.0f},   // fixation_ms
+    {1.0f, 10.0f},      // pupil_mm
+    {0.0f, 1.0f},       // eye_closure
+    {20.0f, 250.0f},    // heart_rate_bpm
+    {200.0f, 3000.0f},  // rr_ms
+    {0.0f, 100.0f},     // skin_conductance_us
+    {0.0f, 300.0f},     // speed_kmh
+    {-900.0f, 900.0f},  // steering_deg (steering-wheel angle)
+    {-10.0f, 10.0f},    // lane_offset_m
+    {0.0f, 1.0f},       // throttle
+    {0.0f, 1.0f},       // brake
 }};
-constexpr std::array<std::string_view, kFeatureCount> kFeatureNames = {
-    "gaze_sd_deg",  "fixation_mean_ms", "pupil_mean_mm",          "perclos",
-    "heart_rate_mean_bpm", "hrv_rmssd_ms", "skin_conductance_mean_us", "speed_mean_kmh",
-    "steering_reversal_rate_hz", "lane_offset_abs_mean_m", "throttle_mean", "brake_mean"};
+constexpr std::array<std::string_view, kFeatureCount> kFeatureNames = {"gaze_sd_deg",
+                                                                       "fixation_mean_ms",
+                                                                       "pupil_mean_mm",
+                                                                       "perclos",
+                                                                       "heart_rate_mean_bpm",
+                                                                       "hrv_rmssd_ms",
+                                                                       "skin_conductance_mean_us",
+                                                                       "speed_mean_kmh",
+                                                                       "steering_reversal_rate_hz",
+                                                                       "lane_offset_abs_mean_m",
+                                                                       "throttle_mean",
+                                                                       "brake_mean"};
 constexpr uint64_t kRecomputeEvery = 1u << 14;  // bounds floating-point drift of the running sums
 }  // namespace
 
@@ -54,9 +62,8 @@ int raw_true_level(const msg::SensorSample& s) noexcept {
 CleanSample sanitise(const msg::SensorSample& s) noexcept {
   CleanSample c;
   c.t_ns = s.stamp.sim_ns;
-  c.v = {s.gaze_x_deg, s.gaze_y_deg,  s.fixation_ms,   s.pupil_mm,      s.eye_closure,
-         s.heart_rate_bpm, s.rr_ms,   s.skin_conductance_us, s.speed_kmh, s.steering_deg,
-         s.lane_offset_m, s.throttle, s.brake};
+  c.v = {s.gaze_x_deg,          s.gaze_y_deg, s.fixation_ms,  s.pupil_mm,      s.eye_closure, s.heart_rate_bpm, s.rr_ms,
+         s.skin_conductance_us, s.speed_kmh,  s.steering_deg, s.lane_offset_m, s.throttle,    s.brake};
   const uint32_t flagged = s.valid_mask & kAllFieldsMask;
   for (int i = 0; i < kFieldCount; ++i) {
     const uint32_t bit = 1u << i;
@@ -72,8 +79,7 @@ CleanSample sanitise(const msg::SensorSample& s) noexcept {
   return c;
 }
 
-FeatureWindow::FeatureWindow(const WindowSettings& s)
-    : set_(s), window_ns_(static_cast<int64_t>(s.length_s * 1e9)) {}
+FeatureWindow::FeatureWindow(const WindowSettings& s) : set_(s), window_ns_(static_cast<int64_t>(s.length_s * 1e9)) {}
 
 void FeatureWindow::reset() noexcept {
   q_.clear();
@@ -125,14 +131,20 @@ void FeatureWindow::detect_reversal(float s, bool& reversal) {
     return;
   }
   if (steer_dir_ == 0) {
-    if (s >= steer_ext_ + gap) steer_dir_ = +1, steer_ext_ = s;
-    else if (s <= steer_ext_ - gap) steer_dir_ = -1, steer_ext_ = s;
+    if (s >= steer_ext_ + gap)
+      steer_dir_ = +1, steer_ext_ = s;
+    else if (s <= steer_ext_ - gap)
+      steer_dir_ = -1, steer_ext_ = s;
   } else if (steer_dir_ > 0) {
-    if (s > steer_ext_) steer_ext_ = s;
-    else if (s <= steer_ext_ - gap) reversal = true, steer_dir_ = -1, steer_ext_ = s;
+    if (s > steer_ext_)
+      steer_ext_ = s;
+    else if (s <= steer_ext_ - gap)
+      reversal = true, steer_dir_ = -1, steer_ext_ = s;
   } else {
-    if (s < steer_ext_) steer_ext_ = s;
-    else if (s >= steer_ext_ + gap) reversal = true, steer_dir_ = +1, steer_ext_ = s;
+    if (s < steer_ext_)
+      steer_ext_ = s;
+    else if (s >= steer_ext_ + gap)
+      reversal = true, steer_dir_ = +1, steer_ext_ = s;
   }
 }
 
@@ -174,8 +186,10 @@ void FeatureWindow::push(const CleanSample& s) {
   } else {
     have_beat_ = false;
   }
-  if (valid(Field::Steering)) detect_reversal(val(Field::Steering), r.reversal);
-  else have_steer_ = false;
+  if (valid(Field::Steering))
+    detect_reversal(val(Field::Steering), r.reversal);
+  else
+    have_steer_ = false;
 
   newest_ns_ = t;
   q_.push_back(r);
@@ -211,10 +225,12 @@ Features FeatureWindow::features() const noexcept {
   }
   set(Feature::FixationMeanMs, mean(Field::Fixation), n(Field::Fixation));
   set(Feature::PupilMeanMm, mean(Field::Pupil), n(Field::Pupil));
-  set(Feature::Perclos, n(Field::EyeClosure) > 0 ? static_cast<double>(closed_) / static_cast<double>(n(Field::EyeClosure)) : 0.0,
+  set(Feature::Perclos,
+      n(Field::EyeClosure) > 0 ? static_cast<double>(closed_) / static_cast<double>(n(Field::EyeClosure)) : 0.0,
       n(Field::EyeClosure));
   set(Feature::HeartRateMeanBpm, mean(Field::HeartRate), n(Field::HeartRate));
-  set(Feature::HrvRmssdMs, diffs_ > 0 ? std::sqrt(std::max(0.0, diff_sq_sum_) / static_cast<double>(diffs_)) : 0.0, diffs_);
+  set(Feature::HrvRmssdMs, diffs_ > 0 ? std::sqrt(std::max(0.0, diff_sq_sum_) / static_cast<double>(diffs_)) : 0.0,
+      diffs_);
   set(Feature::SkinConductanceMeanUs, mean(Field::SkinConductance), n(Field::SkinConductance));
   set(Feature::SpeedMeanKmh, mean(Field::Speed), n(Field::Speed));
   // A rate needs a time base: at least two steering samples spanning a positive time.

@@ -12,5 +12,7 @@ int main(int argc, char** argv) {
                        "analyser to run, overriding the configuration's 'analyser' (known: " +
                            safescad::analyse::builtin_registry().names_joined() + ")");
       },
-      [&](const safescad::CommonOptions& c, safescad::ShutdownSignal& s) { return safescad::analyse::run_node(c, o, s); });
+      [&](const safescad::CommonOptions& c, safescad::ShutdownSignal& s) {
+        return safescad::analyse::run_node(c, o, s);
+      });
 }

@@ -99,9 +99,10 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   extra["feature_set_version"] = analyse::kFeatureSetVersion;
   write_stats_file(common.stats_path, "analyse", counters, extra);
   log_counters(counters);
-  spdlog::info("stopped: {} samples, published A {} S {} I {} unknown {}, {} level changes, processing median {} ns p99 {} ns",
-               st.samples, st.published[0], st.published[1], st.published[2], st.published[3], st.level_changes,
-               st.processing.quantile(0.5), st.processing.quantile(0.99));
+  spdlog::info(
+      "stopped: {} samples, published A {} S {} I {} unknown {}, {} level changes, processing median {} ns p99 {} ns",
+      st.samples, st.published[0], st.published[1], st.published[2], st.published[3], st.level_changes,
+      st.processing.quantile(0.5), st.processing.quantile(0.99));
   return 0;
 }
 

@@ -35,7 +35,8 @@ LoadedConfig load_config(ConfigReader& cfg, const AnalyserRegistry& registry, co
   cfg.finish();
   if (!analyser_override.empty()) {
     if (!registry.contains(analyser_override))
-      throw StartupError("--analyser: unknown analyser '" + analyser_override + "' (known: " + registry.names_joined() + ")");
+      throw StartupError("--analyser: unknown analyser '" + analyser_override + "' (known: " + registry.names_joined() +
+                         ")");
     s.analyser = analyser_override;
   } else if (!registry.contains(s.analyser)) {
     throw StartupError("configuration " + cfg.where() + ": key 'analyser': unknown analyser '" + s.analyser +
@@ -102,13 +103,15 @@ int64_t LatencyHistogram::quantile(double q) const noexcept {
 }
 
 nlohmann::json LatencyHistogram::to_json() const {
-  return {{"count", n_}, {"mean_ns", mean()}, {"median_ns", quantile(0.5)}, {"p99_ns", quantile(0.99)}, {"max_ns", max_}};
+  return {
+      {"count", n_}, {"mean_ns", mean()}, {"median_ns", quantile(0.5)}, {"p99_ns", quantile(0.99)}, {"max_ns", max_}};
 }
 
 nlohmann::json PipelineStats::to_json() const {
   nlohmann::json rf = nlohmann::json::object();
   for (int i = 0; i < kFieldCount; ++i)
-    if (rejected_fields[static_cast<size_t>(i)]) rf[std::string(field_name(static_cast<Field>(i)))] = rejected_fields[static_cast<size_t>(i)];
+    if (rejected_fields[static_cast<size_t>(i)])
+      rf[std::string(field_name(static_cast<Field>(i)))] = rejected_fields[static_cast<size_t>(i)];
   nlohmann::json truth = nlohmann::json::object();
   uint64_t with_truth = 0, agree = 0;
   for (size_t i = 0; i < 4; ++i)
@@ -177,9 +180,9 @@ void Pipeline::enter_stale() noexcept {
 void Pipeline::log_rejects(const msg::SensorSample& s, uint32_t rejected) noexcept {
   const auto now = std::chrono::steady_clock::now();
   const auto interval = std::chrono::duration<double>(s_.reject_log_interval_s);
-  const float vals[kFieldCount] = {s.gaze_x_deg,  s.gaze_y_deg,     s.fixation_ms, s.pupil_mm,     s.eye_closure,
-                                   s.heart_rate_bpm, s.rr_ms,       s.skin_conductance_us, s.speed_kmh, s.steering_deg,
-                                   s.lane_offset_m, s.throttle, s.brake};
+  const float vals[kFieldCount] = {
+      s.gaze_x_deg,          s.gaze_y_deg, s.fixation_ms,  s.pupil_mm,      s.eye_closure, s.heart_rate_bpm, s.rr_ms,
+      s.skin_conductance_us, s.speed_kmh,  s.steering_deg, s.lane_offset_m, s.throttle,    s.brake};
   for (int i = 0; i < kFieldCount; ++i) {
     if (!(rejected & (1u << i))) continue;
     auto& last = last_reject_log_[static_cast<size_t>(i)];

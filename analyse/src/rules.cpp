@@ -105,13 +105,14 @@ RulesSettings load_rules_settings(ConfigReader& c) {
 
 std::string describe(const RulesSettings& s) {
   std::ostringstream o;
-  o << "debounce " << s.debounce << " evaluations and " << s.debounce_s << " s, hysteresis " << s.hysteresis << ", min_features " << s.min_features
-    << ", thresholds S>=" << s.semi_above << " I>=" << s.inattentive_above << ", clamp " << s.score_clamp << "; features:";
+  o << "debounce " << s.debounce << " evaluations and " << s.debounce_s << " s, hysteresis " << s.hysteresis
+    << ", min_features " << s.min_features << ", thresholds S>=" << s.semi_above << " I>=" << s.inattentive_above
+    << ", clamp " << s.score_clamp << "; features:";
   for (int i = 0; i < kFeatureCount; ++i) {
     const FeatureRule& r = s.features[static_cast<size_t>(i)];
     if (r.weight == 0.0) continue;
-    o << " " << feature_name(static_cast<Feature>(i)) << "[" << r.anchors[0] << "/" << r.anchors[1] << "/" << r.anchors[2]
-      << " w" << r.weight << " n>=" << r.min_support << "]";
+    o << " " << feature_name(static_cast<Feature>(i)) << "[" << r.anchors[0] << "/" << r.anchors[1] << "/"
+      << r.anchors[2] << " w" << r.weight << " n>=" << r.min_support << "]";
   }
   return o.str();
 }
@@ -144,9 +145,12 @@ Assessment RulesAnalyser::assess(const Features& f, const msg::SensorSample& lat
     const Level cur = deb_.current();
     const double h = s_.hysteresis;
     double b_as = s_.semi_above, b_si = s_.inattentive_above;
-    if (cur == Level::Attentive) b_as += h, b_si += h;
-    else if (cur == Level::Semi) b_as -= h, b_si += h;
-    else if (cur == Level::Inattentive) b_as -= h, b_si -= h;
+    if (cur == Level::Attentive)
+      b_as += h, b_si += h;
+    else if (cur == Level::Semi)
+      b_as -= h, b_si += h;
+    else if (cur == Level::Inattentive)
+      b_as -= h, b_si -= h;
     raw = score_ >= b_si ? Level::Inattentive : score_ >= b_as ? Level::Semi : Level::Attentive;
   }
   raw_ = raw;

@@ -27,10 +27,12 @@ void measure(const char* name, int n, F&& f) {
   for (int i = 0; i < n; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     f(i);
-    ns[static_cast<size_t>(i)] = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
+    ns[static_cast<size_t>(i)] =
+        std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
   }
   std::sort(ns.begin(), ns.end());
-  std::printf("%-34s median %8.0f ns   p99 %8.0f ns   (%d calls)\n", name, ns[ns.size() / 2], ns[ns.size() * 99 / 100], n);
+  std::printf("%-34s median %8.0f ns   p99 %8.0f ns   (%d calls)\n", name, ns[ns.size() / 2], ns[ns.size() * 99 / 100],
+              n);
 }
 }  // namespace
 
@@ -56,16 +58,19 @@ int main(int argc, char** argv) {
     }
     depth_sum += d, depth_max = std::max(depth_max, d);
   }
-  std::printf("model %s (%zu layers); regions: %zu nodes, %zu certified leaves, radius %.3f; descent depth mean %.1f max %zu\n",
-              m.version.c_str(), m.layers.size(), r.nodes.size(), r.certified_leaves(), static_cast<double>(r.radius),
-              static_cast<double>(depth_sum) / static_cast<double>(xs.size()), depth_max);
-  measure("float forward (Eigen, dynamic)", n, [&](int i) { g_sink = g_sink + m.logits(xs[static_cast<size_t>(i) & 4095])(0); });
+  std::printf(
+      "model %s (%zu layers); regions: %zu nodes, %zu certified leaves, radius %.3f; descent depth mean %.1f max %zu\n",
+      m.version.c_str(), m.layers.size(), r.nodes.size(), r.certified_leaves(), static_cast<double>(r.radius),
+      static_cast<double>(depth_sum) / static_cast<double>(xs.size()), depth_max);
+  measure("float forward (Eigen, dynamic)", n,
+          [&](int i) { g_sink = g_sink + m.logits(xs[static_cast<size_t>(i) & 4095])(0); });
   measure("int8 forward (own kernels)", n, [&](int i) {
     float z[kOutputs];
     q.logits(xs[static_cast<size_t>(i) & 4095], z);
     g_sink = g_sink + z[0];
   });
-  measure("region lookup (tree descent)", n, [&](int i) { g_sink = g_sink + static_cast<float>(r.find(xs[static_cast<size_t>(i) & 4095])); });
+  measure("region lookup (tree descent)", n,
+          [&](int i) { g_sink = g_sink + static_cast<float>(r.find(xs[static_cast<size_t>(i) & 4095])); });
   const Input e = Input::Constant(r.radius);
   const int nb = std::max(1, n / 50);
   measure("run-time proof instead (reference)", nb, [&](int i) {
@@ -78,7 +83,8 @@ int main(int argc, char** argv) {
   safescad::msg::SensorSample latest{};
   measure("assess() (whole analyser)", n, [&](int i) {
     const Input& x = xs[static_cast<size_t>(i) & 4095];
-    for (int k = 0; k < kFeatureCount; ++k) f.value[static_cast<size_t>(k)] = m.mean[static_cast<size_t>(k)] + m.sd[static_cast<size_t>(k)] * x(k);
+    for (int k = 0; k < kFeatureCount; ++k)
+      f.value[static_cast<size_t>(k)] = m.mean[static_cast<size_t>(k)] + m.sd[static_cast<size_t>(k)] * x(k);
     latest.stamp.sim_ns = static_cast<int64_t>(i) * 100'000'000;
     g_sink = g_sink + a.assess(f, latest).intention;
   });
@@ -99,11 +105,11 @@ int main(int argc, char** argv) {
     if (robust_level(ri, x, true, 45.0, b.model().sd[7], b.model().labels, si.thresholds)) ti.push_back(x);
   }
   if (ti.empty()) ti.push_back(Input::Zero());
-  std::printf("model %s: regions %zu nodes, %zu certified leaves; %zu robust of %ld random inputs\n", b.model().version.c_str(),
-              ri.nodes.size(), ri.certified_leaves(), ti.size(), tried);
+  std::printf("model %s: regions %zu nodes, %zu certified leaves; %zu robust of %ld random inputs\n",
+              b.model().version.c_str(), ri.nodes.size(), ri.certified_leaves(), ti.size(), tried);
   measure("robust_level (lookup + level check)", n, [&](int i) {
-    g_sink = g_sink + static_cast<float>(robust_level(ri, ti[static_cast<size_t>(i) % ti.size()], true, 45.0, b.model().sd[7],
-                                                      b.model().labels, si.thresholds));
+    g_sink = g_sink + static_cast<float>(robust_level(ri, ti[static_cast<size_t>(i) % ti.size()], true, 45.0,
+                                                      b.model().sd[7], b.model().labels, si.thresholds));
   });
   return 0;
 }

@@ -114,20 +114,24 @@ int main(int argc, char** argv) {
       full.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count());
     }
     rss_peak = std::max(rss_peak, rss_mib());
-    std::printf("run %d: tracked frames %zu wall median %.2f ms p99 %.2f ms, CPU median %.2f ms p99 %.2f ms; "
-                "whole-frame search median %.2f ms p99 %.2f ms; blinks %llu microsleeps %llu\n",
-                r, tracked.size(), q(tracked, 0.5), q(tracked, 0.99), q(cpu, 0.5), q(cpu, 0.99), q(full, 0.5), q(full, 0.99),
-                static_cast<unsigned long long>(eyes.totals().blinks), static_cast<unsigned long long>(eyes.totals().microsleeps));
+    std::printf(
+        "run %d: tracked frames %zu wall median %.2f ms p99 %.2f ms, CPU median %.2f ms p99 %.2f ms; "
+        "whole-frame search median %.2f ms p99 %.2f ms; blinks %llu microsleeps %llu\n",
+        r, tracked.size(), q(tracked, 0.5), q(tracked, 0.99), q(cpu, 0.5), q(cpu, 0.99), q(full, 0.5), q(full, 0.99),
+        static_cast<unsigned long long>(eyes.totals().blinks),
+        static_cast<unsigned long long>(eyes.totals().microsleeps));
     tracked_all.insert(tracked_all.end(), tracked.begin(), tracked.end());
     cpu_all.insert(cpu_all.end(), cpu.begin(), cpu.end());
     full_all.insert(full_all.end(), full.begin(), full.end());
   }
-  std::printf("all runs: tracked wall median %.2f ms p99 %.2f ms, CPU median %.2f ms p99 %.2f ms (%zu frames); "
-              "whole-frame search wall median %.2f ms p99 %.2f ms\n",
-              q(tracked_all, 0.5), q(tracked_all, 0.99), q(cpu_all, 0.5), q(cpu_all, 0.99), tracked_all.size(), q(full_all, 0.5),
-              q(full_all, 0.99));
-  std::printf("resident: start %.1f MiB, with model %.1f MiB, peak after runs %.1f MiB; beyond the model %.1f MiB "
-              "(includes the scene generator's 11 cached 640x480 frames, %.1f MiB)\n",
-              rss0, rss_model, rss_peak, rss_peak - (rss_model - rss0), 11.0 * 640 * 480 * 3 / (1 << 20));
+  std::printf(
+      "all runs: tracked wall median %.2f ms p99 %.2f ms, CPU median %.2f ms p99 %.2f ms (%zu frames); "
+      "whole-frame search wall median %.2f ms p99 %.2f ms\n",
+      q(tracked_all, 0.5), q(tracked_all, 0.99), q(cpu_all, 0.5), q(cpu_all, 0.99), tracked_all.size(),
+      q(full_all, 0.5), q(full_all, 0.99));
+  std::printf(
+      "resident: start %.1f MiB, with model %.1f MiB, peak after runs %.1f MiB; beyond the model %.1f MiB "
+      "(includes the scene generator's 11 cached 640x480 frames, %.1f MiB)\n",
+      rss0, rss_model, rss_peak, rss_peak - (rss_model - rss0), 11.0 * 640 * 480 * 3 / (1 << 20));
   return 0;
 }

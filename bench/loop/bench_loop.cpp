@@ -29,7 +29,6 @@ using launcher::ChildProcess;
 
 namespace {
 
-
 double pct(std::vector<double> v, double p) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
@@ -50,9 +49,9 @@ Floor ddsperf_floor(uint32_t domain, const std::string& dir, double seconds) {
   const std::string d = std::to_string(static_cast<int>(seconds) + 1);
   ChildProcess pong("pong", {ddsperf, "-i", std::to_string(domain), "-D", d, "pong"}, dir + "/pong.log");
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  ChildProcess ping("ping", {ddsperf, "-i", std::to_string(domain), "-D", std::to_string(static_cast<int>(seconds)),
-                             "ping", "100Hz"},
-                    dir + "/ping.log");
+  ChildProcess ping(
+      "ping", {ddsperf, "-i", std::to_string(domain), "-D", std::to_string(static_cast<int>(seconds)), "ping", "100Hz"},
+      dir + "/ping.log");
   while (!ping.poll()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   pong.stop(2000);
   std::ifstream in(dir + "/ping.log");
@@ -121,10 +120,10 @@ RunResult run_once(const std::string& bin, uint32_t domain, double rate, double 
   dds::WaitSet ws(pp);
   ws.attach(r_plan, 1);
   ws.attach(r_cmd, 2);
-  ChildProcess& mon = loop.start("monitor", {"--rate", std::to_string(rate), "--journey", std::to_string(duration),
-                                             "--driver-script", script});
+  ChildProcess& mon = loop.start(
+      "monitor", {"--rate", std::to_string(rate), "--journey", std::to_string(duration), "--driver-script", script});
 
-  std::map<uint64_t, bool> level_change;  // plan seq -> woken by a level change
+  std::map<uint64_t, bool> level_change;                                  // plan seq -> woken by a level change
   std::vector<std::pair<uint64_t, std::pair<int64_t, int64_t>>> pending;  // plan seq, (origin, receipt/publish)
   std::vector<msg::ActuatorCommand> cmds;
   std::vector<int64_t> receipt;
@@ -167,8 +166,8 @@ RunResult run_once(const std::string& bin, uint32_t domain, double rate, double 
   };
   r.sensor_lost = lost(an, "safescad_SensorSample");
   r.sensor_sent = mo.contains("topics") ? mo["topics"]["safescad_SensorSample"].value("sent", uint64_t{0}) : 0;
-  r.reliable_lost = lost(pl, "safescad_Attentiveness") + lost(ex, "safescad_Attentiveness") + lost(ex, "safescad_Plan") +
-                    lost(mo, "safescad_ActuatorCommand");
+  r.reliable_lost = lost(pl, "safescad_Attentiveness") + lost(ex, "safescad_Attentiveness") +
+                    lost(ex, "safescad_Plan") + lost(mo, "safescad_ActuatorCommand");
   return r;
 }
 }  // namespace
@@ -213,7 +212,8 @@ int main(int argc, char** argv) {
     for (const auto& [stage, rc] : r.resources) {
       std::printf("         %-8s peak RSS %6.1f MiB  CPU %5.1f%% of one core\n", stage.c_str(),
                   static_cast<double>(rc.first) / 1024.0, 100.0 * rc.second / r.duration_s);
-      res[stage] = {{"peak_rss_mib", static_cast<double>(rc.first) / 1024.0}, {"cpu_percent", 100.0 * rc.second / r.duration_s}};
+      res[stage] = {{"peak_rss_mib", static_cast<double>(rc.first) / 1024.0},
+                    {"cpu_percent", 100.0 * rc.second / r.duration_s}};
     }
     std::fflush(stdout);
     out.push_back({{"rate_hz", rate},

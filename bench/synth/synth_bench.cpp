@@ -67,8 +67,8 @@ std::vector<Options> random_controllers(const DesignSpace& ds, int n, uint64_t s
 }
 
 void print_eval(const char* what, const EvalStats& s) {
-  std::printf("  %-34s n=%d median %.2f us  p99 %.2f us  max certified relative bound %.2e  [", what, s.n, s.median, s.p99,
-              s.max_rel);
+  std::printf("  %-34s n=%d median %.2f us  p99 %.2f us  max certified relative bound %.2e  [", what, s.n, s.median,
+              s.p99, s.max_rel);
   for (const auto& [k, v] : s.tiers) {
     auto t = s.tier_us.at(k);
     std::sort(t.begin(), t.end());
@@ -103,7 +103,9 @@ void mrm_bench() {
     for (const double tau : {15.0, 600.0})
       for (const auto& [name, o] : ctl) {
         std::printf("== MRM model, %s controller, tau %g s, mu %.4g /s\n", name, tau, mu);
-        std::printf("  | k | states | MRMs | nuisance | progress | risk (with impulses) | risk without | eval median (us) | tier |\n");
+        std::printf(
+            "  | k | states | MRMs | nuisance | progress | risk (with impulses) | risk without | eval median (us) | "
+            "tier |\n");
         std::vector<std::array<double, 5>> v;
         for (int k : ks) {
           Spec s = base;
@@ -128,8 +130,8 @@ void mrm_bench() {
         }
         const auto& a = v[v.size() - 2];
         const auto& b = v.back();
-        std::printf("  | extrapolated (2 f(240) - f(120)) | | %.5f | %.3f | %.4f | %.2f | %.2f | | |\n", 2 * b[0] - a[0],
-                    2 * b[1] - a[1], 2 * b[2] - a[2], 2 * b[3] - a[3], 2 * b[4] - a[4]);
+        std::printf("  | extrapolated (2 f(240) - f(120)) | | %.5f | %.3f | %.4f | %.2f | %.2f | | |\n",
+                    2 * b[0] - a[0], 2 * b[1] - a[1], 2 * b[2] - a[2], 2 * b[3] - a[3], 2 * b[4] - a[4]);
       }
 }
 
@@ -166,43 +168,52 @@ void complete_bench(const std::vector<uint64_t>& seeds, long budget) {
     const Normalisation norm = Normalisation::from_spec(ds.spec());
     ExhaustiveSettings ex;
     const ExhaustiveResult exact = exhaustive_front(ds, ex);
-    std::printf("== %s: %ld controllers up to equivalence (%d^%d option vectors), exhaustive %.2f s, exact front %zu, hypervolume %.9f\n",
-                in.name, exact.controllers, ds.combinations(), ds.option_count(), exact.seconds, exact.front.size(),
-                exact.hypervolume);
+    std::printf(
+        "== %s: %ld controllers up to equivalence (%d^%d option vectors), exhaustive %.2f s, exact front %zu, "
+        "hypervolume %.9f\n",
+        in.name, exact.controllers, ds.combinations(), ds.option_count(), exact.seconds, exact.front.size(),
+        exact.hypervolume);
     for (uint64_t seed : seeds) {
       const SearchResult plain = run_search(ds, 100, 100, seed);
       const FrontComparison a = compare_to_exact(exact.front, plain.front, norm);
       double build = 0;
       const SearchResult done = run_complete(ds, 100, 100, seed, budget, &build);
       const FrontComparison b = compare_to_exact(exact.front, done.front, norm);
-      std::printf("  seed %llu: NSGA-II 100x100 %.3f s, %ld paid: found %d/%d (%.2f %%), hv ratio %.7f (front box %.6f) | "
-                  "completed %.3f s (seeds %.3f + %.3f s, local %.3f s, %s), %ld paid: found %d/%d (%.2f %%), hv ratio %.7f (front box %.6f)\n",
-                  static_cast<unsigned long long>(seed), plain.stats.seconds, plain.stats.unique_evaluations, a.found_points,
-                  a.exact_points, 100 * a.fraction, a.hv_ratio, a.hv_ratio_front_box, done.stats.seconds + build, build,
-                  done.seconds_seeding, done.local.seconds, done.local.converged ? "converged" : "budget spent",
-                  done.stats.unique_evaluations, b.found_points, b.exact_points, 100 * b.fraction, b.hv_ratio,
-                  b.hv_ratio_front_box);
+      std::printf(
+          "  seed %llu: NSGA-II 100x100 %.3f s, %ld paid: found %d/%d (%.2f %%), hv ratio %.7f (front box %.6f) | "
+          "completed %.3f s (seeds %.3f + %.3f s, local %.3f s, %s), %ld paid: found %d/%d (%.2f %%), hv ratio %.7f "
+          "(front box %.6f)\n",
+          static_cast<unsigned long long>(seed), plain.stats.seconds, plain.stats.unique_evaluations, a.found_points,
+          a.exact_points, 100 * a.fraction, a.hv_ratio, a.hv_ratio_front_box, done.stats.seconds + build, build,
+          done.seconds_seeding, done.local.seconds, done.local.converged ? "converged" : "budget spent",
+          done.stats.unique_evaluations, b.found_points, b.exact_points, 100 * b.fraction, b.hv_ratio,
+          b.hv_ratio_front_box);
       {  // the completed search held to 10,000 paid evaluations in all (local search gets what the seeded NSGA-II left)
         const long p0 = run_complete(ds, 100, 100, seed, 0, nullptr).stats.unique_evaluations;
         const SearchResult ten = run_complete(ds, 100, 100, seed, std::max(0L, 10000 - p0), nullptr);
         const FrontComparison t = compare_to_exact(exact.front, ten.front, norm);
-        std::printf("    10,000 paid evaluations (seeded NSGA-II %ld + local search): %.3f s, %ld paid: found %d/%d (%.2f %%), hv ratio %.7f (front box %.6f)\n",
-                    p0, ten.stats.seconds, ten.stats.unique_evaluations, t.found_points, t.exact_points, 100 * t.fraction,
-                    t.hv_ratio, t.hv_ratio_front_box);
+        std::printf(
+            "    10,000 paid evaluations (seeded NSGA-II %ld + local search): %.3f s, %ld paid: found %d/%d (%.2f %%), "
+            "hv ratio %.7f (front box %.6f)\n",
+            p0, ten.stats.seconds, ten.stats.unique_evaluations, t.found_points, t.exact_points, 100 * t.fraction,
+            t.hv_ratio, t.hv_ratio_front_box);
       }
       if (exact.front.size() > 10000) {  // above the default cap: the same with a cap that holds it
         const int cap = static_cast<int>(2 * exact.front.size());
         const SearchResult big = run_complete(ds, 100, 100, seed, budget, nullptr, cap);
         const FrontComparison d = compare_to_exact(exact.front, big.front, norm);
-        std::printf("    with --archive-limit %d: completed %.3f s, %ld paid: found %d/%d (%.2f %%), hv ratio %.7f (front box %.6f)\n",
-                    cap, big.stats.seconds, big.stats.unique_evaluations, d.found_points, d.exact_points, 100 * d.fraction,
-                    d.hv_ratio, d.hv_ratio_front_box);
+        std::printf(
+            "    with --archive-limit %d: completed %.3f s, %ld paid: found %d/%d (%.2f %%), hv ratio %.7f (front box "
+            "%.6f)\n",
+            cap, big.stats.seconds, big.stats.unique_evaluations, d.found_points, d.exact_points, 100 * d.fraction,
+            d.hv_ratio, d.hv_ratio_front_box);
       }
     }
   }
   if (std::getenv("SYNTH_BENCH_EXACT_ONLY")) return;
   for (auto [n, m, q] : {std::tuple{3, 2, 2}, {3, 3, 2}, {4, 2, 3}}) {
-    const DesignSpace ds = n == 3 && m == 2 ? DesignSpace(load_spec_file(default_spec_path())) : DesignSpace(make_scaled_spec(n, m, q));
+    const DesignSpace ds =
+        n == 3 && m == 2 ? DesignSpace(load_spec_file(default_spec_path())) : DesignSpace(make_scaled_spec(n, m, q));
     std::printf("== %s (%d,%d,%d): plain NSGA-II 100 x 100 against the completed search\n",
                 n == 3 && m == 2 ? "default instance" : "scaled", n, m, q);
     for (uint64_t seed : seeds) {
@@ -219,13 +230,16 @@ void complete_bench(const std::vector<uint64_t>& seeds, long budget) {
         plain_miss += !weakly_dominated_by(plain.front, e.value, e.bound, norm).dominated;
         done_miss += !weakly_dominated_by(done.front, e.value, e.bound, norm).dominated;
       }
-      std::printf("  seed %llu: plain %.3f s, %ld paid, front %zu, hv %.7f, %d of %zu family controllers undominated | completed %.3f s "
-                  "(building seeds %.3f s, evaluating %ld seeds %.3f s, local search %.3f s / %ld paid / %s), %ld paid, front %zu, hv %.7f, %d undominated\n",
-                  static_cast<unsigned long long>(seed), plain.stats.seconds, plain.stats.unique_evaluations, plain.front.size(),
-                  plain.stats.hypervolume, plain_miss, sd.all.size(), done.stats.seconds + build, build, done.seed_count,
-                  done.seconds_seeding, done.local.seconds, done.local.unique_evaluations,
-                  done.local.converged ? "converged" : "budget spent", done.stats.unique_evaluations, done.front.size(),
-                  done.stats.hypervolume, done_miss);
+      std::printf(
+          "  seed %llu: plain %.3f s, %ld paid, front %zu, hv %.7f, %d of %zu family controllers undominated | "
+          "completed %.3f s "
+          "(building seeds %.3f s, evaluating %ld seeds %.3f s, local search %.3f s / %ld paid / %s), %ld paid, front "
+          "%zu, hv %.7f, %d undominated\n",
+          static_cast<unsigned long long>(seed), plain.stats.seconds, plain.stats.unique_evaluations,
+          plain.front.size(), plain.stats.hypervolume, plain_miss, sd.all.size(), done.stats.seconds + build, build,
+          done.seed_count, done.seconds_seeding, done.local.seconds, done.local.unique_evaluations,
+          done.local.converged ? "converged" : "budget spent", done.stats.unique_evaluations, done.front.size(),
+          done.stats.hypervolume, done_miss);
     }
   }
 }
@@ -267,8 +281,10 @@ int main(int argc, char** argv) {
       std::vector<uint64_t> seeds;
       long budget = kDefaultLocalSearchBudget;
       for (int k = i + 1; k < argc; ++k) {
-        if (!std::strcmp(argv[k], "--budget") && k + 1 < argc) budget = std::strtol(argv[++k], nullptr, 10);
-        else seeds.push_back(std::strtoull(argv[k], nullptr, 10));
+        if (!std::strcmp(argv[k], "--budget") && k + 1 < argc)
+          budget = std::strtol(argv[++k], nullptr, 10);
+        else
+          seeds.push_back(std::strtoull(argv[k], nullptr, 10));
       }
       if (seeds.empty()) seeds = {11, 12, 13};
       std::printf("== local-search budget %ld paid evaluations\n", budget);
@@ -337,8 +353,8 @@ int main(int argc, char** argv) {
     t0 = Clock::now();
     (void)crowding_distance(f, all);
     const double tc = since(t0);
-    std::printf("  fast %.2f ms, textbook O(MN^2) %.0f ms, same ranks: %s; crowding of all %.2f ms\n", tf * 1e3, tn * 1e3,
-                fast == naive ? "yes" : "NO", tc * 1e3);
+    std::printf("  fast %.2f ms, textbook O(MN^2) %.0f ms, same ranks: %s; crowding of all %.2f ms\n", tf * 1e3,
+                tn * 1e3, fast == naive ? "yes" : "NO", tc * 1e3);
   }
 
   std::printf("== search, default instance, 2 threads\n");
@@ -391,21 +407,24 @@ int main(int argc, char** argv) {
     std::printf("  7000 x %d: %.1f s, %ld evaluations (%ld paid), front %zu, hypervolume %.6f, archive epsilon %g\n",
                 paper_generations, wall + sd.seconds, r.stats.evaluations, r.stats.unique_evaluations, r.front.size(),
                 r.stats.hypervolume, r.archive_epsilon);
-    std::printf("    of which: seeds built %.3f s, evaluated %.3f s (%ld, %ld paid); NSGA-II evaluation batches %.1f s, "
-                "selection and sorting %.1f s, variation %.1f s; local search %.2f s (%ld neighbours, %ld paid, %s)\n",
-                sd.seconds, r.seconds_seeding, r.seed_count, r.seed_unique_evaluations, r.stats.seconds_evaluating,
-                r.stats.seconds_selecting, r.stats.seconds_varying, r.local.seconds, r.local.evaluations,
-                r.local.unique_evaluations, r.local.converged ? "converged" : "budget spent");
+    std::printf(
+        "    of which: seeds built %.3f s, evaluated %.3f s (%ld, %ld paid); NSGA-II evaluation batches %.1f s, "
+        "selection and sorting %.1f s, variation %.1f s; local search %.2f s (%ld neighbours, %ld paid, %s)\n",
+        sd.seconds, r.seconds_seeding, r.seed_count, r.seed_unique_evaluations, r.stats.seconds_evaluating,
+        r.stats.seconds_selecting, r.stats.seconds_varying, r.local.seconds, r.local.evaluations,
+        r.local.unique_evaluations, r.local.converged ? "converged" : "budget spent");
   }
 
   std::printf("== scaling (synthetic instances of make_scaled_spec; search 100 x 100, 2 threads)\n");
-  std::printf("  | (n,m,q) | states | parameters | eval median (us) | eval p99 (us) | search 100x100 (s) | front | hypervolume |\n");
+  std::printf(
+      "  | (n,m,q) | states | parameters | eval median (us) | eval p99 (us) | search 100x100 (s) | front | hypervolume "
+      "|\n");
   for (auto [n, m, q] : {std::tuple{3, 2, 2}, {3, 3, 2}, {3, 3, 3}, {4, 3, 3}}) {
     const DesignSpace d(make_scaled_spec(n, m, q));
     const EvalStats s = time_evaluations(d, random_controllers(d, quick ? 300 : 2000, 5));
     const SearchResult r = run_search(d, 100, 100, 1);
-    std::printf("  | (%d,%d,%d) | %d | %d | %.1f | %.1f | %.2f | %zu | %.6f |\n", n, m, q, d.state_count(), d.option_count(),
-                s.median, s.p99, r.stats.seconds, r.front.size(), r.stats.hypervolume);
+    std::printf("  | (%d,%d,%d) | %d | %d | %.1f | %.1f | %.2f | %zu | %.6f |\n", n, m, q, d.state_count(),
+                d.option_count(), s.median, s.p99, r.stats.seconds, r.front.size(), r.stats.hypervolume);
   }
   return 0;
 }

@@ -28,21 +28,24 @@ std::vector<Mark> shipped_marks(const std::string& controllers_dir) {
 
 namespace {
 std::string shell_quote(const std::string& s) {
-  if (!s.empty() && s.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789/._-+=:,") == std::string::npos)
+  if (!s.empty() && s.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789/._-+=:,") ==
+                        std::string::npos)
     return s;
   std::string q = "'";
   for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
   return q + "'";
 }
 nlohmann::json table_json(const ControllerTable& t) {
-  nlohmann::json j = {{"id", t.id},
-                      {"version", t.version},
-                      {"sha256", t.sha256},
-                      {"spec_id", t.spec_id},
-                      {"options", t.options},
-                      {"dimensions", {{"levels", t.dims.levels}, {"alerts", t.dims.alerts}, {"speeds", t.dims.speeds}}}};
+  nlohmann::json j = {
+      {"id", t.id},
+      {"version", t.version},
+      {"sha256", t.sha256},
+      {"spec_id", t.spec_id},
+      {"options", t.options},
+      {"dimensions", {{"levels", t.dims.levels}, {"alerts", t.dims.alerts}, {"speeds", t.dims.speeds}}}};
   if (t.objectives)
-    j["objectives"] = {{"nuisance", t.objectives->nuisance}, {"progress", t.objectives->progress}, {"risk", t.objectives->risk}};
+    j["objectives"] = {
+        {"nuisance", t.objectives->nuisance}, {"progress", t.objectives->progress}, {"risk", t.objectives->risk}};
   else
     j["objectives"] = nullptr;
   return j;
@@ -107,7 +110,8 @@ Result<nlohmann::json> load_front(const std::string& dir, const std::vector<Mark
     nlohmann::json j = table_json(*t);
     j["label"] = mark.label;
     j["file"] = fs::absolute(mark.path).string();
-    j["publish"] = "safescad-table publish " + shell_quote(j["file"].get<std::string>()) + " --domain " + std::to_string(domain);
+    j["publish"] =
+        "safescad-table publish " + shell_quote(j["file"].get<std::string>()) + " --domain " + std::to_string(domain);
     j["member"] = nullptr;
     for (size_t i = 0; i < member_options.size(); ++i)
       if (member_options[i] == t->options) {

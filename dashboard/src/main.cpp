@@ -36,7 +36,8 @@ struct Options {
 };
 
 std::string default_controllers_dir() {
-  for (const std::string& d : {std::string(SAFESCAD_SOURCE_DIR) + "/deploy/controllers", std::string("/usr/share/safescad/controllers")})
+  for (const std::string& d :
+       {std::string(SAFESCAD_SOURCE_DIR) + "/deploy/controllers", std::string("/usr/share/safescad/controllers")})
     if (std::filesystem::exists(d + "/default.json")) return d;
   return {};
 }
@@ -83,18 +84,21 @@ int run(Options& o, ShutdownSignal& shutdown) {
   event.depth = 1024;
   dds::Reader<msg::Plan> r_plan(pp, t_plan, dds::Qos(dds::TopicTraits<msg::Plan>::profile, event));
   dds::Reader<msg::ActuatorCommand> r_cmd(pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event));
-  dds::Reader<msg::ControllerTable> r_tab(pp, t_tab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
-  dds::Reader<msg::RateEstimate> r_est(pp, t_est, dds::Qos(dds::TopicTraits<msg::RateEstimate>::profile, event_qos_settings()));
+  dds::Reader<msg::ControllerTable> r_tab(
+      pp, t_tab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
+  dds::Reader<msg::RateEstimate> r_est(pp, t_est,
+                                       dds::Qos(dds::TopicTraits<msg::RateEstimate>::profile, event_qos_settings()));
   dds::WaitSet ws(pp);
   shutdown.attach(pp, ws, kShutdown);
-  for (const dds::Entity* r : std::initializer_list<const dds::Entity*>{&r_smp, &r_att, &r_plan, &r_cmd, &r_tab, &r_est})
+  for (const dds::Entity* r :
+       std::initializer_list<const dds::Entity*>{&r_smp, &r_att, &r_plan, &r_cmd, &r_tab, &r_est})
     ws.attach(*r, kData);
 
   Server server(obs, o.server, std::move(front));
   server.start();
   const std::string host = o.server.bind.find(':') != std::string::npos ? "[" + o.server.bind + "]" : o.server.bind;
-  spdlog::info("read-only on DDS domain {}; open http://{}:{}/ (live) and http://{}:{}/front (front explorer)", o.domain, host,
-               server.port(), host, server.port());
+  spdlog::info("read-only on DDS domain {}; open http://{}:{}/ (live) and http://{}:{}/front (front explorer)",
+               o.domain, host, server.port(), host, server.port());
   std::printf("safescad-dashboard: http://%s:%d/\n", host.c_str(), server.port());
   std::fflush(stdout);
 
@@ -109,12 +113,26 @@ int run(Options& o, ShutdownSignal& shutdown) {
     t = now;
   };
   auto drain = [&] {
-    check(r_smp.take_each([&](const msg::SensorSample& s, const dds_sample_info_t& i) { obs.on_sample(s, r_smp.writer_id(i)); }), t_smp.name().c_str());
-    check(r_att.take_each([&](const msg::Attentiveness& s, const dds_sample_info_t& i) { obs.on_attentiveness(s, r_att.writer_id(i)); }), t_att.name().c_str());
-    check(r_plan.take_each([&](const msg::Plan& s, const dds_sample_info_t& i) { obs.on_plan(s, r_plan.writer_id(i)); }), t_plan.name().c_str());
-    check(r_cmd.take_each([&](const msg::ActuatorCommand& s, const dds_sample_info_t& i) { obs.on_command(s, r_cmd.writer_id(i)); }), t_cmd.name().c_str());
-    check(r_tab.take_each([&](const msg::ControllerTable& s, const dds_sample_info_t& i) { obs.on_table(s, r_tab.writer_id(i)); }), t_tab.name().c_str());
-    check(r_est.take_each([&](const msg::RateEstimate& s, const dds_sample_info_t& i) { obs.on_estimate(s, r_est.writer_id(i)); }), t_est.name().c_str());
+    check(r_smp.take_each(
+              [&](const msg::SensorSample& s, const dds_sample_info_t& i) { obs.on_sample(s, r_smp.writer_id(i)); }),
+          t_smp.name().c_str());
+    check(r_att.take_each([&](const msg::Attentiveness& s, const dds_sample_info_t& i) {
+      obs.on_attentiveness(s, r_att.writer_id(i));
+    }),
+          t_att.name().c_str());
+    check(
+        r_plan.take_each([&](const msg::Plan& s, const dds_sample_info_t& i) { obs.on_plan(s, r_plan.writer_id(i)); }),
+        t_plan.name().c_str());
+    check(r_cmd.take_each([&](const msg::ActuatorCommand& s, const dds_sample_info_t& i) {
+      obs.on_command(s, r_cmd.writer_id(i));
+    }),
+          t_cmd.name().c_str());
+    check(r_tab.take_each(
+              [&](const msg::ControllerTable& s, const dds_sample_info_t& i) { obs.on_table(s, r_tab.writer_id(i)); }),
+          t_tab.name().c_str());
+    check(r_est.take_each(
+              [&](const msg::RateEstimate& s, const dds_sample_info_t& i) { obs.on_estimate(s, r_est.writer_id(i)); }),
+          t_est.name().c_str());
   };
   auto statuses = [&] {
     obs.on_events(Topic::Sensor, r_smp.take_events());
@@ -134,12 +152,9 @@ int run(Options& o, ShutdownSignal& shutdown) {
   spdlog::info("stopping: {} event streams opened, {} dropped as too slow, {} events sent", st.streams_opened,
                st.streams_dropped, st.events_sent);
   if (!o.stats_path.empty()) {
-    nlohmann::json j = {{"stage", "dashboard"},
-                        {"streams_opened", st.streams_opened},
-                        {"streams_dropped", st.streams_dropped},
-                        {"events_sent", st.events_sent},
-                        {"bytes_sent", st.bytes_sent},
-                        {"state", obs.snapshot()}};
+    nlohmann::json j = {
+        {"stage", "dashboard"},          {"streams_opened", st.streams_opened}, {"streams_dropped", st.streams_dropped},
+        {"events_sent", st.events_sent}, {"bytes_sent", st.bytes_sent},         {"state", obs.snapshot()}};
     std::ofstream out(o.stats_path + ".tmp");
     out << j.dump(2) << "\n";
     out.close();
@@ -152,16 +167,19 @@ int run(Options& o, ShutdownSignal& shutdown) {
 int main(int argc, char** argv) {
   ShutdownSignal shutdown;
   Options o;
-  CLI::App app{"safescad-dashboard: a read-only observer of the Safe-SCAD loop that serves a live web view of its "
-               "topics (any number of vehicles) and, with --front, an explorer of a synthesised Pareto front. It "
-               "creates DDS readers only and never writes a topic."};
+  CLI::App app{
+      "safescad-dashboard: a read-only observer of the Safe-SCAD loop that serves a live web view of its "
+      "topics (any number of vehicles) and, with --front, an explorer of a synthesised Pareto front. It "
+      "creates DDS readers only and never writes a topic."};
   app.add_option("--domain", o.domain, "DDS domain id")->check(CLI::Range(0, 230));
   app.add_option("--time-scale", o.time_scale, "the loop's time scale (its stream deadlines are in journey time)")
       ->check(CLI::Range(0.001, 10000.0));
   app.add_option("--bind", o.server.bind, "address to listen on (default loopback only; 0.0.0.0 for every interface)");
   app.add_option("--port", o.server.port, "TCP port (0: any free port, printed at start)")->check(CLI::Range(0, 65535));
-  app.add_option("--update-ms", o.server.update_ms, "how often open pages get the changes, ms")->check(CLI::Range(10, 10000));
-  app.add_option("--max-pages", o.server.max_streams, "open live pages at once; more get 503")->check(CLI::Range(1, 1000));
+  app.add_option("--update-ms", o.server.update_ms, "how often open pages get the changes, ms")
+      ->check(CLI::Range(10, 10000));
+  app.add_option("--max-pages", o.server.max_streams, "open live pages at once; more get 503")
+      ->check(CLI::Range(1, 1000));
   app.add_option("--front", o.front_dir, "a safescad-synth search --out directory to explore at /front");
   app.add_option("--controllers", o.controllers_dir,
                  "directory with default.json and front-*.json to mark in the explorer (default: the shipped ones)");

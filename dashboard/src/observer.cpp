@@ -10,10 +10,11 @@
 namespace safescad::dashboard {
 
 namespace {
-constexpr const char* kTopicNames[kTopicCount] = {"safescad_SensorSample", "safescad_Attentiveness", "safescad_Plan",
-                                                  "safescad_ActuatorCommand", "safescad_ControllerTable",
-                                                  "safescad_RateEstimate"};
-constexpr const char* kTopicWriters[kTopicCount] = {"monitor", "analyse", "plan", "execute", "operator / adapt", "adapt"};
+constexpr const char* kTopicNames[kTopicCount] = {
+    "safescad_SensorSample",    "safescad_Attentiveness",   "safescad_Plan",
+    "safescad_ActuatorCommand", "safescad_ControllerTable", "safescad_RateEstimate"};
+constexpr const char* kTopicWriters[kTopicCount] = {"monitor", "analyse",          "plan",
+                                                    "execute", "operator / adapt", "adapt"};
 constexpr const char* kSeriesNames[kSeriesCount] = {"level", "truth", "command", "plan"};
 
 // The default instance's reward rates (reference/default-instance.md), the same the
@@ -26,18 +27,25 @@ int level_int(safescad_msg_Level l) { return l >= 0 && l <= 3 ? static_cast<int>
 const char* level_str(int l) { return level_name(static_cast<Level>(l >= 0 && l <= 3 ? l : 3)); }
 const char* wake_str(int w) {
   switch (w) {
-    case 0: return "start";
-    case 1: return "level change";
-    case 2: return "timer";
+    case 0:
+      return "start";
+    case 1:
+      return "level change";
+    case 2:
+      return "timer";
   }
   return "?";
 }
 const char* optical_str(int o) {
   switch (o) {
-    case 0: return "off";
-    case 1: return "info";
-    case 2: return "warning";
-    case 3: return "take-over";
+    case 0:
+      return "off";
+    case 1:
+      return "info";
+    case 2:
+      return "warning";
+    case 3:
+      return "take-over";
   }
   return "?";
 }
@@ -52,7 +60,8 @@ const char* topic_writer(Topic t) noexcept { return kTopicWriters[static_cast<in
 
 Observer::Observer(ObserverOptions o) : o_(std::move(o)) {
   reader_health_.reserve(kTopicCount);
-  for (int i = 0; i < kTopicCount; ++i) reader_health_.emplace_back(kTopicNames[i], reader_counters_[static_cast<size_t>(i)]);
+  for (int i = 0; i < kTopicCount; ++i)
+    reader_health_.emplace_back(kTopicNames[i], reader_counters_[static_cast<size_t>(i)]);
 }
 
 Observer::Vehicle* Observer::vehicle(const char* id, size_t n) noexcept {
@@ -61,7 +70,8 @@ Observer::Vehicle* Observer::vehicle(const char* id, size_t n) noexcept {
     auto it = vehicles_.find(key);
     if (it != vehicles_.end()) return &it->second;
     if (vehicles_.size() >= o_.max_vehicles) {
-      if (dropped_vehicles_++ == 0) spdlog::warn("more than {} vehicles: '{}' and later ones are not tracked", o_.max_vehicles, key);
+      if (dropped_vehicles_++ == 0)
+        spdlog::warn("more than {} vehicles: '{}' and later ones are not tracked", o_.max_vehicles, key);
       return nullptr;
     }
     spdlog::info("new vehicle '{}'", key);
@@ -80,20 +90,20 @@ void Observer::append(Vehicle& v, Series s, nlohmann::json point) {
   }
 }
 
-#define SAFESCAD_OBSERVE(TOPIC, MSG, WRITER)                                           \
-  std::lock_guard lk(mu_);                                                             \
-  ++reader_counters_[static_cast<size_t>(TOPIC)].received;                             \
-  Vehicle* vp = vehicle(MSG.vehicle_id, sizeof MSG.vehicle_id);                        \
-  if (!vp) return;                                                                     \
-  Vehicle& v = *vp;                                                                    \
-  auto& c = v.counters[static_cast<size_t>(TOPIC)];                                    \
-  ++c.received;                                                                        \
-  v.seq[static_cast<size_t>(TOPIC)].observe(WRITER, MSG.stamp.seq, c);                 \
-  const double t = journey_s(MSG.stamp);                                               \
-  if (t > v.now_t) v.now_t = t;                                                        \
-  v.last_wall_ns = MSG.stamp.wall_ns;                                                  \
-  if (v.oldest_unsent_wall_ns == 0) v.oldest_unsent_wall_ns = MSG.stamp.wall_ns;      \
-  ++v.revision;                                                                        \
+#define SAFESCAD_OBSERVE(TOPIC, MSG, WRITER)                                     \
+  std::lock_guard lk(mu_);                                                       \
+  ++reader_counters_[static_cast<size_t>(TOPIC)].received;                       \
+  Vehicle* vp = vehicle(MSG.vehicle_id, sizeof MSG.vehicle_id);                  \
+  if (!vp) return;                                                               \
+  Vehicle& v = *vp;                                                              \
+  auto& c = v.counters[static_cast<size_t>(TOPIC)];                              \
+  ++c.received;                                                                  \
+  v.seq[static_cast<size_t>(TOPIC)].observe(WRITER, MSG.stamp.seq, c);           \
+  const double t = journey_s(MSG.stamp);                                         \
+  if (t > v.now_t) v.now_t = t;                                                  \
+  v.last_wall_ns = MSG.stamp.wall_ns;                                            \
+  if (v.oldest_unsent_wall_ns == 0) v.oldest_unsent_wall_ns = MSG.stamp.wall_ns; \
+  ++v.revision;                                                                  \
   ++revision_;
 
 void Observer::on_sample(const msg::SensorSample& s, uint64_t writer) noexcept {
@@ -167,8 +177,9 @@ void Observer::on_command(const msg::ActuatorCommand& cmd, uint64_t writer) noex
     if (!cmd.mrm) v.mrm_since_t.reset();
     v.cmd = cmd;
     v.cmd_t = t;
-    append(v, Series::Command,
-           nlohmann::json::array({t, cmd.speed_setpoint_kmh, cmd.alerts, cmd.transition_demand ? 1 : 0, cmd.mrm ? 1 : 0}));
+    append(
+        v, Series::Command,
+        nlohmann::json::array({t, cmd.speed_setpoint_kmh, cmd.alerts, cmd.transition_demand ? 1 : 0, cmd.mrm ? 1 : 0}));
   } catch (...) {
   }
 }
@@ -183,7 +194,8 @@ void Observer::on_table(const msg::ControllerTable& m, uint64_t writer) noexcept
       return;
     }
     auto sig = signature_of(m);
-    TableSeen seen{std::move(*table), sig ? (sig->bytes.empty() ? std::string() : sig->key_id) : std::string(), true, t};
+    TableSeen seen{std::move(*table), sig ? (sig->bytes.empty() ? std::string() : sig->key_id) : std::string(), true,
+                   t};
     for (auto& e : v.tables)
       if (e.table.id == seen.table.id && e.table.version == seen.table.version) {
         e = std::move(seen);
@@ -212,9 +224,17 @@ void Observer::on_estimate(const msg::RateEstimate& e, uint64_t writer) noexcept
     const uint32_t n = e.cells._buffer ? e.cells._length : 0;
     for (uint32_t i = 0; i < n && i < 256; ++i) {
       const msg::RateCell& r = e.cells._buffer[i];
-      cells.push_back({{"from", level_str(r.from_level)}, {"to", level_str(r.to_level)}, {"alerts", r.alerts},
-                       {"speed", r.speed}, {"n", r.n}, {"exposure_s", r.exposure_s}, {"shipped", r.shipped},
-                       {"mean", r.mean}, {"lower", r.lower}, {"upper", r.upper}, {"deviating", static_cast<bool>(r.deviating)}});
+      cells.push_back({{"from", level_str(r.from_level)},
+                       {"to", level_str(r.to_level)},
+                       {"alerts", r.alerts},
+                       {"speed", r.speed},
+                       {"n", r.n},
+                       {"exposure_s", r.exposure_s},
+                       {"shipped", r.shipped},
+                       {"mean", r.mean},
+                       {"lower", r.lower},
+                       {"upper", r.upper},
+                       {"deviating", static_cast<bool>(r.deviating)}});
     }
     v.estimate = std::move(j);
   } catch (...) {
@@ -245,8 +265,10 @@ const Observer::TableSeen* Observer::find_table(const Vehicle& v, const std::str
 nlohmann::json Observer::vehicle_json(const std::string& id, const Vehicle& v) const {
   nlohmann::json j = {{"id", id}, {"t", v.now_t}, {"wall_ns", v.last_wall_ns}};
   if (v.att)
-    j["level"] = {{"value", level_str(v.last_level)}, {"since_t", v.level_since_t},
-                  {"analyser", from_bounded(v.att->analyser)}, {"model_version", from_bounded(v.att->model_version)},
+    j["level"] = {{"value", level_str(v.last_level)},
+                  {"since_t", v.level_since_t},
+                  {"analyser", from_bounded(v.att->analyser)},
+                  {"model_version", from_bounded(v.att->model_version)},
                   {"robust", static_cast<bool>(v.att->robust)}};
   else
     j["level"] = nullptr;
@@ -305,9 +327,11 @@ nlohmann::json Observer::vehicle_json(const std::string& id, const Vehicle& v) c
   j["active_table"] = active;
   auto& tables = j["tables"] = nlohmann::json::array();
   for (const auto& e : v.tables)
-    tables.push_back({{"id", e.table.id}, {"version", e.table.version},
+    tables.push_back({{"id", e.table.id},
+                      {"version", e.table.version},
                       {"key_id", e.key_id.empty() ? nlohmann::json(nullptr) : nlohmann::json(e.key_id)},
-                      {"objectives", objectives_json(e.table.objectives)}, {"seen_t", e.seen_t},
+                      {"objectives", objectives_json(e.table.objectives)},
+                      {"seen_t", e.seen_t},
                       {"active", v.plan && e.table.id == from_bounded(v.plan->table_id) &&
                                      e.table.version == v.plan->table_version}});
 
@@ -324,15 +348,20 @@ nlohmann::json Observer::vehicle_json(const std::string& id, const Vehicle& v) c
     to["remaining_s"] = nullptr;
   }
   j["takeover"] = to;
-  j["counts"] = {{"samples", v.counters[0].received}, {"attentiveness", v.counters[1].received},
-                 {"plans", v.counters[2].received}, {"commands", v.counters[3].received},
-                 {"alerts_raised", v.alerts_raised}, {"transition_demands", v.transition_demands}, {"mrms", v.mrms}};
+  j["counts"] = {{"samples", v.counters[0].received},
+                 {"attentiveness", v.counters[1].received},
+                 {"plans", v.counters[2].received},
+                 {"commands", v.counters[3].received},
+                 {"alerts_raised", v.alerts_raised},
+                 {"transition_demands", v.transition_demands},
+                 {"mrms", v.mrms}};
   nlohmann::json obj = {{"t", v.acc_t},
                         {"horizon_s", o_.horizon_s},
                         {"accrued", {{"nuisance", v.nuisance}, {"progress", v.progress_km}, {"risk", v.risk}}}};
   if (predicted && o_.horizon_s > 0) {
     const double f = v.acc_t / o_.horizon_s;
-    obj["predicted"] = {{"nuisance", predicted->nuisance * f}, {"progress", predicted->progress * f}, {"risk", predicted->risk * f}};
+    obj["predicted"] = {
+        {"nuisance", predicted->nuisance * f}, {"progress", predicted->progress * f}, {"risk", predicted->risk * f}};
   } else {
     obj["predicted"] = nullptr;
   }
@@ -341,8 +370,11 @@ nlohmann::json Observer::vehicle_json(const std::string& id, const Vehicle& v) c
   auto& h = j["health"] = nlohmann::json::object();
   for (int i = 0; i < kTopicCount; ++i) {
     const auto& c = v.counters[static_cast<size_t>(i)];
-    h[kTopicNames[i]] = {{"writer", kTopicWriters[i]}, {"received", c.received}, {"lost", c.lost},
-                         {"duplicates", c.duplicates}, {"rejected", c.rejected}};
+    h[kTopicNames[i]] = {{"writer", kTopicWriters[i]},
+                         {"received", c.received},
+                         {"lost", c.lost},
+                         {"duplicates", c.duplicates},
+                         {"rejected", c.rejected}};
   }
   return j;
 }
@@ -352,9 +384,13 @@ nlohmann::json Observer::health_json() const {
   for (int i = 0; i < kTopicCount; ++i) {
     const auto& c = reader_counters_[static_cast<size_t>(i)];
     const auto& e = reader_last_[static_cast<size_t>(i)];
-    h[kTopicNames[i]] = {{"writer", kTopicWriters[i]}, {"received", c.received}, {"deadline_missed", c.deadline_missed},
-                         {"deadline_episodes", c.deadline_episodes}, {"liveliness_changes", c.liveliness_changes},
-                         {"writers_alive", e.writers_alive}, {"matched", e.matched},
+    h[kTopicNames[i]] = {{"writer", kTopicWriters[i]},
+                         {"received", c.received},
+                         {"deadline_missed", c.deadline_missed},
+                         {"deadline_episodes", c.deadline_episodes},
+                         {"liveliness_changes", c.liveliness_changes},
+                         {"writers_alive", e.writers_alive},
+                         {"matched", e.matched},
                          {"silent", reader_health_[static_cast<size_t>(i)].silent()}};
   }
   return h;
@@ -378,10 +414,11 @@ nlohmann::json Observer::delta_and_snapshot(Cursor& cursor, nlohmann::json& snap
 }
 
 nlohmann::json Observer::snapshot_locked(Cursor* cursor) const {
-  nlohmann::json j = {{"type", "snapshot"},
-                      {"config", {{"takeover_window_s", o_.takeover_window_s}, {"horizon_s", o_.horizon_s},
-                                  {"journey_s", o_.journey_s}}},
-                      {"dropped_vehicles", dropped_vehicles_}};
+  nlohmann::json j = {
+      {"type", "snapshot"},
+      {"config",
+       {{"takeover_window_s", o_.takeover_window_s}, {"horizon_s", o_.horizon_s}, {"journey_s", o_.journey_s}}},
+      {"dropped_vehicles", dropped_vehicles_}};
   auto& vs = j["vehicles"] = nlohmann::json::object();
   for (const auto& [id, v] : vehicles_) {
     nlohmann::json vj = vehicle_json(id, v);

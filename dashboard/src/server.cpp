@@ -60,10 +60,13 @@ struct Server::Impl {
       res.set_content("error " + std::to_string(res.status) + "\n", "text/plain");
     });
     svr.Get("/", [](const httplib::Request&, httplib::Response& res) { serve_asset(find_asset("/index.html"), res); });
-    svr.Get("/front", [](const httplib::Request&, httplib::Response& res) { serve_asset(find_asset("/front.html"), res); });
+    svr.Get("/front",
+            [](const httplib::Request&, httplib::Response& res) { serve_asset(find_asset("/front.html"), res); });
     svr.Get(R"(/assets/[A-Za-z0-9_-]+\.(js|css))", [](const httplib::Request& req, httplib::Response& res) {
-      if (const Asset* a = find_asset(req.path)) serve_asset(a, res);
-      else res.status = 404;
+      if (const Asset* a = find_asset(req.path))
+        serve_asset(a, res);
+      else
+        res.status = 404;
     });
     svr.Get("/healthz", [](const httplib::Request&, httplib::Response& res) { res.set_content("ok\n", "text/plain"); });
     svr.Get("/api/state", [this](const httplib::Request&, httplib::Response& res) {
@@ -74,7 +77,8 @@ struct Server::Impl {
       res.set_header("Cache-Control", "no-store");
       if (front_text.empty()) {
         res.status = 404;
-        res.set_content("{\"error\":\"no front directory: start safescad-dashboard with --front DIR\"}", "application/json");
+        res.set_content("{\"error\":\"no front directory: start safescad-dashboard with --front DIR\"}",
+                        "application/json");
         return;
       }
       res.set_content(front_text, "application/json");
@@ -147,8 +151,9 @@ struct Server::Impl {
   }
 
   static std::shared_ptr<const std::string> event(const char* type, const nlohmann::json& j) {
-    return std::make_shared<const std::string>(std::string("event: ") + type + "\ndata: " +
-                                               j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n\n");
+    return std::make_shared<const std::string>(
+        std::string("event: ") + type + "\ndata: " + j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) +
+        "\n\n");
   }
 
   void broadcast_loop() {
@@ -229,7 +234,8 @@ void Server::start() {
     if (m.port < 0) throw StartupError("cannot bind " + m.o.bind + " (any port)");
   } else {
     if (!m.svr.bind_to_port(m.o.bind, m.o.port))
-      throw StartupError("cannot bind " + m.o.bind + ":" + std::to_string(m.o.port) + " (in use, or not an address of this host)");
+      throw StartupError("cannot bind " + m.o.bind + ":" + std::to_string(m.o.port) +
+                         " (in use, or not an address of this host)");
     m.port = m.o.port;
   }
   m.listener = std::thread([&m] { m.svr.listen_after_bind(); });

@@ -9,8 +9,9 @@
 #include "safescad/dds_config.hpp"
 
 int main(int argc, char** argv) {
-  CLI::App app{"safescad-dds-config: check the effective Cyclone DDS configuration (CYCLONEDDS_URI, or --uri) and "
-               "print what it configures (interfaces, multicast, peers, security). Exit 0 when it is sensible."};
+  CLI::App app{
+      "safescad-dds-config: check the effective Cyclone DDS configuration (CYCLONEDDS_URI, or --uri) and "
+      "print what it configures (interfaces, multicast, peers, security). Exit 0 when it is sensible."};
   std::string uri;
   bool have_uri = false;
   safescad::ddsconfig::CheckOptions opt;
@@ -19,7 +20,8 @@ int main(int argc, char** argv) {
       ->each([&](const std::string&) { have_uri = true; });
   app.add_option("--domain", opt.domain, "domain id the participant will join")->check(CLI::Range(0, 230));
   app.add_flag("--allow-shared-memory", opt.allow_shared_memory, "accept SharedMemory/Enable=true");
-  app.add_flag("--no-interface-check", no_iface, "do not require named interfaces to exist here (checking for another unit)");
+  app.add_flag("--no-interface-check", no_iface,
+               "do not require named interfaces to exist here (checking for another unit)");
   app.add_flag("--no-file-check", no_files, "do not read the security files");
   CLI11_PARSE(app, argc, argv);
   opt.require_interfaces_present = !no_iface;

@@ -10,10 +10,11 @@ namespace safescad::execute {
 void validate(const ExecuteConfig& c) {
   if (auto r = validate_dimensions(c.dims); !r) throw StartupError("execute [dimensions]: " + r.error().message);
   if (static_cast<int>(c.speeds_kmh.size()) != c.dims.speeds)
-    throw StartupError("execute speeds_kmh has " + std::to_string(c.speeds_kmh.size()) + " entries, expected q = " +
-                       std::to_string(c.dims.speeds));
+    throw StartupError("execute speeds_kmh has " + std::to_string(c.speeds_kmh.size()) +
+                       " entries, expected q = " + std::to_string(c.dims.speeds));
   for (double v : c.speeds_kmh)
-    if (!(v >= 0 && v <= 300)) throw StartupError("execute speeds_kmh: " + std::to_string(v) + " is not in 0..300 km/h");
+    if (!(v >= 0 && v <= 300))
+      throw StartupError("execute speeds_kmh: " + std::to_string(v) + " is not in 0..300 km/h");
   if (static_cast<int>(c.alert_effectors.size()) != c.dims.alerts)
     throw StartupError("execute alert_effectors has " + std::to_string(c.alert_effectors.size()) +
                        " entries, expected m = " + std::to_string(c.dims.alerts));

@@ -15,5 +15,7 @@ int main(int argc, char** argv) {
                        "journey length (s): alerts raised and MRMs after it are not counted in the stats (0: no end)")
             ->check(CLI::Range(0.0, 1e9));
       },
-      [&](const safescad::CommonOptions& c, safescad::ShutdownSignal& s) { return safescad::execute::run_node(c, o, s); });
+      [&](const safescad::CommonOptions& c, safescad::ShutdownSignal& s) {
+        return safescad::execute::run_node(c, o, s);
+      });
 }

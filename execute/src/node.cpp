@@ -18,11 +18,16 @@ enum Tag : intptr_t { kShutdown = 1, kPlans, kAttentiveness };
 
 const char* event_name(execute::Event::Kind k) {
   switch (k) {
-    case execute::Event::TransitionDemand: return "transition_demand";
-    case execute::Event::MrmStarted: return "mrm_started";
-    case execute::Event::MrmEnded: return "mrm_ended";
-    case execute::Event::PlannerLost: return "planner_lost";
-    case execute::Event::PlannerBack: return "planner_back";
+    case execute::Event::TransitionDemand:
+      return "transition_demand";
+    case execute::Event::MrmStarted:
+      return "mrm_started";
+    case execute::Event::MrmEnded:
+      return "mrm_ended";
+    case execute::Event::PlannerLost:
+      return "planner_lost";
+    case execute::Event::PlannerBack:
+      return "planner_back";
   }
   return "?";
 }
@@ -35,8 +40,10 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   std::string speeds, effectors;
   for (double v : cfg.speeds_kmh) speeds += (speeds.empty() ? "" : ",") + std::to_string(v);
   for (const auto& e : cfg.alert_effectors) effectors += (effectors.empty() ? "" : ",") + e;
-  spdlog::info("effective configuration: takeover_window_s={} speeds_kmh=[{}] alert_effectors=[{}] dimensions=(n={}, m={}, q={})",
-               cfg.takeover_window_s, speeds, effectors, cfg.dims.levels, cfg.dims.alerts, cfg.dims.speeds);
+  spdlog::info(
+      "effective configuration: takeover_window_s={} speeds_kmh=[{}] alert_effectors=[{}] dimensions=(n={}, m={}, "
+      "q={})",
+      cfg.takeover_window_s, speeds, effectors, cfg.dims.levels, cfg.dims.alerts, cfg.dims.speeds);
   execute::Executor ex(cfg);
   if (journey_s > 0) ex.count_until(seconds_to_ns(journey_s));
 
@@ -46,9 +53,10 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   dds::Topic<msg::Attentiveness> t_att(pp);
   dds::Topic<msg::ActuatorCommand> t_cmd(pp);
   dds::Reader<msg::Plan> r_plan(pp, t_plan, dds::Qos(dds::TopicTraits<msg::Plan>::profile, event_qos_settings()));
-  dds::Reader<msg::Attentiveness> r_att(pp, t_att,
-                                         dds::Qos(dds::TopicTraits<msg::Attentiveness>::profile, stream_qos_settings(common.time_scale)));
-  dds::Writer<msg::ActuatorCommand> w_cmd(pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event_qos_settings()));
+  dds::Reader<msg::Attentiveness> r_att(
+      pp, t_att, dds::Qos(dds::TopicTraits<msg::Attentiveness>::profile, stream_qos_settings(common.time_scale)));
+  dds::Writer<msg::ActuatorCommand> w_cmd(
+      pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event_qos_settings()));
 
   StageCounters counters;
   auto& c_plan = counters[t_plan.name()];
@@ -91,7 +99,8 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
 
   while (!shutdown.requested()) {
     int64_t timeout = 1'000'000'000;
-    if (auto d = ex.next_deadline_ns()) timeout = std::clamp<int64_t>(clock.to_real_ns(*d - clock.now_ns()), 0, timeout);
+    if (auto d = ex.next_deadline_ns())
+      timeout = std::clamp<int64_t>(clock.to_real_ns(*d - clock.now_ns()), 0, timeout);
     ws.wait(timeout);
 
     take_counted(r_att, read_att, [&](const msg::Attentiveness& a, const dds_sample_info_t& info) {
@@ -108,7 +117,8 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
       ++c_plan.received;
       seq_plan.observe(r_plan.writer_id(info), p.stamp.seq, c_plan);
       execute::PlanInput in{p.stamp.seq, static_cast<int>(p.level), p.alerts, p.speed_level, p.stamp.origin_wall_ns};
-      if (p.level > safescad_msg_LEVEL_UNKNOWN || p.speed_level >= cfg.dims.speeds || p.alerts >= (1u << cfg.dims.alerts)) {
+      if (p.level > safescad_msg_LEVEL_UNKNOWN || p.speed_level >= cfg.dims.speeds ||
+          p.alerts >= (1u << cfg.dims.alerts)) {
         ++c_plan.rejected;
         spdlog::error("plan seq {} rejected: level {}, alerts {}, speed level {} outside the configured dimensions",
                       p.stamp.seq, static_cast<int>(p.level), p.alerts, p.speed_level);

@@ -11,7 +11,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string& path = fuzz::input_file(fuzz::as_text(data, size), "-model.json");
   fuzz::refuse_cleanly<StartupError>([&] {
     const Model m = load_model(path);
-    if (const std::string problem = m.check(); !problem.empty()) fuzz::finding("accepted model fails check()", problem.c_str());
+    if (const std::string problem = m.check(); !problem.empty())
+      fuzz::finding("accepted model fails check()", problem.c_str());
     const Input zero = Input::Zero();
     (void)m.logits(zero);
     if (!m.act_range.empty()) {

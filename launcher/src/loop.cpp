@@ -29,10 +29,9 @@ LoopLauncher::LoopLauncher(LoopOptions o) : o_(std::move(o)) {
 LoopLauncher::~LoopLauncher() { stop_all(3000); }
 
 std::vector<std::string> LoopLauncher::argv(const std::string& stage, const std::vector<std::string>& extra) const {
-  std::vector<std::string> a = {o_.bin_dir + "/safescad-" + stage,
-                                "--domain", std::to_string(o_.domain),
-                                "--time-scale", exact_arg(o_.time_scale),
-                                "--epoch-ns", std::to_string(o_.epoch_ns)};
+  std::vector<std::string> a = {
+      o_.bin_dir + "/safescad-" + stage, "--domain",   std::to_string(o_.domain),  "--time-scale",
+      exact_arg(o_.time_scale),          "--epoch-ns", std::to_string(o_.epoch_ns)};
   if (!o_.log_level.empty()) a.insert(a.end(), {"--log-level", o_.log_level});
   a.insert(a.end(), {"--stats", stats_path(stage)});
   const bool own_config = std::find(extra.begin(), extra.end(), "--config") != extra.end();
@@ -44,8 +43,8 @@ std::vector<std::string> LoopLauncher::argv(const std::string& stage, const std:
 
 std::vector<std::string> LoopLauncher::observer_argv(const std::string& name,
                                                      const std::vector<std::string>& extra) const {
-  std::vector<std::string> a = {o_.bin_dir + "/safescad-" + name, "--domain", std::to_string(o_.domain),
-                                "--time-scale", exact_arg(o_.time_scale)};
+  std::vector<std::string> a = {o_.bin_dir + "/safescad-" + name, "--domain", std::to_string(o_.domain), "--time-scale",
+                                exact_arg(o_.time_scale)};
   if (!o_.log_level.empty()) a.insert(a.end(), {"--log-level", o_.log_level});
   a.insert(a.end(), {"--stats", stats_path(name)});
   a.insert(a.end(), extra.begin(), extra.end());

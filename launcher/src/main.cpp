@@ -43,13 +43,13 @@ struct Options {
   std::string log_dir;
   std::string driver_script;
   std::string replay;
-  std::string source;        // "camera": passed to the monitor with the three below
+  std::string source;  // "camera": passed to the monitor with the three below
   std::string video, features_out;
   int device = -1;
   std::string log_level = "info";
   double startup_s = 2.0;
   bool quiet = false;
-  bool adapt = false;  // also start safescad-adapt (docs/adaptation.md)
+  bool adapt = false;       // also start safescad-adapt (docs/adaptation.md)
   int dashboard_port = -1;  // >= 0: also start safescad-dashboard on 127.0.0.1:port (docs/dashboard.md)
 };
 
@@ -93,8 +93,8 @@ int run(const Options& o) {
   std::vector<std::string> a_plan, a_adapt;
   if (!o.controller.empty()) a_plan = a_adapt = {"--table", o.controller};
   const std::vector<std::string> a_an = {"--analyser", o.analyser};
-  std::vector<std::string> a_mon = {"--journey", exact_arg(o.journey_s), "--seed", std::to_string(o.seed), "--rate",
-                                    exact_arg(o.rate_hz)};
+  std::vector<std::string> a_mon = {"--journey", exact_arg(o.journey_s), "--seed", std::to_string(o.seed),
+                                    "--rate",    exact_arg(o.rate_hz)};
   if (!o.driver_script.empty()) a_mon.insert(a_mon.end(), {"--driver-script", o.driver_script});
   if (o.source == "camera") {
     a_mon.insert(a_mon.end(), {"--source", "camera"});
@@ -107,10 +107,11 @@ int run(const Options& o) {
   if (!o.features_out.empty()) a_mon.insert(a_mon.end(), {"--features-out", o.features_out});
 
   if (!o.quiet)
-    std::printf("safescad-up: %g s journey at %gx (about %.0f s), analyser %s, controller %s, domain %d\n"
-                "             logs and stats in %s%s\n",
-                o.journey_s, o.time_scale, o.journey_s / o.time_scale + o.startup_s, o.analyser.c_str(),
-                table_desc.c_str(), o.domain, logs.c_str(), o.adapt ? "\n             with safescad-adapt" : "");
+    std::printf(
+        "safescad-up: %g s journey at %gx (about %.0f s), analyser %s, controller %s, domain %d\n"
+        "             logs and stats in %s%s\n",
+        o.journey_s, o.time_scale, o.journey_s / o.time_scale + o.startup_s, o.analyser.c_str(), table_desc.c_str(),
+        o.domain, logs.c_str(), o.adapt ? "\n             with safescad-adapt" : "");
   std::fflush(stdout);
 
   std::optional<LoopLauncher> loop;
@@ -119,7 +120,8 @@ int run(const Options& o) {
   try {
     loop.emplace(lo);
     if (o.dashboard_port >= 0) {
-      loop->start_observer("dashboard", {"--port", std::to_string(o.dashboard_port), "--journey", exact_arg(o.journey_s)});
+      loop->start_observer("dashboard",
+                           {"--port", std::to_string(o.dashboard_port), "--journey", exact_arg(o.journey_s)});
       if (!o.quiet) std::printf("             dashboard on http://127.0.0.1:%d/\n", o.dashboard_port);
     }
     loop->start("execute", a_exec);
@@ -160,7 +162,8 @@ int run(const Options& o) {
   // that its upstream sent, and no stage reacts to its upstream's shutdown.
   const auto rcs = loop->stop_all(5000);
   std::map<std::string, StageResources> res;
-  for (ChildProcess* k : loop->stages()) res[k->name()] = StageResources{k->peak_rss_kib(), k->cpu_s(), rcs.at(k->name())};
+  for (ChildProcess* k : loop->stages())
+    res[k->name()] = StageResources{k->peak_rss_kib(), k->cpu_s(), rcs.at(k->name())};
   std::vector<std::string> unreadable;
   const auto stats = loop->read_stats(&unreadable);
   for (const auto& why : unreadable) std::fprintf(stderr, "safescad-up: %s\n", why.c_str());
@@ -189,9 +192,10 @@ int run(const Options& o) {
 
 int main(int argc, char** argv) {
   Options o;
-  CLI::App app{"safescad-up: runs the Safe-SCAD MAPE loop (monitor, analyse, plan, execute) as four processes on "
-               "loopback DDS for one simulated journey and prints a summary (nuisance, progress, risk, events, "
-               "messages per topic, resources per stage)."};
+  CLI::App app{
+      "safescad-up: runs the Safe-SCAD MAPE loop (monitor, analyse, plan, execute) as four processes on "
+      "loopback DDS for one simulated journey and prints a summary (nuisance, progress, risk, events, "
+      "messages per topic, resources per stage)."};
   // A later option wins over an earlier one, so wrappers (scripts/run.sh) can set
   // defaults that the user's own arguments override.
   app.option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);

@@ -8,10 +8,9 @@ namespace safescad::launcher {
 namespace {
 // Per-topic counters summed over the stages (each counter is reported by the side that
 // sees it: sent/blocked by the writer's stage, received/lost/deadline by each reader's).
-constexpr const char* kSummedCounters[] = {"sent",           "send_failures",     "blocked_writes",
-                                           "write_timeouts", "received",          "lost",
-                                           "duplicates",     "rejected",          "deadline_missed",
-                                           "deadline_episodes", "liveliness_changes"};
+constexpr const char* kSummedCounters[] = {
+    "sent",       "send_failures", "blocked_writes",  "write_timeouts",    "received",          "lost",
+    "duplicates", "rejected",      "deadline_missed", "deadline_episodes", "liveliness_changes"};
 
 double num(const nlohmann::json& j, const char* k, double dflt = 0) {
   return j.is_object() && j.contains(k) && j[k].is_number() ? j[k].get<double>() : dflt;
@@ -95,10 +94,12 @@ std::string format_summary(const nlohmann::json& s) {
   o << line;
   if (s.contains("adaptation")) {
     const auto& a = s["adaptation"];
-    std::snprintf(line, sizeof line, "adaptation: %.0f s observed, %llu deviation(s), %llu table(s) published, %llu taken by the planner\n",
-                  num(a, "observed_s"), static_cast<unsigned long long>(num(a, "deviations")),
-                  static_cast<unsigned long long>(num(a, "tables_published")),
-                  static_cast<unsigned long long>(num(a, "tables_confirmed")));
+    std::snprintf(
+        line, sizeof line,
+        "adaptation: %.0f s observed, %llu deviation(s), %llu table(s) published, %llu taken by the planner\n",
+        num(a, "observed_s"), static_cast<unsigned long long>(num(a, "deviations")),
+        static_cast<unsigned long long>(num(a, "tables_published")),
+        static_cast<unsigned long long>(num(a, "tables_confirmed")));
     o << line;
   }
   o << "messages:\n";

@@ -43,7 +43,10 @@ namespace {
 class Source {
  public:
   Source(const std::string& kind, uint64_t seed, const SyntheticSettings& syn, double speed_kmh)
-      : synthetic_(kind == "synthetic"), syn_(seed, syn), sig_(monitor::SignalParams{}, seed), car_([&] {
+      : synthetic_(kind == "synthetic"),
+        syn_(seed, syn),
+        sig_(monitor::SignalParams{}, seed),
+        car_([&] {
           monitor::VehicleParams vp;
           vp.initial_speed_kmh = speed_kmh;
           return vp;
@@ -111,12 +114,12 @@ struct Durations {
 
 /// The per-step lags of the scripted changes towards one true (target) level at one speed.
 struct StepLags {
-  Durations one_level;       // one-level change: true change -> report at the target
-  Durations two_to_mid;      // two-level change: true change -> report at the intermediate level
-  Durations two_mid_to_end;  // ... intermediate report -> report at the target
-  Durations two_total;       // ... true change -> report at the target (also when no intermediate was published)
-  uint64_t two_direct = 0;   // two-level changes published without the intermediate level
-  uint64_t never = 0;        // changes whose target was never published within the segment
+  Durations one_level;         // one-level change: true change -> report at the target
+  Durations two_to_mid;        // two-level change: true change -> report at the intermediate level
+  Durations two_mid_to_end;    // ... intermediate report -> report at the target
+  Durations two_total;         // ... true change -> report at the target (also when no intermediate was published)
+  uint64_t two_direct = 0;     // two-level changes published without the intermediate level
+  uint64_t never = 0;          // changes whose target was never published within the segment
   uint64_t extra_changes = 0;  // published changes beyond the 1 or 2 the change needs
   /// Steps of the step model taken while the true level is the target: one per one-level
   /// change, two per two-level change; their total time is the sum of the lags to the target.
@@ -125,8 +128,8 @@ struct StepLags {
 };
 
 struct SpeedResult {
-  StepLags step[3];       // by true (target) level
-  Durations startup;      // from the first sample to the first published known level, per drive
+  StepLags step[3];                // by true (target) level
+  Durations startup;               // from the first sample to the first published known level, per drive
   uint64_t startup_first[3] = {};  // which level that first known report was
   uint64_t confusion[3][4] = {};
   uint64_t raw_ok = 0, raw_n = 0, changes = 0, transitions = 0, lag_n = 0, never_reached = 0;
@@ -145,8 +148,8 @@ void print_durations(const char* what, const Durations& d) {
     std::printf("    %-36s n %3d\n", what, 0);
     return;
   }
-  std::printf("    %-36s n %3llu  mean %.3f s  sd %.3f s  min %.2f  max %.2f  (cv %.2f)\n", what, (unsigned long long)d.n,
-              d.mean(), d.sd(), d.min, d.max, d.mean() > 0 ? d.sd() / d.mean() : 0.0);
+  std::printf("    %-36s n %3llu  mean %.3f s  sd %.3f s  min %.2f  max %.2f  (cv %.2f)\n", what,
+              (unsigned long long)d.n, d.mean(), d.sd(), d.min, d.max, d.mean() > 0 ? d.sd() / d.mean() : 0.0);
 }
 
 /// The per-step split of the lag, per true (target) level, and the step model's rate per
@@ -166,22 +169,24 @@ void print_steps(const SpeedResult& res) {
       print_durations("two-level change, total", sl.two_total);
       std::printf("    two-level changes without the intermediate report: %llu\n", (unsigned long long)sl.two_direct);
     }
-    std::printf("    never reached %llu, extra published changes %llu; step model: %llu steps in %.2f s, mean %.3f s per step, "
-                "kappa %.4f /s\n",
-                (unsigned long long)sl.never, (unsigned long long)sl.extra_changes, (unsigned long long)sl.steps(),
-                sl.step_time(), sl.steps() ? sl.step_time() / static_cast<double>(sl.steps()) : 0.0,
-                sl.step_time() > 0 ? static_cast<double>(sl.steps()) / sl.step_time() : 0.0);
+    std::printf(
+        "    never reached %llu, extra published changes %llu; step model: %llu steps in %.2f s, mean %.3f s per step, "
+        "kappa %.4f /s\n",
+        (unsigned long long)sl.never, (unsigned long long)sl.extra_changes, (unsigned long long)sl.steps(),
+        sl.step_time(), sl.steps() ? sl.step_time() / static_cast<double>(sl.steps()) : 0.0,
+        sl.step_time() > 0 ? static_cast<double>(sl.steps()) / sl.step_time() : 0.0);
     steps += sl.steps();
     time += sl.step_time();
   }
   std::printf("  step model pooled over the true levels: %llu steps in %.2f s, mean %.3f s per step, kappa %.4f /s\n",
               (unsigned long long)steps, time, steps ? time / static_cast<double>(steps) : 0.0,
               time > 0 ? static_cast<double>(steps) / time : 0.0);
-  std::printf("start-up: first known level after mean %.3f s (sd %.3f, min %.2f, max %.2f) over %llu drives; first known "
-              "level A %llu, S %llu, I %llu\n",
-              res.startup.mean(), res.startup.sd(), res.startup.n ? res.startup.min : 0.0, res.startup.max,
-              (unsigned long long)res.startup.n, (unsigned long long)res.startup_first[0],
-              (unsigned long long)res.startup_first[1], (unsigned long long)res.startup_first[2]);
+  std::printf(
+      "start-up: first known level after mean %.3f s (sd %.3f, min %.2f, max %.2f) over %llu drives; first known "
+      "level A %llu, S %llu, I %llu\n",
+      res.startup.mean(), res.startup.sd(), res.startup.n ? res.startup.min : 0.0, res.startup.max,
+      (unsigned long long)res.startup.n, (unsigned long long)res.startup_first[0],
+      (unsigned long long)res.startup_first[1], (unsigned long long)res.startup_first[2]);
 }
 
 nlohmann::ordered_json steps_json(const SpeedResult& res) {
@@ -218,26 +223,37 @@ int main(int argc, char** argv) {
     std::vector<std::string> speed_names;
     app.add_option("-c,--config", config_path, "analyse.toml to take settings from (default: built-in defaults)");
     app.add_option("--analyser", analyser, "analyser to evaluate (default rules)");
-    app.add_option("--signals", signals, "monitor (default: the loop's simulator, SignalModel and VehicleModel) or synthetic (the analyse tests' driver)")
+    app.add_option("--signals", signals,
+                   "monitor (default: the loop's simulator, SignalModel and VehicleModel) or synthetic (the analyse "
+                   "tests' driver)")
         ->check(CLI::IsMember({"monitor", "synthetic"}));
     app.add_option("--drivers", drivers, "drivers per speed (each with its own traits)")->check(CLI::Range(1, 100000));
-    app.add_option("--segment-s", segment_s, "journey seconds per level segment (default 30)")->check(CLI::Range(1.0, 36000.0));
+    app.add_option("--segment-s", segment_s, "journey seconds per level segment (default 30)")
+        ->check(CLI::Range(1.0, 36000.0));
     app.add_option("--rate", syn.rate_hz, "sensor rate in Hz (default 10)")->check(CLI::Range(1.0, 10000.0));
-    app.add_option("--speeds-kmh", speeds_kmh, "speed set-points to evaluate at, nominal first (default 60; monitor signals only)")
+    app.add_option("--speeds-kmh", speeds_kmh,
+                   "speed set-points to evaluate at, nominal first (default 60; monitor signals only)")
         ->check(CLI::Range(0.0, 300.0));
-    app.add_option("--speed-names", speed_names, "the spec's speed level names for --perception-out, one per --speeds-kmh (default: nominal reduced)");
+    app.add_option(
+        "--speed-names", speed_names,
+        "the spec's speed level names for --perception-out, one per --speeds-kmh (default: nominal reduced)");
     app.add_option("--noise", syn.noise, "synthetic signals: sensor-noise scale")->check(CLI::Range(0.0, 10.0));
-    app.add_option("--spread", syn.driver_spread, "synthetic signals: inter-driver spread scale")->check(CLI::Range(0.0, 10.0));
-    app.add_option("--dropout", syn.dropout, "synthetic signals: per-field dropout probability")->check(CLI::Range(0.0, 1.0));
+    app.add_option("--spread", syn.driver_spread, "synthetic signals: inter-driver spread scale")
+        ->check(CLI::Range(0.0, 10.0));
+    app.add_option("--dropout", syn.dropout, "synthetic signals: per-field dropout probability")
+        ->check(CLI::Range(0.0, 1.0));
     app.add_option("--seed", seed, "first driver's seed (default 1)");
-    app.add_option("--perception-out", perception_out, "write the measurement as a perception model (safescad-perception JSON)");
+    app.add_option("--perception-out", perception_out,
+                   "write the measurement as a perception model (safescad-perception JSON)");
     std::string on_change = "hold", step_rates = "level";
-    app.add_option("--on-change", on_change,
-                   "--perception-out model: hold (default: report held, caught up after 1 / mean lag) or step (one level "
-                   "per redraw, rate 1 / mean time per step)")
+    app.add_option(
+           "--on-change", on_change,
+           "--perception-out model: hold (default: report held, caught up after 1 / mean lag) or step (one level "
+           "per redraw, rate 1 / mean time per step)")
         ->check(CLI::IsMember({"hold", "step"}));
-    app.add_option("--step-rates", step_rates,
-                   "--on-change step: level (default: one rate per speed and true level) or speed (pooled over the levels)")
+    app.add_option(
+           "--step-rates", step_rates,
+           "--on-change step: level (default: one rate per speed and true level) or speed (pooled over the levels)")
         ->check(CLI::IsMember({"level", "speed"}));
     CLI11_PARSE(app, argc, argv);
     if (app.count("--step-rates") && on_change != "step") {
@@ -250,10 +266,12 @@ int main(int argc, char** argv) {
     }
     if (speed_names.empty()) {
       const std::vector<std::string> dflt{"nominal", "reduced"};
-      for (size_t i = 0; i < speeds_kmh.size(); ++i) speed_names.push_back(i < dflt.size() ? dflt[i] : "v" + std::to_string(i));
+      for (size_t i = 0; i < speeds_kmh.size(); ++i)
+        speed_names.push_back(i < dflt.size() ? dflt[i] : "v" + std::to_string(i));
     }
     if (speed_names.size() != speeds_kmh.size()) {
-      std::fprintf(stderr, "safescad-analyse-eval: --speed-names: %zu names for %zu --speeds-kmh values\n", speed_names.size(), speeds_kmh.size());
+      std::fprintf(stderr, "safescad-analyse-eval: --speed-names: %zu names for %zu --speeds-kmh values\n",
+                   speed_names.size(), speeds_kmh.size());
       return 2;
     }
 
@@ -263,13 +281,13 @@ int main(int argc, char** argv) {
     const StageSettings& st = loaded.stage;
 
     // Segments A S I S A I A: every transition once, plus returns.
-    const Level plan[] = {Level::Attentive, Level::Semi,      Level::Inattentive, Level::Semi,
+    const Level plan[] = {Level::Attentive, Level::Semi,        Level::Inattentive, Level::Semi,
                           Level::Attentive, Level::Inattentive, Level::Attentive};
     const double settle_s = st.window.length_s + 1.0;  // exclude the window's fill after each change
     std::vector<SpeedResult> results(speeds_kmh.size());
     LatencyHistogram proc;
-    std::printf("analyser %s, %s signals, %d drivers per speed, %.0f s segments (A S I S A I A), %.0f Hz\n", st.analyser.c_str(),
-                signals.c_str(), drivers, segment_s, syn.rate_hz);
+    std::printf("analyser %s, %s signals, %d drivers per speed, %.0f s segments (A S I S A I A), %.0f Hz\n",
+                st.analyser.c_str(), signals.c_str(), drivers, segment_s, syn.rate_hz);
     for (size_t v = 0; v < speeds_kmh.size(); ++v) {
       SpeedResult& res = results[v];
       for (int d = 0; d < drivers; ++d) {
@@ -332,7 +350,8 @@ int main(int argc, char** argv) {
           if (!first_seg) ++res.transitions;
           if (!reached) ++res.never_reached;
           if (!first_seg && !reached) ++sl.never;
-          if (!first_seg && seg_changes > static_cast<uint64_t>(span)) sl.extra_changes += seg_changes - static_cast<uint64_t>(span);
+          if (!first_seg && seg_changes > static_cast<uint64_t>(span))
+            sl.extra_changes += seg_changes - static_cast<uint64_t>(span);
           from = L;
           first_seg = false;
         }
@@ -349,12 +368,14 @@ int main(int argc, char** argv) {
                     row ? static_cast<double>(res.confusion[i][i]) / static_cast<double>(row) : 0.0);
       }
       std::printf("steady-state accuracy %.4f", res.accuracy());
-      if (res.raw_n) std::printf(" (undebounced %.4f)", static_cast<double>(res.raw_ok) / static_cast<double>(res.raw_n));
+      if (res.raw_n)
+        std::printf(" (undebounced %.4f)", static_cast<double>(res.raw_ok) / static_cast<double>(res.raw_n));
       std::printf("\nlevel changes published %llu for %llu true transitions (%.2f per transition)\n",
                   (unsigned long long)res.changes, (unsigned long long)res.transitions,
                   res.transitions ? static_cast<double>(res.changes) / static_cast<double>(res.transitions) : 0.0);
-      std::printf("detection lag after a change: mean %.2f s, max %.2f s; segments whose level was never published: %llu\n",
-                  res.lag_mean(), res.lag_max, (unsigned long long)res.never_reached);
+      std::printf(
+          "detection lag after a change: mean %.2f s, max %.2f s; segments whose level was never published: %llu\n",
+          res.lag_mean(), res.lag_max, (unsigned long long)res.never_reached);
       print_steps(res);
     }
     std::printf("per-sample processing (%llu samples): mean %.0f ns, median %lld ns, p99 %lld ns, max %lld ns\n",
@@ -373,18 +394,23 @@ int main(int argc, char** argv) {
       for (int i = 0; i < argc; ++i) cmd << (i ? " " : "") << argv[i];
       const bool step = on_change == "step";
       if (!step)
-        j["description"] = "Detection-lag model of the " + st.analyser + " analyser measured by safescad-analyse-eval on " + signals +
-                           " signals: steady-state confusion after the window settles, the report held on a true change and caught up "
-                           "after an exponential lag with the measured mean (docs/synthesis.md, 'Perception-aware design space').";
-      else
         j["description"] =
-            "Stepwise catch-up model of the " + st.analyser + " analyser measured by safescad-analyse-eval on " + signals +
-            " signals: steady-state confusion after the window settles; a true change keeps the report, which then moves one "
-            "level per redraw (on_change = step: A -> I is reported A -> S -> I), each step an exponential time whose rate is "
-            "1 / the measured mean time per step, " +
-            (step_rates == "level" ? std::string("per speed and true level") : std::string("per speed, pooled over the true levels")) +
-            " (measurement.redraw_rate_fit; docs/synthesis.md, 'Perception-aware design space'). The start-up time before the "
-            "first known report (measurement.<speed>.startup_first_known) is not part of the model.";
+            "Detection-lag model of the " + st.analyser + " analyser measured by safescad-analyse-eval on " + signals +
+            " signals: steady-state confusion after the window settles, the report held on a true change and caught up "
+            "after an exponential lag with the measured mean (docs/synthesis.md, 'Perception-aware design space').";
+      else
+        j["description"] = "Stepwise catch-up model of the " + st.analyser +
+                           " analyser measured by safescad-analyse-eval on " + signals +
+                           " signals: steady-state confusion after the window settles; a true change keeps the report, "
+                           "which then moves one "
+                           "level per redraw (on_change = step: A -> I is reported A -> S -> I), each step an "
+                           "exponential time whose rate is "
+                           "1 / the measured mean time per step, " +
+                           (step_rates == "level" ? std::string("per speed and true level")
+                                                  : std::string("per speed, pooled over the true levels")) +
+                           " (measurement.redraw_rate_fit; docs/synthesis.md, 'Perception-aware design space'). The "
+                           "start-up time before the "
+                           "first known report (measurement.<speed>.startup_first_known) is not part of the model.";
       nlohmann::ordered_json meas;
       meas["tool"] = cmd.str();
       if (step)
@@ -401,7 +427,9 @@ int main(int argc, char** argv) {
       for (size_t v = 0; v < speeds_kmh.size(); ++v) {
         const SpeedResult& res = results[v];
         if (res.lag_n == 0) {
-          std::fprintf(stderr, "safescad-analyse-eval: --perception-out: at %s no true level was ever published after a change, so there is no lag to measure\n",
+          std::fprintf(stderr,
+                       "safescad-analyse-eval: --perception-out: at %s no true level was ever published after a "
+                       "change, so there is no lag to measure\n",
                        speed_names[v].c_str());
           return 2;
         }
@@ -424,7 +452,9 @@ int main(int argc, char** argv) {
           for (int l = 0; l < 3; ++l) {
             const StepLags& sl = res.step[l];
             if (sl.steps() == 0 || !(sl.step_time() > 0)) {
-              std::fprintf(stderr, "safescad-analyse-eval: --on-change step: at %s no change to true level %s was published, so there is no step to measure\n",
+              std::fprintf(stderr,
+                           "safescad-analyse-eval: --on-change step: at %s no change to true level %s was published, "
+                           "so there is no step to measure\n",
                            speed_names[v].c_str(), level_name(static_cast<Level>(l)));
               return 2;
             }

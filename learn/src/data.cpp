@@ -88,7 +88,8 @@ std::vector<Row> read_csv(const std::string& path) {
     if (line.empty() || line == "\r") continue;
     const auto cells = split(line);
     if (cells.size() != names.size())
-      throw StartupError(path + ": line " + std::to_string(ln) + ": " + std::to_string(cells.size()) + " cells, expected " + std::to_string(names.size()));
+      throw StartupError(path + ": line " + std::to_string(ln) + ": " + std::to_string(cells.size()) +
+                         " cells, expected " + std::to_string(names.size()));
     auto num = [&](size_t c, bool allow_empty) -> double {
       if (cells[c].empty()) {
         if (allow_empty) return kNaN;
@@ -98,7 +99,8 @@ std::vector<Row> read_csv(const std::string& path) {
       const char* b = cells[c].data();
       auto [p, ec] = std::from_chars(b, b + cells[c].size(), v);
       if (ec != std::errc() || p != b + cells[c].size() || !std::isfinite(v))
-        throw StartupError(path + ": line " + std::to_string(ln) + ": column " + names[c] + ": bad number '" + cells[c] + "'");
+        throw StartupError(path + ": line " + std::to_string(ln) + ": column " + names[c] + ": bad number '" +
+                           cells[c] + "'");
       return v;
     };
     Row r;
@@ -107,11 +109,13 @@ std::vector<Row> read_csv(const std::string& path) {
     const double tl = num(2, true);
     r.true_level = std::isnan(tl) ? -1 : static_cast<int>(tl);
     if (r.true_level < -1 || r.true_level > 2)
-      throw StartupError(path + ": line " + std::to_string(ln) + ": column true_level: '" + cells[2] + "' is not 0, 1 or 2");
+      throw StartupError(path + ": line " + std::to_string(ln) + ": column true_level: '" + cells[2] +
+                         "' is not 0, 1 or 2");
     for (int i = 0; i < kF; ++i) r.x[static_cast<size_t>(i)] = num(static_cast<size_t>(3 + i), true);
     const double it = num(3 + kF, false);
     if (it != 0.0 && it != 1.0)
-      throw StartupError(path + ": line " + std::to_string(ln) + ": column intention: '" + cells[3 + kF] + "' is not 0 or 1");
+      throw StartupError(path + ": line " + std::to_string(ln) + ": column intention: '" + cells[3 + kF] +
+                         "' is not 0 or 1");
     r.intention = static_cast<int>(it);
     r.takeover_time_s = num(4 + kF, false);
     r.takeover_quality = num(5 + kF, false);
@@ -174,7 +178,8 @@ std::vector<Row> generate(const GeneratorSettings& s) {
       r.driver = d;
       r.t_s = t;
       r.true_level = level;
-      for (int i = 0; i < kF; ++i) r.x[static_cast<size_t>(i)] = f.support[static_cast<size_t>(i)] > 0 ? f.value[static_cast<size_t>(i)] : kNaN;
+      for (int i = 0; i < kF; ++i)
+        r.x[static_cast<size_t>(i)] = f.support[static_cast<size_t>(i)] > 0 ? f.value[static_cast<size_t>(i)] : kNaN;
       const double v = car.speed_kmh();
       // The driver's arousal (heart rate, skin conductance): performance follows an inverted
       // U around the optimum (Yerkes-Dodson), both take-over time and quality; the level
@@ -205,11 +210,14 @@ std::vector<Row> generate(const GeneratorSettings& s) {
 }
 
 analyse::dnn::LabelInfo fit_label_info(const std::vector<Row>& train) {
-  if (train.size() < 10) throw StartupError("fit_label_info: need at least 10 training rows, got " + std::to_string(train.size()));
+  if (train.size() < 10)
+    throw StartupError("fit_label_info: need at least 10 training rows, got " + std::to_string(train.size()));
   double sum = 0, sq = 0;
   std::vector<double> q;
-  for (const Row& r : train) sum += r.takeover_time_s, sq += r.takeover_time_s * r.takeover_time_s, q.push_back(r.takeover_quality);
-  const double n = static_cast<double>(train.size()), mean = sum / n, sd = std::sqrt(std::max(0.0, sq / n - mean * mean));
+  for (const Row& r : train)
+    sum += r.takeover_time_s, sq += r.takeover_time_s * r.takeover_time_s, q.push_back(r.takeover_quality);
+  const double n = static_cast<double>(train.size()), mean = sum / n,
+               sd = std::sqrt(std::max(0.0, sq / n - mean * mean));
   std::sort(q.begin(), q.end());
   analyse::dnn::LabelInfo li;
   li.time_lo_s = mean - sd;
@@ -230,7 +238,8 @@ analyse::dnn::LabelInfo fit_label_info(const std::vector<Row>& train) {
     return v[v.size() / 2];
   };
   li.time_class_s = {median(tc[0], li.time_lo_s), median(tc[1], mean), median(tc[2], li.time_hi_s)};
-  li.quality_class = {median(qc[0], li.quality_lo), median(qc[1], 0.5 * (li.quality_lo + li.quality_hi)), median(qc[2], li.quality_hi)};
+  li.quality_class = {median(qc[0], li.quality_lo), median(qc[1], 0.5 * (li.quality_lo + li.quality_hi)),
+                      median(qc[2], li.quality_hi)};
   return li;
 }
 

@@ -24,9 +24,9 @@ void save_model(const Model& m, const std::string& path) {
   for (int i = 0; i < kInputs; ++i) names.emplace_back(feature_name(static_cast<Feature>(i)));
   j["features"] = names;
   j["normalisation"] = {{"mean", m.mean}, {"sd", m.sd}};
-  j["labels"] = {{"time_lo_s", m.labels.time_lo_s},         {"time_hi_s", m.labels.time_hi_s},
-                 {"quality_lo", m.labels.quality_lo},       {"quality_hi", m.labels.quality_hi},
-                 {"time_class_s", m.labels.time_class_s},   {"quality_class", m.labels.quality_class}};
+  j["labels"] = {{"time_lo_s", m.labels.time_lo_s},       {"time_hi_s", m.labels.time_hi_s},
+                 {"quality_lo", m.labels.quality_lo},     {"quality_hi", m.labels.quality_hi},
+                 {"time_class_s", m.labels.time_class_s}, {"quality_class", m.labels.quality_class}};
   j["heads"] = {{{"name", "intention"}, {"outputs", {0, 1}}, {"classes", {"no", "yes"}}},
                 {{"name", "time"}, {"outputs", {2, 3, 4}}, {"classes", {"fast", "medium", "slow"}}},
                 {{"name", "quality"}, {"outputs", {5, 6, 7}}, {"classes", {"low", "medium", "high"}}}};
@@ -35,10 +35,14 @@ void save_model(const Model& m, const std::string& path) {
     const Layer& L = m.layers[l];
     std::vector<float> w(L.w.data(), L.w.data() + L.w.size());
     std::vector<float> b(L.b.data(), L.b.data() + L.b.size());
-    j["layers"].push_back({{"in", L.w.cols()}, {"out", L.w.rows()}, {"activation", l + 1 < m.layers.size() ? "relu" : "none"},
-                           {"weights", w}, {"bias", b}});
+    j["layers"].push_back({{"in", L.w.cols()},
+                           {"out", L.w.rows()},
+                           {"activation", l + 1 < m.layers.size() ? "relu" : "none"},
+                           {"weights", w},
+                           {"bias", b}});
   }
-  if (!m.act_range.empty()) j["quantisation"] = {{"scheme", "int8-symmetric-per-channel-v1"}, {"activation_range", m.act_range}};
+  if (!m.act_range.empty())
+    j["quantisation"] = {{"scheme", "int8-symmetric-per-channel-v1"}, {"activation_range", m.act_range}};
   std::ofstream out(path);
   if (!out) throw StartupError("cannot write model file " + path);
   out << j.dump(1) << "\n";

@@ -7,9 +7,12 @@ namespace safescad::analyse {
 
 LevelMeans level_means(Level l) noexcept {
   switch (l) {
-    case Level::Attentive: return {4.0, 350.0, 4.0, 0.03, 75.0, 40.0, 6.0};
-    case Level::Semi: return {9.0, 500.0, 3.6, 0.10, 70.0, 30.0, 5.0};
-    default: return {15.0, 900.0, 3.2, 0.30, 64.0, 20.0, 4.0};
+    case Level::Attentive:
+      return {4.0, 350.0, 4.0, 0.03, 75.0, 40.0, 6.0};
+    case Level::Semi:
+      return {9.0, 500.0, 3.6, 0.10, 70.0, 30.0, 5.0};
+    default:
+      return {15.0, 900.0, 3.2, 0.30, 64.0, 20.0, 4.0};
   }
 }
 
@@ -29,12 +32,13 @@ msg::SensorSample SyntheticDriver::next(Level level, int64_t t_ns) {
   copy_bounded(x.vehicle_id, vehicle_);
   x.stamp = stamper_.next(t_ns);
   std::uniform_real_distribution<double> u(0.0, 1.0);
-  x.gaze_x_deg = static_cast<float>(std::normal_distribution<double>(0.0, 1.0)(rng_) * m.gaze_sd_deg * off_gaze_factor_);
+  x.gaze_x_deg =
+      static_cast<float>(std::normal_distribution<double>(0.0, 1.0)(rng_) * m.gaze_sd_deg * off_gaze_factor_);
   x.gaze_y_deg = static_cast<float>(n(3.0));
   x.fixation_ms = static_cast<float>(std::max(50.0, m.fixation_ms + off_fixation_ + n(120.0)));
   x.pupil_mm = static_cast<float>(std::clamp(m.pupil_mm + off_pupil_ + n(0.25), 1.5, 8.0));
   x.eye_closure = static_cast<float>(u(rng_) < m.perclos ? std::clamp(0.9 + n(0.04), 0.81, 1.0)
-                                                        : std::clamp(0.15 + n(0.08), 0.0, 0.7));
+                                                         : std::clamp(0.15 + n(0.08), 0.0, 0.7));
   const double hr = m.heart_rate_bpm + off_hr_ + n(1.5);
   x.heart_rate_bpm = static_cast<float>(hr);
   if (static_cast<double>(t_ns) >= next_beat_ns_) {

@@ -26,7 +26,8 @@ void fit_normalisation(const std::vector<Row>& rows, dnn::Model& m) {
     double s = 0, q = 0;
     long n = 0;
     for (const Row& r : rows)
-      if (std::isfinite(r.x[static_cast<size_t>(i)])) s += r.x[static_cast<size_t>(i)], q += r.x[static_cast<size_t>(i)] * r.x[static_cast<size_t>(i)], ++n;
+      if (std::isfinite(r.x[static_cast<size_t>(i)]))
+        s += r.x[static_cast<size_t>(i)], q += r.x[static_cast<size_t>(i)] * r.x[static_cast<size_t>(i)], ++n;
     const double mean = n ? s / static_cast<double>(n) : 0.0;
     const double var = n ? q / static_cast<double>(n) - mean * mean : 0.0;
     m.mean[static_cast<size_t>(i)] = static_cast<float>(mean);
@@ -41,8 +42,8 @@ struct Net {
 };
 
 /// Cross-entropy summed over heads for a batch; fills gradients when g != nullptr.
-double loss_and_grad(const Net& net, const MatC& X, const std::vector<std::array<int, 3>>& y, const std::vector<int>& idx,
-                     Net* g) {
+double loss_and_grad(const Net& net, const MatC& X, const std::vector<std::array<int, 3>>& y,
+                     const std::vector<int>& idx, Net* g) {
   const size_t L = net.w.size();
   std::vector<MatC> A(L + 1), Z(L);
   A[0] = X;
@@ -64,7 +65,8 @@ double loss_and_grad(const Net& net, const MatC& X, const std::vector<std::array
       const int t = o + yc[static_cast<size_t>(h)];
       loss += -(static_cast<double>(A[L](t, c) - mx) - std::log(s));
       for (int k = o; k < e; ++k)
-        dZ(k, c) = static_cast<float>(std::exp(static_cast<double>(A[L](k, c) - mx)) / s - (k == t ? 1.0 : 0.0)) / static_cast<float>(B);
+        dZ(k, c) = static_cast<float>(std::exp(static_cast<double>(A[L](k, c) - mx)) / s - (k == t ? 1.0 : 0.0)) /
+                   static_cast<float>(B);
     }
   }
   if (g) {
@@ -83,8 +85,8 @@ double loss_and_grad(const Net& net, const MatC& X, const std::vector<std::array
 }
 
 /// IBP loss: (1 - w) nominal CE + w CE of the worst-case logits over x +- eps, with gradients.
-double robust_loss_and_grad(const Net& net, const MatC& X, const std::vector<std::array<int, 3>>& y, const std::vector<int>& idx,
-                            double eps, double w, Net* g) {
+double robust_loss_and_grad(const Net& net, const MatC& X, const std::vector<std::array<int, 3>>& y,
+                            const std::vector<int>& idx, double eps, double w, Net* g) {
   Net gn;
   const double nominal = loss_and_grad(net, X, y, idx, g ? &gn : nullptr);
   if (eps <= 0.0 || w <= 0.0) {
@@ -124,7 +126,8 @@ double robust_loss_and_grad(const Net& net, const MatC& X, const std::vector<std
       for (int k = o; k < e; ++k) s += std::exp(static_cast<double>(z[k] - mx));
       worst += -(static_cast<double>(z[t] - mx) - std::log(s));
       for (int k = o; k < e; ++k) {
-        const float dz = static_cast<float>(std::exp(static_cast<double>(z[k] - mx)) / s - (k == t ? 1.0 : 0.0)) / static_cast<float>(B);
+        const float dz = static_cast<float>(std::exp(static_cast<double>(z[k] - mx)) / s - (k == t ? 1.0 : 0.0)) /
+                         static_cast<float>(B);
         dmu(k, c) = dz, drad(k, c) = (k == t ? -1.0f : 1.0f) * dz;
       }
     }
@@ -164,7 +167,8 @@ Encoded encode(const std::vector<Row>& rows, const dnn::Model& m) {
     dnn::Input x;
     for (int i = 0; i < kF; ++i)
       x(i) = std::isfinite(r.x[static_cast<size_t>(i)])
-                 ? static_cast<float>((r.x[static_cast<size_t>(i)] - m.mean[static_cast<size_t>(i)]) / m.sd[static_cast<size_t>(i)])
+                 ? static_cast<float>((r.x[static_cast<size_t>(i)] - m.mean[static_cast<size_t>(i)]) /
+                                      m.sd[static_cast<size_t>(i)])
                  : 0.0f;
     e.x.push_back(x);
     e.y.push_back(classes(r, m.labels));
@@ -215,12 +219,14 @@ dnn::Model train(const std::vector<Row>& tr, const std::vector<Row>& va, const T
     const double eps = s.robust_eps * ramp, wr = s.robust_weight * ramp;
     std::shuffle(order.begin(), order.end(), rng);
     for (size_t start = 0; start < order.size(); start += static_cast<size_t>(s.batch)) {
-      std::vector<int> idx(order.begin() + static_cast<long>(start),
-                           order.begin() + static_cast<long>(std::min(order.size(), start + static_cast<size_t>(s.batch))));
+      std::vector<int> idx(
+          order.begin() + static_cast<long>(start),
+          order.begin() + static_cast<long>(std::min(order.size(), start + static_cast<size_t>(s.batch))));
       Net g;
       robust_loss_and_grad(net, gather(et.x, idx), et.y, idx, eps, wr, &g);
       ++step;
-      const float c1 = 1.0f - std::pow(b1, static_cast<float>(step)), c2 = 1.0f - std::pow(b2, static_cast<float>(step));
+      const float c1 = 1.0f - std::pow(b1, static_cast<float>(step)),
+                  c2 = 1.0f - std::pow(b2, static_cast<float>(step));
       for (size_t l = 0; l < net.w.size(); ++l) {
         g.w[l] += static_cast<float>(s.weight_decay) * net.w[l];
         m1.w[l] = b1 * m1.w[l] + (1 - b1) * g.w[l];
@@ -249,9 +255,9 @@ dnn::Model train(const std::vector<Row>& tr, const std::vector<Row>& va, const T
   if (rep) *rep = TrainReport{std::min(epoch, s.max_epochs), best_epoch, best_loss};
   std::string hid;
   for (int h : s.hidden) hid += (hid.empty() ? "" : "x") + std::to_string(h);
-  m.provenance = "trained: " + std::to_string(tr.size()) + " rows, hidden " + (hid.empty() ? "none" : hid) +
-                 ", seed " + std::to_string(s.seed) + ", best epoch " + std::to_string(best_epoch) +
-                 ", validation loss " + std::to_string(best_loss) +
+  m.provenance = "trained: " + std::to_string(tr.size()) + " rows, hidden " + (hid.empty() ? "none" : hid) + ", seed " +
+                 std::to_string(s.seed) + ", best epoch " + std::to_string(best_epoch) + ", validation loss " +
+                 std::to_string(best_loss) +
                  (robust ? ", IBP eps " + std::to_string(s.robust_eps) + " weight " + std::to_string(s.robust_weight) +
                                " ramp " + std::to_string(s.robust_ramp_epochs) + " epochs"
                          : std::string());
@@ -285,7 +291,8 @@ std::array<double, 3> accuracy(const dnn::Model& m, const Encoded& e, const dnn:
       const dnn::Vec z = m.logits(e.x[i]);
       d = dnn::decide(z.data());
     }
-    for (int h = 0; h < 3; ++h) hit[static_cast<size_t>(h)] += d.cls[static_cast<size_t>(h)] == e.y[i][static_cast<size_t>(h)];
+    for (int h = 0; h < 3; ++h)
+      hit[static_cast<size_t>(h)] += d.cls[static_cast<size_t>(h)] == e.y[i][static_cast<size_t>(h)];
   }
   for (double& h : hit) h /= std::max<double>(1.0, static_cast<double>(e.x.size()));
   return hit;
@@ -325,7 +332,8 @@ std::vector<dnn::ClassSets> level_sets(const dnn::Model& m, const std::vector<dn
     for (unsigned tm = 1; tm < 8; ++tm)
       for (unsigned qm = 1; qm < 8; ++qm) {
         const dnn::ClassSets cs{static_cast<uint8_t>(im), static_cast<uint8_t>(tm), static_cast<uint8_t>(qm)};
-        if (!std::all_of(seen.begin(), seen.end(), [&](const dnn::Decision& e) { return dnn::contains(cs, e); })) continue;
+        if (!std::all_of(seen.begin(), seen.end(), [&](const dnn::Decision& e) { return dnn::contains(cs, e); }))
+          continue;
         const Level l = dnn::uniform_level(cs, m.labels, vlo, vhi, t);
         if (l == Level::Unknown) continue;
         if (missing && dnn::uniform_level(cs, m.labels, t.speeds_kmh[1], t.speeds_kmh[1], t) != l) continue;
@@ -338,7 +346,8 @@ std::vector<dnn::ClassSets> level_sets(const dnn::Model& m, const std::vector<dn
 }
 
 double certified_halfwidth_level(const dnn::Model& m, const dnn::Int8Model& q, const dnn::Input& x,
-                                 const dnn::AttentivenessThresholds& t, double max_w, int steps, long exhaustive_points) {
+                                 const dnn::AttentivenessThresholds& t, double max_w, int steps,
+                                 long exhaustive_points) {
   const dnn::Decision d = q.decide(x);
   auto ok = [&](double w) {
     const dnn::Input lo = x.array() - static_cast<float>(w), hi = x.array() + static_cast<float>(w);
@@ -448,7 +457,9 @@ dnn::Regions verify(const dnn::Model& m, const dnn::Int8Model& q, const std::vec
     // Dimensions by how much their width loosens the failing bound.
     std::array<int, kF> dims;
     std::iota(dims.begin(), dims.end(), 0);
-    std::stable_sort(dims.begin(), dims.end(), [&](int a, int b) { return lb.split_score[static_cast<size_t>(a)] > lb.split_score[static_cast<size_t>(b)]; });
+    std::stable_sort(dims.begin(), dims.end(), [&](int a, int b) {
+      return lb.split_score[static_cast<size_t>(a)] > lb.split_score[static_cast<size_t>(b)];
+    });
     int dim = -1;
     float thr = 0;
     if (static_cast<int>(c.idx.size()) >= 2 * s.min_points) {
@@ -509,7 +520,8 @@ double pointwise_certified_share(const dnn::Int8Model& q, const std::vector<dnn:
   return static_cast<double>(ok) / static_cast<double>(std::max<size_t>(1, x.size()));
 }
 
-double certified_halfwidth(const dnn::Int8Model& q, const dnn::Input& x, double max_w, int steps, long exhaustive_points) {
+double certified_halfwidth(const dnn::Int8Model& q, const dnn::Input& x, double max_w, int steps,
+                           long exhaustive_points) {
   const dnn::Decision d = q.decide(x);
   auto ok = [&](double w) {
     const dnn::Input lo = x.array() - static_cast<float>(w), hi = x.array() + static_cast<float>(w);

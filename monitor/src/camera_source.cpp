@@ -59,7 +59,9 @@ class VideoFile final : public FrameReader {
 class Device final : public FrameReader {
  public:
   Device(int index, int width, int height, std::function<int64_t()> now) : index_(index), now_(std::move(now)) {
-    if (!cap_.open(index, cv::CAP_V4L2)) throw StartupError("camera device " + std::to_string(index) + " (/dev/video" + std::to_string(index) + "): cannot open");
+    if (!cap_.open(index, cv::CAP_V4L2))
+      throw StartupError("camera device " + std::to_string(index) + " (/dev/video" + std::to_string(index) +
+                         "): cannot open");
     cap_.set(cv::CAP_PROP_FRAME_WIDTH, width);
     cap_.set(cv::CAP_PROP_FRAME_HEIGHT, height);
     fps_ = cap_.get(cv::CAP_PROP_FPS);
@@ -92,8 +94,9 @@ std::unique_ptr<FrameReader> open_device(int index, int width, int height, std::
   return std::make_unique<Device>(index, width, height, std::move(now_ns));
 }
 
-CameraSource::CameraSource(const CameraParams& p, std::unique_ptr<FrameReader> frames, std::unique_ptr<SensorSource> inner,
-                           std::shared_ptr<const LandmarkModel> model, std::function<int64_t()> now_ns)
+CameraSource::CameraSource(const CameraParams& p, std::unique_ptr<FrameReader> frames,
+                           std::unique_ptr<SensorSource> inner, std::shared_ptr<const LandmarkModel> model,
+                           std::function<int64_t()> now_ns)
     : p_(p),
       frames_(std::move(frames)),
       inner_(std::move(inner)),
@@ -115,7 +118,8 @@ std::optional<int64_t> CameraSource::next_sample_ns() {
     if (!due) {
       if (frames_->ended()) {
         ended_ = true;
-        spdlog::warn("camera: {} ended at journey {:.3f} s", frames_->describe(), static_cast<double>(last_t_ns_) / 1e9);
+        spdlog::warn("camera: {} ended at journey {:.3f} s", frames_->describe(),
+                     static_cast<double>(last_t_ns_) / 1e9);
         continue;
       }
       return now_ ? now_() : std::max<int64_t>(0, last_t_ns_ + period_ns_);  // a device: ready when a frame is
@@ -151,14 +155,18 @@ Sample CameraSource::take_sample() {
     ++frames_in_;
     // A device's frames we never got (a file's are counted where they are skipped).
     if (live_ && last_t_ns_ >= 0 && period_ns_ > 0 && t - last_t_ns_ > period_ns_ * 3 / 2)
-      dropped_ += static_cast<uint64_t>(std::llround(static_cast<double>(t - last_t_ns_) / static_cast<double>(period_ns_))) - 1;
+      dropped_ +=
+          static_cast<uint64_t>(std::llround(static_cast<double>(t - last_t_ns_) / static_cast<double>(period_ns_))) -
+          1;
     const FaceResult r = face_.process(f->image, t);
     verdict_ = r.verdict;
     state_ = eyes_.update(r.eye);
   } else {
     if (!ended_ && frames_->ended()) ended_ = true;
-    if (!ended_) ++read_failures_;
-    else ++after_end_;
+    if (!ended_)
+      ++read_failures_;
+    else
+      ++after_end_;
     t = now_ && !ended_ ? now_() : last_t_ns_ + period_ns_;
     EyeFrame none;
     none.t_ns = t;
@@ -209,7 +217,8 @@ nlohmann::json CameraSource::stats() const {
   for (int i = 0; i < 4; ++i) v[verdict_name(static_cast<FrameVerdict>(i))] = verdicts_[i];
   nlohmann::json last = {{"blink_rate_per_min", state_.blink_rate_per_min}, {"mean_blink_s", state_.mean_blink_s}};
   last["perclos"] = state_.perclos ? nlohmann::json(*state_.perclos) : nlohmann::json(nullptr);
-  last["gaze_dispersion_deg"] = state_.gaze_dispersion_deg ? nlohmann::json(*state_.gaze_dispersion_deg) : nlohmann::json(nullptr);
+  last["gaze_dispersion_deg"] =
+      state_.gaze_dispersion_deg ? nlohmann::json(*state_.gaze_dispersion_deg) : nlohmann::json(nullptr);
   return {{"input", frames_->describe()},
           {"fps", frames_->fps()},
           {"frames", frames_in_},

@@ -68,8 +68,9 @@ void read_rewards(ConfigReader& sec, MonitorConfig& c) {
     rk.get(kLevelKeys[l], r.risk[static_cast<size_t>(l)]);
     auto& row = r.risk[static_cast<size_t>(l)];
     if (row.size() != static_cast<size_t>(c.speeds))
-      throw StartupError("configuration " + rk.where() + ": key '" + kLevelKeys[l] + "': " + std::to_string(row.size()) +
-                         " values, expected one per speed level (" + std::to_string(c.speeds) + ")");
+      throw StartupError("configuration " + rk.where() + ": key '" + kLevelKeys[l] +
+                         "': " + std::to_string(row.size()) + " values, expected one per speed level (" +
+                         std::to_string(c.speeds) + ")");
     for (double x : row)
       if (!std::isfinite(x) || x < 0)
         throw StartupError("configuration " + rk.where() + ": key '" + kLevelKeys[l] + "': " + std::to_string(x) +
@@ -181,7 +182,9 @@ void validate_monitor_config(const MonitorConfig& c) {
     throw StartupError(has_video ? "source 'camera' takes --device N or --video FILE, not both"
                                  : "source 'camera' needs --device N (V4L2) or --video FILE");
   if (c.source != "camera" && (has_video || has_device || !c.camera.features_out.empty()))
-    throw StartupError(std::string(has_video ? "--video" : has_device ? "--device" : "--features-out") +
+    throw StartupError(std::string(has_video    ? "--video"
+                                   : has_device ? "--device"
+                                                : "--features-out") +
                        " given but the source is '" + c.source + "' (add --source camera)");
   if (c.source == "replay" && c.replay_path.empty()) throw StartupError("source 'replay' needs a file (--replay FILE)");
   if (c.source == "sim" && !c.replay_path.empty())
@@ -201,15 +204,26 @@ nlohmann::json describe(const MonitorConfig& c) {
   if (c.source == "camera") {
     const CameraParams& k = c.camera;
     j["camera"] = {{"input", k.video.empty() ? "/dev/video" + std::to_string(k.device) : k.video},
-                   {"width", k.width}, {"height", k.height}, {"features_out", k.features_out},
-                   {"face_lost_s", k.face_lost_s}, {"stop_at_video_end", k.stop_at_video_end},
-                   {"cascade", k.face.cascade}, {"landmarks", k.face.landmarks},
-                   {"dark_level", k.face.dark_level}, {"min_face_contrast", k.face.min_face_contrast},
-                   {"min_face_frac", k.face.min_face_frac}, {"frozen_frames", k.face.frozen_frames},
-                   {"calibration_s", k.eyes.calibration_s}, {"closed_ratio", k.eyes.closed_ratio}, {"open_ratio", k.eyes.open_ratio},
-                   {"min_contrast", k.eyes.min_contrast}, {"min_calibration_blinks", k.eyes.min_calibration_blinks},
-                   {"microsleep_s", k.eyes.microsleep_s}, {"perclos_window_s", k.eyes.perclos_window_s},
-                   {"gaze_window_s", k.eyes.gaze_window_s}, {"max_gaze_deg", k.eyes.max_gaze_deg}};
+                   {"width", k.width},
+                   {"height", k.height},
+                   {"features_out", k.features_out},
+                   {"face_lost_s", k.face_lost_s},
+                   {"stop_at_video_end", k.stop_at_video_end},
+                   {"cascade", k.face.cascade},
+                   {"landmarks", k.face.landmarks},
+                   {"dark_level", k.face.dark_level},
+                   {"min_face_contrast", k.face.min_face_contrast},
+                   {"min_face_frac", k.face.min_face_frac},
+                   {"frozen_frames", k.face.frozen_frames},
+                   {"calibration_s", k.eyes.calibration_s},
+                   {"closed_ratio", k.eyes.closed_ratio},
+                   {"open_ratio", k.eyes.open_ratio},
+                   {"min_contrast", k.eyes.min_contrast},
+                   {"min_calibration_blinks", k.eyes.min_calibration_blinks},
+                   {"microsleep_s", k.eyes.microsleep_s},
+                   {"perclos_window_s", k.eyes.perclos_window_s},
+                   {"gaze_window_s", k.eyes.gaze_window_s},
+                   {"max_gaze_deg", k.eyes.max_gaze_deg}};
   }
   j["journey_s"] = c.journey_s;
   j["rate_hz"] = c.sim.rate_hz;
@@ -232,14 +246,22 @@ nlohmann::json describe(const MonitorConfig& c) {
                   {"initial_speed_kmh", c.sim.vehicle.initial_speed_kmh},
                   {"initial_setpoint_kmh", c.sim.initial.setpoint_kmh}};
   const SignalParams& s = c.sim.signals;
-  j["signals"] = {{"driver_gaze_y_sd_deg", s.driver_gaze_y_sd_deg}, {"driver_fixation_sd_ms", s.driver_fixation_sd_ms},
-                  {"driver_pupil_sd_mm", s.driver_pupil_sd_mm},     {"driver_hr_sd_bpm", s.driver_hr_sd_bpm},
-                  {"driver_sc_sd_us", s.driver_sc_sd_us},           {"fixation_cv", s.fixation_cv},
-                  {"pupil_noise_mm", s.pupil_noise_mm},             {"hr_noise_bpm", s.hr_noise_bpm},
-                  {"sc_noise_us", s.sc_noise_us},                   {"speed_noise_kmh", s.speed_noise_kmh},
-                  {"steering_sd_deg", s.steering_sd_deg},           {"lane_offset_sd_m", s.lane_offset_sd_m},
-                  {"eye_dropout", s.eye_dropout},                   {"cardiac_dropout", s.cardiac_dropout},
-                  {"eda_dropout", s.eda_dropout},                   {"vehicle_dropout", s.vehicle_dropout}};
+  j["signals"] = {{"driver_gaze_y_sd_deg", s.driver_gaze_y_sd_deg},
+                  {"driver_fixation_sd_ms", s.driver_fixation_sd_ms},
+                  {"driver_pupil_sd_mm", s.driver_pupil_sd_mm},
+                  {"driver_hr_sd_bpm", s.driver_hr_sd_bpm},
+                  {"driver_sc_sd_us", s.driver_sc_sd_us},
+                  {"fixation_cv", s.fixation_cv},
+                  {"pupil_noise_mm", s.pupil_noise_mm},
+                  {"hr_noise_bpm", s.hr_noise_bpm},
+                  {"sc_noise_us", s.sc_noise_us},
+                  {"speed_noise_kmh", s.speed_noise_kmh},
+                  {"steering_sd_deg", s.steering_sd_deg},
+                  {"lane_offset_sd_m", s.lane_offset_sd_m},
+                  {"eye_dropout", s.eye_dropout},
+                  {"cardiac_dropout", s.cardiac_dropout},
+                  {"eda_dropout", s.eda_dropout},
+                  {"vehicle_dropout", s.vehicle_dropout}};
   return j;
 }
 

@@ -58,19 +58,19 @@ void append_number(std::string& out, float v) {
 
 const FieldRange& field_range(Field f) noexcept {
   static const FieldRange ranges[kFieldCount] = {
-      {-90, 90, false},      // gaze_x_deg
-      {-90, 90, false},      // gaze_y_deg
-      {0, 60000, false},     // fixation_ms
-      {0.5, 10, false},      // pupil_mm
-      {0, 1, false},         // eye_closure
-      {0, 250, true},        // heart_rate_bpm: > 0
-      {0, 3000, true},       // rr_ms: > 0
-      {0, 100, false},       // skin_conductance_us
-      {0, 300, false},       // speed_kmh (above 300 is impossible for this car)
-      {-720, 720, false},    // steering_deg
-      {-10, 10, false},      // lane_offset_m
-      {0, 1, false},         // throttle
-      {0, 1, false},         // brake
+      {-90, 90, false},    // gaze_x_deg
+      {-90, 90, false},    // gaze_y_deg
+      {0, 60000, false},   // fixation_ms
+      {0.5, 10, false},    // pupil_mm
+      {0, 1, false},       // eye_closure
+      {0, 250, true},      // heart_rate_bpm: > 0
+      {0, 3000, true},     // rr_ms: > 0
+      {0, 100, false},     // skin_conductance_us
+      {0, 300, false},     // speed_kmh (above 300 is impossible for this car)
+      {-720, 720, false},  // steering_deg
+      {-10, 10, false},    // lane_offset_m
+      {0, 1, false},       // throttle
+      {0, 1, false},       // brake
   };
   return ranges[static_cast<size_t>(f)];
 }
@@ -94,7 +94,8 @@ Result<CsvLayout> parse_csv_header(std::string_view line, std::string_view file)
       for (int f = 0; f < kFieldCount; ++f)
         if (kFieldNames[static_cast<size_t>(f)] == name) col = f;
       if (col == -100)
-        return make_error(where + "column " + std::to_string(i + 1) + " '" + std::string(name) + "' is not a known column");
+        return make_error(where + "column " + std::to_string(i + 1) + " '" + std::string(name) +
+                          "' is not a known column");
     }
     if (!seen.insert(col).second)
       return make_error(where + "column " + std::to_string(i + 1) + " '" + std::string(name) + "' appears twice");
@@ -102,7 +103,8 @@ Result<CsvLayout> parse_csv_header(std::string_view line, std::string_view file)
   }
   if (!seen.count(CsvLayout::kTime)) return make_error(where + "column 't_s' missing");
   for (int f = 0; f < kFieldCount; ++f)
-    if (!seen.count(f)) return make_error(where + "column '" + std::string(kFieldNames[static_cast<size_t>(f)]) + "' missing");
+    if (!seen.count(f))
+      return make_error(where + "column '" + std::string(kFieldNames[static_cast<size_t>(f)]) + "' missing");
   return layout;
 }
 
@@ -110,7 +112,8 @@ Result<Sample> parse_csv_row(const CsvLayout& layout, std::string_view line, std
   const std::string where = std::string(file) + ":" + std::to_string(line_no) + ": ";
   const auto cells = split(line);
   if (cells.size() != layout.columns.size())
-    return make_error(where + std::to_string(cells.size()) + " cells, the header has " + std::to_string(layout.columns.size()));
+    return make_error(where + std::to_string(cells.size()) + " cells, the header has " +
+                      std::to_string(layout.columns.size()));
   Sample s;
   bool have_time = false;
   for (size_t i = 0; i < cells.size(); ++i) {
@@ -186,7 +189,8 @@ std::string format_csv_row(const Sample& s) {
 CsvReader::CsvReader(const std::string& path) : path_(path), in_(path) {
   if (!in_) throw StartupError("replay file " + path + ": cannot open for reading");
   std::string header;
-  if (!std::getline(in_, header)) throw StartupError("replay file " + path + ":1: empty file (a header row is required)");
+  if (!std::getline(in_, header))
+    throw StartupError("replay file " + path + ":1: empty file (a header row is required)");
   line_ = 1;
   layout_ = parse_csv_header(header, path).value_or_throw();
 }
@@ -202,7 +206,8 @@ std::optional<Result<Sample>> CsvReader::next() {
       while (layout_.columns[col] != CsvLayout::kTime) ++col;
       const std::string_view cell = trim(split(line)[col]);
       return Result<Sample>(make_error(path_ + ":" + std::to_string(line_) + ": column " + std::to_string(col + 1) +
-                                       " 't_s': value '" + std::string(cell) + "' is not after the previous row's t_s"));
+                                       " 't_s': value '" + std::string(cell) +
+                                       "' is not after the previous row's t_s"));
     }
     if (r) last_t_ = r->t_ns;
     return r;

@@ -30,7 +30,8 @@ void SignalModel::physiology(Level level, Sample& s) {
     const double m = std::max(50.0, sig.fixation_ms + traits_.fixation_ms);
     const double s2 = std::log1p(p_.fixation_cv * p_.fixation_cv);
     s.set(Field::FixationMs, static_cast<float>(std::exp(normal(std::log(m) - s2 / 2, std::sqrt(s2)))));
-    s.set(Field::PupilMm, static_cast<float>(std::clamp(normal(sig.pupil_mm + traits_.pupil_mm, p_.pupil_noise_mm), 1.5, 9.0)));
+    s.set(Field::PupilMm,
+          static_cast<float>(std::clamp(normal(sig.pupil_mm + traits_.pupil_mm, p_.pupil_noise_mm), 1.5, 9.0)));
     // PERCLOS: closure > 0.8 in exactly a `perclos` fraction of samples.
     const double u = std::uniform_real_distribution<double>(0.0, 1.0)(rng_);
     double closure;
@@ -54,7 +55,8 @@ void SignalModel::physiology(Level level, Sample& s) {
     s.invalidate(Field::SkinConductance);
   else
     s.set(Field::SkinConductance,
-          static_cast<float>(std::max(0.1, normal(sig.skin_conductance_us + traits_.skin_conductance_us, p_.sc_noise_us))));
+          static_cast<float>(
+              std::max(0.1, normal(sig.skin_conductance_us + traits_.skin_conductance_us, p_.sc_noise_us))));
 }
 
 void SignalModel::vehicle(const VehicleModel& v, double dt_s, Sample& s) {

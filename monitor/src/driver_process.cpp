@@ -12,11 +12,10 @@ DriverRates::DriverRates(int alerts, int speeds)
 DriverRates DriverRates::defaults() {
   DriverRates d(2, 2);
   // Rows of reference/default-instance.md: A->S, A->I, S->A, S->I, I->A, I->S.
-  const double table[4][6] = {
-      {1 / 900.0, 1 / 7200.0, 1 / 180.0, 1 / 600.0, 1 / 600.0, 1 / 300.0},    // 00 none
-      {1 / 1800.0, 1 / 14400.0, 1 / 20.0, 1 / 1800.0, 1 / 60.0, 1 / 30.0},   // 10 acoustic
-      {1 / 1800.0, 1 / 14400.0, 1 / 15.0, 1 / 2400.0, 1 / 40.0, 1 / 25.0},   // 01 haptic
-      {1 / 3600.0, 1 / 28800.0, 1 / 10.0, 1 / 3600.0, 1 / 20.0, 1 / 20.0}};  // 11 both
+  const double table[4][6] = {{1 / 900.0, 1 / 7200.0, 1 / 180.0, 1 / 600.0, 1 / 600.0, 1 / 300.0},   // 00 none
+                              {1 / 1800.0, 1 / 14400.0, 1 / 20.0, 1 / 1800.0, 1 / 60.0, 1 / 30.0},   // 10 acoustic
+                              {1 / 1800.0, 1 / 14400.0, 1 / 15.0, 1 / 2400.0, 1 / 40.0, 1 / 25.0},   // 01 haptic
+                              {1 / 3600.0, 1 / 28800.0, 1 / 10.0, 1 / 3600.0, 1 / 20.0, 1 / 20.0}};  // 11 both
   const uint32_t bits[4] = {0b00, 0b10, 0b01, 0b11};
   const int pairs[6][2] = {{0, 1}, {0, 2}, {1, 0}, {1, 2}, {2, 0}, {2, 1}};
   for (int v = 0; v < 2; ++v)
@@ -93,7 +92,8 @@ Result<std::vector<ScriptEntry>> parse_driver_script(std::string_view text) {
   int n = 0;
   while (pos <= text.size()) {
     const size_t comma = text.find(',', pos);
-    const std::string_view item = text.substr(pos, comma == std::string_view::npos ? std::string_view::npos : comma - pos);
+    const std::string_view item =
+        text.substr(pos, comma == std::string_view::npos ? std::string_view::npos : comma - pos);
     ++n;
     const std::string where = "--driver-script entry " + std::to_string(n) + " '" + std::string(item) + "'";
     const size_t colon = item.find(':');

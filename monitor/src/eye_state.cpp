@@ -26,8 +26,12 @@ double eye_aspect_ratio(const Landmarks& l, EyeSide e) noexcept {
 }
 
 nlohmann::json EyeCalibration::to_json() const {
-  return {{"done", done},           {"informative", informative}, {"baseline_ear", baseline_ear},
-          {"min_ear", min_ear},     {"closures", closures},       {"forward_yaw_deg", forward_yaw_deg},
+  return {{"done", done},
+          {"informative", informative},
+          {"baseline_ear", baseline_ear},
+          {"min_ear", min_ear},
+          {"closures", closures},
+          {"forward_yaw_deg", forward_yaw_deg},
           {"forward_pitch_deg", forward_pitch_deg}};
 }
 

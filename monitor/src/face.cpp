@@ -37,10 +37,14 @@ std::shared_ptr<const LandmarkModel> load_landmark_model(const std::string& path
 
 const char* verdict_name(FrameVerdict v) noexcept {
   switch (v) {
-    case FrameVerdict::Face: return "face";
-    case FrameVerdict::NoFace: return "no_face";
-    case FrameVerdict::Dark: return "dark";
-    case FrameVerdict::Frozen: return "frozen";
+    case FrameVerdict::Face:
+      return "face";
+    case FrameVerdict::NoFace:
+      return "no_face";
+    case FrameVerdict::Dark:
+      return "dark";
+    case FrameVerdict::Frozen:
+      return "frozen";
   }
   return "?";
 }
@@ -56,7 +60,8 @@ FacePipeline::FacePipeline(const FaceSettings& s, std::shared_ptr<const Landmark
     : s_(s), impl_(std::make_unique<Impl>()) {
   if (!std::filesystem::exists(s.cascade))
     throw StartupError("face cascade " + s.cascade + ": no such file (opencv-data ships the Haar cascades)");
-  if (!impl_->cascade.load(s.cascade)) throw StartupError("face cascade " + s.cascade + ": not a cascade OpenCV can load");
+  if (!impl_->cascade.load(s.cascade))
+    throw StartupError("face cascade " + s.cascade + ": not a cascade OpenCV can load");
   if (!model) throw StartupError("face pipeline: no landmark model");
   impl_->model = std::move(model);
 }
@@ -71,7 +76,8 @@ void FacePipeline::reset() {
 
 namespace {
 cv::Rect largest(const std::vector<cv::Rect>& v) {
-  return *std::max_element(v.begin(), v.end(), [](const cv::Rect& a, const cv::Rect& b) { return a.area() < b.area(); });
+  return *std::max_element(v.begin(), v.end(),
+                           [](const cv::Rect& a, const cv::Rect& b) { return a.area() < b.area(); });
 }
 }  // namespace
 
@@ -100,8 +106,10 @@ std::optional<cv::Rect> FacePipeline::detect(const cv::Mat& grey, bool& tracked)
   ++full_searches_;
   const double k = grey.cols > s_.full_search_width ? static_cast<double>(s_.full_search_width) / grey.cols : 1.0;
   cv::Mat small;
-  if (k < 1.0) cv::resize(grey, small, cv::Size(), k, k, cv::INTER_AREA);
-  else small = grey;
+  if (k < 1.0)
+    cv::resize(grey, small, cv::Size(), k, k, cv::INTER_AREA);
+  else
+    small = grey;
   const int min_px = std::max(24, static_cast<int>(s_.min_face_frac * small.rows));
   impl_->cascade.detectMultiScale(small, found, 1.1, 3, 0, cv::Size(min_px, min_px));
   if (found.empty()) return std::nullopt;
@@ -158,9 +166,12 @@ FaceResult FacePipeline::process(const cv::Mat& frame, int64_t t_ns) {
   FaceResult r;
   r.eye.t_ns = t_ns;
   cv::Mat grey;
-  if (frame.channels() == 3) cv::cvtColor(frame, grey, cv::COLOR_BGR2GRAY);
-  else if (frame.channels() == 4) cv::cvtColor(frame, grey, cv::COLOR_BGRA2GRAY);
-  else grey = frame;
+  if (frame.channels() == 3)
+    cv::cvtColor(frame, grey, cv::COLOR_BGR2GRAY);
+  else if (frame.channels() == 4)
+    cv::cvtColor(frame, grey, cv::COLOR_BGRA2GRAY);
+  else
+    grey = frame;
   if (grey.empty() || grey.depth() != CV_8U) {
     r.verdict = FrameVerdict::NoFace;
     return r;

@@ -19,18 +19,19 @@ void JourneyAccount::accrue(double dt_s, std::optional<Level> truth, uint32_t al
     const auto l = static_cast<size_t>(*truth);
     time_in_[l].add(dt_s);
     const auto& row = r_.risk[l];
-    if (speed_level >= 0 && static_cast<size_t>(speed_level) < row.size()) risk_.add(row[static_cast<size_t>(speed_level)] * dt_s);
+    if (speed_level >= 0 && static_cast<size_t>(speed_level) < row.size())
+      risk_.add(row[static_cast<size_t>(speed_level)] * dt_s);
   }
 }
 
 nlohmann::json JourneyAccount::to_json() const {
-  return nlohmann::json{{"sim_seconds", sim_seconds()},
-                        {"nuisance", nuisance()},
-                        {"progress_km", progress_km()},
-                        {"risk", risk()},
-                        {"level_changes", level_changes_},
-                        {"time_in_level_s",
-                         {{"A", time_in_[0].value()}, {"S", time_in_[1].value()}, {"I", time_in_[2].value()}}}};
+  return nlohmann::json{
+      {"sim_seconds", sim_seconds()},
+      {"nuisance", nuisance()},
+      {"progress_km", progress_km()},
+      {"risk", risk()},
+      {"level_changes", level_changes_},
+      {"time_in_level_s", {{"A", time_in_[0].value()}, {"S", time_in_[1].value()}, {"I", time_in_[2].value()}}}};
 }
 
 }  // namespace safescad::monitor

@@ -28,25 +28,30 @@ constexpr intptr_t kTagCommand = 1;
 constexpr intptr_t kTagShutdown = 2;
 
 int run(int argc, char** argv, ShutdownSignal& shutdown) {
-  CLI::App app{"safescad-monitor: sensor stage of the Safe-SCAD loop (simulated driver and vehicle, CSV replay, or a camera)"};
+  CLI::App app{
+      "safescad-monitor: sensor stage of the Safe-SCAD loop (simulated driver and vehicle, CSV replay, or a camera)"};
   CommonOptions common;
   add_common_options(app, common);
   std::string source, replay, record, script, video, features_out;
   int device = -1;
   double rate = 0, journey = 0;
   uint64_t seed = 0;
-  auto* o_source = app.add_option("--source", source, "sensor source: sim (built-in simulator, default), replay or camera")
-                       ->check(CLI::IsMember({"sim", "replay", "camera"}));
-  auto* o_replay = app.add_option("--replay", replay,
-                                  "CSV drive to replay (with --source replay; with camera: the non-camera fields; docs/monitor.md)");
+  auto* o_source =
+      app.add_option("--source", source, "sensor source: sim (built-in simulator, default), replay or camera")
+          ->check(CLI::IsMember({"sim", "replay", "camera"}));
+  auto* o_replay =
+      app.add_option("--replay", replay,
+                     "CSV drive to replay (with --source replay; with camera: the non-camera fields; docs/monitor.md)");
   auto* o_device = app.add_option("--device", device, "camera: V4L2 device index N (/dev/videoN; needs --time-scale 1)")
                        ->check(CLI::Range(0, 255));
-  auto* o_video = app.add_option("--video", video, "camera: a video file, played at its own frame rate on the journey clock");
+  auto* o_video =
+      app.add_option("--video", video, "camera: a video file, played at its own frame rate on the journey clock");
   auto* o_features = app.add_option("--features-out", features_out,
                                     "camera: write every derived sample to this CSV file (the replay format)");
   auto* o_record = app.add_option("--record", record, "write every published sample to this CSV file");
   auto* o_rate = app.add_option("--rate", rate, "sample rate in journey-time Hz (default 10)");
-  auto* o_journey = app.add_option("--journey", journey, "journey length in journey seconds; 0: until stopped (default 14400)");
+  auto* o_journey =
+      app.add_option("--journey", journey, "journey length in journey seconds; 0: until stopped (default 14400)");
   auto* o_seed = app.add_option("--seed", seed, "simulator seed (driver path, driver traits, noise)");
   auto* o_script = app.add_option("--driver-script", script,
                                   "force the hidden level instead of the CTMC: \"0:A,10:S,30:I\" (journey s:level)");
@@ -102,8 +107,9 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
                                          load_landmark_model(cfg.camera.face.landmarks), now);
 #else
     (void)now;
-    throw StartupError("source camera: this safescad-monitor was built without the camera source (OpenCV and dlib "
-                       "were not installed when it was built: scripts/setup.sh --test installs them, then rebuild)");
+    throw StartupError(
+        "source camera: this safescad-monitor was built without the camera source (OpenCV and dlib "
+        "were not installed when it was built: scripts/setup.sh --test installs them, then rebuild)");
 #endif
   }
   std::optional<CsvWriter> rec;
@@ -209,10 +215,11 @@ int run(int argc, char** argv, ShutdownSignal& shutdown) {
   extra["samples_per_wall_s"] = wall_s > 0 ? static_cast<double>(sent.sent) / wall_s : 0.0;
   write_stats_file(common.stats_path, "monitor", counters, extra);
   log_counters(counters);
-  spdlog::info("stopped ({}) at journey {:.3f} s: {} samples sent ({} failed), {} commands received ({} lost, {} rejected); "
-               "journey {}",
-               end_reason, ns_to_seconds(final_ns), sent.sent, sent.send_failures, recv.received, recv.lost,
-               recv.rejected, extra["journey"].dump());
+  spdlog::info(
+      "stopped ({}) at journey {:.3f} s: {} samples sent ({} failed), {} commands received ({} lost, {} rejected); "
+      "journey {}",
+      end_reason, ns_to_seconds(final_ns), sent.sent, sent.send_failures, recv.received, recv.lost, recv.rejected,
+      extra["journey"].dump());
   return 0;
 }
 

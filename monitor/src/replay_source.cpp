@@ -64,7 +64,11 @@ void ReplaySource::on_command(int64_t t_ns, const Command& c) {
 }
 
 nlohmann::json ReplaySource::stats() const {
-  return nlohmann::json{{"file", reader_.path()}, {"rows", rows_}, {"rejected_rows", rejected_}, {"skipped_rows", skipped_}, {"has_truth", reader_.has_truth()}};
+  return nlohmann::json{{"file", reader_.path()},
+                        {"rows", rows_},
+                        {"rejected_rows", rejected_},
+                        {"skipped_rows", skipped_},
+                        {"has_truth", reader_.has_truth()}};
 }
 
 }  // namespace safescad::monitor

@@ -29,7 +29,8 @@ Result<Command> command_from_message(const msg::ActuatorCommand& c, int alerts, 
     return make_error(where + "alerts " + std::to_string(c.alerts) + " has bits beyond the " + std::to_string(alerts) +
                       " alerts");
   if (c.speed_level >= speeds)
-    return make_error(where + "speed_level " + std::to_string(c.speed_level) + " is not below " + std::to_string(speeds));
+    return make_error(where + "speed_level " + std::to_string(c.speed_level) + " is not below " +
+                      std::to_string(speeds));
   if (!(c.speed_setpoint_kmh >= 0.0f && c.speed_setpoint_kmh <= 300.0f))
     return make_error(where + "speed_setpoint_kmh " + std::to_string(c.speed_setpoint_kmh) + " is not in [0, 300]");
   return Command{c.alerts, c.speed_level, c.speed_setpoint_kmh, c.mrm};

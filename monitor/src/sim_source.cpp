@@ -18,11 +18,7 @@ double effective_setpoint(const Command& c) { return c.mrm ? 0.0 : c.setpoint_km
 }  // namespace
 
 SimSource::SimSource(const SimParams& p)
-    : p_(p),
-      signals_(p.signals, stream_seed(p.seed, 2)),
-      vehicle_(p.vehicle),
-      account_(p.rewards),
-      cmd_(p.initial) {
+    : p_(p), signals_(p.signals, stream_seed(p.seed, 2)), vehicle_(p.vehicle), account_(p.rewards), cmd_(p.initial) {
   // The driver's CTMC and the signal noise use separate streams: the hidden-level path for
   // a seed and command sequence does not depend on how many signal samples were drawn.
   if (p.script.empty())
@@ -89,12 +85,9 @@ void SimSource::on_command(int64_t t_ns, const Command& c) {
 }
 
 nlohmann::json SimSource::stats() const {
-  return nlohmann::json{{"seed", p_.seed},
-                        {"driver", p_.script.empty() ? "ctmc" : "script"},
-                        {"commands_applied", commands_},
-                        {"samples", k_},
-                        {"final_level", level_name(driver_->level())},
-                        {"final_speed_kmh", vehicle_.speed_kmh()}};
+  return nlohmann::json{
+      {"seed", p_.seed}, {"driver", p_.script.empty() ? "ctmc" : "script"}, {"commands_applied", commands_},
+      {"samples", k_},   {"final_level", level_name(driver_->level())},     {"final_speed_kmh", vehicle_.speed_kmh()}};
 }
 
 }  // namespace safescad::monitor

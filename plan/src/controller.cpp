@@ -11,7 +11,10 @@ int level_index(Level l, const Dimensions& d) noexcept {
 }
 
 Controller::Controller(const ControllerConfig& cfg, ControllerTable initial, int64_t start_ns)
-    : cfg_(cfg), table_(std::move(initial)), stale_ns_(seconds_to_ns(cfg.stale_after_s)), last_fresh_(std::max<int64_t>(start_ns, 0)) {
+    : cfg_(cfg),
+      table_(std::move(initial)),
+      stale_ns_(seconds_to_ns(cfg.stale_after_s)),
+      last_fresh_(std::max<int64_t>(start_ns, 0)) {
   if (!(cfg_.timer_period_s > 0)) throw StartupError("controller timer period must be > 0 s");
   if (!(cfg_.stale_after_s > 0)) throw StartupError("controller stale_after_s must be > 0 s");
   if (auto r = validate_for(table_, cfg_.dims); !r)

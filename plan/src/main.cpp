@@ -13,8 +13,10 @@ int main(int argc, char** argv) {
       argc, argv,
       [&](CLI::App& app) {
         app.add_option("--table", o.table_file, "controller table file (overrides table_file in the configuration)");
-        app.add_option("--state-dir", o.state_dir, "directory where the active table is persisted (overrides state_dir)");
-        app.add_option("--inject-hang-at", o.hang_at_s, "fault injection (tests): hang the planner loop at this journey time")
+        app.add_option("--state-dir", o.state_dir,
+                       "directory where the active table is persisted (overrides state_dir)");
+        app.add_option("--inject-hang-at", o.hang_at_s,
+                       "fault injection (tests): hang the planner loop at this journey time")
             ->check(CLI::Range(0.0, 1e9));
       },
       [&](const safescad::CommonOptions& c, safescad::ShutdownSignal& s) { return safescad::plan::run_node(c, o, s); });

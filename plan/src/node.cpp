@@ -23,9 +23,12 @@ enum Tag : intptr_t { kShutdown = 1, kAttentiveness, kTables, kCommands };
 
 const char* wake_name(plan::WakeReason w) {
   switch (w) {
-    case plan::WakeReason::Timer: return "timer";
-    case plan::WakeReason::Stale: return "stale-escalation";
-    case plan::WakeReason::LevelChange: return "level-change";
+    case plan::WakeReason::Timer:
+      return "timer";
+    case plan::WakeReason::Stale:
+      return "stale-escalation";
+    case plan::WakeReason::LevelChange:
+      return "level-change";
   }
   return "?";
 }
@@ -58,14 +61,16 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   cfg.controller.stale_after_s = effective_silence_s(cfg.controller.stale_after_s, common.time_scale);
   const ScaledClock start_clock = make_clock(common);
   plan::Controller ctl(cfg.controller, initial, start_clock.now_ns());
-  spdlog::info("effective configuration: timer_period_s={} stale_after_s={} dimensions=(n={}, m={}, q={}) state_dir='{}' "
-               "table_public_key='{}' (key-id {}) table {} from {}",
-               cfg.controller.timer_period_s, cfg.controller.stale_after_s, cfg.controller.dims.levels,
-               cfg.controller.dims.alerts, cfg.controller.dims.speeds, cfg.state_dir, trust.public_key(), trust.key_description(),
-               describe(ctl.table()), initial_from);
+  spdlog::info(
+      "effective configuration: timer_period_s={} stale_after_s={} dimensions=(n={}, m={}, q={}) state_dir='{}' "
+      "table_public_key='{}' (key-id {}) table {} from {}",
+      cfg.controller.timer_period_s, cfg.controller.stale_after_s, cfg.controller.dims.levels,
+      cfg.controller.dims.alerts, cfg.controller.dims.speeds, cfg.state_dir, trust.public_key(),
+      trust.key_description(), describe(ctl.table()), initial_from);
   if (!trust.checks_signatures())
-    spdlog::warn("table_public_key is not set: controller tables are accepted without a signature (rely on DDS "
-                 "Security's grants, or set it: docs/deploy.md)");
+    spdlog::warn(
+        "table_public_key is not set: controller tables are accepted without a signature (rely on DDS "
+        "Security's grants, or set it: docs/deploy.md)");
 
   const ScaledClock clock = make_clock(common);
   dds::Participant pp(common.domain);
@@ -75,7 +80,8 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   dds::Topic<msg::ActuatorCommand> t_cmd(pp);
   const auto stream = stream_qos_settings(common.time_scale);
   dds::Reader<msg::Attentiveness> r_att(pp, t_att, dds::Qos(dds::TopicTraits<msg::Attentiveness>::profile, stream));
-  dds::Reader<msg::ControllerTable> r_tab(pp, t_tab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
+  dds::Reader<msg::ControllerTable> r_tab(
+      pp, t_tab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
   // Manual-by-topic liveliness: the plan writer is alive only while this loop asserts it,
   // so the execute stage notices a hung planner, not only a dead one.
   dds::QosSettings plan_qos = event_qos_settings();
@@ -83,9 +89,12 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   dds::Writer<msg::Plan> w_plan(pp, t_plan, dds::Qos(dds::TopicTraits<msg::Plan>::profile, plan_qos));
   // Commands are transient-local: after a restart the newest one tells which combination
   // the effectors run, so the table lookup resumes where the previous planner left off.
-  dds::Reader<msg::ActuatorCommand> r_cmd(pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event_qos_settings()));
-  spdlog::info("QoS {}: {}", t_att.name(), dds::to_string(dds::describe(dds::TopicTraits<msg::Attentiveness>::profile, stream)));
-  spdlog::info("QoS {}: {}", t_plan.name(), dds::to_string(dds::describe(dds::TopicTraits<msg::Plan>::profile, plan_qos)));
+  dds::Reader<msg::ActuatorCommand> r_cmd(
+      pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event_qos_settings()));
+  spdlog::info("QoS {}: {}", t_att.name(),
+               dds::to_string(dds::describe(dds::TopicTraits<msg::Attentiveness>::profile, stream)));
+  spdlog::info("QoS {}: {}", t_plan.name(),
+               dds::to_string(dds::describe(dds::TopicTraits<msg::Plan>::profile, plan_qos)));
   // Asserted twenty times per lease, so that even at 50 % packet loss a lapse means a
   // failure (20 assertions in a row lost: about once in 14 h of 50 ms periods).
   const int64_t assert_every_ns = plan_qos.lease_ns / 20;
@@ -220,13 +229,13 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
 
   spdlog::info("stopping: {} plans ({} level-change, {} timer), {} table swaps, {} tables rejected", c_plan.sent,
                level_wakes, timer_wakes, ctl.swaps(), tables_rejected);
-  nlohmann::json extra = {{"plans", {{"level_change", level_wakes}, {"timer", timer_wakes}, {"stale", stale_wakes}}},
-                          {"escalations", ctl.escalations()},
-                          {"resumed_from_commands", resumed},
-                          {"table_swaps", ctl.swaps()},
-                          {"tables_rejected", tables_rejected},
-                          {"active_table", {{"id", ctl.table().id}, {"version", ctl.table().version},
-                                            {"sha256", ctl.table().sha256}}}};
+  nlohmann::json extra = {
+      {"plans", {{"level_change", level_wakes}, {"timer", timer_wakes}, {"stale", stale_wakes}}},
+      {"escalations", ctl.escalations()},
+      {"resumed_from_commands", resumed},
+      {"table_swaps", ctl.swaps()},
+      {"tables_rejected", tables_rejected},
+      {"active_table", {{"id", ctl.table().id}, {"version", ctl.table().version}, {"sha256", ctl.table().sha256}}}};
   write_stats_file(common.stats_path, "plan", counters, extra);
   log_counters(counters);
   return 0;

@@ -20,13 +20,15 @@ namespace safescad::synth {
 Spec load_spec_with_perception(const std::string& spec_path, const PerceptionSource& p) {
   if (p.perfect && !p.confusion_path.empty())
     throw std::invalid_argument("--confusion and --perfect-perception contradict each other");
-  if (p.perfect && p.redraw_rate) throw std::invalid_argument("--redraw-rate and --perfect-perception contradict each other");
+  if (p.perfect && p.redraw_rate)
+    throw std::invalid_argument("--redraw-rate and --perfect-perception contradict each other");
   Spec s = load_spec_file(spec_path.empty() ? default_spec_path() : spec_path);
   if (p.perfect) s.perception.reset();
   if (!p.confusion_path.empty()) {
     s.perception = load_perception_file(p.confusion_path, s, p.redraw_rate);
   } else if (p.redraw_rate) {
-    if (!s.perception) throw std::invalid_argument("--redraw-rate: the spec has no perception model (give --confusion FILE)");
+    if (!s.perception)
+      throw std::invalid_argument("--redraw-rate: the spec has no perception model (give --confusion FILE)");
     s.perception->redraw.assign(s.perception->redraw.size(), number(*p.redraw_rate));
     validate_perception(*s.perception, s, "--redraw-rate");
   }
@@ -98,7 +100,8 @@ std::string evaluate_command(const EvaluateOptions& o) {
   j["bound"] = {{"nuisance", e.bound[0]}, {"progress", e.bound[1]}, {"risk", e.bound[2]}};
   j["max_relative_bound"] = e.max_relative_bound();
   if (e.method == Method::deviation)
-    j["rounding_indicator"] = {{"nuisance", e.rounding_indicator[0]}, {"progress", e.rounding_indicator[1]},
+    j["rounding_indicator"] = {{"nuisance", e.rounding_indicator[0]},
+                               {"progress", e.rounding_indicator[1]},
                                {"risk", e.rounding_indicator[2]}};
   j["remainder"] = e.method == Method::deviation ? e.remainder : "none (uniformisation)";
   j["method"] = method_name(e.method);
@@ -136,11 +139,14 @@ int search_command(const SearchOptions& o, std::ostream& log) {
       if (p.generation != p.generations && now - last < std::chrono::milliseconds(100)) return;
       last = now;
       std::fprintf(stderr, "\rgeneration %d/%d  evaluations %ld (paid %ld)  front %d  hypervolume %.6f  %.1f s   ",
-                   p.generation, p.generations, p.evaluations, p.unique_evaluations, p.front_size, p.hypervolume, p.seconds);
+                   p.generation, p.generations, p.evaluations, p.unique_evaluations, p.front_size, p.hypervolume,
+                   p.seconds);
       if (p.generation == p.generations) std::fprintf(stderr, "\n");
     };
   }
-  st.local_search_budget = o.exhaustive ? 0 : o.local_search_budget < 0 ? default_local_search_budget(st) : o.local_search_budget;
+  st.local_search_budget = o.exhaustive                ? 0
+                           : o.local_search_budget < 0 ? default_local_search_budget(st)
+                                                       : o.local_search_budget;
   Seeds seeds;
   long user_seeds = 0;
   SearchResult res;
@@ -202,15 +208,12 @@ int search_command(const SearchOptions& o, std::ostream& log) {
                        {"seconds_building", seeds.seconds},
                        {"seconds_evaluating", res.seconds_seeding}};
     if (st.local_search_budget > 0)
-      meta["local_search"] = {{"budget", st.local_search_budget},
-                              {"pairs", st.local_search_pairs},
-                              {"evaluations", res.local.evaluations},
-                              {"paid_evaluations", res.local.unique_evaluations},
-                              {"rounds", res.local.rounds},
-                              {"explored", res.local.explored},
-                              {"entered", res.local.entered},
-                              {"converged", res.local.converged},
-                              {"seconds", res.local.seconds}};
+      meta["local_search"] = {
+          {"budget", st.local_search_budget},     {"pairs", st.local_search_pairs},
+          {"evaluations", res.local.evaluations}, {"paid_evaluations", res.local.unique_evaluations},
+          {"rounds", res.local.rounds},           {"explored", res.local.explored},
+          {"entered", res.local.entered},         {"converged", res.local.converged},
+          {"seconds", res.local.seconds}};
   }
   meta["choice_rule"] =
       "knee: among members meeting the bounds, the one nearest the ideal point after scaling each objective to [0,1] "
@@ -220,22 +223,22 @@ int search_command(const SearchOptions& o, std::ostream& log) {
   meta["min_progress"] = bound(o.choice.min_progress);
   meta["max_risk"] = bound(o.choice.max_risk);
   const FrontFiles files = write_front(o.out_dir, ds, res, chosen, meta.dump());
-  if (o.exhaustive)
-    log << "exhaustive: " << exhaustive_count << " controllers up to chain equivalence\n";
+  if (o.exhaustive) log << "exhaustive: " << exhaustive_count << " controllers up to chain equivalence\n";
   if (!st.seeds.empty())
     log << "seeds: " << st.seeds.size() << " (" << seeds.stateless << " stateless, " << seeds.ladders << " ladders, "
-        << seeds.weighted << " new weighted-sum optima" << (seeds.weighted_skipped.empty() ? "" : " [skipped: " + seeds.weighted_skipped + "]")
-        << ", " << user_seeds << " user), " << res.seed_unique_evaluations << " paid, built in " << seeds.seconds
-        << " s, evaluated in " << res.seconds_seeding << " s\n";
+        << seeds.weighted << " new weighted-sum optima"
+        << (seeds.weighted_skipped.empty() ? "" : " [skipped: " + seeds.weighted_skipped + "]") << ", " << user_seeds
+        << " user), " << res.seed_unique_evaluations << " paid, built in " << seeds.seconds << " s, evaluated in "
+        << res.seconds_seeding << " s\n";
   if (st.local_search_budget > 0)
     log << "local search: " << res.local.evaluations << " neighbours (" << res.local.unique_evaluations << " paid), "
         << res.local.explored << " members explored, " << res.local.entered << " entered the front, "
         << (res.local.converged ? "converged" : "budget spent") << ", " << res.local.seconds << " s\n";
   log << "search: " << res.stats.evaluations << " evaluations (" << res.stats.unique_evaluations << " paid) in "
-      << res.stats.seconds << " s; front of " << res.front.size() << " controllers, hypervolume " << res.stats.hypervolume
-      << "; max relative bound " << res.max_relative_bound << "\n";
-  log << "wrote " << files.csv << ", " << files.json << ", " << files.tables.size() << " tables, " << files.pictures.size()
-      << " pictures\n";
+      << res.stats.seconds << " s; front of " << res.front.size() << " controllers, hypervolume "
+      << res.stats.hypervolume << "; max relative bound " << res.max_relative_bound << "\n";
+  log << "wrote " << files.csv << ", " << files.json << ", " << files.tables.size() << " tables, "
+      << files.pictures.size() << " pictures\n";
   if (chosen < 0) {
     log << "no front member meets the bounds (--max-nuisance/--min-progress/--max-risk); no default.json written\n";
     return 3;

@@ -170,7 +170,8 @@ std::vector<Options> stateless_controllers(const DesignSpace& ds, long limit) {
   for (;;) {
     Options o(static_cast<size_t>(ds.option_count()));
     for (int l = 1; l < n; ++l)
-      for (int k = 0; k < C; ++k) o[static_cast<size_t>((l - 1) * C + k)] = static_cast<uint16_t>(choice[static_cast<size_t>(l - 1)]);
+      for (int k = 0; k < C; ++k)
+        o[static_cast<size_t>((l - 1) * C + k)] = static_cast<uint16_t>(choice[static_cast<size_t>(l - 1)]);
     out.push_back(std::move(o));
     int d = 0;
     while (d < n - 1 && ++choice[static_cast<size_t>(d)] == C) choice[static_cast<size_t>(d++)] = 0;
@@ -188,7 +189,8 @@ std::vector<Options> ladder_controllers(const DesignSpace& ds) {
   constexpr int kRules = 12;  // 3 alert rules x 4 speed rules
   do {
     std::vector<uint32_t> rung(static_cast<size_t>(m + 1), 0);
-    for (int i = 0; i < m; ++i) rung[static_cast<size_t>(i + 1)] = rung[static_cast<size_t>(i)] | (1u << (m - 1 - perm[static_cast<size_t>(i)]));
+    for (int i = 0; i < m; ++i)
+      rung[static_cast<size_t>(i + 1)] = rung[static_cast<size_t>(i)] | (1u << (m - 1 - perm[static_cast<size_t>(i)]));
     auto rung_of = [&](uint32_t a) {
       int r = 0;
       for (int i = 1; i <= m; ++i)
@@ -206,7 +208,8 @@ std::vector<Options> ladder_controllers(const DesignSpace& ds) {
     for (;;) {
       Options o(static_cast<size_t>(ds.option_count()));
       for (int l = 1; l < n; ++l)
-        for (int k = 0; k < C; ++k) o[static_cast<size_t>((l - 1) * C + k)] = static_cast<uint16_t>(target(rule[static_cast<size_t>(l - 1)], k));
+        for (int k = 0; k < C; ++k)
+          o[static_cast<size_t>((l - 1) * C + k)] = static_cast<uint16_t>(target(rule[static_cast<size_t>(l - 1)], k));
       if (seen.insert(o).second) out.push_back(std::move(o));
       int d = 0;
       while (d < n - 1 && ++rule[static_cast<size_t>(d)] == kRules) rule[static_cast<size_t>(d++)] = 0;
@@ -219,7 +222,9 @@ std::vector<Options> ladder_controllers(const DesignSpace& ds) {
 WeightedSumSeeds weighted_sum_controllers(const DesignSpace& ds, int divisions) {
   WeightedSumSeeds out;
   if (ds.perceived()) {
-    out.skipped = "perception-aware design space: the controller acts on the reported level, not the true one in the state (a POMDP)";
+    out.skipped =
+        "perception-aware design space: the controller acts on the reported level, not the true one in the state (a "
+        "POMDP)";
     return out;
   }
   if (ds.has_mrm()) {
@@ -256,9 +261,11 @@ WeightedSumSeeds weighted_sum_controllers(const DesignSpace& ds, int divisions) 
         ++out.iterations;
         Options o(static_cast<size_t>(ds.option_count()));
         for (int l = 1; l < n; ++l)
-          for (int k = 0; k < C; ++k) o[static_cast<size_t>((l - 1) * C + k)] = static_cast<uint16_t>(t[static_cast<size_t>(l - 1)]);
+          for (int k = 0; k < C; ++k)
+            o[static_cast<size_t>((l - 1) * C + k)] = static_cast<uint16_t>(t[static_cast<size_t>(l - 1)]);
         const std::vector<double> q = ds.full_generator(o);
-        Eigen::MatrixXd M = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(q.data(), S, S);
+        Eigen::MatrixXd M =
+            Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(q.data(), S, S);
         M.col(s0).setConstant(-1.0);  // unknown g in place of h(s0) = 0: Q h - g 1 = -c
         const Eigen::PartialPivLU<Eigen::MatrixXd> lu(M);
         Eigen::VectorXd x = lu.solve(-c);
@@ -318,7 +325,8 @@ Seeds structural_seeds(const DesignSpace& ds, const SeedSettings& s) {
 }
 
 LocalSearchStats pareto_local_search(const DesignSpace& ds, std::vector<Individual>& front, BatchEvaluation& be,
-                                     long budget, bool pairs, const std::function<void(std::vector<Individual>&)>& cap) {
+                                     long budget, bool pairs,
+                                     const std::function<void(std::vector<Individual>&)>& cap) {
   const auto t0 = std::chrono::steady_clock::now();
   LocalSearchStats st;
   const long paid0 = be.unique();
@@ -336,7 +344,8 @@ LocalSearchStats pareto_local_search(const DesignSpace& ds, std::vector<Individu
     if (paid >= budget || st.evaluations >= 20 * budget) break;
     // A batch grows with the front (every round rescans and re-merges the front), up to
     // what the budget has left.
-    const size_t target = static_cast<size_t>(std::clamp<long>(std::min<long>(static_cast<long>(front.size()) * 8, budget - paid), 2048, 65536));
+    const size_t target = static_cast<size_t>(
+        std::clamp<long>(std::min<long>(static_cast<long>(front.size()) * 8, budget - paid), 2048, 65536));
     std::vector<Individual> batch;
     int picked = 0;
     for (size_t i = 0; i < front.size() && batch.size() < target; ++i) {

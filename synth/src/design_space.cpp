@@ -10,7 +10,8 @@ DesignSpace::DesignSpace(Spec spec) : spec_(std::move(spec)), C_(spec_.dims.comb
   driver_.resize(static_cast<size_t>(n * n * C_));
   for (int f = 0; f < n; ++f)
     for (int t = 0; t < n; ++t)
-      for (int k = 0; k < C_; ++k) driver_[static_cast<size_t>((f * n + t) * C_ + k)] = f == t ? 0 : spec_.driver_rate(f, t, k);
+      for (int k = 0; k < C_; ++k)
+        driver_[static_cast<size_t>((f * n + t) * C_ + k)] = f == t ? 0 : spec_.driver_rate(f, t, k);
   if (const auto& p = spec_.perception) {
     perceived_ = true;
     hold_ = p->hold_on_change;
@@ -43,7 +44,8 @@ DesignSpace::DesignSpace(Spec spec) : spec_(std::move(spec)), C_(spec_.dims.comb
 std::string DesignSpace::state_name(int id) const {
   if (is_mrm(id))
     return "(" + spec_.level_names[static_cast<size_t>(level_of(id))] + "," +
-           (perceived_ ? "reported " + spec_.level_names[static_cast<size_t>(reported_of(id))] + "," : std::string()) + "MRM)";
+           (perceived_ ? "reported " + spec_.level_names[static_cast<size_t>(reported_of(id))] + "," : std::string()) +
+           "MRM)";
   return "(" + spec_.level_names[static_cast<size_t>(level_of(id))] + "," +
          (perceived_ ? "reported " + spec_.level_names[static_cast<size_t>(reported_of(id))] + "," : std::string()) +
          spec_.combination_name(combination_of(id)) + "," + (active(id) ? "active" : "idle") + ")";
@@ -51,8 +53,8 @@ std::string DesignSpace::state_name(int id) const {
 
 void DesignSpace::check(const Options& o) const {
   if (static_cast<int>(o.size()) != option_count())
-    throw std::invalid_argument("controller has " + std::to_string(o.size()) + " options, the spec needs (n-1)*2^m*q = " +
-                                std::to_string(option_count()));
+    throw std::invalid_argument("controller has " + std::to_string(o.size()) +
+                                " options, the spec needs (n-1)*2^m*q = " + std::to_string(option_count()));
   for (size_t i = 0; i < o.size(); ++i)
     if (o[i] >= C_)
       throw std::invalid_argument("controller option " + std::to_string(i + 1) + " = " + std::to_string(o[i]) +
@@ -150,16 +152,20 @@ template <class F>
   const double mu = spec_.planning_rate.value;
   const int l = level_of(id), r = reported_of(id);
   if (id >= mrm_base_) {
-    const int kM = C_ - 1, vM = q - 1;  // the MRM's conditions: all alerts, lowest speed
+    const int kM = C_ - 1, vM = q - 1;          // the MRM's conditions: all alerts, lowest speed
     auto go = [&](int t, int x, double rate) {  // the report x attentive ends the MRM
-      if (x == 0) f(state_id(t, 0, 0, true), rate);
-      else f(mrm_state_id(t, x), rate);
+      if (x == 0)
+        f(state_id(t, 0, 0, true), rate);
+      else
+        f(mrm_state_id(t, x), rate);
     };
     for (int t = 0; t < n; ++t) {
       const double rate = driver_[static_cast<size_t>((l * n + t) * C_ + kM)];
       if (t == l || !(rate > 0)) continue;
-      if (!perceived_) go(t, t, rate);
-      else if (hold_) go(t, r, rate);
+      if (!perceived_)
+        go(t, t, rate);
+      else if (hold_)
+        go(t, r, rate);
       else
         for (int x = 0; x < n; ++x) {
           const double p = confusion_[static_cast<size_t>((vM * n + t) * n + x)];
@@ -286,8 +292,10 @@ void DesignSpace::build_into(const Options& o, ReachableChain& ch) const {
   ch.exit.assign(static_cast<size_t>(ns), 0);
   ch.successor.assign(static_cast<size_t>(ns), -1);
   for (auto& r : ch.reward) r.resize(static_cast<size_t>(ns));
-  if (mrm_) ch.mrm_rate.assign(static_cast<size_t>(ns), 0.0);
-  else ch.mrm_rate.clear();
+  if (mrm_)
+    ch.mrm_rate.assign(static_cast<size_t>(ns), 0.0);
+  else
+    ch.mrm_rate.clear();
   for (int i = 0; i < ns; ++i) {
     const int g = ch.global[static_cast<size_t>(i)];
     ch.row_begin.push_back(static_cast<int>(ch.col.size()));
@@ -304,7 +312,8 @@ void DesignSpace::build_into(const Options& o, ReachableChain& ch) const {
       ch.reward[static_cast<size_t>(ob)][static_cast<size_t>(i)] =
           spec_.reward(static_cast<Objective>(ob), level_of(g), combination_of(g));
     if (mrm_) {
-      if (g >= mrm_base_) ch.reward[static_cast<size_t>(Objective::progress)][static_cast<size_t>(i)] = 0;  // set-point 0
+      if (g >= mrm_base_)
+        ch.reward[static_cast<size_t>(Objective::progress)][static_cast<size_t>(i)] = 0;  // set-point 0
       // The per-MRM risk as a rate: E[sum of impulses] = integral of impulse x start rate.
       ch.reward[static_cast<size_t>(Objective::risk)][static_cast<size_t>(i)] +=
           spec_.risk_mrm.value * ch.mrm_rate[static_cast<size_t>(i)];
@@ -335,7 +344,8 @@ std::vector<bool> DesignSpace::reachable_options(const Options& o) const {
   while (!stack.empty()) {
     const int g = stack.back();
     stack.pop_back();
-    if (active(g) && reported_of(g) != 0) used[static_cast<size_t>((reported_of(g) - 1) * C_ + combination_of(g))] = true;
+    if (active(g) && reported_of(g) != 0)
+      used[static_cast<size_t>((reported_of(g) - 1) * C_ + combination_of(g))] = true;
     for_each_transition(g, o, [&](int to, double) {
       if (!seen[static_cast<size_t>(to)]) {
         seen[static_cast<size_t>(to)] = 1;

@@ -70,18 +70,23 @@ int dominated_command(const DominatedOptions& o, std::ostream& log) {
   const nlohmann::json meta = j.value("meta", nlohmann::json::object());
   const nlohmann::json ours_p = nlohmann::json::parse(perception_summary_json(ds.spec(), o.perception));
   const nlohmann::json theirs_p = meta.value("perception", nlohmann::json());
-  const bool same_p = ours_p.is_null() ? theirs_p.is_null() : (theirs_p.is_object() && theirs_p.value("model", nlohmann::json()) == ours_p["model"]);
+  const bool same_p = ours_p.is_null()
+                          ? theirs_p.is_null()
+                          : (theirs_p.is_object() && theirs_p.value("model", nlohmann::json()) == ours_p["model"]);
   if (!same_p)
     throw std::invalid_argument(path + ": the front's perception model differs from the one given (" +
-                                (theirs_p.is_null() ? std::string("front: perfect perception") : "front: " + theirs_p.value("source", std::string("?"))) +
+                                (theirs_p.is_null() ? std::string("front: perfect perception")
+                                                    : "front: " + theirs_p.value("source", std::string("?"))) +
                                 "); pass the same --confusion / --perfect-perception");
   const nlohmann::json ours_m = nlohmann::json::parse(mrm_summary_json(ds.spec()));
   if (meta.value("mrm", nlohmann::json()) != ours_m)
     throw std::invalid_argument(path + ": the front's MRM model (" + meta.value("mrm", nlohmann::json()).dump() +
-                                ") differs from the one given (" + ours_m.dump() + "); pass the same --mrm-window / --mrm-phases");
+                                ") differs from the one given (" + ours_m.dump() +
+                                "); pass the same --mrm-window / --mrm-phases");
   std::vector<Individual> front;
   std::vector<std::string> tables;
-  if (!j.contains("members") || !j["members"].is_array()) throw std::runtime_error(path + ": key 'members': expected an array");
+  if (!j.contains("members") || !j["members"].is_array())
+    throw std::runtime_error(path + ": key 'members': expected an array");
   for (size_t i = 0; i < j["members"].size(); ++i) {
     const auto& m = j["members"][i];
     try {
@@ -118,14 +123,16 @@ int dominated_command(const DominatedOptions& o, std::ostream& log) {
     const DominanceVerdict v = weakly_dominated_by(front, e.value, e.bound, norm);
     if (v.dominated) {
       const Individual& m = front[static_cast<size_t>(v.member)];
-      log << "  weakly dominated by member " << v.member << (tables[static_cast<size_t>(v.member)].empty() ? "" : " (" + tables[static_cast<size_t>(v.member)] + ")")
+      log << "  weakly dominated by member " << v.member
+          << (tables[static_cast<size_t>(v.member)].empty() ? "" : " (" + tables[static_cast<size_t>(v.member)] + ")")
           << " options " << format_options(m.options);
       if (v.equal) {
         log << ": the same objectives (within the certified bounds)\n";
       } else {
-        log << ": nuisance " << m.value[0] << " (" << v.improvement[0] << " less" << percent(v.improvement[0], e.value[0])
-            << "), progress " << m.value[1] << " (" << v.improvement[1] << " km more" << percent(v.improvement[1], e.value[1])
-            << "), risk " << m.value[2] << " (" << v.improvement[2] << " less" << percent(v.improvement[2], e.value[2]) << ")\n";
+        log << ": nuisance " << m.value[0] << " (" << v.improvement[0] << " less"
+            << percent(v.improvement[0], e.value[0]) << "), progress " << m.value[1] << " (" << v.improvement[1]
+            << " km more" << percent(v.improvement[1], e.value[1]) << "), risk " << m.value[2] << " ("
+            << v.improvement[2] << " less" << percent(v.improvement[2], e.value[2]) << ")\n";
       }
     } else {
       ++undominated;
@@ -135,8 +142,8 @@ int dominated_command(const DominatedOptions& o, std::ostream& log) {
              "completeness with a larger --local-search-budget\n";
     }
   }
-  log << (cs.size() - static_cast<size_t>(undominated)) << " of " << cs.size() << " controllers weakly dominated by " << path
-      << "\n";
+  log << (cs.size() - static_cast<size_t>(undominated)) << " of " << cs.size() << " controllers weakly dominated by "
+      << path << "\n";
   return undominated ? 4 : 0;
 }
 

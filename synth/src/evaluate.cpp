@@ -18,7 +18,8 @@ const char* method_name(Method m) { return m == Method::deviation ? "deviation" 
 double Evaluation::max_relative_bound() const noexcept {
   double r = 0;
   for (int o = 0; o < 3; ++o)
-    if (bound[o] > 0) r = std::max(r, value[o] != 0 ? bound[o] / std::abs(value[o]) : std::numeric_limits<double>::infinity());
+    if (bound[o] > 0)
+      r = std::max(r, value[o] != 0 ? bound[o] / std::abs(value[o]) : std::numeric_limits<double>::infinity());
   return r;
 }
 
@@ -443,7 +444,8 @@ double dobrushin_bound(const ReachableChain& ch, double T, DobrushinWork& w, Goo
 double dobrushin_coefficient_bound(const ReachableChain& ch, double t, int* squarings) {
   thread_local DobrushinWork w;
   int sq = 0;
-  const double b = dobrushin_bound(ch, t, w, [](double) { return false; }, sq);
+  const double b = dobrushin_bound(
+      ch, t, w, [](double) { return false; }, sq);
   if (squarings) *squarings = sq;
   return b;
 }
@@ -457,7 +459,8 @@ void gth_stationary(const ReachableChain& ch, Eigen::MatrixXd& A, Eigen::VectorX
   for (int i = 0; i < n; ++i)
     for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t) {
       const int x = ch.col[static_cast<size_t>(t)];
-      const int j = x < n ? x : ch.successor[static_cast<size_t>(x)];  // idle -> idle (perception) or via an active state
+      const int j =
+          x < n ? x : ch.successor[static_cast<size_t>(x)];  // idle -> idle (perception) or via an active state
       if (j != i) A(i, j) += ch.rate[static_cast<size_t>(t)];
     }
   for (int k = n - 1; k > 0; --k) {
@@ -587,7 +590,8 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
   for (int i = 0; i < ni; ++i)
     for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t) {
       const int x = ch.col[static_cast<size_t>(t)];
-      if (x >= ni) w.pif[static_cast<size_t>(x)] += w.pi(i) * ch.rate[static_cast<size_t>(t)] / ch.exit[static_cast<size_t>(x)];
+      if (x >= ni)
+        w.pif[static_cast<size_t>(x)] += w.pi(i) * ch.rate[static_cast<size_t>(t)] / ch.exit[static_cast<size_t>(x)];
     }
   // A probability that underflows to exactly 0 (GTH is subtraction-free, so it is >= 0) is
   // allowed: such a state (e.g. an MRM chain's controller still undecided after hundreds of
@@ -601,8 +605,8 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
       continue;
     }
     if (!(p > 0) || !std::isfinite(p))
-      throw UnsupportedChain("deviation method: stationary solve failed (pi[" + std::to_string(i) + "] = " +
-                             std::to_string(p) + ")");
+      throw UnsupportedChain("deviation method: stationary solve failed (pi[" + std::to_string(i) +
+                             "] = " + std::to_string(p) + ")");
   }
 
   std::array<double, 3> K{}, g{};
@@ -669,7 +673,8 @@ Evaluation Evaluator::evaluate_chain(const ReachableChain& ch, const EvalSetting
       for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t) {
         const int j = ch.col[static_cast<size_t>(t)];
         // -(pi_i Q_ij) / (2 sqrt(pi_i pi_j)) into both (i, j) and (j, i).
-        const double v = 0.5 * ch.rate[static_cast<size_t>(t)] * w.sq[static_cast<size_t>(i)] / w.sq[static_cast<size_t>(j)];
+        const double v =
+            0.5 * ch.rate[static_cast<size_t>(t)] * w.sq[static_cast<size_t>(i)] / w.sq[static_cast<size_t>(j)];
         A(i, j) -= v;
         A(j, i) -= v;
       }
@@ -762,7 +767,8 @@ MonteCarloResult simulate(const ReachableChain& ch, double T, long runs, uint64_
   }
   for (int o = 0; o < 3; ++o) {
     res.mean[o] = sum[o] / static_cast<double>(runs);
-    const double var = (sum2[o] - sum[o] * sum[o] / static_cast<double>(runs)) / static_cast<double>(std::max(1L, runs - 1));
+    const double var =
+        (sum2[o] - sum[o] * sum[o] / static_cast<double>(runs)) / static_cast<double>(std::max(1L, runs - 1));
     res.stddev[o] = std::sqrt(std::max(0.0, var));
   }
   return res;

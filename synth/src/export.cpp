@@ -54,7 +54,8 @@ std::string tick_label(double v, int decimals) {
 }
 }  // namespace
 
-ControllerTable make_table(const DesignSpace& ds, const Options& o, const std::array<double, 3>& value, const std::string& id) {
+ControllerTable make_table(const DesignSpace& ds, const Options& o, const std::array<double, 3>& value,
+                           const std::string& id) {
   ControllerTable t;
   t.id = id;
   t.version = 1;
@@ -89,11 +90,12 @@ std::string front_svg(const Spec& spec, const std::vector<Individual>& front, in
   auto py = [&](double v) { return H - mb - (v - lo[y]) / (hi[y] - lo[y]) * (H - mt - mb); };
   std::ostringstream s;
   s << std::fixed << std::setprecision(2);
-  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H << "\" viewBox=\"0 0 " << W << " " << H
+  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H << "\" viewBox=\"0 0 " << W
+    << " " << H
     << "\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
-  s << "<text x=\"" << W / 2 << "\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">Pareto front of " << spec.id << ": "
-    << kObjectiveNames[static_cast<size_t>(x)] << " vs " << kObjectiveNames[static_cast<size_t>(y)] << " (" << front.size()
-    << " controllers)</text>\n";
+  s << "<text x=\"" << W / 2 << "\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">Pareto front of " << spec.id
+    << ": " << kObjectiveNames[static_cast<size_t>(x)] << " vs " << kObjectiveNames[static_cast<size_t>(y)] << " ("
+    << front.size() << " controllers)</text>\n";
   s << "<rect x=\"" << ml << "\" y=\"" << mt << "\" width=\"" << W - ml - mr << "\" height=\"" << H - mt - mb
     << "\" fill=\"none\" stroke=\"black\"/>\n";
   const RoundTicks tx = round_ticks(lo[x], hi[x]), ty = round_ticks(lo[y], hi[y]);
@@ -105,7 +107,8 @@ std::string front_svg(const Spec& spec, const std::vector<Individual>& front, in
     s << "<line x1=\"" << ml - 5 << "\" y1=\"" << py(vy) << "\" x2=\"" << ml << "\" y2=\"" << py(vy)
       << "\" stroke=\"black\"/><text x=\"" << ml - 8 << "\" y=\"" << py(vy) + 4 << "\" text-anchor=\"end\">"
       << tick_label(vy, ty.decimals) << "</text>\n";
-  s << "<text x=\"" << (ml + W - mr) / 2 << "\" y=\"" << H - 15 << "\" text-anchor=\"middle\">" << kUnits[x] << "</text>\n";
+  s << "<text x=\"" << (ml + W - mr) / 2 << "\" y=\"" << H - 15 << "\" text-anchor=\"middle\">" << kUnits[x]
+    << "</text>\n";
   s << "<text transform=\"translate(18," << (mt + H - mb) / 2 << ") rotate(-90)\" text-anchor=\"middle\">" << kUnits[y]
     << "</text>\n";
   for (size_t i = 0; i < front.size(); ++i) {
@@ -116,7 +119,8 @@ std::string front_svg(const Spec& spec, const std::vector<Individual>& front, in
   if (chosen >= 0) {
     const auto& c = front[static_cast<size_t>(chosen)];
     s << "<circle cx=\"" << px(c.value[x]) << "\" cy=\"" << py(c.value[y]) << "\" r=\"6\" fill=\"#d62728\"/>\n";
-    s << "<text x=\"" << W - mr - 5 << "\" y=\"" << mt + 15 << "\" text-anchor=\"end\" fill=\"#d62728\">&#9679; chosen default</text>\n";
+    s << "<text x=\"" << W - mr - 5 << "\" y=\"" << mt + 15
+      << "\" text-anchor=\"end\" fill=\"#d62728\">&#9679; chosen default</text>\n";
   }
   s << "</svg>\n";
   return s.str();
@@ -185,8 +189,8 @@ FrontFiles write_front(const std::string& dir, const DesignSpace& ds, const Sear
     const ControllerTable t = make_table(ds, c.options, c.value, ds.spec().id.substr(0, 50) + "-default");
     out.default_table = (fs::path(dir) / "default.json").string();
     if (auto r = save_table_file(t, out.default_table); !r) throw std::runtime_error(r.error().message);
-    j["default"] = {{"member", chosen}, {"table", "default.json"}, {"id", t.id}, {"sha256", t.sha256},
-                    {"nuisance", c.value[0]}, {"progress", c.value[1]}, {"risk", c.value[2]}, {"options", c.options}};
+    j["default"] = {{"member", chosen},       {"table", "default.json"}, {"id", t.id},         {"sha256", t.sha256},
+                    {"nuisance", c.value[0]}, {"progress", c.value[1]},  {"risk", c.value[2]}, {"options", c.options}};
   } else {
     j["default"] = nullptr;
   }
@@ -194,8 +198,8 @@ FrontFiles write_front(const std::string& dir, const DesignSpace& ds, const Sear
   write_file(out.json, j.dump(2) + "\n");
   const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
   for (const auto& p : pairs) {
-    const std::string path = (fs::path(dir) / (std::string("front-") + kObjectiveNames[static_cast<size_t>(p[0])] + "-" +
-                                               kObjectiveNames[static_cast<size_t>(p[1])] + ".svg"))
+    const std::string path = (fs::path(dir) / (std::string("front-") + kObjectiveNames[static_cast<size_t>(p[0])] +
+                                               "-" + kObjectiveNames[static_cast<size_t>(p[1])] + ".svg"))
                                  .string();
     write_file(path, front_svg(ds.spec(), front, chosen, p[0], p[1]));
     out.pictures.push_back(path);
@@ -224,7 +228,8 @@ void prism_rewards(const Spec& s, bool mrm, std::ostringstream& m) {
   m << "endrewards\n\nrewards \"progress\"\n";
   for (int k = 0; k < C; ++k)
     if (s.progress[static_cast<size_t>(k % q)].value != 0)
-      m << "  " << (mrm ? "!z & " : "") << "k=" << k << " : " << prism_number(s.progress[static_cast<size_t>(k % q)]) << ";\n";
+      m << "  " << (mrm ? "!z & " : "") << "k=" << k << " : " << prism_number(s.progress[static_cast<size_t>(k % q)])
+        << ";\n";
   m << "endrewards\n\nrewards \"risk\"\n";
   for (int l = 0; l < n; ++l)
     for (int k = 0; k < C; ++k) {
@@ -246,13 +251,15 @@ void prism_step_fraction_constants(const Perception& pm, const Spec& s, std::ost
     const std::string& sp = s.speed_names[static_cast<size_t>(v)];
     m << "const double sf_" << sp << " = " << prism_number(pm.step_fraction[static_cast<size_t>(v)])
       << "; // step_fraction: a redraw two or more levels away moves the report one level\n";
-    m << "const double sj_" << sp << " = 1 - sf_" << sp << "; // ... and jumps to the drawn level with this probability\n";
+    m << "const double sj_" << sp << " = 1 - sf_" << sp
+      << "; // ... and jumps to the drawn level with this probability\n";
   }
 }
 // The updates of the redraw of x from report r at speed v: {rate factor, new report}. Without
 // "step" straight to x; with it one level towards x, or for a draw two or more levels away
 // split by the step fraction: one level at sf, to x at sj (a zero share is left out).
-std::vector<std::pair<std::string, int>> prism_redraw_updates(const Perception& pm, const Spec& s, int v, int r, int x) {
+std::vector<std::pair<std::string, int>> prism_redraw_updates(const Perception& pm, const Spec& s, int v, int r,
+                                                              int x) {
   if (!pm.step_on_change) return {{"", x}};
   const int one = r + (x > r ? 1 : -1);
   if (pm.step_fraction.empty() || std::abs(x - r) < 2) return {{"", one}};
@@ -276,13 +283,17 @@ void prism_perceived_commands(const DesignSpace& ds, std::ostringstream& m, P&& 
   const char* z = mrm ? "!z & " : "";
   const char* restart = mrm ? " & (j'=0)" : "";
   if (mrm)
-    m << (pm.hold_on_change ? "  // driver changes; the report lags: unchanged (and so the timer)\n"
-                            : "  // driver changes; the report is redrawn from the new level's row, a changed report wakes the"
-                              " controller and restarts or resets the timer\n");
+    m << (pm.hold_on_change
+              ? "  // driver changes; the report lags: unchanged (and so the timer)\n"
+              : "  // driver changes; the report is redrawn from the new level's row, a changed report wakes the"
+                " controller and restarts or resets the timer\n");
   else
-    m << (pm.hold_on_change ? (pm.step_on_change ? "  // driver changes; the report lags (on_change = step): unchanged until the next redraw\n"
-                                                 : "  // driver changes; the report lags (on_change = hold): unchanged until the next redraw\n")
-                            : "  // driver changes; the report is redrawn from the new level's row, a changed report wakes the controller\n");
+    m << (pm.hold_on_change
+              ? (pm.step_on_change
+                     ? "  // driver changes; the report lags (on_change = step): unchanged until the next redraw\n"
+                     : "  // driver changes; the report lags (on_change = hold): unchanged until the next redraw\n")
+              : "  // driver changes; the report is redrawn from the new level's row, a changed report wakes the "
+                "controller\n");
   for (int f = 0; f < n; ++f)
     for (int t = 0; t < n; ++t) {
       if (f == t) continue;
@@ -291,7 +302,8 @@ void prism_perceived_commands(const DesignSpace& ds, std::ostringstream& m, P&& 
         const Number& rate = s.driver[static_cast<size_t>(((f * n + t) * s.alert_sets() + a) * q + v)];
         if (rate.value <= 0) continue;
         if (pm.hold_on_change) {  // the report lags: unchanged, the controller stays idle
-          m << "  [] " << z << "l=" << f << " & k=" << k << " & !c -> " << prism_number(rate) << " : (l'=" << t << ");\n";
+          m << "  [] " << z << "l=" << f << " & k=" << k << " & !c -> " << prism_number(rate) << " : (l'=" << t
+            << ");\n";
           continue;
         }
         for (int r = 0; r < n; ++r)
@@ -307,12 +319,14 @@ void prism_perceived_commands(const DesignSpace& ds, std::ostringstream& m, P&& 
   if (mrm)
     m << "  // the report is redrawn while the true level stays; a change wakes the controller, phase 0\n";
   else
-    m << (pm.step_on_change ? (pm.step_fraction.empty()
-                                   ? "  // the report is redrawn while the true level stays (on_change = step): it moves one level towards the"
-                                     " drawn level x; a change wakes the controller\n"
-                                   : "  // the report is redrawn while the true level stays (on_change = step): it moves one level towards the"
-                                     " drawn level x, or for x two or more levels away\n  // one level at sf and to x at sj; a change wakes"
-                                     " the controller\n")
+    m << (pm.step_on_change ? (pm.step_fraction.empty() ? "  // the report is redrawn while the true level stays "
+                                                          "(on_change = step): it moves one level towards the"
+                                                          " drawn level x; a change wakes the controller\n"
+                                                        : "  // the report is redrawn while the true level stays "
+                                                          "(on_change = step): it moves one level towards the"
+                                                          " drawn level x, or for x two or more levels away\n  // one "
+                                                          "level at sf and to x at sj; a change wakes"
+                                                          " the controller\n")
                             : "  // the report is redrawn while the true level stays; a change wakes the controller\n");
   for (int l = 0; l < n; ++l)
     for (int k = 0; k < C; ++k) {
@@ -330,7 +344,8 @@ void prism_perceived_commands(const DesignSpace& ds, std::ostringstream& m, P&& 
   m << "  // controller options, by the reported level\n";
   for (int l = 1; l < n; ++l)
     for (int k = 0; k < C; ++k)
-      m << "  [] " << z << "r=" << l << " & k=" << k << " & c -> mu : (k'=o_" << (l - 1) * C + k + 1 << ") & (c'=false);\n";
+      m << "  [] " << z << "r=" << l << " & k=" << k << " & c -> mu : (k'=o_" << (l - 1) * C + k + 1
+        << ") & (c'=false);\n";
 }
 
 // The perception-aware design space (docs/synthesis.md, "Perception"): variable r is the
@@ -342,8 +357,10 @@ std::string prism_perception_model(const DesignSpace& ds, const Options* control
   const int n = s.dims.levels, C = ds.combinations(), q = s.dims.speeds;
   std::ostringstream m;
   m << "// Safe-SCAD controller design space for spec '" << s.id << "' with the perception model of analyser '"
-    << pm.analyser << "'\n// (generated by safescad-synth export-prism). States (l, r, k, c): l true attentiveness level"
-    << " (0 = " << s.level_names[0] << "),\n// r level reported by the analyser (the controller acts on it), k = index(a, v) ="
+    << pm.analyser
+    << "'\n// (generated by safescad-synth export-prism). States (l, r, k, c): l true attentiveness level"
+    << " (0 = " << s.level_names[0]
+    << "),\n// r level reported by the analyser (the controller acts on it), k = index(a, v) ="
     << " (a1..am) * q + v, c = controller active.\n// Options o_1..o_" << ds.option_count()
     << " in parameter order (reported levels 1..n-1, combinations 0..C-1).\nctmc\n\n";
   m << "const double T = " << prism_number(s.journey_length) << "; // journey length (s)\n";
@@ -364,9 +381,9 @@ std::string prism_perception_model(const DesignSpace& ds, const Options* control
         const Number& x = pm.confusion[static_cast<size_t>((v * n + l) * n + r)];
         // Exactly the written number when the row sums to 1; otherwise the normalised value.
         m << "const double " << pname(v, l, r) << " = "
-          << (sum == 1.0 ? prism_number(x) : prism_number(Number{pm.probability(n, v, l, r), ""}))
-          << "; // P(reported " << s.level_names[static_cast<size_t>(r)] << " | true " << s.level_names[static_cast<size_t>(l)]
-          << ", speed " << s.speed_names[static_cast<size_t>(v)] << ")\n";
+          << (sum == 1.0 ? prism_number(x) : prism_number(Number{pm.probability(n, v, l, r), ""})) << "; // P(reported "
+          << s.level_names[static_cast<size_t>(r)] << " | true " << s.level_names[static_cast<size_t>(l)] << ", speed "
+          << s.speed_names[static_cast<size_t>(v)] << ")\n";
       }
       m << "const double " << kname(v, l) << " = " << prism_number(pm.redraw[static_cast<size_t>(v * n + l)])
         << "; // redraw rate of the report while the true level stays\n";
@@ -404,7 +421,8 @@ void prism_mrm_perceived_commands(const DesignSpace& ds, std::ostringstream& m, 
   const int vM = q - 1, kM = C - 1;
   const char* end = " & (z'=false) & (k'=0) & (c'=true)";  // the report attentive: the MRM ends in the reset
   prism_perceived_commands(ds, m, pname, kname, true);
-  m << "  // take-over timer while the reported level is " << L << " (whatever the controller does) and the MRM's start\n";
+  m << "  // take-over timer while the reported level is " << L
+    << " (whatever the controller does) and the MRM's start\n";
   m << "  [] !z & r=" << L << " & j<K-1 -> nu : (j'=j+1);\n";
   m << "  [mrm] !z & r=" << L << " & j=K-1 -> nu : (z'=true) & (j'=0) & (k'=" << kM << ") & (c'=false);\n";
   m << "  // during the MRM: all alerts at the lowest speed; the report follows the same rules; attentive ends it\n";
@@ -420,8 +438,8 @@ void prism_mrm_perceived_commands(const DesignSpace& ds, std::ostringstream& m, 
       for (int r = 1; r < n; ++r)
         for (int x = 0; x < n; ++x) {
           if (!(pm.probability(n, vM, t, x) > 0)) continue;
-          m << "  [] z & l=" << f << " & r=" << r << " -> (" << prism_number(rate) << ")*" << pname(vM, t, x) << " : (l'=" << t
-            << ") & (r'=" << x << ")" << (x == 0 ? end : "") << ";\n";
+          m << "  [] z & l=" << f << " & r=" << r << " -> (" << prism_number(rate) << ")*" << pname(vM, t, x)
+            << " : (l'=" << t << ") & (r'=" << x << ")" << (x == 0 ? end : "") << ";\n";
         }
     }
   for (int l = 0; l < n; ++l) {
@@ -430,8 +448,8 @@ void prism_mrm_perceived_commands(const DesignSpace& ds, std::ostringstream& m, 
       for (int x = 0; x < n; ++x) {
         if (x == r || !(pm.probability(n, vM, l, x) > 0)) continue;
         for (const auto& [factor, to] : prism_redraw_updates(pm, s, vM, r, x))
-          m << "  [] z & l=" << l << " & r=" << r << " -> " << kname(vM, l) << "*" << pname(vM, l, x) << factor << " : (r'=" << to
-            << ")" << (to == 0 ? end : "") << ";\n";
+          m << "  [] z & l=" << l << " & r=" << r << " -> " << kname(vM, l) << "*" << pname(vM, l, x) << factor
+            << " : (r'=" << to << ")" << (to == 0 ? end : "") << ";\n";
       }
   }
 }
@@ -442,13 +460,15 @@ std::string prism_mrm_model(const DesignSpace& ds, const Options* controller) {
   std::ostringstream m;
   m << "// Safe-SCAD controller design space for spec '" << s.id << "' with the take-over window and its minimum-risk"
     << " manoeuvre\n// (generated by safescad-synth export-prism). States (l, k, c, j, z): l attentiveness level (0 = "
-    << s.level_names[0] << "),\n// k = index(a, v) = (a1..am) * q + v, c = controller active, j = phase of the take-over"
+    << s.level_names[0]
+    << "),\n// k = index(a, v) = (a1..am) * q + v, c = controller active, j = phase of the take-over"
     << " timer (Erlang, K = " << K << " phases\n// of rate nu = K / tau, running while l = " << L
     << "), z = minimum-risk manoeuvre (then k = " << C - 1 << ": all alerts, lowest speed; progress 0).\n"
     << (ds.perceived() ? "// With the perception model of analyser '" + s.perception->analyser +
                              "': r is the reported level; the controller, the timer and the MRM's end follow it.\n"
                        : std::string())
-    << "// Options o_1..o_" << ds.option_count() << " in parameter order (levels 1..n-1, combinations 0..C-1).\nctmc\n\n";
+    << "// Options o_1..o_" << ds.option_count()
+    << " in parameter order (levels 1..n-1, combinations 0..C-1).\nctmc\n\n";
   m << "const double T = " << prism_number(s.journey_length) << "; // journey length (s)\n";
   m << "const double mu = " << prism_number(s.planning_rate) << "; // planning rate\n";
   m << "const double theta = " << prism_number(s.timer_rate) << "; // timer rate\n";
@@ -486,49 +506,51 @@ std::string prism_mrm_model(const DesignSpace& ds, const Options* controller) {
       const int idx = (l - 1) * C + k;
       m << "const int o_" << idx + 1;
       if (controller) m << " = " << (*controller)[static_cast<size_t>(idx)];
-      m << "; // level " << s.level_names[static_cast<size_t>(l)] << ", combination " << k << " (" << s.combination_name(k)
-        << ")\n";
+      m << "; // level " << s.level_names[static_cast<size_t>(l)] << ", combination " << k << " ("
+        << s.combination_name(k) << ")\n";
     }
   m << "\nmodule safescad\n";
   m << "  l : [0.." << n - 1 << "] init 0;\n";
   if (per) m << "  r : [0.." << n - 1 << "] init 0;\n";
-  m << "  k : [0.." << C - 1 << "] init 0;\n  c : bool init false;\n  j : [0.." << K - 1 << "] init 0;\n  z : bool init false;\n\n";
+  m << "  k : [0.." << C - 1 << "] init 0;\n  c : bool init false;\n  j : [0.." << K - 1
+    << "] init 0;\n  z : bool init false;\n\n";
   if (per) {
     prism_mrm_perceived_commands(ds, m, pname, kname);
   } else {
-  m << "  // driver changes (the controller wakes up; the timer starts or is reset: phase 0)\n";
-  for (int f = 0; f < n; ++f)
-    for (int t = 0; t < n; ++t) {
-      if (f == t) continue;
-      for (int k = 0; k < C; ++k) {
-        const int a = k / q, v = k % q;
+    m << "  // driver changes (the controller wakes up; the timer starts or is reset: phase 0)\n";
+    for (int f = 0; f < n; ++f)
+      for (int t = 0; t < n; ++t) {
+        if (f == t) continue;
+        for (int k = 0; k < C; ++k) {
+          const int a = k / q, v = k % q;
+          const Number& r = s.driver[static_cast<size_t>(((f * n + t) * s.alert_sets() + a) * q + v)];
+          if (r.value <= 0) continue;
+          m << "  [] !z & l=" << f << " & k=" << k << " & !c -> " << prism_number(r) << " : (l'=" << t
+            << ") & (c'=true) & (j'=0);\n";
+        }
+      }
+    m << "  // timer while not attentive\n  [] !z & l>0 & !c -> theta : (c'=true);\n";
+    m << "  // attentive reset\n  [] !z & l=0 & c -> mu : (k'=0) & (c'=false);\n";
+    m << "  // controller options\n";
+    for (int l = 1; l < n; ++l)
+      for (int k = 0; k < C; ++k)
+        m << "  [] !z & l=" << l << " & k=" << k << " & c -> mu : (k'=o_" << (l - 1) * C + k + 1 << ") & (c'=false);\n";
+    m << "  // take-over timer (whatever the controller does) and the MRM's start\n";
+    m << "  [] !z & l=" << L << " & j<K-1 -> nu : (j'=j+1);\n";
+    m << "  [mrm] !z & l=" << L << " & j=K-1 -> nu : (z'=true) & (j'=0) & (k'=" << C - 1 << ") & (c'=false);\n";
+    m << "  // during the MRM the driver evolves under all alerts at the lowest speed; attentive ends it (alerts off, "
+         "nominal"
+      << " speed,\n  // the controller's attentive reset follows)\n";
+    for (int f = 1; f < n; ++f)
+      for (int t = 0; t < n; ++t) {
+        if (f == t) continue;
+        const int a = (C - 1) / q, v = (C - 1) % q;
         const Number& r = s.driver[static_cast<size_t>(((f * n + t) * s.alert_sets() + a) * q + v)];
         if (r.value <= 0) continue;
-        m << "  [] !z & l=" << f << " & k=" << k << " & !c -> " << prism_number(r) << " : (l'=" << t
-          << ") & (c'=true) & (j'=0);\n";
+        m << "  [] z & l=" << f << " -> " << prism_number(r) << " : (l'=" << t << ")";
+        if (t == 0) m << " & (z'=false) & (k'=0) & (c'=true)";
+        m << ";\n";
       }
-    }
-  m << "  // timer while not attentive\n  [] !z & l>0 & !c -> theta : (c'=true);\n";
-  m << "  // attentive reset\n  [] !z & l=0 & c -> mu : (k'=0) & (c'=false);\n";
-  m << "  // controller options\n";
-  for (int l = 1; l < n; ++l)
-    for (int k = 0; k < C; ++k)
-      m << "  [] !z & l=" << l << " & k=" << k << " & c -> mu : (k'=o_" << (l - 1) * C + k + 1 << ") & (c'=false);\n";
-  m << "  // take-over timer (whatever the controller does) and the MRM's start\n";
-  m << "  [] !z & l=" << L << " & j<K-1 -> nu : (j'=j+1);\n";
-  m << "  [mrm] !z & l=" << L << " & j=K-1 -> nu : (z'=true) & (j'=0) & (k'=" << C - 1 << ") & (c'=false);\n";
-  m << "  // during the MRM the driver evolves under all alerts at the lowest speed; attentive ends it (alerts off, nominal"
-    << " speed,\n  // the controller's attentive reset follows)\n";
-  for (int f = 1; f < n; ++f)
-    for (int t = 0; t < n; ++t) {
-      if (f == t) continue;
-      const int a = (C - 1) / q, v = (C - 1) % q;
-      const Number& r = s.driver[static_cast<size_t>(((f * n + t) * s.alert_sets() + a) * q + v)];
-      if (r.value <= 0) continue;
-      m << "  [] z & l=" << f << " -> " << prism_number(r) << " : (l'=" << t << ")";
-      if (t == 0) m << " & (z'=false) & (k'=0) & (c'=true)";
-      m << ";\n";
-    }
   }
   m << "endmodule\n\n";
   prism_rewards(s, true, m);
@@ -545,7 +567,8 @@ std::string prism_model(const DesignSpace& ds, const Options* controller) {
     m << prism_perception_model(ds, controller);
   } else {
     m << "// Safe-SCAD controller design space for spec '" << s.id << "' (generated by safescad-synth export-prism).\n"
-      << "// States (l, k, c): l attentiveness level (0 = " << s.level_names[0] << "), k = index(a, v) = (a1..am) * q + v,\n"
+      << "// States (l, k, c): l attentiveness level (0 = " << s.level_names[0]
+      << "), k = index(a, v) = (a1..am) * q + v,\n"
       << "// c = controller active. Options o_1..o_" << ds.option_count()
       << " in parameter order (levels 1..n-1, combinations 0..C-1).\n"
       << "ctmc\n\n";
@@ -557,8 +580,8 @@ std::string prism_model(const DesignSpace& ds, const Options* controller) {
         const int idx = (l - 1) * C + k;
         m << "const int o_" << idx + 1;
         if (controller) m << " = " << (*controller)[static_cast<size_t>(idx)];
-        m << "; // level " << s.level_names[static_cast<size_t>(l)] << ", combination " << k << " (" << s.combination_name(k)
-          << ")\n";
+        m << "; // level " << s.level_names[static_cast<size_t>(l)] << ", combination " << k << " ("
+          << s.combination_name(k) << ")\n";
       }
     m << "\nmodule safescad\n";
     m << "  l : [0.." << n - 1 << "] init 0;\n  k : [0.." << C - 1 << "] init 0;\n  c : bool init false;\n\n";

@@ -19,7 +19,8 @@ int main(int argc, char** argv) {
   auto* e = app.add_subcommand("evaluate", "evaluate one controller; prints JSON");
   e->add_option("--spec", ev.spec_path, "spec file (default: the default instance)");
   e->add_option("--controller", ev.controller, "options o1,...,oL in parameter order")->required();
-  e->add_option("--method", method, "deviation (default) or uniformisation")->check(CLI::IsMember({"deviation", "uniformisation"}));
+  e->add_option("--method", method, "deviation (default) or uniformisation")
+      ->check(CLI::IsMember({"deviation", "uniformisation"}));
   e->add_option("--epsilon", ev.epsilon, "target relative truncation bound")->check(CLI::Range(1e-15, 1e-3));
 
   SearchOptions so;
@@ -32,22 +33,28 @@ int main(int argc, char** argv) {
   s->add_option("--generations", so.search.generations, "generations")->check(CLI::Range(0, 1000000));
   s->add_option("--seed", so.search.seed, "random seed");
   s->add_option("--threads", so.search.threads, "evaluation threads")->check(CLI::Range(1, 256));
-  s->add_option("--epsilon", so.search.eval.epsilon, "target relative truncation bound")->check(CLI::Range(1e-15, 1e-3));
+  s->add_option("--epsilon", so.search.eval.epsilon, "target relative truncation bound")
+      ->check(CLI::Range(1e-15, 1e-3));
   s->add_option("--max-nuisance", so.choice.max_nuisance, "bound for choosing the default");
   s->add_option("--min-progress", so.choice.min_progress, "bound for choosing the default (km)");
   s->add_option("--max-risk", so.choice.max_risk, "bound for choosing the default");
   bool no_archive = false;
-  s->add_option("--archive-limit", so.search.archive_limit, "cap on the archive (front) size")->check(CLI::Range(2, 100000000));
+  s->add_option("--archive-limit", so.search.archive_limit, "cap on the archive (front) size")
+      ->check(CLI::Range(2, 100000000));
   s->add_flag("--no-archive", no_archive, "front = final population's first front (textbook NSGA-II)");
   s->add_flag("--quiet", quiet, "no progress line");
   bool no_seeds = false;
   s->add_flag("--no-seeds", no_seeds, "no structural seeds (stateless controllers, ladders, weighted-sum optima)");
   s->add_option("--local-search-budget", so.local_search_budget,
-                "Pareto local search after the generations: paid evaluations (0: none; default 5 x population x (generations + 1), at most 50000)")
+                "Pareto local search after the generations: paid evaluations (0: none; default 5 x population x "
+                "(generations + 1), at most 50000)")
       ->check(CLI::Range(0L, 1000000000L));
-  s->add_option("--seed-controllers", so.seed_controllers_path, "file of controllers to seed the search with (one o1,...,oL per line)");
-  s->add_option("--weight-divisions", so.weight_divisions, "weighted-sum seeds: simplex lattice steps (0: none)")->check(CLI::Range(0, 200));
-  s->add_flag("--exhaustive", so.exhaustive, "enumerate every controller up to chain equivalence (small design spaces only)");
+  s->add_option("--seed-controllers", so.seed_controllers_path,
+                "file of controllers to seed the search with (one o1,...,oL per line)");
+  s->add_option("--weight-divisions", so.weight_divisions, "weighted-sum seeds: simplex lattice steps (0: none)")
+      ->check(CLI::Range(0, 200));
+  s->add_flag("--exhaustive", so.exhaustive,
+              "enumerate every controller up to chain equivalence (small design spaces only)");
   s->add_option("--max-controllers", so.max_controllers, "--exhaustive: refuse above this many controllers")
       ->check(CLI::Range(1L, 1000000000000L));
 
@@ -68,13 +75,16 @@ int main(int argc, char** argv) {
                           std::pair{d, &dom.perception}}) {
     cmd->add_option("--confusion", src->confusion_path,
                     "analyser perception model (JSON, docs/synthesis.md): the controller acts on the reported level");
-    cmd->add_flag("--perfect-perception", src->perfect, "ignore the spec's perception model (controller sees the true level)");
+    cmd->add_flag("--perfect-perception", src->perfect,
+                  "ignore the spec's perception model (controller sees the true level)");
     cmd->add_option_function<double>(
            "--redraw-rate", [src](double k) { src->redraw_rate = k; },
-           "redraw rate (1/s) of the analyser's report for every level and speed (needed for a safescad-validate counts file)")
+           "redraw rate (1/s) of the analyser's report for every level and speed (needed for a safescad-validate "
+           "counts file)")
         ->check(CLI::Range(0.0, 1e6));
   }
-  for (auto [cmd, src] : {std::pair{e, &ev.mrm}, std::pair{s, &so.mrm}, std::pair{x, &xo.mrm}, std::pair{d, &dom.mrm}}) {
+  for (auto [cmd, src] :
+       {std::pair{e, &ev.mrm}, std::pair{s, &so.mrm}, std::pair{x, &xo.mrm}, std::pair{d, &dom.mrm}}) {
     cmd->add_option_function<double>(
         "--mrm-window", [src](double t) { src->window = t; },
         "take-over window tau (s): the chain includes execute's minimum-risk manoeuvre (replaces the spec's [mrm])");

@@ -76,8 +76,10 @@ std::vector<int> nondominated_ranks(const std::vector<Point>& f, std::vector<cha
     int lo = 0, hi = static_cast<int>(fronts.size());
     while (lo < hi) {
       const int mid = (lo + hi) / 2;
-      if (fronts[mid].covers(f[p][1], f[p][2])) lo = mid + 1;
-      else hi = mid;
+      if (fronts[mid].covers(f[p][1], f[p][2]))
+        lo = mid + 1;
+      else
+        hi = mid;
     }
     if (lo == static_cast<int>(fronts.size())) fronts.emplace_back(&arena);
     fronts[lo].insert(f[p][1], f[p][2]);
@@ -119,9 +121,8 @@ std::vector<double> crowding_distance(const std::vector<Point>& f, const std::ve
   // Distinct points only; later copies of a point get 0.
   std::vector<int> idx(n);
   std::iota(idx.begin(), idx.end(), 0);
-  std::sort(idx.begin(), idx.end(), [&](int a, int b) {
-    return f[members[a]] < f[members[b]] || (f[members[a]] == f[members[b]] && a < b);
-  });
+  std::sort(idx.begin(), idx.end(),
+            [&](int a, int b) { return f[members[a]] < f[members[b]] || (f[members[a]] == f[members[b]] && a < b); });
   std::vector<int> uniq;
   for (size_t i = 0; i < n; ++i)
     if (i == 0 || f[members[idx[i]]] != f[members[idx[i - 1]]]) uniq.push_back(idx[i]);
@@ -189,7 +190,8 @@ Normalisation Normalisation::from_spec(const Spec& s) {
   const double pmax = mx(s.progress);
   Normalisation n;
   n.offset = {0, -pmax * T, 0};
-  n.scale = {std::max(mx(s.nuisance) * T, 1e-300), std::max((pmax - pmin) * T, 1e-300), std::max(mx(s.risk) * T, 1e-300)};
+  n.scale = {std::max(mx(s.nuisance) * T, 1e-300), std::max((pmax - pmin) * T, 1e-300),
+             std::max(mx(s.risk) * T, 1e-300)};
   return n;
 }
 
@@ -277,7 +279,8 @@ struct Cached {
 Cached make_cached(const Evaluation& e) {
   Cached c{e.value, {}};
   for (int o = 0; o < 3; ++o)
-    c.bound[o] = e.bound[o] > 0 ? std::nextafter(static_cast<float>(e.bound[o]), std::numeric_limits<float>::infinity()) : 0.0f;
+    c.bound[o] =
+        e.bound[o] > 0 ? std::nextafter(static_cast<float>(e.bound[o]), std::numeric_limits<float>::infinity()) : 0.0f;
   return c;
 }
 std::array<double, 3> widen(const std::array<float, 3>& b) { return {b[0], b[1], b[2]}; }
@@ -415,8 +418,10 @@ void select(std::vector<Individual>& pool, size_t keep, std::vector<int>& rank_o
   std::vector<std::vector<int>> members(static_cast<size_t>(fronts));
   std::vector<int> copies;
   for (size_t i = 0; i < pool.size(); ++i) {
-    if (copy[i]) copies.push_back(static_cast<int>(i));
-    else members[static_cast<size_t>(rank[i])].push_back(static_cast<int>(i));
+    if (copy[i])
+      copies.push_back(static_cast<int>(i));
+    else
+      members[static_cast<size_t>(rank[i])].push_back(static_cast<int>(i));
   }
   std::vector<double> crowd(pool.size(), 0);
   std::vector<int> order;
@@ -437,7 +442,8 @@ void select(std::vector<Individual>& pool, size_t keep, std::vector<int>& rank_o
     order.insert(order.end(), s.begin(), s.end());
   }
   if (order.size() < keep) {
-    std::sort(copies.begin(), copies.end(), [&](int a, int b) { return rank[a] < rank[b] || (rank[a] == rank[b] && a < b); });
+    std::sort(copies.begin(), copies.end(),
+              [&](int a, int b) { return rank[a] < rank[b] || (rank[a] == rank[b] && a < b); });
     for (size_t k = 0; k < copies.size() && order.size() < keep; ++k) order.push_back(copies[k]);
   }
   std::vector<Individual> next;
@@ -540,8 +546,10 @@ void thin(std::vector<Individual>& front, size_t keep, const Normalisation& norm
         const Point q = front[i].f();
         if (q[0] > p[0]) break;
         if (q[1] <= p[1] && q[2] <= p[2]) {
-          if (kept[i]) covered = true;
-          else if (any < 0) any = static_cast<long>(i);
+          if (kept[i])
+            covered = true;
+          else if (any < 0)
+            any = static_cast<long>(i);
         }
       }
       if (!covered && any >= 0) {
@@ -583,7 +591,9 @@ int BatchEvaluation::threads() const { return p_->pool.threads(); }
 std::vector<Individual> nondominated_union(std::vector<Individual>&& a, const std::vector<Individual>& b) {
   return merge_front(std::move(a), b);
 }
-double front_hypervolume(const std::vector<Individual>& front, const Normalisation& norm) { return front_hv(front, norm); }
+double front_hypervolume(const std::vector<Individual>& front, const Normalisation& norm) {
+  return front_hv(front, norm);
+}
 void epsilon_grid_thin(std::vector<Individual>& front, size_t keep, const Normalisation& norm, double& eps) {
   thin(front, keep, norm, eps);
 }

@@ -49,10 +49,14 @@ class Reader {
 
   static std::string describe(const toml::node& n) {
     std::ostringstream o;
-    if (n.is_string()) o << '"' << *n.value<std::string>() << '"';
-    else if (n.is_array()) o << "an array";
-    else if (n.is_table()) o << "a table";
-    else n.visit([&](auto&& x) { o << x; });
+    if (n.is_string())
+      o << '"' << *n.value<std::string>() << '"';
+    else if (n.is_array())
+      o << "an array";
+    else if (n.is_table())
+      o << "a table";
+    else
+      n.visit([&](auto&& x) { o << x; });
     return o.str();
   }
 
@@ -156,7 +160,8 @@ class Reader {
     const toml::array* a = n.as_array();
     if (!a) fail(full, "expected an array of names, got " + describe(n));
     if (a->size() < min || a->size() > max)
-      fail(full, "has " + std::to_string(a->size()) + " names, must have " + std::to_string(min) + ".." + std::to_string(max));
+      fail(full, "has " + std::to_string(a->size()) + " names, must have " + std::to_string(min) + ".." +
+                     std::to_string(max));
     std::vector<std::string> out;
     std::set<std::string> seen;
     for (size_t i = 0; i < a->size(); ++i) {
@@ -164,7 +169,8 @@ class Reader {
       const std::string k = full + "[" + std::to_string(i) + "]";
       if (!e.is_string()) fail(k, "expected a name string, got " + describe(e));
       std::string s = *e.value<std::string>();
-      if (s.empty() || s.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_") != std::string::npos ||
+      if (s.empty() ||
+          s.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_") != std::string::npos ||
           std::isdigit(static_cast<unsigned char>(s[0])))
         fail(k, "\"" + s + "\" is not a name (letters, digits, '_', not starting with a digit)");
       if (!seen.insert(s).second) fail(k, "\"" + s + "\" appears twice");
@@ -177,10 +183,13 @@ class Reader {
     std::vector<Number> out;
     if (const toml::array* a = n.as_array()) {
       if (static_cast<int>(a->size()) != q)
-        fail(key, "has " + std::to_string(a->size()) + " entries, expected one per speed (q = " + std::to_string(q) + ")");
-      for (size_t i = 0; i < a->size(); ++i) out.push_back(number(*a->get(i), key + "[" + std::to_string(i) + "]", false));
+        fail(key,
+             "has " + std::to_string(a->size()) + " entries, expected one per speed (q = " + std::to_string(q) + ")");
+      for (size_t i = 0; i < a->size(); ++i)
+        out.push_back(number(*a->get(i), key + "[" + std::to_string(i) + "]", false));
     } else {
-      if (!scalar_ok) fail(key, "expected an array of " + std::to_string(q) + " numbers (one per speed), got " + describe(n));
+      if (!scalar_ok)
+        fail(key, "expected an array of " + std::to_string(q) + " numbers (one per speed), got " + describe(n));
       const Number v = number(n, key, false);
       out.assign(static_cast<size_t>(q), v);
     }
@@ -249,8 +258,9 @@ Perception perception_from_toml(const toml::table& t, const Reader& r, const Spe
     const toml::node& m = r.need(c, s.speed_names[static_cast<size_t>(v)], key);
     const toml::array* rows = m.as_array();
     if (!rows || static_cast<int>(rows->size()) != n)
-      r.fail(key, "expected an array of " + std::to_string(n) + " rows (one per true level " + join_names(s.level_names) +
-                      "), got " + (rows ? std::to_string(rows->size()) + " rows" : Reader::describe(m)));
+      r.fail(key, "expected an array of " + std::to_string(n) + " rows (one per true level " +
+                      join_names(s.level_names) + "), got " +
+                      (rows ? std::to_string(rows->size()) + " rows" : Reader::describe(m)));
     for (int l = 0; l < n; ++l) {
       const std::string rk = key + "[" + std::to_string(l) + "]";
       const toml::array* row = rows->get(static_cast<size_t>(l))->as_array();
@@ -267,9 +277,11 @@ Perception perception_from_toml(const toml::table& t, const Reader& r, const Spe
   auto per_level = [&](const toml::node& node, const std::string& key, int v) {
     if (const toml::array* a = node.as_array()) {
       if (static_cast<int>(a->size()) != n)
-        r.fail(key, "has " + std::to_string(a->size()) + " entries, expected one per true level (n = " + std::to_string(n) + ")");
+        r.fail(key, "has " + std::to_string(a->size()) +
+                        " entries, expected one per true level (n = " + std::to_string(n) + ")");
       for (int l = 0; l < n; ++l)
-        p.redraw[static_cast<size_t>(v * n + l)] = r.number(*a->get(static_cast<size_t>(l)), key + "[" + std::to_string(l) + "]", false);
+        p.redraw[static_cast<size_t>(v * n + l)] =
+            r.number(*a->get(static_cast<size_t>(l)), key + "[" + std::to_string(l) + "]", false);
     } else {
       const Number x = r.number(node, key, false);
       for (int l = 0; l < n; ++l) p.redraw[static_cast<size_t>(v * n + l)] = x;
@@ -277,7 +289,8 @@ Perception perception_from_toml(const toml::table& t, const Reader& r, const Spe
   };
   const toml::node& rd = r.need(t, "redraw_rate", "perception.redraw_rate");
   if (const toml::table* per_speed = rd.as_table()) {
-    r.check_keys(*per_speed, std::set<std::string>(s.speed_names.begin(), s.speed_names.end()), "perception.redraw_rate");
+    r.check_keys(*per_speed, std::set<std::string>(s.speed_names.begin(), s.speed_names.end()),
+                 "perception.redraw_rate");
     for (int v = 0; v < q; ++v) {
       const std::string key = "perception.redraw_rate." + s.speed_names[static_cast<size_t>(v)];
       per_level(r.need(*per_speed, s.speed_names[static_cast<size_t>(v)], key), key, v);
@@ -290,15 +303,20 @@ Perception perception_from_toml(const toml::table& t, const Reader& r, const Spe
   if (const toml::node* sf = t.get("step_fraction")) {
     auto fraction = [&](const toml::node& node, const std::string& key) {
       const Number x = r.number(node, key, false);
-      if (x.value > 1) r.fail(key, x.text + " is not a probability in [0, 1] (the share of multi-level catch-ups made one level at a time)");
+      if (x.value > 1)
+        r.fail(
+            key,
+            x.text + " is not a probability in [0, 1] (the share of multi-level catch-ups made one level at a time)");
       return x;
     };
     p.step_fraction.resize(static_cast<size_t>(q));
     if (const toml::table* per_speed = sf->as_table()) {
-      r.check_keys(*per_speed, std::set<std::string>(s.speed_names.begin(), s.speed_names.end()), "perception.step_fraction");
+      r.check_keys(*per_speed, std::set<std::string>(s.speed_names.begin(), s.speed_names.end()),
+                   "perception.step_fraction");
       for (int v = 0; v < q; ++v) {
         const std::string key = "perception.step_fraction." + s.speed_names[static_cast<size_t>(v)];
-        p.step_fraction[static_cast<size_t>(v)] = fraction(r.need(*per_speed, s.speed_names[static_cast<size_t>(v)], key), key);
+        p.step_fraction[static_cast<size_t>(v)] =
+            fraction(r.need(*per_speed, s.speed_names[static_cast<size_t>(v)], key), key);
       }
     } else {
       const Number x = fraction(*sf, "perception.step_fraction");
@@ -327,23 +345,27 @@ void validate_perception(const Perception& p, const Spec& s, const std::string& 
     fail("perception.confusion", "has " + std::to_string(p.confusion.size()) + " entries, expected n*n*q = " +
                                      std::to_string(n * n * q) + " (an n x n matrix per speed)");
   if (p.redraw.size() != static_cast<size_t>(n * q))
-    fail("perception.redraw_rate", "has " + std::to_string(p.redraw.size()) + " entries, expected n*q = " + std::to_string(n * q));
+    fail("perception.redraw_rate",
+         "has " + std::to_string(p.redraw.size()) + " entries, expected n*q = " + std::to_string(n * q));
   if (!p.step_fraction.empty()) {
     if (!p.step_on_change)
       fail("perception.step_fraction", std::string("is only valid with on_change = \"step\" (on_change is \"") +
                                            (p.hold_on_change ? "hold" : "redraw") + "\")");
     if (p.step_fraction.size() != static_cast<size_t>(q))
-      fail("perception.step_fraction", "has " + std::to_string(p.step_fraction.size()) + " entries, expected one per speed (q = " +
-                                           std::to_string(q) + ")");
+      fail("perception.step_fraction", "has " + std::to_string(p.step_fraction.size()) +
+                                           " entries, expected one per speed (q = " + std::to_string(q) + ")");
     for (int v = 0; v < q; ++v) {
       const Number& x = p.step_fraction[static_cast<size_t>(v)];
       if (!std::isfinite(x.value) || x.value < 0 || x.value > 1)
-        fail("perception.step_fraction." + (s.speed_names.size() == static_cast<size_t>(q) ? s.speed_names[static_cast<size_t>(v)] : std::to_string(v)),
+        fail("perception.step_fraction." + (s.speed_names.size() == static_cast<size_t>(q)
+                                                ? s.speed_names[static_cast<size_t>(v)]
+                                                : std::to_string(v)),
              (x.text.empty() ? shortest(x.value) : x.text) + " is not a probability in [0, 1]");
     }
   }
   for (int v = 0; v < q; ++v) {
-    const std::string speed = s.speed_names.size() == static_cast<size_t>(q) ? s.speed_names[static_cast<size_t>(v)] : std::to_string(v);
+    const std::string speed =
+        s.speed_names.size() == static_cast<size_t>(q) ? s.speed_names[static_cast<size_t>(v)] : std::to_string(v);
     for (int l = 0; l < n; ++l) {
       const std::string rk = "perception.confusion." + speed + "[" + std::to_string(l) + "]";
       double sum = 0;
@@ -356,16 +378,21 @@ void validate_perception(const Perception& p, const Spec& s, const std::string& 
       if (!(std::abs(sum - 1.0) <= kConfusionRowTolerance)) {
         char buf[64];
         std::snprintf(buf, sizeof buf, "%.12g", sum);
-        fail(rk, "row of true level " + (static_cast<size_t>(l) < s.level_names.size() ? s.level_names[static_cast<size_t>(l)] : std::to_string(l)) +
+        fail(rk, "row of true level " +
+                     (static_cast<size_t>(l) < s.level_names.size() ? s.level_names[static_cast<size_t>(l)]
+                                                                    : std::to_string(l)) +
                      " sums to " + buf + ", must be 1 within 1e-9 (P(reported | true) over all reported levels)");
       }
       const Number& k = p.redraw[static_cast<size_t>(v * n + l)];
       if (p.hold_on_change && std::isfinite(k.value) && !(k.value > 0))
         fail("perception.redraw_rate." + speed + "[" + std::to_string(l) + "]",
-             k.text + ": with on_change = \"" + (p.step_on_change ? "step" : "hold") + "\" every redraw rate must be > 0 (it is the rate at which the report catches up)");
+             k.text + ": with on_change = \"" + (p.step_on_change ? "step" : "hold") +
+                 "\" every redraw rate must be > 0 (it is the rate at which the report catches up)");
       if (!std::isfinite(k.value) || k.value < 0)
         fail("perception.redraw_rate." + speed + "[" + std::to_string(l) + "]",
-             k.text + " (true level " + (static_cast<size_t>(l) < s.level_names.size() ? s.level_names[static_cast<size_t>(l)] : std::to_string(l)) +
+             k.text + " (true level " +
+                 (static_cast<size_t>(l) < s.level_names.size() ? s.level_names[static_cast<size_t>(l)]
+                                                                : std::to_string(l)) +
                  ") must be a finite rate >= 0");
     }
   }
@@ -386,10 +413,14 @@ Perception identity_perception(const Spec& s, double redraw_rate) {
 Perception perception_from_counts(const std::vector<std::vector<std::vector<uint64_t>>>& counts, const Spec& s,
                                   double redraw_rate, const std::string& analyser) {
   const int n = s.dims.levels, q = s.dims.speeds;
-  auto fail = [](const std::string& key, const std::string& what) { throw SpecError("perception counts: key '" + key + "': " + what); };
+  auto fail = [](const std::string& key, const std::string& what) {
+    throw SpecError("perception counts: key '" + key + "': " + what);
+  };
   if (static_cast<int>(counts.size()) != q)
-    fail("counts", "has " + std::to_string(counts.size()) + " matrices, expected one per speed (q = " + std::to_string(q) + ")");
-  if (!std::isfinite(redraw_rate) || redraw_rate < 0) fail("redraw_rate", shortest(redraw_rate) + " must be a finite rate >= 0");
+    fail("counts",
+         "has " + std::to_string(counts.size()) + " matrices, expected one per speed (q = " + std::to_string(q) + ")");
+  if (!std::isfinite(redraw_rate) || redraw_rate < 0)
+    fail("redraw_rate", shortest(redraw_rate) + " must be a finite rate >= 0");
   Perception p;
   p.analyser = analyser;
   std::string empty;
@@ -397,18 +428,21 @@ Perception perception_from_counts(const std::vector<std::vector<std::vector<uint
     const auto& m = counts[static_cast<size_t>(v)];
     const std::string key = "counts[" + std::to_string(v) + "]";
     if (static_cast<int>(m.size()) != n)
-      fail(key, "has " + std::to_string(m.size()) + " rows, expected one per true level (n = " + std::to_string(n) + ")");
+      fail(key,
+           "has " + std::to_string(m.size()) + " rows, expected one per true level (n = " + std::to_string(n) + ")");
     for (int l = 0; l < n; ++l) {
       const auto& row = m[static_cast<size_t>(l)];
       const std::string rk = key + "[" + std::to_string(l) + "]";
       if (static_cast<int>(row.size()) != n && static_cast<int>(row.size()) != n + 1)
-        fail(rk, "has " + std::to_string(row.size()) + " columns, expected n = " + std::to_string(n) + " reported levels or n + 1 (with UNKNOWN)");
+        fail(rk, "has " + std::to_string(row.size()) + " columns, expected n = " + std::to_string(n) +
+                     " reported levels or n + 1 (with UNKNOWN)");
       std::vector<uint64_t> c(row.begin(), row.begin() + n);
       if (static_cast<int>(row.size()) == n + 1) c[static_cast<size_t>(n - 1)] += row[static_cast<size_t>(n)];
       uint64_t total = 0;
       for (uint64_t x : c) total += x;
       if (total == 0) {
-        empty += (empty.empty() ? "" : ", ") + s.level_names[static_cast<size_t>(l)] + " at " + s.speed_names[static_cast<size_t>(v)];
+        empty += (empty.empty() ? "" : ", ") + s.level_names[static_cast<size_t>(l)] + " at " +
+                 s.speed_names[static_cast<size_t>(v)];
         for (int x = 0; x < n; ++x) p.confusion.push_back(x == l ? Number{1, "1"} : Number{0, "0"});
         continue;
       }
@@ -426,17 +460,21 @@ Perception perception_from_counts(const std::vector<std::vector<std::vector<uint
 
 namespace {
 // safescad-validate's counts file (validate/src/confusion.cpp, docs/validation.md).
-Perception perception_from_validate_json(const nlohmann::json& j, const Reader& r, const Spec& s, std::optional<double> redraw) {
+Perception perception_from_validate_json(const nlohmann::json& j, const Reader& r, const Spec& s,
+                                         std::optional<double> redraw) {
   const int n = s.dims.levels, q = s.dims.speeds;
   if (j["format_version"] != 1) r.fail("format_version", "must be 1, got " + j["format_version"].dump());
   if (j.contains("true_levels") && j["true_levels"] != nlohmann::json(s.level_names))
-    r.fail("true_levels", j["true_levels"].dump() + " differ from the spec's " + join_names(s.level_names) + " (spec '" + s.id + "')");
+    r.fail("true_levels",
+           j["true_levels"].dump() + " differ from the spec's " + join_names(s.level_names) + " (spec '" + s.id + "')");
   if (!j.contains("speeds") || j["speeds"] != q)
-    r.fail("speeds", (j.contains("speeds") ? j["speeds"].dump() : std::string("missing")) + ": the spec has q = " + std::to_string(q) + " speeds");
+    r.fail("speeds", (j.contains("speeds") ? j["speeds"].dump() : std::string("missing")) +
+                         ": the spec has q = " + std::to_string(q) + " speeds");
   if (!j.contains("matrices") || !j["matrices"].is_array() || static_cast<int>(j["matrices"].size()) != q)
     r.fail("matrices", "expected an array of " + std::to_string(q) + " entries (one per speed)");
   if (!redraw) {
-    if (!j.contains("redraw_rate")) r.fail("redraw_rate", "missing: a counts file carries no redraw rate; give one (--redraw-rate)");
+    if (!j.contains("redraw_rate"))
+      r.fail("redraw_rate", "missing: a counts file carries no redraw rate; give one (--redraw-rate)");
     redraw = r.number(j["redraw_rate"], "redraw_rate").value;
   }
   std::vector<std::vector<std::vector<uint64_t>>> counts(static_cast<size_t>(q));
@@ -449,7 +487,8 @@ Perception perception_from_validate_json(const nlohmann::json& j, const Reader& 
       const nlohmann::json& row = m["counts"][static_cast<size_t>(l)];
       const std::string rk = key + "[" + std::to_string(l) + "]";
       if (!row.is_array() || (static_cast<int>(row.size()) != n && static_cast<int>(row.size()) != n + 1))
-        r.fail(rk, "expected " + std::to_string(n) + " or " + std::to_string(n + 1) + " counts (reported levels, then UNKNOWN), got " + row.dump());
+        r.fail(rk, "expected " + std::to_string(n) + " or " + std::to_string(n + 1) +
+                       " counts (reported levels, then UNKNOWN), got " + row.dump());
       std::vector<uint64_t> c;
       for (size_t x = 0; x < row.size(); ++x) {
         if (!row[x].is_number_unsigned()) r.fail(rk + "[" + std::to_string(x) + "]", row[x].dump() + " is not a count");
@@ -470,7 +509,8 @@ Perception perception_from_validate_json(const nlohmann::json& j, const Reader& 
 }
 }  // namespace
 
-Perception parse_perception_json(std::string_view text, const std::string& source, const Spec& s, std::optional<double> redraw) {
+Perception parse_perception_json(std::string_view text, const std::string& source, const Spec& s,
+                                 std::optional<double> redraw) {
   const Reader r(source, "perception");
   nlohmann::json j;
   try {
@@ -479,9 +519,11 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
     r.fail_top(std::string("not valid JSON: ") + e.what());
   }
   if (!j.is_object()) r.fail_top("expected a JSON object, got " + std::string(j.type_name()));
-  if (j.contains("format") && j["format"] == "safescad-confusion") return perception_from_validate_json(j, r, s, redraw);
-  const std::set<std::string> known = {"format", "format_version", "analyser", "description", "levels", "speeds",
-                                       "confusion", "redraw_rate", "on_change", "step_fraction", "measurement"};
+  if (j.contains("format") && j["format"] == "safescad-confusion")
+    return perception_from_validate_json(j, r, s, redraw);
+  const std::set<std::string> known = {"format",    "format_version", "analyser",   "description",
+                                       "levels",    "speeds",         "confusion",  "redraw_rate",
+                                       "on_change", "step_fraction",  "measurement"};
   for (const auto& [k, v] : j.items())
     if (!known.count(k)) {
       std::string list;
@@ -492,7 +534,8 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
     if (!j.contains(k)) r.fail(k, "missing");
     return j.at(k);
   };
-  if (need("format") != "safescad-perception") r.fail("format", "must be \"safescad-perception\", got " + j["format"].dump());
+  if (need("format") != "safescad-perception")
+    r.fail("format", "must be \"safescad-perception\", got " + j["format"].dump());
   if (need("format_version") != 1) r.fail("format_version", "must be 1, got " + j["format_version"].dump());
   auto text_of = [&](const char* k) -> std::string {
     if (!j.contains(k)) return {};
@@ -521,7 +564,8 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
   names("speeds", s.speed_names);
   const int n = s.dims.levels, q = s.dims.speeds;
   const nlohmann::json& c = need("confusion");
-  if (!c.is_object()) r.fail("confusion", "expected an object keyed by speed name " + join_names(s.speed_names) + ", got " + c.dump());
+  if (!c.is_object())
+    r.fail("confusion", "expected an object keyed by speed name " + join_names(s.speed_names) + ", got " + c.dump());
   for (const auto& [k, v] : c.items())
     if (std::find(s.speed_names.begin(), s.speed_names.end(), k) == s.speed_names.end())
       r.fail("confusion." + k, "unknown speed (expected one of " + join_names(s.speed_names) + ")");
@@ -532,7 +576,8 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
     if (!c.contains(sp)) r.fail(key, "missing");
     const nlohmann::json& m = c.at(sp);
     if (!m.is_array() || static_cast<int>(m.size()) != n)
-      r.fail(key, "expected an array of " + std::to_string(n) + " rows (one per true level " + join_names(s.level_names) + ")");
+      r.fail(key, "expected an array of " + std::to_string(n) + " rows (one per true level " +
+                      join_names(s.level_names) + ")");
     for (int l = 0; l < n; ++l) {
       const std::string rk = key + "[" + std::to_string(l) + "]";
       const nlohmann::json& row = m[static_cast<size_t>(l)];
@@ -540,15 +585,19 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
         r.fail(rk, "row of true level " + s.level_names[static_cast<size_t>(l)] + ": expected " + std::to_string(n) +
                        " probabilities (one per reported level), got " + row.dump());
       for (int x = 0; x < n; ++x)
-        p.confusion[static_cast<size_t>((v * n + l) * n + x)] = r.number(row[static_cast<size_t>(x)], rk + "[" + std::to_string(x) + "]");
+        p.confusion[static_cast<size_t>((v * n + l) * n + x)] =
+            r.number(row[static_cast<size_t>(x)], rk + "[" + std::to_string(x) + "]");
     }
   }
   p.redraw.resize(static_cast<size_t>(n * q));
   auto per_level = [&](const nlohmann::json& node, const std::string& key, int v) {
     if (node.is_array()) {
       if (static_cast<int>(node.size()) != n)
-        r.fail(key, "has " + std::to_string(node.size()) + " entries, expected one per true level (n = " + std::to_string(n) + ")");
-      for (int l = 0; l < n; ++l) p.redraw[static_cast<size_t>(v * n + l)] = r.number(node[static_cast<size_t>(l)], key + "[" + std::to_string(l) + "]");
+        r.fail(key, "has " + std::to_string(node.size()) +
+                        " entries, expected one per true level (n = " + std::to_string(n) + ")");
+      for (int l = 0; l < n; ++l)
+        p.redraw[static_cast<size_t>(v * n + l)] =
+            r.number(node[static_cast<size_t>(l)], key + "[" + std::to_string(l) + "]");
     } else {
       const Number x = r.number(node, key);
       for (int l = 0; l < n; ++l) p.redraw[static_cast<size_t>(v * n + l)] = x;
@@ -571,7 +620,10 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
   if (j.contains("step_fraction")) {
     auto fraction = [&](const nlohmann::json& node, const std::string& key) {
       const Number x = r.number(node, key);
-      if (x.value > 1) r.fail(key, x.text + " is not a probability in [0, 1] (the share of multi-level catch-ups made one level at a time)");
+      if (x.value > 1)
+        r.fail(
+            key,
+            x.text + " is not a probability in [0, 1] (the share of multi-level catch-ups made one level at a time)");
       return x;
     };
     const nlohmann::json& sf = j["step_fraction"];
@@ -657,7 +709,8 @@ Number number(double value) { return Number{value, shortest(value)}; }
 
 Spec parse_spec(std::string_view text, const std::string& source) {
   // ASCII only: Debian 12's toml++ 3.3 has undefined behaviour on some non-ASCII input.
-  if (const std::string why = safescad::non_ascii_problem(text); !why.empty()) throw SpecError("spec " + source + ": " + why);
+  if (const std::string why = safescad::non_ascii_problem(text); !why.empty())
+    throw SpecError("spec " + source + ": " + why);
   text = safescad::strip_bom(text);
   toml::table root;
   try {
@@ -668,13 +721,15 @@ Spec parse_spec(std::string_view text, const std::string& source) {
     throw SpecError(o.str());
   }
   Reader r(source);
-  r.check_keys(root, {"format", "format_version", "id", "description", "journey_length", "planning_rate", "timer_rate",
-                      "dimensions", "driver", "rewards", "perception", "mrm"},
+  r.check_keys(root,
+               {"format", "format_version", "id", "description", "journey_length", "planning_rate", "timer_rate",
+                "dimensions", "driver", "rewards", "perception", "mrm"},
                "");
   Spec s;
   s.source = source;
   if (r.string(root, "format", "format", true) != kFormat)
-    r.fail("format", "must be \"" + std::string(kFormat) + "\", got \"" + r.string(root, "format", "format", true) + "\"");
+    r.fail("format",
+           "must be \"" + std::string(kFormat) + "\", got \"" + r.string(root, "format", "format", true) + "\"");
   {
     const toml::node& n = r.need(root, "format_version", "format_version");
     if (!n.is_integer() || *n.value<int64_t>() != kFormatVersion)
@@ -729,7 +784,8 @@ Spec parse_spec(std::string_view text, const std::string& source) {
     r.check_keys(nu, alert_keys, "rewards.nuisance");
     for (int a = 0; a < A; ++a) {
       const std::string ak = alert_key(a, m);
-      s.nuisance.push_back(r.number(r.need(nu, ak, "rewards.nuisance.\"" + ak + "\""), "rewards.nuisance.\"" + ak + "\"", false));
+      s.nuisance.push_back(
+          r.number(r.need(nu, ak, "rewards.nuisance.\"" + ak + "\""), "rewards.nuisance.\"" + ak + "\"", false));
     }
   }
   s.progress = r.per_speed(r.need(rw, "progress", "rewards.progress"), "rewards.progress", q, false);
@@ -755,7 +811,9 @@ Spec parse_spec(std::string_view text, const std::string& source) {
     m.window = r.number(r.need(t, "takeover_window", "mrm.takeover_window"), "mrm.takeover_window", true);
     m.phases = kDefaultMrmPhases;
     if (const toml::node* k = t.get("phases")) {
-      if (!k->is_integer()) r.fail("mrm.phases", "expected an integer 1.." + std::to_string(kMaxMrmPhases) + ", got " + Reader::describe(*k));
+      if (!k->is_integer())
+        r.fail("mrm.phases",
+               "expected an integer 1.." + std::to_string(kMaxMrmPhases) + ", got " + Reader::describe(*k));
       const int64_t v = *k->value<int64_t>();
       if (v < 1 || v > kMaxMrmPhases)
         r.fail("mrm.phases", std::to_string(v) + " is not in 1.." + std::to_string(kMaxMrmPhases));
@@ -768,7 +826,8 @@ Spec parse_spec(std::string_view text, const std::string& source) {
 }
 
 Spec load_spec_file(const std::string& path) {
-  if (const std::string why = safescad::unreadable_reason(path); !why.empty()) throw SpecError("spec " + path + ": " + why);
+  if (const std::string why = safescad::unreadable_reason(path); !why.empty())
+    throw SpecError("spec " + path + ": " + why);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw SpecError("spec " + path + ": cannot open for reading");
   std::ostringstream ss;
@@ -778,7 +837,8 @@ Spec load_spec_file(const std::string& path) {
 
 void validate_spec(const Spec& s) {
   auto fail = [&](const std::string& key, const std::string& what) {
-    throw SpecError("spec " + (s.source.empty() ? std::string("<in code>") : s.source) + ": key '" + key + "': " + what);
+    throw SpecError("spec " + (s.source.empty() ? std::string("<in code>") : s.source) + ": key '" + key +
+                    "': " + what);
   };
   if (auto v = validate_dimensions(s.dims); !v) fail("dimensions", v.error().message);
   const int n = s.dims.levels, q = s.dims.speeds, A = 1 << s.dims.alerts;
@@ -786,7 +846,8 @@ void validate_spec(const Spec& s) {
   if (static_cast<int>(s.alert_names.size()) != s.dims.alerts) fail("dimensions.alerts", "name count differs from m");
   if (static_cast<int>(s.speed_names.size()) != q) fail("dimensions.speeds", "name count differs from q");
   if (s.driver.size() != static_cast<size_t>(n * n * A * q))
-    fail("driver", "has " + std::to_string(s.driver.size()) + " rates, expected n*n*2^m*q = " + std::to_string(n * n * A * q));
+    fail("driver",
+         "has " + std::to_string(s.driver.size()) + " rates, expected n*n*2^m*q = " + std::to_string(n * n * A * q));
   if (s.nuisance.size() != static_cast<size_t>(A)) fail("rewards.nuisance", "expected one value per alert set (2^m)");
   if (s.progress.size() != static_cast<size_t>(q)) fail("rewards.progress", "expected one value per speed (q)");
   if (s.risk.size() != static_cast<size_t>(n * q)) fail("rewards.risk", "expected one array per level of q values");
@@ -794,7 +855,9 @@ void validate_spec(const Spec& s) {
     if (!std::isfinite(x.value) || x.value < 0) fail(key, x.text + " must be finite and >= 0");
   };
   for (const auto* p : {&s.journey_length, &s.planning_rate, &s.timer_rate}) {
-    const char* key = p == &s.journey_length ? "journey_length" : p == &s.planning_rate ? "planning_rate" : "timer_rate";
+    const char* key = p == &s.journey_length  ? "journey_length"
+                      : p == &s.planning_rate ? "planning_rate"
+                                              : "timer_rate";
     if (!std::isfinite(p->value) || p->value <= 0) fail(key, p->text + " must be finite and > 0");
   }
   for (size_t i = 0; i < s.driver.size(); ++i) finite_nonneg(s.driver[i], "driver[" + std::to_string(i) + "]");
@@ -817,10 +880,12 @@ void validate_spec(const Spec& s) {
 
 void validate_mrm(const Mrm& m, const std::string& source) {
   if (!std::isfinite(m.window.value) || m.window.value <= 0)
-    throw SpecError(source + ": key 'mrm.takeover_window': " + (m.window.text.empty() ? shortest(m.window.value) : m.window.text) +
-                    " must be finite and > 0 (seconds)");
+    throw SpecError(
+        source + ": key 'mrm.takeover_window': " + (m.window.text.empty() ? shortest(m.window.value) : m.window.text) +
+        " must be finite and > 0 (seconds)");
   if (m.phases < 1 || m.phases > kMaxMrmPhases)
-    throw SpecError(source + ": key 'mrm.phases': " + std::to_string(m.phases) + " is not in 1.." + std::to_string(kMaxMrmPhases));
+    throw SpecError(source + ": key 'mrm.phases': " + std::to_string(m.phases) + " is not in 1.." +
+                    std::to_string(kMaxMrmPhases));
 }
 
 std::string spec_to_toml(const Spec& s) {
@@ -860,13 +925,15 @@ std::string spec_to_toml(const Spec& s) {
     for (int f = 0; f < n; ++f)
       for (int t = 0; t < n; ++t) {
         if (f == t) continue;
-        o << "\"" << s.level_names[f] << "->" << s.level_names[t] << "\" = "
-          << speeds([&](int v) { return s.driver[static_cast<size_t>(((f * n + t) * A + a) * q + v)]; }) << "\n";
+        o << "\"" << s.level_names[f] << "->" << s.level_names[t]
+          << "\" = " << speeds([&](int v) { return s.driver[static_cast<size_t>(((f * n + t) * A + a) * q + v)]; })
+          << "\n";
       }
   }
   o << "\n[rewards]\nprogress = " << speeds([&](int v) { return s.progress[static_cast<size_t>(v)]; })
     << "\nrisk_mrm = " << num(s.risk_mrm) << "\n\n[rewards.nuisance]\n";
-  for (int a = 0; a < A; ++a) o << "\"" << alert_key(a, m) << "\" = " << num(s.nuisance[static_cast<size_t>(a)]) << "\n";
+  for (int a = 0; a < A; ++a)
+    o << "\"" << alert_key(a, m) << "\" = " << num(s.nuisance[static_cast<size_t>(a)]) << "\n";
   o << "\n[rewards.risk]\n";
   for (int l = 0; l < n; ++l)
     o << s.level_names[l] << " = " << speeds([&](int v) { return s.risk[static_cast<size_t>(l * q + v)]; }) << "\n";
@@ -885,7 +952,8 @@ std::string spec_to_toml(const Spec& s) {
       } else {
         o << "{";
         for (int v = 0; v < q && static_cast<size_t>(v) < p->step_fraction.size(); ++v)
-          o << (v ? ", " : "") << s.speed_names[static_cast<size_t>(v)] << " = " << num(p->step_fraction[static_cast<size_t>(v)]);
+          o << (v ? ", " : "") << s.speed_names[static_cast<size_t>(v)] << " = "
+            << num(p->step_fraction[static_cast<size_t>(v)]);
         o << "}\n";
       }
     }
@@ -937,8 +1005,10 @@ Spec make_scaled_spec(int n, int m, int q) {
         for (int t = 0; t < n; ++t) {
           if (f == t) continue;
           double rate;
-          if (t > f) rate = 1.0 / (900.0 * (t - f) * (t - f) * (f + 1)) / (1 + strength);  // worsening
-          else rate = (1.0 / (180.0 * (f - t) * f)) * boost;                                 // improving
+          if (t > f)
+            rate = 1.0 / (900.0 * (t - f) * (t - f) * (f + 1)) / (1 + strength);  // worsening
+          else
+            rate = (1.0 / (180.0 * (f - t) * f)) * boost;  // improving
           s.driver[static_cast<size_t>(((f * n + t) * A + a) * q + v)] = num(rate);
         }
     s.nuisance.push_back(num(strength * strength));

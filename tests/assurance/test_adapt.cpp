@@ -49,13 +49,15 @@ size_t count(const std::string& text, const std::string& what) {
 }
 
 // [driver.rates] rows of monitor.toml: [A->S, A->I, S->A, S->I, I->A, I->S] per alert bits.
-const char* kShippedRates = R"("00" = [0.0011111111111111111, 0.0001388888888888889, 0.005555555555555556, 0.0016666666666666668, 0.0016666666666666668, 0.0033333333333333335]
+const char* kShippedRates =
+    R"("00" = [0.0011111111111111111, 0.0001388888888888889, 0.005555555555555556, 0.0016666666666666668, 0.0016666666666666668, 0.0033333333333333335]
 "10" = [0.0005555555555555556, 6.944444444444444e-05, 0.05, 0.0005555555555555556, 0.016666666666666666, 0.03333333333333333]
 "01" = [0.0005555555555555556, 6.944444444444444e-05, 0.06666666666666667, 0.0004166666666666667, 0.025, 0.04]
 "11" = [0.0002777777777777778, 3.472222222222222e-05, 0.1, 0.0002777777777777778, 0.05, 0.05]
 )";
 // 3x faster into I (A->I, S->I), half the recovery (I->A, I->S), at every combination.
-const char* kDriftingRates = R"("00" = [0.0011111111111111111, 0.0004166666666666667, 0.005555555555555556, 0.005, 0.0008333333333333334, 0.0016666666666666668]
+const char* kDriftingRates =
+    R"("00" = [0.0011111111111111111, 0.0004166666666666667, 0.005555555555555556, 0.005, 0.0008333333333333334, 0.0016666666666666668]
 "10" = [0.0005555555555555556, 0.00020833333333333335, 0.05, 0.0016666666666666668, 0.008333333333333333, 0.016666666666666666]
 "01" = [0.0005555555555555556, 0.00020833333333333335, 0.06666666666666667, 0.00125, 0.0125, 0.02]
 "11" = [0.0002777777777777778, 0.00010416666666666667, 0.1, 0.0008333333333333334, 0.025, 0.025]
@@ -114,11 +116,13 @@ class AdaptLoop {
   }
   double wall() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); }
   void take() {
-    r_est->take_each([&](const msg::RateEstimate& m, const dds_sample_info_t&) {
-      Estimate e{wall(), m.stamp.seq, m.observed_seconds, m.changes, m.table_version, m.swaps, {}};
-      e.cells.assign(m.cells._buffer, m.cells._buffer + m.cells._length);
-      estimates.push_back(std::move(e));
-    }).value_or_throw();
+    r_est
+        ->take_each([&](const msg::RateEstimate& m, const dds_sample_info_t&) {
+          Estimate e{wall(), m.stamp.seq, m.observed_seconds, m.changes, m.table_version, m.swaps, {}};
+          e.cells.assign(m.cells._buffer, m.cells._buffer + m.cells._length);
+          estimates.push_back(std::move(e));
+        })
+        .value_or_throw();
   }
   /// Runs until `done` or `max_wall_s` after the start; returns whether `done` held.
   bool run_until(const std::function<bool()>& done, double max_wall_s) {
@@ -158,7 +162,8 @@ void check_estimates(const std::vector<Estimate>& es) {
     ASSERT_EQ(e.cells.size(), 24u);  // 3 x 2 transitions x 4 alert sets, speeds pooled
     for (const auto& c : e.cells) {
       EXPECT_EQ(c.speed, -1);
-      EXPECT_NEAR(c.shipped, spec().driver_rate(c.from_level, c.to_level, static_cast<int>(c.alerts) * d.speeds), 1e-15);
+      EXPECT_NEAR(c.shipped, spec().driver_rate(c.from_level, c.to_level, static_cast<int>(c.alerts) * d.speeds),
+                  1e-15);
       // (a cell without data keeps the prior Gamma(w r0, w): with its tiny shape, the mean
       // may lie above the upper quantile)
       EXPECT_GE(c.lower, 0);
@@ -272,10 +277,11 @@ TEST(AdaptProcess, MatchingDriverGetsNoTableAndTheCountsSurviveARestart) {
   const Estimate& after = a.estimates.back();
   EXPECT_GT(after.observed_seconds, saved["observed_seconds"].get<double>());
   EXPECT_GE(after.changes, saved["changes"].get<long long>());
-  std::printf("matching driver: %.0f journey s observed (%.0f before the restart), %lld changes, deviations %d, "
-              "tables %d\n",
-              after.observed_seconds, before.observed_seconds, after.changes, ad["deviations"].get<int>(),
-              ad["tables_published"].get<int>());
+  std::printf(
+      "matching driver: %.0f journey s observed (%.0f before the restart), %lld changes, deviations %d, "
+      "tables %d\n",
+      after.observed_seconds, before.observed_seconds, after.changes, ad["deviations"].get<int>(),
+      ad["tables_published"].get<int>());
   for (const auto& p : a.loop.plans()) EXPECT_EQ(p.plan.table_version, 1u);
   check_estimates(a.estimates);
 }
@@ -283,8 +289,7 @@ TEST(AdaptProcess, MatchingDriverGetsNoTableAndTheCountsSurviveARestart) {
 TEST(AdaptProcess, TableSignedWithAnUntrustedKeyIsRefusedByThePlanner) {
   AdaptLoop a(83, kDriftingRates, 7);
   a.start("deploy", "other");
-  const bool published =
-      a.run_until([&] { return count(a.loop.log_of("adapt"), "published adapted table") > 0; }, 110);
+  const bool published = a.run_until([&] { return count(a.loop.log_of("adapt"), "published adapted table") > 0; }, 110);
   a.run_until({}, a.wall() + 2);
   a.stop_all();
   const std::string plan_log = a.loop.log_of("plan"), adapt_log = a.loop.log_of("adapt");
@@ -307,9 +312,9 @@ TEST(AdaptProcess, BadConfigurationOrStateFileStopsTheStart) {
   Loop loop(84, kScale);
   const std::string out = loop.dir() + "/out.txt";
   const auto start = [&](const std::string& args) {
-    const int rc = std::system((bin("safescad-adapt") + " --domain " + std::to_string(loop.domain()) + " " + args + " >" +
-                                out + " 2>&1")
-                                   .c_str());
+    const int rc = std::system(
+        (bin("safescad-adapt") + " --domain " + std::to_string(loop.domain()) + " " + args + " >" + out + " 2>&1")
+            .c_str());
     return std::make_pair(WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(out));
   };
   const std::string bad_key = loop.dir() + "/bad-key.toml";

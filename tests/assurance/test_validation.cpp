@@ -205,10 +205,12 @@ ControllerTable shipped_table(const std::string& name) {
 TEST(Validation, RulesLagPerceptionPredictionInsideTheRulesJourneys) {
   const double T = 14400;
   synth::Spec spec = default_spec();
-  spec.perception = synth::load_perception_file(std::string(SAFESCAD_DEPLOY_DIR) + "/spec/rules-lag-perception.json", spec);
+  spec.perception =
+      synth::load_perception_file(std::string(SAFESCAD_DEPLOY_DIR) + "/spec/rules-lag-perception.json", spec);
   const Report r = loop_report(default_table(), "rules", spec, T, kRulesJourneys, kPerObjective);
   expect_inside(r, "rules-lag-perception");
-  const Prediction perfect = predict(with_planning_rate(default_spec(), r.prediction.planning_rate), default_table(), T);
+  const Prediction perfect =
+      predict(with_planning_rate(default_spec(), r.prediction.planning_rate), default_table(), T);
   std::printf("perfect-perception prediction: nuisance %.3f, progress %.4f km, risk %.2f\n", perfect.value[0],
               perfect.value[1], perfect.value[2]);
   EXPECT_LT(r.confusion.accuracy(), 1.0) << "the rules analyser is imperfect in the loop";

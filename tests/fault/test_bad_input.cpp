@@ -95,7 +95,8 @@ TEST(BadInput, CorruptConfigurationStopsTheStageNamingFileKeyAndValue) {
     EXPECT_EQ(e.code, 2) << c.stage << " with " << c.toml << e.output;
     EXPECT_NE(e.output.find(path.substr(path.find_last_of('/') + 1)), std::string::npos)
         << c.stage << ": the error does not name the file: " << e.output;
-    for (const auto& s : c.expect) EXPECT_NE(e.output.find(s), std::string::npos) << c.stage << ": '" << s << "' not in: " << e.output;
+    for (const auto& s : c.expect)
+      EXPECT_NE(e.output.find(s), std::string::npos) << c.stage << ": '" << s << "' not in: " << e.output;
   }
   // A configuration file that does not exist is named as well.
   const Exit missing = run_stage(dir, "plan", {"--config", dir + "/nonexistent.toml"});
@@ -112,14 +113,16 @@ TEST(BadInput, MissingOrCorruptModelFileStopsTheDnnAnalyser) {
     write_file(p, "analyser = \"dnn\"\n[dnn]\nmodel = \"" + model + "\"\nregions = \"" + regions + "\"\n");
     return p;
   };
-  const Exit missing = run_stage(dir, "analyse", {"--config", config_with_model("missing", dir + "/no-such-model.json")});
+  const Exit missing =
+      run_stage(dir, "analyse", {"--config", config_with_model("missing", dir + "/no-such-model.json")});
   EXPECT_EQ(missing.code, 2) << missing.output;
   EXPECT_NE(missing.output.find("no-such-model.json"), std::string::npos) << missing.output;
 
   const std::string shipped = slurp(deploy + "/models/takeover-v2.model.json");
   ASSERT_GT(shipped.size(), 1000u);
   write_file(dir + "/truncated.json", shipped.substr(0, shipped.size() / 2));
-  const Exit truncated = run_stage(dir, "analyse", {"--config", config_with_model("truncated", dir + "/truncated.json")});
+  const Exit truncated =
+      run_stage(dir, "analyse", {"--config", config_with_model("truncated", dir + "/truncated.json")});
   EXPECT_EQ(truncated.code, 2) << truncated.output;
   EXPECT_NE(truncated.output.find("truncated.json"), std::string::npos) << truncated.output;
 
@@ -170,7 +173,8 @@ TEST(BadInput, MalformedSensorValuesOverDdsAreRejectedAndTheLoopRunsOn) {
   // A second sensor writer in the test process, on the loop's own topic and instance.
   dds::Participant pp(loop.domain());
   dds::Topic<msg::SensorSample> topic(pp);
-  dds::Writer<msg::SensorSample> w(pp, topic, dds::Qos(dds::TopicTraits<msg::SensorSample>::profile, stream_qos_settings(scale)));
+  dds::Writer<msg::SensorSample> w(pp, topic,
+                                   dds::Qos(dds::TopicTraits<msg::SensorSample>::profile, stream_qos_settings(scale)));
   Stamper stamper;
   auto sample = [&] {
     msg::SensorSample s{};
@@ -218,7 +222,8 @@ TEST(BadInput, MalformedSensorValuesOverDdsAreRejectedAndTheLoopRunsOn) {
   // A controller table whose sequence claims entries it has no buffer for (dds_write would
   // crash on it), and one longer than its IDL bound: both refused before dds_write.
   dds::Topic<msg::ControllerTable> ttab(pp);
-  dds::Writer<msg::ControllerTable> wtab(pp, ttab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
+  dds::Writer<msg::ControllerTable> wtab(
+      pp, ttab, dds::Qos(dds::TopicTraits<msg::ControllerTable>::profile, event_qos_settings()));
   msg::ControllerTable mt{};
   copy_bounded(mt.vehicle_id, "vehicle-1");
   copy_bounded(mt.table_id, "no-buffer");
@@ -236,9 +241,11 @@ TEST(BadInput, MalformedSensorValuesOverDdsAreRejectedAndTheLoopRunsOn) {
   ASSERT_FALSE(too_long);
   EXPECT_NE(too_long.error().message.find("longer than its bound"), std::string::npos) << too_long.error().message;
 
-  for (int i = 0; i < 200 && !loop.stage("monitor").poll(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  for (int i = 0; i < 200 && !loop.stage("monitor").poll(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
   ASSERT_EQ(loop.stage("monitor").poll().value_or(-1), 0) << loop.log_of("monitor");
-  for (const char* st : {"execute", "plan", "analyse"}) EXPECT_FALSE(loop.stage(st).poll().has_value()) << st << " died";
+  for (const char* st : {"execute", "plan", "analyse"})
+    EXPECT_FALSE(loop.stage(st).poll().has_value()) << st << " died";
   // Downstream first: execute must not see its planner go away (that is a fault of its own).
   loop.stage("execute").stop();
   loop.stage("plan").stop();
@@ -309,10 +316,11 @@ TEST(BadInput, BlockingWritesAreBoundedAndCounted) {
     if (std::chrono::steady_clock::now() - t0 > std::chrono::seconds(20)) break;
   }
   loop.stage("execute").kill_now(SIGCONT);
-  std::printf("blocking writes: %llu sent before the history filled, %llu blocked, %llu timed out, longest write %.1f ms "
-              "(max-blocking-time 50 ms)\n",
-              static_cast<unsigned long long>(c.sent), static_cast<unsigned long long>(c.blocked_writes),
-              static_cast<unsigned long long>(c.write_timeouts), longest_ns / 1e6);
+  std::printf(
+      "blocking writes: %llu sent before the history filled, %llu blocked, %llu timed out, longest write %.1f ms "
+      "(max-blocking-time 50 ms)\n",
+      static_cast<unsigned long long>(c.sent), static_cast<unsigned long long>(c.blocked_writes),
+      static_cast<unsigned long long>(c.write_timeouts), longest_ns / 1e6);
   EXPECT_GE(c.write_timeouts, 3u) << "the history never filled (" << c.sent << " sent)";
   EXPECT_GE(c.blocked_writes, c.write_timeouts);
   EXPECT_EQ(c.send_failures, c.write_timeouts);
@@ -334,9 +342,8 @@ TEST(BadInput, LauncherSummaryCarriesEveryTopicCounter) {
     const std::string log = dir + "/up.log";
     launcher::ChildProcess p("up",
                              {std::string(SAFESCAD_BIN_DIR) + "/safescad-up", "--journey", "60", "--time-scale", "30",
-                              "--analyser", "oracle", "--driver-script", "0:A,20:S", "--summary", summary,
-                              "--log-dir", dir + "/logs", "--domain",
-                              std::to_string(safescad::testing::private_domain(33))},
+                              "--analyser", "oracle", "--driver-script", "0:A,20:S", "--summary", summary, "--log-dir",
+                              dir + "/logs", "--domain", std::to_string(safescad::testing::private_domain(33))},
                              log);
     std::optional<int> rc;
     for (int i = 0; i < 600 && !(rc = p.poll()); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -346,7 +353,8 @@ TEST(BadInput, LauncherSummaryCarriesEveryTopicCounter) {
   ASSERT_EQ(e.code, 0) << e.output;
   const auto s = read_json(summary);
   ASSERT_TRUE(s.contains("topics")) << s.dump();
-  for (const char* topic : {"safescad_SensorSample", "safescad_Attentiveness", "safescad_Plan", "safescad_ActuatorCommand"}) {
+  for (const char* topic :
+       {"safescad_SensorSample", "safescad_Attentiveness", "safescad_Plan", "safescad_ActuatorCommand"}) {
     ASSERT_TRUE(s["topics"].contains(topic)) << topic;
     const auto& t = s["topics"][topic];
     for (const char* k : {"sent", "received", "lost", "send_failures", "blocked_writes", "write_timeouts",
@@ -362,7 +370,8 @@ TEST(BadInput, LauncherSummaryCarriesEveryTopicCounter) {
   for (const char* st : {"monitor", "analyse", "plan", "execute"}) {
     std::string logs;
     for (const auto& f : std::filesystem::directory_iterator(dir + "/logs"))
-      if (f.path().filename().string().find(st) != std::string::npos && f.path().extension() == ".log") logs += slurp(f.path());
+      if (f.path().filename().string().find(st) != std::string::npos && f.path().extension() == ".log")
+        logs += slurp(f.path());
     EXPECT_NE(logs.find("deadline misses"), std::string::npos) << st << " did not log its counters: " << logs;
   }
 }

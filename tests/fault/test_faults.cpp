@@ -21,8 +21,8 @@ using namespace safescad;
 using safescad::testing::acoustic_then_both;
 using safescad::testing::Loop;
 using safescad::testing::read_json;
-using safescad::testing::start_downstream;
 using safescad::testing::Received;
+using safescad::testing::start_downstream;
 
 namespace {
 constexpr double kLeaseS = 1.0;        // liveliness lease of every writer (qos.hpp default)
@@ -212,7 +212,7 @@ TEST(Fault, KilledMonitorGivesUnknownTakeoverWindowThenRejoins) {
   // running loop, the driver is attentive again and the MRM ends. Nothing else restarts.
   constexpr double scale = 10.0;
   const double stale = effective_staleness_s(0.5, scale);  // analyse staleness_s, journey s
-  constexpr double kRate = 10.0;                            // monitor sample rate, journey Hz
+  constexpr double kRate = 10.0;                           // monitor sample rate, journey Hz
   Loop loop(15, scale);
   start_downstream(loop, acoustic_then_both());
   loop.observe();
@@ -242,7 +242,8 @@ TEST(Fault, KilledMonitorGivesUnknownTakeoverWindowThenRejoins) {
   for (const auto& p : plans) {
     const double t = ns_to_seconds(p.plan.stamp.sim_ns);
     if (!unknown && t > t_kill && p.plan.level >= safescad_msg_LEVEL_INATTENTIVE) unknown = &p;
-    if (unknown && !attentive_again && t > t_restart && p.plan.level == safescad_msg_LEVEL_ATTENTIVE) attentive_again = &p;
+    if (unknown && !attentive_again && t > t_restart && p.plan.level == safescad_msg_LEVEL_ATTENTIVE)
+      attentive_again = &p;
   }
   ASSERT_NE(unknown, nullptr) << loop.log_of("plan");
   const double t_detect = ns_to_seconds(unknown->plan.stamp.sim_ns);
@@ -358,8 +359,8 @@ TEST(Fault, HotSwapUnderLossNeverAppliesARejectedTableNorLeavesThePlannerWithout
   setenv("CYCLONEDDS_URI", lossy_uri(kPermille).substr(std::strlen("CYCLONEDDS_URI=")).c_str(), 1);
   loop.observe();  // this process's participant (observer and table writer) loses 30 % too
   loop.start("monitor",
-             {"--driver-script", "0:A,4:S,8:I,12:S,16:A,20:S,24:I,28:S,32:A,36:S,40:I,44:S,48:A,52:S", "--journey", "60",
-              "--seed", "5", "--rate", "20"},
+             {"--driver-script", "0:A,4:S,8:I,12:S,16:A,20:S,24:I,28:S,32:A,36:S,40:I,44:S,48:A,52:S", "--journey",
+              "60", "--seed", "5", "--rate", "20"},
              env);
 
   auto good = [](uint32_t version) {
@@ -387,10 +388,26 @@ TEST(Fault, HotSwapUnderLossNeverAppliesARejectedTableNorLeavesThePlannerWithout
     } else {
       t = good(next_version + 10);  // newer than anything, so only its defect can reject it
       switch ((i / 2) % 4) {
-        case 0: t.dims = {2, 2, 2}; t.options.resize(8); seal(t); t.id = "bad-dims"; break;
-        case 1: t.options[3] = 99; t.id = "bad-option"; seal(t); break;
-        case 2: t.options[3] = static_cast<uint16_t>((t.options[3] + 1) % 8); t.id = "bad-digest"; break;
-        case 3: t = good(1); t.id = "bad-older"; seal(t); break;
+        case 0:
+          t.dims = {2, 2, 2};
+          t.options.resize(8);
+          seal(t);
+          t.id = "bad-dims";
+          break;
+        case 1:
+          t.options[3] = 99;
+          t.id = "bad-option";
+          seal(t);
+          break;
+        case 2:
+          t.options[3] = static_cast<uint16_t>((t.options[3] + 1) % 8);
+          t.id = "bad-digest";
+          break;
+        case 3:
+          t = good(1);
+          t.id = "bad-older";
+          seal(t);
+          break;
       }
     }
     loop.publish_table(t);
@@ -407,7 +424,8 @@ TEST(Fault, HotSwapUnderLossNeverAppliesARejectedTableNorLeavesThePlannerWithout
 
   const auto pl = read_json(loop.stats_path("plan"));
   const auto ex = read_json(loop.stats_path("execute"));
-  const int n_good = static_cast<int>(std::count_if(published.begin(), published.end(), [](auto& p) { return p.valid; }));
+  const int n_good =
+      static_cast<int>(std::count_if(published.begin(), published.end(), [](auto& p) { return p.valid; }));
   const int n_bad = static_cast<int>(published.size()) - n_good;
   EXPECT_EQ(pl["topics"]["safescad_ControllerTable"]["received"], published.size()) << pl.dump();
   EXPECT_EQ(pl["topics"]["safescad_ControllerTable"]["lost"], 0);
@@ -430,8 +448,10 @@ TEST(Fault, HotSwapUnderLossNeverAppliesARejectedTableNorLeavesThePlannerWithout
     EXPECT_GE(v, last_version) << "plan seq " << p.plan.stamp.seq << " went back to table v" << v;
     last_version = v;
     if (v != 1) {
-      const auto it = std::find_if(published.begin(), published.end(), [&](auto& q) { return q.valid && q.t.version == v; });
-      ASSERT_NE(it, published.end()) << "plan seq " << p.plan.stamp.seq << " applied table v" << v << " that was rejected";
+      const auto it =
+          std::find_if(published.begin(), published.end(), [&](auto& q) { return q.valid && q.t.version == v; });
+      ASSERT_NE(it, published.end()) << "plan seq " << p.plan.stamp.seq << " applied table v" << v
+                                     << " that was rejected";
       EXPECT_GE(t, it->at_s - 0.5) << "plan seq " << p.plan.stamp.seq << " used v" << v << " before it was published";
       EXPECT_EQ(std::string(p.plan.table_id), it->t.id);
     }
@@ -443,8 +463,9 @@ TEST(Fault, HotSwapUnderLossNeverAppliesARejectedTableNorLeavesThePlannerWithout
   EXPECT_LE(longest_gap_s, 5.0 + 2.0) << "plans stopped for " << longest_gap_s << " journey s";
   EXPECT_EQ(ex["topics"]["safescad_Plan"]["lost"], 0);
   EXPECT_EQ(pl["topics"]["safescad_Plan"]["sent"], ex["topics"]["safescad_Plan"]["received"]);
-  std::printf("hot swap under %d%% loss: %zu tables (%d valid, %d bad) all received, %d swaps, %d rejected, %zu plans, "
-              "longest gap between plans %.2f journey s\n",
-              kPermille / 10, published.size(), n_good, n_bad, pl["table_swaps"].get<int>(),
-              pl["tables_rejected"].get<int>(), plans.size(), longest_gap_s);
+  std::printf(
+      "hot swap under %d%% loss: %zu tables (%d valid, %d bad) all received, %d swaps, %d rejected, %zu plans, "
+      "longest gap between plans %.2f journey s\n",
+      kPermille / 10, published.size(), n_good, n_bad, pl["table_swaps"].get<int>(), pl["tables_rejected"].get<int>(),
+      plans.size(), longest_gap_s);
 }

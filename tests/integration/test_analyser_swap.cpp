@@ -22,7 +22,7 @@ namespace {
 constexpr double kScale = 10.0;  // journey seconds per real second
 constexpr double kSwapAt = 25.0;
 constexpr double kEnd = 60.0;
-constexpr double kTimer = 5.0;   // the planner's wake-up period while not attentive
+constexpr double kTimer = 5.0;  // the planner's wake-up period while not attentive
 }  // namespace
 
 TEST(AnalyserSwap, OracleToDnnOnARunningLoopKeepsThePlanner) {

@@ -20,9 +20,9 @@ using safescad::testing::Loop;
 namespace cs = safescad::camera_scenes;
 
 namespace {
-constexpr double kScale = 2.0;   // 10 fps video: 20 frames per real second
+constexpr double kScale = 2.0;  // 10 fps video: 20 frames per real second
 constexpr double kJourney = 48.0;
-constexpr double kAsleep = 14.0; // the eyes start closing here
+constexpr double kAsleep = 14.0;  // the eyes start closing here
 }  // namespace
 
 TEST(CameraLoop, FallingAsleepVideoGivesAlertsThenTakeOverAndMrm) {
@@ -55,10 +55,12 @@ TEST(CameraLoop, FallingAsleepVideoGivesAlertsThenTakeOverAndMrm) {
   loop.start("plan");
   loop.start("analyse", {"--analyser", "rules"});
   loop.observe();
-  loop.start("monitor", {"--config", cfg, "--source", "camera", "--video", video, "--driver-script",
-                         "0:A," + std::to_string(kAsleep) + ":I", "--journey", std::to_string(kJourney), "--seed", "3"});
+  loop.start("monitor",
+             {"--config", cfg, "--source", "camera", "--video", video, "--driver-script",
+              "0:A," + std::to_string(kAsleep) + ":I", "--journey", std::to_string(kJourney), "--seed", "3"});
   loop.wait_until_journey(kJourney);
-  for (int i = 0; i < 400 && !loop.stage("monitor").poll(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  for (int i = 0; i < 400 && !loop.stage("monitor").poll(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
   ASSERT_EQ(loop.stage("monitor").poll().value_or(-1), 0) << loop.log_of("monitor");
 
   const auto cmds = loop.commands();
@@ -73,9 +75,10 @@ TEST(CameraLoop, FallingAsleepVideoGivesAlertsThenTakeOverAndMrm) {
   // The agreement with the story (the simulator's truth is the video's script), for docs.
   std::printf("camera loop: analyser published %s; against the script %s\n", pub.dump().c_str(),
               an["truth_agreement"].dump().c_str());
-  EXPECT_GT(pub["A"].get<int>(), 20) << an.dump();    // > 2 s of the ~13 s awake (10 Hz; start-up and calibration eat some)
-  EXPECT_GT(pub["I"].get<int>(), 150) << an.dump();   // > 15 s of the ~34 s asleep
-  EXPECT_LT(pub["I"].get<int>(), 340) << an.dump();   // not while awake
+  EXPECT_GT(pub["A"].get<int>(), 20)
+      << an.dump();  // > 2 s of the ~13 s awake (10 Hz; start-up and calibration eat some)
+  EXPECT_GT(pub["I"].get<int>(), 150) << an.dump();  // > 15 s of the ~34 s asleep
+  EXPECT_LT(pub["I"].get<int>(), 340) << an.dump();  // not while awake
 
   const safescad::testing::Received* alert = nullptr;
   const safescad::testing::Received* mrm = nullptr;

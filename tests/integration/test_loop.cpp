@@ -18,8 +18,8 @@ using safescad::testing::Loop;
 using safescad::testing::Received;
 
 namespace {
-constexpr double kScale = 10.0;     // 10 journey seconds per real second
-constexpr double kSlack = 1.5;      // journey seconds allowed for three DDS hops and scheduling
+constexpr double kScale = 10.0;  // 10 journey seconds per real second
+constexpr double kSlack = 1.5;   // journey seconds allowed for three DDS hops and scheduling
 
 ControllerTable table(uint32_t version, uint16_t s_choice, uint16_t i_choice, const std::string& id) {
   ControllerTable t;
@@ -65,7 +65,8 @@ TEST(Loop, SemiThenInattentiveGivesAlertsSpeedAndMrm) {
   start_loop(loop, tf, "0:A,10:S,40:I", 70);
   loop.wait_until_journey(70);
   // Wait for the monitor to finish its journey.
-  for (int i = 0; i < 200 && !loop.stage("monitor").poll(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  for (int i = 0; i < 200 && !loop.stage("monitor").poll(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
   ASSERT_EQ(loop.stage("monitor").poll().value_or(-1), 0) << loop.log_of("monitor");
   const auto cmds = loop.commands();
   ASSERT_FALSE(cmds.empty()) << loop.log_of("execute");
@@ -78,7 +79,8 @@ TEST(Loop, SemiThenInattentiveGivesAlertsSpeedAndMrm) {
   EXPECT_FLOAT_EQ(acoustic->cmd.speed_setpoint_kmh, 60.0f);
   EXPECT_EQ(acoustic->cmd.optical, safescad_msg_OPTICAL_WARNING);
 
-  const auto* both = first_command_after(cmds, 0, [](const msg::ActuatorCommand& c) { return c.acoustic && c.haptic && !c.mrm; });
+  const auto* both =
+      first_command_after(cmds, 0, [](const msg::ActuatorCommand& c) { return c.acoustic && c.haptic && !c.mrm; });
   ASSERT_NE(both, nullptr);
   EXPECT_GE(both->t_s, 40.0);
   EXPECT_LE(both->t_s, 40.0 + kSlack);

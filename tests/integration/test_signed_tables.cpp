@@ -159,7 +159,8 @@ TEST(SignedTables, PlannerRefusesToStartWithAnUnsignedTableOrABadKey) {
   const std::string plan = bin("safescad-plan") + " --domain " + std::to_string(loop.domain()) + " --config ";
   const std::string out = loop.dir() + "/out.txt";
 
-  EXPECT_NE(std::system((plan + write_config(loop, pub) + " --table " + unsigned_file + " >" + out + " 2>&1").c_str()), 0);
+  EXPECT_NE(std::system((plan + write_config(loop, pub) + " --table " + unsigned_file + " >" + out + " 2>&1").c_str()),
+            0);
   std::ifstream in1(out);
   const std::string msg1((std::istreambuf_iterator<char>(in1)), std::istreambuf_iterator<char>());
   EXPECT_NE(msg1.find("unsigned.json.sig"), std::string::npos) << msg1;

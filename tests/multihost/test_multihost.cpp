@@ -21,9 +21,9 @@ using namespace safescad;
 using namespace safescad::deploytest;
 
 namespace {
-constexpr double kScale = 10.0;   // journey seconds per real second
-constexpr double kSlack = 1.5;    // journey seconds for three DDS hops across the bridge and scheduling
-constexpr double kLeaseS = 1.0;   // liveliness lease of every writer (common/qos.hpp), real seconds
+constexpr double kScale = 10.0;              // journey seconds per real second
+constexpr double kSlack = 1.5;               // journey seconds for three DDS hops across the bridge and scheduling
+constexpr double kLeaseS = 1.0;              // liveliness lease of every writer (common/qos.hpp), real seconds
 constexpr double kParticipantLeaseS = 10.0;  // Cyclone's default participant lease (multihost.xml keeps it)
 const std::vector<std::string> kHosts = {"monitor", "analyse", "plan", "execute", "operator"};
 
@@ -32,9 +32,12 @@ uint32_t domain_for(int salt) { return static_cast<uint32_t>(1 + (static_cast<in
 std::string profile_uri() { return std::string("file://") + SAFESCAD_SOURCE_DIR + "/deploy/cyclonedds/multihost.xml"; }
 
 std::vector<std::string> unit_env(const NetnsLab& lab) {
-  return {"CYCLONEDDS_URI=" + profile_uri(), "SAFESCAD_DDS_INTERFACE=eth0",
-          "SAFESCAD_PEER_MONITOR=" + lab.address("monitor"), "SAFESCAD_PEER_ANALYSE=" + lab.address("analyse"),
-          "SAFESCAD_PEER_PLAN=" + lab.address("plan"), "SAFESCAD_PEER_EXECUTE=" + lab.address("execute"),
+  return {"CYCLONEDDS_URI=" + profile_uri(),
+          "SAFESCAD_DDS_INTERFACE=eth0",
+          "SAFESCAD_PEER_MONITOR=" + lab.address("monitor"),
+          "SAFESCAD_PEER_ANALYSE=" + lab.address("analyse"),
+          "SAFESCAD_PEER_PLAN=" + lab.address("plan"),
+          "SAFESCAD_PEER_EXECUTE=" + lab.address("execute"),
           "SAFESCAD_PEER_OPERATOR=" + lab.address("operator")};
 }
 void export_env(const std::vector<std::string>& env) {
@@ -84,7 +87,8 @@ TEST(Multihost, ProfileChecksInsideAUnit) {
   const std::string tool = std::string(SAFESCAD_BIN_DIR) + "/safescad-dds-config";
   ASSERT_EQ(sh("ip netns exec " + lab.ns("plan") + " env " + env + tool, &out), 0) << out;
   EXPECT_NE(out.find("interfaces eth0; multicast false; peers 10.77.0.1,10.77.0.2,10.77.0.3,10.77.0.4,10.77.0.5"),
-            std::string::npos) << out;
+            std::string::npos)
+      << out;
   // A unit whose interface is misnamed fails with the file, line and interface.
   ASSERT_EQ(sh("ip netns exec " + lab.ns("plan") + " env " + env + " SAFESCAD_DDS_INTERFACE=eth7 " + tool, &out), 1);
   EXPECT_NE(out.find("multihost.xml:"), std::string::npos) << out;
@@ -96,7 +100,8 @@ TEST(Multihost, ForcedJourneyAcrossFourUnits) {
   Rig rig("multihost-journey", domain_for(1), kScale, 2.5);
   start_loop(rig, lab, write_table(rig, 4, 7), "0:A,10:S,40:I", 70);
   rig.wait_until_journey(70);
-  for (int i = 0; i < 200 && !rig.stage("monitor").poll(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  for (int i = 0; i < 200 && !rig.stage("monitor").poll(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
   ASSERT_EQ(rig.stage("monitor").poll().value_or(-1), 0) << rig.log_of("monitor");
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const auto cmds = rig.commands();
@@ -120,8 +125,9 @@ TEST(Multihost, ForcedJourneyAcrossFourUnits) {
   EXPECT_TRUE(mrm->cmd.transition_demand);
 
   const auto [lat_med, lat_max] = plan_latency_ms(rig.plans());
-  std::printf("[measured] sensor sample -> plan at the operator unit (3 hops across the bridge): median %.2f ms, max %.2f ms\n",
-              lat_med, lat_max);
+  std::printf(
+      "[measured] sensor sample -> plan at the operator unit (3 hops across the bridge): median %.2f ms, max %.2f ms\n",
+      lat_med, lat_max);
   rig.stop_all();
   const auto ex = read_json(rig.stats_path("execute"));
   EXPECT_EQ(ex["mrms"], 1);
@@ -153,7 +159,9 @@ TEST(Multihost, LinkCutIsDetectedAndTheLoopRecovers) {
   export_env(env);
   rig.observe(profile_uri(), &lab, "operator");
   // S from 10 s: the planner sends acoustic (combination 4), then timer plans every 5 s.
-  rig.start("monitor", {"--driver-script", "0:A,10:S", "--journey", std::to_string(60 + cut_s * kScale + 60), "--seed", "7"}, env, lab.ns("monitor"));
+  rig.start("monitor",
+            {"--driver-script", "0:A,10:S", "--journey", std::to_string(60 + cut_s * kScale + 60), "--seed", "7"}, env,
+            lab.ns("monitor"));
   rig.wait_until_journey(60);
   const double cut_wall = wall_s();
   const double cut_t = rig.clock().now_s();
@@ -249,14 +257,17 @@ TEST(Multihost, LinkCutIsDetectedAndTheLoopRecovers) {
     EXPECT_EQ(ep["lost"], 0);
     EXPECT_EQ(ep["received"], sent);
   } else {
-    EXPECT_EQ(ep["received"].get<int>() + ep["lost"].get<int>(), sent) << "plans missed across the rediscovery were not counted as lost (the sequence tracker keys writers by publication handle, which changes when the match is rediscovered)";
+    EXPECT_EQ(ep["received"].get<int>() + ep["lost"].get<int>(), sent)
+        << "plans missed across the rediscovery were not counted as lost (the sequence tracker keys writers by "
+           "publication handle, which changes when the match is rediscovered)";
   }
 
-  std::printf("[measured] cut at journey %.1f s for %.1f s real: liveliness lost after %.3f s, safe default after "
-              "%.3f s; after the restore plans resumed in %.3f s, liveliness in %.3f s, planner control in %.3f s; "
-              "%zu plans before, %zu after; %d classifications lost at the planner (history 256), %d plans lost at execute\n",
-              cut_t, restore_wall - cut_wall, detect_s, safe->wall_s - cut_wall, resume_s, alive_again_s,
-              control_back_s, before, after, pa["lost"].get<int>(), ep["lost"].get<int>());
+  std::printf(
+      "[measured] cut at journey %.1f s for %.1f s real: liveliness lost after %.3f s, safe default after "
+      "%.3f s; after the restore plans resumed in %.3f s, liveliness in %.3f s, planner control in %.3f s; "
+      "%zu plans before, %zu after; %d classifications lost at the planner (history 256), %d plans lost at execute\n",
+      cut_t, restore_wall - cut_wall, detect_s, safe->wall_s - cut_wall, resume_s, alive_again_s, control_back_s,
+      before, after, pa["lost"].get<int>(), ep["lost"].get<int>());
   RecordProperty("detect_s", std::to_string(detect_s));
   RecordProperty("resume_s", std::to_string(resume_s));
 }

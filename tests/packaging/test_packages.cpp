@@ -5,8 +5,8 @@
 // exactly as their units would (the ExecStartPre check, then ExecStart with the unit's
 // Environment= and EnvironmentFile=) from the extracted packages, as one loop on loopback
 // and a private domain, and stops them as systemd does (SIGTERM). safescad-adapt is
-// installed but not enabled (its maintainer scripts must not enable or start it). Paths under /usr, /etc/safescad and /var/lib/safescad
-// are mapped into the extraction directory; nothing is installed on the machine.
+// installed but not enabled (its maintainer scripts must not enable or start it). Paths under /usr, /etc/safescad and
+// /var/lib/safescad are mapped into the extraction directory; nothing is installed on the machine.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -148,7 +148,8 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
     const std::string deb = debs.at(std::string("safescad-") + stage);
     const std::string depends = run("dpkg-deb -f '" + deb + "' Depends").text;
     EXPECT_NE(depends.find("safescad-common"), std::string::npos) << stage << ": " << depends;
-    EXPECT_NE(depends.find("libddsc0debian"), std::string::npos) << stage << " does not depend on Cyclone DDS: " << depends;
+    EXPECT_NE(depends.find("libddsc0debian"), std::string::npos)
+        << stage << " does not depend on Cyclone DDS: " << depends;
     const std::string ctl = work() + "/control-" + stage;
     ASSERT_EQ(run("dpkg-deb -e '" + deb + "' '" + ctl + "'").code, 0);
     const std::string service = "safescad-" + std::string(stage) + ".service";
@@ -160,22 +161,22 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
       ASSERT_TRUE(fs::exists(ctl + "/" + script)) << stage << " has no " << script;
       EXPECT_EQ(run("sh -n '" + ctl + "/" + script + "'").code, 0) << stage << " " << script << " is not valid sh";
       const std::string text = slurp(ctl + "/" + script);
-      for (const auto& m : must) EXPECT_NE(text.find(m), std::string::npos) << stage << " " << script << " lacks '" << m << "'";
+      for (const auto& m : must)
+        EXPECT_NE(text.find(m), std::string::npos) << stage << " " << script << " lacks '" << m << "'";
     }
     EXPECT_NE(slurp(ctl + "/conffiles").find("/etc/safescad/" + std::string(stage) + ".toml"), std::string::npos);
-    for (const std::string& f : {"/usr/bin/safescad-" + std::string(stage), "/etc/safescad/" + std::string(stage) + ".toml",
-                                "/lib/systemd/system/safescad-" + std::string(stage) + ".service"})
+    for (const std::string& f :
+         {"/usr/bin/safescad-" + std::string(stage), "/etc/safescad/" + std::string(stage) + ".toml",
+          "/lib/systemd/system/safescad-" + std::string(stage) + ".service"})
       EXPECT_TRUE(fs::exists(root() + f)) << f << " not in safescad-" << stage;
   }
-  for (const char* f : {"/usr/bin/safescad-up", "/usr/bin/safescad-table", "/usr/bin/safescad-sign",
-                        "/usr/bin/safescad-dds-config", "/etc/safescad/safescad.env",
-                        "/etc/safescad/cyclonedds/loopback.xml", "/etc/safescad/cyclonedds/multihost.xml",
-                        "/usr/share/safescad/controllers/default.json",
-                        "/usr/share/safescad/controllers/front-low-nuisance.json",
-                        "/usr/share/safescad/controllers/front-low-risk.json", "/usr/share/safescad/models/takeover-v2.model.json",
-                        "/usr/share/safescad/models/takeover-v2.regions.json",
-                        "/usr/share/safescad/models/takeover-v2-ibp.model.json", "/usr/bin/safescad-synth",
-                        "/usr/share/safescad/spec/default-instance.toml"})
+  for (const char* f :
+       {"/usr/bin/safescad-up", "/usr/bin/safescad-table", "/usr/bin/safescad-sign", "/usr/bin/safescad-dds-config",
+        "/etc/safescad/safescad.env", "/etc/safescad/cyclonedds/loopback.xml", "/etc/safescad/cyclonedds/multihost.xml",
+        "/usr/share/safescad/controllers/default.json", "/usr/share/safescad/controllers/front-low-nuisance.json",
+        "/usr/share/safescad/controllers/front-low-risk.json", "/usr/share/safescad/models/takeover-v2.model.json",
+        "/usr/share/safescad/models/takeover-v2.regions.json", "/usr/share/safescad/models/takeover-v2-ibp.model.json",
+        "/usr/bin/safescad-synth", "/usr/share/safescad/spec/default-instance.toml"})
     EXPECT_TRUE(fs::exists(root() + f)) << f << " is in no package";
   // safescad-adapt: depends on common and Cyclone DDS; ships binary, conffile and unit; its
   // postinst reloads systemd but neither enables nor starts the service (the operator does,
@@ -194,7 +195,8 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
       std::istringstream lines(slurp(ctl + "/" + script));
       for (std::string l; std::getline(lines, l);)
         if (l.find("echo") == std::string::npos) {
-          EXPECT_FALSE(std::regex_search(l, std::regex("systemctl\\s+(enable|start|restart|reenable|reload-or-restart)\\b")))
+          EXPECT_FALSE(
+              std::regex_search(l, std::regex("systemctl\\s+(enable|start|restart|reenable|reload-or-restart)\\b")))
               << "adapt " << script << " enables or starts the service: " << l;
         }
     }
@@ -205,8 +207,10 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
     EXPECT_NE(slurp(ctl + "/prerm").find("systemctl disable safescad-adapt.service"), std::string::npos);
     EXPECT_EQ(slurp(ctl + "/conffiles"), "/etc/safescad/adapt.toml\n");
     const Out files = run("dpkg-deb -c '" + deb + "'");
-    for (const char* f : {"./usr/bin/safescad-adapt", "./etc/safescad/adapt.toml", "./lib/systemd/system/safescad-adapt.service"})
-      EXPECT_NE(files.text.find(std::string(f) + "\n"), std::string::npos) << f << " not in safescad-adapt:\n" << files.text;
+    for (const char* f :
+         {"./usr/bin/safescad-adapt", "./etc/safescad/adapt.toml", "./lib/systemd/system/safescad-adapt.service"})
+      EXPECT_NE(files.text.find(std::string(f) + "\n"), std::string::npos) << f << " not in safescad-adapt:\n"
+                                                                           << files.text;
     // The installed adapt.toml names the installed spec and table and a state file in the
     // unit's StateDirectory; the signing key is the operator's.
     const std::string adapt_toml = slurp(root() + "/etc/safescad/adapt.toml");
@@ -221,7 +225,7 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
     for (const auto& [name, deb] : debs) {
       std::istringstream lines(run("dpkg-deb -c '" + deb + "'").text);
       for (std::string l; std::getline(lines, l);) {
-        if (l.empty() || l[0] == 'd') continue;  // directories may be shared
+        if (l.empty() || l[0] == 'd') continue;                                             // directories may be shared
         if (const auto arrow = l.find(" -> "); arrow != std::string::npos) l.erase(arrow);  // a symlink's target
         const std::string path = l.substr(l.rfind(' ') + 1);
         const auto [it, fresh] = owner.emplace(path, name);
@@ -235,11 +239,12 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
       << analyse_toml;
   // ... and the packaged analyser loads it with the installed configuration (analyser
   // switched to dnn; the paths mapped into the extraction).
-  std::string dnn_toml = mapped(std::regex_replace(analyse_toml, std::regex("\nanalyser = \"oracle\""), "\nanalyser = \"dnn\""));
+  std::string dnn_toml =
+      mapped(std::regex_replace(analyse_toml, std::regex("\nanalyser = \"oracle\""), "\nanalyser = \"dnn\""));
   ASSERT_NE(dnn_toml.find("analyser = \"dnn\""), std::string::npos);
   std::ofstream(work() + "/analyse-dnn.toml") << dnn_toml;
-  const Out dnn = run("timeout --preserve-status -s TERM 3 '" + root() + "/usr/bin/safescad-analyse' --config '" + work() +
-                      "/analyse-dnn.toml' --domain 7 --stats '" + work() + "/dnn.stats.json'");
+  const Out dnn = run("timeout --preserve-status -s TERM 3 '" + root() + "/usr/bin/safescad-analyse' --config '" +
+                      work() + "/analyse-dnn.toml' --domain 7 --stats '" + work() + "/dnn.stats.json'");
   EXPECT_EQ(dnn.code, 0) << dnn.text;
   EXPECT_NE(dnn.text.find("model takeover-v2"), std::string::npos) << dnn.text;
 }

@@ -40,8 +40,10 @@ int inject(dds::Participant& pp, const dds::Qos& qos, double wait_s, int count, 
   int written = 0;
   for (int i = 0; i < count; ++i) {
     auto r = fill(*w, i);
-    if (r) ++written;
-    else std::printf("intruder: write %d failed: %s\n", i, r.error().message.c_str());
+    if (r)
+      ++written;
+    else
+      std::printf("intruder: write %d failed: %s\n", i, r.error().message.c_str());
   }
   std::printf("intruder: wrote %d sample(s) to %u matched reader(s)\n", written, matched);
   std::fflush(stdout);

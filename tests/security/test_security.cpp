@@ -52,7 +52,7 @@ std::string write_table(const Rig& rig, uint32_t version) {
   t.id = version == 1 ? "secure" : "operator";
   t.version = version;
   t.dims = {3, 2, 2};
-  t.options.assign(8, 4);  // S: acoustic at nominal speed
+  t.options.assign(8, 4);                   // S: acoustic at nominal speed
   t.options.insert(t.options.end(), 8, 7);  // I: both alerts, reduced speed
   seal(t);
   const std::string p = rig.dir() + "/table-v" + std::to_string(version) + ".json";
@@ -84,7 +84,8 @@ TEST(Security, IntrudersCannotInjectPlansOrTables) {
   {
     std::string env;
     for (const auto& e : identity_env(sec, "plan")) env += "'" + e + "' ";
-    ASSERT_EQ(sh("env " + env + rig.bin("safescad-dds-config") + " --domain " + std::to_string(rig.domain()), &out), 0) << out;
+    ASSERT_EQ(sh("env " + env + rig.bin("safescad-dds-config") + " --domain " + std::to_string(rig.domain()), &out), 0)
+        << out;
     EXPECT_NE(out.find("security on (identity file:" + sec + "/identities/plan.pem)"), std::string::npos) << out;
   }
 
@@ -98,7 +99,8 @@ TEST(Security, IntrudersCannotInjectPlansOrTables) {
     setenv(e.substr(0, eq).c_str(), e.substr(eq + 1).c_str(), 1);
   }
   rig.observe(kSecure);
-  rig.start("monitor", {"--driver-script", "0:A,10:S,40:I", "--journey", "70", "--seed", "7"}, identity_env(sec, "monitor"));
+  rig.start("monitor", {"--driver-script", "0:A,10:S,40:I", "--journey", "70", "--seed", "7"},
+            identity_env(sec, "monitor"));
   rig.wait_until_journey(12);
 
   // 1. No certificate at all (plain loopback profile).
@@ -140,7 +142,8 @@ TEST(Security, IntrudersCannotInjectPlansOrTables) {
   }
 
   rig.wait_until_journey(70);
-  for (int i = 0; i < 200 && !rig.stage("monitor").poll(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  for (int i = 0; i < 200 && !rig.stage("monitor").poll(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
   ASSERT_EQ(rig.stage("monitor").poll().value_or(-1), 0) << rig.log_of("monitor");
   // What the observer saw: only the planner's plans (contiguous from 1), the expected levels.
   const auto plans = rig.plans();
@@ -187,7 +190,8 @@ int main(int argc, char** argv) {
     std::printf("SKIPPED: the security suite needs the openssl command (apt-get install openssl)\n");
     return 77;
   }
-  if (sh("ls /usr/lib/*/libddsc0debian/libdds_security_auth.so /usr/lib/*/libdds_security_auth.so* 2>/dev/null | grep -q .") != 0) {
+  if (sh("ls /usr/lib/*/libddsc0debian/libdds_security_auth.so /usr/lib/*/libdds_security_auth.so* 2>/dev/null | grep "
+         "-q .") != 0) {
     std::printf("SKIPPED: the Cyclone DDS security plugins (libdds_security_auth.so) are not installed\n");
     return 77;
   }

@@ -29,7 +29,8 @@ void paint_eye(cv::Mat& img, const monitor::Landmarks& l, size_t b, double f) {
   const cv::Point2f up(0, -0.3f * h);
   const cv::Point2f q1 = p1 + static_cast<float>(f) * (p5 - p1);
   const cv::Point2f q2 = p2 + static_cast<float>(f) * (p4 - p2);
-  std::vector<cv::Point> poly = {p0 + cv::Point2f(-0.15f * h, 0), p1 + up, p2 + up, p3 + cv::Point2f(0.15f * h, 0), q2, q1};
+  std::vector<cv::Point> poly = {p0 + cv::Point2f(-0.15f * h, 0), p1 + up, p2 + up,
+                                 p3 + cv::Point2f(0.15f * h, 0),  q2,      q1};
   cv::Mat mask = cv::Mat::zeros(img.size(), CV_8U);
   cv::fillConvexPoly(mask, poly, cv::Scalar(255), cv::LINE_AA);
   cv::dilate(mask, mask, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
@@ -48,7 +49,8 @@ void paint_eye(cv::Mat& img, const monitor::Landmarks& l, size_t b, double f) {
 std::string photo_path(const std::string& name) {
   const std::filesystem::path p = std::filesystem::path(SAFESCAD_TESTDATA_DIR) / "faces" / name;
   if (!std::filesystem::exists(p))
-    throw std::runtime_error("test photo " + p.string() + " missing: scripts/setup.sh extracts it (apt-get download + dpkg-deb -x)");
+    throw std::runtime_error("test photo " + p.string() +
+                             " missing: scripts/setup.sh extracts it (apt-get download + dpkg-deb -x)");
   return p.string();
 }
 
@@ -68,7 +70,8 @@ FaceScene::FaceScene(const std::string& photo, const monitor::LandmarkModel& mod
   const cv::Rect f0 = find(img);
   const int side = std::min({static_cast<int>(f0.height * 2.4), img.rows, img.cols});
   const cv::Point c0(f0.x + f0.width / 2, f0.y + f0.height / 2);
-  const cv::Rect crop = cv::Rect(std::clamp(c0.x - side / 2, 0, img.cols - side), std::clamp(c0.y - side / 2, 0, img.rows - side), side, side);
+  const cv::Rect crop = cv::Rect(std::clamp(c0.x - side / 2, 0, img.cols - side),
+                                 std::clamp(c0.y - side / 2, 0, img.rows - side), side, side);
   const double k = static_cast<double>(frame.height) / side;
   cv::Mat scaled;
   cv::resize(img(crop), scaled, cv::Size(), k, k, cv::INTER_AREA);

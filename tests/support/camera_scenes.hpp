@@ -24,12 +24,12 @@ class FaceScene {
  public:
   FaceScene(const std::string& photo, const monitor::LandmarkModel& model, cv::Size frame = {640, 480});
   struct Spec {
-    double closure = 0;     // 0 open .. 1 closed (rounded to tenths)
-    double yaw_deg = 0;     // head turn, by a spherical warp of the face
-    double roll_deg = 0;    // in-plane rotation about the face centre
-    double shift_x = 0;     // horizontal shift, in frame widths (>= ~0.8: the face has left)
-    double gain = 1;        // brightness (0.05: a dark frame)
-    bool freeze = false;    // repeat the previous frame exactly (a stuck capture)
+    double closure = 0;   // 0 open .. 1 closed (rounded to tenths)
+    double yaw_deg = 0;   // head turn, by a spherical warp of the face
+    double roll_deg = 0;  // in-plane rotation about the face centre
+    double shift_x = 0;   // horizontal shift, in frame widths (>= ~0.8: the face has left)
+    double gain = 1;      // brightness (0.05: a dark frame)
+    bool freeze = false;  // repeat the previous frame exactly (a stuck capture)
   };
   /// Renders one frame; noise_sd > 0 adds the sensor noise that makes frames differ.
   cv::Mat render(const Spec& s, cv::RNG& rng, double noise_sd = 2.0);

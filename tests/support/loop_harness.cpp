@@ -15,18 +15,12 @@
 
 namespace safescad::testing {
 
-uint32_t private_domain(int salt) {
-  return static_cast<uint32_t>(1 + (static_cast<int>(getpid()) * 7 + salt) % 200);
-}
+uint32_t private_domain(int salt) { return static_cast<uint32_t>(1 + (static_cast<int>(getpid()) * 7 + salt) % 200); }
 
-void use_loopback_dds() {
-  setenv("CYCLONEDDS_URI", dds::kLoopbackConfig, 1);
-}
+void use_loopback_dds() { setenv("CYCLONEDDS_URI", dds::kLoopbackConfig, 1); }
 
 Loop::Loop(int salt, double time_scale, double startup_s)
-    : domain_(private_domain(salt)),
-      epoch_(wall_now_ns() + seconds_to_ns(startup_s)),
-      clock_(epoch_, time_scale) {
+    : domain_(private_domain(salt)), epoch_(wall_now_ns() + seconds_to_ns(startup_s)), clock_(epoch_, time_scale) {
   use_loopback_dds();
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
   dir_ = ::testing::TempDir() + "safescad-" + std::to_string(getpid()) + "-" + (info ? info->name() : "loop");
@@ -82,10 +76,12 @@ void Loop::pump() {
     // The journey time is read per sample, once it is in hand: a time read before the take
     // could precede the sample's arrival (a sample arriving between the two, with this
     // thread descheduled under load, was once stamped 20 ms before its cause).
-    (void)r_plan_->take_each(
-        [&](const msg::Plan& p, const dds_sample_info_t&) { plans_.push_back({clock_.now_s(), p, {}}); });
-    (void)r_cmd_->take_each(
-        [&](const msg::ActuatorCommand& c, const dds_sample_info_t&) { cmds_.push_back({clock_.now_s(), {}, c}); });
+    (void)r_plan_->take_each([&](const msg::Plan& p, const dds_sample_info_t&) {
+      plans_.push_back({clock_.now_s(), p, {}});
+    });
+    (void)r_cmd_->take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t&) {
+      cmds_.push_back({clock_.now_s(), {}, c});
+    });
   }
 }
 

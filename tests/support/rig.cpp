@@ -48,7 +48,8 @@ double wall_s() { return static_cast<double>(wall_now_ns()) * 1e-9; }
 std::pair<double, double> plan_latency_ms(const std::vector<Seen>& plans) {
   std::vector<double> v;
   for (const auto& p : plans)
-    if (p.plan.wake == safescad_msg_WAKE_LEVEL_CHANGE && p.plan.stamp.origin_wall_ns > 0) v.push_back((p.wall_s - static_cast<double>(p.plan.stamp.origin_wall_ns) * 1e-9) * 1e3);
+    if (p.plan.wake == safescad_msg_WAKE_LEVEL_CHANGE && p.plan.stamp.origin_wall_ns > 0)
+      v.push_back((p.wall_s - static_cast<double>(p.plan.stamp.origin_wall_ns) * 1e-9) * 1e3);
   if (v.empty()) return {0, 0};
   std::sort(v.begin(), v.end());
   return {v[v.size() / 2], v.back()};
@@ -136,9 +137,7 @@ void NetnsLab::enter(const std::string& host) const {
 }
 
 Rig::Rig(const std::string& tag, uint32_t domain, double time_scale, double startup_s)
-    : domain_(domain),
-      epoch_(wall_now_ns() + seconds_to_ns(startup_s)),
-      clock_(epoch_, time_scale) {
+    : domain_(domain), epoch_(wall_now_ns() + seconds_to_ns(startup_s)), clock_(epoch_, time_scale) {
   dir_ = std::filesystem::temp_directory_path().string() + "/safescad-" + tag + "-" + std::to_string(getpid());
   std::filesystem::remove_all(dir_);
   launcher::LoopOptions o;
@@ -188,7 +187,9 @@ void Rig::observe(const std::string& uri, const NetnsLab* lab, const std::string
         const double w = wall_s(), t = clock_.now_s();
         std::lock_guard<std::mutex> lk(mu_);
         (void)r_plan.take_each([&](const msg::Plan& p, const dds_sample_info_t&) { plans_.push_back({w, t, p, {}}); });
-        (void)r_cmd.take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t&) { cmds_.push_back({w, t, {}, c}); });
+        (void)r_cmd.take_each([&](const msg::ActuatorCommand& c, const dds_sample_info_t&) {
+          cmds_.push_back({w, t, {}, c});
+        });
         const auto ev = r_plan.take_events();
         if (ev.writers_alive != alive) {
           alive = ev.writers_alive;

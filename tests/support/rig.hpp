@@ -54,14 +54,14 @@ class NetnsLab {
 };
 
 struct Seen {
-  double wall_s;   // reception, wall clock
-  double t_s;      // reception, journey time
+  double wall_s;  // reception, wall clock
+  double t_s;     // reception, journey time
   msg::Plan plan{};
   msg::ActuatorCommand cmd{};
 };
 struct LivelinessChange {
   double wall_s;
-  int alive;       // plan writers alive after the change
+  int alive;  // plan writers alive after the change
 };
 
 /// Stage processes sharing one journey clock, domain and environment.

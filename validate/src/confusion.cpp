@@ -102,7 +102,8 @@ Result<Confusion> Confusion::from_json(const nlohmann::json& j, const std::strin
   for (int v = 0; v < q; ++v) {
     const auto& m = j["matrices"][static_cast<size_t>(v)];
     const std::string where = "matrices[" + std::to_string(v) + "]";
-    if (!m.is_object() || !m.contains("speed") || m["speed"] != v) return err(where + ".speed must be " + std::to_string(v));
+    if (!m.is_object() || !m.contains("speed") || m["speed"] != v)
+      return err(where + ".speed must be " + std::to_string(v));
     if (!m.contains("counts") || !m["counts"].is_array() || m["counts"].size() != kTrueLevels)
       return err(where + ".counts must have 3 rows (true A, S, I)");
     for (int t = 0; t < kTrueLevels; ++t) {

@@ -49,8 +49,10 @@ void DdsOptions::validate() const {
     throw std::invalid_argument("journey length " + std::to_string(journey_s) + " s must be in (0, 1e7]");
   if (!(time_scale >= 0.01 && time_scale <= 10000))
     throw std::invalid_argument("time scale " + std::to_string(time_scale) + " must be in [0.01, 10000]");
-  if (!(startup_s >= 0 && startup_s <= 60)) throw std::invalid_argument("startup " + std::to_string(startup_s) + " s must be in [0, 60]");
-  if (parallel < 1 || parallel > 16) throw std::invalid_argument("parallel loops " + std::to_string(parallel) + " must be in 1..16");
+  if (!(startup_s >= 0 && startup_s <= 60))
+    throw std::invalid_argument("startup " + std::to_string(startup_s) + " s must be in [0, 60]");
+  if (parallel < 1 || parallel > 16)
+    throw std::invalid_argument("parallel loops " + std::to_string(parallel) + " must be in 1..16");
   if (first_domain < -1 || first_domain + parallel > 231)
     throw std::invalid_argument("domain " + std::to_string(first_domain) + " .. +" + std::to_string(parallel) +
                                 " must stay within 0..230");
@@ -164,11 +166,11 @@ JourneyResult run_one(const DdsOptions& o, const std::string& dir, int domain, u
   // Upstream first, so every stage's counters see what its upstream sent.
   loop.stop_all(5000);
   if (!failure.empty())
-    throw std::runtime_error("DDS journey seed " + std::to_string(seed) + " on domain " + std::to_string(domain) + ": " +
-                             failure + "\n" + loop.failure_logs(10, true));
+    throw std::runtime_error("DDS journey seed " + std::to_string(seed) + " on domain " + std::to_string(domain) +
+                             ": " + failure + "\n" + loop.failure_logs(10, true));
   return journey_from_stats(seed, read_json(dir + "/monitor.stats.json", "monitor"),
-                            read_json(dir + "/plan.stats.json", "plan"), read_json(dir + "/execute.stats.json", "execute"),
-                            o.speeds);
+                            read_json(dir + "/plan.stats.json", "plan"),
+                            read_json(dir + "/execute.stats.json", "execute"), o.speeds);
 }
 }  // namespace
 

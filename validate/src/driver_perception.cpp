@@ -20,7 +20,7 @@ namespace safescad::validation {
 namespace {
 
 // The calibration script: every level change once, and returns (as safescad-analyse-eval).
-constexpr Level kScript[] = {Level::Attentive, Level::Semi,      Level::Inattentive, Level::Semi,
+constexpr Level kScript[] = {Level::Attentive, Level::Semi,        Level::Inattentive, Level::Semi,
                              Level::Attentive, Level::Inattentive, Level::Attentive};
 
 int report_index(Level l) noexcept {
@@ -47,18 +47,20 @@ struct Change {
 void CalibrationSettings::validate() const {
   if (!(std::isfinite(segment_s) && segment_s > 0 && segment_s <= 36000))
     throw std::invalid_argument("calibration segment_s = " + std::to_string(segment_s) + " must be in (0, 36000] s");
-  if (rounds < 1 || rounds > 1000) throw std::invalid_argument("calibration rounds = " + std::to_string(rounds) + " must be in [1, 1000]");
+  if (rounds < 1 || rounds > 1000)
+    throw std::invalid_argument("calibration rounds = " + std::to_string(rounds) + " must be in [1, 1000]");
 }
 
 nlohmann::json DriverCalibration::to_json() const {
   nlohmann::json speeds = nlohmann::json::array();
   for (size_t v = 0; v < counts.size(); ++v)
-    speeds.push_back({{"counts_rows_true_cols_A_S_I_unknown", counts[v]},
-                      {"lag_mean_s", lag_mean_s[v]},
-                      {"lag_changes", lag_n[v]},
-                      {"two_level_changes", two_level[v]},
-                      {"two_level_via_middle", two_level_via_middle[v]},
-                      {"redraw_rate", {model.redraw[v * 3].value, model.redraw[v * 3 + 1].value, model.redraw[v * 3 + 2].value}}});
+    speeds.push_back(
+        {{"counts_rows_true_cols_A_S_I_unknown", counts[v]},
+         {"lag_mean_s", lag_mean_s[v]},
+         {"lag_changes", lag_n[v]},
+         {"two_level_changes", two_level[v]},
+         {"two_level_via_middle", two_level_via_middle[v]},
+         {"redraw_rate", {model.redraw[v * 3].value, model.redraw[v * 3 + 1].value, model.redraw[v * 3 + 2].value}}});
   return {{"seed", seed}, {"speeds", speeds}};
 }
 
@@ -67,7 +69,8 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
   settings.validate();
   const int n = static_cast<int>(spec.level_names.size());
   const int q = static_cast<int>(spec.speed_names.size());
-  if (n != 3) throw std::invalid_argument("per-driver calibration needs the loop's 3 levels, the spec has " + std::to_string(n));
+  if (n != 3)
+    throw std::invalid_argument("per-driver calibration needs the loop's 3 levels, the spec has " + std::to_string(n));
   if (static_cast<size_t>(q) != setup.execute.speeds_kmh.size())
     throw std::invalid_argument("the spec has " + std::to_string(q) + " speeds, the execute stage " +
                                 std::to_string(setup.execute.speeds_kmh.size()) + " set-points");
@@ -94,7 +97,8 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
 
   for (int v = 0; v < q; ++v) {
     const double kmh = setup.execute.speeds_kmh[static_cast<size_t>(v)];
-    monitor::SignalModel sig(setup.sim.signals, traits, journey_seed ^ (settings.noise_salt + static_cast<uint64_t>(v)));
+    monitor::SignalModel sig(setup.sim.signals, traits,
+                             journey_seed ^ (settings.noise_salt + static_cast<uint64_t>(v)));
     monitor::VehicleParams vp = setup.sim.vehicle;
     vp.initial_speed_kmh = kmh;
     monitor::VehicleModel car(vp);
@@ -127,7 +131,8 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
           if (!a) continue;
           const int r = report_index(static_cast<Level>(a->level));
           const double since = ns_to_seconds(t - start);
-          if (is_change && ch.first[static_cast<size_t>(std::min(r, 2))] < 0) ch.first[static_cast<size_t>(std::min(r, 2))] = since;
+          if (is_change && ch.first[static_cast<size_t>(std::min(r, 2))] < 0)
+            ch.first[static_cast<size_t>(std::min(r, 2))] = since;
           if (since >= settle_s) ++out.counts[static_cast<size_t>(v)][static_cast<size_t>(L)][static_cast<size_t>(r)];
         }
         if (is_change) changes[static_cast<size_t>(v)].push_back(ch);
@@ -174,7 +179,9 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
   }
   double pooled = 0;
   uint64_t pooled_n = 0;
-  for (int v = 0; v < q; ++v) pooled += out.lag_mean_s[static_cast<size_t>(v)] * out.lag_n[static_cast<size_t>(v)], pooled_n += out.lag_n[static_cast<size_t>(v)];
+  for (int v = 0; v < q; ++v)
+    pooled += out.lag_mean_s[static_cast<size_t>(v)] * out.lag_n[static_cast<size_t>(v)],
+        pooled_n += out.lag_n[static_cast<size_t>(v)];
   const double fallback = pooled_n ? pooled / static_cast<double>(pooled_n) : setup.analyse.window.length_s;
   for (int v = 0; v < q; ++v)
     if (out.lag_n[static_cast<size_t>(v)] == 0 || !(out.lag_mean_s[static_cast<size_t>(v)] > 0))
@@ -192,7 +199,8 @@ DriverCalibration calibrate_driver(const LoopSetup& setup, const synth::Spec& sp
     for (int v = 0; v < q; ++v) {
       const uint64_t t2 = out.two_level[static_cast<size_t>(v)];
       out.model.step_fraction.push_back(
-          t2 ? synth::number(static_cast<double>(out.two_level_via_middle[static_cast<size_t>(v)]) / static_cast<double>(t2))
+          t2 ? synth::number(static_cast<double>(out.two_level_via_middle[static_cast<size_t>(v)]) /
+                             static_cast<double>(t2))
              : synth::number(1.0));
     }
   for (int v = 0; v < q; ++v)

@@ -32,7 +32,8 @@ void LoopSetup::validate() const {
   if (!(time_scale > 0)) throw std::invalid_argument("time scale must be > 0");
   if (!make_analyser) throw std::invalid_argument("no analyser factory (make_analyser is empty)");
   if (!(sim.rate_hz > 0)) throw std::invalid_argument("sensor rate must be > 0 Hz");
-  if (auto r = validate_for(table, plan.dims); !r) throw std::invalid_argument("controller table: " + r.error().message);
+  if (auto r = validate_for(table, plan.dims); !r)
+    throw std::invalid_argument("controller table: " + r.error().message);
   if (!(execute.dims == plan.dims)) throw std::invalid_argument("execute and plan dimensions differ");
   if (sim.rates.alerts() != plan.dims.alerts || sim.rates.speeds() != plan.dims.speeds)
     throw std::invalid_argument("the simulator's driver rates are for m = " + std::to_string(sim.rates.alerts()) +
@@ -138,7 +139,9 @@ void InProcessLoop::publish_attentiveness(const msg::Attentiveness& a, int truth
 
 void InProcessLoop::publish_plan(const plan::Decision& d) {
   ++r_.plans;
-  (d.wake == plan::WakeReason::Timer ? r_.timer_wakes : d.wake == plan::WakeReason::Stale ? r_.stale_wakes : r_.level_wakes)++;
+  (d.wake == plan::WakeReason::Timer   ? r_.timer_wakes
+   : d.wake == plan::WakeReason::Stale ? r_.stale_wakes
+                                       : r_.level_wakes)++;
   const Dimensions& dims = ctl_->table().dims;
   Event e{};
   e.kind = Kind::PlanAtExecute;
@@ -153,7 +156,8 @@ void InProcessLoop::publish_command(const execute::Command& c) {
   e.kind = Kind::CommandAtMonitor;
   // What safescad-monitor's command_from_message keeps of an ActuatorCommand (the set-point
   // goes through the message as a float).
-  e.cmd = monitor::Command{c.alerts, c.speed_level, static_cast<double>(static_cast<float>(c.speed_setpoint_kmh)), c.mrm};
+  e.cmd =
+      monitor::Command{c.alerts, c.speed_level, static_cast<double>(static_cast<float>(c.speed_setpoint_kmh)), c.mrm};
   push(e, setup_.delays.execute_to_monitor_s);
 }
 
@@ -235,7 +239,8 @@ bool InProcessLoop::step(int64_t limit_ns) {
       }
       break;
     }
-    case None: break;
+    case None:
+      break;
   }
   return true;
 }

@@ -33,10 +33,11 @@ double loop_planning_rate(const LoopDelays& d) noexcept {
 
 Prediction predict(const synth::Spec& spec, const ControllerTable& table, double journey_s, double epsilon) {
   if (!(table.dims == spec.dims))
-    throw std::invalid_argument("controller table '" + table.id + "' has dimensions (n=" + std::to_string(table.dims.levels) +
-                                ", m=" + std::to_string(table.dims.alerts) + ", q=" + std::to_string(table.dims.speeds) +
-                                "), the spec '" + spec.id + "' has (n=" + std::to_string(spec.dims.levels) + ", m=" +
-                                std::to_string(spec.dims.alerts) + ", q=" + std::to_string(spec.dims.speeds) + ")");
+    throw std::invalid_argument(
+        "controller table '" + table.id + "' has dimensions (n=" + std::to_string(table.dims.levels) +
+        ", m=" + std::to_string(table.dims.alerts) + ", q=" + std::to_string(table.dims.speeds) + "), the spec '" +
+        spec.id + "' has (n=" + std::to_string(spec.dims.levels) + ", m=" + std::to_string(spec.dims.alerts) +
+        ", q=" + std::to_string(spec.dims.speeds) + ")");
   const synth::DesignSpace ds(with_journey_length(spec, journey_s));
   synth::Evaluator ev(ds);
   synth::EvalSettings st;
@@ -84,14 +85,15 @@ MrmComparison compare_mrms(const Prediction& p, const std::vector<JourneyResult>
 }
 
 nlohmann::json MrmComparison::to_json() const {
-  return {{"takeover_window_s", takeover_window_s}, {"phases", phases},     {"predicted", predicted},
-          {"bound", bound},                         {"measured", validation::to_json(measured)}, {"total", total},
-          {"inside", inside()}};
+  return {{"takeover_window_s", takeover_window_s},    {"phases", phases}, {"predicted", predicted}, {"bound", bound},
+          {"measured", validation::to_json(measured)}, {"total", total},   {"inside", inside()}};
 }
 
 std::string MrmComparison::line() const {
   char b[256];
-  std::snprintf(b, sizeof b, "MRMs per journey (MRM model: tau %g s, %d Erlang phases): predicted %.4f, measured %.4f [%.4f, %.4f] (%llu in all), %s\n",
+  std::snprintf(b, sizeof b,
+                "MRMs per journey (MRM model: tau %g s, %d Erlang phases): predicted %.4f, measured %.4f [%.4f, %.4f] "
+                "(%llu in all), %s\n",
                 takeover_window_s, phases, predicted, measured.mean, measured.lo, measured.hi,
                 static_cast<unsigned long long>(total), inside() ? "inside" : "OUTSIDE");
   return b;
@@ -102,9 +104,10 @@ std::vector<std::string> instance_mismatches(const synth::Spec& spec, const Loop
   auto differ = [](double a, double b) { return std::abs(a - b) > 1e-9 * std::max({1.0, std::abs(a), std::abs(b)}); };
   const Dimensions& d = spec.dims;
   if (!(d == setup.plan.dims)) {
-    out.push_back("dimensions: spec (n=" + std::to_string(d.levels) + ", m=" + std::to_string(d.alerts) + ", q=" +
-                  std::to_string(d.speeds) + "), planner (n=" + std::to_string(setup.plan.dims.levels) + ", m=" +
-                  std::to_string(setup.plan.dims.alerts) + ", q=" + std::to_string(setup.plan.dims.speeds) + ")");
+    out.push_back("dimensions: spec (n=" + std::to_string(d.levels) + ", m=" + std::to_string(d.alerts) +
+                  ", q=" + std::to_string(d.speeds) + "), planner (n=" + std::to_string(setup.plan.dims.levels) +
+                  ", m=" + std::to_string(setup.plan.dims.alerts) + ", q=" + std::to_string(setup.plan.dims.speeds) +
+                  ")");
     return out;
   }
   if (d.levels != 3) {
@@ -137,20 +140,21 @@ std::vector<std::string> instance_mismatches(const synth::Spec& spec, const Loop
       const double m = static_cast<size_t>(v) < row.size() ? row[static_cast<size_t>(v)] : NAN;
       const double s = spec.risk[static_cast<size_t>(l * d.speeds + v)].value;
       if (differ(s, m) || std::isnan(m))
-        out.push_back(std::string("risk rate at ") + L[l] + ", speed " + std::to_string(v) + ": spec " + std::to_string(s) +
-                      ", monitor " + std::to_string(m));
+        out.push_back(std::string("risk rate at ") + L[l] + ", speed " + std::to_string(v) + ": spec " +
+                      std::to_string(s) + ", monitor " + std::to_string(m));
     }
   for (int v = 0; v < d.speeds; ++v) {
     const double s = spec.progress[static_cast<size_t>(v)].value;
     const double m = setup.execute.speeds_kmh[static_cast<size_t>(v)] / 3600.0;
     if (differ(s, m))
-      out.push_back("progress at speed " + std::to_string(v) + ": spec " + std::to_string(s) + " km/s, execute set-point " +
-                    std::to_string(setup.execute.speeds_kmh[static_cast<size_t>(v)]) + " km/h");
+      out.push_back("progress at speed " + std::to_string(v) + ": spec " + std::to_string(s) +
+                    " km/s, execute set-point " + std::to_string(setup.execute.speeds_kmh[static_cast<size_t>(v)]) +
+                    " km/h");
   }
   if (differ(setup.sim.vehicle.initial_speed_kmh, setup.execute.speeds_kmh[0]) ||
       differ(setup.sim.initial.setpoint_kmh, setup.execute.speeds_kmh[0]))
-    out.push_back("the vehicle does not start at the nominal set-point (" + std::to_string(setup.execute.speeds_kmh[0]) +
-                  " km/h)");
+    out.push_back("the vehicle does not start at the nominal set-point (" +
+                  std::to_string(setup.execute.speeds_kmh[0]) + " km/h)");
   return out;
 }
 

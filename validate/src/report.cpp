@@ -25,11 +25,20 @@ std::string xml_escape(const std::string& s) {
   std::string o;
   for (char c : s) {
     switch (c) {
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '&': o += "&amp;"; break;
-      case '"': o += "&quot;"; break;
-      default: o += c;
+      case '<':
+        o += "&lt;";
+        break;
+      case '>':
+        o += "&gt;";
+        break;
+      case '&':
+        o += "&amp;";
+        break;
+      case '"':
+        o += "&quot;";
+        break;
+      default:
+        o += c;
     }
   }
   return o;
@@ -59,7 +68,8 @@ Report make_report(const ReportInfo& info, const Prediction& p, std::vector<Jour
     res.measured = summarise(x, confidence);
     res.predicted = p.value[static_cast<size_t>(o)];
     res.predicted_bound = p.bound[static_cast<size_t>(o)];
-    res.inside = res.predicted + res.predicted_bound >= res.measured.lo && res.predicted - res.predicted_bound <= res.measured.hi;
+    res.inside = res.predicted + res.predicted_bound >= res.measured.lo &&
+                 res.predicted - res.predicted_bound <= res.measured.hi;
     res.relative_difference = res.predicted != 0 ? (res.measured.mean - res.predicted) / res.predicted
                                                  : std::numeric_limits<double>::quiet_NaN();
   }
@@ -67,7 +77,8 @@ Report make_report(const ReportInfo& info, const Prediction& p, std::vector<Jour
   return r;
 }
 
-void set_paired(Report& r, const std::vector<Prediction>& per_journey, std::string model, nlohmann::json per_journey_models) {
+void set_paired(Report& r, const std::vector<Prediction>& per_journey, std::string model,
+                nlohmann::json per_journey_models) {
   if (per_journey.size() != r.journeys.size())
     throw std::invalid_argument("paired comparison: " + std::to_string(per_journey.size()) + " predictions for " +
                                 std::to_string(r.journeys.size()) + " journeys");
@@ -112,15 +123,16 @@ std::string format_table(const Report& r) {
     << r.info.mode << "\n"
     << "  " << k << " journeys of " << num(r.prediction.journey_s) << " s (seeds " << r.info.first_seed << ".."
     << r.info.first_seed + k - 1 << "), take-over window " << num(r.info.takeover_window_s)
-    << " s, prediction from spec '" << r.prediction.spec_id << "' (" << r.prediction.method
-    << ", " << r.prediction.states << " states, planning rate " << num(r.prediction.planning_rate) << " /s)\n";
-  o << "  perception: " << (r.info.perception.empty() ? std::string("perfect (the controller acts on the true level)")
-                                                   : "perception-aware, model " + r.info.perception)
+    << " s, prediction from spec '" << r.prediction.spec_id << "' (" << r.prediction.method << ", "
+    << r.prediction.states << " states, planning rate " << num(r.prediction.planning_rate) << " /s)\n";
+  o << "  perception: "
+    << (r.info.perception.empty() ? std::string("perfect (the controller acts on the true level)")
+                                  : "perception-aware, model " + r.info.perception)
     << "\n";
   if (r.spec_prediction)
-    o << "  the spec's own prediction (planning rate " << num(r.spec_prediction->planning_rate)
-      << " /s): nuisance " << num(r.spec_prediction->value[0]) << ", progress " << num(r.spec_prediction->value[1])
-      << " km, risk " << num(r.spec_prediction->value[2]) << "\n";
+    o << "  the spec's own prediction (planning rate " << num(r.spec_prediction->planning_rate) << " /s): nuisance "
+      << num(r.spec_prediction->value[0]) << ", progress " << num(r.spec_prediction->value[1]) << " km, risk "
+      << num(r.spec_prediction->value[2]) << "\n";
   o << "\n";
   const std::string ci = fmt("%.4g", 100 * conf) + " % interval";
   o << pad("objective", 11) << pad("predicted", 14) << pad("measured mean", 15) << pad(ci, 28) << pad("half-width", 12)
@@ -128,8 +140,8 @@ std::string format_table(const Report& r) {
   for (int i = 0; i < 3; ++i) {
     const ObjectiveResult& x = r.objectives[static_cast<size_t>(i)];
     o << pad(kObjectives[static_cast<size_t>(i)], 11) << pad(num(x.predicted) + kUnits[i], 14)
-      << pad(num(x.measured.mean) + kUnits[i], 15) << pad("[" + num(x.measured.lo) + ", " + num(x.measured.hi) + "]", 28)
-      << pad(num(x.measured.half_width()), 12)
+      << pad(num(x.measured.mean) + kUnits[i], 15)
+      << pad("[" + num(x.measured.lo) + ", " + num(x.measured.hi) + "]", 28) << pad(num(x.measured.half_width()), 12)
       << pad(std::isnan(x.relative_difference) ? std::string("-") : fmt("%+.2f %%", 100 * x.relative_difference), 14)
       << (x.inside ? "yes" : "NO") << "\n";
   }
@@ -167,7 +179,8 @@ std::string format_table(const Report& r) {
       << fmt("%.4f", r.confusion.accuracy()) << " over " << r.confusion.total() << " classifications)\n";
     static const char* L[] = {"A", "S", "I", "unknown"};
     for (int v = 0; v < r.confusion.speeds(); ++v) {
-      o << "  speed " << v << "    " << pad("A", 10) << pad("S", 10) << pad("I", 10) << pad("unknown", 10) << "samples\n";
+      o << "  speed " << v << "    " << pad("A", 10) << pad("S", 10) << pad("I", 10) << pad("unknown", 10)
+        << "samples\n";
       for (int t = 0; t < kTrueLevels; ++t) {
         o << "    true " << L[t] << "  ";
         for (int rep = 0; rep < kReportedLevels; ++rep) {
@@ -206,8 +219,8 @@ nlohmann::json to_json(const Report& r) {
   j["confidence"] = r.objectives[0].measured.confidence;
   j["wall_s"] = r.info.wall_s;
   j["threads"] = r.info.threads;
-  j["prediction"] = {{"method", r.prediction.method}, {"states", r.prediction.states},
-                     {"planning_rate", r.prediction.planning_rate}};
+  j["prediction"] = {
+      {"method", r.prediction.method}, {"states", r.prediction.states}, {"planning_rate", r.prediction.planning_rate}};
   if (r.spec_prediction)
     j["spec_prediction"] = {{"planning_rate", r.spec_prediction->planning_rate},
                             {"nuisance", r.spec_prediction->value[0]},
@@ -298,7 +311,8 @@ std::string to_svg(const Report& r) {
       << kObjectives[static_cast<size_t>(i)] << kUnits[i] << "</text>\n";
     s << "<text x=\"" << x0 + 20 + panel_w / 2 << "\" y=\"" << top + plot_h + 36
       << "\" text-anchor=\"middle\" font-size=\"10\" fill=\"" << (x.inside ? "#1e8449" : "#c0392b") << "\">"
-      << xml_escape("pred. " + num(x.predicted) + ", mean " + num(x.measured.mean) + (x.inside ? " (inside)" : " (OUTSIDE)"))
+      << xml_escape("pred. " + num(x.predicted) + ", mean " + num(x.measured.mean) +
+                    (x.inside ? " (inside)" : " (OUTSIDE)"))
       << "</text>\n</g>\n";
   }
   s << "</svg>\n";

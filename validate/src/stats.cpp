@@ -41,7 +41,8 @@ double beta_cf(double a, double b, double x) {
 
 double incomplete_beta(double a, double b, double x) {
   if (!(a > 0) || !(b > 0)) throw std::invalid_argument("incomplete beta: a and b must be > 0");
-  if (!(x >= 0 && x <= 1)) throw std::invalid_argument("incomplete beta: x = " + std::to_string(x) + " is not in [0, 1]");
+  if (!(x >= 0 && x <= 1))
+    throw std::invalid_argument("incomplete beta: x = " + std::to_string(x) + " is not in [0, 1]");
   if (x == 0 || x == 1) return x;
   const double lbeta = std::lgamma(a + b) - std::lgamma(a) - std::lgamma(b);
   const double front = std::exp(lbeta + a * std::log(x) + b * std::log1p(-x));
@@ -59,7 +60,8 @@ double student_t_cdf(double t, double df) {
 }
 
 double student_t_quantile(double p, double df) {
-  if (!(p > 0 && p < 1)) throw std::invalid_argument("Student t quantile: p = " + std::to_string(p) + " is not in (0, 1)");
+  if (!(p > 0 && p < 1))
+    throw std::invalid_argument("Student t quantile: p = " + std::to_string(p) + " is not in (0, 1)");
   if (p == 0.5) return 0.0;
   // Bracket, then bisect: the CDF is monotone, 200 halvings reach double precision.
   double lo = -1.0, hi = 1.0;
@@ -115,8 +117,7 @@ WelchResult welch_test(const std::vector<double>& a, const std::vector<double>& 
     return r;
   }
   r.t = (sa.mean - sb.mean) / std::sqrt(va + vb);
-  r.df = (va + vb) * (va + vb) /
-         (va * va / static_cast<double>(sa.n - 1) + vb * vb / static_cast<double>(sb.n - 1));
+  r.df = (va + vb) * (va + vb) / (va * va / static_cast<double>(sa.n - 1) + vb * vb / static_cast<double>(sb.n - 1));
   r.p_value = 2.0 * (1.0 - student_t_cdf(std::abs(r.t), r.df));
   return r;
 }

@@ -104,8 +104,10 @@ void ConfigReader::get(std::string_view key, bool& out) {
   used_.emplace(key);
   const toml::node* n = t_ ? t_->get(key) : nullptr;
   if (!n) return;
-  if (auto v = n->value<bool>(); v && n->is_boolean()) out = *v;
-  else fail(key, std::string("expected true or false, ") + shown(*n));
+  if (auto v = n->value<bool>(); v && n->is_boolean())
+    out = *v;
+  else
+    fail(key, std::string("expected true or false, ") + shown(*n));
 }
 
 void ConfigReader::get(std::string_view key, int& out, std::optional<int> min, std::optional<int> max) {
@@ -129,7 +131,8 @@ void ConfigReader::get(std::string_view key, double& out, std::optional<double> 
   if (!std::isfinite(v)) fail(key, "must be finite");
   if ((min && v < *min) || (max && v > *max)) {
     std::ostringstream o;
-    o << v << " is out of range [" << (min ? std::to_string(*min) : "") << ", " << (max ? std::to_string(*max) : "") << "]";
+    o << v << " is out of range [" << (min ? std::to_string(*min) : "") << ", " << (max ? std::to_string(*max) : "")
+      << "]";
     fail(key, o.str());
   }
   out = v;
@@ -163,18 +166,18 @@ void get_array(const toml::table* t, std::string_view key, std::vector<T>& out, 
 
 void ConfigReader::get(std::string_view key, std::vector<std::string>& out) {
   used_.emplace(key);
-  get_array<std::string>(t_, key, out, [](const toml::node& e) { return e.is_string(); },
-                         [&](const std::string& w) { fail(key, w); });
+  get_array<std::string>(
+      t_, key, out, [](const toml::node& e) { return e.is_string(); }, [&](const std::string& w) { fail(key, w); });
 }
 void ConfigReader::get(std::string_view key, std::vector<double>& out) {
   used_.emplace(key);
-  get_array<double>(t_, key, out, [](const toml::node& e) { return e.is_number(); },
-                    [&](const std::string& w) { fail(key, w); });
+  get_array<double>(
+      t_, key, out, [](const toml::node& e) { return e.is_number(); }, [&](const std::string& w) { fail(key, w); });
 }
 void ConfigReader::get(std::string_view key, std::vector<int>& out) {
   used_.emplace(key);
-  get_array<int>(t_, key, out, [](const toml::node& e) { return e.is_integer(); },
-                 [&](const std::string& w) { fail(key, w); });
+  get_array<int>(
+      t_, key, out, [](const toml::node& e) { return e.is_integer(); }, [&](const std::string& w) { fail(key, w); });
 }
 
 ConfigReader ConfigReader::section(std::string_view key) {

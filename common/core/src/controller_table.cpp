@@ -20,11 +20,15 @@ constexpr int kFormatVersion = 1;
 }  // namespace
 
 Result<void> validate_dimensions(const Dimensions& d) {
-  if (d.levels < 2 || d.levels > 8) return make_error("dimensions.levels must be 2..8, got " + std::to_string(d.levels));
-  if (d.alerts < 0 || d.alerts > 6) return make_error("dimensions.alerts must be 0..6, got " + std::to_string(d.alerts));
-  if (d.speeds < 1 || d.speeds > 8) return make_error("dimensions.speeds must be 1..8, got " + std::to_string(d.speeds));
+  if (d.levels < 2 || d.levels > 8)
+    return make_error("dimensions.levels must be 2..8, got " + std::to_string(d.levels));
+  if (d.alerts < 0 || d.alerts > 6)
+    return make_error("dimensions.alerts must be 0..6, got " + std::to_string(d.alerts));
+  if (d.speeds < 1 || d.speeds > 8)
+    return make_error("dimensions.speeds must be 1..8, got " + std::to_string(d.speeds));
   if (d.option_count() > 4096)
-    return make_error("dimensions give " + std::to_string(d.option_count()) + " options, more than the 4096 a table may hold");
+    return make_error("dimensions give " + std::to_string(d.option_count()) +
+                      " options, more than the 4096 a table may hold");
   return {};
 }
 
@@ -61,8 +65,8 @@ Result<void> validate(const ControllerTable& t) {
   if (t.spec_id.size() > 64) return make_error("spec_id longer than 64 characters");
   const size_t want = static_cast<size_t>(t.dims.option_count());
   if (t.options.size() != want)
-    return make_error("options has " + std::to_string(t.options.size()) + " entries, expected (n-1)*2^m*q = " +
-                      std::to_string(want));
+    return make_error("options has " + std::to_string(t.options.size()) +
+                      " entries, expected (n-1)*2^m*q = " + std::to_string(want));
   const int c = t.dims.combinations();
   for (size_t i = 0; i < t.options.size(); ++i)
     if (t.options[i] >= c)
@@ -78,9 +82,9 @@ Result<void> validate_for(const ControllerTable& t, const Dimensions& expected) 
   if (auto r = validate(t); !r) return r;
   if (!(t.dims == expected))
     return make_error("dimensions (n=" + std::to_string(t.dims.levels) + ", m=" + std::to_string(t.dims.alerts) +
-                      ", q=" + std::to_string(t.dims.speeds) + ") do not match this planner's (n=" +
-                      std::to_string(expected.levels) + ", m=" + std::to_string(expected.alerts) +
-                      ", q=" + std::to_string(expected.speeds) + ")");
+                      ", q=" + std::to_string(t.dims.speeds) +
+                      ") do not match this planner's (n=" + std::to_string(expected.levels) +
+                      ", m=" + std::to_string(expected.alerts) + ", q=" + std::to_string(expected.speeds) + ")");
   return {};
 }
 
@@ -96,8 +100,8 @@ Result<ControllerTable> parse_table_json(std::string_view text, std::string_view
     return fail(std::string("not valid JSON: ") + e.what());
   }
   if (!j.is_object()) return fail("top level must be a JSON object");
-  static const char* known[] = {"format", "format_version", "id", "version", "dimensions",
-                                "options", "objectives", "spec_id", "sha256", "comment"};
+  static const char* known[] = {"format",  "format_version", "id",      "version", "dimensions",
+                                "options", "objectives",     "spec_id", "sha256",  "comment"};
   for (auto it = j.begin(); it != j.end(); ++it) {
     bool ok = false;
     for (const char* k : known) ok = ok || it.key() == k;
@@ -110,14 +114,16 @@ Result<ControllerTable> parse_table_json(std::string_view text, std::string_view
     ControllerTable t;
     if (!j.contains("id") || !j["id"].is_string()) return fail("\"id\" (string) missing");
     t.id = j["id"].get<std::string>();
-    if (!j.contains("version") || !j["version"].is_number_unsigned()) return fail("\"version\" (unsigned integer) missing");
+    if (!j.contains("version") || !j["version"].is_number_unsigned())
+      return fail("\"version\" (unsigned integer) missing");
     const auto v = j["version"].get<uint64_t>();
     if (v == 0 || v > 0xffffffffu) return fail("\"version\" must be 1..4294967295, got " + std::to_string(v));
     t.version = static_cast<uint32_t>(v);
     if (!j.contains("dimensions") || !j["dimensions"].is_object()) return fail("\"dimensions\" (object) missing");
     const auto& d = j["dimensions"];
     for (const char* k : {"levels", "alerts", "speeds"})
-      if (!d.contains(k) || !d[k].is_number_integer()) return fail(std::string("\"dimensions.") + k + "\" (integer) missing");
+      if (!d.contains(k) || !d[k].is_number_integer())
+        return fail(std::string("\"dimensions.") + k + "\" (integer) missing");
     t.dims = Dimensions{d["levels"].get<int>(), d["alerts"].get<int>(), d["speeds"].get<int>()};
     if (auto r = validate_dimensions(t.dims); !r) return fail(r.error().message);
     if (!j.contains("options") || !j["options"].is_array()) return fail("\"options\" (array) missing");
@@ -155,7 +161,8 @@ std::string to_json_text(const ControllerTable& t) {
   j["dimensions"] = {{"levels", t.dims.levels}, {"alerts", t.dims.alerts}, {"speeds", t.dims.speeds}};
   j["options"] = t.options;
   if (t.objectives)
-    j["objectives"] = {{"nuisance", t.objectives->nuisance}, {"progress", t.objectives->progress}, {"risk", t.objectives->risk}};
+    j["objectives"] = {
+        {"nuisance", t.objectives->nuisance}, {"progress", t.objectives->progress}, {"risk", t.objectives->risk}};
   else
     j["objectives"] = nullptr;
   j["spec_id"] = t.spec_id;
@@ -164,7 +171,8 @@ std::string to_json_text(const ControllerTable& t) {
 }
 
 Result<ControllerTable> load_table_file(const std::string& path) {
-  if (const std::string why = unreadable_reason(path); !why.empty()) return make_error("controller table " + path + ": " + why);
+  if (const std::string why = unreadable_reason(path); !why.empty())
+    return make_error("controller table " + path + ": " + why);
   std::ifstream in(path, std::ios::binary);
   if (!in) return make_error("controller table " + path + ": cannot open for reading");
   std::ostringstream ss;

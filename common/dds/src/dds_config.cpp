@@ -42,8 +42,8 @@ std::string lower(std::string s) {
 
 // One source of the URI list, normalised for tinyxml2.
 struct Source {
-  std::string name;   // "file:///x.xml" or "inline XML #k"
-  std::string text;   // XML with Cyclone's "</>" short closing tags spelt out
+  std::string name;  // "file:///x.xml" or "inline XML #k"
+  std::string text;  // XML with Cyclone's "</>" short closing tags spelt out
   bool is_file = false;
 };
 
@@ -90,7 +90,8 @@ Result<size_t> normalise(std::string_view in, std::string& out, bool stop_at_roo
       if (e == std::string_view::npos) return fail("unterminated closing tag");
       const std::string name = trim(in.substr(i + 2, e - i - 2));
       if (open.empty() || !ieq(open.back(), name))
-        return fail("closing tag </" + name + "> does not match " + (open.empty() ? std::string("any open element") : "<" + open.back() + ">"));
+        return fail("closing tag </" + name + "> does not match " +
+                    (open.empty() ? std::string("any open element") : "<" + open.back() + ">"));
       open.pop_back();
       out.append(in.substr(i, e + 1 - i));
       i = e + 1;
@@ -127,7 +128,8 @@ Result<size_t> normalise(std::string_view in, std::string& out, bool stop_at_roo
 // ---- value checks --------------------------------------------------------------
 
 bool is_uint(const std::string& s, long max) {
-  if (s.empty() || s.size() > 9 || !std::all_of(s.begin(), s.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); }))
+  if (s.empty() || s.size() > 9 ||
+      !std::all_of(s.begin(), s.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); }))
     return false;
   return std::stol(s) <= max;
 }
@@ -142,7 +144,7 @@ std::optional<double> duration_s(const std::string& s) {
   const double v = std::strtod(s.c_str(), &end);
   if (end == s.c_str() || errno) return std::nullopt;
   const std::string unit = lower(trim(end));
-  static const std::pair<const char*, double> units[] = {{"ns", 1e-9}, {"us", 1e-6}, {"ms", 1e-3}, {"s", 1},
+  static const std::pair<const char*, double> units[] = {{"ns", 1e-9}, {"us", 1e-6}, {"ms", 1e-3},  {"s", 1},
                                                          {"min", 60},  {"hr", 3600}, {"day", 86400}};
   for (const auto& [u, f] : units)
     if (unit == u) return v * f;
@@ -174,7 +176,8 @@ std::string check_peer(const std::string& a) {
     return valid_ip(a) ? "" : "'" + a + "' is not an IPv6 address";
   }
   if (!port.empty() && !is_uint(port, 65535)) return "port '" + port + "' is not in 0..65535";
-  const bool numeric = std::all_of(host.begin(), host.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)) || c == '.'; });
+  const bool numeric = std::all_of(host.begin(), host.end(),
+                                   [](char c) { return std::isdigit(static_cast<unsigned char>(c)) || c == '.'; });
   if (numeric && !valid_ip(host)) return "'" + host + "' is not an IPv4 address";
   if (!numeric && host.find_first_of(" \t/\\,;") != std::string::npos) return "'" + host + "' is not a host name";
   return "";
@@ -182,23 +185,42 @@ std::string check_peer(const std::string& a) {
 
 // ---- the schema subset we check (element names are case-insensitive in Cyclone) --
 
-const std::set<std::string> kDomainChildren = {"compatibility", "discovery", "general",   "internal", "partitioning",
-                                               "ssl",           "security",  "sharedmemory", "sizing", "tcp",
+const std::set<std::string> kDomainChildren = {"compatibility", "discovery", "general",      "internal", "partitioning",
+                                               "ssl",           "security",  "sharedmemory", "sizing",   "tcp",
                                                "threadpool",    "threads",   "tracing"};
-const std::set<std::string> kGeneralChildren = {
-    "allowmulticast",  "dontroute",          "enablemulticastloopback", "entityautonaming",
-    "externalnetworkaddress", "externalnetworkmask", "fragmentsize",     "interfaces",
-    "maxmessagesize",  "maxrexmitmessagesize", "multicastrecvnetworkinterfaceaddresses",
-    "multicasttimetolive", "networkinterfaceaddress", "redundantnetworking", "transport", "useipv6"};
-const std::set<std::string> kDiscoveryChildren = {"dsgraceperiod",  "defaultmulticastaddress", "enabletopicdiscoveryendpoints",
-                                                  "externaldomainid", "leaseduration",         "maxautoparticipantindex",
-                                                  "participantindex", "peers",                 "ports",
-                                                  "spdpinterval",   "spdpmulticastaddress",    "tag"};
+const std::set<std::string> kGeneralChildren = {"allowmulticast",
+                                                "dontroute",
+                                                "enablemulticastloopback",
+                                                "entityautonaming",
+                                                "externalnetworkaddress",
+                                                "externalnetworkmask",
+                                                "fragmentsize",
+                                                "interfaces",
+                                                "maxmessagesize",
+                                                "maxrexmitmessagesize",
+                                                "multicastrecvnetworkinterfaceaddresses",
+                                                "multicasttimetolive",
+                                                "networkinterfaceaddress",
+                                                "redundantnetworking",
+                                                "transport",
+                                                "useipv6"};
+const std::set<std::string> kDiscoveryChildren = {"dsgraceperiod",
+                                                  "defaultmulticastaddress",
+                                                  "enabletopicdiscoveryendpoints",
+                                                  "externaldomainid",
+                                                  "leaseduration",
+                                                  "maxautoparticipantindex",
+                                                  "participantindex",
+                                                  "peers",
+                                                  "ports",
+                                                  "spdpinterval",
+                                                  "spdpmulticastaddress",
+                                                  "tag"};
 const std::set<std::string> kSecurityChildren = {"authentication", "accesscontrol", "cryptographic"};
-const std::set<std::string> kAuthChildren = {"identityca", "identitycertificate", "privatekey", "password",
-                                             "trustedcadirectory", "includeoptionalfields", "crl", "library"};
+const std::set<std::string> kAuthChildren = {"identityca",         "identitycertificate",   "privatekey", "password",
+                                             "trustedcadirectory", "includeoptionalfields", "crl",        "library"};
 const std::set<std::string> kAccessChildren = {"governance", "permissions", "permissionsca", "library"};
-const std::set<std::string> kNetworkInterfaceAttrs = {"address", "autodetermine", "multicast", "name",
+const std::set<std::string> kNetworkInterfaceAttrs = {"address",          "autodetermine",     "multicast", "name",
                                                       "prefer_multicast", "presence_required", "priority"};
 
 std::string join(const std::vector<std::string>& v, const char* sep = ",") {
@@ -248,8 +270,9 @@ class Checker {
       ++applicable_;
       if (auto r = domain_child(root); !r) return r;
     } else {
-      return fail(root, "root element <" + std::string(root->Name()) + "> is not <CycloneDDS>, <Domain> or a child of <Domain> (" +
-                            names_of(kDomainChildren) + ")");
+      return fail(root, "root element <" + std::string(root->Name()) +
+                            "> is not <CycloneDDS>, <Domain> or a child of <Domain> (" + names_of(kDomainChildren) +
+                            ")");
     }
     return {};
   }
@@ -265,19 +288,23 @@ class Checker {
     sum.shared_memory = shm_;
     const bool multicast_off = ieq(sum.multicast, "false");
     if (multicast_off && peers_.empty())
-      return make_error(multicast_where_ + ": AllowMulticast is false but no <Discovery><Peers><Peer> is configured: "
+      return make_error(multicast_where_ +
+                        ": AllowMulticast is false but no <Discovery><Peers><Peer> is configured: "
                         "participants cannot discover each other");
-    if (multicast_off && !peers_.empty() && (ieq(sum.participant_index, "none") || ieq(sum.participant_index, "default")))
+    if (multicast_off && !peers_.empty() &&
+        (ieq(sum.participant_index, "none") || ieq(sum.participant_index, "default")))
       return make_error(multicast_where_ + ": AllowMulticast is false with unicast peers, but ParticipantIndex is '" +
                         sum.participant_index + "': unicast discovery needs ParticipantIndex auto (or a number)");
     if (shm_ && !opt_.allow_shared_memory)
-      return make_error(shm_where_ + ": SharedMemory is enabled: participant creation blocks for ever without the iceoryx "
+      return make_error(shm_where_ +
+                        ": SharedMemory is enabled: participant creation blocks for ever without the iceoryx "
                         "RouDi daemon; it is off by default and must be allowed explicitly");
     if (security_.has_value()) {
       const SecurityRefs& s = *security_;
       if (!s.authentication) return make_error(s.where + ": <Security> without <Authentication>");
       if (!s.access_control) return make_error(s.where + ": <Security> without <AccessControl>");
-      for (const char* k : {"identityca", "identitycertificate", "privatekey", "governance", "permissions", "permissionsca"}) {
+      for (const char* k :
+           {"identityca", "identitycertificate", "privatekey", "governance", "permissions", "permissionsca"}) {
         const auto it = s.files.find(k);
         if (it == s.files.end()) return make_error(s.where + ": <Security> lacks <" + std::string(k) + ">");
         if (opt_.check_security_files)
@@ -319,8 +346,8 @@ class Checker {
   Result<void> children_in(const XMLElement* parent, const std::set<std::string>& allowed) const {
     for (const XMLElement* c = parent->FirstChildElement(); c; c = c->NextSiblingElement())
       if (!allowed.count(lower(c->Name())))
-        return fail(c, "unknown element <" + std::string(c->Name()) + "> in <" + parent->Name() + "> (known: " +
-                           names_of(allowed) + ")");
+        return fail(c, "unknown element <" + std::string(c->Name()) + "> in <" + parent->Name() +
+                           "> (known: " + names_of(allowed) + ")");
     return {};
   }
 
@@ -339,7 +366,8 @@ class Checker {
     for (const XMLElement* c = d->FirstChildElement(); c; c = c->NextSiblingElement()) {
       if (ieq(c->Name(), "Id")) continue;  // deprecated spelling of the id attribute
       if (!kDomainChildren.count(lower(c->Name())))
-        return fail(c, "unknown element <" + std::string(c->Name()) + "> in <Domain> (known: " + names_of(kDomainChildren) + ")");
+        return fail(c, "unknown element <" + std::string(c->Name()) +
+                           "> in <Domain> (known: " + names_of(kDomainChildren) + ")");
       if (auto r = domain_child(c); !r) return r;
     }
     return {};
@@ -368,7 +396,8 @@ class Checker {
         while (std::getline(ss, part, ',')) {
           part = lower(trim(part));
           any = true;
-          if (part != "false" && part != "true" && part != "default" && part != "spdp" && part != "asm" && part != "ssm")
+          if (part != "false" && part != "true" && part != "default" && part != "spdp" && part != "asm" &&
+              part != "ssm")
             return fail(c, "AllowMulticast '" + *v + "': each item must be false, true, default, spdp, asm or ssm");
         }
         if (!any) return fail(c, "AllowMulticast is empty");
@@ -394,24 +423,32 @@ class Checker {
   Result<void> interfaces(const XMLElement* ifs) {
     for (const XMLElement* c = ifs->FirstChildElement(); c; c = c->NextSiblingElement()) {
       if (!ieq(c->Name(), "NetworkInterface"))
-        return fail(c, "unknown element <" + std::string(c->Name()) + "> in <Interfaces> (expected <NetworkInterface>)");
+        return fail(c,
+                    "unknown element <" + std::string(c->Name()) + "> in <Interfaces> (expected <NetworkInterface>)");
       for (const tinyxml2::XMLAttribute* a = c->FirstAttribute(); a; a = a->Next())
         if (!kNetworkInterfaceAttrs.count(lower(a->Name())))
-          return fail(c, "unknown attribute '" + std::string(a->Name()) + "' of <NetworkInterface> (known: " +
-                             names_of(kNetworkInterfaceAttrs) + ")");
+          return fail(c, "unknown attribute '" + std::string(a->Name()) +
+                             "' of <NetworkInterface> (known: " + names_of(kNetworkInterfaceAttrs) + ")");
       std::string name, address, autodet;
-      if (auto v = attr(c, "name"); v) name = trim(*v);
-      else if (!v.error().message.empty()) return v.error();
-      if (auto v = attr(c, "address"); v) address = trim(*v);
-      else if (!v.error().message.empty()) return v.error();
-      if (auto v = attr(c, "autodetermine"); v) autodet = trim(*v);
-      else if (!v.error().message.empty()) return v.error();
+      if (auto v = attr(c, "name"); v)
+        name = trim(*v);
+      else if (!v.error().message.empty())
+        return v.error();
+      if (auto v = attr(c, "address"); v)
+        address = trim(*v);
+      else if (!v.error().message.empty())
+        return v.error();
+      if (auto v = attr(c, "autodetermine"); v)
+        autodet = trim(*v);
+      else if (!v.error().message.empty())
+        return v.error();
       bool required = true;
       if (auto v = attr(c, "presence_required"); v) {
         if (!is_bool(trim(*v))) return fail(c, "presence_required '" + *v + "' must be true or false");
         required = ieq(trim(*v), "true");
       }
-      if (!autodet.empty() && !is_bool(autodet)) return fail(c, "autodetermine '" + autodet + "' must be true or false");
+      if (!autodet.empty() && !is_bool(autodet))
+        return fail(c, "autodetermine '" + autodet + "' must be true or false");
       if (name.empty() && address.empty() && !ieq(autodet, "true"))
         return fail(c, "<NetworkInterface> needs a non-empty name or address (or autodetermine=\"true\")");
       if (!address.empty() && !valid_ip(address))
@@ -429,12 +466,14 @@ class Checker {
       const std::string n = lower(c->Name());
       if (n == "peers") {
         for (const XMLElement* p = c->FirstChildElement(); p; p = p->NextSiblingElement()) {
-          if (!ieq(p->Name(), "Peer")) return fail(p, "unknown element <" + std::string(p->Name()) + "> in <Peers> (expected <Peer>)");
+          if (!ieq(p->Name(), "Peer"))
+            return fail(p, "unknown element <" + std::string(p->Name()) + "> in <Peers> (expected <Peer>)");
           auto a = attr(p, "address");
           if (!a && !a.error().message.empty()) return a.error();
           if (!a) return fail(p, "<Peer> without an address attribute");
           const std::string addr = trim(*a);
-          if (const std::string bad = check_peer(addr); !bad.empty()) return fail(p, "<Peer address=\"" + addr + "\">: " + bad);
+          if (const std::string bad = check_peer(addr); !bad.empty())
+            return fail(p, "<Peer address=\"" + addr + "\">: " + bad);
           peers_.push_back(addr);
         }
         continue;
@@ -468,7 +507,9 @@ class Checker {
       (n == "authentication" ? refs.authentication : refs.access_control) = true;
       for (const XMLElement* f = c->FirstChildElement(); f; f = f->NextSiblingElement()) {
         const std::string fn = lower(f->Name());
-        if (fn == "library" || fn == "password" || fn == "includeoptionalfields" || fn == "trustedcadirectory" || fn == "crl") continue;
+        if (fn == "library" || fn == "password" || fn == "includeoptionalfields" || fn == "trustedcadirectory" ||
+            fn == "crl")
+          continue;
         auto v = text(f);
         if (!v) return v.error();
         if (v->empty()) return fail(f, "<" + std::string(f->Name()) + "> is empty");
@@ -484,7 +525,8 @@ class Checker {
       if (ieq(c->Name(), "Enable")) {
         auto v = text(c);
         if (!v) return v.error();
-        if (!is_bool(*v) && !ieq(*v, "default")) return fail(c, "SharedMemory/Enable '" + *v + "' must be true or false");
+        if (!is_bool(*v) && !ieq(*v, "default"))
+          return fail(c, "SharedMemory/Enable '" + *v + "' must be true or false");
         shm_ = ieq(*v, "true");
         shm_where_ = at(c);
       }
@@ -498,7 +540,8 @@ class Checker {
         if (!v) return v.error();
         static const char* ok[] = {"none", "severe", "warning", "info", "config", "fine", "finer", "finest"};
         if (std::none_of(std::begin(ok), std::end(ok), [&](const char* x) { return ieq(*v, x); }))
-          return fail(c, "Tracing/Verbosity '" + *v + "' must be none, severe, warning, info, config, fine, finer or finest");
+          return fail(
+              c, "Tracing/Verbosity '" + *v + "' must be none, severe, warning, info, config, fine, finer or finest");
       }
     return {};
   }
@@ -516,8 +559,9 @@ class Checker {
     in.read(head.data(), static_cast<std::streamsize>(head.size()));
     head.resize(static_cast<size_t>(in.gcount()));
     const bool signed_doc = key == "governance" || key == "permissions";
-    if (signed_doc ? head.find("MIME-Version") == std::string::npos && head.find("-----BEGIN PKCS7") == std::string::npos
-                   : head.find("-----BEGIN") == std::string::npos)
+    if (signed_doc
+            ? head.find("MIME-Version") == std::string::npos && head.find("-----BEGIN PKCS7") == std::string::npos
+            : head.find("-----BEGIN") == std::string::npos)
       return make_error(where + ": <" + key + "> file '" + path + "' is not " +
                         (signed_doc ? "an S/MIME-signed document (openssl smime -sign)" : "PEM (no -----BEGIN line)"));
     return {};
@@ -555,8 +599,10 @@ Result<std::string> expand(std::string_view text, const EnvLookup& env, uint32_t
     // Find the matching '}' (the alternative may itself hold ${...}).
     size_t depth = 1, k = i + 2;
     for (; k < text.size() && depth; ++k) {
-      if (text[k] == '{') ++depth;
-      else if (text[k] == '}') --depth;
+      if (text[k] == '{')
+        ++depth;
+      else if (text[k] == '}')
+        --depth;
     }
     if (depth) return make_error(std::string(where) + ": unterminated '${' in '" + std::string(text) + "'");
     const std::string_view body = text.substr(i + 2, k - 1 - (i + 2));
@@ -564,7 +610,8 @@ Result<std::string> expand(std::string_view text, const EnvLookup& env, uint32_t
     while (n < body.size() && (std::isalnum(static_cast<unsigned char>(body[n])) || body[n] == '_')) ++n;
     const std::string name(body.substr(0, n));
     if (name.empty()) return make_error(std::string(where) + ": '${" + std::string(body) + "}' names no variable");
-    std::optional<std::string> val = name == "CYCLONEDDS_DOMAIN_ID" ? std::optional<std::string>(std::to_string(domain)) : env(name);
+    std::optional<std::string> val =
+        name == "CYCLONEDDS_DOMAIN_ID" ? std::optional<std::string>(std::to_string(domain)) : env(name);
     const std::string_view rest = body.substr(n);
     const bool set = val.has_value() && !val->empty();
     if (rest.empty()) {
@@ -572,12 +619,17 @@ Result<std::string> expand(std::string_view text, const EnvLookup& env, uint32_t
     } else if (rest.size() >= 2 && rest[0] == ':' && (rest[1] == '-' || rest[1] == '+' || rest[1] == '?')) {
       auto alt = expand(rest.substr(2), env, domain, where);
       if (!alt) return alt;
-      if (rest[1] == '-') out += set ? *val : *alt;
-      else if (rest[1] == '+') out += set ? *alt : "";
-      else if (set) out += *val;
-      else return make_error(std::string(where) + ": ${" + name + "} is not set: " + *alt);
+      if (rest[1] == '-')
+        out += set ? *val : *alt;
+      else if (rest[1] == '+')
+        out += set ? *alt : "";
+      else if (set)
+        out += *val;
+      else
+        return make_error(std::string(where) + ": ${" + name + "} is not set: " + *alt);
     } else {
-      return make_error(std::string(where) + ": '${" + std::string(body) + "}': expected ${NAME}, ${NAME:-default}, ${NAME:+alt} or ${NAME:?message}");
+      return make_error(std::string(where) + ": '${" + std::string(body) +
+                        "}': expected ${NAME}, ${NAME:-default}, ${NAME:+alt} or ${NAME:?message}");
     }
     i = k;
   }
@@ -586,11 +638,11 @@ Result<std::string> expand(std::string_view text, const EnvLookup& env, uint32_t
 
 std::string Summary::describe() const {
   std::ostringstream o;
-  o << "DDS config " << (sources.empty() ? std::string("Cyclone defaults (CYCLONEDDS_URI unset)") : join(sources)) << ": interfaces "
-    << (interfaces.empty() ? std::string("auto") : join(interfaces)) << "; multicast " << multicast << "; peers "
-    << (peers.empty() ? std::string("none") : join(peers)) << "; participant index " << participant_index << "; security "
-    << (security ? "on (identity " + identity_certificate + ")" : std::string("off")) << "; shared memory "
-    << (shared_memory ? "on" : "off");
+  o << "DDS config " << (sources.empty() ? std::string("Cyclone defaults (CYCLONEDDS_URI unset)") : join(sources))
+    << ": interfaces " << (interfaces.empty() ? std::string("auto") : join(interfaces)) << "; multicast " << multicast
+    << "; peers " << (peers.empty() ? std::string("none") : join(peers)) << "; participant index " << participant_index
+    << "; security " << (security ? "on (identity " + identity_certificate + ")" : std::string("off"))
+    << "; shared memory " << (shared_memory ? "on" : "off");
   return o.str();
 }
 
@@ -618,7 +670,8 @@ Result<Summary> check_uri(std::string_view uri_raw, const CheckOptions& opt, con
       const std::string item = trim(std::string_view(u).substr(i, e == std::string::npos ? std::string::npos : e - i));
       i = e == std::string::npos ? u.size() : e + 1;
       std::string path = item;
-      if (path.rfind("file://", 0) == 0) path = path.substr(7);
+      if (path.rfind("file://", 0) == 0)
+        path = path.substr(7);
       else if (path.find("://") != std::string::npos)
         return make_error("CYCLONEDDS_URI item '" + item + "': only file:// URIs, paths and inline XML are supported");
       s.name = "file://" + path;
@@ -626,7 +679,8 @@ Result<Summary> check_uri(std::string_view uri_raw, const CheckOptions& opt, con
       if (const std::string why = unreadable_reason(path); !why.empty())
         return make_error("CYCLONEDDS_URI item '" + item + "': cannot read '" + path + "': " + why);
       std::ifstream in(path);
-      if (!in) return make_error("CYCLONEDDS_URI item '" + item + "': cannot read '" + path + "': " + std::strerror(errno));
+      if (!in)
+        return make_error("CYCLONEDDS_URI item '" + item + "': cannot read '" + path + "': " + std::strerror(errno));
       std::stringstream ss;
       ss << in.rdbuf();
       auto used = normalise(ss.str(), s.text, false, s.name);

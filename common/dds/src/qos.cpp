@@ -6,22 +6,31 @@ namespace safescad::dds {
 
 const char* profile_name(QosProfile p) noexcept {
   switch (p) {
-    case QosProfile::SensorStream: return "sensor-stream";
-    case QosProfile::Reliable: return "reliable";
-    case QosProfile::Command: return "command";
-    case QosProfile::ControllerTable: return "controller-table";
-    case QosProfile::Estimate: return "estimate";
+    case QosProfile::SensorStream:
+      return "sensor-stream";
+    case QosProfile::Reliable:
+      return "reliable";
+    case QosProfile::Command:
+      return "command";
+    case QosProfile::ControllerTable:
+      return "controller-table";
+    case QosProfile::Estimate:
+      return "estimate";
   }
   return "?";
 }
 
 Result<void> validate(const QosSettings& s) {
-  if (s.deadline_ns < 0) return make_error("qos.deadline must be >= 0 (0 = none), got " + std::to_string(s.deadline_ns) + " ns");
+  if (s.deadline_ns < 0)
+    return make_error("qos.deadline must be >= 0 (0 = none), got " + std::to_string(s.deadline_ns) + " ns");
   if (s.lease_ns <= 0) return make_error("qos.lease must be > 0, got " + std::to_string(s.lease_ns) + " ns");
   if (s.deadline_ns > 0 && s.deadline_ns < 100'000)
-    return make_error("qos.deadline of " + std::to_string(s.deadline_ns) + " ns is below 100 us; the middleware cannot honour it");
-  if (s.depth < 0 || s.depth > 100000) return make_error("qos.depth must be in 0..100000, got " + std::to_string(s.depth));
-  if (s.max_blocking_ns <= 0) return make_error("qos.max_blocking must be > 0, got " + std::to_string(s.max_blocking_ns) + " ns");
+    return make_error("qos.deadline of " + std::to_string(s.deadline_ns) +
+                      " ns is below 100 us; the middleware cannot honour it");
+  if (s.depth < 0 || s.depth > 100000)
+    return make_error("qos.depth must be in 0..100000, got " + std::to_string(s.depth));
+  if (s.max_blocking_ns <= 0)
+    return make_error("qos.max_blocking must be > 0, got " + std::to_string(s.max_blocking_ns) + " ns");
   return {};
 }
 
@@ -65,8 +74,8 @@ QosDescription describe(QosProfile p, const QosSettings& s) noexcept {
 
 std::string to_string(const QosDescription& d) {
   std::ostringstream o;
-  o << (d.reliable ? "reliable" : "best-effort") << ", " << (d.transient_local ? "transient-local" : "volatile")
-    << ", " << (d.keep_all ? std::string("keep-all") : "keep-last " + std::to_string(d.depth)) << ", deadline "
+  o << (d.reliable ? "reliable" : "best-effort") << ", " << (d.transient_local ? "transient-local" : "volatile") << ", "
+    << (d.keep_all ? std::string("keep-all") : "keep-last " + std::to_string(d.depth)) << ", deadline "
     << (d.deadline_ns ? std::to_string(d.deadline_ns / 1000) + " us" : std::string("none")) << ", liveliness "
     << (d.manual_liveliness ? "manual-by-topic" : "automatic") << " lease " << d.lease_ns / 1000000 << " ms"
     << (d.reliable ? ", max blocking " + std::to_string(d.max_blocking_ns / 1000000) + " ms" : std::string());
@@ -88,8 +97,9 @@ Qos::Qos(QosProfile p, const QosSettings& s) : q_(dds_create_qos()) {
   // samples are delivered to readers straight from the receive thread instead of through
   // the delivery-queue thread, which saves one thread hand-off per hop.
   dds_qset_transport_priority(q, 1);
-  if (d.transient_local) dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, d.depth, DDS_LENGTH_UNLIMITED,
-                                                     DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+  if (d.transient_local)
+    dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, d.depth, DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED,
+                                DDS_LENGTH_UNLIMITED);
 }
 
 }  // namespace safescad::dds

@@ -41,7 +41,8 @@ void to_message(const ControllerTable& t, std::string_view vehicle, const msg::S
 
 Result<ControllerTable> from_message(const msg::ControllerTable& m) {
   if (m.options._length > 0 && m.options._buffer == nullptr)
-    return make_error("ControllerTable message: options length " + std::to_string(m.options._length) + " with no buffer");
+    return make_error("ControllerTable message: options length " + std::to_string(m.options._length) +
+                      " with no buffer");
   ControllerTable t;
   t.id = from_bounded(m.table_id);
   t.version = m.version;

@@ -62,7 +62,8 @@ const dds::ReaderEvents& ReaderHealth::update(const dds::ReaderEvents& ev) noexc
       silent_ = true;
       ++c_.deadline_episodes;
       misses_in_episode_ = ev.deadline_missed;
-      spdlog::warn("{}: deadline missed: no sample within the deadline (silent episode {})", topic_, c_.deadline_episodes);
+      spdlog::warn("{}: deadline missed: no sample within the deadline (silent episode {})", topic_,
+                   c_.deadline_episodes);
     } else if (ev.deadline_missed > 0 && !silent_) {
       // Missed and recovered between two looks: an episode that is already over.
       ++c_.deadline_episodes;
@@ -84,10 +85,11 @@ const dds::ReaderEvents& ReaderHealth::update(const dds::ReaderEvents& ev) noexc
 
 void log_counters(const StageCounters& counters) {
   for (const auto& [name, c] : counters)
-    spdlog::info("{}: sent {} (failed {}, blocked {}, timed out {}), received {}, lost by gap {}, duplicates {}, "
-                 "rejected {}, deadline misses {} in {} episode(s), liveliness changes {}",
-                 name, c.sent, c.send_failures, c.blocked_writes, c.write_timeouts, c.received, c.lost, c.duplicates,
-                 c.rejected, c.deadline_missed, c.deadline_episodes, c.liveliness_changes);
+    spdlog::info(
+        "{}: sent {} (failed {}, blocked {}, timed out {}), received {}, lost by gap {}, duplicates {}, "
+        "rejected {}, deadline misses {} in {} episode(s), liveliness changes {}",
+        name, c.sent, c.send_failures, c.blocked_writes, c.write_timeouts, c.received, c.lost, c.duplicates, c.rejected,
+        c.deadline_missed, c.deadline_episodes, c.liveliness_changes);
 }
 
 }  // namespace safescad

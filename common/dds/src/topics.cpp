@@ -6,10 +6,14 @@ namespace safescad {
 
 const char* level_name(Level l) noexcept {
   switch (l) {
-    case Level::Attentive: return "A";
-    case Level::Semi: return "S";
-    case Level::Inattentive: return "I";
-    case Level::Unknown: return "unknown";
+    case Level::Attentive:
+      return "A";
+    case Level::Semi:
+      return "S";
+    case Level::Inattentive:
+      return "I";
+    case Level::Unknown:
+      return "unknown";
   }
   return "?";
 }
@@ -37,7 +41,9 @@ template <size_t N>
 bool terminated(const char (&s)[N]) noexcept {
   return strnlen(s, N) < N;
 }
-bool level_ok(safescad_msg_Level l) noexcept { return l >= safescad_msg_LEVEL_ATTENTIVE && l <= safescad_msg_LEVEL_UNKNOWN; }
+bool level_ok(safescad_msg_Level l) noexcept {
+  return l >= safescad_msg_LEVEL_ATTENTIVE && l <= safescad_msg_LEVEL_UNKNOWN;
+}
 }  // namespace
 
 const char* TopicTraits<msg::SensorSample>::check(const msg::SensorSample& s) noexcept {
@@ -60,16 +66,19 @@ const char* TopicTraits<msg::Plan>::check(const msg::Plan& s) noexcept {
 const char* TopicTraits<msg::ActuatorCommand>::check(const msg::ActuatorCommand& s) noexcept {
   if (!terminated(s.vehicle_id)) return "ActuatorCommand.vehicle_id not terminated";
   if (s.optical > safescad_msg_OPTICAL_TAKEOVER) return "ActuatorCommand.optical out of range";
-  if (!(s.speed_setpoint_kmh >= 0.0f && s.speed_setpoint_kmh <= 300.0f)) return "ActuatorCommand.speed_setpoint_kmh out of range";
+  if (!(s.speed_setpoint_kmh >= 0.0f && s.speed_setpoint_kmh <= 300.0f))
+    return "ActuatorCommand.speed_setpoint_kmh out of range";
   return nullptr;
 }
 const char* TopicTraits<msg::ControllerTable>::check(const msg::ControllerTable& s) noexcept {
   if (!terminated(s.vehicle_id) || !terminated(s.table_id) || !terminated(s.spec_id) || !terminated(s.sha256) ||
       !terminated(s.key_id))
     return "ControllerTable string not terminated";
-  if (s.signature._length > 0 && s.signature._buffer == nullptr) return "ControllerTable.signature has a length but no buffer";
+  if (s.signature._length > 0 && s.signature._buffer == nullptr)
+    return "ControllerTable.signature has a length but no buffer";
   if (s.signature._length > 128) return "ControllerTable.signature longer than its bound 128";
-  if (s.options._length > 0 && s.options._buffer == nullptr) return "ControllerTable.options has a length but no buffer";
+  if (s.options._length > 0 && s.options._buffer == nullptr)
+    return "ControllerTable.options has a length but no buffer";
   if (s.options._length > 4096) return "ControllerTable.options longer than its bound 4096";
   return nullptr;
 }

@@ -38,10 +38,12 @@ std::string openssl_error() {
 Result<Pkey> read_key(const std::string& path, bool is_private) {
   FILE* f = std::fopen(path.c_str(), "r");
   if (!f) return make_error("cannot open key '" + path + "': " + std::strerror(errno));
-  EVP_PKEY* k = is_private ? PEM_read_PrivateKey(f, nullptr, nullptr, nullptr) : PEM_read_PUBKEY(f, nullptr, nullptr, nullptr);
+  EVP_PKEY* k =
+      is_private ? PEM_read_PrivateKey(f, nullptr, nullptr, nullptr) : PEM_read_PUBKEY(f, nullptr, nullptr, nullptr);
   std::fclose(f);
   if (!k)
-    return make_error("'" + path + "' is not a PEM " + (is_private ? "private" : "public") + " key: " + openssl_error());
+    return make_error("'" + path + "' is not a PEM " + (is_private ? "private" : "public") +
+                      " key: " + openssl_error());
   return Pkey(k);
 }
 
@@ -88,7 +90,8 @@ std::string base64(const std::vector<unsigned char>& v) {
 std::optional<std::vector<unsigned char>> unbase64(const std::string& s) {
   if (s.empty() || s.size() % 4) return std::nullopt;
   std::vector<unsigned char> out(s.size() / 4 * 3);
-  const int n = EVP_DecodeBlock(out.data(), reinterpret_cast<const unsigned char*>(s.data()), static_cast<int>(s.size()));
+  const int n =
+      EVP_DecodeBlock(out.data(), reinterpret_cast<const unsigned char*>(s.data()), static_cast<int>(s.size()));
   if (n < 0) return std::nullopt;
   size_t len = static_cast<size_t>(n);
   if (s.size() >= 1 && s[s.size() - 1] == '=') --len;
@@ -118,7 +121,8 @@ Result<TableSignature> sign(const ControllerTable& t, const std::string& key_pat
   MdCtx ctx(EVP_MD_CTX_new());
   size_t len = 0;
   if (!ctx || EVP_DigestSignInit(ctx.get(), nullptr, md_for(*alg), nullptr, k->get()) != 1 ||
-      EVP_DigestSign(ctx.get(), nullptr, &len, reinterpret_cast<const unsigned char*>(content.data()), content.size()) != 1)
+      EVP_DigestSign(ctx.get(), nullptr, &len, reinterpret_cast<const unsigned char*>(content.data()),
+                     content.size()) != 1)
     return make_error("signing with '" + key_path + "' failed: " + openssl_error());
   TableSignature s;
   s.signature.resize(len);
@@ -162,7 +166,8 @@ Result<void> verify(const ControllerTable& t, const TableSignature& sig, const s
   if (sig.table_version != t.version)
     return make_error(what + ": signature is for table-version " + std::to_string(sig.table_version));
   const std::string digest = sha256_hex(canonical_content(t));
-  if (sig.sha256 != digest) return make_error(what + ": signature sha256 " + sig.sha256 + " != content sha256 " + digest);
+  if (sig.sha256 != digest)
+    return make_error(what + ": signature sha256 " + sig.sha256 + " != content sha256 " + digest);
   auto id = key_id_of(public_key_path);
   if (!id) return id.error();
   if (sig.key_id != *id)
@@ -188,8 +193,8 @@ std::string to_text(const TableSignature& s) {
 }
 
 Result<TableSignature> parse(std::string_view text, std::string_view source) {
-  static const char* keys[] = {"safescad-table-signature", "algorithm", "table-id", "table-version",
-                               "sha256", "key-id", "signature"};
+  static const char* keys[] = {
+      "safescad-table-signature", "algorithm", "table-id", "table-version", "sha256", "key-id", "signature"};
   std::istringstream in{std::string(text)};
   std::string line;
   TableSignature s;
@@ -214,7 +219,9 @@ Result<TableSignature> parse(std::string_view text, std::string_view source) {
           return make_error(at + ": algorithm '" + v + "' is not ed25519 or ecdsa-p256-sha256");
         s.algorithm = v;
         break;
-      case 2: s.table_id = v; break;
+      case 2:
+        s.table_id = v;
+        break;
       case 3:
         try {
           size_t used = 0;

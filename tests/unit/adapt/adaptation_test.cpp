@@ -104,8 +104,10 @@ TEST(Adaptation, DriftingDriverIsDetectedAndServedWithABetterTable) {
   EXPECT_TRUE(static_cast<bool>(validate_for(t, default_table().dims)));
   // Under the true rates (exact evaluation), the new table is also the safer one.
   const auto shipped_true = exact(truth, default_table()), adapted_true = exact(truth, t);
-  std::printf("under the true rates: shipped nuisance %.2f progress %.3f risk %.1f; adapted nuisance %.2f progress %.3f risk %.1f\n",
-              shipped_true[0], shipped_true[1], shipped_true[2], adapted_true[0], adapted_true[1], adapted_true[2]);
+  std::printf(
+      "under the true rates: shipped nuisance %.2f progress %.3f risk %.1f; adapted nuisance %.2f progress %.3f risk "
+      "%.1f\n",
+      shipped_true[0], shipped_true[1], shipped_true[2], adapted_true[0], adapted_true[1], adapted_true[2]);
   EXPECT_LT(adapted_true[2], shipped_true[2]);
 }
 
@@ -169,7 +171,8 @@ TEST(SwapRule, BackgroundRunMatchesSynchronousAndCancels) {
     BackgroundResynthesis big(s, default_table(), c);
     big.cancel();
     const Outcome o = big.wait();
-    std::printf("cancelled after %.3f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    std::printf("cancelled after %.3f s\n",
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     EXPECT_TRUE(o.cancelled) << o.reason;
     EXPECT_FALSE(o.table.has_value());
   }
@@ -198,8 +201,10 @@ TEST(AdaptConfig, BadValuesRejectedWithClearErrors) {
   EXPECT_NE(resynth([](ResynthConfig& c) { c.generations = 0; }).find("generations"), std::string::npos);
   EXPECT_NE(resynth([](ResynthConfig& c) { c.threads = 0; }).find("threads"), std::string::npos);
   EXPECT_NE(resynth([](ResynthConfig& c) { c.local_steps = -1; }).find("local_steps"), std::string::npos);
-  EXPECT_NE(resynth([](ResynthConfig& c) { c.min_risk_improvement = 1; }).find("min_risk_improvement"), std::string::npos);
-  EXPECT_NE(resynth([](ResynthConfig& c) { c.max_nuisance_increase = -0.1; }).find("max_nuisance_increase"), std::string::npos);
+  EXPECT_NE(resynth([](ResynthConfig& c) { c.min_risk_improvement = 1; }).find("min_risk_improvement"),
+            std::string::npos);
+  EXPECT_NE(resynth([](ResynthConfig& c) { c.max_nuisance_increase = -0.1; }).find("max_nuisance_increase"),
+            std::string::npos);
   EXPECT_NE(resynth([](ResynthConfig& c) { c.max_progress_loss = 1; }).find("max_progress_loss"), std::string::npos);
   EXPECT_NE(resynth([](ResynthConfig& c) { c.tolerance = 0.1; }).find("tolerance"), std::string::npos);
   EXPECT_NE(resynth([](ResynthConfig& c) { c.choice.max_risk = INFINITY; }).find("max_risk"), std::string::npos);
@@ -262,14 +267,15 @@ TEST(Adaptation, MeasuredAdaptiveVsFixedOverJourneys) {
         if (first < 0) first = e.t;
       }
     served.push_back(first);
-    std::printf("driver %llu: first table served after %.1f h, %d swap(s)\n", static_cast<unsigned long long>(seed), first / 3600, swaps);
+    std::printf("driver %llu: first table served after %.1f h, %d swap(s)\n", static_cast<unsigned long long>(seed),
+                first / 3600, swaps);
     EXPECT_GT(first, 0) << "driver " << seed << " not served within 100 h";
   }
   const char* names[] = {"nuisance", "progress", "risk"};
   for (int o = 0; o < 3; ++o) {
     const Stat sa = stat(adaptive[o]), sf = stat(fixed[o]);
-    std::printf("%s per journey: adaptive %.2f (sd %.2f, n %ld) vs fixed %.2f (sd %.2f, n %ld)\n", names[o], sa.mean, sa.sd,
-                sa.n, sf.mean, sf.sd, sf.n);
+    std::printf("%s per journey: adaptive %.2f (sd %.2f, n %ld) vs fixed %.2f (sd %.2f, n %ld)\n", names[o], sa.mean,
+                sa.sd, sa.n, sf.mean, sf.sd, sf.n);
   }
   const Stat ra = stat(adaptive[2]), rf = stat(fixed[2]);
   const double t = (rf.mean - ra.mean) / std::sqrt(ra.sd * ra.sd / ra.n + rf.sd * rf.sd / rf.n);

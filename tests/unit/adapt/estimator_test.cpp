@@ -37,7 +37,7 @@ TEST(RateEstimator, PriorIsTheShippedInstance) {
   EstimatorConfig c;
   c.prior_weight_s = 600;
   RateEstimator est(s, c);
-  EXPECT_TRUE(est.pooled());  // the default rates do not depend on speed
+  EXPECT_TRUE(est.pooled());                        // the default rates do not depend on speed
   const RateEstimate e = est.estimate(0, 2, 0, 0);  // A -> I, no alert: 1/7200
   EXPECT_DOUBLE_EQ(e.shipped, 1.0 / 7200);
   EXPECT_DOUBLE_EQ(e.shape, 600.0 / 7200);
@@ -54,10 +54,10 @@ TEST(RateEstimator, PriorIsTheShippedInstance) {
 TEST(RateEstimator, CountsChangesUnderThePreviousCombinationAndExposure) {
   RateEstimator est(shipped(), {});
   est.observe(0, 0, comb(0, 0));
-  est.observe(10, 1, comb(0, 0));   // A -> S with no alert after 10 s in A
-  est.observe(15, 1, comb(2, 0));   // planner: acoustic (alert bits 10)
-  est.observe(20, 0, comb(2, 0));   // S -> A under acoustic
-  est.observe(20.5, 0, comb(0, 1)); // reset (speed 1: pooled with speed 0)
+  est.observe(10, 1, comb(0, 0));    // A -> S with no alert after 10 s in A
+  est.observe(15, 1, comb(2, 0));    // planner: acoustic (alert bits 10)
+  est.observe(20, 0, comb(2, 0));    // S -> A under acoustic
+  est.observe(20.5, 0, comb(0, 1));  // reset (speed 1: pooled with speed 0)
   est.advance(30);
   EXPECT_EQ(est.observed_changes(), 2);
   EXPECT_DOUBLE_EQ(est.observed_seconds(), 30);
@@ -71,7 +71,7 @@ TEST(RateEstimator, CountsChangesUnderThePreviousCombinationAndExposure) {
   EXPECT_DOUBLE_EQ(est.estimate(1, 0, 0, 0).exposure, 5);
   EXPECT_DOUBLE_EQ(sa.mean, (300 * (1.0 / 20) + 1) / (300 + 5));
   // An interruption: no exposure for the gap, no change counted across it.
-  est.observe(40, 2, comb(0, 0));  // A -> I at 40 (A exposure up to 40)
+  est.observe(40, 2, comb(0, 0));    // A -> I at 40 (A exposure up to 40)
   est.interrupt(50);                 // I exposure 10, then nothing
   est.observe(1000, 0, comb(0, 0));  // next journey starts attentive: not an I -> A change
   est.advance(1010);
@@ -185,8 +185,8 @@ TEST(RateEstimatorCoverage, CoversFixedTrueRates) {
   const auto s = shipped();
   synth::Spec truth = s;
   for (int a = 0; a < 8; ++a) {
-    truth.driver[static_cast<size_t>((0 * 3 + 2) * 8 + a)].value *= 3;  // A -> I
-    truth.driver[static_cast<size_t>((1 * 3 + 2) * 8 + a)].value *= 3;  // S -> I
+    truth.driver[static_cast<size_t>((0 * 3 + 2) * 8 + a)].value *= 3;    // A -> I
+    truth.driver[static_cast<size_t>((1 * 3 + 2) * 8 + a)].value *= 3;    // S -> I
     truth.driver[static_cast<size_t>((2 * 3 + 0) * 8 + a)].value *= 0.5;  // I -> A
     truth.driver[static_cast<size_t>((2 * 3 + 1) * 8 + a)].value *= 0.5;  // I -> S
   }

@@ -72,10 +72,11 @@ TEST(AdaptConfig, ShippedFileIsTheDefaults) {
 }
 
 TEST(AdaptConfig, ValuesAreRead) {
-  const auto c = load_adapt_config(write("ok.toml",
-                                         "publish_interval_s = 5\nreport_settle_s = 2.5\nstate_file = \"/x/s.json\"\n[estimator]\nprior_weight_s = 30\n"
-                                         "speeds = \"separate\"\n[deviation]\nmin_events = 4\nmargin = 1.2\n"
-                                         "[resynthesis]\npopulation = 40\nmax_risk = 900\n"));
+  const auto c = load_adapt_config(write(
+      "ok.toml",
+      "publish_interval_s = 5\nreport_settle_s = 2.5\nstate_file = \"/x/s.json\"\n[estimator]\nprior_weight_s = 30\n"
+      "speeds = \"separate\"\n[deviation]\nmin_events = 4\nmargin = 1.2\n"
+      "[resynthesis]\npopulation = 40\nmax_risk = 900\n"));
   EXPECT_EQ(c.publish_interval_s, 5);
   EXPECT_EQ(c.report_settle_s, 2.5);
   EXPECT_EQ(c.state_file, "/x/s.json");
@@ -219,19 +220,19 @@ TEST(InputTracker, CountsChangesUnderTheCombinationInForce) {
   InputTracker in(a, spec().dims);
   in.on_command(0, 0, 0, false);  // before any level: remembered only
   EXPECT_FALSE(in.observing());
-  in.on_level(10, 0);             // A from 10 s under combination 0
-  in.on_level(10.1, 0);           // same level: nothing new
-  in.on_level(40, 1);             // A->S under alerts 00
+  in.on_level(10, 0);                 // A from 10 s under combination 0
+  in.on_level(10.1, 0);               // same level: nothing new
+  in.on_level(40, 1);                 // A->S under alerts 00
   in.on_command(50, 0b10, 0, false);  // acoustic on at 50 s
-  in.on_level(60, 0);             // S->A under alerts 10
-  in.on_level(70, -1);            // unknown: interrupted at 70
+  in.on_level(60, 0);                 // S->A under alerts 10
+  in.on_level(70, -1);                // unknown: interrupted at 70
   EXPECT_FALSE(in.observing());
-  in.on_level(100, 2);            // afresh: no change counted across the gap
-  in.on_command(110, 0, 0, true); // MRM: outside the model
-  in.on_level(120, 0);            // not counted while the MRM lasts
-  in.on_command(130, 0, 0, false);// MRM over: observation resumes in A under 00
-  in.on_level(150, 1);            // A->S under 00
-  in.on_silence();                // interrupted at 150
+  in.on_level(100, 2);                                // afresh: no change counted across the gap
+  in.on_command(110, 0, 0, true);                     // MRM: outside the model
+  in.on_level(120, 0);                                // not counted while the MRM lasts
+  in.on_command(130, 0, 0, false);                    // MRM over: observation resumes in A under 00
+  in.on_level(150, 1);                                // A->S under 00
+  in.on_silence();                                    // interrupted at 150
   EXPECT_FALSE(in.on_command(160, 0b100, 0, false));  // out of range
   EXPECT_FALSE(in.on_command(160, 0, 2, false));
   const RateEstimator& e = a.estimator();
@@ -277,7 +278,8 @@ TEST(AdapterRestart, RestoredEvidenceTriggersAndANewRunningTableCancelsTheSearch
   ASSERT_GE(a.log().size(), 2u);
   EXPECT_EQ(a.log()[0].what, "deviation");
   EXPECT_NE(a.log()[0].reason.find("A->I alerts 00: n 100"), std::string::npos) << a.log()[0].reason;
-  EXPECT_NE(a.log()[1].reason.find("default-instance+est5"), std::string::npos) << a.log()[1].reason;  // numbering continues
+  EXPECT_NE(a.log()[1].reason.find("default-instance+est5"), std::string::npos)
+      << a.log()[1].reason;  // numbering continues
   ControllerTable t = default_table();
   t.id = "operator";
   t.version = 5;

@@ -36,9 +36,9 @@ TEST(AnalyseOracle, PassesGroundTruthMarkedAsSuch) {
   OracleAnalyser o;
   msg::SensorSample s{};
   s.truth_valid = true;
-  for (auto [in, out] : {std::pair{safescad_msg_LEVEL_ATTENTIVE, Level::Attentive},
-                         std::pair{safescad_msg_LEVEL_SEMI, Level::Semi},
-                         std::pair{safescad_msg_LEVEL_INATTENTIVE, Level::Inattentive}}) {
+  for (auto [in, out] :
+       {std::pair{safescad_msg_LEVEL_ATTENTIVE, Level::Attentive}, std::pair{safescad_msg_LEVEL_SEMI, Level::Semi},
+        std::pair{safescad_msg_LEVEL_INATTENTIVE, Level::Inattentive}}) {
     s.true_level = in;
     const Assessment a = o.assess(Features{}, s);
     EXPECT_EQ(a.level, out);
@@ -77,7 +77,7 @@ TEST(AnalyseRules, ClassifiesFeaturesAtTheLevelMeans) {
   for (Level l : {Level::Attentive, Level::Semi, Level::Inattentive}) {
     RulesSettings s;
     s.debounce = 1;
-  s.debounce_s = 0.0;
+    s.debounce_s = 0.0;
     s.debounce_s = 0.0;
     RulesAnalyser r(s);
     EXPECT_EQ(r.assess(at_means(l), kNoSample).level, l) << level_name(l);
@@ -213,7 +213,9 @@ TEST(AnalyseRegistry, KnowsTheBuiltinsAndListsThemOnAnUnknownName) {
 
 TEST(AnalyseRegistry, RefusesDuplicatesAndBadNames) {
   AnalyserRegistry r = builtin_registry();
-  auto cfg = [](ConfigReader&) { return ConfiguredAnalyser{[] { return std::unique_ptr<Analyser>(new OracleAnalyser()); }, ""}; };
+  auto cfg = [](ConfigReader&) {
+    return ConfiguredAnalyser{[] { return std::unique_ptr<Analyser>(new OracleAnalyser()); }, ""};
+  };
   EXPECT_THROW(r.add("oracle", "again", cfg), StartupError);
   EXPECT_THROW(r.add("", "empty", cfg), StartupError);
   EXPECT_THROW(r.add("a-name-longer-than-16", "long", cfg), StartupError);

@@ -82,7 +82,8 @@ std::vector<std::pair<int, std::pair<Input, Input>>> leaf_cells(const Regions& r
     }
     auto a = box, b = box;
     // (A threshold outside the cell leaves one child empty: lo >= hi.)
-    a.second(nd.dim) = std::min(a.second(nd.dim), nd.threshold), b.first(nd.dim) = std::max(b.first(nd.dim), nd.threshold);
+    a.second(nd.dim) = std::min(a.second(nd.dim), nd.threshold),
+    b.first(nd.dim) = std::max(b.first(nd.dim), nd.threshold);
     todo.push_back({nd.left, a});
     todo.push_back({nd.left + 1, b});
   }
@@ -224,7 +225,8 @@ TEST(DnnModelFile, RoundTripsAndNamesTheBadField) {
   EXPECT_NE(with([](auto& k) { k["normalisation"]["sd"][2] = 0.0; }).find("sd must be > 0"), std::string::npos);
   EXPECT_NE(with([](auto& k) { k.erase("labels"); }).find("labels.time_lo_s"), std::string::npos);
   EXPECT_NE(with([](auto& k) { k["feature_set_version"] = 2; }).find("feature_set_version"), std::string::npos);
-  EXPECT_NE(with([](auto& k) { k["layers"][0]["w"] = "not a matrix"; }).find("field 'layers[0].w': unknown field"), std::string::npos);
+  EXPECT_NE(with([](auto& k) { k["layers"][0]["w"] = "not a matrix"; }).find("field 'layers[0].w': unknown field"),
+            std::string::npos);
   EXPECT_NE(load_error("{nope").find("not JSON"), std::string::npos);
 }
 
@@ -275,7 +277,8 @@ TEST(DnnLinearBound, IsSoundAgainstBruteForceOnTheInt8Arithmetic) {
         for (int h = 0; h < kHeads; ++h) {
           const int o = kHeadOffset[static_cast<size_t>(h)], e = kHeadOffset[static_cast<size_t>(h) + 1];
           for (int r = o; r < e; ++r)
-            if (r != o + d.cls[static_cast<size_t>(h)]) worst = std::min(worst, static_cast<double>(z[o + d.cls[static_cast<size_t>(h)]]) - z[r]);
+            if (r != o + d.cls[static_cast<size_t>(h)])
+              worst = std::min(worst, static_cast<double>(z[o + d.cls[static_cast<size_t>(h)]]) - z[r]);
         }
         int i = 0;
         for (; i < kInputs; ++i) {
@@ -305,9 +308,9 @@ TEST(DnnLinearBound, IsSoundAgainstBruteForceOnTheInt8Arithmetic) {
     }
   }
   EXPECT_EQ(boxes, 480);
-  EXPECT_GT(certified, 100);  // not vacuous
+  EXPECT_GT(certified, 100);                 // not vacuous
   EXPECT_GT(set_more, 10) << set_certified;  // sets are proved where the single decision is not
-  EXPECT_GT(tight, 100);      // and often close to the truth
+  EXPECT_GT(tight, 100);                     // and often close to the truth
 }
 
 TEST(DnnLinearBound, CertifiesWhereTheDecisionHoldsAndNotWhereItFlips) {
@@ -358,7 +361,9 @@ TEST(DnnRegions, FindIsATreeDescentThatAgreesWithABruteForceLeafSearch) {
     t.nodes.emplace_back();
   }
   for (auto& nd : t.nodes)
-    if (nd.dim < 0 && rng() % 2) nd.certified = true, nd.allowed = only(dec(static_cast<int>(rng() % 2), static_cast<int>(rng() % 3), static_cast<int>(rng() % 3)));
+    if (nd.dim < 0 && rng() % 2)
+      nd.certified = true,
+      nd.allowed = only(dec(static_cast<int>(rng() % 2), static_cast<int>(rng() % 3), static_cast<int>(rng() % 3)));
   const auto cells = leaf_cells(t);
   ASSERT_GT(cells.size(), 400u);
   for (int k = 0; k < 3000; ++k) {
@@ -409,7 +414,8 @@ TEST(DnnRegions, FileRoundTripsAndBadFilesNameTheField) {
     return "(loaded)";
   };
   auto names = [](const std::string& what, const std::string& field) {
-    return what.find(field) != std::string::npos ? ::testing::AssertionSuccess() : ::testing::AssertionFailure() << what;
+    return what.find(field) != std::string::npos ? ::testing::AssertionSuccess()
+                                                 : ::testing::AssertionFailure() << what;
   };
   EXPECT_TRUE(names(error([](auto& k) { k["format_version"] = 1; }), "field 'format_version': 1"));
   EXPECT_TRUE(names(error([](auto& k) { k["format"] = "other"; }), "field 'format'"));
@@ -417,11 +423,14 @@ TEST(DnnRegions, FileRoundTripsAndBadFilesNameTheField) {
   EXPECT_TRUE(names(error([](auto& k) { k.erase("radius"); }), "field 'radius': missing"));
   EXPECT_TRUE(names(error([](auto& k) { k["nodes"].erase("left"); }), "field 'nodes.left': missing"));
   EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["dim"][0] = 12; }), "field 'nodes[0].dim': 12"));
-  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["left"][2] = 1; }), "field 'nodes[2].left'"));   // points backwards
-  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["left"][2] = 4; }), "field 'nodes[2].left'"));   // right child missing
-  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["left"][0] = 2; }), "field 'nodes[1]': has 0 parents"));           // not a tree
+  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["left"][2] = 1; }), "field 'nodes[2].left'"));  // points backwards
+  EXPECT_TRUE(
+      names(error([](auto& k) { k["nodes"]["left"][2] = 4; }), "field 'nodes[2].left'"));  // right child missing
+  EXPECT_TRUE(
+      names(error([](auto& k) { k["nodes"]["left"][0] = 2; }), "field 'nodes[1]': has 0 parents"));  // not a tree
   EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["classes"][3] = 256; }), "field 'nodes[3].classes': 256"));
-  EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["classes"][3] = 3; }), "field 'nodes[3].classes': 3 (no class of head 1)"));
+  EXPECT_TRUE(
+      names(error([](auto& k) { k["nodes"]["classes"][3] = 3; }), "field 'nodes[3].classes': 3 (no class of head 1)"));
   EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["classes"][3] = 0xFC; }), "(no class of head 0)"));
   EXPECT_TRUE(names(error([](auto& k) { k["nodes"]["classes"][0] = 4; }), "field 'nodes[0].classes'"));  // inner node
   EXPECT_TRUE(names(error([](auto& k) { k["nodes"].erase("classes"); }), "field 'nodes.classes': missing"));
@@ -434,14 +443,14 @@ TEST(DnnRegions, FileRoundTripsAndBadFilesNameTheField) {
 
 TEST(DnnAttentiveness, MapsPredictionsSpeedAndRobustnessToALevel) {
   const LabelInfo li = tiny_model().labels;  // time classes 1.8 / 2.8 / 5.3 s, quality 0.3 / 0.65 / 0.8
-  AttentivenessThresholds t;  // A: <= 3.5..3.0 s and q >= 0.6; S: <= 6.0..5.0 s and q >= 0.2
+  AttentivenessThresholds t;                 // A: <= 3.5..3.0 s and q >= 0.6; S: <= 6.0..5.0 s and q >= 0.2
   t.semi_max_time_s = {6.0, 5.0};
   t.attentive_min_quality = 0.6;
   t.semi_min_quality = 0.2;
   EXPECT_EQ(attentiveness(dec(0, 0, 2), li, 30, true, t), Level::Inattentive);  // no intention
   EXPECT_EQ(attentiveness(dec(1, 0, 2), li, 60, true, t), Level::Attentive);
   EXPECT_EQ(attentiveness(dec(1, 1, 1), li, 60, true, t), Level::Attentive);
-  EXPECT_EQ(attentiveness(dec(1, 1, 0), li, 60, true, t), Level::Semi);         // poor quality
+  EXPECT_EQ(attentiveness(dec(1, 1, 0), li, 60, true, t), Level::Semi);  // poor quality
   // A slow take-over (5.3 s) is acceptable as S at 30 km/h but not at 60 km/h.
   EXPECT_EQ(attentiveness(dec(1, 2, 2), li, 30, true, t), Level::Semi);
   EXPECT_EQ(attentiveness(dec(1, 2, 2), li, 60, true, t), Level::Inattentive);
@@ -524,7 +533,8 @@ TEST(DnnAnalyserTest, RunTimeProofModeAlsoNeedsTheLevelToHoldOverTheSpeedsTheRad
   DnnAnalyser a(m, none, s);
   Features f;
   for (int i = 0; i < kFeatureCount; ++i) f.support[static_cast<size_t>(i)] = 30;
-  f.value[0] = 1.0, f.value[1] = 0.0, f.value[2] = 2.0;  // intention yes, time medium, quality high: far from boundaries
+  f.value[0] = 1.0, f.value[1] = 0.0,
+  f.value[2] = 2.0;  // intention yes, time medium, quality high: far from boundaries
   msg::SensorSample latest{};
   f.value[static_cast<size_t>(Feature::SpeedMeanKmh)] = 50.0;
   Assessment x = a.assess(f, latest);
@@ -617,9 +627,11 @@ TEST(DnnAnalyserTest, ShippedModelAndRegionsLoadAndAgree) {
     const Input lo = box.first.cwiseMax(-lim).array() - r.radius, hi = box.second.cwiseMin(lim).array() + r.radius;
     EXPECT_TRUE(contains(nd.allowed, a.int8().decide(0.5f * (lo + hi)))) << n;
     EXPECT_TRUE(a.int8().certify_linear(lo, hi, nd.allowed).certified ||
-                certify_exhaustive(a.int8(), lo, hi, nd.allowed, 4096).value_or(false)) << n;
+                certify_exhaustive(a.int8(), lo, hi, nd.allowed, 4096).value_or(false))
+        << n;
     ++certified;
-    if (uniform_level(nd.allowed, a.model().labels, 0.0, 300.0, AttentivenessThresholds{}) != Level::Unknown) ++level_at_any_speed;
+    if (uniform_level(nd.allowed, a.model().labels, 0.0, 300.0, AttentivenessThresholds{}) != Level::Unknown)
+      ++level_at_any_speed;
   }
   // The default model's cells certify nothing (docs/dnn.md); those of the IBP-trained one are
   // re-proved the same way below.
@@ -646,9 +658,11 @@ TEST(DnnAnalyserTest, ShippedModelAndRegionsLoadAndAgree) {
       only_d.cls[static_cast<size_t>(h)] = b == 4 ? 2 : b == 2 ? 1 : 0;
     }
     EXPECT_TRUE((single && qi.certify(lo, hi, only_d)) || qi.certify_linear(lo, hi, nd.allowed).certified ||
-                certify_exhaustive(qi, lo, hi, nd.allowed, 4096).value_or(false)) << n;
+                certify_exhaustive(qi, lo, hi, nd.allowed, 4096).value_or(false))
+        << n;
     ++certified;
-    if (uniform_level(nd.allowed, mi.labels, 0.0, 300.0, AttentivenessThresholds{}) != Level::Unknown) ++level_at_any_speed;
+    if (uniform_level(nd.allowed, mi.labels, 0.0, 300.0, AttentivenessThresholds{}) != Level::Unknown)
+      ++level_at_any_speed;
   }
   EXPECT_GT(certified, 100u);  // the shipped IBP cells exist
   EXPECT_GT(level_at_any_speed, 0u);
@@ -661,8 +675,8 @@ TEST(DnnAttentiveness, UniformLevelOfASetAndRobustLevelOfAnInput) {
   t.attentive_min_quality = 0.6;
   t.semi_min_quality = 0.2;
   EXPECT_EQ(uniform_level({2, 1, 4}, li, 60, 60, t), Level::Attentive);
-  EXPECT_EQ(uniform_level({2, 3, 6}, li, 30, 60, t), Level::Attentive);  // fast or medium, medium or high quality
-  EXPECT_EQ(uniform_level({2, 3, 7}, li, 30, 60, t), Level::Unknown);    // low quality makes it S
+  EXPECT_EQ(uniform_level({2, 3, 6}, li, 30, 60, t), Level::Attentive);    // fast or medium, medium or high quality
+  EXPECT_EQ(uniform_level({2, 3, 7}, li, 30, 60, t), Level::Unknown);      // low quality makes it S
   EXPECT_EQ(uniform_level({1, 7, 7}, li, 0, 300, t), Level::Inattentive);  // no intention: I whatever else
   EXPECT_EQ(uniform_level({3, 1, 4}, li, 60, 60, t), Level::Unknown);
   // A slow take-over: S at 30 km/h, I at 60: one level only on a narrow speed range.
@@ -679,8 +693,8 @@ TEST(DnnAttentiveness, UniformLevelOfASetAndRobustLevelOfAnInput) {
   // At 40 km/h the S limit is 5.67 s; it reaches 5.3 s at 51 km/h: within 0.5 km/h not robust.
   EXPECT_TRUE(robust_level(r, x, true, 50.0, 10.0, li, t));
   EXPECT_FALSE(robust_level(r, x, true, 51.0, 10.0, li, t));
-  EXPECT_TRUE(robust_level(r, x, true, 50.9, 1.0, li, t));     // +-0.05 km/h does not reach the limit
-  EXPECT_TRUE(robust_level(r, x, false, 0.0, 10.0, li, t));     // unknown speed: the fastest, I
+  EXPECT_TRUE(robust_level(r, x, true, 50.9, 1.0, li, t));   // +-0.05 km/h does not reach the limit
+  EXPECT_TRUE(robust_level(r, x, false, 0.0, 10.0, li, t));  // unknown speed: the fastest, I
   x(0) = 1.2f;
-  EXPECT_FALSE(robust_level(r, x, true, 35.0, 10.0, li, t));    // outside the certified cell
+  EXPECT_FALSE(robust_level(r, x, true, 35.0, 10.0, li, t));  // outside the certified cell
 }

@@ -112,7 +112,7 @@ TEST(AnalyseFeatureWindow, InvalidFieldsAreIgnored) {
       s.heart_rate_bpm = 100.0f;
       s.valid_mask &= ~field_bit(Field::HeartRate);  // flagged invalid: must not count
     }
-    if (i == 3) s.heart_rate_bpm = -1.0f;           // out of range: must not count
+    if (i == 3) s.heart_rate_bpm = -1.0f;  // out of range: must not count
     if (i == 3) s.valid_mask |= field_bit(Field::HeartRate);
     w.push(sanitise(s));
   }

@@ -38,7 +38,8 @@ Pipeline oracle_pipeline(StageSettings s = {}) {
 TEST(AnalysePipeline, OneClassificationPerSampleStampedFromTheSample) {
   Pipeline p = oracle_pipeline();
   for (uint64_t i = 1; i <= 5; ++i) {
-    auto m = p.on_sample(truth_sample(i * 10, static_cast<int64_t>(i) * 10 * kMs, Level::Semi), static_cast<int64_t>(i) * 10 * kMs);
+    auto m = p.on_sample(truth_sample(i * 10, static_cast<int64_t>(i) * 10 * kMs, Level::Semi),
+                         static_cast<int64_t>(i) * 10 * kMs);
     ASSERT_TRUE(m.has_value());
     EXPECT_EQ(level_of(*m), Level::Semi);
     EXPECT_EQ(m->source_seq, i * 10);
@@ -249,7 +250,7 @@ TEST(AnalyseLatencyHistogram, QuantilesAndMerge) {
   LatencyHistogram h;
   for (int i = 0; i < 100; ++i) h.add(i * 100 + 50);  // one per 100 ns bucket: 50, 150, ..., 9950
   EXPECT_EQ(h.count(), 100u);
-  EXPECT_EQ(h.quantile(0.5), 5000);   // upper edge of the bucket holding the 50th value (4950)
+  EXPECT_EQ(h.quantile(0.5), 5000);  // upper edge of the bucket holding the 50th value (4950)
   EXPECT_EQ(h.quantile(0.99), 9900);
   EXPECT_EQ(h.max(), 9950);
   LatencyHistogram g;

@@ -77,7 +77,10 @@ TEST(Config, RefusesNonAsciiTextAndNonRegularFiles) {
   auto e = error_of([] { ConfigReader::from_string("a = 1\nb\xCC\xAA = 2\n", "u.toml"); });
   EXPECT_NE(e.find("u.toml: line 2, column 2: non-ASCII byte 0xCC"), std::string::npos) << e;
   // A UTF-8 byte-order mark (some editors write one) is accepted.
-  auto r = ConfigReader::from_string("\xEF\xBB\xBF" "a = 4\n", "bom.toml");
+  auto r = ConfigReader::from_string(
+      "\xEF\xBB\xBF"
+      "a = 4\n",
+      "bom.toml");
   int a = 0;
   r.get("a", a);
   EXPECT_EQ(a, 4);

@@ -28,7 +28,8 @@ std::string error_of(const std::string& uri, const CheckOptions& o = opts(), con
   auto r = check_uri(uri, o, env);
   return r ? std::string("OK: ") + r->describe() : r.error().message;
 }
-const char* kPeers = "<Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery>";
+const char* kPeers =
+    "<Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery>";
 }  // namespace
 
 TEST(DdsConfig, ShippedLoopbackProfile) {
@@ -39,13 +40,15 @@ TEST(DdsConfig, ShippedLoopbackProfile) {
   EXPECT_EQ(r->multicast, "false");
   EXPECT_FALSE(r->security);
   EXPECT_NE(r->describe().find("interfaces lo; multicast false; peers 127.0.0.1; participant index auto; security off"),
-            std::string::npos) << r->describe();
+            std::string::npos)
+      << r->describe();
 }
 
 TEST(DdsConfig, MultihostProfileExpandsVariablesLikeCyclone) {
   CheckOptions o = opts();
   o.require_interfaces_present = false;
-  auto r = check_uri(kDeploy + "multihost.xml", o, env_of({{"SAFESCAD_DDS_INTERFACE", "veth3"}, {"SAFESCAD_PEER_PLAN", "192.168.7.3"}}));
+  auto r = check_uri(kDeploy + "multihost.xml", o,
+                     env_of({{"SAFESCAD_DDS_INTERFACE", "veth3"}, {"SAFESCAD_PEER_PLAN", "192.168.7.3"}}));
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_EQ(r->interfaces, std::vector<std::string>{"veth3"});
   EXPECT_EQ(r->peers, (std::vector<std::string>{"10.77.0.1", "10.77.0.2", "192.168.7.3", "10.77.0.4", "10.77.0.5"}));
@@ -71,7 +74,9 @@ TEST(DdsConfig, ExpansionForms) {
 }
 
 TEST(DdsConfig, InlineFragmentsAndShortClosingTags) {
-  const std::string uri = std::string("<General><Interfaces><NetworkInterface name=\"lo\"/></><AllowMulticast>false</></General>,") + kPeers;
+  const std::string uri =
+      std::string("<General><Interfaces><NetworkInterface name=\"lo\"/></><AllowMulticast>false</></General>,") +
+      kPeers;
   auto r = check_uri(uri, opts(), env_of({}));
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_EQ(r->sources.size(), 2u);
@@ -79,23 +84,33 @@ TEST(DdsConfig, InlineFragmentsAndShortClosingTags) {
 }
 
 TEST(DdsConfig, ErrorsNameSourceLineAndValue) {
-  EXPECT_EQ(error_of("<CycloneDDS><Domain>\n<General>\n<AllowMultycast>false</AllowMultycast></General></Domain></CycloneDDS>")
-                .rfind("CYCLONEDDS_URI inline XML #1:3: unknown element <AllowMultycast> in <General>", 0), 0u);
+  EXPECT_EQ(
+      error_of(
+          "<CycloneDDS><Domain>\n<General>\n<AllowMultycast>false</AllowMultycast></General></Domain></CycloneDDS>")
+          .rfind("CYCLONEDDS_URI inline XML #1:3: unknown element <AllowMultycast> in <General>", 0),
+      0u);
   EXPECT_EQ(error_of("<General><AllowMulticast>maybe</AllowMulticast></General>"),
-            "CYCLONEDDS_URI inline XML #1:1: AllowMulticast 'maybe': each item must be false, true, default, spdp, asm or ssm");
+            "CYCLONEDDS_URI inline XML #1:1: AllowMulticast 'maybe': each item must be false, true, default, spdp, asm "
+            "or ssm");
   EXPECT_NE(error_of("<General><AllowMulticast>false</AllowMulticast></General>")
-                .find("AllowMulticast is false but no <Discovery><Peers><Peer> is configured"), std::string::npos);
+                .find("AllowMulticast is false but no <Discovery><Peers><Peer> is configured"),
+            std::string::npos);
   EXPECT_NE(error_of("<Discovery><Peers><Peer address=\"10.77.0.300\"/></Peers></Discovery>")
-                .find("<Peer address=\"10.77.0.300\">: '10.77.0.300' is not an IPv4 address"), std::string::npos);
+                .find("<Peer address=\"10.77.0.300\">: '10.77.0.300' is not an IPv4 address"),
+            std::string::npos);
   EXPECT_NE(error_of("<General><Interfaces><NetworkInterface name=\"nosuch9\"/></Interfaces></General>")
-                .find(":1: network interface 'nosuch9' does not exist on this host"), std::string::npos);
+                .find(":1: network interface 'nosuch9' does not exist on this host"),
+            std::string::npos);
   EXPECT_NE(error_of("<CycloneDDS><Domain id=\"7\"><General/></Domain></CycloneDDS>")
-                .find("no <Domain> applies to domain 3 (ids present: 7)"), std::string::npos);
+                .find("no <Domain> applies to domain 3 (ids present: 7)"),
+            std::string::npos);
   EXPECT_NE(error_of("<CycloneDDS><Domain id=\"300\"/></CycloneDDS>").find("id must be 'any' or a number in 0..230"),
             std::string::npos);
-  EXPECT_NE(error_of("<General><AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>none</ParticipantIndex>"
+  EXPECT_NE(error_of("<General><AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>none</"
+                     "ParticipantIndex>"
                      "<Peers><Peer address=\"10.0.0.1\"/></Peers></Discovery>")
-                .find("unicast discovery needs ParticipantIndex auto"), std::string::npos);
+                .find("unicast discovery needs ParticipantIndex auto"),
+            std::string::npos);
   EXPECT_NE(error_of("<SharedMemory><Enable>true</Enable></SharedMemory>").find("RouDi"), std::string::npos);
   EXPECT_NE(error_of("<Discovery><LeaseDuration>10 parsecs</LeaseDuration></Discovery>").find("is not a duration"),
             std::string::npos);
@@ -112,12 +127,15 @@ TEST(DdsConfig, MalformedFileReportsItsLine) {
 }
 
 TEST(DdsConfig, SecurityNeedsEveryDocumentReadable) {
-  const std::string sec = "<Security><Authentication><IdentityCA>file:/nonexistent/ca.pem</IdentityCA>"
-                          "<IdentityCertificate>file:/x.pem</IdentityCertificate><PrivateKey>file:/k.pem</PrivateKey>"
-                          "</Authentication><AccessControl><Governance>file:/g.p7s</Governance><Permissions>file:/p.p7s</Permissions>"
-                          "<PermissionsCA>file:/ca.pem</PermissionsCA></AccessControl></Security>";
-  EXPECT_NE(error_of(sec).find("<identityca> file '/nonexistent/ca.pem' cannot be read"), std::string::npos) << error_of(sec);
-  const std::string partial = "<Security><Authentication><IdentityCA>file:/a</IdentityCA></Authentication><AccessControl/></Security>";
+  const std::string sec =
+      "<Security><Authentication><IdentityCA>file:/nonexistent/ca.pem</IdentityCA>"
+      "<IdentityCertificate>file:/x.pem</IdentityCertificate><PrivateKey>file:/k.pem</PrivateKey>"
+      "</Authentication><AccessControl><Governance>file:/g.p7s</Governance><Permissions>file:/p.p7s</Permissions>"
+      "<PermissionsCA>file:/ca.pem</PermissionsCA></AccessControl></Security>";
+  EXPECT_NE(error_of(sec).find("<identityca> file '/nonexistent/ca.pem' cannot be read"), std::string::npos)
+      << error_of(sec);
+  const std::string partial =
+      "<Security><Authentication><IdentityCA>file:/a</IdentityCA></Authentication><AccessControl/></Security>";
   CheckOptions o = opts();
   o.check_security_files = false;
   EXPECT_NE(error_of(partial, o).find("<Security> lacks <identitycertificate>"), std::string::npos);

@@ -88,13 +88,14 @@ TEST(QosProfiles, RejectsInvalidSettings) {
 TEST(QosProfiles, StreamDeadlineScalesWithJourneyTime) {
   EXPECT_EQ(stream_qos_settings(1.0, 1.0).deadline_ns, 1'000'000'000);
   EXPECT_EQ(stream_qos_settings(10.0, 1.0).deadline_ns, 100'000'000);
-  EXPECT_EQ(stream_qos_settings(100.0, 1.0).deadline_ns, 25'000'000);  // 10 ms raised to the floor
+  EXPECT_EQ(stream_qos_settings(100.0, 1.0).deadline_ns, 25'000'000);    // 10 ms raised to the floor
   EXPECT_EQ(stream_qos_settings(10000.0, 1.0).deadline_ns, 25'000'000);  // real-time floor
   EXPECT_DOUBLE_EQ(effective_staleness_s(0.5, 1.0), 0.5);
   EXPECT_DOUBLE_EQ(effective_staleness_s(0.5, 100.0), 2.0);
   // the floor keeps staleness below the deadline, so a stage notices first
   for (double scale : {1.0, 10.0, 100.0, 1000.0})
-    EXPECT_LT(effective_staleness_s(0.5, scale) * 1e9 / scale, static_cast<double>(stream_qos_settings(scale).deadline_ns));
+    EXPECT_LT(effective_staleness_s(0.5, scale) * 1e9 / scale,
+              static_cast<double>(stream_qos_settings(scale).deadline_ns));
 }
 
 TEST(Topics, EveryTopicHasItsProfile) {

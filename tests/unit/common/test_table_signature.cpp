@@ -24,8 +24,9 @@ std::string dir() {
 std::string key(const std::string& name, const std::string& kind) {
   const std::string priv = dir() + "/" + name + ".key", pub = dir() + "/" + name + ".pub";
   if (!std::filesystem::exists(priv)) {
-    const std::string gen = kind == "ed25519" ? "openssl genpkey -algorithm ED25519 -out " + priv
-                                              : "openssl genpkey -algorithm EC -pkeyopt ec_paramgen_curve:P-256 -out " + priv;
+    const std::string gen = kind == "ed25519"
+                                ? "openssl genpkey -algorithm ED25519 -out " + priv
+                                : "openssl genpkey -algorithm EC -pkeyopt ec_paramgen_curve:P-256 -out " + priv;
     EXPECT_EQ(std::system((gen + " 2>/dev/null && openssl pkey -in " + priv + " -pubout -out " + pub).c_str()), 0);
   }
   return name;
@@ -82,7 +83,8 @@ TEST(TableSignature, TamperedTableOtherKeyAndBadFilesAreRefused) {
   EXPECT_EQ(sg::parse(text.substr(0, text.find("key-id")), "t.sig").error().message, "t.sig: missing 'key-id:' line");
   std::string bad = text;
   bad.replace(bad.find("algorithm: ed25519"), 18, "algorithm: rsa1024");
-  EXPECT_EQ(sg::parse(bad, "t.sig").error().message, "t.sig:2: algorithm 'rsa1024' is not ed25519 or ecdsa-p256-sha256");
+  EXPECT_EQ(sg::parse(bad, "t.sig").error().message,
+            "t.sig:2: algorithm 'rsa1024' is not ed25519 or ecdsa-p256-sha256");
 }
 
 TEST(TableSignature, DetachedFileNextToTheTable) {

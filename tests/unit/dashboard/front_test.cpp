@@ -31,8 +31,12 @@ struct FrontDir {
       seal(t);
       const std::string rel = "tables/front-000" + std::to_string(i) + ".json";
       EXPECT_TRUE(save_table_file(t, (dir / rel).string()));
-      front["members"].push_back({{"id", t.id}, {"options", t.options}, {"table", rel},
-                                  {"nuisance", 100.0 + i}, {"progress", 200.0 + i}, {"risk", 300.0 - i}});
+      front["members"].push_back({{"id", t.id},
+                                  {"options", t.options},
+                                  {"table", rel},
+                                  {"nuisance", 100.0 + i},
+                                  {"progress", 200.0 + i},
+                                  {"risk", 300.0 - i}});
     }
     write();
   }

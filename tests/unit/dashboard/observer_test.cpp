@@ -33,7 +33,8 @@ msg::SensorSample sample(const char* v, uint64_t seq, double t, Level truth, flo
   s.speed_kmh = kmh;
   return s;
 }
-msg::ActuatorCommand cmd(const char* v, uint64_t seq, double t, uint32_t alerts, int speed_level, bool td = false, bool mrm = false) {
+msg::ActuatorCommand cmd(const char* v, uint64_t seq, double t, uint32_t alerts, int speed_level, bool td = false,
+                         bool mrm = false) {
   msg::ActuatorCommand c{};
   copy_bounded(c.vehicle_id, v);
   c.stamp = stamp(seq, t);
@@ -164,7 +165,8 @@ TEST(Observer, BoundedMemory) {
   o.max_points = 10;
   o.max_vehicles = 2;
   Observer obs(o);
-  for (int i = 0; i < 100; ++i) obs.on_attentiveness(att("a", static_cast<uint64_t>(i + 1), i, i % 2 ? Level::Semi : Level::Attentive), 1);
+  for (int i = 0; i < 100; ++i)
+    obs.on_attentiveness(att("a", static_cast<uint64_t>(i + 1), i, i % 2 ? Level::Semi : Level::Attentive), 1);
   obs.on_attentiveness(att("b", 1, 1, Level::Attentive), 2);
   obs.on_attentiveness(att("c", 1, 1, Level::Attentive), 3);
   const auto j = obs.snapshot();

@@ -84,7 +84,8 @@ struct Running {
 TEST(Server, ServesTheEmbeddedPagesWithAStrictContentSecurityPolicy) {
   Running s;
   auto c = s.client();
-  for (const char* path : {"/", "/front", "/assets/plot.js", "/assets/live.js", "/assets/front.js", "/assets/app.css"}) {
+  for (const char* path :
+       {"/", "/front", "/assets/plot.js", "/assets/live.js", "/assets/front.js", "/assets/app.css"}) {
     auto r = c.Get(path);
     ASSERT_TRUE(r) << path;
     EXPECT_EQ(r->status, 200) << path;
@@ -94,7 +95,8 @@ TEST(Server, ServesTheEmbeddedPagesWithAStrictContentSecurityPolicy) {
   auto page = c.Get("/");
   EXPECT_NE(page->body.find("/assets/live.js"), std::string::npos);
   // No page or script names another host.
-  for (const char* path : {"/", "/front", "/assets/plot.js", "/assets/live.js", "/assets/front.js", "/assets/app.css"}) {
+  for (const char* path :
+       {"/", "/front", "/assets/plot.js", "/assets/live.js", "/assets/front.js", "/assets/app.css"}) {
     std::string body = c.Get(path)->body;
     // The SVG namespace is a name, not an address anything is fetched from.
     for (size_t at; (at = body.find("http://www.w3.org/2000/svg")) != std::string::npos;) body.erase(at, 26);
@@ -111,14 +113,18 @@ TEST(Server, ServesTheEmbeddedPagesWithAStrictContentSecurityPolicy) {
 
 TEST(Server, UnknownRoutesTraversalAndOtherMethodsGet4xx) {
   Running s;
-  for (const char* path : {"/nope", "/assets/../../../etc/passwd", "/assets/%2e%2e/%2e%2e/etc/passwd", "/../etc/passwd",
-                           "/assets/", "/assets/plot.js/..", "/assets/missing.js", "/index.html/../../x", "/api/state/x"}) {
-    const int st = status_of(raw(s.srv->port(), std::string("GET ") + path + " HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"));
+  for (const char* path :
+       {"/nope", "/assets/../../../etc/passwd", "/assets/%2e%2e/%2e%2e/etc/passwd", "/../etc/passwd", "/assets/",
+        "/assets/plot.js/..", "/assets/missing.js", "/index.html/../../x", "/api/state/x"}) {
+    const int st =
+        status_of(raw(s.srv->port(), std::string("GET ") + path + " HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"));
     EXPECT_GE(st, 400) << path;
     EXPECT_LT(st, 500) << path;
   }
   for (const char* method : {"POST", "PUT", "DELETE", "PATCH"}) {
-    const int st = status_of(raw(s.srv->port(), std::string(method) + " / HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"));
+    const int st =
+        status_of(raw(s.srv->port(), std::string(method) +
+                                         " / HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"));
     EXPECT_GE(st, 400) << method;
     EXPECT_LT(st, 500) << method;
   }
@@ -187,7 +193,8 @@ TEST(Server, TooManyStreamsGet503) {
       auto c = s.client();
       c.Get("/api/events", [&](const char*, size_t) { return !stop.load(); });
     });
-  for (int i = 0; i < 100 && s.srv->stats().streams_open < 3; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  for (int i = 0; i < 100 && s.srv->stats().streams_open < 3; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
   ASSERT_EQ(s.srv->stats().streams_open, 3);
   auto c = s.client();
   auto r = c.Get("/api/events");

@@ -42,9 +42,11 @@ TEST(Ticks, EveryRangeGetsOneTwoFiveStepsInsideItAndAtMostTheLimit) {
   uint64_t s = 12345;
   for (int i = 0; i < 20000; ++i) {
     s = s * 6364136223846793005ull + 1442695040888963407ull;
-    const double a = (static_cast<double>(s >> 11) / 9007199254740992.0 - 0.5) * std::pow(10.0, static_cast<int>(s % 13) - 4);
+    const double a =
+        (static_cast<double>(s >> 11) / 9007199254740992.0 - 0.5) * std::pow(10.0, static_cast<int>(s % 13) - 4);
     s = s * 6364136223846793005ull + 1442695040888963407ull;
-    const double w = static_cast<double>(s >> 11) / 9007199254740992.0 * std::pow(10.0, static_cast<int>(s % 11) - 4) + 1e-12;
+    const double w =
+        static_cast<double>(s >> 11) / 9007199254740992.0 * std::pow(10.0, static_cast<int>(s % 11) - 4) + 1e-12;
     const int max = 2 + static_cast<int>(s % 9);
     const auto t = nice_ticks(a, a + w, max);
     ASSERT_TRUE(one_two_five(t.step)) << a << " " << w;

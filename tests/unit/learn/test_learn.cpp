@@ -84,7 +84,8 @@ dnn::Model sparse_model(const std::vector<dnn::Input>& calib) {
     L.w = dnn::Mat(w[static_cast<size_t>(l) + 1], w[static_cast<size_t>(l)]);
     L.b = dnn::Vec(w[static_cast<size_t>(l) + 1]);
     for (int r = 0; r < L.w.rows(); ++r) {
-      for (int c = 0; c < L.w.cols(); ++c) L.w(r, c) = (l > 0 || c < 3 ? 1.0f : 0.002f) * N(rng) / std::sqrt(l == 0 ? 3.0f : 8.0f);
+      for (int c = 0; c < L.w.cols(); ++c)
+        L.w(r, c) = (l > 0 || c < 3 ? 1.0f : 0.002f) * N(rng) / std::sqrt(l == 0 ? 3.0f : 8.0f);
       L.b(r) = 0.2f * N(rng);
     }
     m.layers.push_back(L);
@@ -112,8 +113,8 @@ std::vector<std::pair<dnn::Input, dnn::Input>> cell_of_leaf(const dnn::Regions& 
 /// Random (half on corners) and projected gradient-sign attacks within `radius` of x, against
 /// every class outside the allowed set of every head. Returns the number of attacks; fails
 /// when a decision leaves the set.
-int attack(const dnn::Model& m, const dnn::Int8Model& q, const dnn::Input& x, float radius, const dnn::ClassSets& allowed,
-           std::mt19937& rng, int* flips = nullptr) {
+int attack(const dnn::Model& m, const dnn::Int8Model& q, const dnn::Input& x, float radius,
+           const dnn::ClassSets& allowed, std::mt19937& rng, int* flips = nullptr) {
   std::uniform_real_distribution<float> U(-1.0f, 1.0f);
   const dnn::Input lo = x.array() - radius, hi = x.array() + radius;
   const dnn::Decision d = q.decide(x);
@@ -123,7 +124,8 @@ int attack(const dnn::Model& m, const dnn::Int8Model& q, const dnn::Input& x, fl
     if (flips) {
       *flips += !dnn::contains(allowed, q.decide(y));
     } else {
-      EXPECT_TRUE(dnn::contains(allowed, q.decide(y))) << "attack at distance " << (y - x).cwiseAbs().maxCoeff() << " <= " << radius;
+      EXPECT_TRUE(dnn::contains(allowed, q.decide(y)))
+          << "attack at distance " << (y - x).cwiseAbs().maxCoeff() << " <= " << radius;
     }
   };
   for (int k = 0; k < 20; ++k) {
@@ -236,7 +238,8 @@ TEST(LearnTrain, NetworkBeatsTheLinearBaselineAndInt8StaysClose) {
   const auto al = accuracy(t.linear, encode(t.split.test, t.linear));
   EXPECT_GT(af[0], 0.85);
   EXPECT_GT(af[1], 0.8);
-  std::printf("held-out accuracy float %.3f %.3f %.3f, linear %.3f %.3f %.3f\n", af[0], af[1], af[2], al[0], al[1], al[2]);
+  std::printf("held-out accuracy float %.3f %.3f %.3f, linear %.3f %.3f %.3f\n", af[0], af[1], af[2], al[0], al[1],
+              al[2]);
   // The inverted U in the driver's arousal (time and quality) is out of a linear model's reach.
   EXPECT_GT(af[1], al[1] + 0.05);
   EXPECT_GT(af[1] + af[2], al[1] + al[2] + 0.03);
@@ -384,7 +387,8 @@ TEST(LearnTrain, IbpTrainingShrinksTheIntervalBoundGapAndCertifiesMore) {
   // On the int8 nets that run: more inputs have their own box x +- 0.1 certified.
   dnn::calibrate(robust, encode(t.split.train, robust).x);
   const dnn::Int8Model qp(t.model), qr(robust);
-  const double plain_share = pointwise_certified_share(qp, e.x, 0.1), ibp_share = pointwise_certified_share(qr, e.x, 0.1);
+  const double plain_share = pointwise_certified_share(qp, e.x, 0.1),
+               ibp_share = pointwise_certified_share(qr, e.x, 0.1);
   EXPECT_GT(ibp_share, plain_share + 0.2) << "plain " << plain_share << ", IBP " << ibp_share;
   // Still a predictor: intention well above the majority class.
   EXPECT_GT(accuracy(robust, e, &qr)[0], 0.8);
@@ -488,7 +492,9 @@ TEST(LearnCli, RefusesBadRobustnessOptionsNamingThem) {
   // Exit code 2 and the option named, before any data is generated.
   auto run = [](const std::string& args, std::string* out) {
     const std::string log = ::testing::TempDir() + "/learn-cli.txt";
-    const int rc = std::system((std::string(SAFESCAD_LEARN_BIN) + " build --model-out /dev/null --regions-out /dev/null " + args + " > " + log + " 2>&1").c_str());
+    const int rc = std::system((std::string(SAFESCAD_LEARN_BIN) +
+                                " build --model-out /dev/null --regions-out /dev/null " + args + " > " + log + " 2>&1")
+                                   .c_str());
     std::ifstream in(log);
     out->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
     return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;

@@ -61,7 +61,10 @@ Outcome run(cs::FaceScene& scene, const cs::Script& sc, const CameraParams& p, u
 int true_blinks(const cs::Script& sc, size_t from, double max_s) {
   int n = 0;
   for (size_t i = from; i < sc.frames.size();) {
-    if (!sc.closed(i)) { ++i; continue; }
+    if (!sc.closed(i)) {
+      ++i;
+      continue;
+    }
     size_t j = i;
     while (j < sc.frames.size() && sc.closed(j)) ++j;
     if (static_cast<double>(j - i) / sc.fps < max_s && i > from && j < sc.frames.size()) ++n;
@@ -200,7 +203,7 @@ TEST(CameraSource, VideoFileFusedWithTheSimulatorAndFeaturesOut) {
   for (size_t i = 0; i < out.size(); ++i) {
     const Sample& s = out[i];
     EXPECT_EQ(s.t_ns, static_cast<int64_t>(i) * 100'000'000) << i;  // the file's own 10 fps
-    EXPECT_FALSE(s.valid(Field::PupilMm));  // never measured by the camera
+    EXPECT_FALSE(s.valid(Field::PupilMm));                          // never measured by the camera
     EXPECT_FALSE(s.valid(Field::FixationMs));
     EXPECT_TRUE(s.valid(Field::SpeedKmh));  // the simulator's vehicle, every frame
     EXPECT_TRUE(s.truth.has_value());

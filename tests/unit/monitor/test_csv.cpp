@@ -148,7 +148,8 @@ TEST(MonitorCsvRow, RejectsEveryKindOfBadRow) {
 TEST(MonitorCsvRow, RecordedRowReadsBackExactly) {
   Sample s;
   s.t_ns = 123'400'000'000;
-  for (int f = 0; f < kFieldCount; ++f) s.set(static_cast<Field>(f), 0.05f * static_cast<float>(f) + 0.0123f);  // all in range
+  for (int f = 0; f < kFieldCount; ++f)
+    s.set(static_cast<Field>(f), 0.05f * static_cast<float>(f) + 0.0123f);  // all in range
   s.set(Field::HeartRate, 71.234567f);
   s.set(Field::SpeedKmh, 59.999f);
   s.invalidate(Field::PupilMm);
@@ -222,11 +223,11 @@ TEST(MonitorReplaySource, ReplaysAtFileTimesCountsRejectsAndAccounts) {
   {
     std::ofstream out(path);
     out << kHeader << "\n"
-        << with_cell(0, "0") << "\n"                                // A, 60 km/h
-        << with_cell(9, "nan").replace(0, 3, "5") << "\n"           // rejected: NaN speed
-        << with_cell(14, "S").replace(0, 3, "10") << "\n"           // S from 10 s
-        << with_cell(9, "350").replace(0, 3, "15") << "\n"          // rejected: impossible speed
-        << with_cell(14, "I").replace(0, 3, "20") << "\n";          // I from 20 s
+        << with_cell(0, "0") << "\n"                        // A, 60 km/h
+        << with_cell(9, "nan").replace(0, 3, "5") << "\n"   // rejected: NaN speed
+        << with_cell(14, "S").replace(0, 3, "10") << "\n"   // S from 10 s
+        << with_cell(9, "350").replace(0, 3, "15") << "\n"  // rejected: impossible speed
+        << with_cell(14, "I").replace(0, 3, "20") << "\n";  // I from 20 s
   }
   ReplaySource src(path, Rewards::defaults());
   std::vector<int64_t> times;
@@ -241,7 +242,7 @@ TEST(MonitorReplaySource, ReplaysAtFileTimesCountsRejectsAndAccounts) {
   EXPECT_EQ(src.rejected_rows(), 2u);
   const JourneyAccount& j = src.journey();
   EXPECT_DOUBLE_EQ(j.sim_seconds(), 30.0);
-  EXPECT_NEAR(j.nuisance(), 20.0 * 1.0, 1e-9);          // acoustic from 10 s
+  EXPECT_NEAR(j.nuisance(), 20.0 * 1.0, 1e-9);           // acoustic from 10 s
   EXPECT_NEAR(j.progress_km(), 60.0 * 30 / 3600, 1e-9);  // replayed speed held at 60
   EXPECT_NEAR(j.risk(), 10 * 0.3 + 10 * 2.0, 1e-9);      // S then I, both at reduced speed
   EXPECT_EQ(j.level_changes(), 2u);

@@ -53,8 +53,8 @@ TEST_P(MonitorSojourn, MeanMatchesInverseExitRate) {
     ASSERT_GT(s.visits[l], 30000) << "level " << l;
     const double mean = s.time[l] / s.visits[l];
     const double expected = 1.0 / rates.exit_rate(alerts, 0, l);
-    EXPECT_NEAR(mean / expected, 1.0, kSojournTolerance) << "alerts " << alerts << " level " << l << ": mean " << mean
-                                                         << " s, expected " << expected << " s";
+    EXPECT_NEAR(mean / expected, 1.0, kSojournTolerance)
+        << "alerts " << alerts << " level " << l << ": mean " << mean << " s, expected " << expected << " s";
   }
 }
 
@@ -127,8 +127,8 @@ TEST(MonitorCtmcDriver, RedrawOnAlertChangeIsExact) {
 TEST(MonitorDriverRates, DefaultsAreTheInstanceTable) {
   const DriverRates r = DriverRates::defaults();
   EXPECT_DOUBLE_EQ(r.rate(0b00, 0, 0, 1), 1 / 900.0);
-  EXPECT_DOUBLE_EQ(r.rate(0b10, 1, 1, 0), 1 / 20.0);   // acoustic: S->A
-  EXPECT_DOUBLE_EQ(r.rate(0b01, 0, 1, 0), 1 / 15.0);   // haptic: S->A
+  EXPECT_DOUBLE_EQ(r.rate(0b10, 1, 1, 0), 1 / 20.0);  // acoustic: S->A
+  EXPECT_DOUBLE_EQ(r.rate(0b01, 0, 1, 0), 1 / 15.0);  // haptic: S->A
   EXPECT_DOUBLE_EQ(r.rate(0b11, 1, 2, 1), 1 / 20.0);
   EXPECT_DOUBLE_EQ(r.rate(0b01, 1, 2, 0), 1 / 40.0);
   EXPECT_TRUE(r.validate().ok());

@@ -34,7 +34,7 @@ TEST(Controller, FirstClassificationWakesAndAttentiveResets) {
   ASSERT_TRUE(d);
   EXPECT_EQ(d->combination, 0);
   EXPECT_EQ(d->cause_seq, 11u);
-  EXPECT_FALSE(c.next_timer_ns());  // no timer while attentive
+  EXPECT_FALSE(c.next_timer_ns());                        // no timer while attentive
   EXPECT_FALSE(c.on_level(Level::Attentive, 1 * s, 12));  // same level: no wake-up
 }
 

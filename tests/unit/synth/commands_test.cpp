@@ -54,7 +54,8 @@ TEST(Commands, SearchWritesFrontTablesAndDefault) {
   const auto j = nlohmann::json::parse(in);
   EXPECT_EQ(j["meta"]["seed"], 1);
   size_t tables = 0;
-  for (const auto& e : fs::directory_iterator(fs::path(o.out_dir) / "tables")) tables += e.path().extension() == ".json";
+  for (const auto& e : fs::directory_iterator(fs::path(o.out_dir) / "tables"))
+    tables += e.path().extension() == ".json";
   EXPECT_EQ(j["members"].size(), tables);
   EXPECT_GT(tables, 0u);
   EXPECT_TRUE(safescad::load_table_file((fs::path(o.out_dir) / "default.json").string()).ok());

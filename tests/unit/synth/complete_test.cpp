@@ -143,8 +143,8 @@ TEST(Complete, HandWrittenFamiliesAreDominatedOnTheDefaultInstance) {
   const DesignSpace& ds = default_ds();
   const Normalisation norm = Normalisation::from_spec(ds.spec());
   Evaluator ev(ds);
-  for (const char* c : {"4,4,4,4,4,4,4,4,6,6,6,6,6,6,6,6", "4,4,4,4,4,4,4,4,7,7,7,7,7,7,7,7",
-                        "2,2,2,2,2,2,2,2,6,6,6,6,6,6,6,6"}) {
+  for (const char* c :
+       {"4,4,4,4,4,4,4,4,6,6,6,6,6,6,6,6", "4,4,4,4,4,4,4,4,7,7,7,7,7,7,7,7", "2,2,2,2,2,2,2,2,6,6,6,6,6,6,6,6"}) {
     const Options o = parse_options(c, ds);
     const Evaluation e = ev.evaluate(o);
     EXPECT_TRUE(weakly_dominated_by(r.front, e.value, e.bound, norm).dominated) << c;
@@ -340,8 +340,9 @@ TEST(Complete, DominatedCommand) {
       if (d.dominated && !d.equal) beaten = format_options(x);
     }
     ASSERT_FALSE(beaten.empty());
-    std::ofstream(list) << "# hand-written\n4,4,4,4,4,4,4,4,6,6,6,6,6,6,6,6\n\n2,2,2,2,2,2,2,2,6,6,6,6,6,6,6,6  # haptic at S\n"
-                        << beaten << "\n";
+    std::ofstream(list)
+        << "# hand-written\n4,4,4,4,4,4,4,4,6,6,6,6,6,6,6,6\n\n2,2,2,2,2,2,2,2,6,6,6,6,6,6,6,6  # haptic at S\n"
+        << beaten << "\n";
     o2.controllers_path = list.string();
     std::ostringstream log3;
     EXPECT_EQ(dominated_command(o2, log3), 0) << log3.str();

@@ -19,7 +19,8 @@ double rate(const ReachableChain& ch, int from_global, int to_global) {
   for (int i = 0; i < ch.states(); ++i)
     if (ch.global[static_cast<size_t>(i)] == from_global)
       for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t)
-        if (ch.global[static_cast<size_t>(ch.col[static_cast<size_t>(t)])] == to_global) return ch.rate[static_cast<size_t>(t)];
+        if (ch.global[static_cast<size_t>(ch.col[static_cast<size_t>(t)])] == to_global)
+          return ch.rate[static_cast<size_t>(t)];
   return 0;
 }
 }  // namespace
@@ -62,10 +63,10 @@ TEST(DesignSpace, TransitionsFollowTheInstanceDocument) {
   const auto& d = ds();
   // Parameter order S0..S7 then I0..I7: option (l - 1) * 8 + k acts in (l, k, active).
   Options o(16, 0);
-  o[3] = 5;       // S, k = 3 (a = 01, v = 1) -> 5 (a = 10, v = 1)
-  o[8 + 0] = 7;   // I, k = 0 -> 7 (both alerts, reduced)
-  o[8 + 7] = 6;   // I, k = 7 -> 6
-  o[0] = 3;       // S, k = 0 -> 3
+  o[3] = 5;      // S, k = 3 (a = 01, v = 1) -> 5 (a = 10, v = 1)
+  o[8 + 0] = 7;  // I, k = 0 -> 7 (both alerts, reduced)
+  o[8 + 7] = 6;  // I, k = 7 -> 6
+  o[0] = 3;      // S, k = 0 -> 3
   const auto ch = d.build(o);
   const double mu = 2, theta = 0.2;
   const int A = 0, S = 1, I = 2;

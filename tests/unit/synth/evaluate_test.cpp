@@ -89,8 +89,8 @@ TEST(Evaluate, ShortHorizonNeedsTheRemainder) {
 TEST(Evaluate, DeviationAndUniformisationAgreeOnTheDefaultInstance) {
   Evaluator ev(ds());
   Rng rng(11);
-  std::vector<Options> cs = {Options(16, 0), Options{4, 4, 4, 4, 4, 4, 4, 4, 7, 7, 7, 7, 7, 7, 7, 7},
-                             Options(16, 7), Options{1, 1, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0}};
+  std::vector<Options> cs = {Options(16, 0), Options{4, 4, 4, 4, 4, 4, 4, 4, 7, 7, 7, 7, 7, 7, 7, 7}, Options(16, 7),
+                             Options{1, 1, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0}};
   for (int i = 0; i < 6; ++i) {
     Options o(16);
     for (auto& x : o) x = static_cast<uint16_t>(rng.below(8));
@@ -125,8 +125,8 @@ TEST(Evaluate, MonteCarloIntervalsContainTheExactValues) {
     const MonteCarloResult mc = simulate(ch, 14400, 30000, 20261213);
     const auto hw = mc.half_width(4.5);  // ~7e-6 chance per interval of a false alarm
     for (int k = 0; k < 3; ++k) {
-      EXPECT_LE(std::abs(mc.mean[k] - e.value[k]), hw[k])
-          << format_options(o) << " objective " << k << ": MC " << mc.mean[k] << " +- " << hw[k] << ", exact " << e.value[k];
+      EXPECT_LE(std::abs(mc.mean[k] - e.value[k]), hw[k]) << format_options(o) << " objective " << k << ": MC "
+                                                          << mc.mean[k] << " +- " << hw[k] << ", exact " << e.value[k];
       EXPECT_GT(hw[k], 0);
       // The interval is informative: at most a few percent wide.
       EXPECT_LT(hw[k], 0.1 * e.value[k]);

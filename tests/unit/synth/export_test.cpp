@@ -84,7 +84,8 @@ TEST(Export, PrismModelIsWellFormedAndDefinesOurChain) {
   const DesignSpace scaled(make_scaled_spec(3, 3, 2));
   for (const DesignSpace* d : {&ds(), &scaled}) {
     Options o(static_cast<size_t>(d->option_count()));
-    for (size_t i = 0; i < o.size(); ++i) o[i] = static_cast<uint16_t>((i * 5 + 3) % static_cast<size_t>(d->combinations()));
+    for (size_t i = 0; i < o.size(); ++i)
+      o[i] = static_cast<uint16_t>((i * 5 + 3) % static_cast<size_t>(d->combinations()));
     PrismInterpreter p;
     p.parse(prism_model(*d, &o));
     EXPECT_EQ(p.modules, 1);
@@ -101,10 +102,14 @@ TEST(Export, PrismModelIsWellFormedAndDefinesOurChain) {
             int l2 = l, k2 = k;
             bool c2 = c;
             for (const auto& [var, val] : cmd.updates) {
-              if (var == "l") l2 = static_cast<int>(p.value(val));
-              else if (var == "k") k2 = static_cast<int>(p.value(val));
-              else if (var == "c") c2 = val == "true";
-              else ADD_FAILURE() << "unknown variable " << var;
+              if (var == "l")
+                l2 = static_cast<int>(p.value(val));
+              else if (var == "k")
+                k2 = static_cast<int>(p.value(val));
+              else if (var == "c")
+                c2 = val == "true";
+              else
+                ADD_FAILURE() << "unknown variable " << var;
             }
             const int from = d->state_id(l, k, c), to = d->state_id(l2, k2, c2);
             const double r = p.value(cmd.rate);
@@ -148,71 +153,77 @@ TEST(Export, PerceptionAwarePrismModelDefinesOurChain) {
       for (double x : row) p.confusion.push_back(Number{x, ""});
   for (double k : {0.1, 0.05, 0.0, 0.02, 0.02, 0.02}) p.redraw.push_back(Number{k, ""});
   for (const int mode : {0, 1, 2, 3}) {  // on_change = redraw, hold, step, step with step_fraction
-  const bool hold = mode > 0;
-  p.hold_on_change = hold;
-  p.step_on_change = mode >= 2;
-  if (mode == 3) p.step_fraction = {Number{0.3, "3/10"}, Number{0.75, ""}};  // strictly between 0 and 1
-  if (hold) p.redraw[2] = Number{0.3, ""};  // "hold" needs every redraw rate > 0
-  spec.perception = p;
-  const DesignSpace d(spec);
-  const Options o{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
-  const std::string text = prism_model(d, &o);
-  EXPECT_NE(text.find("  r : [0..2] init 0;"), std::string::npos);
-  PrismInterpreter pm;
-  pm.parse(text);
-  EXPECT_EQ(pm.modules, 1);
-  EXPECT_EQ(pm.endmodules, 1);
-  EXPECT_DOUBLE_EQ(pm.consts.at("p_reduced_S_I"), 0.03);
-  EXPECT_EQ(pm.consts.at("kappa_nominal_I"), hold ? 0.3 : 0.0);
-  if (mode == 3) {
-    EXPECT_EQ(pm.consts.at("sf_nominal"), 0.3);
-    EXPECT_EQ(pm.consts.at("sj_reduced"), 0.25);
-    EXPECT_NE(text.find("*sj_nominal : (r'=2)"), std::string::npos);  // the jump A -> I
-  } else {
-    EXPECT_EQ(pm.consts.count("sf_nominal"), 0u);
-  }
-  const int n = 3, C = d.combinations(), N = d.state_count();
-  std::vector<double> q(static_cast<size_t>(N) * N, 0.0);
-  for (int l = 0; l < n; ++l)
-    for (int r = 0; r < n; ++r)
-      for (int k = 0; k < C; ++k)
-        for (int c = 0; c < 2; ++c)
-          for (const auto& cmd : pm.commands) {
-            EXPECT_TRUE(cmd.label.empty()) << "an action label in a model without MRMs: " << cmd.label;
-            if (!pm.holds(cmd.guard, l, k, c, r)) continue;
-            int l2 = l, r2 = r, k2 = k;
-            bool c2 = c;
-            for (const auto& [var, val] : cmd.updates) {
-              if (var == "l") l2 = static_cast<int>(pm.value(val));
-              else if (var == "r") r2 = static_cast<int>(pm.value(val));
-              else if (var == "k") k2 = static_cast<int>(pm.value(val));
-              else if (var == "c") c2 = val == "true";
-              else ADD_FAILURE() << "unknown variable " << var;
-            }
-            const int from = d.state_id(l, r, k, c), to = d.state_id(l2, r2, k2, c2);
-            const double rate = pm.value(cmd.rate);
-            EXPECT_GT(rate, 0) << cmd.rate;
-            q[static_cast<size_t>(from) * N + to] += rate;
-            q[static_cast<size_t>(from) * N + from] -= rate;
-          }
-  const auto ours = d.full_generator(o);
-  for (size_t i = 0; i < ours.size(); ++i)
-    ASSERT_NEAR(q[i], ours[i], 1e-15) << d.state_name(static_cast<int>(i) / N) << " -> " << d.state_name(static_cast<int>(i) % N);
-  // Rewards by the true level (whatever is reported).
-  for (int ob = 0; ob < 3; ++ob) {
-    const auto& items = pm.rewards.at(kObjectiveNames[static_cast<size_t>(ob)]);
+    const bool hold = mode > 0;
+    p.hold_on_change = hold;
+    p.step_on_change = mode >= 2;
+    if (mode == 3) p.step_fraction = {Number{0.3, "3/10"}, Number{0.75, ""}};  // strictly between 0 and 1
+    if (hold) p.redraw[2] = Number{0.3, ""};                                   // "hold" needs every redraw rate > 0
+    spec.perception = p;
+    const DesignSpace d(spec);
+    const Options o{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
+    const std::string text = prism_model(d, &o);
+    EXPECT_NE(text.find("  r : [0..2] init 0;"), std::string::npos);
+    PrismInterpreter pm;
+    pm.parse(text);
+    EXPECT_EQ(pm.modules, 1);
+    EXPECT_EQ(pm.endmodules, 1);
+    EXPECT_DOUBLE_EQ(pm.consts.at("p_reduced_S_I"), 0.03);
+    EXPECT_EQ(pm.consts.at("kappa_nominal_I"), hold ? 0.3 : 0.0);
+    if (mode == 3) {
+      EXPECT_EQ(pm.consts.at("sf_nominal"), 0.3);
+      EXPECT_EQ(pm.consts.at("sj_reduced"), 0.25);
+      EXPECT_NE(text.find("*sj_nominal : (r'=2)"), std::string::npos);  // the jump A -> I
+    } else {
+      EXPECT_EQ(pm.consts.count("sf_nominal"), 0u);
+    }
+    const int n = 3, C = d.combinations(), N = d.state_count();
+    std::vector<double> q(static_cast<size_t>(N) * N, 0.0);
     for (int l = 0; l < n; ++l)
       for (int r = 0; r < n; ++r)
-        for (int k = 0; k < C; ++k) {
-          double v = 0;
-          for (const auto& [label, guard, x] : items) {
-            EXPECT_TRUE(label.empty()) << "a transition reward in a model without MRMs: " << label;
-            if (pm.holds(guard, l, k, false, r)) v += pm.value(x);
+        for (int k = 0; k < C; ++k)
+          for (int c = 0; c < 2; ++c)
+            for (const auto& cmd : pm.commands) {
+              EXPECT_TRUE(cmd.label.empty()) << "an action label in a model without MRMs: " << cmd.label;
+              if (!pm.holds(cmd.guard, l, k, c, r)) continue;
+              int l2 = l, r2 = r, k2 = k;
+              bool c2 = c;
+              for (const auto& [var, val] : cmd.updates) {
+                if (var == "l")
+                  l2 = static_cast<int>(pm.value(val));
+                else if (var == "r")
+                  r2 = static_cast<int>(pm.value(val));
+                else if (var == "k")
+                  k2 = static_cast<int>(pm.value(val));
+                else if (var == "c")
+                  c2 = val == "true";
+                else
+                  ADD_FAILURE() << "unknown variable " << var;
+              }
+              const int from = d.state_id(l, r, k, c), to = d.state_id(l2, r2, k2, c2);
+              const double rate = pm.value(cmd.rate);
+              EXPECT_GT(rate, 0) << cmd.rate;
+              q[static_cast<size_t>(from) * N + to] += rate;
+              q[static_cast<size_t>(from) * N + from] -= rate;
+            }
+    const auto ours = d.full_generator(o);
+    for (size_t i = 0; i < ours.size(); ++i)
+      ASSERT_NEAR(q[i], ours[i], 1e-15) << d.state_name(static_cast<int>(i) / N) << " -> "
+                                        << d.state_name(static_cast<int>(i) % N);
+    // Rewards by the true level (whatever is reported).
+    for (int ob = 0; ob < 3; ++ob) {
+      const auto& items = pm.rewards.at(kObjectiveNames[static_cast<size_t>(ob)]);
+      for (int l = 0; l < n; ++l)
+        for (int r = 0; r < n; ++r)
+          for (int k = 0; k < C; ++k) {
+            double v = 0;
+            for (const auto& [label, guard, x] : items) {
+              EXPECT_TRUE(label.empty()) << "a transition reward in a model without MRMs: " << label;
+              if (pm.holds(guard, l, k, false, r)) v += pm.value(x);
+            }
+            EXPECT_NEAR(v, d.spec().reward(static_cast<Objective>(ob), l, k), 1e-15);
           }
-          EXPECT_NEAR(v, d.spec().reward(static_cast<Objective>(ob), l, k), 1e-15);
-        }
-  }
-  // Left open for -const without a controller, like the perfect-perception model.
-  EXPECT_NE(prism_model(d, nullptr).find("const int o_16;"), std::string::npos);
+    }
+    // Left open for -const without a controller, like the perfect-perception model.
+    EXPECT_NE(prism_model(d, nullptr).find("const int o_16;"), std::string::npos);
   }
 }

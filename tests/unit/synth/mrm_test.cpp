@@ -202,7 +202,8 @@ TEST(Mrm, MethodsAgreeAndMonteCarloContainsTheValue) {
     }
     const MonteCarloResult mc = simulate(ch, 3600, 20000, 7);
     const auto hw = mc.half_width(4.5);
-    for (int o = 0; o < 3; ++o) EXPECT_NEAR(mc.mean[o], d.value[o], hw[o]) << "objective " << o << " perceived " << perceived;
+    for (int o = 0; o < 3; ++o)
+      EXPECT_NEAR(mc.mean[o], d.value[o], hw[o]) << "objective " << o << " perceived " << perceived;
   }
 }
 
@@ -273,12 +274,16 @@ TEST(Mrm, SpecFormatRoundTripsAndBadValuesAreRefused) {
   EXPECT_NE(error("takeover_window = 0\n").find("key 'mrm.takeover_window': 0 must be > 0"), std::string::npos)
       << error("takeover_window = 0\n");
   EXPECT_NE(error("takeover_window = -3\n").find("key 'mrm.takeover_window': -3 is negative"), std::string::npos);
-  EXPECT_NE(error("takeover_window = \"x\"\n").find("key 'mrm.takeover_window': \"x\" is not a number"), std::string::npos);
+  EXPECT_NE(error("takeover_window = \"x\"\n").find("key 'mrm.takeover_window': \"x\" is not a number"),
+            std::string::npos);
   EXPECT_NE(error("takeover_window = inf\n").find("key 'mrm.takeover_window': inf is not finite"), std::string::npos);
   EXPECT_NE(error("phases = 5\n").find("key 'mrm.takeover_window': missing"), std::string::npos);
-  EXPECT_NE(error("takeover_window = 15\nphases = 0\n").find("key 'mrm.phases': 0 is not in 1..1000"), std::string::npos);
-  EXPECT_NE(error("takeover_window = 15\nphases = 1001\n").find("key 'mrm.phases': 1001 is not in 1..1000"), std::string::npos);
-  EXPECT_NE(error("takeover_window = 15\nphases = 2.5\n").find("key 'mrm.phases': expected an integer"), std::string::npos);
+  EXPECT_NE(error("takeover_window = 15\nphases = 0\n").find("key 'mrm.phases': 0 is not in 1..1000"),
+            std::string::npos);
+  EXPECT_NE(error("takeover_window = 15\nphases = 1001\n").find("key 'mrm.phases': 1001 is not in 1..1000"),
+            std::string::npos);
+  EXPECT_NE(error("takeover_window = 15\nphases = 2.5\n").find("key 'mrm.phases': expected an integer"),
+            std::string::npos);
   EXPECT_NE(error("takeover_window = 15\nwindow = 3\n").find("key 'mrm.window': unknown key"), std::string::npos);
   try {
     parse_spec("mrm = 3\n" + base, "bad.toml");
@@ -339,8 +344,11 @@ void expect_export_is_the_chain(const DesignSpace& ds, const Options& o) {
   const ReachableChain ch = ds.build(o);
   for (int i = 0; i < ch.states(); ++i) {
     const int g = ch.global[static_cast<size_t>(i)];
-    std::map<std::string, int> v{{"l", ds.level_of(g)}, {"k", ds.combination_of(g)}, {"c", ds.active(g)},
-                                 {"j", ds.phase_of(g)}, {"z", ds.is_mrm(g)}};
+    std::map<std::string, int> v{{"l", ds.level_of(g)},
+                                 {"k", ds.combination_of(g)},
+                                 {"c", ds.active(g)},
+                                 {"j", ds.phase_of(g)},
+                                 {"z", ds.is_mrm(g)}};
     if (per) v["r"] = ds.reported_of(g);
     if (ds.is_mrm(g)) v["k"] = C - 1, v["c"] = 0;
     std::map<int, double> prism, ours;
@@ -349,10 +357,14 @@ void expect_export_is_the_chain(const DesignSpace& ds, const Options& o) {
       if (!p.holds(c.guard, v)) continue;
       auto w = v;
       for (const auto& [var, e] : c.updates) {
-        if (e == "true" || e == "false") w[var] = e == "true";
-        else if (e == "j+1") w[var] = v.at("j") + 1;
-        else if (e.rfind("o_", 0) == 0) w[var] = static_cast<int>(p.consts.at(e));
-        else w[var] = std::stoi(e);
+        if (e == "true" || e == "false")
+          w[var] = e == "true";
+        else if (e == "j+1")
+          w[var] = v.at("j") + 1;
+        else if (e.rfind("o_", 0) == 0)
+          w[var] = static_cast<int>(p.consts.at(e));
+        else
+          w[var] = std::stoi(e);
       }
       const double rate = p.value(c.rate);
       prism[id_of(w)] += rate;
@@ -366,13 +378,15 @@ void expect_export_is_the_chain(const DesignSpace& ds, const Options& o) {
     for (int t = ch.row_begin[static_cast<size_t>(i)]; t < ch.row_begin[static_cast<size_t>(i) + 1]; ++t)
       ours[ch.global[static_cast<size_t>(ch.col[static_cast<size_t>(t)])]] += ch.rate[static_cast<size_t>(t)];
     ASSERT_EQ(prism.size(), ours.size()) << ds.state_name(g);
-    for (const auto& [to, r] : ours) EXPECT_LT(rel(prism[to], r), 1e-14) << ds.state_name(g) << " -> " << ds.state_name(to);
+    for (const auto& [to, r] : ours)
+      EXPECT_LT(rel(prism[to], r), 1e-14) << ds.state_name(g) << " -> " << ds.state_name(to);
     const char* names[3] = {"nuisance", "progress", "risk"};
     for (int ob = 0; ob < 3; ++ob) {
       double r = ob == 2 ? mrm_impulse : 0;
       for (const auto& [label, guard, val] : p.rewards[names[ob]])
         if (label.empty() && p.holds(guard, v)) r += p.value(val);
-      EXPECT_NEAR(r, ch.reward[static_cast<size_t>(ob)][static_cast<size_t>(i)], 1e-12) << names[ob] << " " << ds.state_name(g);
+      EXPECT_NEAR(r, ch.reward[static_cast<size_t>(ob)][static_cast<size_t>(i)], 1e-12)
+          << names[ob] << " " << ds.state_name(g);
     }
     EXPECT_NEAR(mrm_count, ch.mrm_rate[static_cast<size_t>(i)], 1e-15);
   }

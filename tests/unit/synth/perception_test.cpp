@@ -133,7 +133,8 @@ MonteCarloResult simulate_model(const Spec& s, const Options& o, double T, long 
         int x = draw(v, l);
         // one level towards the draw; a draw two or more levels away only with the step
         // fraction, else straight to it
-        if (p.step_on_change && x != r && (std::abs(x - r) == 1 || rng.uniform() < p.step_fraction_at(v))) x = r + (x > r ? 1 : -1);
+        if (p.step_on_change && x != r && (std::abs(x - r) == 1 || rng.uniform() < p.step_fraction_at(v)))
+          x = r + (x > r ? 1 : -1);
         if (x != r) r = x, c = true;
       } else {
         c = true;
@@ -147,8 +148,8 @@ MonteCarloResult simulate_model(const Spec& s, const Options& o, double T, long 
   for (int ob = 0; ob < 3; ++ob) {
     const double m = sum[static_cast<size_t>(ob)] / static_cast<double>(runs);
     res.mean[static_cast<size_t>(ob)] = m;
-    res.stddev[static_cast<size_t>(ob)] =
-        std::sqrt(std::max(0.0, (sum2[static_cast<size_t>(ob)] - sum[static_cast<size_t>(ob)] * m) / static_cast<double>(runs - 1)));
+    res.stddev[static_cast<size_t>(ob)] = std::sqrt(std::max(
+        0.0, (sum2[static_cast<size_t>(ob)] - sum[static_cast<size_t>(ob)] * m) / static_cast<double>(runs - 1)));
   }
   return res;
 }
@@ -212,7 +213,8 @@ TEST(Perception, IdentityModelIsThePerfectPerceptionChainExactly) {
       for (int i = 0; i < a.states(); ++i) {
         EXPECT_EQ(perfect.level_of(a.global[static_cast<size_t>(i)]), id.level_of(b.global[static_cast<size_t>(i)]));
         EXPECT_EQ(id.level_of(b.global[static_cast<size_t>(i)]), id.reported_of(b.global[static_cast<size_t>(i)]));
-        EXPECT_EQ(perfect.combination_of(a.global[static_cast<size_t>(i)]), id.combination_of(b.global[static_cast<size_t>(i)]));
+        EXPECT_EQ(perfect.combination_of(a.global[static_cast<size_t>(i)]),
+                  id.combination_of(b.global[static_cast<size_t>(i)]));
       }
       EXPECT_EQ(perfect.reachable_options(o), id.reachable_options(o));
       const Evaluation x = ep.evaluate(o), y = ei.evaluate(o);
@@ -266,7 +268,8 @@ TEST(Perception, ChainConstruction) {
   const ReachableChain ch = d.build(o);
   for (int i = 0; i < ch.states(); ++i) {
     const int g = ch.global[static_cast<size_t>(i)];
-    EXPECT_EQ(ch.reward[2][static_cast<size_t>(i)], d.spec().reward(Objective::risk, d.level_of(g), d.combination_of(g)));
+    EXPECT_EQ(ch.reward[2][static_cast<size_t>(i)],
+              d.spec().reward(Objective::risk, d.level_of(g), d.combination_of(g)));
   }
   EXPECT_GT(ch.states(), DesignSpace(default_spec()).build(o).states());
   EXPECT_TRUE(irreducible(ch));
@@ -316,8 +319,8 @@ TEST(Perception, MonteCarloOfTheModelContainsTheExactValues) {
     const MonteCarloResult mc = simulate_model(s, o, 14400, 20000, 20261215);
     const auto hw = mc.half_width(4.5);  // ~7e-6 chance per interval of a false alarm
     for (int k = 0; k < 3; ++k) {
-      EXPECT_LE(std::abs(mc.mean[k] - e.value[k]), hw[k])
-          << format_options(o) << " objective " << k << ": MC " << mc.mean[k] << " +- " << hw[k] << ", exact " << e.value[k];
+      EXPECT_LE(std::abs(mc.mean[k] - e.value[k]), hw[k]) << format_options(o) << " objective " << k << ": MC "
+                                                          << mc.mean[k] << " +- " << hw[k] << ", exact " << e.value[k];
       EXPECT_LT(hw[k], 0.1 * e.value[k]);
     }
   }
@@ -345,7 +348,8 @@ TEST(Perception, DetectionLagModel) {
   const auto hw = mc.half_width(4.5);
   for (int k = 0; k < 3; ++k) {
     EXPECT_LT(rel(e.value[k], u.value[k]), 1e-11) << k;
-    EXPECT_LE(std::abs(mc.mean[k] - e.value[k]), hw[k]) << k << ": MC " << mc.mean[k] << " +- " << hw[k] << ", exact " << e.value[k];
+    EXPECT_LE(std::abs(mc.mean[k] - e.value[k]), hw[k])
+        << k << ": MC " << mc.mean[k] << " +- " << hw[k] << ", exact " << e.value[k];
   }
   // Round trips and validation: "hold" needs every redraw rate > 0.
   const Spec t = parse_spec(spec_to_toml(s), "lag.toml");
@@ -356,7 +360,8 @@ TEST(Perception, DetectionLagModel) {
   const std::string e1 = error_of(txt);
   EXPECT_NE(e1.find("perception.redraw_rate.reduced[0]"), std::string::npos) << e1;
   EXPECT_NE(e1.find("must be > 0"), std::string::npos) << e1;
-  const std::string e2 = error_of(perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"later\""));
+  const std::string e2 =
+      error_of(perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"later\""));
   EXPECT_NE(e2.find("perception.on_change"), std::string::npos) << e2;
 }
 
@@ -412,10 +417,12 @@ TEST(Perception, StepCatchUpModel) {
   const auto qn = dn.full_generator(o);
   const int NN = dn.state_count();
   // true I at nominal (v = 0, kappa 0.05), reported A: up at 0.05 (P(S|I) + P(I|I)).
-  EXPECT_NEAR(qn[static_cast<size_t>(dn.state_id(2, 0, 0, false)) * NN + dn.state_id(2, 1, 0, true)], 0.05 * (0.10 + 0.88), 1e-17);
+  EXPECT_NEAR(qn[static_cast<size_t>(dn.state_id(2, 0, 0, false)) * NN + dn.state_id(2, 1, 0, true)],
+              0.05 * (0.10 + 0.88), 1e-17);
   EXPECT_EQ(qn[static_cast<size_t>(dn.state_id(2, 0, 0, false)) * NN + dn.state_id(2, 2, 0, true)], 0);
   // true S, reported I: down at 0.05 (P(A|S) + P(S|S)).
-  EXPECT_NEAR(qn[static_cast<size_t>(dn.state_id(1, 2, 0, false)) * NN + dn.state_id(1, 1, 0, true)], 0.05 * (0.07 + 0.88), 1e-17);
+  EXPECT_NEAR(qn[static_cast<size_t>(dn.state_id(1, 2, 0, false)) * NN + dn.state_id(1, 1, 0, true)],
+              0.05 * (0.07 + 0.88), 1e-17);
   Evaluator evn(dn);
   const Evaluation en = evn.evaluate(o);
   const Evaluation un = evaluate_uniformisation(dn.build(o), 14400, 1e-20);
@@ -423,7 +430,8 @@ TEST(Perception, StepCatchUpModel) {
   const auto hw = mc.half_width(4.5);
   for (int k = 0; k < 3; ++k) {
     EXPECT_LT(rel(en.value[k], un.value[k]), 1e-11) << k;
-    EXPECT_LE(std::abs(mc.mean[k] - en.value[k]), hw[k]) << k << ": MC " << mc.mean[k] << " +- " << hw[k] << ", exact " << en.value[k];
+    EXPECT_LE(std::abs(mc.mean[k] - en.value[k]), hw[k])
+        << k << ": MC " << mc.mean[k] << " +- " << hw[k] << ", exact " << en.value[k];
   }
   // Round trips (TOML and JSON) and validation.
   const Spec t = parse_spec(spec_to_toml(s), "step.toml");
@@ -532,19 +540,22 @@ TEST(Perception, StepFractionSplitsMultiLevelCatchUps) {
     const auto hw = mc.half_width(4.5);
     for (int k = 0; k < 3; ++k) {
       EXPECT_LT(rel(x.value[k], u.value[k]), 1e-11) << k;
-      EXPECT_LE(std::abs(mc.mean[k] - x.value[k]), hw[k]) << k << ": MC " << mc.mean[k] << " +- " << hw[k] << ", exact " << x.value[k];
+      EXPECT_LE(std::abs(mc.mean[k] - x.value[k]), hw[k])
+          << k << ": MC " << mc.mean[k] << " +- " << hw[k] << ", exact " << x.value[k];
     }
   }
 }
 
 TEST(Perception, StepFractionFormatRoundTripsAndErrorsNameTheKey) {
-  const std::string step = perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"step\"\nstep_fraction = 0.83");
+  const std::string step =
+      perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"step\"\nstep_fraction = 0.83");
   const Spec a = parse_spec(step, "s.toml");
   ASSERT_EQ(a.perception->step_fraction.size(), 2u);
   EXPECT_EQ(a.perception->step_fraction_at(0), 0.83);
   EXPECT_EQ(a.perception->step_fraction_at(1), 0.83);
   // Per speed name, exact fractions kept as written; TOML and JSON round trips.
-  const Spec b = parse_spec(perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"step\"\n"
+  const Spec b = parse_spec(perception_spec("analyser = \"rules\"",
+                                            "analyser = \"rules\"\non_change = \"step\"\n"
                                             "step_fraction = {nominal = \"83/100\", reduced = 1}"),
                             "s.toml");
   EXPECT_EQ(b.perception->step_fraction_at(0), 0.83);
@@ -558,14 +569,16 @@ TEST(Perception, StepFractionFormatRoundTripsAndErrorsNameTheKey) {
       EXPECT_TRUE(p->step_on_change);
       for (int v = 0; v < 2; ++v) {
         EXPECT_EQ(p->step_fraction_at(v), s->perception->step_fraction_at(v));
-        EXPECT_EQ(p->step_fraction[static_cast<size_t>(v)].text, s->perception->step_fraction[static_cast<size_t>(v)].text);
+        EXPECT_EQ(p->step_fraction[static_cast<size_t>(v)].text,
+                  s->perception->step_fraction[static_cast<size_t>(v)].text);
       }
     }
   }
   EXPECT_NE(perception_to_json(*a.perception, a).find("\"step_fraction\": 0.83"), std::string::npos);
   EXPECT_NE(perception_to_json(*b.perception, b).find("\"nominal\": \"83/100\""), std::string::npos);
   // Not given: empty, 1 at every speed, and not written.
-  const Spec c = parse_spec(perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"step\""), "s.toml");
+  const Spec c =
+      parse_spec(perception_spec("analyser = \"rules\"", "analyser = \"rules\"\non_change = \"step\""), "s.toml");
   EXPECT_TRUE(c.perception->step_fraction.empty());
   EXPECT_EQ(c.perception->step_fraction_at(1), 1.0);
   EXPECT_EQ(spec_to_toml(c).find("step_fraction"), std::string::npos);
@@ -575,15 +588,21 @@ TEST(Perception, StepFractionFormatRoundTripsAndErrorsNameTheKey) {
     return error_of(perception_spec("analyser = \"rules\"", "analyser = \"rules\"\n" + lines));
   };
   for (const auto& [lines, want] : std::vector<std::pair<std::string, std::vector<std::string>>>{
-           {"on_change = \"hold\"\nstep_fraction = 0.5", {"'perception.step_fraction'", "only valid with on_change = \"step\"", "\"hold\""}},
-           {"step_fraction = 0.5", {"'perception.step_fraction'", "only valid with on_change = \"step\"", "\"redraw\""}},
-           {"on_change = \"step\"\nstep_fraction = 1.5", {"'perception.step_fraction'", "1.5 is not a probability in [0, 1]"}},
+           {"on_change = \"hold\"\nstep_fraction = 0.5",
+            {"'perception.step_fraction'", "only valid with on_change = \"step\"", "\"hold\""}},
+           {"step_fraction = 0.5",
+            {"'perception.step_fraction'", "only valid with on_change = \"step\"", "\"redraw\""}},
+           {"on_change = \"step\"\nstep_fraction = 1.5",
+            {"'perception.step_fraction'", "1.5 is not a probability in [0, 1]"}},
            {"on_change = \"step\"\nstep_fraction = -0.1", {"'perception.step_fraction'", "-0.1 is negative"}},
            {"on_change = \"step\"\nstep_fraction = nan", {"'perception.step_fraction'", "not finite"}},
-           {"on_change = \"step\"\nstep_fraction = \"6/5\"", {"'perception.step_fraction'", "6/5 is not a probability"}},
+           {"on_change = \"step\"\nstep_fraction = \"6/5\"",
+            {"'perception.step_fraction'", "6/5 is not a probability"}},
            {"on_change = \"step\"\nstep_fraction = {nominal = 0.5}", {"'perception.step_fraction.reduced'", "missing"}},
-           {"on_change = \"step\"\nstep_fraction = {nominal = 0.5, reduced = 2}", {"'perception.step_fraction.reduced'", "2 is not a probability"}},
-           {"on_change = \"step\"\nstep_fraction = {nominal = 0.5, reduced = 0.5, fast = 1}", {"'perception.step_fraction.fast'", "unknown key"}},
+           {"on_change = \"step\"\nstep_fraction = {nominal = 0.5, reduced = 2}",
+            {"'perception.step_fraction.reduced'", "2 is not a probability"}},
+           {"on_change = \"step\"\nstep_fraction = {nominal = 0.5, reduced = 0.5, fast = 1}",
+            {"'perception.step_fraction.fast'", "unknown key"}},
            {"on_change = \"step\"\nstep_fraction = [0.5, 0.5]", {"'perception.step_fraction'", "expected a number"}}}) {
     const std::string e = toml_error(lines);
     for (const auto& w : want) EXPECT_NE(e.find(w), std::string::npos) << lines << "\n -> " << e;
@@ -601,7 +620,9 @@ TEST(Perception, StepFractionFormatRoundTripsAndErrorsNameTheKey) {
   j["step_fraction"] = 0.5;
   j["on_change"] = "hold";
   const std::string e = json_error_of(j.dump());
-  EXPECT_NE(e.find("perception p.json: key 'step_fraction': is only valid with on_change = \"step\""), std::string::npos) << e;
+  EXPECT_NE(e.find("perception p.json: key 'step_fraction': is only valid with on_change = \"step\""),
+            std::string::npos)
+      << e;
   // Built in code: validate_perception checks the same (and the count per speed).
   Perception p = *a.perception;
   p.step_fraction = {num(0.5)};
@@ -611,7 +632,9 @@ TEST(Perception, StepFractionFormatRoundTripsAndErrorsNameTheKey) {
     validate_perception(p, a, "x");
     ADD_FAILURE() << "NaN accepted";
   } catch (const SpecError& err) {
-    EXPECT_NE(std::string(err.what()).find("key 'perception.step_fraction.reduced': nan is not a probability in [0, 1]"), std::string::npos)
+    EXPECT_NE(
+        std::string(err.what()).find("key 'perception.step_fraction.reduced': nan is not a probability in [0, 1]"),
+        std::string::npos)
         << err.what();
   }
 }
@@ -673,7 +696,8 @@ TEST(Perception, SpecSectionParsesAndRoundTrips) {
   // TOML round trip.
   const Spec t = parse_spec(spec_to_toml(s), "round.toml");
   ASSERT_TRUE(t.perception.has_value());
-  for (size_t i = 0; i < p.confusion.size(); ++i) EXPECT_EQ(t.perception->confusion[i].value, p.confusion[i].value) << i;
+  for (size_t i = 0; i < p.confusion.size(); ++i)
+    EXPECT_EQ(t.perception->confusion[i].value, p.confusion[i].value) << i;
   for (size_t i = 0; i < p.redraw.size(); ++i) EXPECT_EQ(t.perception->redraw[i].value, p.redraw[i].value) << i;
   EXPECT_EQ(t.perception->analyser, "rules");
   // Free text survives the round trip whatever it contains.
@@ -707,7 +731,8 @@ TEST(Perception, BadConfusionMatricesNameTheEntry) {
     std::vector<std::string> expect;
   };
   const std::vector<Case> cases = {
-      {"[0.07, 0.88, 0.05]", "[0.07, 0.78, 0.05]",
+      {"[0.07, 0.88, 0.05]",
+       "[0.07, 0.78, 0.05]",
        {"p.toml", "perception.confusion.nominal[1]", "true level S", "sums to 0.9", "within 1e-9"}},
       {"[0.02, 0.10, 0.88]", "[0.02, 0.10, 0.98]", {"perception.confusion.nominal[2]", "true level I", "sums to 1.1"}},
       {"[0.05, 0.92, 0.03]", "[0.05, 0.92, -0.03]", {"perception.confusion.reduced[1][2]", "-0.03", "negative"}},
@@ -716,12 +741,15 @@ TEST(Perception, BadConfusionMatricesNameTheEntry) {
       {"reduced = [[0.98, 0.015, 0.005], [0.05, 0.92, 0.03], [0.01, 0.05, 0.94]]",
        "reduced = [[0.98, 0.015, 0.005], [0.05, 0.92, 0.03]]",
        {"perception.confusion.reduced", "expected an array of 3 rows", "got 2 rows"}},
-      {"reduced = [[0.98, 0.015, 0.005], [0.05, 0.92, 0.03], [0.01, 0.05, 0.94]]", "",
+      {"reduced = [[0.98, 0.015, 0.005], [0.05, 0.92, 0.03], [0.01, 0.05, 0.94]]",
+       "",
        {"perception.confusion.reduced", "missing"}},
       {"nominal = [[0.96", "fast = [[0.96", {"perception.confusion", "fast", "unknown key"}},
       {"[0.96, 0.03, 0.01]", "[0.96, \"x\", 0.01]", {"perception.confusion.nominal[0][1]", "\"x\""}},
       {"reduced = 0.02", "reduced = -1", {"perception.redraw_rate.reduced", "-1", "negative"}},
-      {"nominal = [0.1, 0.05, 0.05]", "nominal = [0.1, 0.05]", {"perception.redraw_rate.nominal", "expected one per true level"}},
+      {"nominal = [0.1, 0.05, 0.05]",
+       "nominal = [0.1, 0.05]",
+       {"perception.redraw_rate.nominal", "expected one per true level"}},
       {"description = \"test matrix\"", "descripton = 1", {"perception", "descripton", "unknown key"}},
   };
   for (const auto& c : cases) {
@@ -791,8 +819,7 @@ TEST(Perception, FromCountsAndValidateCountsFiles) {
   const Spec& s = default_spec();
   // Per speed, rows true A S I, columns reported A S I UNKNOWN; no I observed at reduced speed.
   const std::vector<std::vector<std::vector<uint64_t>>> counts = {
-      {{950, 40, 0, 10}, {30, 960, 10, 0}, {0, 20, 970, 10}},
-      {{990, 10, 0, 0}, {5, 995, 0, 0}, {0, 0, 0, 0}}};
+      {{950, 40, 0, 10}, {30, 960, 10, 0}, {0, 20, 970, 10}}, {{990, 10, 0, 0}, {5, 995, 0, 0}, {0, 0, 0, 0}}};
   const Perception p = perception_from_counts(counts, s, 0.05, "rules");
   EXPECT_DOUBLE_EQ(p.probability(3, 0, 0, 2), 10.0 / 1000);  // UNKNOWN counts as I
   EXPECT_DOUBLE_EQ(p.probability(3, 0, 2, 2), 980.0 / 1000);
@@ -818,9 +845,13 @@ TEST(Perception, FromCountsAndValidateCountsFiles) {
   EXPECT_THROW(perception_from_counts(counts, s, -1), SpecError);
 
   // The counts file safescad-validate writes ("safescad-confusion"), read by --confusion.
-  nlohmann::json j = {{"format", "safescad-confusion"}, {"format_version", 1}, {"analyser", "rules"},
-                      {"true_levels", {"A", "S", "I"}}, {"reported_levels", {"A", "S", "I", "unknown"}},
-                      {"speeds", 2}, {"unit", "sensor samples"}};
+  nlohmann::json j = {{"format", "safescad-confusion"},
+                      {"format_version", 1},
+                      {"analyser", "rules"},
+                      {"true_levels", {"A", "S", "I"}},
+                      {"reported_levels", {"A", "S", "I", "unknown"}},
+                      {"speeds", 2},
+                      {"unit", "sensor samples"}};
   for (int v = 0; v < 2; ++v) j["matrices"].push_back({{"speed", v}, {"counts", counts[static_cast<size_t>(v)]}});
   const std::string text = j.dump();
   std::string e;
@@ -871,7 +902,8 @@ TEST(Perception, SearchForTheAnalyserGivesAReproducibleFront) {
 
 TEST(Perception, ShippedRulesLagModel) {
   // deploy/spec/rules-lag-perception.json: identity matrix, report lagging 2.5 s on average.
-  const std::string path = default_spec_path().substr(0, default_spec_path().rfind('/') + 1) + "rules-lag-perception.json";
+  const std::string path =
+      default_spec_path().substr(0, default_spec_path().rfind('/') + 1) + "rules-lag-perception.json";
   Spec s = default_spec();
   s.perception = load_perception_file(path, s);
   EXPECT_TRUE(s.perception->hold_on_change);

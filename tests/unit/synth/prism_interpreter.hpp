@@ -44,14 +44,17 @@ struct PrismInterpreter {
   double value(const std::string& e) const {
     if (auto it = consts.find(e); it != consts.end()) return it->second;
     // A difference (the jump share of a step model): "1 - sf_nominal".
-    if (const auto minus = e.find(" - "); minus != std::string::npos) return value(e.substr(0, minus)) - value(e.substr(minus + 3));
+    if (const auto minus = e.find(" - "); minus != std::string::npos)
+      return value(e.substr(0, minus)) - value(e.substr(minus + 3));
     // Products of factors, a factor optionally in parentheses: "(1/900)*p_nominal_S_S",
     // "kappa_nominal_S*p_nominal_S_A".
     if (const auto star = e.find(")*"); star != std::string::npos && e.front() == '(')
       return value(e.substr(1, star - 1)) * value(e.substr(star + 2));
-    if (const auto star = e.find('*'); star != std::string::npos) return value(e.substr(0, star)) * value(e.substr(star + 1));
+    if (const auto star = e.find('*'); star != std::string::npos)
+      return value(e.substr(0, star)) * value(e.substr(star + 1));
     if (const auto sl = e.find(" / "); sl != std::string::npos) return value(e.substr(0, sl)) / value(e.substr(sl + 3));
-    if (const auto sl = e.find('/'); sl != std::string::npos) return std::stod(e.substr(0, sl)) / std::stod(e.substr(sl + 1));
+    if (const auto sl = e.find('/'); sl != std::string::npos)
+      return std::stod(e.substr(0, sl)) / std::stod(e.substr(sl + 1));
     return std::stod(e);
   }
 
@@ -85,7 +88,8 @@ struct PrismInterpreter {
           c.updates.push_back({u.substr(1, eq - 1), u.substr(eq + 2, u.size() - eq - 3)});
         }
         commands.push_back(c);
-      } else if (line != "ctmc" && line.find(" : [0..") == std::string::npos && line.find(" : bool") == std::string::npos) {
+      } else if (line != "ctmc" && line.find(" : [0..") == std::string::npos &&
+                 line.find(" : bool") == std::string::npos) {
         ADD_FAILURE() << "unexpected line: " << line;
       }
     }

@@ -40,9 +40,9 @@ TEST(Spec, DefaultInstanceMatchesReference) {
   EXPECT_DOUBLE_EQ(s.planning_rate.value, 2);
   EXPECT_DOUBLE_EQ(s.timer_rate.value, 0.2);
   // Combination index = (a1 a2) * q + v: acoustic alone is a = 10 -> index 4 at v = 0.
-  EXPECT_DOUBLE_EQ(s.driver_rate(1, 0, 4), 1.0 / 20);   // S->A with acoustic
-  EXPECT_DOUBLE_EQ(s.driver_rate(1, 0, 2), 1.0 / 15);   // S->A with haptic (a = 01)
-  EXPECT_DOUBLE_EQ(s.driver_rate(2, 1, 7), 1.0 / 20);   // I->S with both, reduced speed
+  EXPECT_DOUBLE_EQ(s.driver_rate(1, 0, 4), 1.0 / 20);    // S->A with acoustic
+  EXPECT_DOUBLE_EQ(s.driver_rate(1, 0, 2), 1.0 / 15);    // S->A with haptic (a = 01)
+  EXPECT_DOUBLE_EQ(s.driver_rate(2, 1, 7), 1.0 / 20);    // I->S with both, reduced speed
   EXPECT_DOUBLE_EQ(s.driver_rate(0, 2, 0), 1.0 / 7200);  // A->I without alerts
   EXPECT_DOUBLE_EQ(s.reward(Objective::nuisance, 0, 4), 1);
   EXPECT_DOUBLE_EQ(s.reward(Objective::nuisance, 0, 2), 2);
@@ -120,8 +120,9 @@ TEST(Spec, UnknownKeysAndTypes) {
 
 TEST(Spec, AbsorbingLevelRejected) {
   std::string t = default_text();
-  for (const char* from : {"\"I->A\" = \"1/600\"", "\"I->S\" = \"1/300\"", "\"I->A\" = \"1/60\"", "\"I->S\" = \"1/30\"",
-                           "\"I->A\" = \"1/40\"", "\"I->S\" = \"1/25\"", "\"I->A\" = \"1/20\"", "\"I->S\" = \"1/20\""}) {
+  for (const char* from :
+       {"\"I->A\" = \"1/600\"", "\"I->S\" = \"1/300\"", "\"I->A\" = \"1/60\"", "\"I->S\" = \"1/30\"",
+        "\"I->A\" = \"1/40\"", "\"I->S\" = \"1/25\"", "\"I->A\" = \"1/20\"", "\"I->S\" = \"1/20\""}) {
     const auto p = t.find(from);
     ASSERT_NE(p, std::string::npos) << from;
     t.replace(p, std::string(from).size(), std::string(from).substr(0, 7) + " = 0");

@@ -12,8 +12,8 @@ TEST(Confusion, CountsProbabilitiesAndRoundTrip) {
   c.add(0, 0, 1, 10);
   c.add(1, 2, 3, 4);
   c.add(1, 2, 2, 4);
-  c.add(2, 0, 0);   // no speed 2: ignored
-  c.add(0, 3, 0);   // no true level 3: ignored
+  c.add(2, 0, 0);  // no speed 2: ignored
+  c.add(0, 3, 0);  // no true level 3: ignored
   EXPECT_EQ(c.ignored(), 2u);
   EXPECT_EQ(c.total(), 108u);
   EXPECT_DOUBLE_EQ(c.probability(0, 0, 1), 0.1);

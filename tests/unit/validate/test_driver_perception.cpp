@@ -87,7 +87,8 @@ TEST(DriverCalibration, StepModelCountsTwoStepsForATwoLevelChange) {
     EXPECT_EQ(c.steps[v * 3 + 1], 4u);
     EXPECT_EQ(c.steps[v * 3 + 2], 6u);
     for (int l = 0; l < 3; ++l)
-      EXPECT_NEAR(c.model.redraw_rate(3, v, l), static_cast<double>(c.steps[v * 3 + l]) / c.step_time_s[v * 3 + l], 1e-12);
+      EXPECT_NEAR(c.model.redraw_rate(3, v, l), static_cast<double>(c.steps[v * 3 + l]) / c.step_time_s[v * 3 + l],
+                  1e-12);
   }
   // The rules analyser publishes A -> I as A -> S -> I (its window passes through S).
   EXPECT_EQ(c.two_level[0], 4u);

@@ -58,8 +58,12 @@ TEST(DdsRunner, JourneyFromStatsFiles) {
   const nlohmann::json mon = {{"end", "journey end"},
                               {"sim", {{"samples", 6000}}},
                               {"journey",
-                               {{"sim_seconds", 600.0}, {"nuisance", 3.5}, {"progress_km", 9.9}, {"risk", 12.0},
-                                {"level_changes", 4}, {"time_in_level_s", {{"A", 500.0}, {"S", 90.0}, {"I", 10.0}}}}}};
+                               {{"sim_seconds", 600.0},
+                                {"nuisance", 3.5},
+                                {"progress_km", 9.9},
+                                {"risk", 12.0},
+                                {"level_changes", 4},
+                                {"time_in_level_s", {{"A", 500.0}, {"S", 90.0}, {"I", 10.0}}}}}};
   const nlohmann::json plan = {{"plans", {{"level_change", 4}, {"timer", 20}, {"stale", 0}}}, {"table_swaps", 0}};
   const nlohmann::json exec = {{"mrms", 1}, {"alerts_raised", 3}, {"transition_demands", 1}};
   const JourneyResult r = journey_from_stats(7, mon, plan, exec, 2);

@@ -21,8 +21,8 @@ TEST(Stats, StudentTQuantilesMatchTables) {
 }
 
 TEST(Stats, IncompleteBetaKnownValues) {
-  EXPECT_NEAR(incomplete_beta(1, 1, 0.3), 0.3, 1e-14);            // uniform
-  EXPECT_NEAR(incomplete_beta(2, 3, 0.4), 0.5248, 1e-12);          // 1 - sum binomial
+  EXPECT_NEAR(incomplete_beta(1, 1, 0.3), 0.3, 1e-14);     // uniform
+  EXPECT_NEAR(incomplete_beta(2, 3, 0.4), 0.5248, 1e-12);  // 1 - sum binomial
   EXPECT_NEAR(incomplete_beta(0.5, 0.5, 0.5), 0.5, 1e-12);
   EXPECT_THROW(incomplete_beta(0, 1, 0.5), std::invalid_argument);
   EXPECT_THROW(incomplete_beta(1, 1, 1.5), std::invalid_argument);
@@ -43,8 +43,10 @@ TEST(Stats, SummaryIntervalByHand) {
 }
 
 TEST(Stats, WelchMatchesHandComputation) {
-  const std::vector<double> a = {27.5, 21.0, 19.0, 23.6, 17.0, 17.9, 16.9, 20.1, 21.9, 22.6, 23.1, 19.6, 19.0, 21.7, 21.4};
-  const std::vector<double> b = {27.1, 22.0, 20.8, 23.4, 23.4, 23.5, 25.8, 22.0, 24.8, 20.2, 21.9, 22.1, 22.9, 20.5, 24.4};
+  const std::vector<double> a = {27.5, 21.0, 19.0, 23.6, 17.0, 17.9, 16.9, 20.1,
+                                 21.9, 22.6, 23.1, 19.6, 19.0, 21.7, 21.4};
+  const std::vector<double> b = {27.1, 22.0, 20.8, 23.4, 23.4, 23.5, 25.8, 22.0,
+                                 24.8, 20.2, 21.9, 22.1, 22.9, 20.5, 24.4};
   const WelchResult w = welch_test(a, b);
   // Welch's (1947) example as computed by R's t.test: t = -2.46, df = 24.99, p = 0.021.
   EXPECT_NEAR(w.t, -2.46, 0.01);

@@ -51,14 +51,14 @@ double gamma_quantile(double shape, double rate, double q);
 /// One cell's data and posterior.
 struct RateEstimate {
   int from = 0, to = 0;
-  uint32_t alerts = 0;  ///< alert bit pattern (a1 most significant)
-  int speed = -1;       ///< -1: pooled over speeds
-  long n = 0;           ///< observed changes from -> to in this cell
-  double exposure = 0;  ///< seconds spent in `from` under this cell's combination(s)
-  double shipped = 0;   ///< the shipped rate r0 (1/s)
-  double shape = 0, rate = 0;  ///< posterior Gamma(shape, rate)
-  double mean = 0;             ///< posterior mean (1/s)
-  double lower = 0, upper = 0; ///< credible interval at the configured level (1/s)
+  uint32_t alerts = 0;          ///< alert bit pattern (a1 most significant)
+  int speed = -1;               ///< -1: pooled over speeds
+  long n = 0;                   ///< observed changes from -> to in this cell
+  double exposure = 0;          ///< seconds spent in `from` under this cell's combination(s)
+  double shipped = 0;           ///< the shipped rate r0 (1/s)
+  double shape = 0, rate = 0;   ///< posterior Gamma(shape, rate)
+  double mean = 0;              ///< posterior mean (1/s)
+  double lower = 0, upper = 0;  ///< credible interval at the configured level (1/s)
 };
 
 /// The estimator's data, for persisting it (safescad-adapt's state file): the counts per
@@ -122,9 +122,9 @@ class RateEstimator {
   synth::Spec shipped_;
   EstimatorConfig config_;
   bool pooled_ = false;
-  int speeds_cells_ = 1;  // speed cells: 1 when pooled, q otherwise
-  std::vector<long> n_;          // [((from * n + to) * 2^m + a) * speeds_cells + v]
-  std::vector<double> exposure_; // [(from * 2^m + a) * speeds_cells + v]
+  int speeds_cells_ = 1;          // speed cells: 1 when pooled, q otherwise
+  std::vector<long> n_;           // [((from * n + to) * 2^m + a) * speeds_cells + v]
+  std::vector<double> exposure_;  // [(from * 2^m + a) * speeds_cells + v]
   bool started_ = false;
   double last_t_ = 0;
   int level_ = 0, combination_ = 0;
@@ -138,7 +138,7 @@ struct DeviationConfig {
   /// driver who matches the shipped rates from being flagged by the repeated looks of an
   /// online test (see docs/adaptation.md). >= 1.
   double margin = 1.5;
-  long min_events = 20;          ///< minimum evidence: n >= min_events ...
+  long min_events = 20;           ///< minimum evidence: n >= min_events ...
   double min_exposure_s = 36000;  ///< ... or E >= min_exposure_s (10 h in the from-level and combination)
 };
 void validate(const DeviationConfig& c);

@@ -17,18 +17,18 @@
 namespace safescad::adapt {
 
 struct AdaptProcessConfig {
-  std::string spec_file;          ///< shipped spec (prior); "": deploy/spec/default-instance.toml
-  std::string table_file;         ///< running table at start; "": the built-in default table
-  std::string table_private_key;  ///< PEM key the adapted tables are signed with; "": unsigned
-  std::string table_public_key;   ///< tables seen on the topic are believed only if signed by it
-  std::string state_file;         ///< counts persisted here; "": not persisted
+  std::string spec_file;           ///< shipped spec (prior); "": deploy/spec/default-instance.toml
+  std::string table_file;          ///< running table at start; "": the built-in default table
+  std::string table_private_key;   ///< PEM key the adapted tables are signed with; "": unsigned
+  std::string table_public_key;    ///< tables seen on the topic are believed only if signed by it
+  std::string state_file;          ///< counts persisted here; "": not persisted
   double publish_interval_s = 60;  ///< journey seconds between RateEstimate samples
   double save_interval_s = 600;    ///< journey seconds between state saves (also after a swap and at exit)
   double input_silence_s = 2;      ///< no Attentiveness for this long: observation interrupted
   /// Reported levels held shorter than this are transients of one change (ReportDebouncer);
   /// 0: every report change is a level change.
   double report_settle_s = 4;
-  AdapterConfig adapter;           ///< [estimator], [deviation], [resynthesis], check_interval_s
+  AdapterConfig adapter;  ///< [estimator], [deviation], [resynthesis], check_interval_s
 };
 /// Reads `path` ("" = all defaults) strictly: unknown keys, wrong types and out-of-range
 /// values throw StartupError naming the file, the key and the value.
@@ -36,9 +36,9 @@ AdaptProcessConfig load_adapt_config(const std::string& path);
 
 /// What the state file holds.
 struct AdaptState {
-  std::string spec_id;            ///< the shipped spec the counts belong to
+  std::string spec_id;  ///< the shipped spec the counts belong to
   EstimatorCounts counts;
-  synth::Spec reference;          ///< the rates the running table was last judged under
+  synth::Spec reference;  ///< the rates the running table was last judged under
   int resyntheses = 0;
   std::optional<ControllerTable> running;  ///< the running table when saved
   uint64_t tables_published = 0;
@@ -102,8 +102,8 @@ class ReportDebouncer {
   void forward(const Event& e);  // to the adapter
   Adapter& a_;
   double settle_;
-  std::vector<Event> chain_;     // the unsettled chain, from its first change
-  std::vector<Event> held_;      // settled events younger than settle_s (the delay line)
+  std::vector<Event> chain_;  // the unsettled chain, from its first change
+  std::vector<Event> held_;   // settled events younger than settle_s (the delay line)
   double now_ = -1e300, last_fwd_ = -1e300;
   bool exact_ = false;
   int settled_ = -1;  // the level last passed on; -1: not observing

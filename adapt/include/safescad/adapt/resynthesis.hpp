@@ -26,7 +26,7 @@ struct ResynthConfig {
   int population = 100;   ///< NSGA-II population (>= 2)
   int generations = 100;  ///< NSGA-II generations (>= 1)
   uint64_t seed = 1;
-  int threads = 1;        ///< evaluation threads (1..64): the search shares the car's CPU
+  int threads = 1;  ///< evaluation threads (1..64): the search shares the car's CPU
   /// Steepest-descent steps on risk from the running table over single-option changes that
   /// keep nuisance and progress no worse (0..1000; 0: NSGA-II front only).
   int local_steps = 30;
@@ -50,9 +50,9 @@ void validate(const ResynthConfig& c);
 struct Outcome {
   bool accepted = false;
   bool cancelled = false;
-  std::string reason;                 ///< why accepted or not, with the numbers
-  std::array<double, 3> running{};    ///< running table under the estimate (nuisance, progress, risk)
-  std::array<double, 3> candidate{};  ///< chosen candidate under the estimate (if any)
+  std::string reason;                    ///< why accepted or not, with the numbers
+  std::array<double, 3> running{};       ///< running table under the estimate (nuisance, progress, risk)
+  std::array<double, 3> candidate{};     ///< chosen candidate under the estimate (if any)
   std::optional<ControllerTable> table;  ///< the new table (accepted only), sealed and validated
   int front_size = 0;
   int eligible = 0;  ///< front members that passed the rule

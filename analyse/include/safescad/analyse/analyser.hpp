@@ -19,11 +19,11 @@ namespace safescad::analyse {
 
 struct Assessment {
   Level level = Level::Unknown;
-  bool robust = false;            // input inside a verified robustness region (dnn); false otherwise
-  float intention = -1.0f;        // predicted take-over intention probability; -1: not predicted
-  float takeover_time_s = -1.0f;  // predicted take-over time; -1: not predicted
-  float takeover_quality = -1.0f; // predicted take-over quality; -1: not predicted
-  bool from_ground_truth = false; // level is the simulator's truth
+  bool robust = false;             // input inside a verified robustness region (dnn); false otherwise
+  float intention = -1.0f;         // predicted take-over intention probability; -1: not predicted
+  float takeover_time_s = -1.0f;   // predicted take-over time; -1: not predicted
+  float takeover_quality = -1.0f;  // predicted take-over quality; -1: not predicted
+  bool from_ground_truth = false;  // level is the simulator's truth
 };
 
 class Analyser {

@@ -26,13 +26,13 @@ struct Regions {
   std::string model_version;  // the model the cells were verified for
   float radius = 0.0f;        // certified perturbation radius, normalised units
   struct Node {
-    int dim = -1;             // split dimension; -1: a leaf
-    float threshold = 0.0f;   // x[dim] < threshold: child `left`, else `left + 1`
+    int dim = -1;            // split dimension; -1: a leaf
+    float threshold = 0.0f;  // x[dim] < threshold: child `left`, else `left + 1`
     int left = -1;
-    bool certified = false;   // leaves only
-    ClassSets allowed{};      // of a certified leaf: the proved set of decisions
+    bool certified = false;  // leaves only
+    ClassSets allowed{};     // of a certified leaf: the proved set of decisions
   };
-  std::vector<Node> nodes;    // nodes[0] is the root; children come after their parent
+  std::vector<Node> nodes;  // nodes[0] is the root; children come after their parent
   /// The certified leaf containing xn, or -1 (a tree descent: O(depth)).
   int find(const Input& xn) const noexcept;
   /// The leaf containing xn, certified or not.
@@ -80,15 +80,15 @@ struct DnnSettings {
   std::string model = "models/takeover-v2.model.json";      // model file (relative: see resolve_path)
   std::string regions = "models/takeover-v2.regions.json";  // regions file of that model
   AttentivenessThresholds thresholds;
-  int min_features = 6;       // fewer available features: UNKNOWN
+  int min_features = 6;               // fewer available features: UNKNOWN
   bool lower_outside_regions = true;  // the method's rule; false only reports the robust flag
   /// How `robust` is decided: "proof" (the default: x +- the regions file's radius is proved
   /// at run time by the interval, then the linear bound; microseconds a sample, docs/dnn.md)
   /// or "regions" (the input lies in a certified cell of the regions file, proved at design
   /// time: 0.1 us, but the cells cover few of the loop's inputs, docs/dnn.md).
   std::string robustness = "proof";
-  int debounce = 3;           // consecutive evaluations a new level needs
-  double debounce_s = 0.5;    // ... spanning at least this much journey time
+  int debounce = 3;         // consecutive evaluations a new level needs
+  double debounce_s = 0.5;  // ... spanning at least this much journey time
 };
 DnnSettings load_dnn_settings(ConfigReader& section);  // does not open the files
 std::string describe(const DnnSettings& s);

@@ -3,8 +3,8 @@
 // fixed-order feature vector (features.hpp), its versioned model file (docs/dnn.md), the
 // post-training int8 quantisation with its own saturating kernels, and sound bounds on exactly
 // that int8 arithmetic (interval propagation, a CROWN-style linear relaxation, exhaustive
-// grid enumeration), used by the design-time robustness verifier and by the tests. Eigen only (a fixed-size hand-written forward pass beats a
-// general inference engine for one sample at a time).
+// grid enumeration), used by the design-time robustness verifier and by the tests. Eigen only (a fixed-size
+// hand-written forward pass beats a general inference engine for one sample at a time).
 #pragma once
 #include <array>
 #include <cstdint>
@@ -40,10 +40,10 @@ struct Layer {
 
 /// What the labels mean, stored with the model so the run time needs nothing else.
 struct LabelInfo {
-  double time_lo_s = 0, time_hi_s = 0;        // time class: < lo fast, > hi slow (population mean -/+ sd)
-  double quality_lo = 0, quality_hi = 0;      // quality class: < lo low, > hi high (population terciles)
-  std::array<double, 3> time_class_s{};       // median take-over time of each time class (training set)
-  std::array<double, 3> quality_class{};      // median quality score of each quality class (training set)
+  double time_lo_s = 0, time_hi_s = 0;    // time class: < lo fast, > hi slow (population mean -/+ sd)
+  double quality_lo = 0, quality_hi = 0;  // quality class: < lo low, > hi high (population terciles)
+  std::array<double, 3> time_class_s{};   // median take-over time of each time class (training set)
+  std::array<double, 3> quality_class{};  // median quality score of each quality class (training set)
 };
 
 /// The decision of the network: the argmax class of each head.
@@ -62,7 +62,7 @@ bool contains(const ClassSets& s, const Decision& d) noexcept;
 /// Float model: normalisation, layers (ReLU between, none after the last), labels, and the
 /// calibrated activation ranges the int8 model is derived from.
 struct Model {
-  std::string version;                      // e.g. "dnn-v1-s1-h32x32" (<= 32 characters are published)
+  std::string version;  // e.g. "dnn-v1-s1-h32x32" (<= 32 characters are published)
   int feature_set_version = kFeatureSetVersion;
   std::array<float, kInputs> mean{}, sd{};  // x_n = (x - mean) / sd; a missing feature is x_n = 0
   std::vector<Layer> layers;
@@ -70,7 +70,7 @@ struct Model {
   /// Per layer: max |input| over the calibration set (layer 0: normalised features); empty
   /// when not yet calibrated (then the int8 model cannot be built).
   std::vector<float> act_range;
-  std::string provenance;                   // free text: generator seed, data set, training settings
+  std::string provenance;  // free text: generator seed, data set, training settings
 
   Input normalise(const Features& f) const noexcept;
   /// Float forward pass of one normalised input; returns the 8 logits.
@@ -118,8 +118,8 @@ class Int8Model {
   /// Intermediate accumulator bounds are the tighter of interval and linear bounds.
   struct LinearBound {
     bool certified = false;
-    double worst_margin = 0;                      // lowest certified lower bound minus its float margin
-    std::array<double, kInputs> split_score{};    // per input: |coefficient| x width in the worst margin's bound
+    double worst_margin = 0;                    // lowest certified lower bound minus its float margin
+    std::array<double, kInputs> split_score{};  // per input: |coefficient| x width in the worst margin's bound
   };
   LinearBound certify_linear(const Input& lo, const Input& hi, const Decision& d) const;
   /// The same bound for a product set of decisions: for every head and every class k outside

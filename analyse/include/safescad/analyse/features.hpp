@@ -13,8 +13,19 @@ namespace safescad::analyse {
 
 /// SensorSample fields in IDL order; bit i of valid_mask refers to field i.
 enum class Field : int {
-  GazeX = 0, GazeY, Fixation, Pupil, EyeClosure, HeartRate, Rr, SkinConductance,
-  Speed, Steering, LaneOffset, Throttle, Brake,
+  GazeX = 0,
+  GazeY,
+  Fixation,
+  Pupil,
+  EyeClosure,
+  HeartRate,
+  Rr,
+  SkinConductance,
+  Speed,
+  Steering,
+  LaneOffset,
+  Throttle,
+  Brake,
 };
 constexpr int kFieldCount = 13;
 constexpr uint32_t field_bit(Field f) noexcept { return 1u << static_cast<int>(f); }
@@ -69,20 +80,20 @@ std::string_view feature_name(Feature f) noexcept;  // snake_case, e.g. "gaze_sd
 int feature_index(std::string_view name) noexcept;
 
 struct Features {
-  std::array<double, kFeatureCount> value{};    // 0 where support is 0
+  std::array<double, kFeatureCount> value{};      // 0 where support is 0
   std::array<uint32_t, kFeatureCount> support{};  // how many samples (or beats, reversals' samples) it rests on
-  double span_s = 0.0;                          // journey time covered by the window
-  uint32_t samples = 0;                         // samples in the window
+  double span_s = 0.0;                            // journey time covered by the window
+  uint32_t samples = 0;                           // samples in the window
   double operator[](Feature f) const noexcept { return value[static_cast<int>(f)]; }
   uint32_t support_of(Feature f) const noexcept { return support[static_cast<int>(f)]; }
   bool available(Feature f) const noexcept { return support_of(f) > 0; }
 };
 
 struct WindowSettings {
-  double length_s = 3.0;              // journey-time length of the sliding window
-  double perclos_closure = 0.8;       // eye_closure above this counts as closed (PERCLOS)
-  double reversal_gap_deg = 2.0;      // steering dead band: a reversal needs this much travel back
-  double beat_gap_s = 2.0;            // successive rr values further apart than this are not successive beats
+  double length_s = 3.0;          // journey-time length of the sliding window
+  double perclos_closure = 0.8;   // eye_closure above this counts as closed (PERCLOS)
+  double reversal_gap_deg = 2.0;  // steering dead band: a reversal needs this much travel back
+  double beat_gap_s = 2.0;        // successive rr values further apart than this are not successive beats
 };
 
 /// Sliding window with running sums. Samples must arrive in (roughly) journey-time order: a
@@ -103,10 +114,10 @@ class FeatureWindow {
     int64_t t_ns;
     std::array<float, kFieldCount> v;  // lane offset stored as |x|
     uint32_t valid;
-    bool closed;       // eye closed (PERCLOS)
-    bool has_diff;     // this sample starts a new beat with a predecessor beat
-    double diff_sq;    // (rr - previous rr)^2
-    bool reversal;     // a steering reversal was detected at this sample
+    bool closed;     // eye closed (PERCLOS)
+    bool has_diff;   // this sample starts a new beat with a predecessor beat
+    double diff_sq;  // (rr - previous rr)^2
+    bool reversal;   // a steering reversal was detected at this sample
   };
   void add(const Record& r, double sign);
   void recompute() noexcept;

@@ -25,11 +25,11 @@ namespace safescad::analyse {
 
 /// The stage's configuration file (deploy/config/analyse.toml).
 struct StageSettings {
-  std::string analyser = "oracle";   // registered analyser name (--analyser overrides)
-  WindowSettings window;             // [window]: length_s, perclos_closure, reversal_gap_deg, beat_gap_s
-  double staleness_s = 0.5;          // journey s without a fresh valid sample before UNKNOWN
-  double unknown_period_s = 0.25;    // journey s between repeated UNKNOWNs while stale (< the 1 s stream deadline)
-  int sensor_queue_depth = 64;       // SensorSample reader history (keep-last) per vehicle
+  std::string analyser = "oracle";     // registered analyser name (--analyser overrides)
+  WindowSettings window;               // [window]: length_s, perclos_closure, reversal_gap_deg, beat_gap_s
+  double staleness_s = 0.5;            // journey s without a fresh valid sample before UNKNOWN
+  double unknown_period_s = 0.25;      // journey s between repeated UNKNOWNs while stale (< the 1 s stream deadline)
+  int sensor_queue_depth = 64;         // SensorSample reader history (keep-last) per vehicle
   double reject_log_interval_s = 5.0;  // wall s between log lines about rejected fields (per field)
 };
 
@@ -42,7 +42,8 @@ struct LoadedConfig {
 /// registered analyser (all validated, so a typo in an unused section is still an error).
 /// `analyser_override` (from --analyser) replaces the file's choice when not empty.
 /// Throws StartupError (unknown keys, bad values, unknown analyser listing the known ones).
-LoadedConfig load_config(ConfigReader& cfg, const AnalyserRegistry& registry, const std::string& analyser_override = "");
+LoadedConfig load_config(ConfigReader& cfg, const AnalyserRegistry& registry,
+                         const std::string& analyser_override = "");
 void validate(const StageSettings& s, const AnalyserRegistry& registry);
 std::string describe(const StageSettings& s);
 
@@ -67,17 +68,17 @@ class LatencyHistogram {
 };
 
 struct PipelineStats {
-  uint64_t samples = 0;                  // samples for this vehicle
-  uint64_t other_vehicle = 0;            // samples for other vehicles (ignored)
-  uint64_t samples_with_rejects = 0;     // samples with at least one out-of-range field
+  uint64_t samples = 0;                                 // samples for this vehicle
+  uint64_t other_vehicle = 0;                           // samples for other vehicles (ignored)
+  uint64_t samples_with_rejects = 0;                    // samples with at least one out-of-range field
   std::array<uint64_t, kFieldCount> rejected_fields{};  // per field
-  uint64_t samples_without_valid = 0;    // samples with no valid field at all
-  uint64_t window_restarts = 0;          // source time went back by more than the window
-  std::array<uint64_t, 4> published{};   // per Level (A, S, I, unknown)
-  uint64_t level_changes = 0;            // between consecutive published messages
-  uint64_t stale_unknowns = 0;           // UNKNOWNs published because the stream went stale
-  uint64_t stale_episodes = 0;           // times the stream went stale
-  LatencyHistogram processing;           // per-sample processing time
+  uint64_t samples_without_valid = 0;                   // samples with no valid field at all
+  uint64_t window_restarts = 0;                         // source time went back by more than the window
+  std::array<uint64_t, 4> published{};                  // per Level (A, S, I, unknown)
+  uint64_t level_changes = 0;                           // between consecutive published messages
+  uint64_t stale_unknowns = 0;                          // UNKNOWNs published because the stream went stale
+  uint64_t stale_episodes = 0;                          // times the stream went stale
+  LatencyHistogram processing;                          // per-sample processing time
   /// Samples with ground truth (simulator): [true level][published level], for validating analysers.
   std::array<std::array<uint64_t, 4>, 4> truth_confusion{};
   nlohmann::json to_json() const;

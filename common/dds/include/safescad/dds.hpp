@@ -26,7 +26,8 @@ using SourceLocation = std::source_location;
 #else
 class SourceLocation {
  public:
-  static constexpr SourceLocation current(const char* file = __builtin_FILE(), unsigned line = __builtin_LINE()) noexcept {
+  static constexpr SourceLocation current(const char* file = __builtin_FILE(),
+                                          unsigned line = __builtin_LINE()) noexcept {
     SourceLocation l;
     l.file_ = file;
     l.line_ = line;
@@ -60,8 +61,7 @@ class Error : public std::runtime_error {
 };
 
 /// Throws dds::Error when rc < 0; returns rc otherwise. For start-up paths.
-inline dds_return_t check(dds_return_t rc, const char* call,
-                          const SourceLocation& where = SourceLocation::current()) {
+inline dds_return_t check(dds_return_t rc, const char* call, const SourceLocation& where = SourceLocation::current()) {
   if (rc < 0) throw Error(rc, call, where);
   return rc;
 }
@@ -154,11 +154,11 @@ class Writer : public Entity {
 
 /// What the middleware reported about a reader since the last call.
 struct ReaderEvents {
-  uint32_t deadline_missed = 0;      // new deadline misses
-  uint32_t liveliness_changes = 0;   // writers that became alive or not alive
-  int32_t writers_alive = 0;         // current alive writers
-  uint32_t samples_lost = 0;         // middleware-detected loss (not all loss is seen here)
-  uint32_t matched = 0;              // current matched writers
+  uint32_t deadline_missed = 0;     // new deadline misses
+  uint32_t liveliness_changes = 0;  // writers that became alive or not alive
+  int32_t writers_alive = 0;        // current alive writers
+  uint32_t samples_lost = 0;        // middleware-detected loss (not all loss is seen here)
+  uint32_t matched = 0;             // current matched writers
 };
 
 template <class T>
@@ -217,7 +217,8 @@ class Reader : public Entity {
     ev.deadline_missed = dl.total_count_change;
     dds_liveliness_changed_status_t lv{};
     check(dds_get_liveliness_changed_status(h_, &lv), "dds_get_liveliness_changed_status");
-    ev.liveliness_changes = static_cast<uint32_t>(std::abs(lv.alive_count_change) + std::abs(lv.not_alive_count_change));
+    ev.liveliness_changes =
+        static_cast<uint32_t>(std::abs(lv.alive_count_change) + std::abs(lv.not_alive_count_change));
     ev.writers_alive = static_cast<int32_t>(lv.alive_count);
     dds_sample_lost_status_t sl{};
     check(dds_get_sample_lost_status(h_, &sl), "dds_get_sample_lost_status");

@@ -19,10 +19,10 @@
 namespace safescad::ddsconfig {
 
 struct CheckOptions {
-  uint32_t domain = 0;                 // the domain the participant will join (which <Domain> applies)
-  bool allow_shared_memory = false;    // SharedMemory/Enable=true is refused unless set (blocks without RouDi)
+  uint32_t domain = 0;                     // the domain the participant will join (which <Domain> applies)
+  bool allow_shared_memory = false;        // SharedMemory/Enable=true is refused unless set (blocks without RouDi)
   bool require_interfaces_present = true;  // a named <NetworkInterface> must exist on this host
-  bool check_security_files = true;    // certificates, keys and signed documents must be readable
+  bool check_security_files = true;        // certificates, keys and signed documents must be readable
 };
 
 /// Environment lookup; the default reads the process environment.
@@ -30,13 +30,13 @@ using EnvLookup = std::function<std::optional<std::string>(const std::string&)>;
 EnvLookup process_env();
 
 struct Summary {
-  std::vector<std::string> sources;       // "file:///..." or "inline XML #k"; empty: Cyclone defaults
-  std::vector<std::string> interfaces;    // names/addresses; empty: Cyclone picks one
-  std::string multicast = "default";      // AllowMulticast value
-  std::vector<std::string> peers;         // unicast discovery peers
+  std::vector<std::string> sources;     // "file:///..." or "inline XML #k"; empty: Cyclone defaults
+  std::vector<std::string> interfaces;  // names/addresses; empty: Cyclone picks one
+  std::string multicast = "default";    // AllowMulticast value
+  std::vector<std::string> peers;       // unicast discovery peers
   std::string participant_index = "default";
   bool security = false;
-  std::string identity_certificate;       // when security is on
+  std::string identity_certificate;  // when security is on
   bool shared_memory = false;
   /// One line: "DDS config file:///a.xml: interfaces lo; multicast false; peers 127.0.0.1; ..."
   std::string describe() const;

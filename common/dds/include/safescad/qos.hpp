@@ -25,14 +25,14 @@ const char* profile_name(QosProfile p) noexcept;
 
 /// Tunables of a profile; all durations in wall-clock ns.
 struct QosSettings {
-  int64_t deadline_ns = 0;             // 0: none. Reader: period after which the writer counts as silent
-  int64_t lease_ns = 1'000'000'000;    // liveliness lease; a dead writer is noticed after this
-  bool manual_liveliness = false;      // manual-by-topic: a hung writer thread counts as dead
-  int32_t depth = 0;                   // 0: the profile's default depth
+  int64_t deadline_ns = 0;                // 0: none. Reader: period after which the writer counts as silent
+  int64_t lease_ns = 1'000'000'000;       // liveliness lease; a dead writer is noticed after this
+  bool manual_liveliness = false;         // manual-by-topic: a hung writer thread counts as dead
+  int32_t depth = 0;                      // 0: the profile's default depth
   int64_t max_blocking_ns = 100'000'000;  // longest a reliable write may block on a full history
-  bool keep_all = false;               // reliable profiles: keep every unacknowledged sample (no
-                                       // overwrite under loss); writes then block when the history
-                                       // is full, for at most max_blocking_ns (counted: topic_health.hpp)
+  bool keep_all = false;                  // reliable profiles: keep every unacknowledged sample (no
+                                          // overwrite under loss); writes then block when the history
+                                          // is full, for at most max_blocking_ns (counted: topic_health.hpp)
 };
 
 /// Rejects zero/negative leases, negative deadlines, absurd depths; names the field.

@@ -86,7 +86,8 @@ template <class T>
 bool write_counted(dds::Writer<T>& w, const T& sample, WriteAccount& account) noexcept {
   const auto t0 = std::chrono::steady_clock::now();
   const Result<void> r = w.write(sample);
-  const int64_t took = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
+  const int64_t took =
+      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
   return account.record(r, sample.stamp.seq, took, w.last_write_timed_out());
 }
 

@@ -22,8 +22,8 @@ using Stamp = safescad_msg_Stamp;
 
 /// Level values as plain ints (= the IDL enum order).
 enum class Level : int { Attentive = 0, Semi = 1, Inattentive = 2, Unknown = 3 };
-const char* level_name(Level l) noexcept;        // "A", "S", "I", "unknown"
-Result<Level> parse_level(std::string_view s);   // accepts A/S/I/U and the long names
+const char* level_name(Level l) noexcept;       // "A", "S", "I", "unknown"
+Result<Level> parse_level(std::string_view s);  // accepts A/S/I/U and the long names
 
 /// Copies a string into a bounded IDL char array, always terminated; false if truncated.
 template <size_t N>
@@ -83,13 +83,13 @@ inline dds::QosSettings stream_qos_settings(double time_scale, double deadline_j
 inline dds::QosSettings event_qos_settings() { return dds::QosSettings{}; }
 
 namespace dds {
-#define SAFESCAD_TOPIC(T, NAME, PROFILE)                                                \
-  template <>                                                                            \
-  struct TopicTraits<msg::T> {                                                          \
-    static constexpr const char* name = NAME;                                            \
-    static constexpr QosProfile profile = PROFILE;                                       \
+#define SAFESCAD_TOPIC(T, NAME, PROFILE)                                                            \
+  template <>                                                                                       \
+  struct TopicTraits<msg::T> {                                                                      \
+    static constexpr const char* name = NAME;                                                       \
+    static constexpr QosProfile profile = PROFILE;                                                  \
     static const dds_topic_descriptor_t* descriptor() noexcept { return &safescad_msg_##T##_desc; } \
-    static const char* check(const msg::T& s) noexcept;                                  \
+    static const char* check(const msg::T& s) noexcept;                                             \
   };
 SAFESCAD_TOPIC(SensorSample, "safescad_SensorSample", QosProfile::SensorStream)
 SAFESCAD_TOPIC(Attentiveness, "safescad_Attentiveness", QosProfile::Reliable)

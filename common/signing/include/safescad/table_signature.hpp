@@ -25,11 +25,11 @@
 namespace safescad::signing {
 
 struct TableSignature {
-  std::string algorithm;               // "ed25519" or "ecdsa-p256-sha256"
+  std::string algorithm;  // "ed25519" or "ecdsa-p256-sha256"
   std::string table_id;
   uint32_t table_version = 0;
-  std::string sha256;                  // of canonical_content(table)
-  std::string key_id;                  // identifies the public key that verifies it
+  std::string sha256;  // of canonical_content(table)
+  std::string key_id;  // identifies the public key that verifies it
   std::vector<unsigned char> signature;
 };
 

@@ -18,13 +18,13 @@
 namespace safescad {
 
 struct CommonOptions {
-  std::string config_path;        // TOML configuration file; empty: built-in defaults
-  uint32_t domain = 0;            // DDS domain id
+  std::string config_path;  // TOML configuration file; empty: built-in defaults
+  uint32_t domain = 0;      // DDS domain id
   std::string vehicle = "vehicle-1";
-  double time_scale = 1.0;        // journey time runs this many times faster than real time
-  int64_t epoch_ns = 0;           // wall-clock ns of journey time 0; 0: now
+  double time_scale = 1.0;  // journey time runs this many times faster than real time
+  int64_t epoch_ns = 0;     // wall-clock ns of journey time 0; 0: now
   std::string log_level = "info";
-  std::string stats_path;         // JSON counters written at exit
+  std::string stats_path;  // JSON counters written at exit
 };
 
 void add_common_options(CLI::App& app, CommonOptions& o);

@@ -23,12 +23,12 @@
 namespace safescad::dashboard {
 
 struct ObserverOptions {
-  double takeover_window_s = 15;   // execute's tau: the countdown starts when the level turns I
-  double horizon_s = 14400;        // T of the objectives the tables were synthesised for
-  double journey_s = 0;            // > 0: alerts, demands, MRMs and objectives after it are not
-                                   // counted (as execute's and the simulator's counters), only shown
-  size_t max_points = 20000;       // per series and vehicle; older points are dropped
-  size_t max_vehicles = 64;        // further vehicle ids are counted, not tracked
+  double takeover_window_s = 15;              // execute's tau: the countdown starts when the level turns I
+  double horizon_s = 14400;                   // T of the objectives the tables were synthesised for
+  double journey_s = 0;                       // > 0: alerts, demands, MRMs and objectives after it are not
+                                              // counted (as execute's and the simulator's counters), only shown
+  size_t max_points = 20000;                  // per series and vehicle; older points are dropped
+  size_t max_vehicles = 64;                   // further vehicle ids are counted, not tracked
   std::vector<ControllerTable> known_tables;  // tables to take objectives from when they are not on the topic
 };
 
@@ -95,8 +95,8 @@ class Observer {
     std::array<SeriesData, kSeriesCount> series;
     std::array<TopicCounters, kTopicCount> counters{};
     std::array<SequenceTracker, kTopicCount> seq;
-    double now_t = 0;  // newest journey time seen from this vehicle
-    int64_t last_wall_ns = 0;  // wall stamp of the newest sample (for latency on the page)
+    double now_t = 0;                           // newest journey time seen from this vehicle
+    int64_t last_wall_ns = 0;                   // wall stamp of the newest sample (for latency on the page)
     mutable int64_t oldest_unsent_wall_ns = 0;  // of the oldest sample not yet in a delta
     std::optional<msg::Attentiveness> att;
     double level_since_t = 0;

@@ -26,7 +26,7 @@ struct ServerOptions {
 
 /// One embedded file.
 struct Asset {
-  const char* path;          // URL path, e.g. "/assets/plot.js"
+  const char* path;  // URL path, e.g. "/assets/plot.js"
   const char* content_type;
   const char* data;
   size_t size;

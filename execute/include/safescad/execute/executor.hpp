@@ -15,10 +15,10 @@
 namespace safescad::execute {
 
 struct ExecuteConfig {
-  Dimensions dims{};                           // must match the planner's tables
-  std::vector<double> speeds_kmh{60.0, 30.0};  // set-point per speed level (q entries)
+  Dimensions dims{};                                               // must match the planner's tables
+  std::vector<double> speeds_kmh{60.0, 30.0};                      // set-point per speed level (q entries)
   std::vector<std::string> alert_effectors{"acoustic", "haptic"};  // effector of alert i (m entries)
-  double takeover_window_s = 15.0;             // tau
+  double takeover_window_s = 15.0;                                 // tau
   /// Fail-safe when the planner is lost (its writer's liveliness lapses: dead or hung):
   /// these alerts (bit layout of Plan.alerts; default all) at this speed level (default
   /// the lowest, q-1) with a transition demand at once, and the MRM if the planner is
@@ -31,7 +31,7 @@ struct ExecuteConfig {
 void validate(const ExecuteConfig& c);
 
 struct Command {
-  uint64_t plan_seq = 0;        // 0: issued by execute itself (MRM start/end)
+  uint64_t plan_seq = 0;  // 0: issued by execute itself (MRM start/end)
   uint32_t alerts = 0;
   bool acoustic = false;
   bool haptic = false;
@@ -40,7 +40,7 @@ struct Command {
   double speed_setpoint_kmh = 0;
   bool transition_demand = false;
   bool mrm = false;
-  int64_t origin_wall_ns = 0;   // traced from the sensor sample that caused it
+  int64_t origin_wall_ns = 0;  // traced from the sensor sample that caused it
 };
 
 /// Whether two commands drive the effectors identically (sequence and origin aside).

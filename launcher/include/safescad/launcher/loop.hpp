@@ -19,14 +19,14 @@ namespace safescad::launcher {
 
 /// What every stage of one loop shares.
 struct LoopOptions {
-  std::string bin_dir;             ///< where the safescad-<stage> executables are
-  std::string dir;                 ///< logs (<stage>.log) and stats (<stage>.stats.json); created
-  uint32_t domain = 0;             ///< DDS domain id of every stage
-  double time_scale = 1.0;         ///< journey seconds per real second
-  int64_t epoch_ns = 0;            ///< CLOCK_REALTIME of journey time 0
-  std::string log_level;           ///< passed as --log-level when not empty
-  std::string config_dir;          ///< <stage>.toml from here unless the stage's own arguments give --config
-  std::vector<std::string> env;    ///< extra environment entries ("NAME=value") for every stage
+  std::string bin_dir;           ///< where the safescad-<stage> executables are
+  std::string dir;               ///< logs (<stage>.log) and stats (<stage>.stats.json); created
+  uint32_t domain = 0;           ///< DDS domain id of every stage
+  double time_scale = 1.0;       ///< journey seconds per real second
+  int64_t epoch_ns = 0;          ///< CLOCK_REALTIME of journey time 0
+  std::string log_level;         ///< passed as --log-level when not empty
+  std::string config_dir;        ///< <stage>.toml from here unless the stage's own arguments give --config
+  std::vector<std::string> env;  ///< extra environment entries ("NAME=value") for every stage
 };
 
 /// Data-flow order of the stages; stop_all() stops them in this order (upstream first), so

@@ -17,11 +17,11 @@ namespace safescad::learn {
 struct Row {
   int driver = 0;
   double t_s = 0;
-  int true_level = -1;                          // 0 A, 1 S, 2 I; -1 unknown (recorded data may lack it)
+  int true_level = -1;                             // 0 A, 1 S, 2 I; -1 unknown (recorded data may lack it)
   std::array<double, analyse::kFeatureCount> x{};  // NaN where the feature had no support
-  int intention = 1;                            // 1: the driver would take over, 0: not
+  int intention = 1;                               // 1: the driver would take over, 0: not
   double takeover_time_s = 0;
-  double takeover_quality = 0;                  // 0 (poor) .. 1 (good)
+  double takeover_quality = 0;  // 0 (poor) .. 1 (good)
 };
 
 /// Header: driver,t_s,true_level,<feature names in features.hpp order>,intention,takeover_time_s,takeover_quality.
@@ -38,15 +38,15 @@ std::vector<Row> read_csv(const std::string& path);
 /// arousal a = 0.5 z_h + 0.5 z_s bends time and quality in an inverted U around it.
 struct TakeoverParams {
   std::array<double, 3> base_time_s{1.8, 3.0, 5.5};  // take-over time at 45 km/h, average driver, per level
-  double time_pupil_gain_s = 0.25;     // per -z_p, times (1 + level): small pupils (sleepier) slow more when drowsy
-  double time_arousal_curv_s = 0.7;   // inverted U: + curv * (a - optimum)^2
-  double time_speed_gain_s = -0.3;     // per 15 km/h above 45 (less time budget: hastier response)
+  double time_pupil_gain_s = 0.25;   // per -z_p, times (1 + level): small pupils (sleepier) slow more when drowsy
+  double time_arousal_curv_s = 0.7;  // inverted U: + curv * (a - optimum)^2
+  double time_speed_gain_s = -0.3;   // per 15 km/h above 45 (less time budget: hastier response)
   double time_noise_s = 0.15;
-  double quality_peak = 0.85;          // quality of an attentive driver at optimal arousal, 30 km/h
+  double quality_peak = 0.85;  // quality of an attentive driver at optimal arousal, 30 km/h
   std::array<double, 3> quality_level_drop{0.0, 0.3, 0.6};  // out of the loop: worse take-overs, per level
-  double quality_arousal_curv = 0.3;   // inverted U: - curv * (a - optimum)^2
+  double quality_arousal_curv = 0.3;                        // inverted U: - curv * (a - optimum)^2
   double arousal_optimum = 0.0;
-  double quality_speed_gain = -0.05;   // per 30 km/h above 30 (less time budget: worse quality)
+  double quality_speed_gain = -0.05;  // per 30 km/h above 30 (less time budget: worse quality)
   double quality_noise = 0.03;
   // Intention: no take-over when the level-lowered arousal a - drop * level + N(0, noise)
   // is below the level's threshold (A: never).
@@ -61,13 +61,13 @@ struct TakeoverParams {
 struct GeneratorSettings {
   int drivers = 120;
   double seconds_per_driver = 400.0;
-  double rate_hz = 10.0;          // the monitor's default sensor rate
-  double stride_s = 1.0;          // one row per this much journey time
+  double rate_hz = 10.0;                              // the monitor's default sensor rate
+  double stride_s = 1.0;                              // one row per this much journey time
   double segment_min_s = 15.0, segment_max_s = 45.0;  // level segments
   std::array<double, 3> level_share{0.4, 0.3, 0.3};
-  double dropout_scale = 1.0;     // multiplies the signal model's dropout probabilities
+  double dropout_scale = 1.0;  // multiplies the signal model's dropout probabilities
   uint64_t seed = 1;
-  analyse::WindowSettings window; // the stage's window (3 s)
+  analyse::WindowSettings window;  // the stage's window (3 s)
   TakeoverParams takeover;
 };
 

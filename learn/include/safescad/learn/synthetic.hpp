@@ -12,10 +12,10 @@
 namespace safescad::analyse {
 
 struct SyntheticSettings {
-  double rate_hz = 100.0;        // samples per journey second
-  double noise = 1.0;            // scales every per-sample noise sd (0: noiseless)
-  double driver_spread = 1.0;    // scales the per-driver offsets (0: everyone is the population mean)
-  double dropout = 0.0;          // per-field probability that a sample's field is flagged invalid
+  double rate_hz = 100.0;      // samples per journey second
+  double noise = 1.0;          // scales every per-sample noise sd (0: noiseless)
+  double driver_spread = 1.0;  // scales the per-driver offsets (0: everyone is the population mean)
+  double dropout = 0.0;        // per-field probability that a sample's field is flagged invalid
 };
 
 /// Per-level population means (A, S, I), as the monitor's simulator is calibrated.

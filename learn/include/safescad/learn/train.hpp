@@ -16,7 +16,7 @@ namespace safescad::learn {
 struct TrainSettings {
   std::vector<int> hidden{32, 32};  // empty: the linear (softmax regression) baseline
   int max_epochs = 80;
-  int patience = 20;                // epochs without a validation-loss improvement before stopping
+  int patience = 20;  // epochs without a validation-loss improvement before stopping
   int batch = 64;
   double learning_rate = 2e-3;
   double weight_decay = 1e-5;
@@ -27,7 +27,7 @@ struct TrainSettings {
   /// lower bound, the others at their upper bounds), per head. eps and w rise linearly from 0
   /// over the first robust_ramp_epochs epochs (w: from 0 to robust_weight); early stopping
   /// only counts epochs after the ramp. robust_eps = 0: plain training.
-  double robust_eps = 0.0;          // normalised units
+  double robust_eps = 0.0;  // normalised units
   double robust_weight = 0.5;
   int robust_ramp_epochs = 20;
 };
@@ -43,19 +43,20 @@ struct TrainReport {
   double best_validation_loss = 0;
 };
 /// Fits normalisation and labels on `train`, trains, keeps the best-validation weights.
-analyse::dnn::Model train(const std::vector<Row>& train, const std::vector<Row>& validation,
-                          const TrainSettings& s, TrainReport* report = nullptr);
+analyse::dnn::Model train(const std::vector<Row>& train, const std::vector<Row>& validation, const TrainSettings& s,
+                          TrainReport* report = nullptr);
 
 /// Mean over `x` of the summed width of the float logits' interval bounds over x +- eps
 /// (what IBP training shrinks).
 double interval_gap(const analyse::dnn::Model& m, const std::vector<analyse::dnn::Input>& x, double eps);
 
 /// Per-head accuracy (fraction) of the float net, or of the int8 net when q != nullptr.
-std::array<double, 3> accuracy(const analyse::dnn::Model& m, const Encoded& e, const analyse::dnn::Int8Model* q = nullptr);
+std::array<double, 3> accuracy(const analyse::dnn::Model& m, const Encoded& e,
+                               const analyse::dnn::Int8Model* q = nullptr);
 
 struct VerifySettings {
-  double radius = 0.02;           // certified perturbation radius r (normalised units, L-inf)
-  int min_points = 6;             // a cell with fewer training inputs is not split further
+  double radius = 0.02;  // certified perturbation radius r (normalised units, L-inf)
+  int min_points = 6;    // a cell with fewer training inputs is not split further
   int max_depth = 48;
   long max_nodes = 20'000;        // node budget (cells are refined breadth first)
   long exhaustive_points = 4096;  // where the bounds fail, enumerate quantised grids up to this size (0: bounds only)
@@ -64,15 +65,15 @@ struct VerifySettings {
   /// false, the single decision (argmax of all three heads).
   bool level = true;
   analyse::dnn::AttentivenessThresholds thresholds;  // the design-time thresholds the sets are chosen for
-  int candidates = 3;             // level mode: largest candidate sets tried per cell
+  int candidates = 3;                                // level mode: largest candidate sets tried per cell
 };
 struct VerifyReport {
   long nodes = 0, leaves = 0, certified_leaves = 0;
-  long bound_calls = 0;           // cells tried (interval, then linear bound)
-  long exhaustive_calls = 0;      // of those, decided by enumerating the quantised grid
-  long midpoint_splits = 0;       // splits at a cell's midpoint (too few inputs for a median)
-  double train_coverage = 0;      // share of the training inputs in certified cells
-  long set_leaves = 0;            // certified leaves whose set holds more than one decision
+  long bound_calls = 0;       // cells tried (interval, then linear bound)
+  long exhaustive_calls = 0;  // of those, decided by enumerating the quantised grid
+  long midpoint_splits = 0;   // splits at a cell's midpoint (too few inputs for a median)
+  double train_coverage = 0;  // share of the training inputs in certified cells
+  long set_leaves = 0;        // certified leaves whose set holds more than one decision
 };
 /// Partitions the input space by a k-d tree, breadth first from the root (all of R^12): a
 /// cell whose training inputs all get one int8 decision (an empty cell: its centre's) is
@@ -89,7 +90,8 @@ analyse::dnn::Regions verify(const analyse::dnn::Model& m, const analyse::dnn::I
 
 /// Per-input reference: the share of `x` whose own box x +- radius the linear bound
 /// certifies (what a partition can at best reach).
-double pointwise_certified_share(const analyse::dnn::Int8Model& q, const std::vector<analyse::dnn::Input>& x, double radius);
+double pointwise_certified_share(const analyse::dnn::Int8Model& q, const std::vector<analyse::dnn::Input>& x,
+                                 double radius);
 
 /// The largest half-width w (bisection on [0, max_w], `steps` halvings) for which the box
 /// x +- w is proved to keep x's decision (interval, linear, then exhaustive enumeration up to
@@ -101,14 +103,15 @@ double certified_halfwidth(const analyse::dnn::Int8Model& q, const analyse::dnn:
 /// The same for the attentiveness level of x at speed_kmh (NaN: unknown) under `t`: the
 /// largest w for which some product set of decisions, all of one level at the speeds of the
 /// box, is proved on x +- w (linear bound, then exhaustive enumeration).
-double certified_halfwidth_level(const analyse::dnn::Model& m, const analyse::dnn::Int8Model& q, const analyse::dnn::Input& x,
-                                 const analyse::dnn::AttentivenessThresholds& t, double max_w = 2.0, int steps = 14,
-                                 long exhaustive_points = 4096);
+double certified_halfwidth_level(const analyse::dnn::Model& m, const analyse::dnn::Int8Model& q,
+                                 const analyse::dnn::Input& x, const analyse::dnn::AttentivenessThresholds& t,
+                                 double max_w = 2.0, int steps = 14, long exhaustive_points = 4096);
 
 /// The product sets of decisions holding all of `seen` that map to one level at every
 /// speed of the normalised speed range [lo, hi] (and at speeds_kmh[1] if the range holds 0,
 /// a missing speed), largest first.
-std::vector<analyse::dnn::ClassSets> level_sets(const analyse::dnn::Model& m, const std::vector<analyse::dnn::Decision>& seen,
-                                                float speed_lo, float speed_hi, const analyse::dnn::AttentivenessThresholds& t);
+std::vector<analyse::dnn::ClassSets> level_sets(const analyse::dnn::Model& m,
+                                                const std::vector<analyse::dnn::Decision>& seen, float speed_lo,
+                                                float speed_hi, const analyse::dnn::AttentivenessThresholds& t);
 
 }  // namespace safescad::learn

@@ -72,14 +72,14 @@ class CameraSource final : public SensorSource {
   EyeStateTracker eyes_;
   std::function<int64_t()> now_;
   std::optional<CsvWriter> features_;
-  std::optional<Sample> held_;       // the inner source's latest sample
+  std::optional<Sample> held_;  // the inner source's latest sample
   EyeState state_;
   FrameVerdict verdict_ = FrameVerdict::NoFace;
-  int64_t last_usable_ns_ = 0;       // journey time of the last frame with a usable face
+  int64_t last_usable_ns_ = 0;  // journey time of the last frame with a usable face
   int64_t last_t_ns_ = -1;
   int64_t period_ns_ = 0;
   bool ended_ = false;
-  bool live_ = false;                // a device: frame times are arrival times
+  bool live_ = false;  // a device: frame times are arrival times
   uint64_t frames_in_ = 0, dropped_ = 0, skipped_ = 0, withheld_ = 0, read_failures_ = 0, after_end_ = 0;
   uint64_t verdicts_[4] = {0, 0, 0, 0};
 };

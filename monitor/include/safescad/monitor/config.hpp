@@ -14,14 +14,14 @@
 namespace safescad::monitor {
 
 struct MonitorConfig {
-  std::string source = "sim";   // "sim" (built-in simulator), "replay" (CSV drive) or "camera"
-  std::string replay_path;      // CSV file for source = "replay" (with "camera": the non-camera fields)
-  std::string record_path;      // write every published sample to this CSV file; empty: off
-  double journey_s = 14400.0;   // journey length in journey seconds; 0: until stopped (or replay end)
-  int alerts = 2;               // m: alert bits in ActuatorCommand.alerts
-  int speeds = 2;               // q: speed levels
-  SimParams sim;                // rate, seed, driver rates, script, signals, vehicle, rewards
-  CameraParams camera;          // [camera]: device or video, face and eye settings (source = "camera")
+  std::string source = "sim";  // "sim" (built-in simulator), "replay" (CSV drive) or "camera"
+  std::string replay_path;     // CSV file for source = "replay" (with "camera": the non-camera fields)
+  std::string record_path;     // write every published sample to this CSV file; empty: off
+  double journey_s = 14400.0;  // journey length in journey seconds; 0: until stopped (or replay end)
+  int alerts = 2;              // m: alert bits in ActuatorCommand.alerts
+  int speeds = 2;              // q: speed levels
+  SimParams sim;               // rate, seed, driver rates, script, signals, vehicle, rewards
+  CameraParams camera;         // [camera]: device or video, face and eye settings (source = "camera")
 };
 
 /// Reads every key from `r` (and its sections) and calls finish() on each; throws

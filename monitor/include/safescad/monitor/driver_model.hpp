@@ -16,12 +16,12 @@ namespace safescad::monitor {
 /// Population means per level (index = Level). These exact values are the contract with
 /// the analyse stage's `rules` analyser.
 struct LevelSignature {
-  double gaze_x_sd_deg;    // gaze_x ~ N(0, sd); gaze_y ~ N(-2, sd/2)
-  double fixation_ms;      // mean fixation duration
+  double gaze_x_sd_deg;  // gaze_x ~ N(0, sd); gaze_y ~ N(-2, sd/2)
+  double fixation_ms;    // mean fixation duration
   double pupil_mm;
-  double perclos;          // fraction of samples with eye_closure > 0.8
+  double perclos;  // fraction of samples with eye_closure > 0.8
   double heart_rate_bpm;
-  double rmssd_ms;         // RMS of successive rr_ms differences
+  double rmssd_ms;  // RMS of successive rr_ms differences
   double skin_conductance_us;
 };
 constexpr double kGazeYMeanDeg = -2.0;
@@ -39,7 +39,7 @@ struct SignalParams {
   double driver_hr_sd_bpm = 3.0;
   double driver_sc_sd_us = 0.4;
   // Within-driver noise per sample.
-  double fixation_cv = 0.30;       // fixation_ms is log-normal with this coefficient of variation
+  double fixation_cv = 0.30;  // fixation_ms is log-normal with this coefficient of variation
   double pupil_noise_mm = 0.15;
   double hr_noise_bpm = 1.5;
   double sc_noise_us = 0.25;

@@ -35,21 +35,21 @@ struct HeadPose {
 /// What the face pipeline saw in one frame.
 struct EyeFrame {
   int64_t t_ns = 0;
-  bool face = false;            // a face was found and landmarked
-  double ear[2] = {0, 0};       // per EyeSide
+  bool face = false;       // a face was found and landmarked
+  double ear[2] = {0, 0};  // per EyeSide
   HeadPose pose;
-  double quality = 0;           // 0..1: lighting and landmark plausibility of this face
+  double quality = 0;  // 0..1: lighting and landmark plausibility of this face
 };
 
 struct FaceSettings {
   std::string cascade = "/usr/share/opencv4/haarcascades/haarcascade_frontalface_alt2.xml";
   std::string landmarks = "/usr/share/dlib/shape_predictor_68_face_landmarks.dat";
-  double dark_level = 30.0;      // mean grey (0..255) of the frame below this: dark, no search
-  double min_face_contrast = 12; // grey standard deviation of the face box below this: quality 0
-  double min_face_frac = 0.12;   // smallest face searched, as a fraction of the frame height
-  double track_margin = 0.4;     // tracked search region: last box grown by this fraction per side
-  int full_search_width = 320;   // a whole-frame search runs on the frame scaled to this width
-  int frozen_frames = 3;         // this many identical frames in a row: frozen (the last ones carry nothing)
+  double dark_level = 30.0;       // mean grey (0..255) of the frame below this: dark, no search
+  double min_face_contrast = 12;  // grey standard deviation of the face box below this: quality 0
+  double min_face_frac = 0.12;    // smallest face searched, as a fraction of the frame height
+  double track_margin = 0.4;      // tracked search region: last box grown by this fraction per side
+  int full_search_width = 320;    // a whole-frame search runs on the frame scaled to this width
+  int frozen_frames = 3;          // this many identical frames in a row: frozen (the last ones carry nothing)
 };
 
 struct EyeSettings {
@@ -68,9 +68,9 @@ struct EyeSettings {
 
 /// The camera source as configured ([camera] in monitor.toml, --device / --video).
 struct CameraParams {
-  std::string video;               // a file OpenCV's FFMPEG backend decodes; or
-  int device = -1;                 // a V4L2 device index (/dev/videoN)
-  int width = 640, height = 480;   // requested from a device
+  std::string video;              // a file OpenCV's FFMPEG backend decodes; or
+  int device = -1;                // a V4L2 device index (/dev/videoN)
+  int width = 640, height = 480;  // requested from a device
   FaceSettings face;
   EyeSettings eyes;
   double face_lost_s = 2.0;        // without a usable face this long: no driver-state fields at all
@@ -80,20 +80,20 @@ struct CameraParams {
 
 /// One frame's output.
 struct EyeState {
-  bool usable = false;            // a face fit to measure (found, lit, landmarks plausible, facing the camera)
+  bool usable = false;  // a face fit to measure (found, lit, landmarks plausible, facing the camera)
   bool calibrated = false;
-  bool eyes_known = false;        // eye state measured with confidence this frame
-  bool closed = false;            // meaningful only if eyes_known
-  double closure = 0;             // 0 open .. 1; > 0.8 exactly when closed (the analyser's PERCLOS threshold)
-  double ear = 0;                 // mean of both eyes
-  double confidence = 0;          // 0..1
+  bool eyes_known = false;  // eye state measured with confidence this frame
+  bool closed = false;      // meaningful only if eyes_known
+  double closure = 0;       // 0 open .. 1; > 0.8 exactly when closed (the analyser's PERCLOS threshold)
+  double ear = 0;           // mean of both eyes
+  double confidence = 0;    // 0..1
   bool gaze_known = false;
-  double gaze_x_deg = 0, gaze_y_deg = 0;  // head yaw / pitch relative to the driver's forward pose
-  std::optional<double> perclos;          // over perclos_window_s, when supported
+  double gaze_x_deg = 0, gaze_y_deg = 0;      // head yaw / pitch relative to the driver's forward pose
+  std::optional<double> perclos;              // over perclos_window_s, when supported
   std::optional<double> gaze_dispersion_deg;  // RMS angular distance from the window's mean pose
-  double blink_rate_per_min = 0;  // blinks in the window per minute of known eye state
-  double mean_blink_s = 0;        // mean duration of the window's blinks (0: none)
-  bool microsleep = false;        // this frame is inside a closure of microsleep_s or longer
+  double blink_rate_per_min = 0;              // blinks in the window per minute of known eye state
+  double mean_blink_s = 0;                    // mean duration of the window's blinks (0: none)
+  bool microsleep = false;                    // this frame is inside a closure of microsleep_s or longer
 };
 
 /// Calibration outcome, for logs and the stats file.

@@ -13,16 +13,15 @@
 
 namespace safescad::monitor {
 
-
 enum class FrameVerdict { Face = 0, NoFace, Dark, Frozen };
 const char* verdict_name(FrameVerdict v) noexcept;
 
 struct FaceResult {
   FrameVerdict verdict = FrameVerdict::NoFace;
-  EyeFrame eye;               // eye.face is true only for FrameVerdict::Face
-  cv::Rect box;               // the detected face (Face only)
-  Landmarks landmarks{};      // (Face only)
-  bool tracked = false;       // found by the search near the last box
+  EyeFrame eye;           // eye.face is true only for FrameVerdict::Face
+  cv::Rect box;           // the detected face (Face only)
+  Landmarks landmarks{};  // (Face only)
+  bool tracked = false;   // found by the search near the last box
 };
 
 /// The dlib landmark model, loaded once (99.7 MB from libdlib-data) and shared read-only:

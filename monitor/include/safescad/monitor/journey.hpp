@@ -15,8 +15,8 @@
 namespace safescad::monitor {
 
 struct Rewards {
-  std::vector<double> nuisance;            // per alert bits value (a1 = MSB); default 00:0 01:2 10:1 11:4
-  std::array<std::vector<double>, 3> risk; // risk[level][speed level]
+  std::vector<double> nuisance;             // per alert bits value (a1 = MSB); default 00:0 01:2 10:1 11:4
+  std::array<std::vector<double>, 3> risk;  // risk[level][speed level]
   /// The default instance (reference/default-instance.md), m = 2, q = 2.
   static Rewards defaults();
 };

@@ -12,21 +12,32 @@
 namespace safescad::monitor {
 
 enum class Field : int {
-  GazeX = 0, GazeY, FixationMs, PupilMm, EyeClosure, HeartRate, RrMs, SkinConductance,
-  SpeedKmh, SteeringDeg, LaneOffsetM, Throttle, Brake,
+  GazeX = 0,
+  GazeY,
+  FixationMs,
+  PupilMm,
+  EyeClosure,
+  HeartRate,
+  RrMs,
+  SkinConductance,
+  SpeedKmh,
+  SteeringDeg,
+  LaneOffsetM,
+  Throttle,
+  Brake,
 };
 constexpr int kFieldCount = 13;
 
 /// The SensorSample member names, indexed by Field (also the CSV column names).
 constexpr std::array<std::string_view, kFieldCount> kFieldNames = {
-    "gaze_x_deg", "gaze_y_deg", "fixation_ms", "pupil_mm", "eye_closure", "heart_rate_bpm", "rr_ms",
-    "skin_conductance_us", "speed_kmh", "steering_deg", "lane_offset_m", "throttle", "brake"};
+    "gaze_x_deg",          "gaze_y_deg", "fixation_ms",  "pupil_mm",      "eye_closure", "heart_rate_bpm", "rr_ms",
+    "skin_conductance_us", "speed_kmh",  "steering_deg", "lane_offset_m", "throttle",    "brake"};
 
 struct Sample {
-  int64_t t_ns = 0;                       // journey time of the sample
+  int64_t t_ns = 0;                        // journey time of the sample
   std::array<float, kFieldCount> value{};  // meaningless where the valid bit is clear
   uint32_t valid_mask = 0;
-  std::optional<Level> truth;             // ground truth (simulator, or a replay's true_level)
+  std::optional<Level> truth;  // ground truth (simulator, or a replay's true_level)
 
   float& operator[](Field f) noexcept { return value[static_cast<size_t>(f)]; }
   float operator[](Field f) const noexcept { return value[static_cast<size_t>(f)]; }
@@ -48,8 +59,8 @@ void to_message(const Sample& s, msg::SensorSample& out) noexcept;
 
 /// What the execute stage last commanded, as the simulator needs it.
 struct Command {
-  uint32_t alerts = 0;        // a1 is the MSB of m bits
-  int speed_level = 0;        // 0 = nominal
+  uint32_t alerts = 0;  // a1 is the MSB of m bits
+  int speed_level = 0;  // 0 = nominal
   double setpoint_kmh = 60.0;
   bool mrm = false;
   bool operator==(const Command&) const = default;

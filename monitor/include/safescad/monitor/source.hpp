@@ -46,7 +46,7 @@ struct SimParams {
   std::vector<ScriptEntry> script;  // non-empty: the level follows it instead of the CTMC
   SignalParams signals;
   VehicleParams vehicle;
-  Command initial;                  // alerts off, nominal speed until the first command
+  Command initial;  // alerts off, nominal speed until the first command
   Rewards rewards = Rewards::defaults();
 };
 
@@ -81,8 +81,8 @@ class SimSource final : public SensorSource {
   VehicleModel vehicle_;
   JourneyAccount account_;
   Command cmd_;
-  double t_s_ = 0;           // state time
-  uint64_t k_ = 0;           // index of the next sample
+  double t_s_ = 0;  // state time
+  uint64_t k_ = 0;  // index of the next sample
   double last_sample_s_ = 0;
   uint64_t commands_ = 0;
 };

@@ -6,8 +6,8 @@
 namespace safescad::monitor {
 
 struct VehicleParams {
-  double time_constant_s = 3.0;    // first-order lag of speed towards the set-point (journey s)
-  double initial_speed_kmh = 60.0; // speed at journey start
+  double time_constant_s = 3.0;     // first-order lag of speed towards the set-point (journey s)
+  double initial_speed_kmh = 60.0;  // speed at journey start
 };
 
 class VehicleModel {

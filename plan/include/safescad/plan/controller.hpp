@@ -15,8 +15,8 @@
 namespace safescad::plan {
 
 struct ControllerConfig {
-  Dimensions dims{};             // the design space this planner serves
-  double timer_period_s = 5.0;   // journey seconds between timer wake-ups while not attentive
+  Dimensions dims{};            // the design space this planner serves
+  double timer_period_s = 5.0;  // journey seconds between timer wake-ups while not attentive
   /// Fail-safe: with no classification for this long (journey s), the driver is taken to
   /// be one level less attentive than last known, and one more level per further period,
   /// down to the least attentive level. Never freezes on the last good level.
@@ -26,10 +26,10 @@ struct ControllerConfig {
 enum class WakeReason { LevelChange, Timer, Stale };
 
 struct Decision {
-  int level = 0;                 // level acted on (0..n-1)
-  int combination = 0;           // next alert/speed combination
+  int level = 0;        // level acted on (0..n-1)
+  int combination = 0;  // next alert/speed combination
   WakeReason wake = WakeReason::LevelChange;
-  uint64_t cause_seq = 0;        // Attentiveness seq (0 for timer wake-ups)
+  uint64_t cause_seq = 0;  // Attentiveness seq (0 for timer wake-ups)
 };
 
 class Controller {
@@ -73,7 +73,7 @@ class Controller {
   uint64_t swaps_ = 0;
   int64_t stale_ns_;
   int64_t last_fresh_ = 0;
-  int escalated_ = 0;            // escalation steps since the last fresh classification
+  int escalated_ = 0;  // escalation steps since the last fresh classification
   uint64_t escalations_ = 0;
 };
 

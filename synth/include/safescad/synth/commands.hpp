@@ -36,10 +36,10 @@ void apply_mrm_source(Spec& s, const MrmSource& m);
 std::string mrm_summary_json(const Spec& s);
 
 struct EvaluateOptions {
-  std::string spec_path;      ///< empty: the default instance
+  std::string spec_path;  ///< empty: the default instance
   PerceptionSource perception;
   MrmSource mrm;
-  std::string controller;     ///< "o1,...,oL"
+  std::string controller;  ///< "o1,...,oL"
   Method method = Method::deviation;
   double epsilon = 1e-10;
 };

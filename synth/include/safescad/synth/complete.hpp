@@ -39,17 +39,17 @@ struct ExhaustiveResult {
   long controllers = 0;           ///< evaluated (equivalence classes)
   double seconds = 0;
   double max_relative_bound = 0;
-  double hypervolume = 0;         ///< spec-normalised, as the search reports it
+  double hypervolume = 0;  ///< spec-normalised, as the search reports it
 };
 /// Throws DesignSpaceTooLarge naming the size when there are more than max_controllers.
 ExhaustiveResult exhaustive_front(const DesignSpace& ds, const ExhaustiveSettings& s);
 
 /// A searched front against the exact one.
 struct FrontComparison {
-  int exact_points = 0;   ///< distinct points of the exact front
-  int found_points = 0;   ///< of them, present in the searched front (relative tolerance)
-  double fraction = 0;    ///< found / exact
-  double hv_ratio = 0;    ///< hypervolume ratio, spec normalisation (reference (1,1,1))
+  int exact_points = 0;  ///< distinct points of the exact front
+  int found_points = 0;  ///< of them, present in the searched front (relative tolerance)
+  double fraction = 0;   ///< found / exact
+  double hv_ratio = 0;   ///< hypervolume ratio, spec normalisation (reference (1,1,1))
   /// Hypervolume ratio in the exact front's own box: each objective scaled to [0, 1] from
   /// the exact front's best to its worst value, reference point 1.1 (much more sensitive).
   double hv_ratio_front_box = 0;
@@ -85,13 +85,13 @@ WeightedSumSeeds weighted_sum_controllers(const DesignSpace& ds, int divisions =
 struct SeedSettings {
   long stateless_limit = 20000;  ///< enumerate the stateless controllers up to this many
   bool ladders = true;
-  int weight_divisions = 8;      ///< 0: no weighted-sum seeds
+  int weight_divisions = 8;  ///< 0: no weighted-sum seeds
 };
 struct Seeds {
   std::vector<Options> all;  ///< stateless, then ladders, then weighted-sum (duplicates kept out)
   long stateless = 0, ladders = 0, weighted = 0;
   std::string weighted_skipped;
-  double seconds = 0;        ///< building them (their evaluation is counted by the search)
+  double seconds = 0;  ///< building them (their evaluation is counted by the search)
 };
 Seeds structural_seeds(const DesignSpace& ds, const SeedSettings& s = {});
 
@@ -111,8 +111,8 @@ LocalSearchStats pareto_local_search(const DesignSpace& ds, std::vector<Individu
 /// do, the one with the largest smallest normalised improvement.
 struct DominanceVerdict {
   bool dominated = false;
-  bool equal = false;                ///< the member's values are the same (within the bounds)
-  int member = -1;                   ///< index into front
+  bool equal = false;                   ///< the member's values are the same (within the bounds)
+  int member = -1;                      ///< index into front
   std::array<double, 3> improvement{};  ///< member better by: nuisance less, progress more, risk less
 };
 DominanceVerdict weakly_dominated_by(const std::vector<Individual>& front, const std::array<double, 3>& value,

@@ -30,13 +30,13 @@ using Options = std::vector<uint16_t>;
 /// active states whose take-over timer runs (two exits: decision and timer phase) and the
 /// MRM states are in the first block with the idle ones.
 struct ReachableChain {
-  std::vector<int> global;       ///< global state id per local state
+  std::vector<int> global;  ///< global state id per local state
   int idle_count = 0;
-  std::vector<int> row_begin;    ///< size states()+1
-  std::vector<int> col;          ///< target local state
-  std::vector<double> rate;      ///< transition rate (> 0)
-  std::vector<double> exit;      ///< total exit rate per local state
-  std::vector<int> successor;    ///< active states: their single target; idle: -1
+  std::vector<int> row_begin;                 ///< size states()+1
+  std::vector<int> col;                       ///< target local state
+  std::vector<double> rate;                   ///< transition rate (> 0)
+  std::vector<double> exit;                   ///< total exit rate per local state
+  std::vector<int> successor;                 ///< active states: their single target; idle: -1
   std::array<std::vector<double>, 3> reward;  ///< state reward rate per objective
   /// With an MRM model: the rate at which an MRM starts from each state (its expected
   /// count over [0, T] is the integral of this "reward"); the risk reward includes
@@ -55,7 +55,9 @@ class DesignSpace {
   int state_count() const noexcept { return mrm_ ? mrm_base_ + spec_.dims.levels * R_ : base_count_; }
   /// Perfect perception: (level, combination, active). With a perception model this is the
   /// state whose reported level equals the true one.
-  int state_id(int level, int combination, bool active) const noexcept { return state_id(level, level, combination, active); }
+  int state_id(int level, int combination, bool active) const noexcept {
+    return state_id(level, level, combination, active);
+  }
   int state_id(int level, int reported, int combination, bool active) const noexcept {
     return ((level * R_ + (perceived_ ? reported : 0)) * C_ + combination) * 2 + (active ? 1 : 0);
   }
@@ -75,7 +77,9 @@ class DesignSpace {
   int state_id(int level, int reported, int combination, bool active, int phase) const noexcept {
     return state_id(level, reported, combination, active) + phase * base_count_;
   }
-  int mrm_state_id(int level, int reported) const noexcept { return mrm_base_ + level * R_ + (perceived_ ? reported : 0); }
+  int mrm_state_id(int level, int reported) const noexcept {
+    return mrm_base_ + level * R_ + (perceived_ ? reported : 0);
+  }
   /// Whether the spec's perception model is part of the chain.
   bool perceived() const noexcept { return perceived_; }
   std::string state_name(int id) const;
@@ -117,7 +121,9 @@ class DesignSpace {
   void mrm_transitions(int id, const Options& o, F&& f) const;
   template <class G>
   void step_redraws(int v, int l, int r, double kappa, G&& go) const;
-  int perfect_id(int level, int combination, bool active) const noexcept { return (level * C_ + combination) * 2 + (active ? 1 : 0); }
+  int perfect_id(int level, int combination, bool active) const noexcept {
+    return (level * C_ + combination) * 2 + (active ? 1 : 0);
+  }
   /// The state without its timer phase; an MRM state maps to (l, r, C-1, idle).
   int base_of(int id) const noexcept {
     if (!mrm_) return id;
@@ -133,19 +139,19 @@ class DesignSpace {
   Spec spec_;
   int C_;
   bool perceived_ = false;
-  bool hold_ = false;           // perception: a true change leaves the report (on_change = "hold")
-  bool step_ = false;           // perception: redraws move the report one level (on_change = "step")
-  int R_ = 1;                   // reported levels tracked: n with a perception model, else 1
-  int level_block_ = 1;         // 2 C R: states per true level (one division in level_of)
-  std::vector<double> driver_;  // [(from * n + to) * C + k]
-  std::vector<double> confusion_;  // normalised P(r | l, v): [(v * n + l) * n + r]
-  std::vector<double> redraw_;     // [v * n + l]
+  bool hold_ = false;                  // perception: a true change leaves the report (on_change = "hold")
+  bool step_ = false;                  // perception: redraws move the report one level (on_change = "step")
+  int R_ = 1;                          // reported levels tracked: n with a perception model, else 1
+  int level_block_ = 1;                // 2 C R: states per true level (one division in level_of)
+  std::vector<double> driver_;         // [(from * n + to) * C + k]
+  std::vector<double> confusion_;      // normalised P(r | l, v): [(v * n + l) * n + r]
+  std::vector<double> redraw_;         // [v * n + l]
   std::vector<double> step_fraction_;  // on_change = "step": per speed, P(one level) for a draw >= 2 levels away
-  bool mrm_ = false;            // the take-over window and its MRM are in the chain
-  int K_ = 0;                   // Erlang phases of the window
-  double nu_ = 0;               // phase rate K / tau
-  int base_count_ = 0;          // N0 = n R C 2: states of one phase
-  int mrm_base_ = 0;            // N0 K: id of the first MRM state
+  bool mrm_ = false;                   // the take-over window and its MRM are in the chain
+  int K_ = 0;                          // Erlang phases of the window
+  double nu_ = 0;                      // phase rate K / tau
+  int base_count_ = 0;                 // N0 = n R C 2: states of one phase
+  int mrm_base_ = 0;                   // N0 K: id of the first MRM state
 };
 
 /// "o1,o2,...": parses a controller option list; errors name the position and value.

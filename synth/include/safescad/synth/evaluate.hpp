@@ -44,13 +44,13 @@ struct Evaluation {
   std::array<double, 3> value{};  ///< nuisance, progress (km), risk over [0, T]
   std::array<double, 3> bound{};  ///< certified bound on |value - exact| from truncation
   Method method = Method::deviation;
-  bool fallback_used = false;     ///< deviation: remainder computed by uniformisation
+  bool fallback_used = false;  ///< deviation: remainder computed by uniformisation
   /// deviation: how the remainder was bounded: "gap" (Cholesky certificate), "dobrushin"
   /// (ergodicity coefficient of a certified lower bound of e^{Qt}) or "uniformisation".
   const char* remainder = "gap";
-  int states = 0;                 ///< reachable states
-  double gap_certified = 0;       ///< deviation: certified decay rate of the remainder (1/s)
-  double gap_needed = 0;          ///< deviation: decay rate the epsilon target asked for (1/s)
+  int states = 0;            ///< reachable states
+  double gap_certified = 0;  ///< deviation: certified decay rate of the remainder (1/s)
+  double gap_needed = 0;     ///< deviation: decay rate the epsilon target asked for (1/s)
   /// deviation: |T (g from the Poisson solve - g from pi r)|, an a-posteriori indicator of
   /// floating-point error (not part of the certified bound).
   std::array<double, 3> rounding_indicator{};

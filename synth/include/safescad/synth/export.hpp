@@ -11,7 +11,8 @@
 namespace safescad::synth {
 
 /// A sealed controller table for one controller, in the format safescad-plan loads.
-ControllerTable make_table(const DesignSpace& ds, const Options& o, const std::array<double, 3>& value, const std::string& id);
+ControllerTable make_table(const DesignSpace& ds, const Options& o, const std::array<double, 3>& value,
+                           const std::string& id);
 
 struct FrontFiles {
   std::string csv, json, default_table;

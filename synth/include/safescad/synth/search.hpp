@@ -51,21 +51,21 @@ struct SearchProgress {
   long evaluations = 0;         ///< requested (population x generations)
   long unique_evaluations = 0;  ///< paid for (cache misses)
   int front_size = 0;
-  double hypervolume = 0;       ///< normalised, of the current first front
+  double hypervolume = 0;  ///< normalised, of the current first front
   double seconds = 0;
   /// Wall time split: evaluation batches (parallel), selection/sorting, variation.
   double seconds_evaluating = 0, seconds_selecting = 0, seconds_varying = 0;
 };
 
 struct SearchSettings {
-  int population = 100;             ///< N (rounded up to even)
-  int generations = 100;            ///< G (offspring generations after the initial one)
-  uint64_t seed = 1;                ///< everything random derives from this
-  int threads = 2;                  ///< evaluation threads (results do not depend on it)
+  int population = 100;                ///< N (rounded up to even)
+  int generations = 100;               ///< G (offspring generations after the initial one)
+  uint64_t seed = 1;                   ///< everything random derives from this
+  int threads = 2;                     ///< evaluation threads (results do not depend on it)
   double crossover_probability = 0.9;  ///< uniform crossover per pair
   double mutation_probability = -1;    ///< per gene; < 0 means 1 / option_count
-  EvalSettings eval{};              ///< evaluator settings (epsilon, method)
-  int hypervolume_every = 10;       ///< progress: recompute the front's hypervolume every k generations
+  EvalSettings eval{};                 ///< evaluator settings (epsilon, method)
+  int hypervolume_every = 10;          ///< progress: recompute the front's hypervolume every k generations
   /// true: the result front is the non-dominated set of every controller evaluated (an
   /// external archive); false: the final population's first front (textbook NSGA-II).
   bool archive = true;
@@ -93,12 +93,12 @@ struct SearchSettings {
 
 /// What the Pareto local search did (complete.hpp).
 struct LocalSearchStats {
-  long evaluations = 0;       ///< neighbours requested
+  long evaluations = 0;         ///< neighbours requested
   long unique_evaluations = 0;  ///< paid for (cache misses)
-  int rounds = 0;             ///< batches of members explored
-  int explored = 0;           ///< front members whose whole neighbourhood was tried
-  int entered = 0;            ///< neighbours that entered the front
-  bool converged = false;     ///< every member explored: no neighbour enters the front
+  int rounds = 0;               ///< batches of members explored
+  int explored = 0;             ///< front members whose whole neighbourhood was tried
+  int entered = 0;              ///< neighbours that entered the front
+  bool converged = false;       ///< every member explored: no neighbour enters the front
   double seconds = 0;
 };
 
@@ -106,12 +106,12 @@ struct SearchResult {
   std::vector<Individual> population;  ///< final population
   std::vector<Individual> front;       ///< non-dominated, one per distinct point, by nuisance (see archive)
   SearchProgress stats;
-  double max_relative_bound = 0;       ///< over every evaluation made
-  double archive_epsilon = 0;          ///< 0: never thinned; else the epsilon grid (normalised units)
-  long seed_count = 0;                 ///< seeds evaluated (settings.seeds)
-  long seed_unique_evaluations = 0;    ///< of them paid (distinct chains)
-  double seconds_seeding = 0;          ///< evaluating the seeds (building them: complete.hpp)
-  LocalSearchStats local;              ///< the local search, when settings asked for one
+  double max_relative_bound = 0;     ///< over every evaluation made
+  double archive_epsilon = 0;        ///< 0: never thinned; else the epsilon grid (normalised units)
+  long seed_count = 0;               ///< seeds evaluated (settings.seeds)
+  long seed_unique_evaluations = 0;  ///< of them paid (distinct chains)
+  double seconds_seeding = 0;        ///< evaluating the seeds (building them: complete.hpp)
+  LocalSearchStats local;            ///< the local search, when settings asked for one
 };
 
 /// Evaluates batches of controllers on a thread pool with the search's memo (controllers

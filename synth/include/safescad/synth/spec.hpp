@@ -93,17 +93,17 @@ inline constexpr double kConfusionRowTolerance = 1e-9;
 /// distribution of `phases` exponential phases of rate phases / tau (mean tau, relative
 /// standard deviation 1 / sqrt(phases)).
 struct Mrm {
-  Number window;                ///< tau (s), > 0 and finite
-  int phases = 0;               ///< k, 1 .. kMaxMrmPhases
+  Number window;   ///< tau (s), > 0 and finite
+  int phases = 0;  ///< k, 1 .. kMaxMrmPhases
 };
 inline constexpr int kMaxMrmPhases = 1000;
 /// Phases used when a spec or the command line gives a window but no phase count.
 inline constexpr int kDefaultMrmPhases = 30;
 
 struct Spec {
-  std::string id;           ///< goes into controller tables as spec_id
-  std::string description;  ///< free text
-  std::string source;       ///< file the spec came from (for messages)
+  std::string id;                        ///< goes into controller tables as spec_id
+  std::string description;               ///< free text
+  std::string source;                    ///< file the spec came from (for messages)
   std::vector<std::string> level_names;  ///< n names; level 0 is attentive
   std::vector<std::string> alert_names;  ///< m names; alert_names[0] is a1 (most significant bit)
   std::vector<std::string> speed_names;  ///< q names; speed 0 is nominal
@@ -134,9 +134,12 @@ struct Spec {
   double reward(Objective o, int level, int combination) const noexcept {
     const int a = combination / dims.speeds, v = combination % dims.speeds;
     switch (o) {
-      case Objective::nuisance: return nuisance[static_cast<size_t>(a)].value;
-      case Objective::progress: return progress[static_cast<size_t>(v)].value;
-      case Objective::risk: return risk[static_cast<size_t>(level * dims.speeds + v)].value;
+      case Objective::nuisance:
+        return nuisance[static_cast<size_t>(a)].value;
+      case Objective::progress:
+        return progress[static_cast<size_t>(v)].value;
+      case Objective::risk:
+        return risk[static_cast<size_t>(level * dims.speeds + v)].value;
     }
     return 0;
   }
@@ -159,7 +162,8 @@ void validate_spec(const Spec& s);
 /// everywhere; a "safescad-confusion" file needs it unless it has its own "redraw_rate".
 Perception parse_perception_json(std::string_view text, const std::string& source, const Spec& spec,
                                  std::optional<double> redraw_rate = std::nullopt);
-Perception load_perception_file(const std::string& path, const Spec& spec, std::optional<double> redraw_rate = std::nullopt);
+Perception load_perception_file(const std::string& path, const Spec& spec,
+                                std::optional<double> redraw_rate = std::nullopt);
 /// The same model as JSON text in that format (round-trips through parse_perception_json).
 std::string perception_to_json(const Perception& p, const Spec& spec);
 /// Checks a perception model against the spec's dimensions. Throws SpecError.

@@ -14,8 +14,8 @@
 
 namespace safescad::validation {
 
-constexpr int kTrueLevels = 3;     // A, S, I (what the simulator's driver can be)
-constexpr int kReportedLevels = 4; // A, S, I, unknown (the planner reads unknown as the least attentive level)
+constexpr int kTrueLevels = 3;      // A, S, I (what the simulator's driver can be)
+constexpr int kReportedLevels = 4;  // A, S, I, unknown (the planner reads unknown as the least attentive level)
 
 class Confusion {
  public:

@@ -20,12 +20,12 @@ struct DdsOptions {
   std::string analyser = "oracle";
   double journey_s = 14400;
   double time_scale = 100;
-  double startup_s = 1.5;       ///< real seconds for discovery before journey time 0
-  int parallel = 1;             ///< journeys run concurrently (each on its own domain)
-  int first_domain = -1;        ///< -1: derived from the pid (distinct across processes)
-  std::string work_dir;         ///< logs and stats; empty: a new directory in /tmp
-  bool keep_logs = false;       ///< keep work_dir after a successful run
-  int speeds = 2;               ///< q (sizes the empty confusion matrix of a DDS journey)
+  double startup_s = 1.5;  ///< real seconds for discovery before journey time 0
+  int parallel = 1;        ///< journeys run concurrently (each on its own domain)
+  int first_domain = -1;   ///< -1: derived from the pid (distinct across processes)
+  std::string work_dir;    ///< logs and stats; empty: a new directory in /tmp
+  bool keep_logs = false;  ///< keep work_dir after a successful run
+  int speeds = 2;          ///< q (sizes the empty confusion matrix of a DDS journey)
   /// > 0: the execute stage runs with this take-over window tau (an execute.toml derived
   /// from config_dir's, with takeover_window_s replaced, is written to each journey's dir).
   double takeover_window_s = 0;

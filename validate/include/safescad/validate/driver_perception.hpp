@@ -24,8 +24,8 @@
 namespace safescad::validation {
 
 struct CalibrationSettings {
-  double segment_s = 60;        ///< journey seconds per level of the script A S I S A I A
-  int rounds = 4;               ///< times the script is driven at each speed
+  double segment_s = 60;  ///< journey seconds per level of the script A S I S A I A
+  int rounds = 4;         ///< times the script is driven at each speed
   /// Mixed into the journey seed for the calibration drive's sensor noise (so the drive is
   /// independent of the journey's own samples, but reproducible).
   uint64_t noise_salt = 0xca11b7a7e5eedULL;
@@ -52,7 +52,7 @@ struct DriverCalibration {
   /// per speed: changes whose usual reports are two levels apart (A <-> I for a driver read
   /// right), and how many of them published the level between before the final one.
   std::vector<uint64_t> two_level, two_level_via_middle;
-  synth::Perception model;         ///< counts per speed; hold: redraw rate 1 / lag_mean_s[v]; step: steps / step time
+  synth::Perception model;  ///< counts per speed; hold: redraw rate 1 / lag_mean_s[v]; step: steps / step time
   nlohmann::json to_json() const;
 };
 

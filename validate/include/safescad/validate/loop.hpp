@@ -50,14 +50,14 @@ struct LoopDelays {
 
 /// Everything that stays the same across the journeys of one validation run.
 struct LoopSetup {
-  monitor::SimParams sim;                 ///< driver rates, signals, vehicle, rewards; seed set per journey
-  analyse::StageSettings analyse;         ///< window and staleness; analyse.analyser is the analyser's name
+  monitor::SimParams sim;          ///< driver rates, signals, vehicle, rewards; seed set per journey
+  analyse::StageSettings analyse;  ///< window and staleness; analyse.analyser is the analyser's name
   std::function<std::unique_ptr<analyse::Analyser>()> make_analyser;  ///< a fresh analyser per journey
-  plan::ControllerConfig plan;            ///< timer, staleness, dimensions
-  execute::ExecuteConfig execute;         ///< tau, speeds, effectors
-  ControllerTable table;                  ///< the controller under validation
-  double journey_s = 14400;               ///< T
-  LoopDelays delays;                      ///< per-hop journey-time delays
+  plan::ControllerConfig plan;                                        ///< timer, staleness, dimensions
+  execute::ExecuteConfig execute;                                     ///< tau, speeds, effectors
+  ControllerTable table;                                              ///< the controller under validation
+  double journey_s = 14400;                                           ///< T
+  LoopDelays delays;                                                  ///< per-hop journey-time delays
   /// The time scale the stages' real-time floors are applied for (staleness and silence
   /// thresholds get a wall-time floor at high scales, common/topics.hpp); 1 = none.
   double time_scale = 1;
@@ -84,7 +84,7 @@ struct JourneyResult {
   uint64_t timer_wakes = 0, level_wakes = 0, stale_wakes = 0;
   uint64_t mrms = 0, alerts_raised = 0, transition_demands = 0;
   uint64_t table_swaps = 0;
-  Confusion confusion;                             ///< true level -> published level, per commanded speed
+  Confusion confusion;  ///< true level -> published level, per commanded speed
   double value(int objective) const noexcept { return objective == 0 ? nuisance : objective == 1 ? progress_km : risk; }
   nlohmann::json to_json() const;
 };

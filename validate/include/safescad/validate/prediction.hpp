@@ -26,7 +26,7 @@ struct Prediction {
   std::string spec_id;
   std::string method;
   int states = 0;
-  double planning_rate = 0;       ///< mu of the model evaluated (1/s)
+  double planning_rate = 0;  ///< mu of the model evaluated (1/s)
   /// With an MRM model in the spec (with_mrm: the run's take-over window): the expected
   /// number of MRMs per journey and its certified bound; `value[2]` is then the risk WITHOUT
   /// the risk_mrm impulses (the loop's journey account has none), `risk_with_impulses` the
@@ -34,8 +34,8 @@ struct Prediction {
   std::optional<double> mrms;
   double mrms_bound = 0;
   double risk_with_impulses = 0;
-  double takeover_window_s = 0;   ///< tau of the MRM model (0: none)
-  int mrm_phases = 0;             ///< Erlang phases of the MRM model
+  double takeover_window_s = 0;  ///< tau of the MRM model (0: none)
+  int mrm_phases = 0;            ///< Erlang phases of the MRM model
 };
 
 /// MRMs per journey: the prediction against the journeys' counts.
@@ -43,11 +43,11 @@ struct MrmComparison {
   double predicted = 0, bound = 0;
   double takeover_window_s = 0;
   int phases = 0;
-  Summary measured;               ///< per-journey MRM counts, Student-t interval
-  uint64_t total = 0;             ///< MRMs over all journeys
+  Summary measured;    ///< per-journey MRM counts, Student-t interval
+  uint64_t total = 0;  ///< MRMs over all journeys
   bool inside() const noexcept { return measured.lo <= predicted + bound && predicted - bound <= measured.hi; }
   nlohmann::json to_json() const;
-  std::string line() const;       ///< one line for the table
+  std::string line() const;  ///< one line for the table
 };
 /// Throws std::invalid_argument when the prediction has no MRM model.
 MrmComparison compare_mrms(const Prediction& p, const std::vector<JourneyResult>& journeys, double confidence);

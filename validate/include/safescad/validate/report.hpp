@@ -18,17 +18,17 @@
 namespace safescad::validation {
 
 struct ReportInfo {
-  std::string mode;            ///< "in-process" or "dds"
-  std::string controller;      ///< table id and version
-  std::string controller_file; ///< empty: built-in default
+  std::string mode;             ///< "in-process" or "dds"
+  std::string controller;       ///< table id and version
+  std::string controller_file;  ///< empty: built-in default
   std::string spec_file;
   std::string analyser;
   uint64_t first_seed = 1;
-  double time_scale = 1;       ///< dds mode: the loop's time scale (in-process: the one modelled)
-  double wall_s = 0;           ///< wall time of all journeys
-  int threads = 1;             ///< in-process: worker threads; dds: concurrent loops
-  double takeover_window_s = 15; ///< tau the execute stage ran with
-  std::string perception;      ///< perception model file of a perception-aware prediction (empty: perfect perception)
+  double time_scale = 1;          ///< dds mode: the loop's time scale (in-process: the one modelled)
+  double wall_s = 0;              ///< wall time of all journeys
+  int threads = 1;                ///< in-process: worker threads; dds: concurrent loops
+  double takeover_window_s = 15;  ///< tau the execute stage ran with
+  std::string perception;  ///< perception model file of a perception-aware prediction (empty: perfect perception)
 };
 
 struct ObjectiveResult {
@@ -54,13 +54,13 @@ struct PairedComparison {
 
 struct Report {
   ReportInfo info;
-  Prediction prediction;                         ///< the one compared with
+  Prediction prediction;  ///< the one compared with
   /// The spec's own prediction, when `prediction` is of a modified model (planning rate).
   std::optional<Prediction> spec_prediction;
   std::array<ObjectiveResult, 3> objectives;
   std::vector<std::string> instance_mismatches;  ///< loop vs spec (should be empty)
   std::vector<JourneyResult> journeys;
-  Confusion confusion;                           ///< summed over the journeys
+  Confusion confusion;  ///< summed over the journeys
   /// Set by set_paired: then `prediction` holds the mean of the per-journey predictions and
   /// each objective's `inside` is whether 0 lies in the interval of the differences.
   std::optional<PairedComparison> paired;
@@ -68,8 +68,8 @@ struct Report {
 };
 
 /// Summaries at `confidence` (two-sided, per objective) and the comparison with `p`.
-Report make_report(const ReportInfo& info, const Prediction& p, std::vector<JourneyResult> journeys,
-                   double confidence, std::vector<std::string> mismatches = {});
+Report make_report(const ReportInfo& info, const Prediction& p, std::vector<JourneyResult> journeys, double confidence,
+                   std::vector<std::string> mismatches = {});
 
 /// Replaces the comparison by the paired one: per_journey[i] is journey i's prediction
 /// (same order as r.journeys). Throws std::invalid_argument on a size mismatch.

@@ -15,9 +15,9 @@ namespace safescad::validation {
 struct Summary {
   size_t n = 0;
   double mean = 0;
-  double stddev = 0;     ///< sample standard deviation (n - 1 denominator); 0 for n < 2
-  double confidence = 0; ///< e.g. 0.99
-  double lo = 0, hi = 0; ///< mean -/+ t_{(1+c)/2, n-1} stddev / sqrt(n); equal to mean for n < 2
+  double stddev = 0;      ///< sample standard deviation (n - 1 denominator); 0 for n < 2
+  double confidence = 0;  ///< e.g. 0.99
+  double lo = 0, hi = 0;  ///< mean -/+ t_{(1+c)/2, n-1} stddev / sqrt(n); equal to mean for n < 2
   double half_width() const noexcept { return (hi - lo) / 2; }
   bool contains(double x) const noexcept { return x >= lo && x <= hi; }
 };
@@ -34,9 +34,9 @@ double student_t_quantile(double p, double df);
 
 /// Welch's unequal-variance t-test of equal means.
 struct WelchResult {
-  double t = 0;         ///< (mean_a - mean_b) / sqrt(var_a/n_a + var_b/n_b)
-  double df = 0;        ///< Welch-Satterthwaite degrees of freedom
-  double p_value = 1;   ///< two-sided
+  double t = 0;        ///< (mean_a - mean_b) / sqrt(var_a/n_a + var_b/n_b)
+  double df = 0;       ///< Welch-Satterthwaite degrees of freedom
+  double p_value = 1;  ///< two-sided
 };
 /// Needs at least two values in each sample; two constant, equal samples give p = 1.
 WelchResult welch_test(const std::vector<double>& a, const std::vector<double>& b);
