@@ -14,7 +14,7 @@
 #include <regex>
 #include <thread>
 
-#include "../integration/loop_harness.hpp"
+#include "loop_harness.hpp"
 #include "safescad/controller_table.hpp"
 #include "safescad/launcher/process.hpp"
 #include "webdriver.hpp"
@@ -47,8 +47,10 @@ struct Dashboard {
       std::ifstream in(dir + "/dashboard.log");
       const std::string log((std::istreambuf_iterator<char>(in)), {});
       std::smatch m;
-      if (std::regex_search(log, m, re)) port = std::stoi(m[1]);
-      else std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      if (std::regex_search(log, m, re))
+        port = std::stoi(m[1]);
+      else
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
       if (proc->poll()) break;
     }
     if (port == 0) throw std::runtime_error("safescad-dashboard did not start:\n" + proc->log_tail());
@@ -58,7 +60,8 @@ struct Dashboard {
 };
 
 std::string text_of(Browser& b, const std::string& id) {
-  return b.run("const e = document.getElementById(arguments[0]); return e ? e.textContent : null;", {id}).get<std::string>();
+  return b.run("const e = document.getElementById(arguments[0]); return e ? e.textContent : null;", {id})
+      .get<std::string>();
 }
 
 double percentile(std::vector<double> v, double p) {
@@ -82,13 +85,15 @@ TEST(Browser, LiveViewShowsWhatTheLoopsSummarySays) {
   b.open(dash.url("/"));
   ASSERT_TRUE(b.wait_for("document.getElementById('status').textContent === 'live'", 15)) << text_of(b, "status");
 
-  launcher::ChildProcess up("up",
-                            {kBin + "/safescad-up", "--domain", std::to_string(domain), "--journey", std::to_string(journey),
-                             "--time-scale", std::to_string(scale), "--driver-script", script, "--startup", "1.5",
-                             "--summary", dir + "/summary.json", "--log-dir", dir + "/up", "--quiet"},
-                            dir + "/up.log");
+  launcher::ChildProcess up(
+      "up",
+      {kBin + "/safescad-up", "--domain", std::to_string(domain), "--journey", std::to_string(journey), "--time-scale",
+       std::to_string(scale), "--driver-script", script, "--startup", "1.5", "--summary", dir + "/summary.json",
+       "--log-dir", dir + "/up", "--quiet"},
+      dir + "/up.log");
   // The live view follows the journey while it runs: the level turns I in the middle.
-  ASSERT_TRUE(b.wait_for("document.body.dataset.live === '1' && document.getElementById('level').textContent === 'I'", 30))
+  ASSERT_TRUE(
+      b.wait_for("document.body.dataset.live === '1' && document.getElementById('level').textContent === 'I'", 30))
       << "level shown: " << text_of(b, "level");
   EXPECT_EQ(text_of(b, "truth"), "I");
   ASSERT_TRUE(b.wait_for("document.getElementById('mrm').textContent.startsWith('ACTIVE')", 30)) << text_of(b, "mrm");
@@ -96,11 +101,13 @@ TEST(Browser, LiveViewShowsWhatTheLoopsSummarySays) {
   b.screenshot(kArtefacts + "/live-during-mrm.png");
   // The driver is attentive again for the journey's last 50 s: alerts off (attentive
   // reset), nominal speed.
-  ASSERT_TRUE(b.wait_for("document.getElementById('level').textContent === 'A' && "
-                         "document.getElementById('acoustic').textContent === 'off' && "
-                         "document.getElementById('setpoint').textContent === '60'",
-                         30))
-      << "level " << text_of(b, "level") << " acoustic " << text_of(b, "acoustic") << " set-point " << text_of(b, "setpoint");
+  ASSERT_TRUE(
+      b.wait_for("document.getElementById('level').textContent === 'A' && "
+                 "document.getElementById('acoustic').textContent === 'off' && "
+                 "document.getElementById('setpoint').textContent === '60'",
+                 30))
+      << "level " << text_of(b, "level") << " acoustic " << text_of(b, "acoustic") << " set-point "
+      << text_of(b, "setpoint");
   EXPECT_EQ(text_of(b, "truth"), "A");
   EXPECT_EQ(text_of(b, "mrm"), "no");
   b.screenshot(kArtefacts + "/live-attentive-again.png");
@@ -120,7 +127,8 @@ TEST(Browser, LiveViewShowsWhatTheLoopsSummarySays) {
 
   // Once the page has every plan and command the loop sent, what it shows is the loop's
   // own account of the journey.
-  const std::string plans = std::to_string(sent("safescad_Plan")), commands = std::to_string(sent("safescad_ActuatorCommand"));
+  const std::string plans = std::to_string(sent("safescad_Plan")),
+                    commands = std::to_string(sent("safescad_ActuatorCommand"));
   ASSERT_TRUE(b.wait_for("document.getElementById('plans').textContent === '" + plans +
                              "' && document.getElementById('commands').textContent === '" + commands + "'",
                          10))
@@ -136,8 +144,9 @@ TEST(Browser, LiveViewShowsWhatTheLoopsSummarySays) {
   EXPECT_EQ(text_of(b, "table-id"), s["active_table"]["id"].get<std::string>());
   EXPECT_EQ(text_of(b, "table-version"), std::to_string(s["active_table"]["version"].get<uint32_t>()));
   // Every Attentiveness sample the analyser sent reached the dashboard, none lost.
-  const auto health = b.run("return Array.from(document.querySelectorAll('#health tbody tr')).map(r => "
-                            "Array.from(r.cells).map(c => c.textContent));");
+  const auto health = b.run(
+      "return Array.from(document.querySelectorAll('#health tbody tr')).map(r => "
+      "Array.from(r.cells).map(c => c.textContent));");
   bool saw_att = false;
   for (const auto& row : health)
     if (row[0] == "Attentiveness") {
@@ -156,10 +165,11 @@ TEST(Browser, LiveViewShowsWhatTheLoopsSummarySays) {
   // Sample-to-page latency while the journey ran (docs/dashboard.md).
   const std::vector<double> lat = b.run("return window.__latencies;").get<std::vector<double>>();
   const std::vector<double> old = b.run("return window.__oldest_latencies;").get<std::vector<double>>();
-  std::printf("update latency sample -> page over %zu updates: newest sample median %.0f ms, p95 %.0f ms, max %.0f ms; "
-              "oldest sample median %.0f ms, p95 %.0f ms, max %.0f ms\n",
-              lat.size(), percentile(lat, 0.5), percentile(lat, 0.95), percentile(lat, 1.0), percentile(old, 0.5),
-              percentile(old, 0.95), percentile(old, 1.0));
+  std::printf(
+      "update latency sample -> page over %zu updates: newest sample median %.0f ms, p95 %.0f ms, max %.0f ms; "
+      "oldest sample median %.0f ms, p95 %.0f ms, max %.0f ms\n",
+      lat.size(), percentile(lat, 0.5), percentile(lat, 0.95), percentile(lat, 1.0), percentile(old, 0.5),
+      percentile(old, 0.95), percentile(old, 1.0));
   ASSERT_FALSE(old.empty());
   EXPECT_LT(percentile(old, 0.95), 1000.0);  // the goal: within 1 s of the sample
   b.screenshot(kArtefacts + "/live-end.png");
@@ -173,8 +183,10 @@ TEST(Browser, FrontExplorerGridMatchesTheTableFile) {
                                dir + "/synth.log");
   int rc = -1;
   for (int i = 0; i < 600 && rc < 0; ++i) {
-    if (auto r = synth.poll()) rc = *r;
-    else std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    if (auto r = synth.poll())
+      rc = *r;
+    else
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   ASSERT_EQ(rc, 0) << synth.log_tail();
   std::ifstream fj(dir + "/front/front.json");
@@ -189,19 +201,24 @@ TEST(Browser, FrontExplorerGridMatchesTheTableFile) {
   // Every member is drawn in all three projections, and the shipped default and the two
   // shipped front controllers are marked.
   for (const char* plot : {"plot-0-1", "plot-0-2", "plot-1-2"})
-    EXPECT_EQ(b.run(std::string("return document.querySelectorAll('#") + plot + " [data-key^=\"m\"]').length;").get<size_t>(), n);
+    EXPECT_EQ(
+        b.run(std::string("return document.querySelectorAll('#") + plot + " [data-key^=\"m\"]').length;").get<size_t>(),
+        n);
   EXPECT_EQ(b.run("return document.querySelectorAll('#plot-1-2 path.mark.default').length;").get<int>(), 1);
   EXPECT_EQ(b.run("return document.querySelectorAll('#plot-1-2 path.mark').length;").get<int>(), 3);
   // Axis ticks are 1-2-5 multiples.
-  const auto ticks = b.run("return Array.from(document.querySelectorAll('#plot-0-2 text.tick')).map(t => t.textContent);");
+  const auto ticks =
+      b.run("return Array.from(document.querySelectorAll('#plot-0-2 text.tick')).map(t => t.textContent);");
   ASSERT_GE(ticks.size(), 4u);
-  for (const auto& t : ticks) EXPECT_TRUE(std::regex_match(t.get<std::string>(), std::regex("-?[0-9]+(\\.[0-9]+)?"))) << t;
+  for (const auto& t : ticks)
+    EXPECT_TRUE(std::regex_match(t.get<std::string>(), std::regex("-?[0-9]+(\\.[0-9]+)?"))) << t;
 
   // Hover a member, then select it by a real click: one that no other point covers.
   const auto free_keys = b.run(
       "return Array.from(document.querySelectorAll('#plot-0-1 circle.member')).filter(c => {"
       " const r = c.getBoundingClientRect();"
-      " return document.elementFromPoint(r.x + r.width / 2, r.y + r.height / 2) === c; }).map(c => +c.dataset.key.slice(1));");
+      " return document.elementFromPoint(r.x + r.width / 2, r.y + r.height / 2) === c; }).map(c => "
+      "+c.dataset.key.slice(1));");
   ASSERT_FALSE(free_keys.empty());
   const size_t k = free_keys[free_keys.size() / 2].get<size_t>();
   const std::string key = "m" + std::to_string(k);
@@ -224,8 +241,9 @@ TEST(Browser, FrontExplorerGridMatchesTheTableFile) {
   const std::string file = dir + "/front/" + front["members"][k]["table"].get<std::string>();
   auto table = load_table_file(file);
   ASSERT_TRUE(table) << table.error().message;
-  const auto cells = b.run("return Array.from(document.querySelectorAll('#grid td.cell')).map(c => "
-                           "[+c.dataset.level, +c.dataset.combination, +c.dataset.option, c.textContent]);");
+  const auto cells = b.run(
+      "return Array.from(document.querySelectorAll('#grid td.cell')).map(c => "
+      "[+c.dataset.level, +c.dataset.combination, +c.dataset.option, c.textContent]);");
   ASSERT_EQ(cells.size(), table->options.size());
   const char* combos[8] = {"– / 60", "– / 30", "H / 60", "H / 30", "A / 60", "A / 30", "A+H / 60", "A+H / 30"};
   for (size_t i = 0; i < cells.size(); ++i) {

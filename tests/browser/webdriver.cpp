@@ -72,12 +72,21 @@ Browser::Browser(const std::string& dir, int width, int height) : dir_(dir) {
   const std::string profile = dir_ + "/profile";
   std::filesystem::remove_all(profile);
   // Flags that work as root in a container; no network beyond what the page asks for.
-  const nlohmann::json args = {"--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                               "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                               "--disable-dev-shm-usage", "--user-data-dir=" + profile,
+  const nlohmann::json args = {"--headless",
+                               "--no-sandbox",
+                               "--disable-gpu",
+                               "--disable-quic",
+                               "--no-first-run",
+                               "--disable-background-networking",
+                               "--disable-component-update",
+                               "--disable-sync",
+                               "--disable-dev-shm-usage",
+                               "--user-data-dir=" + profile,
                                "--window-size=" + std::to_string(width) + "," + std::to_string(height)};
   const nlohmann::json caps = {
-      {"capabilities", {{"alwaysMatch", {{"browserName", "chrome"}, {"goog:chromeOptions", {{"binary", "/usr/bin/chromium"}, {"args", args}}}}}}}};
+      {"capabilities",
+       {{"alwaysMatch",
+         {{"browserName", "chrome"}, {"goog:chromeOptions", {{"binary", "/usr/bin/chromium"}, {"args", args}}}}}}}};
   const auto r = call("POST", "/session", caps);
   session_ = r.at("sessionId").get<std::string>();
   browser_pid_ = r.at("capabilities").value("goog:processID", 0);
@@ -97,10 +106,12 @@ nlohmann::json Browser::call(const char* method, const std::string& path, const 
   httplib::Client c("127.0.0.1", port_);
   c.set_read_timeout(60, 0);
   const std::string m = method;
-  httplib::Result r = m == "GET"      ? c.Get(path.c_str())
-                      : m == "DELETE" ? c.Delete(path.c_str())
-                                      : c.Post(path.c_str(), body.is_null() ? std::string("{}") : body.dump(), "application/json");
-  if (!r) throw std::runtime_error(m + " " + path + ": no answer from chromedriver (" + httplib::to_string(r.error()) + ")");
+  httplib::Result r = m == "GET" ? c.Get(path.c_str())
+                      : m == "DELETE"
+                          ? c.Delete(path.c_str())
+                          : c.Post(path.c_str(), body.is_null() ? std::string("{}") : body.dump(), "application/json");
+  if (!r)
+    throw std::runtime_error(m + " " + path + ": no answer from chromedriver (" + httplib::to_string(r.error()) + ")");
   nlohmann::json j = nlohmann::json::parse(r->body, nullptr, false);
   if (r->status != 200 || j.is_discarded())
     throw std::runtime_error(m + " " + path + ": HTTP " + std::to_string(r->status) + ": " + r->body.substr(0, 600));
@@ -129,12 +140,16 @@ std::string Browser::find(const std::string& css) {
   return v[0][kElement].get<std::string>();
 }
 
-void Browser::click(const std::string& element) { call("POST", "/session/" + session_ + "/element/" + element + "/click", nlohmann::json::object()); }
+void Browser::click(const std::string& element) {
+  call("POST", "/session/" + session_ + "/element/" + element + "/click", nlohmann::json::object());
+}
 
 void Browser::hover(const std::string& element) {
-  const nlohmann::json move = {{"type", "pointerMove"}, {"duration", 0}, {"x", 0}, {"y", 0}, {"origin", {{kElement, element}}}};
+  const nlohmann::json move = {
+      {"type", "pointerMove"}, {"duration", 0}, {"x", 0}, {"y", 0}, {"origin", {{kElement, element}}}};
   const nlohmann::json actions = {
-      {"actions", {{{"type", "pointer"}, {"id", "mouse"}, {"parameters", {{"pointerType", "mouse"}}}, {"actions", {move}}}}}};
+      {"actions",
+       {{{"type", "pointer"}, {"id", "mouse"}, {"parameters", {{"pointerType", "mouse"}}}, {"actions", {move}}}}}};
   call("POST", "/session/" + session_ + "/actions", actions);
 }
 
