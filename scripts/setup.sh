@@ -38,6 +38,7 @@ test_packages=(
   openssl                                  # security test certificates
   clang libclang-rt-14-dev                 # fuzz targets: libFuzzer, AddressSanitizer, UBSan (fuzz/)
   iproute2 procps                          # tests: ip, ps, pkill
+  clang-format                             # the format check (scripts/check-format.sh, CTest format)
   chromium chromium-driver                 # browser tests of the dashboard (tests/browser; ~380 MB installed)
   # camera source (monitor/): capture, Haar face search, solvePnP; the cascades; dlib's
   # 68-point landmarks (libdlib-data: shape_predictor_68_face_landmarks.dat, 99.7 MB).

@@ -35,6 +35,9 @@ foreach(d ${unit_dirs})
   endif()
 endforeach()
 add_subdirectory(support)
+# Formatting: every C++ source as .clang-format says (scripts/check-format.sh; --fix formats).
+add_test(NAME format COMMAND ${SAFESCAD_SOURCE_DIR}/scripts/check-format.sh)
+set_tests_properties(format PROPERTIES LABELS format TIMEOUT 120)
 # Multi-process suites, each labelled by its folder name.
 foreach(suite integration fault multihost security assurance packaging browser)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${suite}/CMakeLists.txt)
