@@ -6,7 +6,15 @@
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=${SAFESCAD_BUILD_DIR:-"$here/build"}
-"$here/scripts/setup.sh" --run "$build"
+# Only what this journey starts is built: the stages, and adapt / the dashboard when asked for.
+extra=""
+for a in "$@"; do
+  case "$a" in
+    --adapt) extra+=" safescad-adapt" ;;
+    --dashboard|--dashboard=*) extra+=" safescad-dashboard" ;;
+  esac
+done
+SAFESCAD_RUN_EXTRA="$extra" "$here/scripts/setup.sh" --run "$build"
 controller=()
 [ -f "$here/deploy/controllers/default.json" ] && controller=(--controller "$here/deploy/controllers/default.json")
 exec "$build/bin/safescad-up" --journey 14400 --time-scale 100 "${controller[@]}" \

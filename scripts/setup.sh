@@ -47,10 +47,10 @@ test_packages=(
   libopencv-imgcodecs-dev libopencv-photo-dev opencv-data
   libdlib-dev libdlib-data
 )
-# The executables the main job runs (safescad-up starts the stages, adapt with --adapt and
-# the dashboard with --dashboard PORT).
-run_targets=(safescad-up safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-adapt
-             safescad-dashboard)
+# The executables the main job runs: safescad-up and the four stages. SAFESCAD_RUN_EXTRA
+# names more (scripts/run.sh adds safescad-adapt for --adapt, safescad-dashboard for
+# --dashboard), so a plain journey does not wait for them to build.
+run_targets=(safescad-up safescad-monitor safescad-analyse safescad-plan safescad-execute ${SAFESCAD_RUN_EXTRA:-})
 
 [ "$mode" = test ] && packages+=("${test_packages[@]}")
 missing=()
