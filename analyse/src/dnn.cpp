@@ -253,6 +253,7 @@ DnnSettings load_dnn_settings(ConfigReader& section) {
   section.get("model", s.model);
   section.get("regions", s.regions);
   section.get("min_features", s.min_features, 0, kFeatureCount);
+  section.get("min_support", s.min_support, 1, 100000);
   section.get("lower_outside_regions", s.lower_outside_regions);
   section.get("robustness", s.robustness);
   if (s.robustness != "regions" && s.robustness != "proof")
@@ -277,11 +278,12 @@ std::string describe(const DnnSettings& s) {
   o << "model " << s.model << ", regions " << s.regions
     << (s.robustness == "proof" ? " (robust: proved at run time)" : "")
     << (s.lower_outside_regions ? " (one level lower outside them)" : " (flag only)") << ", min_features "
-    << s.min_features << ", debounce " << s.debounce << " / " << s.debounce_s
-    << " s, A: time <= " << t.attentive_max_time_s[0] << ".." << t.attentive_max_time_s[1]
-    << " s and quality >= " << t.attentive_min_quality << ", S: time <= " << t.semi_max_time_s[0] << ".."
-    << t.semi_max_time_s[1] << " s and quality >= " << t.semi_min_quality << " (speeds " << t.speeds_kmh[0] << ".."
-    << t.speeds_kmh[1] << " km/h)";
+    << s.min_features << " (min_support " << s.min_support << ")"
+    << ", debounce " << s.debounce << " / " << s.debounce_s << " s, A: time <= " << t.attentive_max_time_s[0] << ".."
+    << t.attentive_max_time_s[1] << " s and quality >= " << t.attentive_min_quality
+    << ", S: time <= " << t.semi_max_time_s[0] << ".." << t.semi_max_time_s[1]
+    << " s and quality >= " << t.semi_min_quality << " (speeds " << t.speeds_kmh[0] << ".." << t.speeds_kmh[1]
+    << " km/h)";
   return o.str();
 }
 
@@ -310,7 +312,8 @@ DnnAnalyser::DnnAnalyser(const DnnSettings& s)
 Assessment DnnAnalyser::assess(const Features& f, const msg::SensorSample& latest) noexcept {
   Assessment a;
   int avail = 0;
-  for (int i = 0; i < kFeatureCount; ++i) avail += f.support[static_cast<size_t>(i)] > 0;
+  for (int i = 0; i < kFeatureCount; ++i)
+    avail += f.support[static_cast<size_t>(i)] >= static_cast<unsigned>(s_.min_support);
   if (avail < s_.min_features) {
     a.level = deb_.update(Level::Unknown, latest.stamp.sim_ns);
     return a;

@@ -33,6 +33,8 @@ const char* wake_str(int w) {
       return "level change";
     case 2:
       return "timer";
+    case 3:
+      return "stop";
   }
   return "?";
 }

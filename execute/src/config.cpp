@@ -12,6 +12,7 @@ ExecuteConfig load_execute_config(const std::string& path) {
   r.get("alert_effectors", c.alert_effectors);
   r.get("safe_alerts", c.safe_alerts);
   r.get("safe_speed_level", c.safe_speed_level);
+  r.get("planner_stop_grace_s", c.planner_stop_grace_s, 0.001, 600.0);
   {
     auto s = r.section("dimensions");
     s.get("levels", c.dims.levels, 2, 8);

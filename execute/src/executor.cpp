@@ -27,6 +27,7 @@ void validate(const ExecuteConfig& c) {
                        std::to_string((1 << c.dims.alerts) - 1) + ", or -1 for all)");
   if (c.safe_speed_level < -1 || c.safe_speed_level >= c.dims.speeds)
     throw StartupError("execute safe_speed_level = " + std::to_string(c.safe_speed_level) + " is not a speed level");
+  if (!(c.planner_stop_grace_s > 0)) throw StartupError("execute planner_stop_grace_s must be > 0");
 }
 
 bool same_effects(const Command& a, const Command& b) noexcept {
@@ -37,6 +38,7 @@ bool same_effects(const Command& a, const Command& b) noexcept {
 
 Executor::Executor(ExecuteConfig cfg) : cfg_(std::move(cfg)) {
   validate(cfg_);
+  stop_grace_ns_ = seconds_to_ns(cfg_.planner_stop_grace_s);
   // Nothing commanded yet: the first plan always produces a command.
   current_.speed_setpoint_kmh = -1;
 }
@@ -132,7 +134,28 @@ std::optional<int64_t> Executor::next_deadline_ns() const noexcept {
     const int64_t d = *planner_lost_since_ + seconds_to_ns(cfg_.takeover_window_s);
     due = due ? std::min(*due, d) : d;
   }
+  if (auto d = stop_deadline_ns()) due = due ? std::min(*due, *d) : *d;
   return due;
+}
+
+std::optional<int64_t> Executor::stop_deadline_ns() const noexcept {
+  if (!planner_stopped_since_) return std::nullopt;
+  const int64_t d = *planner_stopped_since_ + stop_grace_ns_;
+  // After the journey's end the vehicle is no longer driven by the loop: nothing to make safe.
+  if (d > count_until_) return std::nullopt;
+  return d;
+}
+
+std::optional<Command> Executor::on_planner_gone(int64_t now_ns) {
+  now_ = now_ns;
+  if (planner_lost_since_ || planner_stopped_since_) return std::nullopt;
+  const bool noticed = stop_notice_at_ && now_ns - *stop_notice_at_ <= stop_grace_ns_;
+  if (noticed || now_ns > count_until_) {
+    planner_stopped_since_ = now_ns;
+    events_.push_back({Event::PlannerStopped, now_ns});
+    return std::nullopt;
+  }
+  return on_planner_lost(now_ns);
 }
 
 std::optional<Command> Executor::on_planner_lost(int64_t now_ns) {
@@ -156,12 +179,23 @@ std::optional<Command> Executor::on_planner_lost(int64_t now_ns) {
 }
 
 void Executor::on_planner_back(int64_t now_ns) {
+  stop_notice_at_.reset();
+  if (planner_stopped_since_) {
+    planner_stopped_since_.reset();
+    events_.push_back({Event::PlannerBack, now_ns});
+  }
   if (!planner_lost_since_) return;
   planner_lost_since_.reset();
   events_.push_back({Event::PlannerBack, now_ns});
 }
 
 std::optional<Command> Executor::on_tick(int64_t now_ns) {
+  // A stopped planner that is not back within the grace, mid-journey: lost after all.
+  if (auto d = stop_deadline_ns(); d && now_ns >= *d) {
+    planner_stopped_since_.reset();
+    stop_notice_at_.reset();
+    return on_planner_lost(now_ns);
+  }
   const auto due = next_deadline_ns();
   if (!due || now_ns < *due) return std::nullopt;
   mrm_ = true;

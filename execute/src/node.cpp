@@ -28,6 +28,8 @@ const char* event_name(execute::Event::Kind k) {
       return "planner_lost";
     case execute::Event::PlannerBack:
       return "planner_back";
+    case execute::Event::PlannerStopped:
+      return "planner_stopped";
   }
   return "?";
 }
@@ -41,11 +43,13 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   for (double v : cfg.speeds_kmh) speeds += (speeds.empty() ? "" : ",") + std::to_string(v);
   for (const auto& e : cfg.alert_effectors) effectors += (effectors.empty() ? "" : ",") + e;
   spdlog::info(
-      "effective configuration: takeover_window_s={} speeds_kmh=[{}] alert_effectors=[{}] dimensions=(n={}, m={}, "
-      "q={})",
-      cfg.takeover_window_s, speeds, effectors, cfg.dims.levels, cfg.dims.alerts, cfg.dims.speeds);
+      "effective configuration: takeover_window_s={} speeds_kmh=[{}] alert_effectors=[{}] planner_stop_grace_s={} "
+      "dimensions=(n={}, m={}, q={})",
+      cfg.takeover_window_s, speeds, effectors, cfg.planner_stop_grace_s, cfg.dims.levels, cfg.dims.alerts,
+      cfg.dims.speeds);
   execute::Executor ex(cfg);
   if (journey_s > 0) ex.count_until(seconds_to_ns(journey_s));
+  ex.set_stop_grace_ns(seconds_to_ns(effective_silence_s(cfg.planner_stop_grace_s, common.time_scale)));
 
   const ScaledClock clock = make_clock(common);
   dds::Participant pp(common.domain);
@@ -124,6 +128,11 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
                       p.stamp.seq, static_cast<int>(p.level), p.alerts, p.speed_level);
         return;
       }
+      if (p.wake == safescad_msg_WAKE_STOP) {
+        spdlog::info("{}: stop notice from the planner (plan seq {})", t_plan.name(), p.stamp.seq);
+        ex.on_stop_notice(clock.now_ns());
+        return;
+      }
       if (auto c = ex.on_plan(in, clock.now_ns())) publish(*c);
     });
 
@@ -135,9 +144,13 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
     const auto evp = take_health(r_plan, plan_health);
     // Before journey time 0 the vehicle is not yet driving under the loop: nothing to make safe.
     if (evp.writers_alive == 0 && planners_alive > 0 && clock.now_ns() >= 0) {
-      spdlog::error("{}: planner liveliness lost: safe default, transition demand", t_plan.name());
-      if (auto c = ex.on_planner_lost(clock.now_ns())) publish(*c);
-    } else if (evp.writers_alive > 0 && planners_alive == 0 && ex.planner_lost()) {
+      const auto c = ex.on_planner_gone(clock.now_ns());
+      if (ex.planner_stopped())
+        spdlog::info("{}: the planner stopped on command (stop notice or journey end): not a fault", t_plan.name());
+      else
+        spdlog::error("{}: planner liveliness lost: safe default, transition demand", t_plan.name());
+      if (c) publish(*c);
+    } else if (evp.writers_alive > 0 && planners_alive == 0 && (ex.planner_lost() || ex.planner_stopped())) {
       spdlog::info("{}: planner alive again", t_plan.name());
       ex.on_planner_back(clock.now_ns());
     }

@@ -14,6 +14,7 @@ PlanConfig load_plan_config(const std::string& path) {
     auto s = r.section("controller");
     s.get("timer_period_s", c.controller.timer_period_s, 0.001, 3600.0);
     s.get("stale_after_s", c.controller.stale_after_s, 0.001, 3600.0);
+    s.get("startup_grace_s", c.controller.startup_grace_s, 0.0, 60.0);
     s.finish();
   }
   {

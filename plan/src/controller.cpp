@@ -14,9 +14,11 @@ Controller::Controller(const ControllerConfig& cfg, ControllerTable initial, int
     : cfg_(cfg),
       table_(std::move(initial)),
       stale_ns_(seconds_to_ns(cfg.stale_after_s)),
-      last_fresh_(std::max<int64_t>(start_ns, 0)) {
+      grace_end_(std::max<int64_t>(start_ns, 0) + seconds_to_ns(std::max(cfg.startup_grace_s, 0.0))),
+      last_fresh_(grace_end_) {
   if (!(cfg_.timer_period_s > 0)) throw StartupError("controller timer period must be > 0 s");
   if (!(cfg_.stale_after_s > 0)) throw StartupError("controller stale_after_s must be > 0 s");
+  if (!(cfg_.startup_grace_s >= 0)) throw StartupError("controller startup_grace_s must be >= 0 s");
   if (auto r = validate_for(table_, cfg_.dims); !r)
     throw StartupError("initial controller table '" + table_.id + "': " + r.error().message);
 }
@@ -33,6 +35,11 @@ Decision Controller::decide(WakeReason why, int64_t now_ns, uint64_t cause_seq) 
 
 std::optional<Decision> Controller::on_level(Level level, int64_t now_ns, uint64_t cause_seq) {
   const int l = level_index(level, cfg_.dims);
+  if (level == Level::Unknown && !level_ && now_ns < grace_end_) {
+    // Alive but unable to judge yet: held; staleness still counts from the grace's end.
+    held_unknown_ = cause_seq;
+    return std::nullopt;
+  }
   last_fresh_ = now_ns;
   escalated_ = 0;
   if (level_ && *level_ == l) return std::nullopt;
@@ -41,6 +48,12 @@ std::optional<Decision> Controller::on_level(Level level, int64_t now_ns, uint64
 }
 
 std::optional<Decision> Controller::on_timer(int64_t now_ns) {
+  if (in_startup_grace()) {
+    if (now_ns < grace_end_) return std::nullopt;
+    // The grace is over and the analyser still cannot judge: the fail-safe reading.
+    level_ = cfg_.dims.levels - 1;
+    return decide(WakeReason::LevelChange, now_ns, *held_unknown_);
+  }
   if (!next_timer_ || now_ns < *next_timer_) return std::nullopt;
   return decide(WakeReason::Timer, now_ns, 0);
 }

@@ -59,14 +59,15 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
       }
     }
   cfg.controller.stale_after_s = effective_silence_s(cfg.controller.stale_after_s, common.time_scale);
+  cfg.controller.startup_grace_s = effective_startup_grace_s(cfg.controller.startup_grace_s, common.time_scale);
   const ScaledClock start_clock = make_clock(common);
   plan::Controller ctl(cfg.controller, initial, start_clock.now_ns());
   spdlog::info(
-      "effective configuration: timer_period_s={} stale_after_s={} dimensions=(n={}, m={}, q={}) state_dir='{}' "
-      "table_public_key='{}' (key-id {}) table {} from {}",
-      cfg.controller.timer_period_s, cfg.controller.stale_after_s, cfg.controller.dims.levels,
-      cfg.controller.dims.alerts, cfg.controller.dims.speeds, cfg.state_dir, trust.public_key(),
-      trust.key_description(), describe(ctl.table()), initial_from);
+      "effective configuration: timer_period_s={} stale_after_s={} startup_grace_s={} dimensions=(n={}, m={}, q={}) "
+      "state_dir='{}' table_public_key='{}' (key-id {}) table {} from {}",
+      cfg.controller.timer_period_s, cfg.controller.stale_after_s, cfg.controller.startup_grace_s,
+      cfg.controller.dims.levels, cfg.controller.dims.alerts, cfg.controller.dims.speeds, cfg.state_dir,
+      trust.public_key(), trust.key_description(), describe(ctl.table()), initial_from);
   if (!trust.checks_signatures())
     spdlog::warn(
         "table_public_key is not set: controller tables are accepted without a signature (rely on DDS "
@@ -119,12 +120,12 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   ws.attach(r_tab, kTables);
   ws.attach(r_cmd, kCommands);
 
-  auto publish = [&](const plan::Decision& d, int64_t origin_wall_ns) {
+  auto make_plan = [&](const plan::Decision& d, int64_t origin_wall_ns, safescad_msg_Wake wake) {
     msg::Plan p{};
     copy_bounded(p.vehicle_id, common.vehicle);
     p.stamp = stamper.next(clock.now_ns(), origin_wall_ns);
     p.level = static_cast<safescad_msg_Level>(d.level);
-    p.wake = d.wake == plan::WakeReason::Timer ? safescad_msg_WAKE_TIMER : safescad_msg_WAKE_LEVEL_CHANGE;
+    p.wake = wake;
     const Dimensions& dims = ctl.table().dims;
     p.combination = static_cast<uint16_t>(d.combination);
     p.alerts = combination_alerts(d.combination, dims);
@@ -132,6 +133,12 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
     copy_bounded(p.table_id, ctl.table().id);
     p.table_version = ctl.table().version;
     p.cause_seq = d.cause_seq;
+    return p;
+  };
+  auto publish = [&](const plan::Decision& d, int64_t origin_wall_ns) {
+    const msg::Plan p =
+        make_plan(d, origin_wall_ns,
+                  d.wake == plan::WakeReason::Timer ? safescad_msg_WAKE_TIMER : safescad_msg_WAKE_LEVEL_CHANGE);
     write_counted(w_plan, p, plan_account);
     have_decided = true;
     (d.wake == plan::WakeReason::Timer ? timer_wakes : d.wake == plan::WakeReason::Stale ? stale_wakes : level_wakes)++;
@@ -143,6 +150,7 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   };
 
   int64_t last_assert = 0;
+  bool hung = false;
   const int64_t resume_until = wall_now_ns() + 500'000'000;
   while (!shutdown.requested()) {
     int64_t timeout = assert_every_ns;
@@ -156,6 +164,7 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
       // threads stay alive), exactly like a deadlocked planner thread.
       spdlog::warn("fault injection: planner loop hangs now (t={:.2f}s)", clock.now_s());
       while (!shutdown.requested()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      hung = true;
       break;
     }
     if (const int64_t w = wall_now_ns(); w - last_assert >= assert_every_ns) {
@@ -227,6 +236,13 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
     (void)r_cmd.take_events();
   }
 
+  // A commanded stop: the last plan says so (and repeats the active decision), so that
+  // execute takes the end of this writer for a stop, not a fault. A hung loop sends none.
+  if (!hung) {
+    plan::Decision last{ctl.level().value_or(0), ctl.combination(), plan::WakeReason::LevelChange, 0};
+    if (write_counted(w_plan, make_plan(last, 0, safescad_msg_WAKE_STOP), plan_account))
+      spdlog::info("stop notice sent (plan seq {})", stamper.last_seq());
+  }
   spdlog::info("stopping: {} plans ({} level-change, {} timer), {} table swaps, {} tables rejected", c_plan.sent,
                level_wakes, timer_wakes, ctl.swaps(), tables_rejected);
   nlohmann::json extra = {

@@ -2,17 +2,15 @@
 // (deploy/spec/rules-step-perception.json, docs/validation.md "Three controllers of the front"):
 // the report catches up one level per step (A -> I is published A -> S -> I), each step at
 // the rate safescad-analyse-eval measured per speed and true level on scripted drives, so the
-// model is fitted without the validation journeys. Its prediction, plus the start-up offset
-// (below), must lie inside the rules journeys' intervals for the low-nuisance front controller
-// and the default one; for the low-risk front controller nuisance inside, and its known risk
-// and progress misses (docs/validation.md) bounded.
+// model is fitted without the validation journeys. Its prediction must lie inside the rules
+// journeys' intervals for the low-nuisance front controller and the default one; for the
+// low-risk front controller nuisance inside, and its known risk and progress misses
+// (docs/validation.md) bounded.
 //
-// The start-up offset: before its 3 s window holds enough samples the rules analyser publishes
-// UNKNOWN, which the planner reads as the least attentive level (docs/failsafe.md), so for the
-// first d seconds the loop runs table[I][0] instead of the attentive combination 0 while the
-// driver is attentive. No chain starting in (A, reported A) has this, so each objective gets
-// d x (reward at (A, table[I][0]) - reward at (A, 0)), d being the start-up time the same tool
-// measured (measurement.nominal.startup_first_known.mean_s in the model file).
+// Start-up: before its 3 s window holds enough samples the rules analyser publishes UNKNOWN.
+// The planner holds it for its start-up grace (plan.toml startup_grace_s) and decides on the
+// first known level, so the loop starts in (A, reported A, combination 0) like the chain; the
+// constant start-up offset earlier versions added to the prediction is gone.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -25,6 +23,7 @@
 #include <regex>
 #include <sstream>
 
+#include "safescad/plan/controller.hpp"
 #include "safescad/synth/spec.hpp"
 #include "safescad/validate/loop.hpp"
 #include "safescad/validate/prediction.hpp"
@@ -63,31 +62,15 @@ double startup_seconds() {
   return j.at("measurement").at("nominal").at("startup_first_known").at("mean_s").get<double>();
 }
 
-/// Per objective: d seconds of table[I][0] instead of combination 0 with the driver attentive.
-std::array<double, 3> startup_offset(const synth::Spec& spec, const ControllerTable& t, double d) {
-  const int c0 = t.next(t.dims.levels - 1, 0);
-  std::array<double, 3> off{};
-  for (int o = 0; o < 3; ++o) {
-    const auto obj = static_cast<synth::Objective>(o);
-    off[static_cast<size_t>(o)] = d * (spec.reward(obj, 0, c0) - spec.reward(obj, 0, 0));
-  }
-  return off;
-}
-
-/// Rules journeys of `table` against the step model's prediction plus the start-up offset,
-/// each interval at kPerObjective; no MRM may happen (tau as given).
+/// Rules journeys of `table` against the step model's prediction, each interval at
+/// kPerObjective; no MRM may happen (tau as given).
 Report step_report(const ControllerTable& table, double T, int k, double tau) {
   const synth::Spec spec = step_spec();
   LoopSetup s = load_loop_setup("", "rules", table, T, 100);
   s.execute.takeover_window_s = tau;
   EXPECT_TRUE(instance_mismatches(spec, s).empty());
   Prediction p = predict(with_planning_rate(spec, loop_planning_rate(s.delays)), table, T);
-  const double d = startup_seconds();
-  const std::array<double, 3> off = startup_offset(spec, table, d);
-  std::printf("%s: step model %.4f / %.5f / %.3f, start-up offset (%.3f s of option %d) %+.4f / %+.5f / %+.4f\n",
-              table.id.c_str(), p.value[0], p.value[1], p.value[2], d, table.next(table.dims.levels - 1, 0), off[0],
-              off[1], off[2]);
-  for (size_t o = 0; o < 3; ++o) p.value[o] += off[o];
+  std::printf("%s: step model %.4f / %.5f / %.3f\n", table.id.c_str(), p.value[0], p.value[1], p.value[2]);
   const auto js = run_journeys(s, k, 1, 2);
   ReportInfo info;
   info.mode = "in-process";
@@ -95,7 +78,7 @@ Report step_report(const ControllerTable& table, double T, int k, double tau) {
   info.controller = table.id;
   info.takeover_window_s = tau;
   info.threads = 2;
-  info.perception = deploy_path(kModel) + " + start-up offset";
+  info.perception = deploy_path(kModel);
   Report r = make_report(info, p, js, kPerObjective);
   std::printf("%s", format_table(r).c_str());
   uint64_t mrms = 0;
@@ -144,6 +127,8 @@ TEST(ValidationStep, ShippedModelIsAStepModelOfTheRulesAnalyser) {
   const double d = startup_seconds();
   EXPECT_GT(d, 0.5);
   EXPECT_LT(d, 3.0);  // within the window's length
+  // The planner's start-up grace covers the analyser's start, so no start-up alert is given.
+  EXPECT_LT(d, plan::ControllerConfig{}.startup_grace_s);
 }
 
 namespace {
@@ -221,7 +206,7 @@ TEST(ValidationStep, AnalyseEvalStepOutputIsLoadableAndCarriesThePrintedRates) {
 // The low-nuisance controller (tau = T: it gets MRMs at execute's 600 s maximum, see
 // docs/validation.md): the S report of an A -> I change slows the driver silently, the I report
 // then meets I1 -> 1, so the acoustic alert is never given; the model predicts that (nuisance 0),
-// the start-up offset is the one alert the loop gives (I0 -> 5, acoustic, for d seconds).
+// and with the planner's start-up grace the loop gives no start-up alert either.
 TEST(ValidationStep, StepModelInsideForTheLowNuisanceFrontController) {
   const ControllerTable t = shipped_table("front-low-nuisance.json");
   const Report r = step_report(t, kJourneyS, kJourneys, kJourneyS);
@@ -233,9 +218,8 @@ TEST(ValidationStep, StepModelInsideForTheLowNuisanceFrontController) {
 // published steps the tool measures at 1.21 s + 1.80 s, while the per-level rate of true I
 // (pooled with the slower one-level S -> I lag, 2.48 s) gives 2 / kappa_I = 3.66 s; so the
 // model keeps the I report (and the slowdowns it brings) too long: risk predicted above the
-// measured upper bound, progress below the lower bound once the start-up slowdown (-0.009 km)
-// is added. Asserted: the direction of each miss and that it stays within 3 % (risk) and
-// 0.02 km (progress) of the interval, so a change that makes the model worse still fails.
+// measured upper bound, progress below the measured mean. Asserted: the direction of each miss and that it stays within
+// 3 % (risk) and 0.02 km (progress) of the interval, so a change that makes the model worse still fails.
 TEST(ValidationStep, StepModelInsideForTheLowRiskFrontControllerOnNuisance) {
   const ControllerTable t = shipped_table("front-low-risk.json");
   const Report r = step_report(t, kJourneyS, kJourneys, 600);

@@ -74,6 +74,7 @@ LoopSetup load_loop_setup(const std::string& config_dir, const std::string& anal
   {
     plan::PlanConfig pc = plan::load_plan_config(file("plan"));
     pc.controller.stale_after_s = effective_silence_s(pc.controller.stale_after_s, time_scale);
+    pc.controller.startup_grace_s = effective_startup_grace_s(pc.controller.startup_grace_s, time_scale);
     s.plan = pc.controller;
   }
   s.execute = execute::load_execute_config(file("execute"));

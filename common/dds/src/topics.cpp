@@ -60,7 +60,7 @@ const char* TopicTraits<msg::Attentiveness>::check(const msg::Attentiveness& s) 
 const char* TopicTraits<msg::Plan>::check(const msg::Plan& s) noexcept {
   if (!terminated(s.vehicle_id) || !terminated(s.table_id)) return "Plan string not terminated";
   if (!level_ok(s.level)) return "Plan.level out of range";
-  if (s.wake > safescad_msg_WAKE_TIMER) return "Plan.wake out of range";
+  if (s.wake > safescad_msg_WAKE_STOP) return "Plan.wake out of range";
   return nullptr;
 }
 const char* TopicTraits<msg::ActuatorCommand>::check(const msg::ActuatorCommand& s) noexcept {

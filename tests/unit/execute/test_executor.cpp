@@ -150,12 +150,94 @@ TEST(Executor, PlannerBackBeforeTauCancelsTheSequence) {
   EXPECT_EQ(ex.mrm_count(), 0u);
 }
 
+namespace {
+size_t count_events(const Executor& ex, Event::Kind k) {
+  size_t n = 0;
+  for (const auto& e : ex.events()) n += e.kind == k;
+  return n;
+}
+}  // namespace
+
+// Requirement (issue 15): a clean stop is not a fault. After the planner's stop notice, the
+// end of its liveliness changes nothing on the effectors and records PlannerStopped, with no
+// transition demand.
+TEST(Executor, StopNoticeThenPlannerGoneIsACleanStop) {
+  Executor ex(ExecuteConfig{});
+  ex.on_plan(plan(1, 1, 0b10, 0), 0);
+  const Command before = ex.current();
+  ex.on_stop_notice(10 * s);
+  EXPECT_FALSE(ex.on_planner_gone(10 * s + 1));
+  EXPECT_TRUE(ex.planner_stopped());
+  EXPECT_FALSE(ex.planner_lost());
+  EXPECT_TRUE(same_effects(ex.current(), before));
+  EXPECT_EQ(count_events(ex, Event::PlannerStopped), 1u);
+  EXPECT_EQ(count_events(ex, Event::PlannerLost), 0u);
+  EXPECT_EQ(count_events(ex, Event::TransitionDemand), 0u);
+  EXPECT_FALSE(ex.on_planner_gone(10 * s + 2));  // debounced
+  // A planner back within the grace (a restart) simply takes over again.
+  EXPECT_FALSE(ex.on_tick(12 * s));
+  ex.on_plan(plan(2, 1, 0b10, 0), 13 * s);
+  EXPECT_FALSE(ex.planner_stopped());
+  EXPECT_FALSE(ex.next_deadline_ns());
+  EXPECT_FALSE(ex.on_tick(100 * s));
+  EXPECT_EQ(count_events(ex, Event::PlannerLost), 0u);
+}
+
+// ... but a planner stopped on command mid-journey that does not come back within the grace
+// leaves the vehicle without a planner: lost after all, with the safe default.
+TEST(Executor, StoppedPlannerNotBackWithinTheGraceIsLost) {
+  ExecuteConfig cfg;
+  cfg.planner_stop_grace_s = 5.0;
+  Executor ex(cfg);
+  ex.count_until(1000 * s);
+  ex.on_plan(plan(1, 0, 0, 0), 0);
+  ex.on_stop_notice(10 * s);
+  EXPECT_FALSE(ex.on_planner_gone(10 * s));
+  ASSERT_TRUE(ex.next_deadline_ns());
+  EXPECT_EQ(*ex.next_deadline_ns(), 15 * s);
+  EXPECT_FALSE(ex.on_tick(15 * s - 1));
+  auto c = ex.on_tick(15 * s);
+  ASSERT_TRUE(c);
+  EXPECT_TRUE(c->transition_demand);
+  EXPECT_FALSE(c->mrm);
+  EXPECT_TRUE(ex.planner_lost());
+  EXPECT_FALSE(ex.planner_stopped());
+  EXPECT_EQ(count_events(ex, Event::PlannerLost), 1u);
+  EXPECT_EQ(*ex.next_deadline_ns(), 30 * s);  // and the MRM after tau, as for any loss
+}
+
+// Without a notice the loss is a fault, unless the journey is over; a notice older than the
+// grace does not excuse a later loss (e.g. of a second, redundant planner).
+TEST(Executor, PlannerGoneWithoutNoticeIsAFaultExceptAfterTheJourney) {
+  Executor ex(ExecuteConfig{});
+  ex.count_until(100 * s);
+  EXPECT_TRUE(ex.on_planner_gone(50 * s));
+  EXPECT_EQ(count_events(ex, Event::PlannerLost), 1u);
+
+  Executor late(ExecuteConfig{});
+  late.count_until(100 * s);
+  EXPECT_FALSE(late.on_planner_gone(100 * s + 1));
+  EXPECT_TRUE(late.planner_stopped());
+  EXPECT_FALSE(late.next_deadline_ns());  // nothing to make safe after the journey
+  EXPECT_FALSE(late.on_tick(200 * s));
+  EXPECT_EQ(count_events(late, Event::PlannerLost), 0u);
+  EXPECT_EQ(count_events(late, Event::TransitionDemand), 0u);
+
+  Executor stale(ExecuteConfig{});  // grace 5 s
+  stale.on_stop_notice(10 * s);
+  EXPECT_TRUE(stale.on_planner_gone(16 * s));
+  EXPECT_TRUE(stale.planner_lost());
+}
+
 TEST(ExecuteConfig, RejectsBadSafeDefaults) {
   ExecuteConfig c;
   c.safe_alerts = 4;
   EXPECT_THROW(validate(c), StartupError);
   c = ExecuteConfig{};
   c.safe_speed_level = 2;
+  EXPECT_THROW(validate(c), StartupError);
+  c = ExecuteConfig{};
+  c.planner_stop_grace_s = 0;
   EXPECT_THROW(validate(c), StartupError);
 }
 

@@ -78,7 +78,9 @@ TEST(Controller, TimerFollowsTheTableRepeatedly) {
 }
 
 TEST(Controller, UnknownCountsAsLeastAttentive) {
-  Controller c(cfg(), chain_table());
+  ControllerConfig k = cfg();
+  k.startup_grace_s = 0;  // no start-up grace: UNKNOWN acts at once
+  Controller c(k, chain_table());
   auto d = c.on_level(Level::Unknown, 0, 1);
   ASSERT_TRUE(d);
   EXPECT_EQ(d->level, 2);
@@ -169,14 +171,75 @@ TEST(Controller, EscalatesWhenClassificationsStop) {
   EXPECT_EQ(ctl.next_stale_check_ns(), 10 * s);
 }
 
+// Requirement (issue 15): an analyser that never speaks gets the fail-safe within the
+// start-up grace plus the staleness limit.
 TEST(Controller, SilentFromTheStartEndsInattentive) {
   ControllerConfig c = cfg();
   c.stale_after_s = 1.0;
+  c.startup_grace_s = 3.0;
   Controller ctl(c, chain_table(), -5 * s);  // started before the journey: counts from 0
+  EXPECT_EQ(ctl.next_stale_check_ns(), 4 * s);
   EXPECT_FALSE(ctl.on_stale(0));
-  auto d = ctl.on_stale(1 * s);
+  EXPECT_FALSE(ctl.on_stale(4 * s - 1));
+  auto d = ctl.on_stale(4 * s);
   ASSERT_TRUE(d);
   EXPECT_EQ(d->level, 2);
+  EXPECT_EQ(d->wake, WakeReason::Stale);
+}
+
+// Requirement (issue 15): no alert at a normal start. UNKNOWN while the analyser fills its
+// window is held, and the first known level is the first decision.
+TEST(Controller, StartupGraceHoldsUnknownUntilTheFirstKnownLevel) {
+  ControllerConfig c = cfg();
+  c.startup_grace_s = 3.0;
+  Controller ctl(c, chain_table(), 10 * s);  // a planner started at journey 10 s
+  EXPECT_FALSE(ctl.on_level(Level::Unknown, 10 * s, 1));
+  EXPECT_FALSE(ctl.on_level(Level::Unknown, 11 * s, 2));
+  EXPECT_TRUE(ctl.in_startup_grace());
+  EXPECT_EQ(ctl.next_timer_ns(), 13 * s);
+  EXPECT_FALSE(ctl.on_timer(12 * s));
+  auto d = ctl.on_level(Level::Attentive, 12 * s, 3);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->combination, 0);
+  EXPECT_EQ(d->cause_seq, 3u);
+  EXPECT_FALSE(ctl.in_startup_grace());
+  EXPECT_FALSE(ctl.next_timer_ns());             // attentive: no timer, the grace's end is gone
+  EXPECT_FALSE(ctl.on_timer(13 * s));            // nothing due at the grace's end any more
+  EXPECT_EQ(ctl.next_stale_check_ns(), 14 * s);  // staleness from the known level
+  // After the first decision UNKNOWN is the least attentive level again, grace or not.
+  d = ctl.on_level(Level::Unknown, 12 * s + 1, 4);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->level, 2);
+  EXPECT_EQ(d->combination, 7);
+}
+
+// Requirement (issue 15): after the grace, UNKNOWN counts as I as before: held UNKNOWN is
+// decided at the grace's end (a timer wake-up), and a late UNKNOWN acts at once.
+TEST(Controller, StartupGraceEndsWithTheFailSafeReading) {
+  ControllerConfig c = cfg();
+  c.startup_grace_s = 2.0;
+  Controller ctl(c, chain_table());
+  EXPECT_FALSE(ctl.on_level(Level::Unknown, 1 * s, 5));
+  EXPECT_EQ(ctl.next_timer_ns(), 2 * s);
+  EXPECT_FALSE(ctl.on_stale(2 * s));  // alive: not stale
+  auto d = ctl.on_timer(2 * s);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->level, 2);
+  EXPECT_EQ(d->combination, 7);
+  EXPECT_EQ(d->cause_seq, 5u);
+  EXPECT_EQ(d->wake, WakeReason::LevelChange);
+  EXPECT_EQ(ctl.next_timer_ns(), 7 * s);  // then the table's timer as for any I decision
+
+  Controller late(c, chain_table());
+  d = late.on_level(Level::Unknown, 2 * s, 9);  // the first word comes after the grace
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->level, 2);
+}
+
+TEST(Controller, RejectsANegativeStartupGrace) {
+  ControllerConfig c = cfg();
+  c.startup_grace_s = -1;
+  EXPECT_THROW(Controller(c, chain_table()), StartupError);
 }
 
 TEST(Controller, ResumesFromTheEffectorsCombination) {

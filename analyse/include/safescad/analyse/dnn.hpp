@@ -80,7 +80,11 @@ struct DnnSettings {
   std::string model = "models/takeover-v2.model.json";      // model file (relative: see resolve_path)
   std::string regions = "models/takeover-v2.regions.json";  // regions file of that model
   AttentivenessThresholds thresholds;
-  int min_features = 6;               // fewer available features: UNKNOWN
+  int min_features = 6;  // fewer available features: UNKNOWN
+  /// Samples a feature needs in the window to count as available. Like the rules analyser's
+  /// min_support: a window still filling at start-up (or after a sensor gap) gives features
+  /// the network was never trained on, so the analyser says UNKNOWN instead of guessing.
+  int min_support = 10;
   bool lower_outside_regions = true;  // the method's rule; false only reports the robust flag
   /// How `robust` is decided: "proof" (the default: x +- the regions file's radius is proved
   /// at run time by the interval, then the linear bound; microseconds a sample, docs/dnn.md)

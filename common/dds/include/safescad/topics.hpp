@@ -68,6 +68,12 @@ inline double effective_silence_s(double silence_journey_s, double time_scale) {
   const double floor = kMinRealUpstreamSilenceS * time_scale;
   return silence_journey_s > floor ? silence_journey_s : floor;
 }
+/// The planner's start-up grace covers the analyser's window filling (journey time) and the
+/// processes' start and discovery (wall time), so it has the same 1 s wall floor; 0 (no
+/// grace) stays 0.
+inline double effective_startup_grace_s(double grace_journey_s, double time_scale) {
+  return grace_journey_s > 0 ? effective_silence_s(grace_journey_s, time_scale) : 0.0;
+}
 /// A journey-time staleness threshold with the real-time floor applied.
 inline double effective_staleness_s(double staleness_journey_s, double time_scale) {
   const double floor = kMinRealStalenessS * time_scale;

@@ -25,6 +25,11 @@ struct ExecuteConfig {
   /// still lost after tau.
   int safe_alerts = -1;       // -1: all alerts
   int safe_speed_level = -1;  // -1: q-1
+  /// A clean stop: after the planner's stop notice (its last plan, wake STOP), the loss of
+  /// its liveliness is a commanded stop, not a fault, for this long (journey s; the stage
+  /// applies the 1 s wall-time floor of upstream silences). If no planner is back by then
+  /// and execute still runs, the planner counts as lost after all (the safe default).
+  double planner_stop_grace_s = 5.0;
 };
 
 /// Throws StartupError naming the field when sizes or names do not fit.
@@ -55,7 +60,9 @@ struct PlanInput {
 };
 
 struct Event {
-  enum Kind { TransitionDemand, MrmStarted, MrmEnded, PlannerLost, PlannerBack } kind;
+  // PlannerStopped: the planner ended on command (a stop notice, or after the journey's
+  // end); not a fault.
+  enum Kind { TransitionDemand, MrmStarted, MrmEnded, PlannerLost, PlannerBack, PlannerStopped } kind;
   int64_t at_ns;
 };
 
@@ -67,12 +74,23 @@ class Executor {
   std::optional<Command> on_plan(const PlanInput& p, int64_t now_ns);
   /// A classification arrived; returns a command if it ends an MRM.
   std::optional<Command> on_level(Level level, int64_t now_ns, int64_t origin_wall_ns);
-  /// Checks the take-over window; returns the MRM command when tau has expired.
+  /// Checks the take-over window; returns the MRM command when tau has expired, and the
+  /// safe default when a stopped planner is not back within the stop grace.
   std::optional<Command> on_tick(int64_t now_ns);
   /// Journey ns at which on_tick must run next (the end of an open take-over window).
   std::optional<int64_t> next_deadline_ns() const noexcept;
   /// The planner's liveliness lapsed: the safe default (with a transition demand).
   std::optional<Command> on_planner_lost(int64_t now_ns);
+  /// The planner's stop notice arrived (its last plan before a commanded stop).
+  void on_stop_notice(int64_t now_ns) noexcept { stop_notice_at_ = now_ns; }
+  /// Every planner writer's liveliness is gone. A stop, not a fault, when a stop notice came
+  /// within planner_stop_grace_s or the journey is over (count_until): recorded as
+  /// PlannerStopped, effectors unchanged, and the planner counts as lost only if none is back
+  /// within the grace (on_tick). Otherwise on_planner_lost.
+  std::optional<Command> on_planner_gone(int64_t now_ns);
+  /// Overrides planner_stop_grace_s in ns (the stage applies its wall-time floor).
+  void set_stop_grace_ns(int64_t ns) noexcept { stop_grace_ns_ = ns; }
+  bool planner_stopped() const noexcept { return planner_stopped_since_.has_value(); }
   /// The planner is alive again: its next plan takes over (an MRM already running stays
   /// until the driver is attentive).
   void on_planner_back(int64_t now_ns);
@@ -91,10 +109,14 @@ class Executor {
   Command from_plan(const PlanInput& p) const;
   Command mrm_command(int64_t origin_wall_ns) const;
   void count_raised(uint32_t before, uint32_t after);
+  std::optional<int64_t> stop_deadline_ns() const noexcept;
   ExecuteConfig cfg_;
   std::optional<PlanInput> last_plan_;
   std::optional<int64_t> inattentive_since_;
   std::optional<int64_t> planner_lost_since_;
+  std::optional<int64_t> stop_notice_at_;
+  std::optional<int64_t> planner_stopped_since_;
+  int64_t stop_grace_ns_;
   bool mrm_ = false;
   Command current_{};
   uint64_t mrms_ = 0;

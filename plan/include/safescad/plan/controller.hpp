@@ -21,6 +21,12 @@ struct ControllerConfig {
   /// be one level less attentive than last known, and one more level per further period,
   /// down to the least attentive level. Never freezes on the last good level.
   double stale_after_s = 2.0;
+  /// Start-up: until the first known level, UNKNOWN is not acted on for this long (journey
+  /// s) after the planner's start, so an analyser filling its window is not read as an
+  /// inattentive driver (no alert at every engine start). After it, UNKNOWN counts as the
+  /// least attentive level as always, and an analyser silent from the start gets the
+  /// fail-safe escalation at grace + stale_after_s. 0: no grace.
+  double startup_grace_s = 3.0;
 };
 
 enum class WakeReason { LevelChange, Timer, Stale };
@@ -41,7 +47,8 @@ class Controller {
   /// A classification arrived. Unknown counts as the least attentive level. Returns a
   /// decision when the level differs from the last one acted on (or none was seen yet).
   std::optional<Decision> on_level(Level level, int64_t now_ns, uint64_t cause_seq);
-  /// Timer wake-up if one is due at now_ns.
+  /// Timer wake-up if one is due at now_ns; at the end of the start-up grace, the decision
+  /// for an UNKNOWN held during it.
   std::optional<Decision> on_timer(int64_t now_ns);
   /// Fail-safe escalation if classifications have been missing for stale_after_s.
   std::optional<Decision> on_stale(int64_t now_ns);
@@ -53,8 +60,12 @@ class Controller {
   /// the execute stage's last command), so the table lookup resumes where it was.
   void resume_combination(int combination) noexcept;
   /// When the next timer wake-up is due (journey ns); empty while attentive or before
-  /// the first classification.
-  std::optional<int64_t> next_timer_ns() const noexcept { return next_timer_; }
+  /// the first classification (except the end of the start-up grace with an UNKNOWN held).
+  std::optional<int64_t> next_timer_ns() const noexcept {
+    return !level_ && held_unknown_ ? std::optional<int64_t>(grace_end_) : next_timer_;
+  }
+  /// Whether an UNKNOWN is being held in the start-up grace (nothing decided yet).
+  bool in_startup_grace() const noexcept { return !level_ && held_unknown_.has_value(); }
 
   /// Validates and, if newer than the active table, swaps it in. The error says why not.
   Result<void> offer_table(ControllerTable t);
@@ -72,6 +83,8 @@ class Controller {
   std::optional<int64_t> next_timer_;
   uint64_t swaps_ = 0;
   int64_t stale_ns_;
+  int64_t grace_end_ = 0;                 // journey ns: end of the start-up grace
+  std::optional<uint64_t> held_unknown_;  // cause seq of the newest UNKNOWN held in the grace
   int64_t last_fresh_ = 0;
   int escalated_ = 0;  // escalation steps since the last fresh classification
   uint64_t escalations_ = 0;
