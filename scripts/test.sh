@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Sets up (Debian packages + build) and runs every test: unit tests in parallel, the
 # in-process closed-loop tests in parallel, then the multi-process tests (integration,
-# fault, multihost, security, assurance, packaging, ...) one at a time, since they measure
+# fault, multihost, security, assurance, packaging, soak-short ...) one at a time, since they measure
 # timing on real processes. Exit code non-zero on any failure.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -11,5 +11,7 @@ cd "$build"
 status=0
 ctest -L unit -j "$(nproc)" --output-on-failure --timeout 300 || status=1
 ctest -L closedloop -j "$(nproc)" --output-on-failure --timeout 300 || status=1
-ctest -LE 'unit|closedloop' --output-on-failure --timeout 600 || status=1
+# The day-long soak (label soak) is not part of it: scripts/soak.sh runs it. Its short
+# version (label soak-short) is.
+ctest -LE '^(unit|closedloop|soak)$' --output-on-failure --timeout 600 || status=1
 exit $status

@@ -39,7 +39,7 @@ add_subdirectory(support)
 add_test(NAME format COMMAND ${SAFESCAD_SOURCE_DIR}/scripts/check-format.sh)
 set_tests_properties(format PROPERTIES LABELS format TIMEOUT 120)
 # Multi-process suites, each labelled by its folder name.
-foreach(suite integration fault multihost security assurance packaging browser)
+foreach(suite integration fault multihost security assurance packaging browser soak)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${suite}/CMakeLists.txt)
     add_subdirectory(${suite})
   endif()

@@ -97,11 +97,18 @@ std::optional<Command> Executor::on_plan(const PlanInput& p, int64_t now_ns) {
   if ((p.level == static_cast<int>(Level::Inattentive) || p.level == static_cast<int>(Level::Unknown)) &&
       !inattentive_since_)
     inattentive_since_ = now_ns;
-  if (mrm_) return std::nullopt;
+  if (mrm_) {
+    ++answers_.held_by_mrm;
+    return std::nullopt;
+  }
   Command c = from_plan(p);
   // Effectors get a command only when something changes: a timer wake-up that keeps the
   // combination (or a restarted planner re-deciding the same) is not a new command.
-  if (same_effects(c, current_)) return std::nullopt;
+  if (same_effects(c, current_)) {
+    ++answers_.in_effect;
+    return std::nullopt;
+  }
+  ++answers_.commanded;
   count_raised(current_.alerts, c.alerts);
   current_ = c;
   return c;

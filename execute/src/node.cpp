@@ -73,6 +73,7 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   Stamper stamper;
   size_t events_logged = 0;
   int32_t planners_alive = 0;
+  uint64_t stop_notices = 0;
 
   dds::WaitSet ws(pp);
   shutdown.attach(pp, ws, kShutdown);
@@ -131,6 +132,7 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
       if (p.wake == safescad_msg_WAKE_STOP) {
         spdlog::info("{}: stop notice from the planner (plan seq {})", t_plan.name(), p.stamp.seq);
         ex.on_stop_notice(clock.now_ns());
+        ++stop_notices;
         return;
       }
       if (auto c = ex.on_plan(in, clock.now_ns())) publish(*c);
@@ -171,6 +173,11 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
                     {"transition_demands", tds},
                     {"mrms", ex.mrm_count()},
                     {"mrm_active_at_end", ex.mrm_active()},
+                    {"plans",
+                     {{"commanded", ex.plan_answers().commanded},
+                      {"in_effect", ex.plan_answers().in_effect},
+                      {"held_by_mrm", ex.plan_answers().held_by_mrm},
+                      {"stop_notices", stop_notices}}},
                     {"events", events}});
   log_counters(counters);
   return 0;

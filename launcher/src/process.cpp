@@ -110,6 +110,7 @@ void ChildProcess::sample_resources() {
     if (key == "VmRSS:") {
       long kib = 0;
       status >> kib;
+      rss_kib_ = kib;
       if (kib > peak_rss_kib_) peak_rss_kib_ = kib;
       break;
     }

@@ -35,14 +35,6 @@ std::vector<double> event_times(const nlohmann::json& stats, const std::string& 
   return t;
 }
 
-// The shipped loopback profile plus Cyclone's transmit-loss test option: the loss tests
-// check the configuration users run, not a test-only one.
-std::string lossy_uri(int permille) {
-  return std::string("CYCLONEDDS_URI=") + dds::kLoopbackConfig +
-         ",<CycloneDDS><Domain id=\"any\"><Internal><Test><XmitLossiness>" + std::to_string(permille) +
-         "</XmitLossiness></Test></Internal></Domain></CycloneDDS>";
-}
-
 void wait_exit(Loop& loop, const std::string& stage, double real_s) {
   for (int i = 0; i < static_cast<int>(real_s * 20) && !loop.stage(stage).poll(); ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -297,7 +289,7 @@ TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {
   // Loss applies to discovery too: at 50 % matching took up to 10 s here, so the stages get
   // that long before the journey starts.
   Loop loop(20 + permille / 100, scale, permille >= 500 ? 15.0 : 5.0);
-  const std::vector<std::string> env = {lossy_uri(permille)};
+  const std::vector<std::string> env = {safescad::testing::lossy_dds_env(permille)};
   start_downstream(loop, acoustic_then_both(), env);
   loop.observe();
   loop.start("monitor", {"--driver-script", "0:A,10:S,40:I", "--journey", "70", "--seed", "3", "--rate", "20"}, env);
@@ -354,9 +346,10 @@ TEST(Fault, HotSwapUnderLossNeverAppliesARejectedTableNorLeavesThePlannerWithout
   constexpr double scale = 5.0;
   constexpr int kPermille = 300;
   Loop loop(27, scale, 6.0);
-  const std::vector<std::string> env = {lossy_uri(kPermille)};
+  const std::vector<std::string> env = {safescad::testing::lossy_dds_env(kPermille)};
   start_downstream(loop, acoustic_then_both(), env);  // table version 1
-  setenv("CYCLONEDDS_URI", lossy_uri(kPermille).substr(std::strlen("CYCLONEDDS_URI=")).c_str(), 1);
+  setenv("CYCLONEDDS_URI", safescad::testing::lossy_dds_env(kPermille).substr(std::strlen("CYCLONEDDS_URI=")).c_str(),
+         1);
   loop.observe();  // this process's participant (observer and table writer) loses 30 % too
   loop.start("monitor",
              {"--driver-script", "0:A,4:S,8:I,12:S,16:A,20:S,24:I,28:S,32:A,36:S,40:I,44:S,48:A,52:S", "--journey",

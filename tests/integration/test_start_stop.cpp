@@ -25,10 +25,10 @@ using safescad::testing::Received;
 
 namespace {
 constexpr double kScale = 10.0;
-constexpr double kSlack = 1.5;         // journey s for DDS hops and scheduling at kScale
-constexpr double kGraceS = 3.0;        // deploy/config/plan.toml startup_grace_s
-constexpr double kStaleS = 2.0;        // plan.toml stale_after_s
-constexpr double kStopGraceS = 5.0;    // execute.toml planner_stop_grace_s
+constexpr double kSlack = 1.5;       // journey s for DDS hops and scheduling at kScale
+constexpr double kGraceS = 3.0;      // deploy/config/plan.toml startup_grace_s
+constexpr double kStaleS = 2.0;      // plan.toml stale_after_s
+constexpr double kStopGraceS = 5.0;  // execute.toml planner_stop_grace_s
 
 nlohmann::json read_json(const std::string& path) {
   std::ifstream in(path);
@@ -85,7 +85,8 @@ TEST_P(NormalStart, RaisesNoAlert) {
     }
   const auto an = read_json(loop.stats_path("analyse"));
   std::printf("%s: first plan at %.2f s, level %d; analyser published %s\n", analyser.c_str(), plans.front().t_s,
-              static_cast<int>(plans.front().plan.level), an.value("published", nlohmann::json::object()).dump().c_str());
+              static_cast<int>(plans.front().plan.level),
+              an.value("published", nlohmann::json::object()).dump().c_str());
 }
 
 INSTANTIATE_TEST_SUITE_P(Analysers, NormalStart, ::testing::Values("rules", "dnn"));
@@ -121,12 +122,12 @@ TEST(CleanStop, FinishedJourneyRecordsNoFaultEvent) {
   const std::string dir = std::filesystem::temp_directory_path() / ("safescad-cleanstop-" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
   const std::string summary = dir + "/summary.json", log = dir + "/up.log";
-  launcher::ChildProcess up("up",
-                            {std::string(SAFESCAD_BIN_DIR) + "/safescad-up", "--journey", "90", "--time-scale", "30",
-                             "--analyser", "rules", "--driver-script", "0:A,30:S,50:A", "--summary", summary,
-                             "--log-dir", dir + "/logs", "--domain",
-                             std::to_string(safescad::testing::private_domain(64))},
-                            log);
+  launcher::ChildProcess up(
+      "up",
+      {std::string(SAFESCAD_BIN_DIR) + "/safescad-up", "--journey", "90", "--time-scale", "30", "--analyser", "rules",
+       "--driver-script", "0:A,30:S,50:A", "--summary", summary, "--log-dir", dir + "/logs", "--domain",
+       std::to_string(safescad::testing::private_domain(64))},
+      log);
   std::optional<int> rc;
   for (int i = 0; i < 900 && !(rc = up.poll()); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   if (!rc) rc = up.stop(1000) + 1000;

@@ -19,6 +19,12 @@ uint32_t private_domain(int salt) { return static_cast<uint32_t>(1 + (static_cas
 
 void use_loopback_dds() { setenv("CYCLONEDDS_URI", dds::kLoopbackConfig, 1); }
 
+std::string lossy_dds_env(int permille) {
+  return std::string("CYCLONEDDS_URI=") + dds::kLoopbackConfig +
+         ",<CycloneDDS><Domain id=\"any\"><Internal><Test><XmitLossiness>" + std::to_string(permille) +
+         "</XmitLossiness></Test></Internal></Domain></CycloneDDS>";
+}
+
 Loop::Loop(int salt, double time_scale, double startup_s)
     : domain_(private_domain(salt)), epoch_(wall_now_ns() + seconds_to_ns(startup_s)), clock_(epoch_, time_scale) {
   use_loopback_dds();

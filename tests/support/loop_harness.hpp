@@ -22,6 +22,10 @@ namespace safescad::testing {
 uint32_t private_domain(int salt);
 /// Sets CYCLONEDDS_URI for this process and its children: loopback, no multicast.
 void use_loopback_dds();
+/// The environment entry ("CYCLONEDDS_URI=...") for a process that drops this many per
+/// mille of the packets it sends (Cyclone's Internal/Test/XmitLossiness), on loopback: the
+/// shipped loopback profile plus the loss option, so loss tests check what users run.
+std::string lossy_dds_env(int permille);
 
 struct Received {
   double t_s;  // journey time at reception

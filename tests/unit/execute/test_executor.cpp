@@ -114,6 +114,10 @@ TEST(Executor, SameEffectsAreNotCommandedTwice) {
   EXPECT_FALSE(ex.on_plan(plan(2, 1, 0b10, 0), 5 * s));  // timer wake-up, same combination
   EXPECT_TRUE(ex.on_plan(plan(3, 1, 0b11, 0), 10 * s));
   EXPECT_EQ(ex.alerts_raised(), 2u);
+  EXPECT_FALSE(ex.on_plan(plan(4, 1, 0b11, 0), 11 * s));  // a timer wake-up keeping the combination
+  EXPECT_EQ(ex.plan_answers().commanded, 2u);
+  EXPECT_EQ(ex.plan_answers().in_effect, 2u);
+  EXPECT_EQ(ex.plan_answers().held_by_mrm, 0u);
 }
 
 // Requirement (issue 5): a lost planner -> safe default (alerts on, reduced speed) and
@@ -135,6 +139,8 @@ TEST(Executor, LostPlannerGivesSafeDefaultThenMrm) {
   c = ex.on_tick(25 * s);
   ASSERT_TRUE(c);
   EXPECT_TRUE(c->mrm);
+  EXPECT_FALSE(ex.on_plan(plan(2, 2, 0b11, 1), 26 * s));  // remembered, the MRM overrides
+  EXPECT_EQ(ex.plan_answers().held_by_mrm, 1u);
 }
 
 TEST(Executor, PlannerBackBeforeTauCancelsTheSequence) {

@@ -102,6 +102,14 @@ class Executor {
   bool mrm_active() const noexcept { return mrm_; }
   uint64_t mrm_count() const noexcept { return mrms_; }
   uint64_t alerts_raised() const noexcept { return alerts_raised_; }
+  /// How each accepted plan was answered: a command, its effects already in force, or held
+  /// (remembered, not applied) while an MRM overrides. Their sum is the plans accepted.
+  struct PlanAnswers {
+    uint64_t commanded = 0;
+    uint64_t in_effect = 0;
+    uint64_t held_by_mrm = 0;
+  };
+  const PlanAnswers& plan_answers() const noexcept { return answers_; }
   const std::vector<Event>& events() const noexcept { return events_; }
   const Command& current() const noexcept { return current_; }
 
@@ -123,6 +131,7 @@ class Executor {
   int64_t count_until_ = INT64_MAX;
   int64_t now_ = 0;
   uint64_t alerts_raised_ = 0;
+  PlanAnswers answers_;
   std::vector<Event> events_;
 };
 

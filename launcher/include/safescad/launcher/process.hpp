@@ -32,6 +32,8 @@ class ChildProcess {
   /// Samples /proc: resident set (KiB) and CPU seconds; updates the peaks.
   void sample_resources();
   long peak_rss_kib() const noexcept { return peak_rss_kib_; }
+  /// The resident set at the last sample (KiB); 0 before the first.
+  long rss_kib() const noexcept { return rss_kib_; }
   double cpu_s() const noexcept { return cpu_s_; }
   std::optional<int> exit_code() const noexcept { return exit_; }
   /// The last `lines` lines of the log (for error reports).
@@ -43,6 +45,7 @@ class ChildProcess {
   pid_t pid_ = -1;
   std::optional<int> exit_;
   long peak_rss_kib_ = 0;
+  long rss_kib_ = 0;
   double cpu_s_ = 0;
 };
 
