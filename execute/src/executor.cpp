@@ -142,6 +142,10 @@ std::optional<int64_t> Executor::next_deadline_ns() const noexcept {
     due = due ? std::min(*due, d) : d;
   }
   if (auto d = stop_deadline_ns()) due = due ? std::min(*due, *d) : *d;
+  // After the journey's end the vehicle is no longer driven by the loop: no transition
+  // demand or MRM for what the stages do while they are being stopped (the analyser's
+  // UNKNOWN once the monitor has gone).
+  if (due && *due > count_until_) return std::nullopt;
   return due;
 }
 

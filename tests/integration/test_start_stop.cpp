@@ -117,15 +117,17 @@ TEST(StartUp, SilentAnalyserGetsTheFailSafeWithinGracePlusStaleness) {
 }
 
 // Requirement (issue 15): the events of a finished journey, through the launcher a user
-// runs: the planner's end after the journey is a commanded stop, not a planner loss.
+// runs, at scripts/run.sh's pace (100x: tau is 150 ms of wall time): the planner's end after
+// the journey is a commanded stop, not a planner loss, and the analyser's UNKNOWN once the
+// monitor has stopped starts no take-over sequence.
 TEST(CleanStop, FinishedJourneyRecordsNoFaultEvent) {
   const std::string dir = std::filesystem::temp_directory_path() / ("safescad-cleanstop-" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
   const std::string summary = dir + "/summary.json", log = dir + "/up.log";
   launcher::ChildProcess up(
       "up",
-      {std::string(SAFESCAD_BIN_DIR) + "/safescad-up", "--journey", "90", "--time-scale", "30", "--analyser", "rules",
-       "--driver-script", "0:A,30:S,50:A", "--summary", summary, "--log-dir", dir + "/logs", "--domain",
+      {std::string(SAFESCAD_BIN_DIR) + "/safescad-up", "--journey", "300", "--time-scale", "100", "--analyser", "rules",
+       "--driver-script", "0:A,100:S,160:A", "--summary", summary, "--log-dir", dir + "/logs", "--domain",
        std::to_string(safescad::testing::private_domain(64))},
       log);
   std::optional<int> rc;
@@ -141,7 +143,7 @@ TEST(CleanStop, FinishedJourneyRecordsNoFaultEvent) {
   for (double t : event_times(s, "transition_demand")) ADD_FAILURE() << "transition demand at " << t << " s";
   const auto stopped = event_times(s, "planner_stopped");
   ASSERT_EQ(stopped.size(), 1u) << s["events"].dump();
-  EXPECT_GE(stopped[0], 90.0);  // after the journey, when the launcher stopped the stages
+  EXPECT_GE(stopped[0], 300.0);  // after the journey, when the launcher stopped the stages
 }
 
 // Requirement (issue 15): a planner stopped on command mid-journey, with execute still

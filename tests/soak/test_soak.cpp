@@ -52,7 +52,6 @@ nlohmann::json read_json(const std::string& path) {
   return nlohmann::json::parse(in);
 }
 
-
 uint64_t topic(const nlohmann::json& stats, const std::string& t, const std::string& k) {
   if (!stats.contains("topics") || !stats["topics"].contains(t)) return 0;
   return stats["topics"][t].value(k, uint64_t{0});
@@ -61,15 +60,17 @@ uint64_t topic(const nlohmann::json& stats, const std::string& t, const std::str
 /// The shipped table `name` as a new version with a soak id (content unchanged, so every
 /// hour's swap is a real swap of a valid, synthesised table).
 ControllerTable shipped_as(const std::string& name, uint32_t version) {
-  ControllerTable t = load_table_file(std::string(SAFESCAD_SOURCE_DIR) + "/deploy/controllers/" + name).value_or_throw();
+  ControllerTable t =
+      load_table_file(std::string(SAFESCAD_SOURCE_DIR) + "/deploy/controllers/" + name).value_or_throw();
   t.id = "soak-" + name.substr(0, name.find('.')) + "-" + std::to_string(version);
   t.version = version;
   seal(t);
   return t;
 }
 
-const char* const kReportMarkers[] = {"ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:",
-                                      "WARNING: ThreadSanitizer", "SUMMARY: UndefinedBehaviorSanitizer"};
+const char* const kReportMarkers[] = {"ERROR: AddressSanitizer", "ERROR: LeakSanitizer",
+                                      "runtime error:", "WARNING: ThreadSanitizer",
+                                      "SUMMARY: UndefinedBehaviorSanitizer"};
 }  // namespace
 
 TEST(Soak, LongJourneyWithSwapsRestartAndLossHoldsUp) {
@@ -80,9 +81,10 @@ TEST(Soak, LongJourneyWithSwapsRestartAndLossHoldsUp) {
   // The analyser restart and the lossy stretch: a quarter into the journey the analyser is
   // restarted with 10 % loss on everything it sends, and at the half restarted without.
   const double loss_from_s = journey_s / 4, loss_to_s = journey_s / 2;
-  std::printf("soak: %.1f simulated hours at %.0fx (%.0f s wall), seed %llu, 10 %% loss on the analyser's traffic "
-              "%.0f-%.0f s\n",
-              hours, scale, journey_s / scale, static_cast<unsigned long long>(seed), loss_from_s, loss_to_s);
+  std::printf(
+      "soak: %.1f simulated hours at %.0fx (%.0f s wall), seed %llu, 10 %% loss on the analyser's traffic "
+      "%.0f-%.0f s\n",
+      hours, scale, journey_s / scale, static_cast<unsigned long long>(seed), loss_from_s, loss_to_s);
 
   Loop loop(71, scale, 3.0);
   const std::string state_dir = loop.dir() + "/plan-state";
@@ -97,7 +99,7 @@ TEST(Soak, LongJourneyWithSwapsRestartAndLossHoldsUp) {
   loop.start("monitor", {"--journey", std::to_string(journey_s), "--seed", std::to_string(seed)});
 
   const std::vector<std::string> stages = {"monitor", "analyse", "adapt", "plan", "execute"};
-  std::map<std::string, std::vector<long>> rss;  // per stage, KiB at the end of each hour
+  std::map<std::string, std::vector<long>> rss;    // per stage, KiB at the end of each hour
   std::map<std::string, std::vector<pid_t>> pids;  // which process each sample is of
   auto sample = [&] {
     for (const auto& st : stages) {
@@ -125,9 +127,8 @@ TEST(Soak, LongJourneyWithSwapsRestartAndLossHoldsUp) {
     sample();
     if (hour_end < journey_s) loop.publish_table(shipped_as(tables[h % 3], ++version));
     for (const auto& st : stages)
-      ASSERT_FALSE(loop.stage(st).poll().has_value() && st != "monitor")
-          << st << " ended early:\n"
-          << loop.stage(st).log_tail(30);
+      ASSERT_FALSE(loop.stage(st).poll().has_value() && st != "monitor") << st << " ended early:\n"
+                                                                         << loop.stage(st).log_tail(30);
   }
   for (int i = 0; i < 400 && !loop.stage("monitor").poll(); ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -157,8 +158,8 @@ TEST(Soak, LongJourneyWithSwapsRestartAndLossHoldsUp) {
 
   // No reliable sample lost, anywhere.
   for (const auto& [st, js] : stats)
-    for (const char* t : {"safescad_Attentiveness", "safescad_Plan", "safescad_ActuatorCommand",
-                          "safescad_ControllerTable"})
+    for (const char* t :
+         {"safescad_Attentiveness", "safescad_Plan", "safescad_ActuatorCommand", "safescad_ControllerTable"})
       EXPECT_EQ(topic(js, t, "lost"), 0u) << st << " lost " << t << " samples";
 
   // Every plan answered.

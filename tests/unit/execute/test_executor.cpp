@@ -235,6 +235,25 @@ TEST(Executor, PlannerGoneWithoutNoticeIsAFaultExceptAfterTheJourney) {
   EXPECT_TRUE(stale.planner_lost());
 }
 
+// Requirement (issue 15): a clean end. The stages stopping after the journey (the monitor
+// first, so the analyser reports UNKNOWN) start no take-over window that runs out.
+TEST(Executor, NoTransitionDemandOrMrmAfterTheJourneysEnd) {
+  Executor ex(ExecuteConfig{});  // tau 15 s
+  ex.count_until(100 * s);
+  ex.on_plan(plan(1, 0, 0, 0), 0);
+  ex.on_level(Level::Unknown, 99 * s, 0);  // the window would close at 114 s, after the end
+  EXPECT_FALSE(ex.next_deadline_ns());
+  EXPECT_FALSE(ex.on_tick(120 * s));
+  EXPECT_EQ(count_events(ex, Event::TransitionDemand), 0u);
+  EXPECT_EQ(count_events(ex, Event::MrmStarted), 0u);
+  // Within the journey the window runs as always.
+  Executor in(ExecuteConfig{});
+  in.count_until(100 * s);
+  in.on_level(Level::Inattentive, 10 * s, 0);
+  ASSERT_TRUE(in.next_deadline_ns());
+  EXPECT_TRUE(in.on_tick(25 * s));
+}
+
 TEST(ExecuteConfig, RejectsBadSafeDefaults) {
   ExecuteConfig c;
   c.safe_alerts = 4;
@@ -254,8 +273,12 @@ TEST(Executor, CountsOnlyWithinTheJourney) {
   ex.on_plan(plan(2, 2, 0b11, 1), 25 * s);  // haptic raised after the end: not counted
   EXPECT_EQ(ex.alerts_raised(), 1u);
   ex.on_level(Level::Inattentive, 25 * s, 0);
-  EXPECT_TRUE(ex.on_tick(40 * s));  // the MRM still happens
+  // Issue 15 (a clean end): after the journey nothing is driven by the loop, so a take-over
+  // window opened while the stages stop never runs out into an MRM (it used to, uncounted).
+  EXPECT_FALSE(ex.next_deadline_ns());
+  EXPECT_FALSE(ex.on_tick(40 * s));
   EXPECT_EQ(ex.mrm_count(), 0u);
+  EXPECT_TRUE(ex.events().empty());
 }
 
 TEST(Executor, ALatePlanDoesNotResetTheTakeoverWindow) {
