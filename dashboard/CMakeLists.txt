@@ -8,7 +8,7 @@ pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 # Every page, script and style sheet is compiled into the binary (no file is served from
 # disk, nothing is fetched from elsewhere). Regenerated when an asset changes.
 set(_asset_dir ${CMAKE_CURRENT_SOURCE_DIR}/assets)
-set(_assets index.html front.html app.css plot.js live.js front.js)
+set(_assets index.html front.html app.css plot.js view.js live.js front.js report.js validation.js)
 set(_asset_files)
 foreach(_a ${_assets})
   list(APPEND _asset_files ${_asset_dir}/${_a})
@@ -20,7 +20,7 @@ add_custom_command(OUTPUT ${_gen}
   DEPENDS ${_asset_files} ${CMAKE_CURRENT_SOURCE_DIR}/embed_assets.cmake
   COMMENT "Embedding the dashboard's assets")
 
-add_library(safescad_dashboard STATIC src/ticks.cpp src/observer.cpp src/front.cpp src/server.cpp ${_gen})
+add_library(safescad_dashboard STATIC src/ticks.cpp src/observer.cpp src/front.cpp src/server.cpp src/report.cpp ${_gen})
 target_include_directories(safescad_dashboard PUBLIC include)
 target_link_libraries(safescad_dashboard PUBLIC safescad_common PRIVATE PkgConfig::CPPHTTPLIB Threads::Threads)
 add_executable(safescad-dashboard src/main.cpp)

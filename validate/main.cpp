@@ -13,6 +13,7 @@
 #include <CLI/CLI.hpp>
 
 #include "safescad/controller_table.hpp"
+#include "safescad/dashboard/report.hpp"
 #include "safescad/result.hpp"
 #include "safescad/synth/spec.hpp"
 #include "safescad/validate/dds_runner.hpp"
@@ -40,6 +41,7 @@ struct Options {
   double time_scale = 100;
   double hop_s = -1;  // in-process: journey s per hop; -1: from the time scale
   std::string json_path, svg_path, confusion_path;
+  std::string report_path;  // self-contained HTML: measured against predicted (docs/dashboard.md)
   std::string bin_dir, log_dir;
   int parallel = 1;
   int domain = -1;
@@ -79,6 +81,8 @@ void write_file(const std::string& path, const std::string& text, const char* wh
 }
 
 int run(const Options& o) {
+  // Before any journey runs: a report that could not be written is refused now.
+  if (!o.report_path.empty()) dashboard::check_report_path(o.report_path).value_or_throw();
   ControllerTable table = default_table();
   if (!o.controller.empty()) table = load_table_file(o.controller).value_or_throw();
   const std::string spec_path = o.spec.empty() ? default_spec() : o.spec;
@@ -240,6 +244,11 @@ int run(const Options& o) {
   }
   if (!o.json_path.empty()) write_file(o.json_path, report_json.dump(2) + "\n", "JSON report");
   if (!o.svg_path.empty()) write_file(o.svg_path, to_svg(rep), "SVG picture");
+  if (!o.report_path.empty()) {
+    if (auto w = dashboard::write_report(o.report_path, dashboard::validation_report_html(report_json)); !w)
+      throw StartupError(w.error().message);
+    if (!o.quiet) std::printf("report written to %s\n", o.report_path.c_str());
+  }
   if (o.check && !rep.all_inside()) {
     std::fprintf(stderr,
                  "safescad-validate: the prediction is outside the measured interval for at least one objective\n");
@@ -285,6 +294,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 60.0));
   app.add_option("--json", o.json_path, "write the report as JSON to this file");
   app.add_option("--svg", o.svg_path, "write the picture (prediction vs measured, with intervals) to this SVG file");
+  app.add_option("--report", o.report_path,
+                 "write a self-contained HTML report (measured against predicted per objective with the intervals, "
+                 "the per-journey distribution) to this file");
   app.add_option("--confusion", o.confusion_path,
                  "in-process: write the analyser's confusion matrix (JSON) to this file");
   app.add_option("--bin-dir", o.bin_dir, "dds: where the stage executables are (default: next to safescad-validate)");

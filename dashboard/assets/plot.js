@@ -83,6 +83,8 @@ function ramp(f) {
 }
 
 // Step timeline of categorical levels: series = [{points: [[t, level], ...], cls}], t in s.
+// Each level segment is one line (class "seg CLS", data-level, data-t0, data-t1) and each
+// change one vertical line (class "step CLS"); a point before t0 starts the first segment.
 function levelTimeline(svg, series, t0, t1, names) {
   clear(svg);
   const W = svg.clientWidth || 600, H = svg.clientHeight || 160;
@@ -99,19 +101,17 @@ function levelTimeline(svg, series, t0, t1, names) {
   for (const t of svg.querySelectorAll('text.tick')) if (/^[0-9.]+$/.test(t.textContent) && +t.getAttribute('x') < box.x0) t.remove();
   for (const s of series) {
     const pts = s.points;
-    if (!pts.length) continue;
-    let d = '';
-    let last = null;
-    for (const [t, l] of pts) {
-      if (t > xr[1]) break;
-      const x = px(Math.max(t, xr[0]));
-      if (last === null) d += `M${x},${py(l)}`;
-      else d += `H${x}V${py(l)}`;
-      last = l;
+    for (let i = 0; i < pts.length; ++i) {
+      const a = Math.max(pts[i][0], xr[0]), b = Math.min(i + 1 < pts.length ? pts[i + 1][0] : xr[1], xr[1]);
+      if (pts[i][0] > xr[1] || (i + 1 < pts.length && pts[i + 1][0] <= xr[0])) continue;
+      const l = pts[i][1], y = py(l);
+      if (i > 0 && pts[i][0] >= xr[0])
+        el('line', { x1: px(a), x2: px(a), y1: py(pts[i - 1][1]), y2: y, class: 'step ' + s.cls }, svg);
+      el('line', { x1: px(a), x2: px(Math.max(a, b)), y1: y, y2: y, class: 'seg ' + s.cls,
+        'data-level': names[l] || l, 'data-t0': pts[i][0], 'data-t1': i + 1 < pts.length ? pts[i + 1][0] : '' }, svg);
     }
-    d += `H${px(xr[1])}`;
-    el('path', { d, class: s.cls, fill: 'none' }, svg);
   }
+  return { px, box };
 }
 
 // Line chart of [t, value] points as steps (set-points hold until the next command).
@@ -122,12 +122,22 @@ function stepChart(svg, points, t0, t1, ylabel, yr) {
   const box = { x0: 60, y0: 10, w: W - 75, h: H - 50 };
   const xr = [t0, t1 > t0 ? t1 : t0 + 1];
   const { px, py } = axes(svg, box, xr, yr, 'journey time (s)', ylabel);
-  if (!points.length) return;
   let d = '';
-  points.forEach(([t, v], i) => {
+  for (const [t, v] of points) {
+    if (t > xr[1]) break;
     const x = px(Math.max(t, xr[0]));
-    d += i === 0 ? `M${x},${py(v)}` : `H${x}V${py(v)}`;
-  });
-  d += `H${px(xr[1])}`;
-  el('path', { d, class: 'setpoint', fill: 'none' }, svg);
+    d += d === '' ? `M${x},${py(v)}` : `H${x}V${py(v)}`;
+  }
+  if (d) el('path', { d: d + `H${px(xr[1])}`, class: 'setpoint', fill: 'none' }, svg);
+  return { px, py, box, xr };
+}
+
+// Lines of [t, value] points (no steps), clipped to [t0, t1].
+function linePath(points, px, py, t0, t1) {
+  let d = '';
+  for (const [t, v] of points) {
+    if (t < t0 || t > t1) continue;
+    d += (d === '' ? 'M' : 'L') + px(t).toFixed(1) + ',' + py(v).toFixed(1);
+  }
+  return d;
 }

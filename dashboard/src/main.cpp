@@ -9,11 +9,13 @@
 #include <chrono>
 #include <fstream>
 #include <map>
+#include <optional>
 
 #include <CLI/CLI.hpp>
 
 #include "safescad/dashboard/front.hpp"
 #include "safescad/dashboard/observer.hpp"
+#include "safescad/dashboard/report.hpp"
 #include "safescad/dashboard/server.hpp"
 #include "safescad/stage.hpp"
 #include "safescad/topics.hpp"
@@ -31,6 +33,8 @@ struct Options {
   std::string front_dir;
   std::string controllers_dir;
   std::vector<std::string> tables;
+  std::string report_path;  // at exit: the journey report of what was observed
+  bool no_http = false;     // record only (--stats, --report): no HTTP server
   ServerOptions server;
   ObserverOptions observer;
 };
@@ -44,6 +48,7 @@ std::string default_controllers_dir() {
 
 int run(Options& o, ShutdownSignal& shutdown) {
   if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", dds::kLoopbackConfig, 1);  // as safescad-up
+  if (!o.report_path.empty()) check_report_path(o.report_path).value_or_throw();
   o.observer.known_tables.push_back(default_table());
   const std::string ctl = o.controllers_dir.empty() ? default_controllers_dir() : o.controllers_dir;
   std::vector<Mark> marks;
@@ -94,13 +99,18 @@ int run(Options& o, ShutdownSignal& shutdown) {
        std::initializer_list<const dds::Entity*>{&r_smp, &r_att, &r_plan, &r_cmd, &r_tab, &r_est})
     ws.attach(*r, kData);
 
-  Server server(obs, o.server, std::move(front));
-  server.start();
-  const std::string host = o.server.bind.find(':') != std::string::npos ? "[" + o.server.bind + "]" : o.server.bind;
-  spdlog::info("read-only on DDS domain {}; open http://{}:{}/ (live) and http://{}:{}/front (front explorer)",
-               o.domain, host, server.port(), host, server.port());
-  std::printf("safescad-dashboard: http://%s:%d/\n", host.c_str(), server.port());
-  std::fflush(stdout);
+  std::optional<Server> server;
+  if (o.no_http) {
+    spdlog::info("read-only on DDS domain {}; recording only (--no-http)", o.domain);
+  } else {
+    server.emplace(obs, o.server, std::move(front));
+    server->start();
+    const std::string host = o.server.bind.find(':') != std::string::npos ? "[" + o.server.bind + "]" : o.server.bind;
+    spdlog::info("read-only on DDS domain {}; open http://{}:{}/ (live) and http://{}:{}/front (front explorer)",
+                 o.domain, host, server->port(), host, server->port());
+    std::printf("safescad-dashboard: http://%s:%d/\n", host.c_str(), server->port());
+    std::fflush(stdout);
+  }
 
   // A failing take is logged (once per topic and minute at most) and the loop goes on:
   // an observer must not stop on what it cannot read.
@@ -147,8 +157,11 @@ int run(Options& o, ShutdownSignal& shutdown) {
     drain();
     statuses();
   }
-  server.stop();
-  const ServerStats st = server.stats();
+  ServerStats st;
+  if (server) {
+    server->stop();
+    st = server->stats();
+  }
   spdlog::info("stopping: {} event streams opened, {} dropped as too slow, {} events sent", st.streams_opened,
                st.streams_dropped, st.events_sent);
   if (!o.stats_path.empty()) {
@@ -159,6 +172,15 @@ int run(Options& o, ShutdownSignal& shutdown) {
     out << j.dump(2) << "\n";
     out.close();
     std::rename((o.stats_path + ".tmp").c_str(), o.stats_path.c_str());
+  }
+  if (!o.report_path.empty()) {
+    const nlohmann::json info = {
+        {"domain", o.domain}, {"time_scale", o.time_scale}, {"journey_s", o.observer.journey_s}};
+    if (auto w = write_report(o.report_path, journey_report_html(obs.snapshot(), nullptr, info)); !w) {
+      spdlog::error("--report: {}", w.error().message);
+      return 1;
+    }
+    spdlog::info("report written to {}", o.report_path);
   }
   return 0;
 }
@@ -195,6 +217,8 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", o.log_level, "trace, debug, info, warn, error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
   app.add_option("--stats", o.stats_path, "write the server counters and the final state as JSON here at exit");
+  app.add_option("--report", o.report_path, "at exit: write a self-contained HTML report of what was observed here");
+  app.add_flag("--no-http", o.no_http, "serve no page: record only (for --stats and --report)");
   CLI11_PARSE(app, argc, argv);
   try {
     init_logging("dashboard", o.log_level);

@@ -15,7 +15,7 @@ constexpr const char* kTopicNames[kTopicCount] = {
     "safescad_ActuatorCommand", "safescad_ControllerTable", "safescad_RateEstimate"};
 constexpr const char* kTopicWriters[kTopicCount] = {"monitor", "analyse",          "plan",
                                                     "execute", "operator / adapt", "adapt"};
-constexpr const char* kSeriesNames[kSeriesCount] = {"level", "truth", "command", "plan"};
+constexpr const char* kSeriesNames[kSeriesCount] = {"level", "truth", "command", "plan", "objectives"};
 
 // The default instance's reward rates (reference/default-instance.md), the same the
 // simulator accrues: nuisance by the alert bits a1a2, risk by the true level and speed.
@@ -122,6 +122,11 @@ void Observer::on_sample(const msg::SensorSample& s, uint64_t writer) noexcept {
       if (v.sample->truth_valid && v.last_truth >= 0 && v.last_truth < 3) v.risk += kRisk[v.last_truth][speed] * dt;
     }
     v.prev_sample_t = t;
+    // (a step's tolerance: journey times are whole nanoseconds, steps are decimal seconds)
+    if (!v.objectives_point_t || until - *v.objectives_point_t >= o_.objectives_step_s * (1 - 1e-6)) {
+      v.objectives_point_t = until;
+      append(v, Series::Objectives, nlohmann::json::array({until, v.nuisance, v.progress_km, v.risk}));
+    }
     v.sample = s;
     if (s.truth_valid) {
       const int l = level_int(s.true_level);
@@ -423,9 +428,11 @@ nlohmann::json Observer::snapshot_locked(Cursor* cursor) const {
   for (const auto& [id, v] : vehicles_) {
     nlohmann::json vj = vehicle_json(id, v);
     auto& series = vj["series"] = nlohmann::json::object();
+    auto& dropped = vj["series_dropped"] = nlohmann::json::object();  // oldest points no longer kept
     for (int s = 0; s < kSeriesCount; ++s) {
       auto& arr = series[kSeriesNames[s]] = nlohmann::json::array();
       for (const auto& p : v.series[static_cast<size_t>(s)].points) arr.push_back(p);
+      dropped[kSeriesNames[s]] = v.series[static_cast<size_t>(s)].base;
     }
     vs[id] = std::move(vj);
     if (cursor) {

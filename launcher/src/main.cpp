@@ -17,6 +17,7 @@
 
 #include "safescad/clock.hpp"
 #include "safescad/controller_table.hpp"
+#include "safescad/dashboard/report.hpp"
 #include "safescad/dds.hpp"
 #include "safescad/launcher/loop.hpp"
 #include "safescad/launcher/summary.hpp"
@@ -51,6 +52,7 @@ struct Options {
   bool quiet = false;
   bool adapt = false;       // also start safescad-adapt (docs/adaptation.md)
   int dashboard_port = -1;  // >= 0: also start safescad-dashboard on 127.0.0.1:port (docs/dashboard.md)
+  std::string report_path;  // a journey report (HTML) from the dashboard's record of the journey
 };
 
 std::string self_dir() {
@@ -70,6 +72,20 @@ int run(const Options& o) {
     }
     table_desc = t->id + " v" + std::to_string(t->version);
   }
+  // A report is recorded by safescad-dashboard (an observer, off the loop's processes) and
+  // written here at the end: refuse a path it could not be written to before the journey.
+  const std::string bin_dir = o.bin_dir.empty() ? self_dir() : o.bin_dir;
+  if (!o.report_path.empty()) {
+    if (auto ok = dashboard::check_report_path(o.report_path); !ok) {
+      std::fprintf(stderr, "safescad-up: --report: %s\n", ok.error().message.c_str());
+      return 2;
+    }
+    if (access((bin_dir + "/safescad-dashboard").c_str(), X_OK) != 0) {
+      std::fprintf(stderr, "safescad-up: --report needs safescad-dashboard, which is not in %s (build it)\n",
+                   bin_dir.c_str());
+      return 2;
+    }
+  }
   std::string logs = o.log_dir;
   if (logs.empty()) {
     char tmpl[] = "/tmp/safescad-up-XXXXXX";
@@ -80,7 +96,7 @@ int run(const Options& o) {
     logs = tmpl;
   }
   LoopOptions lo;
-  lo.bin_dir = o.bin_dir.empty() ? self_dir() : o.bin_dir;
+  lo.bin_dir = bin_dir;
   lo.dir = logs;
   lo.domain = static_cast<uint32_t>(o.domain);
   lo.time_scale = o.time_scale;
@@ -119,10 +135,15 @@ int run(const Options& o) {
   // read-only dashboard before all (and so stopped last: it sees the whole journey).
   try {
     loop.emplace(lo);
-    if (o.dashboard_port >= 0) {
-      loop->start_observer("dashboard",
-                           {"--port", std::to_string(o.dashboard_port), "--journey", exact_arg(o.journey_s)});
-      if (!o.quiet) std::printf("             dashboard on http://127.0.0.1:%d/\n", o.dashboard_port);
+    if (o.dashboard_port >= 0 || !o.report_path.empty()) {
+      std::vector<std::string> a_dash = {"--journey", exact_arg(o.journey_s)};
+      if (o.dashboard_port >= 0)
+        a_dash.insert(a_dash.end(), {"--port", std::to_string(o.dashboard_port)});
+      else
+        a_dash.push_back("--no-http");  // recording for the report only
+      loop->start_observer("dashboard", a_dash);
+      if (!o.quiet && o.dashboard_port >= 0)
+        std::printf("             dashboard on http://127.0.0.1:%d/\n", o.dashboard_port);
     }
     loop->start("execute", a_exec);
     loop->start("plan", a_plan);
@@ -182,11 +203,34 @@ int run(const Options& o) {
     }
     if (!o.quiet) std::printf("summary written to %s\n", o.summary_path.c_str());
   }
+  int report_rc = 0;
+  if (!o.report_path.empty()) {
+    // The dashboard stopped last and wrote its whole record (Observer::snapshot) as its stats.
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto d = stats.find("dashboard");
+    if (d == stats.end() || !d->second.contains("state")) {
+      std::fprintf(stderr, "safescad-up: --report: safescad-dashboard left no record (%s); no report written\n%s",
+                   loop->stats_path("dashboard").c_str(), loop->failure_logs(15, true).c_str());
+      report_rc = 1;
+    } else {
+      nlohmann::json rinfo = info;
+      rinfo["dashboard_exit_code"] = rcs.count("dashboard") ? rcs.at("dashboard") : -1;
+      const std::string html = dashboard::journey_report_html(d->second["state"], summary, rinfo);
+      if (auto w = dashboard::write_report(o.report_path, html); !w) {
+        std::fprintf(stderr, "safescad-up: --report: %s\n", w.error().message.c_str());
+        report_rc = 1;
+      } else if (!o.quiet) {
+        std::printf("report written to %s (%.0f kB in %.0f ms)\n", o.report_path.c_str(),
+                    static_cast<double>(html.size()) / 1024.0,
+                    std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      }
+    }
+  }
   if (failed) {
     std::fprintf(stderr, "safescad-up: %s\n%s", failure.c_str(), loop->failure_logs().c_str());
     return 1;
   }
-  return interrupted ? 130 : 0;
+  return interrupted ? 130 : report_rc;
 }
 }  // namespace
 
@@ -229,6 +273,9 @@ int main(int argc, char** argv) {
   app.add_option("--dashboard", o.dashboard_port,
                  "also start safescad-dashboard (read-only live view) on 127.0.0.1:PORT for the journey")
       ->check(CLI::Range(1, 65535));
+  app.add_option("--report", o.report_path,
+                 "at the journey's end, write a self-contained HTML report (the dashboard's timelines of the "
+                 "whole journey) to FILE; safescad-dashboard records it");
   CLI11_PARSE(app, argc, argv);
   struct sigaction sa {};
   sa.sa_handler = on_signal;

@@ -28,6 +28,7 @@ struct ObserverOptions {
   double journey_s = 0;                       // > 0: alerts, demands, MRMs and objectives after it are not
                                               // counted (as execute's and the simulator's counters), only shown
   size_t max_points = 20000;                  // per series and vehicle; older points are dropped
+  double objectives_step_s = 1.0;             // journey seconds between two points of the objectives series
   size_t max_vehicles = 64;                   // further vehicle ids are counted, not tracked
   std::vector<ControllerTable> known_tables;  // tables to take objectives from when they are not on the topic
 };
@@ -39,8 +40,9 @@ const char* topic_name(Topic t) noexcept;
 const char* topic_writer(Topic t) noexcept;
 
 /// Timelines kept per vehicle; the page receives what was appended since its last update.
-enum class Series : int { Level = 0, Truth, Command, Plan };
-constexpr int kSeriesCount = 4;
+/// Objectives: [t, nuisance, progress km, risk] accrued so far, every objectives_step_s.
+enum class Series : int { Level = 0, Truth, Command, Plan, Objectives };
+constexpr int kSeriesCount = 5;
 
 /// Where a client's copy of each vehicle ends: the vehicle's revision and each timeline's
 /// absolute point number.
@@ -114,6 +116,7 @@ class Observer {
     // objectives accrued from the samples (default-instance rewards)
     double acc_t = 0, nuisance = 0, progress_km = 0, risk = 0;
     std::optional<double> prev_sample_t;
+    std::optional<double> objectives_point_t;  // journey time of the newest objectives point
   };
   Vehicle* vehicle(const char* id, size_t n) noexcept;
   void append(Vehicle& v, Series s, nlohmann::json point);
