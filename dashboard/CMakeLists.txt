@@ -20,9 +20,15 @@ add_custom_command(OUTPUT ${_gen}
   DEPENDS ${_asset_files} ${CMAKE_CURRENT_SOURCE_DIR}/embed_assets.cmake
   COMMENT "Embedding the dashboard's assets")
 
-add_library(safescad_dashboard STATIC src/ticks.cpp src/observer.cpp src/front.cpp src/server.cpp src/report.cpp ${_gen})
+# The embedded assets and the self-contained report writer, apart: safescad-up --report and
+# safescad-validate --report link this alone (no HTTP library, no DDS readers).
+add_library(safescad_dashboard_report STATIC src/report.cpp ${_gen})
+target_include_directories(safescad_dashboard_report PUBLIC include)
+target_link_libraries(safescad_dashboard_report PUBLIC safescad_core nlohmann_json::nlohmann_json)
+add_library(safescad_dashboard STATIC src/ticks.cpp src/observer.cpp src/front.cpp src/server.cpp)
 target_include_directories(safescad_dashboard PUBLIC include)
-target_link_libraries(safescad_dashboard PUBLIC safescad_common PRIVATE PkgConfig::CPPHTTPLIB Threads::Threads)
+target_link_libraries(safescad_dashboard PUBLIC safescad_common safescad_dashboard_report
+                      PRIVATE PkgConfig::CPPHTTPLIB Threads::Threads)
 add_executable(safescad-dashboard src/main.cpp)
 target_link_libraries(safescad-dashboard PRIVATE safescad_dashboard)
 target_compile_definitions(safescad-dashboard PRIVATE SAFESCAD_SOURCE_DIR="${SAFESCAD_SOURCE_DIR}")

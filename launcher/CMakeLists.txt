@@ -3,5 +3,5 @@ add_library(safescad_launcher STATIC src/process.cpp src/loop.cpp src/summary.cp
 target_include_directories(safescad_launcher PUBLIC include)
 target_link_libraries(safescad_launcher PUBLIC nlohmann_json::nlohmann_json)
 add_executable(safescad-up src/main.cpp)
-# safescad_dashboard: the journey report's writer (--report), the same renderer as the live page.
-target_link_libraries(safescad-up PRIVATE safescad_launcher safescad_dds safescad_dashboard CLI11::CLI11)
+# safescad_dashboard_report: the journey report's writer (--report), with the live page's own renderer.
+target_link_libraries(safescad-up PRIVATE safescad_launcher safescad_dds safescad_dashboard_report CLI11::CLI11)

@@ -10,5 +10,5 @@ target_link_libraries(safescad_validate
          nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE tomlplusplus::tomlplusplus)
 add_executable(safescad-validate main.cpp)
-# safescad_dashboard: the --report page (self-contained HTML, the dashboard's plotting code).
-target_link_libraries(safescad-validate PRIVATE safescad_validate safescad_dashboard CLI11::CLI11)
+# safescad_dashboard_report: the --report page (self-contained HTML, the dashboard's plotting code).
+target_link_libraries(safescad-validate PRIVATE safescad_validate safescad_dashboard_report CLI11::CLI11)

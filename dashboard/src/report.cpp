@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "safescad/controller_table.hpp"
-#include "safescad/dashboard/server.hpp"
+#include "safescad/dashboard/assets.hpp"
 
 namespace safescad::dashboard {
 
@@ -104,7 +104,7 @@ std::string page(const std::string& title, const std::string& body, const std::v
        "; style-src " + csp_hash(css) + "; img-src data:; base-uri 'none'; form-action 'none'\">\n";
   o += "<meta name=\"generator\" content=\"safescad-dashboard report\">\n";
   o += "<title>" + html_escape(title) + "</title>\n<style>" + css + "</style>\n</head>\n";
-  o += "<body data-ready=\"0\">\n" + body;
+  o += "<body class=\"report\" data-ready=\"0\">\n" + body;
   o += "<script type=\"application/json\" id=\"report-data\">" + json_for_script(data) + "</script>\n";
   for (const auto& s : js) o += "<script>" + s + "</script>\n";
   o += "</body>\n</html>\n";
@@ -131,7 +131,9 @@ const char* kValidationBody = R"(<header>
     <h2>Per-journey distribution</h2>
     <svg id="dist-chart" class="chart tall"></svg>
     <p class="legend">histogram of the per-journey values; <span class="key predicted"></span> prediction <span class="key measured"></span> measured mean</p>
+    <details><summary>every journey</summary>
     <table class="grid" id="journeys"><thead><tr><th>seed</th><th>nuisance</th><th>progress (km)</th><th>risk</th><th>level changes</th><th>alerts raised</th><th>transition demands</th><th>MRMs</th></tr></thead><tbody></tbody></table>
+    </details>
   </section>
 </main>
 )";

@@ -70,7 +70,7 @@ void expect_nothing_fetched(Browser& b) {
 }
 }  // namespace
 
-TEST(Report, JourneyReportShowsWhatTheLoopsSummarySays) {
+TEST(BrowserReport, JourneyReportShowsWhatTheLoopsSummarySays) {
   const std::string dir = report_test_dir();
   use_loopback_dds();
   const double journey = 120, scale = 30;
@@ -131,7 +131,7 @@ TEST(Report, JourneyReportShowsWhatTheLoopsSummarySays) {
   b.screenshot(kArtefacts + "/report-journey.png");
 }
 
-TEST(Report, ValidationReportShowsMeasuredAgainstPredicted) {
+TEST(BrowserReport, ValidationReportShowsMeasuredAgainstPredicted) {
   const std::string dir = report_test_dir();
   const int journeys = 24;
   launcher::ChildProcess val(
@@ -179,7 +179,7 @@ TEST(Report, ValidationReportShowsMeasuredAgainstPredicted) {
   b.screenshot(kArtefacts + "/report-validation.png");
 }
 
-TEST(Report, UnwritableReportIsRefusedBeforeTheJourney) {
+TEST(BrowserReport, UnwritableReportIsRefusedBeforeTheJourney) {
   const std::string dir = report_test_dir();
   const auto t0 = std::chrono::steady_clock::now();
   launcher::ChildProcess up("up",

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "safescad/dashboard/assets.hpp"
 #include "safescad/dashboard/observer.hpp"
 
 namespace safescad::dashboard {
@@ -23,16 +24,6 @@ struct ServerOptions {
   size_t max_queued = 64;          // updates queued for one slow page before it is dropped
   int io_timeout_s = 5;            // a client silent (reading) or stalled (writing) this long is closed
 };
-
-/// One embedded file.
-struct Asset {
-  const char* path;  // URL path, e.g. "/assets/plot.js"
-  const char* content_type;
-  const char* data;
-  size_t size;
-};
-/// The embedded assets (generated from dashboard/assets at build time).
-const Asset* find_asset(const std::string& path) noexcept;
 
 struct ServerStats {
   uint64_t streams_opened = 0, streams_dropped = 0, events_sent = 0, bytes_sent = 0;
