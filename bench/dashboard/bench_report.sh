@@ -5,17 +5,18 @@
 # misses and lost samples over every topic and reader, the analyser's stale unknowns (samples
 # that came too late: the loop falling behind its clock), the stages' CPU, and with --report
 # the recording dashboard's CPU, the page's size and the time safescad-up took to write it.
-# usage: bench/dashboard/bench_report.sh BUILD_DIR [RUNS=3] [JOURNEY_S=3600] [TIME_SCALE=200] [RATE_HZ=10]
+# usage: bench/dashboard/bench_report.sh BUILD_DIR [RUNS=3] [JOURNEY_S=3600] [TIME_SCALE=200] [RATE_HZ=10] [SEED=7]
 set -euo pipefail
 build=${1:?build dir}
 runs=${2:-3}
 journey=${3:-3600}
 scale=${4:-200}
 rate=${5:-10}
+seed=${6:-7}
 bin=$build/bin
 dir=$(mktemp -d /tmp/bench-report-XXXXXX)
 echo "uptime: $(uptime)"
-echo "journey ${journey} s at ${scale}x, ${rate} Hz, analyser rules, seed 7; ${runs} alternating pairs"
+echo "journey ${journey} s at ${scale}x, ${rate} Hz, analyser rules, seed ${seed}; ${runs} alternating pairs"
 printf '%-8s %4s %8s %9s %9s %6s %6s %10s %9s %9s %9s\n' mode run wall_s simulated deadline lost stale stages_cpu dash_cpu report_kB write_ms
 for i in $(seq "$runs"); do
   for mode in plain report; do
@@ -25,7 +26,7 @@ for i in $(seq "$runs"); do
     [ "$mode" = report ] && extra=(--report "$d/journey.html")
     domain=$((150 + RANDOM % 60))
     t0=$(date +%s.%N)
-    "$bin/safescad-up" --journey "$journey" --time-scale "$scale" --rate "$rate" --analyser rules --seed 7 \
+    "$bin/safescad-up" --journey "$journey" --time-scale "$scale" --rate "$rate" --analyser rules --seed "$seed" \
       --domain "$domain" --summary "$d/summary.json" --log-dir "$d/up" "${extra[@]}" > "$d/up.out" 2>&1
     t1=$(date +%s.%N)
     python3 - "$d" "$mode" "$i" "$t0" "$t1" <<'PY'

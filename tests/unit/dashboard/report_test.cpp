@@ -10,6 +10,7 @@
 #include "safescad/controller_table.hpp"
 #include "safescad/dashboard/observer.hpp"
 #include "safescad/dashboard/report.hpp"
+#include "safescad/table_message.hpp"
 
 using namespace safescad;
 using namespace safescad::dashboard;
@@ -17,6 +18,7 @@ namespace fs = std::filesystem;
 
 namespace {
 const std::string kHostile = "</script><img src=x onerror=alert(1)>&\"'<!--";
+const std::string kHostileSigner = "<svg/onload=x()>";  // key ids are 16 characters
 
 msg::Stamp stamp(uint64_t seq, double t_s) {
   msg::Stamp s{};
@@ -52,6 +54,15 @@ nlohmann::json journey(const std::string& vehicle, const std::string& table_id) 
     copy_bounded(a.analyser, "oracle");
     obs.on_attentiveness(a, 2);
   }
+  // The table arrives on the topic, signed by a hostile key id.
+  ControllerTable tab = default_table();
+  tab.id = table_id;
+  tab.version = 7;
+  seal(tab);
+  TableMessage tm;
+  const std::vector<unsigned char> sig(64, 0xab);
+  to_message(tab, vehicle, stamp(++seq, 1), tm, sig, kHostileSigner);
+  obs.on_table(tm.m, 5);
   msg::Plan p{};
   copy_bounded(p.vehicle_id, vehicle);
   p.stamp = stamp(++seq, 21);
@@ -172,10 +183,15 @@ TEST(Report, JourneyPageCarriesTheSeriesTheViewAndNoExternalUrl) {
   EXPECT_EQ(v["counts"]["mrms"], 1);
   EXPECT_EQ(v["active_table"]["id"], kHostile);
   EXPECT_EQ(v["active_table"]["version"], 7);
+  EXPECT_EQ(v["active_table"]["source"], "topic");
+  EXPECT_EQ(v["active_table"]["key_id"], kHostileSigner);
+  EXPECT_EQ(v["tables"][0]["key_id"], kHostileSigner);
   // The hostile strings never appear as markup: not raw, not as a closing tag.
   EXPECT_EQ(html.find(kHostile), std::string::npos);
   EXPECT_EQ(html.find("<img"), std::string::npos);
   EXPECT_EQ(html.find("<b>1</b>"), std::string::npos);
+  EXPECT_EQ(html.find(kHostileSigner), std::string::npos);
+  EXPECT_EQ(html.find("<svg/onload"), std::string::npos);
   EXPECT_EQ(html.find("<!--\""), std::string::npos);
   // The scripts write loop strings as text only.
   EXPECT_EQ(html.find("innerHTML"), std::string::npos);
