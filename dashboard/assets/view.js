@@ -99,7 +99,7 @@ function objectivesChart(svg, points, predictedRate, t0, t1) {
 function drawEstimate(e) {
   const svg = $('estimate-chart');
   const cells = e.cells.filter(c => c.upper > 0 && c.shipped > 0);
-  svg.hidden = cells.length === 0;
+  svg.toggleAttribute('hidden', cells.length === 0);  // an SVG element has no .hidden property
   if (!cells.length) return;
   clear(svg);
   const W = svg.clientWidth || 800, H = svg.clientHeight || 170;
@@ -175,7 +175,7 @@ function renderVehicle(v, health, t0, t1) {
   }));
   const e = v.estimate;
   $('estimate').hidden = !e;
-  $('estimate-chart').hidden = !e;
+  $('estimate-chart').toggleAttribute('hidden', !e);
   if (e) {
     text('estimate-summary', `t = ${fmt(e.t, 0)} s: ${fmt(e.observed_s, 0)} s observed, ${e.changes} level changes, ` +
       `${Math.round(e.credible_level * 100)} % credible intervals; running ${e.table_id} v${e.table_version}; ` +

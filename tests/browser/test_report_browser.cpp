@@ -74,12 +74,13 @@ TEST(BrowserReport, JourneyReportShowsWhatTheLoopsSummarySays) {
   const std::string dir = report_test_dir();
   use_loopback_dds();
   const double journey = 120, scale = 30;
-  // Attentive, semi, inattentive past tau = 15 s (a transition demand and an MRM), attentive.
+  // Attentive, semi, inattentive past tau = 15 s (a transition demand and an MRM), attentive;
+  // with safescad-adapt, whose rate estimate the report draws too.
   launcher::ChildProcess up(
       "up",
       {kBin + "/safescad-up", "--domain", std::to_string(private_domain(63)), "--journey", std::to_string(journey),
        "--time-scale", std::to_string(scale), "--driver-script", "0:A,20:S,45:I,90:A", "--startup", "1.5", "--summary",
-       dir + "/summary.json", "--log-dir", dir + "/up", "--report", dir + "/journey.html"},
+       dir + "/summary.json", "--log-dir", dir + "/up", "--adapt", "--report", dir + "/journey.html"},
       dir + "/up.log");
   ASSERT_EQ(wait_exit(up, 60), 0) << up.log_tail(40);
   const nlohmann::json s = read_json(dir + "/summary.json");
@@ -122,6 +123,19 @@ TEST(BrowserReport, JourneyReportShowsWhatTheLoopsSummarySays) {
   EXPECT_NEAR(nuisance, s["nuisance"].get<double>(), 0.02 * s["nuisance"].get<double>() + 1.0);
   // The report's own table of the loop's summary.
   EXPECT_EQ(count(b, "#report-summary tbody tr"), 2u);
+  // Adapt ran: its last estimate, one table row per cell and one interval per cell with a
+  // shipped rate, and as many personalised tables offered as adapt published.
+  ASSERT_TRUE(s.contains("adaptation")) << s.dump();
+  const size_t cells =
+      b.run(
+           "return JSON.parse(document.getElementById('report-data').textContent).state.vehicles['vehicle-1']"
+           ".estimate.cells.length;")
+          .get<size_t>();
+  EXPECT_GT(cells, 0u);
+  EXPECT_EQ(count(b, "#estimate tbody tr"), cells);
+  EXPECT_FALSE(b.run("return document.getElementById('estimate-chart').hasAttribute('hidden');").get<bool>());
+  EXPECT_GT(count(b, "#estimate-chart line"), 0u);
+  EXPECT_EQ(count(b, "#tables tbody tr"), s["adaptation"]["tables_published"].get<uint64_t>());
   // The time axis spans the whole journey, not the live view's last 600 s.
   const auto ticks =
       b.run("return Array.from(document.querySelectorAll('#level-chart text.tick')).map(t => t.textContent);");
