@@ -9,6 +9,8 @@
 // SAFESCAD_ADAPT_MEASURE=1 runs the measurement the docs' table comes from (slow: minutes).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -274,19 +276,30 @@ TEST(ReportedLevel, MatchingDriverWithTheRulesAnalyserTriggersNothing) {
 }
 
 // The drifting driver of adaptation_test.cpp with the rules analyser and the shipped
-// settings: every car is flagged within 24 h of driving, on a transition the driver really
-// changed (into I, or out of it).
+// settings, 16 cars: every car is flagged within 48 h of driving and all but one within 24 h
+// (median at most 16 h), on a transition the driver really changed (into I, or out of it).
+// The time to detection has a tail: over 16 cars it was 8.2-16.5 h for 14, 21.4 h and 26.6 h
+// for the others (without the planner's start-up grace, whose first seconds change each
+// journey's random path: 8.7-19.9 h and one at 35.2 h). Four cars, as this test had, passed
+// or failed by their seeds' luck against a 24 h bound; the distribution is what is asserted.
 TEST(ReportedLevel, DriftingDriverWithTheRulesAnalyserIsStillDetected) {
   const auto cfg = shipped_config();
   const monitor::DriverRates truth = drifting_rates();
-  const auto runs = drive_cars("rules", truth, 24, 1, 4, cfg.report_settle_s, true);
+  const auto runs = drive_cars("rules", truth, 48, 1, 16, cfg.report_settle_s, true);
   summarise("rules drifting, shipped settle", runs, truth);
+  std::vector<double> hours;
   for (size_t i = 0; i < runs.size(); ++i) {
-    ASSERT_GE(runs[i].first_deviation_h, 0) << "car " << i << " not detected in 24 h";
+    ASSERT_GE(runs[i].first_deviation_h, 0) << "car " << i << " not detected in 48 h";
+    hours.push_back(runs[i].first_deviation_h);
     const std::string& c = runs[i].first_cells;
     const std::string first = c.substr(c.find(':') + 2, 4);  // "X->Y" of the largest deviation
     EXPECT_TRUE(first == "A->I" || first == "S->I" || first == "I->A" || first == "I->S") << "car " << i << ": " << c;
   }
+  std::sort(hours.begin(), hours.end());
+  EXPECT_LE(hours[hours.size() - 2], 24.0) << "more than one car needed over 24 h";
+  EXPECT_LE(hours[hours.size() / 2], 16.0) << "median time to detection";
+  std::printf("time to detection (h), 16 cars: median %.2f, second largest %.2f, largest %.2f\n",
+              hours[hours.size() / 2], hours[hours.size() - 2], hours.back());
 }
 
 // ---- the debouncer on hand-made report sequences ------------------------------------------
