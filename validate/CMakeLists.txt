@@ -3,7 +3,8 @@
 # synthesiser's prediction, the confusion matrix, the DDS journey runner and the report;
 # safescad-validate only parses the command line.
 add_library(safescad_validate STATIC
-  src/stats.cpp src/confusion.cpp src/loop.cpp src/prediction.cpp src/report.cpp src/dds_runner.cpp src/driver_perception.cpp)
+  src/stats.cpp src/confusion.cpp src/loop.cpp src/prediction.cpp src/report.cpp src/dds_runner.cpp src/driver_perception.cpp
+  src/tail.cpp)
 target_include_directories(safescad_validate PUBLIC include)
 target_link_libraries(safescad_validate
   PUBLIC safescad_monitor safescad_analyse safescad_plan safescad_execute safescad_synth safescad_launcher

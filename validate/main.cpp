@@ -20,6 +20,7 @@
 #include "safescad/validate/loop.hpp"
 #include "safescad/validate/prediction.hpp"
 #include "safescad/validate/report.hpp"
+#include "safescad/validate/tail.hpp"
 
 namespace fs = std::filesystem;
 using namespace safescad;
@@ -237,6 +238,11 @@ int run(const Options& o) {
     const MrmComparison mc = compare_mrms(pred, rep.journeys, o.confidence);
     if (!o.quiet) std::printf("%s", mc.line().c_str());
     report_json["mrm"] = mc.to_json();
+  }
+  if (rep.confusion.total() > 0) {  // in-process: the per-driver tail (docs/dnn.md)
+    const TailMetrics tm = tail_metrics(rep.journeys);
+    if (!o.quiet) std::printf("%s", tm.line().c_str());
+    report_json["tail"] = tm.to_json();
   }
   if (!o.json_path.empty()) write_file(o.json_path, report_json.dump(2) + "\n", "JSON report");
   if (!o.svg_path.empty()) write_file(o.svg_path, to_svg(rep), "SVG picture");
