@@ -4,7 +4,7 @@
 # tools (evaluation, synthetic drivers, model writing) live in learn/. See docs/analyse.md.
 add_library(safescad_analyse STATIC
   src/features.cpp src/analyser.cpp src/oracle.cpp src/rules.cpp src/pipeline.cpp
-  src/dnn_model.cpp src/dnn.cpp src/node.cpp)
+  src/dnn_model.cpp src/dnn.cpp src/baseline.cpp src/node.cpp)
 target_include_directories(safescad_analyse PUBLIC include)
 target_link_libraries(safescad_analyse PUBLIC safescad_stage Eigen3::Eigen nlohmann_json::nlohmann_json)
 # Relative model paths fall back to the source tree's deploy/ (docs/dnn.md).

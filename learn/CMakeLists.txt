@@ -1,7 +1,7 @@
 # learn: the design-time tools of the `dnn` analyser (docs/dnn.md): training-data generator
 # (on the monitor's signal model, which a design-time tool may link and a stage may not),
 # trainer, int8 quantiser and robustness verifier. Nothing here runs in the loop.
-add_library(safescad_learn STATIC src/data.cpp src/train.cpp src/dnn_design.cpp)
+add_library(safescad_learn STATIC src/data.cpp src/train.cpp src/dnn_design.cpp src/baseline.cpp)
 target_include_directories(safescad_learn PUBLIC include)
 target_link_libraries(safescad_learn PUBLIC safescad_analyse safescad_monitor Eigen3::Eigen)
 
@@ -19,3 +19,8 @@ target_link_libraries(safescad_learn_synthetic PUBLIC safescad_dds)
 # design-time tool may link and a stage may not), and detection-lag perception models.
 add_executable(safescad-analyse-eval eval/main.cpp)
 target_link_libraries(safescad-analyse-eval PRIVATE safescad_analyse safescad_learn_synthetic safescad_monitor CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+# safescad-dnn-tail: per-driver diagnosis of the dnn analyser in the in-process loop
+# (validate's InProcessLoop): who is misread and why (docs/dnn.md).
+add_executable(safescad-dnn-tail eval/tail_main.cpp)
+target_link_libraries(safescad-dnn-tail PRIVATE safescad_validate safescad_learn CLI11::CLI11)

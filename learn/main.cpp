@@ -10,11 +10,13 @@
 #include <fstream>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <random>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "safescad/learn/baseline.hpp"
 #include "safescad/learn/data.hpp"
 #include "safescad/learn/dnn_design.hpp"
 #include "safescad/learn/train.hpp"
@@ -42,6 +44,9 @@ int main(int argc, char** argv) {
     c->add_option("--seed", g.seed, "generator seed");
     c->add_option("--dropout-scale", g.dropout_scale, "multiplies the signal model's dropout probabilities")
         ->check(CLI::Range(0.0, 50.0));
+    c->add_option("--stop-share", g.stop_share,
+                  "share of segments with set-point 0 km/h (a stop as in a minimum-risk manoeuvre; default 0)")
+        ->check(CLI::Range(0.0, 1.0));
   };
   std::string out_csv;
   CLI::App* gen = app.add_subcommand("generate", "write synthetic labelled windows as CSV");
@@ -53,11 +58,24 @@ int main(int argc, char** argv) {
   learn::TrainSettings ts;
   learn::VerifySettings vs;
   int calib_rows = 2000;
+  learn::BaselineFitSettings bs;
+  bs.updates = 0;  // off unless asked for
   add_gen(build);
   build->add_option("--data", data, "labelled CSV (recorded or generated); default: generate with the options above");
   build->add_option("--model-out", model_out, "model file to write")->required();
   build->add_option("--regions-out", regions_out, "regions file to write")->required();
   build->add_option("--report", report_out, "JSON file with accuracies and region statistics");
+  build
+      ->add_option("--baseline-updates", bs.updates,
+                   "per-driver baseline calibration: windows (one per journey second) over which each driver's "
+                   "personal offsets are estimated and then removed, at run time and in training (0: off, the "
+                   "default; docs/dnn.md)")
+      ->check(CLI::Range(0, 100000));
+  build
+      ->add_option("--baseline-min-ratio", bs.min_ratio,
+                   "a driver feature is baseline-corrected when its between-driver sd of level residuals is at least "
+                   "this times the within-driver sd (default 0.5)")
+      ->check(CLI::Range(0.0, 1000.0));
   build->add_option("--hidden", ts.hidden, "hidden layer widths")->expected(0, 8);
   build->add_option("--train-seed", ts.seed, "training and split seed");
   build->add_option("--max-epochs", ts.max_epochs, "epoch limit")->check(CLI::Range(1, 10000));
@@ -107,12 +125,39 @@ int main(int argc, char** argv) {
     std::vector<learn::Row> rows = data.empty() ? learn::generate(g) : learn::read_csv(data);
     std::printf("data: %zu rows (%s) in %.1f s\n", rows.size(), data.empty() ? "generated" : data.c_str(),
                 seconds_since(t0));
-    const learn::Split sp = learn::split_by_driver(rows, 0.15, 0.15, ts.seed);
+    learn::Split sp = learn::split_by_driver(rows, 0.15, 0.15, ts.seed);
+    std::optional<learn::BaselineFit> bfit;
+    if (bs.updates > 0) {
+      // Fitted on the training drivers only; every part is then corrected driver by driver
+      // with the run time's own calibration code.
+      bfit = learn::fit_baseline(sp.train, bs);
+      sp.train = learn::apply_baseline(sp.train, bfit->spec);
+      sp.validation = learn::apply_baseline(sp.validation, bfit->spec);
+      sp.test = learn::apply_baseline(sp.test, bfit->spec);
+      std::printf("baseline: %d updates; level from %s (anchors %.4g / %.4g / %.4g)\n", bs.updates,
+                  std::string(analyse::feature_name(static_cast<analyse::Feature>(bfit->spec.level_feature))).c_str(),
+                  bfit->spec.level_anchors[0], bfit->spec.level_anchors[1], bfit->spec.level_anchors[2]);
+      for (int i = 0; i < analyse::kFeatureCount; ++i) {
+        const auto& fr = bfit->features[static_cast<size_t>(i)];
+        std::printf("  %-26s between-driver sd %9.4g, within %9.4g (ratio %6.2f)%s%s\n",
+                    std::string(analyse::feature_name(static_cast<analyse::Feature>(i))).c_str(), fr.between_sd,
+                    fr.within_sd, fr.within_sd > 0 ? fr.between_sd / fr.within_sd : 0.0,
+                    fr.corrected ? " corrected" : "",
+                    fr.level_accuracy > 0 ? (" level estimate " + std::to_string(fr.level_accuracy)).c_str() : "");
+      }
+    }
     std::printf("split by driver: train %zu, validation %zu, test %zu rows\n", sp.train.size(), sp.validation.size(),
                 sp.test.size());
     t0 = std::chrono::steady_clock::now();
     learn::TrainReport tr;
     dnn::Model m = learn::train(sp.train, sp.validation, ts, &tr);
+    if (bfit) m.baseline = bfit->spec;
+    if (bfit || g.stop_share > 0.0) {
+      char extra[160];
+      std::snprintf(extra, sizeof extra, "; per-driver baseline %d updates (0: off); generator stop share %g",
+                    bfit ? bfit->spec.updates : 0, g.stop_share);
+      m.provenance += extra;
+    }
     const double train_s = seconds_since(t0);
     learn::TrainSettings lin = ts;
     lin.hidden.clear();
@@ -278,6 +323,19 @@ int main(int argc, char** argv) {
                       {"test_certified_halfwidth_q10_25_50_75_90", hq},
                       {"test_nearest_training_input_q10_25_50_75_90", nq},
                       {"test_certified_halfwidth_level_q10_25_50_75_90", hlq}};
+      if (bfit) {
+        nlohmann::json b = nlohmann::json::object();
+        for (int i = 0; i < analyse::kFeatureCount; ++i) {
+          const auto& fr = bfit->features[static_cast<size_t>(i)];
+          b[std::string(analyse::feature_name(static_cast<analyse::Feature>(i)))] = {
+              {"anchors", fr.anchors},
+              {"between_driver_sd", fr.between_sd},
+              {"within_driver_sd", fr.within_sd},
+              {"corrected", fr.corrected},
+              {"level_estimate_accuracy", fr.level_accuracy}};
+        }
+        j["baseline"] = {{"updates", bs.updates}, {"min_ratio", bs.min_ratio}, {"features", b}};
+      }
       j["labels"] = {{"time_lo_s", m.labels.time_lo_s},       {"time_hi_s", m.labels.time_hi_s},
                      {"quality_lo", m.labels.quality_lo},     {"quality_hi", m.labels.quality_hi},
                      {"time_class_s", m.labels.time_class_s}, {"quality_class", m.labels.quality_class}};

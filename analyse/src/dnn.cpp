@@ -298,7 +298,8 @@ DnnAnalyser::DnnAnalyser(Model m, Regions r, const DnnSettings& s)
       model_(std::move(m)),
       q_(model_),
       regions_(std::move(r)),
-      deb_(s.debounce, static_cast<int64_t>(s.debounce_s * 1e9)) {
+      deb_(s.debounce, static_cast<int64_t>(s.debounce_s * 1e9)),
+      base_(model_.baseline) {
   if (regions_.model_version != model_.version)
     throw StartupError("regions were verified for model '" + regions_.model_version + "', not for '" + model_.version +
                        "'");
@@ -307,8 +308,13 @@ DnnAnalyser::DnnAnalyser(Model m, Regions r, const DnnSettings& s)
 DnnAnalyser::DnnAnalyser(const DnnSettings& s)
     : DnnAnalyser(load_model(resolve_path(s.model)), load_regions(resolve_path(s.regions)), s) {}
 
-Assessment DnnAnalyser::assess(const Features& f, const msg::SensorSample& latest) noexcept {
+Assessment DnnAnalyser::assess(const Features& raw, const msg::SensorSample& latest) noexcept {
   Assessment a;
+  // The driver's own baseline (the model's, if it has one): estimated over the journey's
+  // first windows, then removed from the corrected features (baseline.hpp).
+  base_.observe(raw, latest.stamp.sim_ns);
+  Features f = raw;
+  base_.apply(f);
   int avail = 0;
   for (int i = 0; i < kFeatureCount; ++i) avail += f.support[static_cast<size_t>(i)] > 0;
   if (avail < s_.min_features) {

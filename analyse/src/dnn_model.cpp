@@ -182,6 +182,31 @@ Model load_model(const std::string& path) {
     layer.b = Eigen::Map<const Vec>(b.data(), rows);
     m.layers.push_back(std::move(layer));
   }
+  if (j.contains("baseline")) {
+    const auto& bj = j["baseline"];
+    BaselineSpec& b = m.baseline;
+    b.enabled = true;
+    b.updates = need<int>(bj, "updates", path, "baseline");
+    b.period_s = need<double>(bj, "period_s", path, "baseline");
+    b.min_span_s = need<double>(bj, "min_span_s", path, "baseline");
+    const auto lf = need<std::string>(bj, "level_feature", path, "baseline");
+    b.level_feature = feature_index(lf);
+    if (b.level_feature < 0) bad(path, "baseline.level_feature", "'" + lf + "' is not a feature");
+    b.level_anchors = need<std::array<double, 3>>(bj, "level_anchors", path, "baseline");
+    if (!bj.contains("corrected") || !bj["corrected"].is_array())
+      bad(path, "baseline.corrected", "missing or not an array");
+    for (size_t k = 0; k < bj["corrected"].size(); ++k) {
+      const std::string where = "baseline.corrected[" + std::to_string(k) + "]";
+      const auto& c = bj["corrected"][k];
+      const auto name = need<std::string>(c, "feature", path, where);
+      const int i = feature_index(name);
+      if (i < 0) bad(path, where + ".feature", "'" + name + "' is not a feature");
+      if (b.corrected[static_cast<size_t>(i)]) bad(path, where + ".feature", "'" + name + "' is listed twice");
+      b.corrected[static_cast<size_t>(i)] = true;
+      b.anchors[static_cast<size_t>(i)] = need<std::array<double, 3>>(c, "anchors", path, where);
+    }
+    if (const std::string why = b.check(); !why.empty()) bad(path, "baseline", why);
+  }
   if (j.contains("quantisation"))
     m.act_range = need<std::vector<float>>(j["quantisation"], "activation_range", path, "quantisation");
   if (std::string p = m.check(); !p.empty()) throw StartupError("model file " + path + ": " + p);

@@ -158,7 +158,12 @@ std::vector<Row> generate(const GeneratorSettings& s) {
         const double u = U(rng);
         level = u < s.level_share[0] ? 0 : (u < s.level_share[0] + s.level_share[1] ? 1 : 2);
         seg_end = t + s.segment_min_s + (s.segment_max_s - s.segment_min_s) * U(rng);
-        car.set_setpoint(std::array<double, 4>{30.0, 40.0, 50.0, 60.0}[static_cast<size_t>(U(rng) * 4.0) % 4]);
+        const double pick = U(rng);
+        // stop_share 0 draws exactly as before (same rows for the same seed).
+        if (s.stop_share > 0.0 && U(rng) < s.stop_share)
+          car.set_setpoint(0.0);
+        else
+          car.set_setpoint(std::array<double, 4>{30.0, 40.0, 50.0, 60.0}[static_cast<size_t>(pick * 4.0) % 4]);
       }
       if (k > 0) car.advance(dt);
       monitor::Sample smp;

@@ -41,6 +41,20 @@ void save_model(const Model& m, const std::string& path) {
                            {"weights", w},
                            {"bias", b}});
   }
+  if (m.baseline.enabled) {
+    const BaselineSpec& b = m.baseline;
+    nlohmann::json c = nlohmann::json::array();
+    for (int i = 0; i < kInputs; ++i)
+      if (b.corrected[static_cast<size_t>(i)])
+        c.push_back(
+            {{"feature", feature_name(static_cast<Feature>(i))}, {"anchors", b.anchors[static_cast<size_t>(i)]}});
+    j["baseline"] = {{"updates", b.updates},
+                     {"period_s", b.period_s},
+                     {"min_span_s", b.min_span_s},
+                     {"level_feature", feature_name(static_cast<Feature>(b.level_feature))},
+                     {"level_anchors", b.level_anchors},
+                     {"corrected", c}};
+  }
   if (!m.act_range.empty())
     j["quantisation"] = {{"scheme", "int8-symmetric-per-channel-v1"}, {"activation_range", m.act_range}};
   std::ofstream out(path);

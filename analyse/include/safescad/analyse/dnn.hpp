@@ -106,10 +106,13 @@ class DnnAnalyser final : public Analyser {
   std::string_view name() const noexcept override { return "dnn"; }
   std::string model_version() const override { return model_.version; }
   Assessment assess(const Features& features, const msg::SensorSample& latest) noexcept override;
+  /// The stream went stale: the debouncer forgets; the driver's baseline is kept (the same
+  /// driver, the same journey).
   void reset() noexcept override { deb_.reset(); }
   const Model& model() const noexcept { return model_; }
   const Int8Model& int8() const noexcept { return q_; }
   const Regions& regions() const noexcept { return regions_; }
+  const DriverBaseline& baseline() const noexcept { return base_; }
 
  private:
   DnnSettings s_;
@@ -117,6 +120,7 @@ class DnnAnalyser final : public Analyser {
   Int8Model q_;
   Regions regions_;
   Debouncer deb_;
+  DriverBaseline base_;
 };
 
 }  // namespace safescad::analyse::dnn

@@ -14,6 +14,7 @@
 
 #include <Eigen/Core>
 
+#include "safescad/analyse/baseline.hpp"
 #include "safescad/analyse/features.hpp"
 
 namespace safescad::analyse::dnn {
@@ -71,6 +72,9 @@ struct Model {
   /// when not yet calibrated (then the int8 model cannot be built).
   std::vector<float> act_range;
   std::string provenance;  // free text: generator seed, data set, training settings
+  /// Per-driver baseline calibration (optional field `baseline`; absent: disabled, the
+  /// features are used as they are). The network was trained on baseline-corrected rows.
+  BaselineSpec baseline;
 
   Input normalise(const Features& f) const noexcept;
   /// Float forward pass of one normalised input; returns the 8 logits.

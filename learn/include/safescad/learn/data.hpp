@@ -66,6 +66,10 @@ struct GeneratorSettings {
   double segment_min_s = 15.0, segment_max_s = 45.0;  // level segments
   std::array<double, 3> level_share{0.4, 0.3, 0.3};
   double dropout_scale = 1.0;  // multiplies the signal model's dropout probabilities
+  /// Share of segments whose set-point is 0 km/h (the car stops, as in a minimum-risk
+  /// manoeuvre: hard braking, then standstill with throttle and brake at 0), so the network
+  /// sees the loop's MRM inputs; 0 (the default): set-points 30..60 km/h only.
+  double stop_share = 0.0;
   uint64_t seed = 1;
   analyse::WindowSettings window;  // the stage's window (3 s)
   TakeoverParams takeover;
