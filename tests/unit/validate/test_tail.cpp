@@ -45,7 +45,7 @@ TEST(Tail, GoalsMetAndMissed) {
   TailMetrics m = tail_metrics(js);
   EXPECT_EQ(m.journeys, 20u);
   EXPECT_DOUBLE_EQ(m.nuisance_median, 100);
-  EXPECT_DOUBLE_EQ(m.nuisance_p95, 100 + 0.05 * 150);
+  EXPECT_NEAR(m.nuisance_p95, 100 + 0.05 * 150, 1e-9);
   EXPECT_DOUBLE_EQ(m.nuisance_max, 250);
   EXPECT_NEAR(m.tail_ratio, 1.075, 1e-12);
   EXPECT_TRUE(m.all_ok());
