@@ -143,7 +143,10 @@ int main(int argc, char** argv) {
                     std::string(analyse::feature_name(static_cast<analyse::Feature>(i))).c_str(), fr.between_sd,
                     fr.within_sd, fr.within_sd > 0 ? fr.between_sd / fr.within_sd : 0.0,
                     fr.corrected ? " corrected" : "",
-                    fr.level_accuracy > 0 ? (" level estimate " + std::to_string(fr.level_accuracy)).c_str() : "");
+                    fr.level_accuracy > 0 ? (" level estimate " + std::to_string(fr.level_accuracy) +
+                                             ", worst driver " + std::to_string(fr.worst_driver_level_accuracy))
+                                                .c_str()
+                                          : "");
       }
     }
     std::printf("split by driver: train %zu, validation %zu, test %zu rows\n", sp.train.size(), sp.validation.size(),
@@ -332,7 +335,8 @@ int main(int argc, char** argv) {
               {"between_driver_sd", fr.between_sd},
               {"within_driver_sd", fr.within_sd},
               {"corrected", fr.corrected},
-              {"level_estimate_accuracy", fr.level_accuracy}};
+              {"level_estimate_accuracy", fr.level_accuracy},
+              {"level_estimate_worst_driver", fr.worst_driver_level_accuracy}};
         }
         j["baseline"] = {{"updates", bs.updates}, {"min_ratio", bs.min_ratio}, {"features", b}};
       }

@@ -90,11 +90,22 @@ BaselineFit fit_baseline(const std::vector<Row>& train, const BaselineFitSetting
     analyse::BaselineSpec probe;
     probe.level_anchors = a;
     size_t right = 0, total = 0;
+    std::map<int, std::pair<size_t, size_t>> by_driver;  // right, total
     for (const Row& r : train)
-      if (std::isfinite(r.x[static_cast<size_t>(i)]))
-        right += analyse::nearest_level(probe, r.x[static_cast<size_t>(i)]) == r.true_level, ++total;
+      if (std::isfinite(r.x[static_cast<size_t>(i)])) {
+        const bool ok = analyse::nearest_level(probe, r.x[static_cast<size_t>(i)]) == r.true_level;
+        right += ok, ++total;
+        by_driver[r.driver].first += ok, ++by_driver[r.driver].second;
+      }
     fr.level_accuracy = total ? static_cast<double>(right) / static_cast<double>(total) : 0.0;
-    if (fr.level_accuracy > best) best = fr.level_accuracy, spec.level_feature = i, spec.level_anchors = a;
+    fr.worst_driver_level_accuracy = 1.0;
+    for (const auto& [d, p] : by_driver)
+      fr.worst_driver_level_accuracy =
+          std::min(fr.worst_driver_level_accuracy, static_cast<double>(p.first) / static_cast<double>(p.second));
+    // Serve every driver: the feature whose worst driver is read best (a feature with a
+    // personal offset below the correction threshold still misleads its extreme drivers).
+    if (fr.worst_driver_level_accuracy > best)
+      best = fr.worst_driver_level_accuracy, spec.level_feature = i, spec.level_anchors = a;
   }
   if (spec.level_feature < 0) throw StartupError("baseline calibration: no offset-free feature separates the levels");
   for (int i = 0; i < kF; ++i) {

@@ -63,3 +63,9 @@ target_compile_definitions(test_adapt PRIVATE SAFESCAD_BIN_DIR="${CMAKE_RUNTIME_
 add_dependencies(test_adapt safescad-monitor safescad-analyse safescad-plan safescad-execute safescad-adapt safescad-sign
                  safescad-up)
 gtest_discover_tests(test_adapt PROPERTIES LABELS assurance TIMEOUT 150 DISCOVERY_TIMEOUT 30)
+
+# test_dnn_tail: the dnn analyser with the per-driver baseline (takeover-v3) meets the tail
+# goals of issue 17 on 40 journeys of 4 h (docs/dnn.md, "Serving every driver").
+add_executable(test_dnn_tail test_dnn_tail.cpp)
+target_link_libraries(test_dnn_tail PRIVATE safescad_validate GTest::gtest_main)
+gtest_discover_tests(test_dnn_tail PROPERTIES LABELS assurance TIMEOUT 180 DISCOVERY_TIMEOUT 30)

@@ -4,12 +4,19 @@
 // available features are shifted; a bad spec is refused by name.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <random>
+#include <string>
 
 #include "safescad/analyse/baseline.hpp"
+#include "safescad/analyse/dnn.hpp"
+#include "safescad/monitor/driver_model.hpp"
+#include "safescad/monitor/sample.hpp"
+#include "safescad/monitor/vehicle.hpp"
 
 using namespace safescad;
 using namespace safescad::analyse;
+namespace dnn = safescad::analyse::dnn;
 
 namespace {
 constexpr int kLevelF = static_cast<int>(Feature::GazeSdDeg);
@@ -147,4 +154,60 @@ TEST(Baseline, BadSpecsAreRefusedByName) {
   bad([](BaselineSpec& s) { s.level_anchors = {4.0, 3.0, 15.0}; }, "strictly monotone");
   bad([](BaselineSpec& s) { s.level_anchors = {0.0, 9.0, 15.0}; }, "> 0");
   bad([](BaselineSpec& s) { s.anchors[kHr][1] = std::nan(""); }, "heart_rate_mean_bpm");
+}
+
+namespace {
+// Share of A among the dnn analyser's levels over the last `measure_s` of a drive at one
+// level and speed by a driver with these traits (the monitor's signal model, 10 Hz).
+double share_read(const std::string& model, const monitor::DriverTraits& traits, Level level, double speed_kmh,
+                  double drive_s, double measure_s, Level want) {
+  dnn::DnnSettings ds;
+  ds.model = "models/" + model + ".model.json";
+  ds.regions = "models/" + model + ".regions.json";
+  dnn::DnnAnalyser a(ds);
+  monitor::SignalModel sig(monitor::SignalParams{}, traits, 11);
+  monitor::VehicleParams vp;
+  vp.initial_speed_kmh = speed_kmh;
+  monitor::VehicleModel car(vp);
+  car.set_setpoint(speed_kmh);
+  FeatureWindow win;
+  int n = 0, hit = 0;
+  for (int k = 0; k < static_cast<int>(drive_s * 10); ++k) {
+    if (k > 0) car.advance(0.1);
+    monitor::Sample s;
+    s.t_ns = static_cast<int64_t>(k) * 100'000'000;
+    sig.physiology(level, s);
+    sig.vehicle(car, k == 0 ? 0.0 : 0.1, s);
+    msg::SensorSample m{};
+    monitor::to_message(s, m);
+    m.stamp.sim_ns = s.t_ns;
+    win.push(sanitise(m));
+    const Level l = a.assess(win.features(), m).level;
+    if (k * 0.1 >= drive_s - measure_s) ++n, hit += l == want;
+  }
+  return static_cast<double>(hit) / n;
+}
+}  // namespace
+
+// An attentive driver far from the label model's optimum (heart rate +2.5 sd, skin
+// conductance +1.5 sd: arousal a = 2) at 60 km/h: the uncalibrated takeover-v2 reads them S,
+// the baseline model takeover-v3 reads them A once calibrated; an average driver is read A by
+// both; and a driver at I is still read I by takeover-v3 (the calibration does not erase levels).
+TEST(Baseline, ShippedBaselineModelReadsADriverFarFromTheOptimumAsTheyAre) {
+  monitor::DriverTraits far;
+  far.heart_rate_bpm = 2.5 * 3.0;
+  far.skin_conductance_us = 1.5 * 0.4;
+  const monitor::DriverTraits mean{};
+  const double v2_far = share_read("takeover-v2", far, Level::Attentive, 60, 400, 200, Level::Attentive);
+  const double v3_far = share_read("takeover-v3", far, Level::Attentive, 60, 400, 200, Level::Attentive);
+  const double v3_mean = share_read("takeover-v3", mean, Level::Attentive, 60, 400, 200, Level::Attentive);
+  const double v2_mean = share_read("takeover-v2", mean, Level::Attentive, 60, 400, 200, Level::Attentive);
+  const double v3_far_i = share_read("takeover-v3", far, Level::Inattentive, 60, 400, 200, Level::Inattentive);
+  std::printf("read A: far driver v2 %.3f v3 %.3f; mean driver v2 %.3f v3 %.3f; far driver at I read I (v3) %.3f\n",
+              v2_far, v3_far, v2_mean, v3_mean, v3_far_i);
+  EXPECT_LT(v2_far, 0.5);
+  EXPECT_GT(v3_far, 0.95);
+  EXPECT_GT(v3_mean, 0.95);
+  EXPECT_GT(v2_mean, 0.95);
+  EXPECT_GT(v3_far_i, 0.95);
 }

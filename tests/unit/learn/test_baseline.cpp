@@ -110,9 +110,10 @@ TEST(LearnBaseline, NeedsTheTrueLevelAndSurvivesTheModelFile) {
   EXPECT_EQ(back.baseline.level_feature, fit.spec.level_feature);
   EXPECT_EQ(back.baseline.corrected, fit.spec.corrected);
   for (int i = 0; i < analyse::kFeatureCount; ++i)
-    if (fit.spec.corrected[static_cast<size_t>(i)])
+    if (fit.spec.corrected[static_cast<size_t>(i)]) {
       for (int l = 0; l < 3; ++l)
         EXPECT_NEAR(back.baseline.anchors[static_cast<size_t>(i)][static_cast<size_t>(l)],
                     fit.spec.anchors[static_cast<size_t>(i)][static_cast<size_t>(l)], 1e-9);
+    }
   std::remove(path.c_str());
 }

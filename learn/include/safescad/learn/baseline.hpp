@@ -21,10 +21,11 @@ struct BaselineFitSettings {
 };
 
 struct BaselineFeatureReport {
-  std::array<double, 3> anchors{};  // population mean per true level
-  double between_sd = 0;            // sd over drivers of the driver's mean residual (x - anchor[level])
-  double within_sd = 0;             // pooled sd of the residuals around each driver's own mean
-  double level_accuracy = 0;        // nearest-anchor level estimate vs the true level (candidates only)
+  std::array<double, 3> anchors{};         // population mean per true level
+  double between_sd = 0;                   // sd over drivers of the driver's mean residual (x - anchor[level])
+  double within_sd = 0;                    // pooled sd of the residuals around each driver's own mean
+  double level_accuracy = 0;               // nearest-anchor level estimate vs the true level (candidates only)
+  double worst_driver_level_accuracy = 0;  // the same for the driver it serves worst: the level feature maximises it
   bool corrected = false;
 };
 
