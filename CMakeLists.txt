@@ -11,14 +11,29 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 option(SAFESCAD_WERROR "Treat warnings as errors" ON)
-option(SAFESCAD_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+# One sanitizer choice for the whole build (docs/sanitizers.md, scripts/sanitize.sh):
+# "" (none), "address" (ASan + LeakSanitizer + UBSan; ON means this too) or "thread" (TSan).
+# UBSan aborts on its first report, so a report fails the test that triggered it.
+set(SAFESCAD_SANITIZE "" CACHE STRING "Sanitizer build: empty (none), address (ASan+UBSan) or thread (TSan)")
+set_property(CACHE SAFESCAD_SANITIZE PROPERTY STRINGS "" address thread)
 add_compile_options("$<$<COMPILE_LANGUAGE:CXX>:-Wall;-Wextra>")
 if(SAFESCAD_WERROR)
   add_compile_options("$<$<COMPILE_LANGUAGE:CXX>:-Werror>")
 endif()
-if(SAFESCAD_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+string(TOLOWER "${SAFESCAD_SANITIZE}" _san)
+if(_san STREQUAL "" OR _san MATCHES "^(off|no|false|0|none)$")
+  set(SAFESCAD_SANITIZER "")
+elseif(_san MATCHES "^(address|asan|on|yes|true|1)$")
+  set(SAFESCAD_SANITIZER address)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+elseif(_san MATCHES "^(thread|tsan)$")
+  set(SAFESCAD_SANITIZER thread)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+else()
+  message(FATAL_ERROR "SAFESCAD_SANITIZE='${SAFESCAD_SANITIZE}': expected empty (no sanitizer), "
+                      "'address' (ASan + UBSan; ON means the same) or 'thread' (TSan)")
 endif()
 
 set(THREADS_PREFER_PTHREAD_FLAG ON)

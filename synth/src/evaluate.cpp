@@ -219,24 +219,31 @@ namespace {
 constexpr double kDobrushinStart = 1.0;
 constexpr int kDobrushinTerms = 12;
 static_assert(kDobrushinStart == 1.0, "dobrushin_bound counts the steps N for a = 1");
-// Internal helpers (never across a library boundary): the AVX-without-AVX ABI note of GCC
-// does not apply.
+// The load/store helpers take or return a 32-byte vector, which the x86-64 ABI passes in
+// memory without AVX and in a ymm register with it (GCC's -Wpsabi note). They are compiled
+// for the default ISA only, so an out-of-line call from the x86-64-v3 clone of a kernel
+// passes its arguments in the wrong places: at -O0 (Debug and sanitizer builds) load4 read
+// from address 0x10 and crashed. always_inline makes every clone carry its own copy at
+// every optimisation level, so no vector ever crosses a call (the -Wpsabi note then
+// describes a call that never happens).
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wpsabi"
+#define SAFESCAD_SYNTH_INLINE [[gnu::always_inline]] inline
 using v8f = float __attribute__((vector_size(32), aligned(4)));
-inline v8f load8(const float* p) {
+SAFESCAD_SYNTH_INLINE v8f load8(const float* p) {
   v8f v;
   std::memcpy(&v, p, sizeof v);
   return v;
 }
-inline void store8(float* p, v8f v) { std::memcpy(p, &v, sizeof v); }
+SAFESCAD_SYNTH_INLINE void store8(float* p, v8f v) { std::memcpy(p, &v, sizeof v); }
 using v4d = double __attribute__((vector_size(32), aligned(8)));
-inline v4d load4(const double* p) {
+SAFESCAD_SYNTH_INLINE v4d load4(const double* p) {
   v4d v;
   std::memcpy(&v, p, sizeof v);
   return v;
 }
-inline void store4(double* p, v4d v) { std::memcpy(p, &v, sizeof v); }
+SAFESCAD_SYNTH_INLINE void store4(double* p, v4d v) { std::memcpy(p, &v, sizeof v); }
+#undef SAFESCAD_SYNTH_INLINE
 
 // Stored entries and coefficients below this are set to 0, which only lowers a lower bound.
 // Then no product in the kernels underflows (a product of two stored values or of a stored
