@@ -207,7 +207,11 @@ Evaluation evaluate_uniformisation(const ReachableChain& ch, double T, double ep
 // (GCC vector extensions; two SSE registers each without AVX). On x86-64 each kernel is also
 // compiled for x86-64-v3 (AVX2, FMA) and picked at load time; an FMA rounds once where a
 // multiply and an add round twice, which the rounding argument covers as well.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+// Not under ThreadSanitizer: GCC instruments the ifunc resolver it generates for the clones
+// (a __tsan_func_entry call), and the dynamic loader runs resolvers while relocating, before
+// the TSan runtime is set up, so every TSan binary linking the synthesiser crashed before
+// main (docs/sanitizers.md). The TSan build runs the baseline kernels.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_THREAD__)
 #define SAFESCAD_SYNTH_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
 #define SAFESCAD_SYNTH_CLONES
