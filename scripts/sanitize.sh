@@ -68,7 +68,7 @@ supp="$here/scripts/sanitizers"
 # multi-threaded parts for TSan.
 mapfile -t unit_targets < <(grep -ho 'safescad_add_unit_test([a-z0-9_]*' "$here"/tests/unit/*/CMakeLists.txt |
   sed 's/.*(//')
-tsan_targets=(synth_search_test synth_evaluate_test adapt_adaptation_test adapt_process_test adapt_estimator_test
+tsan_targets=(synth_search_test synth_evaluate_test synth_perception_test adapt_adaptation_test adapt_process_test adapt_estimator_test
   test_validate test_common test_plan test_execute analyse_unit_tests monitor_unit_tests)
 if [[ ${#labels[@]} -eq 0 ]]; then
   if [[ $mode == address ]]; then labels=(unit closedloop); else labels=(unit); fi

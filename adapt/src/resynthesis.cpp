@@ -63,6 +63,14 @@ Outcome resynthesise(const synth::Spec& estimated, const ControllerTable& runnin
     st.on_generation = [cancel](const synth::SearchProgress&) {
       if (cancel->load()) throw Cancelled{};
     };
+  // The search sees a cancel only after its first generation (2 x population evaluations:
+  // 4000 for a 2000-member population, ~10 s under ThreadSanitizer here), so one requested
+  // during the set-up above is honoured before it starts.
+  if (cancel && cancel->load()) {
+    out.cancelled = true;
+    out.reason = "cancelled before the search started; running table kept";
+    return out;
+  }
   synth::SearchResult res;
   try {
     res = synth::nsga2(ds, st);

@@ -65,8 +65,11 @@ PoissonWindow poisson_window(double lambda, double epsilon) {
   PoissonWindow w;
   const int mode = static_cast<int>(std::floor(lambda));
   std::vector<double> right{1.0}, left;
-  // Unnormalised, relative to p_mode = 1. p_mode itself ~ 1/sqrt(2 pi lambda).
-  const double pm = std::exp(-lambda + mode * std::log(std::max(lambda, 1e-300)) - std::lgamma(mode + 1.0));
+  // Unnormalised, relative to p_mode = 1. p_mode itself ~ 1/sqrt(2 pi lambda). lgamma_r:
+  // std::lgamma writes the global signgam, a data race between the search's evaluation
+  // threads (found by ThreadSanitizer, docs/sanitizers.md).
+  int sign = 0;
+  const double pm = std::exp(-lambda + mode * std::log(std::max(lambda, 1e-300)) - ::lgamma_r(mode + 1.0, &sign));
   const double eps_rel = epsilon / std::max(pm, 1e-300);
   int k = mode;
   for (;;) {
