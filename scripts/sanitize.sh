@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Builds the project with a sanitizer and runs tests under it (docs/sanitizers.md).
 #
-#   scripts/sanitize.sh address [--label L ...] [--regex R] [--jobs N]
-#   scripts/sanitize.sh thread  [--label L ...] [--regex R] [--jobs N]
+#   scripts/sanitize.sh address [--label L ...] [--regex R] [--target T ...] [--jobs N]
+#   scripts/sanitize.sh thread  [--label L ...] [--regex R] [--target T ...] [--jobs N]
 #
 # address: AddressSanitizer + LeakSanitizer + UBSan (UBSan aborts on its first report);
 #          default labels: unit closedloop.
@@ -11,7 +11,9 @@
 #          stage runtime, TakeCounted and the stage logic of every stage).
 # The build directory is $SAFESCAD_BUILD_DIR, or build-asan / build-tsan in the repository
 # (CMAKE_BUILD_TYPE, default RelWithDebInfo). Only the targets the chosen labels need are
-# built when every label is unit or closedloop; any other label builds everything.
+# built when every label is unit or closedloop; any other label builds everything;
+# --target builds only the named targets (pick their tests with --regex: executables built
+# earlier would run as they are).
 # Every sanitizer report goes to a file under <build>/sanitizer-logs/<run> (child processes
 # of the multi-process tests too, whose exit status a test may not look at); the script
 # exits non-zero on any failed test or any report.
@@ -19,7 +21,7 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 
 usage() {
-  sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//' >&2
+  sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//' >&2
   exit 2
 }
 [[ $# -ge 1 ]] || usage
@@ -34,6 +36,7 @@ thread) dir=build-tsan ;;
   ;;
 esac
 labels=()
+targets=()
 regex=""
 jobs=$(nproc)
 while [[ $# -gt 0 ]]; do
@@ -46,6 +49,11 @@ while [[ $# -gt 0 ]]; do
   --regex)
     [[ $# -ge 2 ]] || { echo "sanitize.sh: --regex needs a value" >&2; exit 2; }
     regex=$2
+    shift 2
+    ;;
+  --target)
+    [[ $# -ge 2 ]] || { echo "sanitize.sh: --target needs a value" >&2; exit 2; }
+    targets+=("$2")
     shift 2
     ;;
   --jobs)
@@ -72,9 +80,9 @@ tsan_targets=(synth_search_test synth_evaluate_test synth_perception_test adapt_
   test_validate test_common test_plan test_execute analyse_unit_tests monitor_unit_tests)
 if [[ ${#labels[@]} -eq 0 ]]; then
   if [[ $mode == address ]]; then labels=(unit closedloop); else labels=(unit); fi
-  [[ $mode == thread ]] && targets=("${tsan_targets[@]}")
+  [[ $mode == thread && ${#targets[@]} -eq 0 ]] && targets=("${tsan_targets[@]}")
 fi
-if [[ -z ${targets+x} ]]; then
+if [[ ${#targets[@]} -eq 0 ]]; then
   targets=("${unit_targets[@]}")
   for l in "${labels[@]}"; do
     [[ $l == unit || $l == closedloop ]] || targets=(all)
