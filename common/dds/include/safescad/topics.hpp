@@ -29,7 +29,9 @@ Result<Level> parse_level(std::string_view s);  // accepts A/S/I/U and the long 
 template <size_t N>
 bool copy_bounded(char (&dst)[N], std::string_view src) noexcept {
   const size_t n = src.size() < N - 1 ? src.size() : N - 1;
-  std::memcpy(dst, src.data(), n);
+  // An empty view may have a null data(), and memcpy from null is undefined even for 0
+  // bytes (UBSan: TableMessage.RoundTripAndNullBufferGuard, docs/sanitizers.md).
+  if (n > 0) std::memcpy(dst, src.data(), n);
   dst[n] = '\0';
   return n == src.size();
 }
