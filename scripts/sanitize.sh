@@ -114,6 +114,14 @@ for l in "${labels[@]}"; do
   # suites measure timing on real processes and run one at a time.
   [[ $l == unit || $l == closedloop ]] && args+=(-j "$jobs")
   ctest "${args[@]}" || status=1
+  # UBSan in the ASan build prints its report to stderr whatever log_path says (measured
+  # here); CTest's log of this label's run has it for the test processes themselves.
+  pat='runtime error:|ERROR: (Address|Leak)Sanitizer|WARNING: ThreadSanitizer'
+  if grep -q -E "$pat" Testing/Temporary/LastTest.log 2>/dev/null; then
+    echo "sanitize.sh: sanitizer report(s) in CTest's log of label $l:" >&2
+    grep -h -E -A3 "$pat" Testing/Temporary/LastTest.log | head -40 >&2
+    status=1
+  fi
 done
 t2=$(date +%s)
 echo "sanitize.sh: tests took $((t2 - t1)) s" >&2
