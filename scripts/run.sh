@@ -6,12 +6,13 @@
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=${SAFESCAD_BUILD_DIR:-"$here/build"}
-# Only what this journey starts is built: the stages, and adapt / the dashboard when asked for.
+# Only what this journey starts is built: the stages, and adapt / the dashboard (for --dashboard
+# and --report) when asked for.
 extra=""
 for a in "$@"; do
   case "$a" in
     --adapt) extra+=" safescad-adapt" ;;
-    --dashboard|--dashboard=*) extra+=" safescad-dashboard" ;;
+    --dashboard|--dashboard=*|--report|--report=*) extra+=" safescad-dashboard" ;;  # --report records through it
   esac
 done
 SAFESCAD_RUN_EXTRA="$extra" "$here/scripts/setup.sh" --run "$build"
