@@ -1,5 +1,8 @@
 #include "safescad/topics.hpp"
 
+#include <cstring>
+#include <type_traits>
+
 #include "safescad/clock.hpp"
 
 namespace safescad {
@@ -41,8 +44,23 @@ template <size_t N>
 bool terminated(const char (&s)[N]) noexcept {
   return strnlen(s, N) < N;
 }
-bool level_ok(safescad_msg_Level l) noexcept {
-  return l >= safescad_msg_LEVEL_ATTENTIVE && l <= safescad_msg_LEVEL_UNKNOWN;
+// An enum field of a sample is read as its underlying integer: a malformed sample can hold
+// any value, and loading one outside the enumerators' range as the enum type is undefined
+// (UBSan: Topics.PreWriteChecksCatchMalformedSamples), so a compiler may fold the range
+// check away.
+template <class E>
+std::underlying_type_t<E> raw(const E& e) noexcept {
+  std::underlying_type_t<E> v;
+  std::memcpy(&v, &e, sizeof v);
+  return v;
+}
+template <class E>
+bool in_range(const E& e, E lo, E hi) noexcept {
+  using U = std::underlying_type_t<E>;
+  return raw(e) >= static_cast<U>(lo) && raw(e) <= static_cast<U>(hi);
+}
+bool level_ok(const safescad_msg_Level& l) noexcept {
+  return in_range(l, safescad_msg_LEVEL_ATTENTIVE, safescad_msg_LEVEL_UNKNOWN);
 }
 }  // namespace
 
@@ -60,12 +78,14 @@ const char* TopicTraits<msg::Attentiveness>::check(const msg::Attentiveness& s) 
 const char* TopicTraits<msg::Plan>::check(const msg::Plan& s) noexcept {
   if (!terminated(s.vehicle_id) || !terminated(s.table_id)) return "Plan string not terminated";
   if (!level_ok(s.level)) return "Plan.level out of range";
-  if (s.wake > safescad_msg_WAKE_TIMER) return "Plan.wake out of range";
+  if (raw(s.wake) > static_cast<std::underlying_type_t<safescad_msg_Wake>>(safescad_msg_WAKE_TIMER))
+    return "Plan.wake out of range";
   return nullptr;
 }
 const char* TopicTraits<msg::ActuatorCommand>::check(const msg::ActuatorCommand& s) noexcept {
   if (!terminated(s.vehicle_id)) return "ActuatorCommand.vehicle_id not terminated";
-  if (s.optical > safescad_msg_OPTICAL_TAKEOVER) return "ActuatorCommand.optical out of range";
+  if (raw(s.optical) > static_cast<std::underlying_type_t<safescad_msg_Optical>>(safescad_msg_OPTICAL_TAKEOVER))
+    return "ActuatorCommand.optical out of range";
   if (!(s.speed_setpoint_kmh >= 0.0f && s.speed_setpoint_kmh <= 300.0f))
     return "ActuatorCommand.speed_setpoint_kmh out of range";
   return nullptr;
