@@ -37,7 +37,8 @@ add_library(fz_monitor STATIC
 target_link_libraries(fz_monitor PUBLIC fz_common)
 add_library(fz_analyse STATIC
   ${S}/analyse/src/features.cpp ${S}/analyse/src/analyser.cpp ${S}/analyse/src/oracle.cpp
-  ${S}/analyse/src/rules.cpp ${S}/analyse/src/pipeline.cpp ${S}/analyse/src/dnn_model.cpp ${S}/analyse/src/dnn.cpp)
+  ${S}/analyse/src/rules.cpp ${S}/analyse/src/pipeline.cpp ${S}/analyse/src/dnn_model.cpp ${S}/analyse/src/dnn.cpp
+  ${S}/analyse/src/baseline.cpp)
 target_compile_definitions(fz_analyse PRIVATE SAFESCAD_DEPLOY_DIR="${S}/deploy")
 target_link_libraries(fz_analyse PUBLIC fz_common Eigen3::Eigen)
 add_library(fz_plan STATIC ${S}/plan/src/controller.cpp ${S}/plan/src/config.cpp)
