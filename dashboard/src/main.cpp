@@ -3,7 +3,11 @@
 // to browsers (Server): the live view at /, the front explorer at /front.
 #include <spdlog/spdlog.h>
 
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <cstdlib>
 #include <filesystem>
 #include <chrono>
@@ -35,6 +39,7 @@ struct Options {
   std::vector<std::string> tables;
   std::string report_path;  // at exit: the journey report of what was observed
   bool no_http = false;     // record only (--stats, --report): no HTTP server
+  int nice = 10;            // an observer yields the CPU to the loop it watches
   ServerOptions server;
   ObserverOptions observer;
 };
@@ -47,6 +52,11 @@ std::string default_controllers_dir() {
 }
 
 int run(Options& o, ShutdownSignal& shutdown) {
+  // Lower this process's priority before any thread starts, so that Cyclone's receive
+  // threads and the HTTP pool inherit it (docs/dashboard.md "Cost to the loop").
+  errno = 0;
+  if (o.nice > 0 && ::nice(o.nice) == -1 && errno != 0)
+    spdlog::warn("--nice {}: {} (running at the normal priority)", o.nice, std::strerror(errno));
   if (!std::getenv("CYCLONEDDS_URI")) setenv("CYCLONEDDS_URI", dds::kLoopbackConfig, 1);  // as safescad-up
   if (!o.report_path.empty()) check_report_path(o.report_path).value_or_throw();
   o.observer.known_tables.push_back(default_table());
@@ -218,6 +228,9 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
   app.add_option("--stats", o.stats_path, "write the server counters and the final state as JSON here at exit");
   app.add_option("--report", o.report_path, "at exit: write a self-contained HTML report of what was observed here");
+  app.add_option("--nice", o.nice,
+                 "lower this process's CPU priority by N (0: unchanged) so that it never takes CPU from the loop")
+      ->check(CLI::Range(0, 19));
   app.add_flag("--no-http", o.no_http, "serve no page: record only (for --stats and --report)");
   CLI11_PARSE(app, argc, argv);
   try {

@@ -19,6 +19,7 @@
 #include "safescad/controller_table.hpp"
 #include "safescad/dashboard/report.hpp"
 #include "safescad/dds.hpp"
+#include "safescad/execute/config.hpp"
 #include "safescad/launcher/loop.hpp"
 #include "safescad/launcher/summary.hpp"
 
@@ -86,6 +87,18 @@ int run(const Options& o) {
       return 2;
     }
   }
+  // The dashboard's take-over countdown uses execute's tau: the one execute.toml in
+  // --config-dir sets (a bad file is named here, before anything starts), else the default.
+  double takeover_window_s = execute::ExecuteConfig{}.takeover_window_s;
+  if ((o.dashboard_port >= 0 || !o.report_path.empty()) && !o.config_dir.empty() &&
+      fs::exists(o.config_dir + "/execute.toml")) {
+    try {
+      takeover_window_s = execute::load_execute_config(o.config_dir + "/execute.toml").takeover_window_s;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "safescad-up: --config-dir: %s\n", e.what());
+      return 2;
+    }
+  }
   std::string logs = o.log_dir;
   if (logs.empty()) {
     char tmpl[] = "/tmp/safescad-up-XXXXXX";
@@ -136,7 +149,8 @@ int run(const Options& o) {
   try {
     loop.emplace(lo);
     if (o.dashboard_port >= 0 || !o.report_path.empty()) {
-      std::vector<std::string> a_dash = {"--journey", exact_arg(o.journey_s)};
+      std::vector<std::string> a_dash = {"--journey", exact_arg(o.journey_s), "--takeover-window",
+                                         exact_arg(takeover_window_s)};
       if (o.dashboard_port >= 0)
         a_dash.insert(a_dash.end(), {"--port", std::to_string(o.dashboard_port)});
       else

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <thread>
 
 #include "loop_harness.hpp"
@@ -209,4 +210,45 @@ TEST(BrowserReport, UnwritableReportIsRefusedBeforeTheJourney) {
                              dir + "/validate.log");
   EXPECT_EQ(wait_exit(val, 20), 1);
   EXPECT_NE(val.log_tail(10).find("is a directory"), std::string::npos) << val.log_tail(10);
+}
+
+// The report's take-over countdown is execute's tau: safescad-up passes the one execute.toml in
+// --config-dir sets (not the dashboard's default 15 s), and refuses a bad execute.toml before
+// anything starts, naming the file and the key.
+TEST(BrowserReport, JourneyReportUsesTheTakeoverWindowOfTheConfigDir) {
+  const std::string dir = report_test_dir();
+  use_loopback_dds();
+  fs::create_directories(dir + "/conf");
+  std::ofstream(dir + "/conf/execute.toml") << "takeover_window_s = 7.5\n";
+  launcher::ChildProcess up(
+      "up",
+      {kBin + "/safescad-up", "--domain", std::to_string(private_domain(65)), "--journey", "20", "--time-scale", "20",
+       "--startup", "1.5", "--config-dir", dir + "/conf", "--summary", dir + "/summary.json", "--log-dir",
+       dir + "/up", "--report", dir + "/journey.html"},
+      dir + "/up.log");
+  ASSERT_EQ(wait_exit(up, 60), 0) << up.log_tail(40);
+  std::ifstream in(dir + "/journey.html");
+  const std::string html((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string open = "<script type=\"application/json\" id=\"report-data\">";
+  const size_t a = html.find(open);
+  ASSERT_NE(a, std::string::npos);
+  const size_t b = html.find("</script>", a);
+  ASSERT_NE(b, std::string::npos);
+  const auto data = nlohmann::json::parse(html.substr(a + open.size(), b - a - open.size()));
+  EXPECT_DOUBLE_EQ(data["state"]["config"]["takeover_window_s"].get<double>(), 7.5) << data["state"]["config"];
+  // The executor ran with the same tau (its log prints its effective configuration).
+  std::ifstream elog(dir + "/up/execute.log");
+  const std::string exec_log((std::istreambuf_iterator<char>(elog)), std::istreambuf_iterator<char>());
+  EXPECT_NE(exec_log.find("takeover_window_s=7.5"), std::string::npos) << exec_log.substr(0, 2000);
+
+  std::ofstream(dir + "/conf/execute.toml") << "takeover_window_s = 9000\n";
+  launcher::ChildProcess bad("bad",
+                             {kBin + "/safescad-up", "--domain", std::to_string(private_domain(66)), "--journey",
+                              "20", "--config-dir", dir + "/conf", "--report", dir + "/bad.html"},
+                             dir + "/bad.log");
+  EXPECT_EQ(wait_exit(bad, 20), 2);
+  const std::string log = bad.log_tail(10);
+  EXPECT_NE(log.find("execute.toml"), std::string::npos) << log;
+  EXPECT_NE(log.find("takeover_window_s"), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(dir + "/bad.html"));
 }
