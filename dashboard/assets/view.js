@@ -129,7 +129,7 @@ function renderVehicle(v, health, t0, t1) {
   $('truth').className = 'badge ' + (v.truth || '');
   text('analyser', v.level ? v.level.analyser : null);
   text('level-since', v.level ? fmt(v.level.since_t, 1) : null);
-  text('now', fmt(v.t, 1));
+  text('now', fmt(v.t, 1) + ' s' + (v.ended ? ' (journey ended)' : ''));
   const c = v.command;
   text('acoustic', c ? (c.acoustic ? 'ON' : 'off') : null);
   text('haptic', c ? (c.haptic ? 'ON' : 'off') : null);

@@ -102,7 +102,7 @@ void Observer::append(Vehicle& v, Series s, nlohmann::json point) {
   ++c.received;                                                                  \
   v.seq[static_cast<size_t>(TOPIC)].observe(WRITER, MSG.stamp.seq, c);           \
   const double t = journey_s(MSG.stamp);                                         \
-  if (t > v.now_t) v.now_t = t;                                                  \
+  if (t > v.now_t) v.now_t = o_.journey_s > 0 ? std::min(t, o_.journey_s) : t;  \
   v.last_wall_ns = MSG.stamp.wall_ns;                                            \
   if (v.oldest_unsent_wall_ns == 0) v.oldest_unsent_wall_ns = MSG.stamp.wall_ns; \
   ++v.revision;                                                                  \
@@ -111,6 +111,7 @@ void Observer::append(Vehicle& v, Series s, nlohmann::json point) {
 void Observer::on_sample(const msg::SensorSample& s, uint64_t writer) noexcept {
   try {
     SAFESCAD_OBSERVE(Topic::Sensor, s, writer)
+    if (after_end(t)) return;  // counted on its topic; the journey's state is that at its end
     // Accrue the segment since the previous sample at the previous sample's state (the
     // simulator's journey account does the same per step).
     const double until = o_.journey_s > 0 ? std::min(t, o_.journey_s) : t;
@@ -144,6 +145,7 @@ void Observer::on_sample(const msg::SensorSample& s, uint64_t writer) noexcept {
 void Observer::on_attentiveness(const msg::Attentiveness& a, uint64_t writer) noexcept {
   try {
     SAFESCAD_OBSERVE(Topic::Attentiveness, a, writer)
+    if (after_end(t)) return;
     const int l = level_int(a.level);
     if (l != v.last_level) {
       v.last_level = l;
@@ -158,6 +160,7 @@ void Observer::on_attentiveness(const msg::Attentiveness& a, uint64_t writer) no
 void Observer::on_plan(const msg::Plan& p, uint64_t writer) noexcept {
   try {
     SAFESCAD_OBSERVE(Topic::Plan, p, writer)
+    if (after_end(t)) return;
     v.plan = p;
     v.plan_t = t;
     append(v, Series::Plan, nlohmann::json::array({t, p.combination, static_cast<int>(p.wake), level_int(p.level)}));
@@ -168,17 +171,17 @@ void Observer::on_plan(const msg::Plan& p, uint64_t writer) noexcept {
 void Observer::on_command(const msg::ActuatorCommand& cmd, uint64_t writer) noexcept {
   try {
     SAFESCAD_OBSERVE(Topic::Command, cmd, writer)
+    if (after_end(t)) return;  // as execute counts: nothing raised after the journey's end
     const uint32_t before = v.cmd ? v.cmd->alerts : 0u;
-    const bool counted = o_.journey_s <= 0 || t <= o_.journey_s;
-    if (counted) v.alerts_raised += static_cast<uint64_t>(std::popcount(cmd.alerts & ~before));
+    v.alerts_raised += static_cast<uint64_t>(std::popcount(cmd.alerts & ~before));
     const bool td_before = v.cmd && v.cmd->transition_demand, mrm_before = v.cmd && v.cmd->mrm;
     if (cmd.transition_demand && !td_before) {
-      if (counted) ++v.transition_demands;
+      ++v.transition_demands;
       v.td_since_t = t;
     }
     if (!cmd.transition_demand) v.td_since_t.reset();
     if (cmd.mrm && !mrm_before) {
-      if (counted) ++v.mrms;
+      ++v.mrms;
       v.mrm_since_t = t;
     }
     if (!cmd.mrm) v.mrm_since_t.reset();
@@ -270,7 +273,10 @@ const Observer::TableSeen* Observer::find_table(const Vehicle& v, const std::str
 }
 
 nlohmann::json Observer::vehicle_json(const std::string& id, const Vehicle& v) const {
-  nlohmann::json j = {{"id", id}, {"t", v.now_t}, {"wall_ns", v.last_wall_ns}};
+  nlohmann::json j = {{"id", id},
+                      {"t", v.now_t},
+                      {"ended", o_.journey_s > 0 && v.now_t >= o_.journey_s},
+                      {"wall_ns", v.last_wall_ns}};
   if (v.att)
     j["level"] = {{"value", level_str(v.last_level)},
                   {"since_t", v.level_since_t},

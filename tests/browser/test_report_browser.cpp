@@ -110,6 +110,12 @@ TEST(BrowserReport, JourneyReportShowsWhatTheLoopsSummarySays) {
   EXPECT_EQ(count(b, "#setpoint-chart line.td-mark"), s["transition_demands"].get<uint64_t>());
   EXPECT_GE(s["mrms"].get<uint64_t>(), 1u);
   EXPECT_EQ(count(b, "#setpoint-chart line.mrm-mark"), s["mrms"].get<uint64_t>());
+  // The state shown is the journey's at its end (the driver attentive again since 90 s, no
+  // alert), not the analyser's unknown once the monitor has stopped nor the planner's answer.
+  EXPECT_EQ(text_by_id(b, "level"), "A");
+  EXPECT_EQ(text_by_id(b, "acoustic"), "off");
+  EXPECT_EQ(text_by_id(b, "haptic"), "off");
+  EXPECT_EQ(text_by_id(b, "now"), "120.0 s (journey ended)");
   EXPECT_EQ(text_by_id(b, "alerts-raised"), std::to_string(s["alerts_raised"].get<uint64_t>()));
   EXPECT_EQ(text_by_id(b, "td-count"), std::to_string(s["transition_demands"].get<uint64_t>()));
   EXPECT_EQ(text_by_id(b, "mrm-count"), std::to_string(s["mrms"].get<uint64_t>()));

@@ -182,10 +182,20 @@ TEST(Observer, JourneyEndStopsTheCountsLikeExecute) {
   obs.on_command(cmd("car", 1, 50, 2, 0), 1);
   obs.on_command(cmd("car", 2, 60, 0, 0), 1);
   obs.on_command(cmd("car", 3, 101, 3, 0, true), 1);  // the planner stopped: safe default after the journey
-  const auto c = obs.snapshot()["vehicles"]["car"]["counts"];
+  // The analyser's unknown once the monitor has stopped, and the planner's answer to it.
+  obs.on_attentiveness(att("car", 1, 99, Level::Attentive), 2);
+  obs.on_attentiveness(att("car", 2, 102, Level::Unknown), 2);
+  const auto v = obs.snapshot()["vehicles"]["car"];
+  const auto c = v["counts"];
   EXPECT_EQ(c["alerts_raised"], 1);
   EXPECT_EQ(c["transition_demands"], 0);
   EXPECT_EQ(c["commands"], 3);
+  // The state shown is the journey's at its end, and says the journey ended.
+  EXPECT_EQ(v["command"]["alerts"], 0);
+  EXPECT_DOUBLE_EQ(v["command"]["t"].get<double>(), 60.0);
+  EXPECT_EQ(v["level"]["value"], "A");
+  EXPECT_DOUBLE_EQ(v["t"].get<double>(), 100.0);
+  EXPECT_EQ(v["ended"], true);
 }
 
 TEST(Observer, RateEstimateCellsWithTheirIntervals) {

@@ -25,8 +25,10 @@ namespace safescad::dashboard {
 struct ObserverOptions {
   double takeover_window_s = 15;              // execute's tau: the countdown starts when the level turns I
   double horizon_s = 14400;                   // T of the objectives the tables were synthesised for
-  double journey_s = 0;                       // > 0: alerts, demands, MRMs and objectives after it are not
-                                              // counted (as execute's and the simulator's counters), only shown
+  double journey_s = 0;                       // > 0: the journey's end. Messages after it are counted on
+                                              // their topics only: no alert, demand, MRM or objective (as
+                                              // execute and the simulator count), and the state shown
+                                              // stays that at the end (not the shutdown's unknowns)
   size_t max_points = 20000;                  // per series and vehicle; older points are dropped
   double objectives_step_s = 1.0;             // journey seconds between two points of the objectives series
   size_t max_vehicles = 64;                   // further vehicle ids are counted, not tracked
@@ -81,6 +83,9 @@ class Observer {
   uint64_t revision() const;
 
  private:
+  // (a microsecond's tolerance: a stamp of exactly the end, in whole nanoseconds, reads back
+  // a little above it in seconds)
+  bool after_end(double t) const { return o_.journey_s > 0 && t > o_.journey_s + 1e-6; }
   struct SeriesData {
     uint64_t base = 0;  // absolute number of points[0]
     std::deque<nlohmann::json> points;
