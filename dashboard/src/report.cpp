@@ -13,6 +13,7 @@
 
 #include "safescad/controller_table.hpp"
 #include "safescad/dashboard/assets.hpp"
+#include "safescad/markup.hpp"
 
 namespace safescad::dashboard {
 
@@ -48,29 +49,6 @@ std::string csp_hash(const std::string& text) {
   return "'sha256-" + base64(bytes) + "'";
 }
 
-std::string html_escape(const std::string& s) {
-  std::string o;
-  for (char c : s) switch (c) {
-      case '&':
-        o += "&amp;";
-        break;
-      case '<':
-        o += "&lt;";
-        break;
-      case '>':
-        o += "&gt;";
-        break;
-      case '"':
-        o += "&quot;";
-        break;
-      case '\'':
-        o += "&#39;";
-        break;
-      default:
-        o += c;
-    }
-  return o;
-}
 
 // The vehicle view's markup: the one in the live page (assets/index.html), between its
 // view markers, so the report and the live page show the same elements.
@@ -103,7 +81,7 @@ std::string page(const std::string& title, const std::string& body, const std::v
   o += "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; script-src" + script_src +
        "; style-src " + csp_hash(css) + "; img-src data:; base-uri 'none'; form-action 'none'\">\n";
   o += "<meta name=\"generator\" content=\"safescad-dashboard report\">\n";
-  o += "<title>" + html_escape(title) + "</title>\n<style>" + css + "</style>\n</head>\n";
+  o += "<title>" + markup_escape(title) + "</title>\n<style>" + css + "</style>\n</head>\n";
   o += "<body class=\"report\" data-ready=\"0\">\n" + body;
   o += "<script type=\"application/json\" id=\"report-data\">" + json_for_script(data) + "</script>\n";
   for (const auto& s : js) o += "<script>" + s + "</script>\n";

@@ -27,7 +27,8 @@ include_directories(${S}/common/core/include ${S}/common/dds/include ${S}/monito
 
 add_library(fz_common STATIC ${SAFESCAD_DEFAULT_TABLE_CPP}
   ${S}/common/core/src/config.cpp ${S}/common/core/src/controller_table.cpp ${S}/common/dds/src/dds_config.cpp
-  ${S}/common/dds/src/topics.cpp ${S}/common/dds/src/qos.cpp ${S}/common/core/src/stats.cpp)
+  ${S}/common/dds/src/topics.cpp ${S}/common/dds/src/qos.cpp ${S}/common/core/src/stats.cpp
+  ${S}/common/core/src/markup.cpp)
 target_link_libraries(fz_common PUBLIC CycloneDDS::ddsc nlohmann_json::nlohmann_json spdlog::spdlog
                       OpenSSL::Crypto tinyxml2::tinyxml2 Threads::Threads)
 add_library(fz_monitor STATIC
