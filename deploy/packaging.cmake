@@ -79,8 +79,8 @@ install(FILES ${_controllers} DESTINATION share/safescad/controllers COMPONENT c
 # The shipped problem spec: safescad-adapt's prior and model (spec_file) and the synthesiser's
 # default instance; one package owns the path, the others depend on it.
 install(FILES ${_d}/spec/default-instance.toml DESTINATION share/safescad/spec COMPONENT common)
-# Every shipped model with its regions and build report (the default takeover-v2 and the
-# opt-in robustly trained takeover-v2-ibp, docs/dnn.md).
+# Every shipped model with its regions and build report (the default takeover-v3 with its
+# per-driver baseline, the earlier takeover-v2 and the robustly trained takeover-v2-ibp, docs/dnn.md).
 file(GLOB _models ${_d}/models/*.json)
 install(FILES ${_models} DESTINATION share/safescad/models COMPONENT analyse)
 

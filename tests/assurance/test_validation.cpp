@@ -6,8 +6,13 @@
 // is predicted journey by journey from each driver's own perception model.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 
 #include "loop_harness.hpp"
 #include "safescad/synth/spec.hpp"
@@ -164,8 +169,8 @@ namespace {
 // One in-process run of the model's loop (tau 600 s, no MRM) and its report against
 // `spec` evaluated at the loop-matched planning rate, each interval at `confidence`.
 Report loop_report(const ControllerTable& table, const std::string& analyser, const synth::Spec& spec, double T, int k,
-                   double confidence, double tau = 600) {
-  LoopSetup s = load_loop_setup("", analyser, table, T, 100);
+                   double confidence, double tau = 600, const std::string& config_dir = "") {
+  LoopSetup s = load_loop_setup(config_dir, analyser, table, T, 100);
   s.execute.takeover_window_s = tau;
   EXPECT_TRUE(instance_mismatches(spec, s).empty());
   const Prediction p = predict(with_planning_rate(spec, loop_planning_rate(s.delays)), table, T);
@@ -193,6 +198,38 @@ void expect_inside(const Report& r, const char* what) {
 
 ControllerTable shipped_table(const std::string& name) {
   return load_table_file(std::string(SAFESCAD_DEPLOY_DIR) + "/controllers/" + name).value_or_throw();
+}
+
+// The per-driver perception-aware prediction of K dnn journeys of T with `table` (see (f)):
+// the report paired journey by journey with each journey's own driver model, and the same
+// predictions paired with the next journey's driver (`wrong`).
+struct PerDriver {
+  Report own, wrong;
+};
+PerDriver per_driver_report(const ControllerTable& table, const std::string& config_dir, double tau = 600,
+                            const CalibrationSettings& cs = CalibrationSettings{}) {
+  const double T = kDnnJourneyS;
+  const int k = kDnnJourneys;
+  const synth::Spec spec = default_spec();
+  PerDriver out{loop_report(table, "dnn", spec, T, k, kPerObjective, tau, config_dir), {}};
+  LoopSetup s = load_loop_setup(config_dir, "dnn", table, T, 100);
+  const synth::Spec model = with_planning_rate(spec, loop_planning_rate(s.delays));
+  const std::vector<DriverCalibration> cal = calibrate_drivers(s, spec, 1, k, cs, 2);
+  std::vector<Prediction> own(cal.size()), shifted(cal.size());
+  for (size_t i = 0; i < cal.size(); ++i) {
+    synth::Spec m = model;
+    m.perception = cal[i].model;
+    own[i] = predict(m, table, T);
+  }
+  for (size_t i = 0; i < cal.size(); ++i) shifted[i] = own[(i + 1) % cal.size()];
+  out.wrong = out.own;
+  set_paired(out.wrong, shifted, "each journey with the next journey's driver");
+  set_paired(out.own, own, "per-driver hold models");
+  std::printf("%s", format_table(out.own).c_str());
+  std::printf("nuisance sd: measured %.2f, paired with the own driver %.2f, with the next journey's driver %.2f\n",
+              out.own.objectives[0].measured.stddev, out.own.paired->difference[0].stddev,
+              out.wrong.paired->difference[0].stddev);
+  return out;
 }
 }  // namespace
 
@@ -245,30 +282,57 @@ TEST(Validation, OraclePredictionInsideForTheLowRiskFrontController) {
 // is checked too: the paired differences' spread is well below the spread of the measured
 // values themselves, and below what the same predictions give when each journey is paired
 // with the next journey's driver.
-TEST(Validation, DnnPerDriverPredictionMatchesJourneyByJourney) {
-  const double T = kDnnJourneyS;
-  const int k = kDnnJourneys;
-  const synth::Spec spec = default_spec();
-  Report r = loop_report(default_table(), "dnn", spec, T, k, kPerObjective);
-  LoopSetup s = load_loop_setup("", "dnn", default_table(), T, 100);
-  const synth::Spec model = with_planning_rate(spec, loop_planning_rate(s.delays));
-  const std::vector<DriverCalibration> cal = calibrate_drivers(s, spec, 1, k, CalibrationSettings{}, 2);
-  std::vector<Prediction> own(cal.size()), shifted(cal.size());
-  for (size_t i = 0; i < cal.size(); ++i) {
-    synth::Spec m = model;
-    m.perception = cal[i].model;
-    own[i] = predict(m, default_table(), T);
-  }
-  for (size_t i = 0; i < cal.size(); ++i) shifted[i] = own[(i + 1) % cal.size()];
-  Report wrong = r;
-  set_paired(wrong, shifted, "each journey with the next journey's driver");
-  set_paired(r, own, "per-driver hold models");
-  std::printf("%s", format_table(r).c_str());
-  expect_inside(r, "dnn, per-driver perception");
-  const double measured_sd = r.objectives[0].measured.stddev, paired_sd = r.paired->difference[0].stddev,
-               wrong_sd = wrong.paired->difference[0].stddev;
-  std::printf("nuisance sd: measured %.1f, paired with the own driver %.1f, with the next journey's driver %.1f\n",
-              measured_sd, paired_sd, wrong_sd);
+class DnnPerDriver : public ::testing::TestWithParam<const char*> {};
+
+// The shipped dnn (takeover-v3, with the per-driver baseline), for each shipped controller,
+// with each driver's mixed model (`--calibration-model mixed`): the report steps A -> S -> I
+// in the driver's own share of two-level changes. The hold model (one catch-up per change)
+// is not enough for takeover-v3: its window passes a sudden A -> I through S, and the
+// low-nuisance controller alerts an I driver only when it meets I straight from A (from S
+// it only slows down). With the hold model that controller was predicted nuisance 9.9
+// against a measured 0.55 and risk 559 against 769, both outside (mixed: 1.29 and 673).
+TEST_P(DnnPerDriver, PredictionInsideJourneyByJourney) {
+  const ControllerTable t = std::string(GetParam()) == "default" ? default_table() : shipped_table(GetParam());
+  CalibrationSettings mixed;
+  mixed.step = true;
+  mixed.measured_step_fraction = true;
+  // (the low-nuisance controller leaves an inattentive driver unalerted: tau = T rules its
+  // MRMs out, as for the oracle above)
+  const PerDriver r =
+      per_driver_report(t, "", t.id.find("low-nuisance") != std::string::npos ? kDnnJourneyS : 600, mixed);
+  expect_inside(r.own, (t.id + ", dnn, per-driver perception").c_str());
+  // takeover-v3 reads drivers alike: each driver's own model predicts the journey no better
+  // and no worse than the next driver's (the spread left is the controller's own; compare
+  // takeover-v2 below, whose misreading differs from driver to driver).
+  const double own_sd = r.own.paired->difference[0].stddev, wrong_sd = r.wrong.paired->difference[0].stddev;
+  EXPECT_NEAR(own_sd, wrong_sd, 0.05 * wrong_sd);
+}
+INSTANTIATE_TEST_SUITE_P(ShippedControllers, DnnPerDriver,
+                         ::testing::Values("default", "front-low-nuisance.json", "front-low-risk.json"),
+                         [](const auto& i) {
+                           std::string n = i.param;
+                           n = n.substr(0, n.find('.'));
+                           for (auto& c : n)
+                             if (c == '-') c = '_';
+                           return n;
+                         });
+
+// That the per-driver models carry the driver, not just the population average: with the
+// earlier takeover-v2 (no baseline), which misreads some drivers' traits, the paired
+// differences' spread is well below the spread of the measured values themselves, and below
+// what the same predictions give when each journey is paired with the next journey's driver.
+TEST(Validation, DnnPerDriverModelsCarryADriverMisreadByTheModel) {
+  const std::string dir = ::testing::TempDir() + "safescad-validation-v2-" + std::to_string(getpid());
+  std::filesystem::create_directories(dir);
+  std::ifstream in(std::string(SAFESCAD_DEPLOY_DIR) + "/config/analyse.toml");
+  std::string toml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  for (size_t at; (at = toml.find("takeover-v3")) != std::string::npos;) toml.replace(at, 11, "takeover-v2");
+  std::ofstream(dir + "/analyse.toml") << toml;
+  const PerDriver r = per_driver_report(default_table(), dir);
+  expect_inside(r.own, "takeover-v2, per-driver perception");
+  const double measured_sd = r.own.objectives[0].measured.stddev, paired_sd = r.own.paired->difference[0].stddev,
+               wrong_sd = r.wrong.paired->difference[0].stddev;
   EXPECT_LT(paired_sd, 0.6 * measured_sd) << "the per-driver predictions must explain the journeys' nuisance";
   EXPECT_LT(paired_sd, 0.6 * wrong_sd) << "the driver's own model must beat another driver's";
+  std::filesystem::remove_all(dir);
 }

@@ -107,7 +107,7 @@ TEST(BadInput, CorruptConfigurationStopsTheStageNamingFileKeyAndValue) {
 TEST(BadInput, MissingOrCorruptModelFileStopsTheDnnAnalyser) {
   const std::string dir = temp_dir();
   const std::string deploy = std::string(SAFESCAD_SOURCE_DIR) + "/deploy";
-  const std::string regions = deploy + "/models/takeover-v2.regions.json";
+  const std::string regions = deploy + "/models/takeover-v3.regions.json";
   auto config_with_model = [&](const std::string& name, const std::string& model) {
     const std::string p = dir + "/" + name + ".toml";
     write_file(p, "analyser = \"dnn\"\n[dnn]\nmodel = \"" + model + "\"\nregions = \"" + regions + "\"\n");
@@ -118,7 +118,7 @@ TEST(BadInput, MissingOrCorruptModelFileStopsTheDnnAnalyser) {
   EXPECT_EQ(missing.code, 2) << missing.output;
   EXPECT_NE(missing.output.find("no-such-model.json"), std::string::npos) << missing.output;
 
-  const std::string shipped = slurp(deploy + "/models/takeover-v2.model.json");
+  const std::string shipped = slurp(deploy + "/models/takeover-v3.model.json");
   ASSERT_GT(shipped.size(), 1000u);
   write_file(dir + "/truncated.json", shipped.substr(0, shipped.size() / 2));
   const Exit truncated =

@@ -65,6 +65,6 @@ TEST(AnalyserSwap, OracleToDnnOnARunningLoopKeepsThePlanner) {
   ASSERT_TRUE(in.good());
   const nlohmann::json st = nlohmann::json::parse(in);
   EXPECT_EQ(st.value("analyser", ""), "dnn");
-  EXPECT_EQ(st.value("model_version", ""), "takeover-v2");
+  EXPECT_EQ(st.value("model_version", ""), "takeover-v3");
   EXPECT_GT(st["published"].value("I", 0), 0);
 }

@@ -174,7 +174,8 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
        {"/usr/bin/safescad-up", "/usr/bin/safescad-table", "/usr/bin/safescad-sign", "/usr/bin/safescad-dds-config",
         "/etc/safescad/safescad.env", "/etc/safescad/cyclonedds/loopback.xml", "/etc/safescad/cyclonedds/multihost.xml",
         "/usr/share/safescad/controllers/default.json", "/usr/share/safescad/controllers/front-low-nuisance.json",
-        "/usr/share/safescad/controllers/front-low-risk.json", "/usr/share/safescad/models/takeover-v2.model.json",
+        "/usr/share/safescad/controllers/front-low-risk.json", "/usr/share/safescad/models/takeover-v3.model.json",
+        "/usr/share/safescad/models/takeover-v3.regions.json", "/usr/share/safescad/models/takeover-v2.model.json",
         "/usr/share/safescad/models/takeover-v2.regions.json", "/usr/share/safescad/models/takeover-v2-ibp.model.json",
         "/usr/bin/safescad-synth", "/usr/share/safescad/spec/default-instance.toml"})
     EXPECT_TRUE(fs::exists(root() + f)) << f << " is in no package";
@@ -235,7 +236,7 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
   }
   // The installed analyse.toml names the model by its installed path.
   const std::string analyse_toml = slurp(root() + "/etc/safescad/analyse.toml");
-  EXPECT_NE(analyse_toml.find("model = \"/usr/share/safescad/models/takeover-v2.model.json\""), std::string::npos)
+  EXPECT_NE(analyse_toml.find("model = \"/usr/share/safescad/models/takeover-v3.model.json\""), std::string::npos)
       << analyse_toml;
   // ... and the packaged analyser loads it with the installed configuration (analyser
   // switched to dnn; the paths mapped into the extraction).
@@ -246,7 +247,7 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
   const Out dnn = run("timeout --preserve-status -s TERM 3 '" + root() + "/usr/bin/safescad-analyse' --config '" +
                       work() + "/analyse-dnn.toml' --domain 7 --stats '" + work() + "/dnn.stats.json'");
   EXPECT_EQ(dnn.code, 0) << dnn.text;
-  EXPECT_NE(dnn.text.find("model takeover-v2"), std::string::npos) << dnn.text;
+  EXPECT_NE(dnn.text.find("model takeover-v3"), std::string::npos) << dnn.text;
 }
 
 TEST(Packaging, SystemdUnitsVerify) {

@@ -609,46 +609,24 @@ TEST(DnnAnalyserTest, OutsideTheRegionsTheLevelIsOneLowerUnlessSwitchedOff) {
   EXPECT_FALSE(a.robust);
 }
 
-TEST(DnnAnalyserTest, ShippedModelAndRegionsLoadAndAgree) {
-  DnnAnalyser a{DnnSettings{}};
-  EXPECT_EQ(a.model_version(), "takeover-v2");
-  EXPECT_EQ(a.model().layers.size(), 3u);
-  const Regions& r = a.regions();
-  EXPECT_EQ(r.model_version, "takeover-v2");
-  EXPECT_GT(r.radius, 0.0f);
-  ASSERT_GT(r.nodes.size(), 1u);
-  // Every certified cell of the shipped file is re-proved here (its finite part: beyond
-  // +-127.5 input steps every input quantises like the clamp value).
-  const float lim = 127.5f * a.int8().input_step();
-  size_t certified = 0, level_at_any_speed = 0;
+// Re-proves every certified cell of a regions file against its int8 model, on the box the
+// verifier proved: the cell widened by r' = widened_radius(radius) (+-inf stays: beyond +-127.5
+// input steps every input quantises like the clamp value; the bound is not monotone in the
+// box, so it must be the same box). Returns the number of cells re-proved; `uniform` counts
+// those whose decisions give one level at any speed.
+namespace {
+size_t reprove_certified_cells(const Regions& r, const Model& m, size_t& uniform) {
+  const Int8Model q(m);
+  EXPECT_EQ(r.model_version, m.version);
+  const float lim = 127.5f * q.input_step();
+  const float e = static_cast<float>(widened_radius(r.radius));
+  size_t certified = 0;
+  uniform = 0;
   for (const auto& [n, box] : leaf_cells(r)) {
     const Regions::Node& nd = r.nodes[static_cast<size_t>(n)];
     if (!nd.certified) continue;
-    const Input lo = box.first.cwiseMax(-lim).array() - r.radius, hi = box.second.cwiseMin(lim).array() + r.radius;
-    EXPECT_TRUE(contains(nd.allowed, a.int8().decide(0.5f * (lo + hi)))) << n;
-    EXPECT_TRUE(a.int8().certify_linear(lo, hi, nd.allowed).certified ||
-                certify_exhaustive(a.int8(), lo, hi, nd.allowed, 4096).value_or(false))
-        << n;
-    ++certified;
-    if (uniform_level(nd.allowed, a.model().labels, 0.0, 300.0, AttentivenessThresholds{}) != Level::Unknown)
-      ++level_at_any_speed;
-  }
-  // The default model's cells certify nothing (docs/dnn.md); those of the IBP-trained one are
-  // re-proved the same way below.
-  const Regions ri = load_regions(resolve_path("models/takeover-v2-ibp.regions.json"));
-  const Model mi = load_model(resolve_path("models/takeover-v2-ibp.model.json"));
-  const Int8Model qi(mi);
-  EXPECT_EQ(ri.model_version, mi.version);
-  const float limi = 127.5f * qi.input_step();
-  for (const auto& [n, box] : leaf_cells(ri)) {
-    const Regions::Node& nd = ri.nodes[static_cast<size_t>(n)];
-    if (!nd.certified) continue;
-    // The verifier's box: the cell widened by r' = radius x 1.0001 + 1e-6 (+-inf stays: it
-    // quantises like the clamp). The bound is not monotone in the box, so the same box.
-    const float e = static_cast<float>(0.02 * 1.0001 + 1e-6);
-    ASSERT_FLOAT_EQ(ri.radius, 0.02f);
     const Input lo = box.first.array() - e, hi = box.second.array() + e;
-    EXPECT_TRUE(contains(nd.allowed, qi.decide(0.5f * (box.first.cwiseMax(-limi) + box.second.cwiseMin(limi))))) << n;
+    EXPECT_TRUE(contains(nd.allowed, q.decide(0.5f * (box.first.cwiseMax(-lim) + box.second.cwiseMin(lim))))) << n;
     // A single decision may have been proved by the interval bound (sometimes tighter).
     bool single = true;
     Decision only_d;
@@ -657,15 +635,36 @@ TEST(DnnAnalyserTest, ShippedModelAndRegionsLoadAndAgree) {
       single = single && (b & (b - 1)) == 0;
       only_d.cls[static_cast<size_t>(h)] = b == 4 ? 2 : b == 2 ? 1 : 0;
     }
-    EXPECT_TRUE((single && qi.certify(lo, hi, only_d)) || qi.certify_linear(lo, hi, nd.allowed).certified ||
-                certify_exhaustive(qi, lo, hi, nd.allowed, 4096).value_or(false))
-        << n;
+    EXPECT_TRUE((single && q.certify(lo, hi, only_d)) || q.certify_linear(lo, hi, nd.allowed).certified ||
+                certify_exhaustive(q, lo, hi, nd.allowed, 4096).value_or(false))
+        << r.model_version << " cell " << n;
     ++certified;
-    if (uniform_level(nd.allowed, mi.labels, 0.0, 300.0, AttentivenessThresholds{}) != Level::Unknown)
-      ++level_at_any_speed;
+    if (uniform_level(nd.allowed, m.labels, 0.0, 300.0, AttentivenessThresholds{}) != Level::Unknown) ++uniform;
   }
-  EXPECT_GT(certified, 100u);  // the shipped IBP cells exist
-  EXPECT_GT(level_at_any_speed, 0u);
+  return certified;
+}
+}  // namespace
+
+TEST(DnnAnalyserTest, ShippedModelAndRegionsLoadAndAgree) {
+  DnnAnalyser a{DnnSettings{}};
+  EXPECT_EQ(a.model_version(), "takeover-v3");
+  EXPECT_EQ(a.model().layers.size(), 3u);
+  EXPECT_TRUE(a.model().baseline.enabled) << "the shipped model carries the per-driver baseline";
+  const Regions& r = a.regions();
+  EXPECT_EQ(r.model_version, "takeover-v3");
+  EXPECT_GT(r.radius, 0.0f);
+  ASSERT_GT(r.nodes.size(), 1u);
+  // Every certified cell of the shipped files is re-proved here: the default model's and the
+  // IBP-trained one's.
+  size_t uniform = 0;
+  const size_t certified = reprove_certified_cells(r, a.model(), uniform);
+  std::printf("takeover-v3: %zu certified cells re-proved, %zu of one level at any speed\n", certified, uniform);
+  const Regions ri = load_regions(resolve_path("models/takeover-v2-ibp.regions.json"));
+  const Model mi = load_model(resolve_path("models/takeover-v2-ibp.model.json"));
+  ASSERT_FLOAT_EQ(ri.radius, 0.02f);
+  size_t uniform_ibp = 0;
+  EXPECT_GT(reprove_certified_cells(ri, mi, uniform_ibp), 100u);  // the shipped IBP cells exist
+  EXPECT_GT(uniform_ibp, 0u);
 }
 
 TEST(DnnAttentiveness, UniformLevelOfASetAndRobustLevelOfAnInput) {

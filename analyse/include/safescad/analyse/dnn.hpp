@@ -77,8 +77,8 @@ bool robust_level(const Regions& r, const Input& xn, bool speed_known, double sp
 double interpolate(const std::array<double, 2>& y, const std::array<double, 2>& x, double at) noexcept;
 
 struct DnnSettings {
-  std::string model = "models/takeover-v2.model.json";      // model file (relative: see resolve_path)
-  std::string regions = "models/takeover-v2.regions.json";  // regions file of that model
+  std::string model = "models/takeover-v3.model.json";      // model file (relative: see resolve_path)
+  std::string regions = "models/takeover-v3.regions.json";  // regions file of that model
   AttentivenessThresholds thresholds;
   int min_features = 6;  // fewer available features: UNKNOWN
   /// Samples a feature needs in the window to count as available. Like the rules analyser's
