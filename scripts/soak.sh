@@ -2,8 +2,13 @@
 # The day-long soak (issue 15, docs/failsafe.md "Soak"): builds the four stages and adapt
 # with AddressSanitizer + UBSan in their own build directory and runs tests/soak's journey,
 # 24 simulated hours at 100x by default (about 15 minutes of wall time plus the build).
-# Fails on any sanitizer report, lost reliable sample, unanswered plan, memory growth above
-# 1 MiB per stage after the first hour, or inconsistent state and counters.
+# Fails on any sanitizer report (LeakSanitizer included, at each process's exit), lost reliable
+# sample, unanswered plan, or inconsistent state and counters; in a build without sanitizers
+# (--no-sanitize) also on memory growth above 1 MiB per stage after the first hour (under ASan
+# RSS is its quarantine and shadow memory: the table is printed, the bound is not checked).
+# Keep the machine otherwise idle: at 100x a stage starved of CPU for a second misses its
+# deadlines like a hung one (the first ASan day, run beside a 2-thread validation, lost the
+# planner for a second).
 #
 #   scripts/soak.sh [--hours H] [--time-scale S] [--seed N] [--no-sanitize] [--build-dir DIR]
 #
@@ -20,7 +25,7 @@ while [[ $# -gt 0 ]]; do
     --seed) seed=${2:?--seed needs a value}; shift 2 ;;
     --no-sanitize) sanitize=""; shift ;;
     --build-dir) build=${2:?--build-dir needs a directory}; shift 2 ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
     *) echo "soak.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done

@@ -3,10 +3,16 @@
 // analyse -> plan -> execute) and the observer's receipt, in real time (time scale 1).
 // The simulated driver toggles A/S so that every toggle causes one plan and one command.
 // Prints median/p99/max per sensor rate beside ddsperf's ping/pong round trip measured
-// in the same run, reliable-topic loss, and CPU / peak RSS per stage.
+// in the same run (and the ratio of the two medians: the loop is four hops, about two round
+// trips), reliable-topic loss, and CPU / peak RSS per stage. Where the time goes: per level
+// change, the segment between each stage's publication and the next one's, from the wall
+// stamps the messages carry (monitor -> analyse's Attentiveness -> plan's Plan -> execute's
+// ActuatorCommand -> this observer's receipt). Each segment is one DDS hop, the wake-up of
+// the receiving stage and its work; the last is a hop and a wake-up only (no work).
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -82,6 +88,8 @@ struct RunResult {
   std::vector<double> e2e_us;      // sample wall stamp -> observer receipt of the command
   std::vector<double> publish_us;  // sample wall stamp -> execute's publication of the command
   std::vector<double> plan_us;     // sample wall stamp -> planner's publication of the plan
+  // per level change: the four segments monitor -> analyse -> plan -> execute -> observer
+  std::array<std::vector<double>, 4> segment_us;
   uint64_t reliable_lost = 0, sensor_lost = 0, sensor_sent = 0, plans_seen = 0;
   std::map<std::string, std::pair<long, double>> resources;  // stage -> (peak RSS KiB, CPU s)
   double duration_s = 0;
@@ -112,18 +120,23 @@ RunResult run_once(const std::string& bin, uint32_t domain, double rate, double 
   loop.start("analyse", {"--analyser", "oracle"});
 
   dds::Participant pp(domain);
+  dds::Topic<msg::Attentiveness> t_att(pp);
   dds::Topic<msg::Plan> t_plan(pp);
   dds::Topic<msg::ActuatorCommand> t_cmd(pp);
   const dds::Qos rel(dds::QosProfile::Reliable, event_qos_settings());
+  dds::Reader<msg::Attentiveness> r_att(pp, t_att, rel);
   dds::Reader<msg::Plan> r_plan(pp, t_plan, rel);
   dds::Reader<msg::ActuatorCommand> r_cmd(pp, t_cmd, rel);
   dds::WaitSet ws(pp);
+  ws.attach(r_att, 3);
   ws.attach(r_plan, 1);
   ws.attach(r_cmd, 2);
   ChildProcess& mon = loop.start(
       "monitor", {"--rate", std::to_string(rate), "--journey", std::to_string(duration), "--driver-script", script});
 
   std::map<uint64_t, bool> level_change;                                  // plan seq -> woken by a level change
+  std::map<uint64_t, int64_t> att_wall, plan_wall;  // Attentiveness / plan seq -> its publication
+  std::map<uint64_t, uint64_t> plan_cause;          // level-change plan seq -> its Attentiveness seq
   std::vector<std::pair<uint64_t, std::pair<int64_t, int64_t>>> pending;  // plan seq, (origin, receipt/publish)
   std::vector<msg::ActuatorCommand> cmds;
   std::vector<int64_t> receipt;
@@ -131,8 +144,13 @@ RunResult run_once(const std::string& bin, uint32_t domain, double rate, double 
   while (!mon.poll()) {
     ws.wait(20'000'000);
     const int64_t now = wall_now_ns();
+    // (Attentiveness first: a plan's cause is taken before the plan in the same wake-up)
+    (void)r_att.take_each(
+        [&](const msg::Attentiveness& a, const dds_sample_info_t&) { att_wall[a.stamp.seq] = a.stamp.wall_ns; });
     (void)r_plan.take_each([&](const msg::Plan& p, const dds_sample_info_t&) {
       level_change[p.stamp.seq] = p.wake == safescad_msg_WAKE_LEVEL_CHANGE;
+      plan_wall[p.stamp.seq] = p.stamp.wall_ns;
+      if (p.wake == safescad_msg_WAKE_LEVEL_CHANGE && p.cause_seq != 0) plan_cause[p.stamp.seq] = p.cause_seq;
       if (p.wake == safescad_msg_WAKE_LEVEL_CHANGE && p.cause_seq != 0)
         r.plan_us.push_back(static_cast<double>(p.stamp.wall_ns - p.stamp.origin_wall_ns) / 1e3);
       ++r.plans_seen;
@@ -155,6 +173,13 @@ RunResult run_once(const std::string& bin, uint32_t domain, double rate, double 
     if (c.plan_seq == 0 || it == level_change.end() || !it->second) continue;
     r.e2e_us.push_back(static_cast<double>(receipt[i] - c.stamp.origin_wall_ns) / 1e3);
     r.publish_us.push_back(static_cast<double>(c.stamp.wall_ns - c.stamp.origin_wall_ns) / 1e3);
+    const auto cause = plan_cause.find(c.plan_seq);
+    const auto pw = plan_wall.find(c.plan_seq);
+    if (cause == plan_cause.end() || pw == plan_wall.end()) continue;
+    const auto aw = att_wall.find(cause->second);
+    if (aw == att_wall.end()) continue;
+    const int64_t t[5] = {c.stamp.origin_wall_ns, aw->second, pw->second, c.stamp.wall_ns, receipt[i]};
+    for (size_t k = 0; k < 4; ++k) r.segment_us[k].push_back(static_cast<double>(t[k + 1] - t[k]) / 1e3);
   }
   auto read = [&](const std::string& stage) {
     std::ifstream in(dir + "/" + stage + ".stats.json");
@@ -208,6 +233,16 @@ int main(int argc, char** argv) {
                 pct(r.e2e_us, 0.5), pct(r.e2e_us, 0.99), mx, plan_txt, cmd_txt, floor_txt,
                 static_cast<unsigned long long>(r.reliable_lost), static_cast<unsigned long long>(r.sensor_lost),
                 static_cast<unsigned long long>(r.sensor_sent));
+    static const char* kSegments[4] = {"monitor->analyse", "analyse->plan", "plan->execute", "execute->observer"};
+    nlohmann::json seg = nlohmann::json::object();
+    std::printf("         segments (median/p99 us, %zu level changes):", r.segment_us[0].size());
+    for (size_t k = 0; k < 4; ++k) {
+      std::printf(" %s %.0f/%.0f", kSegments[k], pct(r.segment_us[k], 0.5), pct(r.segment_us[k], 0.99));
+      seg[kSegments[k]] = {{"median_us", pct(r.segment_us[k], 0.5)}, {"p99_us", pct(r.segment_us[k], 0.99)}};
+    }
+    const double ratio = f.ok && f.median_us > 0 ? pct(r.e2e_us, 0.5) / f.median_us : 0;
+    if (f.ok) std::printf("\n         median / ddsperf median round trip: %.2f (goal <= 2.5)", ratio);
+    std::printf("\n");
     nlohmann::json res = nlohmann::json::object();
     for (const auto& [stage, rc] : r.resources) {
       std::printf("         %-8s peak RSS %6.1f MiB  CPU %5.1f%% of one core\n", stage.c_str(),
@@ -227,6 +262,8 @@ int main(int argc, char** argv) {
                    {"command_publish_p99_us", pct(r.publish_us, 0.99)},
                    {"ddsperf_rtt_median_us", f.median_us},
                    {"ddsperf_rtt_p99_us", f.p99_us},
+                   {"median_over_floor", ratio},
+                   {"segments", seg},
                    {"reliable_lost", r.reliable_lost},
                    {"sensor_lost", r.sensor_lost},
                    {"sensor_sent", r.sensor_sent},

@@ -33,6 +33,12 @@
 using namespace safescad;
 using safescad::testing::Loop;
 
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kAddressSanitizer = true;
+#else
+constexpr bool kAddressSanitizer = false;
+#endif
+
 namespace {
 double env_double(const char* name, double fallback) {
   const char* v = std::getenv(name);
@@ -212,9 +218,14 @@ TEST(Soak, LongJourneyWithSwapsRestartAndLossHoldsUp) {
     while (from + 1 < n && pids[st][from] != pids[st].back()) ++from;
     const long growth = r.back() - r[from];
     std::printf(" %9.2f", growth / 1024.0);
-    if (n - from >= 2) {
+    if (n - from >= 2 && !kAddressSanitizer) {
       EXPECT_LE(growth, 1024) << st << " grew " << growth << " KiB from hour " << from + 1 << " to the end";
     }
   }
   std::printf("\n");
+  if (kAddressSanitizer)
+    std::printf(
+        "(AddressSanitizer build: RSS is its quarantine of freed memory (256 MiB, filled during the first hours), "
+        "shadow memory and stack depot, so the 1 MiB bound is checked in the normal build; here LeakSanitizer "
+        "checks every process for leaks at its exit)\n");
 }

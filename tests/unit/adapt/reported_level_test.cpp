@@ -242,6 +242,51 @@ double observed_over_true(const std::vector<DriverRun>& runs, const monitor::Dri
       }
   return n / expected;
 }
+
+// `cars` matching cars x `hours` with `analyser` and the shipped settings: no deviation, no
+// swap, and the reported alert-free transitions within [1/1.3, 1.3] of the true rates.
+std::vector<DriverRun> expect_matching_untriggered(const std::string& analyser, int cars, double hours) {
+  const auto cfg = shipped_config();
+  EXPECT_GT(cfg.report_settle_s, 0);
+  const monitor::DriverRates truth = monitor::DriverRates::defaults();
+  const auto runs = drive_cars(analyser, truth, hours, 1, cars, cfg.report_settle_s, false);
+  summarise((analyser + " matching, shipped settle").c_str(), runs, truth);
+  for (size_t i = 0; i < runs.size(); ++i) {
+    EXPECT_EQ(runs[i].deviations, 0) << analyser << " car " << i << ": " << runs[i].first_cells;
+    EXPECT_EQ(runs[i].swaps, 0) << analyser << " car " << i;
+    EXPECT_GT(runs[i].merged, 0u) << analyser << " car " << i << ": two-level changes are published through S";
+  }
+  for (auto [from, to] : {std::pair{0, 1}, {0, 2}, {1, 0}, {1, 2}}) {
+    const double q = observed_over_true(runs, truth, from, to);
+    EXPECT_GT(q, 1 / 1.3) << analyser << " " << kLevel[from] << "->" << kLevel[to];
+    EXPECT_LT(q, 1.3) << analyser << " " << kLevel[from] << "->" << kLevel[to];
+  }
+  return runs;
+}
+
+// 16 drifting cars with `analyser` and the shipped settings: every car flagged within 48 h
+// of driving and all but one within 24 h (median at most 16 h), on a transition the driver
+// really changed (into I, or out of it).
+void expect_drifting_detected(const std::string& analyser) {
+  const auto cfg = shipped_config();
+  const monitor::DriverRates truth = drifting_rates();
+  const auto runs = drive_cars(analyser, truth, 48, 1, 16, cfg.report_settle_s, true);
+  summarise((analyser + " drifting, shipped settle").c_str(), runs, truth);
+  std::vector<double> hours;
+  for (size_t i = 0; i < runs.size(); ++i) {
+    ASSERT_GE(runs[i].first_deviation_h, 0) << analyser << " car " << i << " not detected in 48 h";
+    hours.push_back(runs[i].first_deviation_h);
+    const std::string& c = runs[i].first_cells;
+    const std::string first = c.substr(c.find(':') + 2, 4);  // "X->Y" of the largest deviation
+    EXPECT_TRUE(first == "A->I" || first == "S->I" || first == "I->A" || first == "I->S")
+        << analyser << " car " << i << ": " << c;
+  }
+  std::sort(hours.begin(), hours.end());
+  EXPECT_LE(hours[hours.size() - 2], 24.0) << analyser << ": more than one car needed over 24 h";
+  EXPECT_LE(hours[hours.size() / 2], 16.0) << analyser << ": median time to detection";
+  std::printf("%s: time to detection (h), 16 cars: median %.2f, second largest %.2f, largest %.2f\n",
+              analyser.c_str(), hours[hours.size() / 2], hours[hours.size() - 2], hours.back());
+}
 }  // namespace
 
 // A driver with exactly the shipped rates, the rules analyser, the shipped loop (tau 15 s,
@@ -254,21 +299,8 @@ double observed_over_true(const std::vector<DriverRun>& runs, const monitor::Dri
 // adaptation.md) a matching car's intervals stay inside the margin band, so a flag here is a
 // real regression, not chance (0 in the 800 h measured for the docs).
 TEST(ReportedLevel, MatchingDriverWithTheRulesAnalyserTriggersNothing) {
-  const auto cfg = shipped_config();
-  ASSERT_GT(cfg.report_settle_s, 0);
   const monitor::DriverRates truth = monitor::DriverRates::defaults();
-  const auto runs = drive_cars("rules", truth, 80, 1, 4, cfg.report_settle_s, false);
-  summarise("rules matching, shipped settle", runs, truth);
-  for (size_t i = 0; i < runs.size(); ++i) {
-    EXPECT_EQ(runs[i].deviations, 0) << "car " << i << ": " << runs[i].first_cells;
-    EXPECT_EQ(runs[i].swaps, 0) << "car " << i;
-    EXPECT_GT(runs[i].merged, 0u) << "car " << i << ": two-level changes are published through S";
-  }
-  for (auto [from, to] : {std::pair{0, 1}, {0, 2}, {1, 0}, {1, 2}}) {
-    const double q = observed_over_true(runs, truth, from, to);
-    EXPECT_GT(q, 1 / 1.3) << kLevel[from] << "->" << kLevel[to];
-    EXPECT_LT(q, 1.3) << kLevel[from] << "->" << kLevel[to];
-  }
+  expect_matching_untriggered("rules", 4, 80);
   // The control: the same car without the debouncer is flagged, on A->I seen too rarely.
   const DriverRun raw = drive("rules", truth, 24, 1, 0, true);
   ASSERT_GE(raw.first_deviation_h, 0) << "the reported path without the debouncer was expected to look deviating";
@@ -282,25 +314,15 @@ TEST(ReportedLevel, MatchingDriverWithTheRulesAnalyserTriggersNothing) {
 // for the others (without the planner's start-up grace, whose first seconds change each
 // journey's random path: 8.7-19.9 h and one at 35.2 h). Four cars, as this test had, passed
 // or failed by their seeds' luck against a 24 h bound; the distribution is what is asserted.
-TEST(ReportedLevel, DriftingDriverWithTheRulesAnalyserIsStillDetected) {
-  const auto cfg = shipped_config();
-  const monitor::DriverRates truth = drifting_rates();
-  const auto runs = drive_cars("rules", truth, 48, 1, 16, cfg.report_settle_s, true);
-  summarise("rules drifting, shipped settle", runs, truth);
-  std::vector<double> hours;
-  for (size_t i = 0; i < runs.size(); ++i) {
-    ASSERT_GE(runs[i].first_deviation_h, 0) << "car " << i << " not detected in 48 h";
-    hours.push_back(runs[i].first_deviation_h);
-    const std::string& c = runs[i].first_cells;
-    const std::string first = c.substr(c.find(':') + 2, 4);  // "X->Y" of the largest deviation
-    EXPECT_TRUE(first == "A->I" || first == "S->I" || first == "I->A" || first == "I->S") << "car " << i << ": " << c;
-  }
-  std::sort(hours.begin(), hours.end());
-  EXPECT_LE(hours[hours.size() - 2], 24.0) << "more than one car needed over 24 h";
-  EXPECT_LE(hours[hours.size() / 2], 16.0) << "median time to detection";
-  std::printf("time to detection (h), 16 cars: median %.2f, second largest %.2f, largest %.2f\n",
-              hours[hours.size() / 2], hours[hours.size() - 2], hours.back());
-}
+TEST(ReportedLevel, DriftingDriverWithTheRulesAnalyserIsStillDetected) { expect_drifting_detected("rules"); }
+
+// The same two checks with the shipped dnn (takeover-v3, per-driver baseline), as
+// safescad-adapt would see its reports. takeover-v2 gave 8.75 needless deviations per 100 h
+// here (docs/adaptation.md); takeover-v3 gave none in 1216 h (8 cars x 152 h) and flagged 16
+// drifting cars after 8.6-25.5 h (median 11.4 h).
+TEST(ReportedLevel, MatchingDriverWithTheDnnAnalyserTriggersNothing) { expect_matching_untriggered("dnn", 4, 80); }
+
+TEST(ReportedLevel, DriftingDriverWithTheDnnAnalyserIsStillDetected) { expect_drifting_detected("dnn"); }
 
 // ---- the debouncer on hand-made report sequences ------------------------------------------
 
