@@ -111,7 +111,6 @@ void Observer::append(Vehicle& v, Series s, nlohmann::json point) {
 void Observer::on_sample(const msg::SensorSample& s, uint64_t writer) noexcept {
   try {
     SAFESCAD_OBSERVE(Topic::Sensor, s, writer)
-    if (after_end(t)) return;  // counted on its topic; the journey's state is that at its end
     // Accrue the segment since the previous sample at the previous sample's state (the
     // simulator's journey account does the same per step).
     const double until = o_.journey_s > 0 ? std::min(t, o_.journey_s) : t;
@@ -130,6 +129,7 @@ void Observer::on_sample(const msg::SensorSample& s, uint64_t writer) noexcept {
       v.objectives_point_t = until;
       append(v, Series::Objectives, nlohmann::json::array({until, v.nuisance, v.progress_km, v.risk}));
     }
+    if (after_end(t)) return;  // counted on its topic; the journey's state is that at its end
     v.sample = s;
     if (s.truth_valid) {
       const int l = level_int(s.true_level);
