@@ -134,7 +134,7 @@ RunResult run_once(const std::string& bin, uint32_t domain, double rate, double 
   ChildProcess& mon = loop.start(
       "monitor", {"--rate", std::to_string(rate), "--journey", std::to_string(duration), "--driver-script", script});
 
-  std::map<uint64_t, bool> level_change;                                  // plan seq -> woken by a level change
+  std::map<uint64_t, bool> level_change;            // plan seq -> woken by a level change
   std::map<uint64_t, int64_t> att_wall, plan_wall;  // Attentiveness / plan seq -> its publication
   std::map<uint64_t, uint64_t> plan_cause;          // level-change plan seq -> its Attentiveness seq
   std::vector<std::pair<uint64_t, std::pair<int64_t, int64_t>>> pending;  // plan seq, (origin, receipt/publish)

@@ -102,7 +102,7 @@ void Observer::append(Vehicle& v, Series s, nlohmann::json point) {
   ++c.received;                                                                  \
   v.seq[static_cast<size_t>(TOPIC)].observe(WRITER, MSG.stamp.seq, c);           \
   const double t = journey_s(MSG.stamp);                                         \
-  if (t > v.now_t) v.now_t = o_.journey_s > 0 ? std::min(t, o_.journey_s) : t;  \
+  if (t > v.now_t) v.now_t = o_.journey_s > 0 ? std::min(t, o_.journey_s) : t;   \
   v.last_wall_ns = MSG.stamp.wall_ns;                                            \
   if (v.oldest_unsent_wall_ns == 0) v.oldest_unsent_wall_ns = MSG.stamp.wall_ns; \
   ++v.revision;                                                                  \
@@ -273,10 +273,8 @@ const Observer::TableSeen* Observer::find_table(const Vehicle& v, const std::str
 }
 
 nlohmann::json Observer::vehicle_json(const std::string& id, const Vehicle& v) const {
-  nlohmann::json j = {{"id", id},
-                      {"t", v.now_t},
-                      {"ended", o_.journey_s > 0 && v.now_t >= o_.journey_s},
-                      {"wall_ns", v.last_wall_ns}};
+  nlohmann::json j = {
+      {"id", id}, {"t", v.now_t}, {"ended", o_.journey_s > 0 && v.now_t >= o_.journey_s}, {"wall_ns", v.last_wall_ns}};
   if (v.att)
     j["level"] = {{"value", level_str(v.last_level)},
                   {"since_t", v.level_since_t},

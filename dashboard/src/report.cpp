@@ -49,7 +49,6 @@ std::string csp_hash(const std::string& text) {
   return "'sha256-" + base64(bytes) + "'";
 }
 
-
 // The vehicle view's markup: the one in the live page (assets/index.html), between its
 // view markers, so the report and the live page show the same elements.
 std::string view_markup() {

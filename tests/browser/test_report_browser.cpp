@@ -226,12 +226,11 @@ TEST(BrowserReport, JourneyReportUsesTheTakeoverWindowOfTheConfigDir) {
   use_loopback_dds();
   fs::create_directories(dir + "/conf");
   std::ofstream(dir + "/conf/execute.toml") << "takeover_window_s = 7.5\n";
-  launcher::ChildProcess up(
-      "up",
-      {kBin + "/safescad-up", "--domain", std::to_string(private_domain(65)), "--journey", "20", "--time-scale", "20",
-       "--startup", "1.5", "--config-dir", dir + "/conf", "--summary", dir + "/summary.json", "--log-dir",
-       dir + "/up", "--report", dir + "/journey.html"},
-      dir + "/up.log");
+  launcher::ChildProcess up("up",
+                            {kBin + "/safescad-up", "--domain", std::to_string(private_domain(65)), "--journey", "20",
+                             "--time-scale", "20", "--startup", "1.5", "--config-dir", dir + "/conf", "--summary",
+                             dir + "/summary.json", "--log-dir", dir + "/up", "--report", dir + "/journey.html"},
+                            dir + "/up.log");
   ASSERT_EQ(wait_exit(up, 60), 0) << up.log_tail(40);
   std::ifstream in(dir + "/journey.html");
   const std::string html((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -249,8 +248,8 @@ TEST(BrowserReport, JourneyReportUsesTheTakeoverWindowOfTheConfigDir) {
 
   std::ofstream(dir + "/conf/execute.toml") << "takeover_window_s = 9000\n";
   launcher::ChildProcess bad("bad",
-                             {kBin + "/safescad-up", "--domain", std::to_string(private_domain(66)), "--journey",
-                              "20", "--config-dir", dir + "/conf", "--report", dir + "/bad.html"},
+                             {kBin + "/safescad-up", "--domain", std::to_string(private_domain(66)), "--journey", "20",
+                              "--config-dir", dir + "/conf", "--report", dir + "/bad.html"},
                              dir + "/bad.log");
   EXPECT_EQ(wait_exit(bad, 20), 2);
   const std::string log = bad.log_tail(10);

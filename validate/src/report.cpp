@@ -23,7 +23,6 @@ std::string pad(std::string s, size_t w) {
 // Significant digits enough to show differences within an interval.
 std::string num(double v) { return fmt("%.6g", v); }
 
-
 const char* kUnits[] = {"", " km", ""};
 }  // namespace
 
@@ -255,10 +254,11 @@ std::string to_svg(const Report& r) {
     << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
   const double conf = r.objectives[0].measured.confidence;
   s << "<text x=\"" << W / 2 << "\" y=\"20\" text-anchor=\"middle\" font-size=\"14\">"
-    << markup_escape("Predicted vs measured: " + r.info.controller + ", analyser " + r.info.analyser + ", " + r.info.mode)
+    << markup_escape("Predicted vs measured: " + r.info.controller + ", analyser " + r.info.analyser + ", " +
+                     r.info.mode)
     << "</text>\n<text x=\"" << W / 2 << "\" y=\"38\" text-anchor=\"middle\" fill=\"#555\">"
     << markup_escape(std::to_string(r.journeys.size()) + " journeys of " + num(r.prediction.journey_s) + " s; bars: " +
-                  fmt("%.4g", 100 * conf) + " % confidence interval of the mean; dashed: exact prediction")
+                     fmt("%.4g", 100 * conf) + " % confidence interval of the mean; dashed: exact prediction")
     << "</text>\n";
   for (int i = 0; i < 3; ++i) {
     const ObjectiveResult& x = r.objectives[static_cast<size_t>(i)];
@@ -292,7 +292,7 @@ std::string to_svg(const Report& r) {
     s << "<text x=\"" << x0 + 20 + panel_w / 2 << "\" y=\"" << top + plot_h + 36
       << "\" text-anchor=\"middle\" font-size=\"10\" fill=\"" << (x.inside ? "#1e8449" : "#c0392b") << "\">"
       << markup_escape("pred. " + num(x.predicted) + ", mean " + num(x.measured.mean) +
-                    (x.inside ? " (inside)" : " (OUTSIDE)"))
+                       (x.inside ? " (inside)" : " (OUTSIDE)"))
       << "</text>\n</g>\n";
   }
   s << "</svg>\n";

@@ -284,8 +284,8 @@ void expect_drifting_detected(const std::string& analyser) {
   std::sort(hours.begin(), hours.end());
   EXPECT_LE(hours[hours.size() - 2], 24.0) << analyser << ": more than one car needed over 24 h";
   EXPECT_LE(hours[hours.size() / 2], 16.0) << analyser << ": median time to detection";
-  std::printf("%s: time to detection (h), 16 cars: median %.2f, second largest %.2f, largest %.2f\n",
-              analyser.c_str(), hours[hours.size() / 2], hours[hours.size() - 2], hours.back());
+  std::printf("%s: time to detection (h), 16 cars: median %.2f, second largest %.2f, largest %.2f\n", analyser.c_str(),
+              hours[hours.size() / 2], hours[hours.size() - 2], hours.back());
 }
 }  // namespace
 
