@@ -224,7 +224,9 @@ PerDriver per_driver_report(const ControllerTable& table, const std::string& con
   for (size_t i = 0; i < cal.size(); ++i) shifted[i] = own[(i + 1) % cal.size()];
   out.wrong = out.own;
   set_paired(out.wrong, shifted, "each journey with the next journey's driver");
-  set_paired(out.own, own, "per-driver hold models");
+  set_paired(out.own, own,
+             !cs.step ? "per-driver hold models"
+                      : (cs.measured_step_fraction ? "per-driver mixed models" : "per-driver step models"));
   std::printf("%s", format_table(out.own).c_str());
   std::printf("nuisance sd: measured %.2f, paired with the own driver %.2f, with the next journey's driver %.2f\n",
               out.own.objectives[0].measured.stddev, out.own.paired->difference[0].stddev,
