@@ -299,6 +299,18 @@ TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {
   loop.stage("plan").stop();
   loop.stage("execute").stop();
 
+  // Loss applies to discovery as well, and at 50 % the monitor -> analyse -> plan path has
+  // been seen to match seconds after the journey started (once 5 s real late, with the S
+  // phase already under way). The alert times are held against when the loop could first
+  // know: the nominal time, or the first plan that a real classification caused (level A:
+  // the fail-safe never plans A), whichever is later. The match itself must come before
+  // the driver becomes S, with the same slack, or the journey tests nothing.
+  const auto plans = loop.plans();
+  const auto first_a = std::find_if(plans.begin(), plans.end(),
+                                    [](const Received& p) { return p.plan.level == safescad_msg_LEVEL_ATTENTIVE; });
+  ASSERT_NE(first_a, plans.end()) << loop.log_of("plan");
+  const double connected_s = ns_to_seconds(first_a->plan.stamp.sim_ns);
+  ASSERT_LT(connected_s, 10.0 + slack) << "the loop connected only at journey time " << connected_s << " s";
   const auto cmds = loop.commands();
   const Received *acoustic = nullptr, *mrm = nullptr;
   for (const auto& c : cmds) {
@@ -306,7 +318,8 @@ TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {
     if (!mrm && c.cmd.mrm) mrm = &c;
   }
   ASSERT_NE(acoustic, nullptr);
-  EXPECT_NEAR(ns_to_seconds(acoustic->cmd.stamp.sim_ns), 10.0 + slack / 2, slack / 2);
+  const double acoustic_due = std::max(10.0, connected_s);
+  EXPECT_NEAR(ns_to_seconds(acoustic->cmd.stamp.sim_ns), acoustic_due + slack / 2, slack / 2);
   ASSERT_NE(mrm, nullptr);
   EXPECT_NEAR(ns_to_seconds(mrm->cmd.stamp.sim_ns), 55.0 + slack / 2, slack / 2);
 
@@ -322,14 +335,18 @@ TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {
   // so nothing is in flight when it goes).
   EXPECT_EQ(pl["topics"]["safescad_Plan"]["sent"], ex["topics"]["safescad_Plan"]["received"]);
   // The best-effort sensor stream degrades by about the injected loss (each sample is one
-  // packet here): measured loss within +-8 points of it.
+  // packet here): measured loss within +-8 points of it. Counted from the sequence gaps the
+  // analyser saw, so samples sent before the match (discovery is lossy too) do not count.
+  const auto& an_sensor = an["topics"]["safescad_SensorSample"];
+  const double got = an_sensor["received"].get<double>();
+  const double gaps = an_sensor["lost"].get<double>();
   const double sent = mon["topics"]["safescad_SensorSample"]["sent"].get<double>();
-  const double got = an["topics"]["safescad_SensorSample"]["received"].get<double>();
-  const double measured = 1.0 - got / sent;
+  const double measured = gaps / (got + gaps);
   std::printf(
-      "injected %.1f%% loss: sensor stream lost %.1f%% (%g of %g), reliable topics lost 0; acoustic %.2f s and MRM "
-      "%.2f s real after their nominal times\n",
-      permille / 10.0, 100 * measured, sent - got, sent, (ns_to_seconds(acoustic->cmd.stamp.sim_ns) - 10.0) / scale,
+      "injected %.1f%% loss: loop connected at journey %.2f s, sensor stream lost %.1f%% after that (%g of %g; %g of "
+      "%g sent in all), reliable topics lost 0; acoustic %.2f s and MRM %.2f s real after their due times\n",
+      permille / 10.0, connected_s, 100 * measured, gaps, got + gaps, sent - got, sent,
+      (ns_to_seconds(acoustic->cmd.stamp.sim_ns) - acoustic_due) / scale,
       (ns_to_seconds(mrm->cmd.stamp.sim_ns) - 55.0) / scale);
   EXPECT_NEAR(measured, permille / 1000.0, 0.08);
 }
