@@ -61,6 +61,8 @@ std::string view_markup() {
   return page.substr(start, b - start);
 }
 
+constexpr const char* kDataOpen = "<script type=\"application/json\" id=\"report-data\">";
+
 // A whole page: the style sheet and each script inline, each allowed by its hash and
 // nothing else (default-src 'none': no fetch, no frame, no font, no connection).
 std::string page(const std::string& title, const std::string& body, const std::vector<const char*>& scripts,
@@ -82,7 +84,7 @@ std::string page(const std::string& title, const std::string& body, const std::v
   o += "<meta name=\"generator\" content=\"safescad-dashboard report\">\n";
   o += "<title>" + markup_escape(title) + "</title>\n<style>" + css + "</style>\n</head>\n";
   o += "<body class=\"report\" data-ready=\"0\">\n" + body;
-  o += "<script type=\"application/json\" id=\"report-data\">" + json_for_script(data) + "</script>\n";
+  o += kDataOpen + json_for_script(data) + "</script>\n";
   for (const auto& s : js) o += "<script>" + s + "</script>\n";
   o += "</body>\n</html>\n";
   return o;
@@ -167,6 +169,18 @@ std::string validation_report_html(const nlohmann::json& validation) {
     title += ": " + validation["controller"].get<std::string>();
   nlohmann::json data = {{"kind", "validation"}, {"validation", validation}};
   return page(title, kValidationBody, {"/assets/plot.js", "/assets/validation.js"}, data);
+}
+
+Result<nlohmann::json> report_data(const std::string& html) {
+  const std::string open = kDataOpen;
+  const size_t a = html.find(open);
+  if (a == std::string::npos) return make_error("not a safescad report: no report-data element");
+  const size_t b = html.find("</script>", a);
+  if (b == std::string::npos) return make_error("report-data element is not closed");
+  auto j = nlohmann::json::parse(html.begin() + static_cast<std::ptrdiff_t>(a + open.size()),
+                                 html.begin() + static_cast<std::ptrdiff_t>(b), nullptr, false);
+  if (j.is_discarded()) return make_error("report-data element does not hold valid JSON");
+  return j;
 }
 
 Result<void> check_report_path(const std::string& path) {

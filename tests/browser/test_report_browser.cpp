@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "loop_harness.hpp"
+#include "safescad/dashboard/report.hpp"
 #include "safescad/launcher/process.hpp"
 #include "webdriver.hpp"
 
@@ -234,12 +235,9 @@ TEST(BrowserReport, JourneyReportUsesTheTakeoverWindowOfTheConfigDir) {
   ASSERT_EQ(wait_exit(up, 60), 0) << up.log_tail(40);
   std::ifstream in(dir + "/journey.html");
   const std::string html((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const std::string open = "<script type=\"application/json\" id=\"report-data\">";
-  const size_t a = html.find(open);
-  ASSERT_NE(a, std::string::npos);
-  const size_t b = html.find("</script>", a);
-  ASSERT_NE(b, std::string::npos);
-  const auto data = nlohmann::json::parse(html.substr(a + open.size(), b - a - open.size()));
+  const auto read = dashboard::report_data(html);
+  ASSERT_TRUE(read.ok()) << read.error().message;
+  const nlohmann::json& data = *read;
   EXPECT_DOUBLE_EQ(data["state"]["config"]["takeover_window_s"].get<double>(), 7.5) << data["state"]["config"];
   // The executor ran with the same tau (its log prints its effective configuration).
   std::ifstream elog(dir + "/up/execute.log");

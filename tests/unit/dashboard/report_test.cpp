@@ -94,12 +94,9 @@ nlohmann::json journey(const std::string& vehicle, const std::string& table_id) 
 
 // The text of <script type="application/json" id="report-data">, parsed.
 nlohmann::json embedded_data(const std::string& html) {
-  const std::string open = "<script type=\"application/json\" id=\"report-data\">";
-  const auto a = html.find(open);
-  EXPECT_NE(a, std::string::npos);
-  const auto b = html.find("</script>", a);
-  EXPECT_NE(b, std::string::npos);
-  return nlohmann::json::parse(html.substr(a + open.size(), b - a - open.size()));
+  auto j = report_data(html);
+  EXPECT_TRUE(j.ok()) << (j ? "" : j.error().message);
+  return j ? *j : nlohmann::json();
 }
 
 std::string base64(const std::string& hex) {
@@ -266,4 +263,23 @@ TEST(Report, BadPathsAreRefusedBeforeAnythingRuns) {
   ASSERT_FALSE(w);
   EXPECT_NE(w.error().message.find(dir + "/missing/report.html"), std::string::npos) << w.error().message;
   fs::remove_all(dir);
+}
+
+TEST(Report, ReportDataReadsBackWhatThePageCarriesAndNamesWhatIsMissing) {
+  const std::string page = validation_report_html({{"controller", "</script><b>x"}});
+  const auto data = report_data(page);
+  ASSERT_TRUE(data.ok()) << data.error().message;
+  EXPECT_EQ((*data)["kind"], "validation");
+  EXPECT_EQ((*data)["validation"]["controller"], "</script><b>x");
+
+  const auto none = report_data("<html><body>no data</body></html>");
+  ASSERT_FALSE(none.ok());
+  EXPECT_NE(none.error().message.find("no report-data element"), std::string::npos) << none.error().message;
+  const std::string open = "<script type=\"application/json\" id=\"report-data\">";
+  const auto unclosed = report_data(open + "{}");
+  ASSERT_FALSE(unclosed.ok());
+  EXPECT_NE(unclosed.error().message.find("not closed"), std::string::npos) << unclosed.error().message;
+  const auto bad = report_data(open + "{\"kind\": </script>");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().message.find("valid JSON"), std::string::npos) << bad.error().message;
 }

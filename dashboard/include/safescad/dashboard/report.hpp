@@ -27,6 +27,10 @@ std::string validation_report_html(const nlohmann::json& validation);
 /// U+2028/U+2029 as \u escapes, so no content ends the element or starts a comment.
 std::string json_for_script(const nlohmann::json& json);
 
+/// The data a report page carries (the JSON of its report-data element), read back: for
+/// tools and tests that check what a written report holds. An error names what is missing.
+Result<nlohmann::json> report_data(const std::string& html);
+
 /// Refuses a report path that cannot be written before any work is done: an existing
 /// directory, a missing or unwritable parent directory, an existing unwritable file.
 Result<void> check_report_path(const std::string& path);
