@@ -1,8 +1,12 @@
 #include "safescad/stage.hpp"
 
+#include <malloc.h>
 #include <signal.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <fstream>
 
 #include <spdlog/sinks/stdout_color_sinks.h>
@@ -76,9 +80,56 @@ void ShutdownSignal::request() noexcept {
   if (auto* g = guard_ptr_.load()) g->trigger();
 }
 
+void tune_allocator() {
+  // A deployment may tune glibc's malloc itself (GLIBC_TUNABLES); then its word stands.
+  if (const char* t = std::getenv("GLIBC_TUNABLES"); t && std::strstr(t, "glibc.malloc.")) return;
+  // Blocks of 64 KiB and more (such as Cyclone's receive buffers, about 512 KiB each in the
+  // planner) are mapped and unmapped on their own, and the threshold stays fixed: by
+  // default glibc raises it to the largest block freed so far, and such buffers then come
+  // from the heaps, where freed ones stay resident between smaller live blocks.
+  mallopt(M_MMAP_THRESHOLD, 64 * 1024);
+  // Two arenas instead of one per thread (eight per core): Cyclone's receive, event and
+  // delivery threads and the stage's own would each keep a heap of their own.
+  mallopt(M_ARENA_MAX, 2);
+}
+
+namespace {
+std::atomic<const HeapTrimmer*> g_trimmer{nullptr};  // run_stage's, for the stats file
+}  // namespace
+
+HeapTrimmer::HeapTrimmer(std::chrono::milliseconds every) {
+  if (every.count() <= 0) return;
+  thread_ = std::thread([this, every] {
+    std::unique_lock lock(mu_);
+    while (!cv_.wait_for(lock, every, [this] { return stop_; })) {
+      const auto t0 = std::chrono::steady_clock::now();
+      malloc_trim(0);
+      const auto us =
+          std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now() - t0).count();
+      ++trims_;
+      max_us_ = std::max<int64_t>(max_us_, us);
+    }
+  });
+}
+
+HeapTrimmer::~HeapTrimmer() {
+  {
+    std::lock_guard lock(mu_);
+    stop_ = true;
+  }
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
 int run_stage(const std::string& stage, const std::string& description, int argc, char** argv,
               const std::function<void(CLI::App&)>& add_options, const NodeFn& node) {
+  tune_allocator();         // before any thread or allocation that lasts
   ShutdownSignal shutdown;  // first: every later thread inherits the blocked signals
+  HeapTrimmer trimmer(std::chrono::seconds(60));
+  g_trimmer = &trimmer;
+  struct Forget {
+    ~Forget() { g_trimmer = nullptr; }
+  } forget;
   CLI::App app{description};
   CommonOptions common;
   add_common_options(app, common);
@@ -105,6 +156,7 @@ void write_stats_file(const std::string& path, const std::string& stage, const S
   j["stage"] = stage;
   j["topics"] = nlohmann::json::object();
   for (const auto& [name, c] : counters) j["topics"][name] = c;
+  if (const HeapTrimmer* t = g_trimmer.load()) j["heap_trim"] = {{"trims", t->trims()}, {"longest_us", t->max_us()}};
   const std::string tmp = path + ".tmp";
   {
     std::ofstream out(tmp, std::ios::trunc);

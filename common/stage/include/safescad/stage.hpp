@@ -2,9 +2,12 @@
 // journey clock, orderly shutdown on SIGINT/SIGTERM and the stats file written at exit.
 #pragma once
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 
@@ -60,11 +63,47 @@ class ShutdownSignal {
 /// the stage's own, which add_options adds), their validation, logging, then the node.
 /// `--help` exits 0; a command-line error, a StartupError or any other exception from the
 /// node is printed as "safescad-<stage>: ..." and exits 2.
+/// Sets glibc's malloc up for a process that runs for days (run_stage calls it first): a
+/// fixed mmap threshold of 64 KiB and at most two arenas, so that RSS follows the live
+/// heap instead of keeping every freed large buffer (docs/failsafe.md "The day"). Does
+/// nothing when GLIBC_TUNABLES already sets a glibc.malloc tunable.
+void tune_allocator();
+
+/// Gives the heap's free pages back to the system every `every` (malloc_trim(0)) on a
+/// thread of its own: glibc only trims the top of a heap, and a stage that runs for days
+/// otherwise keeps the pages of every hole its temporary allocations leave resident.
+/// run_stage keeps one for the process's life (every 60 s wall). `every` <= 0: does nothing.
+class HeapTrimmer {
+ public:
+  explicit HeapTrimmer(std::chrono::milliseconds every);
+  ~HeapTrimmer();
+  HeapTrimmer(const HeapTrimmer&) = delete;
+  HeapTrimmer& operator=(const HeapTrimmer&) = delete;
+  /// Trims done so far, and the longest one (us).
+  uint64_t trims() const {
+    std::lock_guard lock(mu_);
+    return trims_;
+  }
+  int64_t max_us() const {
+    std::lock_guard lock(mu_);
+    return max_us_;
+  }
+
+ private:
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  bool stop_ = false;
+  uint64_t trims_ = 0;
+  int64_t max_us_ = 0;
+  std::thread thread_;
+};
+
 using NodeFn = std::function<int(const CommonOptions&, ShutdownSignal&)>;
 int run_stage(const std::string& stage, const std::string& description, int argc, char** argv,
               const std::function<void(CLI::App&)>& add_options, const NodeFn& node);
 
-/// {"stage": name, "topics": {...counters...}, ...extra}; atomically replaced.
+/// {"stage": name, "topics": {...counters...}, ...extra}; atomically replaced. In a
+/// process that run_stage runs, also "heap_trim": {"trims", "longest_us"}.
 void write_stats_file(const std::string& path, const std::string& stage, const StageCounters& counters,
                       const nlohmann::json& extra);
 
