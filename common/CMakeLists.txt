@@ -15,10 +15,10 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${default_table_f
 file(READ ${default_table_file} SAFESCAD_DEFAULT_TABLE_JSON)
 configure_file(core/src/default_table_json.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_table_json.cpp @ONLY)
 add_library(safescad_core STATIC ${CMAKE_CURRENT_BINARY_DIR}/default_table_json.cpp
-  core/src/config.cpp core/src/controller_table.cpp core/src/markup.cpp core/src/stats.cpp)
+  core/src/config.cpp core/src/controller_table.cpp core/src/markup.cpp core/src/stats.cpp core/src/thread_pool.cpp)
 target_include_directories(safescad_core PUBLIC core/include)
 target_link_libraries(safescad_core PUBLIC nlohmann_json::nlohmann_json
-  PRIVATE tomlplusplus::tomlplusplus OpenSSL::Crypto)
+  PRIVATE tomlplusplus::tomlplusplus OpenSSL::Crypto Threads::Threads)
 
 # The loopback Cyclone profile, inline: one line, no prolog, no comments (an inline
 # CYCLONEDDS_URI is also split at commas outside the XML, so comments must go).

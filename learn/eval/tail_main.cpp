@@ -12,8 +12,6 @@
 #include <cstdio>
 #include <memory>
 #include <string>
-#include <thread>
-#include <atomic>
 #include <vector>
 
 #include <CLI/CLI.hpp>
@@ -23,6 +21,7 @@
 #include "safescad/learn/data.hpp"
 #include "safescad/monitor/source.hpp"
 #include "safescad/result.hpp"
+#include "safescad/thread_pool.hpp"
 #include "safescad/validate/loop.hpp"
 
 using namespace safescad;
@@ -187,42 +186,36 @@ int main(int argc, char** argv) {
     setup.execute.takeover_window_s = tau;
     const Range range = training_range(range_drivers, 1, range_stop_share);
     std::vector<JourneyStats> st(static_cast<size_t>(journeys));
-    std::vector<std::thread> pool;
-    std::atomic<int> next{0};
-    for (int w = 0; w < threads; ++w)
-      pool.emplace_back([&] {
-        for (int i; (i = next++) < journeys;) {
-          JourneyStats& s = st[static_cast<size_t>(i)];
-          s.seed = seed + static_cast<uint64_t>(i);
-          validation::LoopSetup ls = setup;
-          Shared sh;
-          auto make = setup.make_analyser;
-          ls.make_analyser = [&]() -> std::unique_ptr<analyse::Analyser> {
-            return std::make_unique<Probe>(make(), range, &s, &sh);
-          };
-          validation::InProcessLoop loop(ls, s.seed);
-          double mrm_start = 0;
-          loop.on_command = [&](double t, const monitor::Command& c) {
-            if (c.mrm && !sh.mrm) mrm_start = t;
-            if (!c.mrm && sh.mrm) sh.mrm_end_ns = static_cast<int64_t>(t * 1e9), s.time_in_mrm_s += t - mrm_start;
-            sh.mrm = c.mrm;
-          };
-          const validation::JourneyResult r = loop.finish();
-          if (sh.mrm) s.time_in_mrm_s += journey_s - mrm_start;
-          monitor::SimParams p = setup.sim;
-          p.seed = s.seed;
-          const monitor::DriverTraits tr = monitor::SimSource::driver_traits(p);
-          const monitor::SignalParams& sp = setup.sim.signals;
-          s.zp = tr.pupil_mm / sp.driver_pupil_sd_mm;
-          s.zh = tr.heart_rate_bpm / sp.driver_hr_sd_bpm;
-          s.zs = tr.skin_conductance_us / sp.driver_sc_sd_us;
-          s.zf = tr.fixation_ms / sp.driver_fixation_sd_ms;
-          s.arousal = 0.5 * s.zh + 0.5 * s.zs;
-          s.nuisance = r.nuisance;
-          s.mrms = r.mrms;
-        }
-      });
-    for (auto& t : pool) t.join();
+    ThreadPool(std::min(threads, journeys)).run(journeys, [&](int, int i) {
+      JourneyStats& s = st[static_cast<size_t>(i)];
+      s.seed = seed + static_cast<uint64_t>(i);
+      validation::LoopSetup ls = setup;
+      Shared sh;
+      auto make = setup.make_analyser;
+      ls.make_analyser = [&]() -> std::unique_ptr<analyse::Analyser> {
+        return std::make_unique<Probe>(make(), range, &s, &sh);
+      };
+      validation::InProcessLoop loop(ls, s.seed);
+      double mrm_start = 0;
+      loop.on_command = [&](double t, const monitor::Command& c) {
+        if (c.mrm && !sh.mrm) mrm_start = t;
+        if (!c.mrm && sh.mrm) sh.mrm_end_ns = static_cast<int64_t>(t * 1e9), s.time_in_mrm_s += t - mrm_start;
+        sh.mrm = c.mrm;
+      };
+      const validation::JourneyResult r = loop.finish();
+      if (sh.mrm) s.time_in_mrm_s += journey_s - mrm_start;
+      monitor::SimParams p = setup.sim;
+      p.seed = s.seed;
+      const monitor::DriverTraits tr = monitor::SimSource::driver_traits(p);
+      const monitor::SignalParams& sp = setup.sim.signals;
+      s.zp = tr.pupil_mm / sp.driver_pupil_sd_mm;
+      s.zh = tr.heart_rate_bpm / sp.driver_hr_sd_bpm;
+      s.zs = tr.skin_conductance_us / sp.driver_sc_sd_us;
+      s.zf = tr.fixation_ms / sp.driver_fixation_sd_ms;
+      s.arousal = 0.5 * s.zh + 0.5 * s.zs;
+      s.nuisance = r.nuisance;
+      s.mrms = r.mrms;
+    });
 
     std::FILE* out = csv.empty() ? nullptr : std::fopen(csv.c_str(), "w");
     if (!csv.empty() && !out) throw StartupError("cannot write " + csv);

@@ -1,20 +1,17 @@
 #include "safescad/synth/search.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
-#include <condition_variable>
 #include <map>
 #include <memory>
 #include <memory_resource>
-#include <mutex>
 #include <numeric>
-#include <thread>
 #include <unordered_map>
 
 #include "safescad/synth/complete.hpp"
 #include "safescad/synth/rng.hpp"
+#include "safescad/thread_pool.hpp"
 
 namespace safescad::synth {
 
@@ -203,74 +200,9 @@ Point Normalisation::operator()(const std::array<double, 3>& v) const noexcept {
 }
 
 namespace {
-// A tiny pool: run(n, fn) calls fn(thread, i) for i in [0, n) on all threads, dynamic chunks.
-class Pool {
- public:
-  explicit Pool(int threads) : threads_(std::max(1, threads)) {
-    for (int t = 1; t < threads_; ++t) workers_.emplace_back([this, t] { loop(t); });
-  }
-  ~Pool() {
-    {
-      std::lock_guard<std::mutex> g(m_);
-      stop_ = true;
-      ++epoch_;
-    }
-    cv_.notify_all();
-    for (auto& w : workers_) w.join();
-  }
-  int threads() const { return threads_; }
-  void run(int n, const std::function<void(int, int)>& fn) {
-    {
-      std::lock_guard<std::mutex> g(m_);
-      fn_ = &fn;
-      n_ = n;
-      next_.store(0);
-      busy_ = threads_ - 1;
-      ++epoch_;
-    }
-    cv_.notify_all();
-    work(0);
-    std::unique_lock<std::mutex> lk(m_);
-    done_.wait(lk, [&] { return busy_ == 0; });
-    fn_ = nullptr;
-  }
-
- private:
-  void work(int t) {
-    const int chunk = 8;
-    for (;;) {
-      const int b = next_.fetch_add(chunk);
-      if (b >= n_) break;
-      const int e = std::min(n_, b + chunk);
-      for (int i = b; i < e; ++i) (*fn_)(t, i);
-    }
-  }
-  void loop(int t) {
-    uint64_t seen = 0;
-    for (;;) {
-      {
-        std::unique_lock<std::mutex> lk(m_);
-        cv_.wait(lk, [&] { return epoch_ != seen; });
-        seen = epoch_;
-        if (stop_) return;
-      }
-      work(t);
-      {
-        std::lock_guard<std::mutex> g(m_);
-        if (--busy_ == 0) done_.notify_one();
-      }
-    }
-  }
-  int threads_;
-  std::vector<std::thread> workers_;
-  std::mutex m_;
-  std::condition_variable cv_, done_;
-  const std::function<void(int, int)>* fn_ = nullptr;
-  int n_ = 0, busy_ = 0;
-  uint64_t epoch_ = 0;
-  bool stop_ = false;
-  std::atomic<int> next_{0};
-};
+// The project's pool (common/core), in chunks of 8: one batch holds hundreds of cheap
+// fingerprints or evaluations, so a chunk amortises the hand-out.
+constexpr int kChunk = 8;
 
 struct Cached {
   std::array<double, 3> value;
@@ -341,15 +273,18 @@ class Memo {
 // values of a controller do not depend on which thread computes them.
 class BatchEvaluator {
  public:
-  BatchEvaluator(const DesignSpace& ds, const EvalSettings& st, Pool& pool) : ds_(ds), st_(st), pool_(pool) {
+  BatchEvaluator(const DesignSpace& ds, const EvalSettings& st, ThreadPool& pool) : ds_(ds), st_(st), pool_(pool) {
     for (int t = 0; t < pool.threads(); ++t) ev_.push_back(std::make_unique<Evaluator>(ds));
   }
   void evaluate(std::vector<Individual>& batch) {
     const int n = static_cast<int>(batch.size());
     keys_.resize(static_cast<size_t>(n));
-    pool_.run(n, [&](int, int i) {
-      keys_[static_cast<size_t>(i)] = ds_.equivalence_fingerprint(batch[static_cast<size_t>(i)].options);
-    });
+    pool_.run(
+        n,
+        [&](int, int i) {
+          keys_[static_cast<size_t>(i)] = ds_.equivalence_fingerprint(batch[static_cast<size_t>(i)].options);
+        },
+        kChunk);
     std::vector<int> miss;  // first index of each key not yet known
     std::vector<int> slot(static_cast<size_t>(n), -1);
     pending_.clear();
@@ -366,11 +301,14 @@ class BatchEvaluator {
       slot[static_cast<size_t>(i)] = it->second;
     }
     results_.resize(miss.size());
-    pool_.run(static_cast<int>(miss.size()), [&](int t, int j) {
-      const Evaluation e =
-          ev_[static_cast<size_t>(t)]->evaluate(batch[static_cast<size_t>(miss[static_cast<size_t>(j)])].options, st_);
-      results_[static_cast<size_t>(j)] = make_cached(e);
-    });
+    pool_.run(
+        static_cast<int>(miss.size()),
+        [&](int t, int j) {
+          const Evaluation e = ev_[static_cast<size_t>(t)]->evaluate(
+              batch[static_cast<size_t>(miss[static_cast<size_t>(j)])].options, st_);
+          results_[static_cast<size_t>(j)] = make_cached(e);
+        },
+        kChunk);
     for (size_t j = 0; j < miss.size(); ++j) {
       cache_.insert(keys_[static_cast<size_t>(miss[j])], results_[j]);
       for (int o = 0; o < 3; ++o) {
@@ -393,7 +331,7 @@ class BatchEvaluator {
  private:
   const DesignSpace& ds_;
   EvalSettings st_;
-  Pool& pool_;
+  ThreadPool& pool_;
   std::vector<std::unique_ptr<Evaluator>> ev_;
   Memo cache_;
   struct KeyHash {
@@ -575,7 +513,7 @@ double front_hv(const std::vector<Individual>& front, const Normalisation& norm)
 
 struct BatchEvaluation::Impl {
   Impl(const DesignSpace& ds, const EvalSettings& eval, int threads) : pool(threads), be(ds, eval, pool) {}
-  Pool pool;
+  ThreadPool pool;
   BatchEvaluator be;
 };
 BatchEvaluation::BatchEvaluation(const DesignSpace& ds, const EvalSettings& eval, int threads)
@@ -585,7 +523,7 @@ void BatchEvaluation::evaluate(std::vector<Individual>& batch) { p_->be.evaluate
 long BatchEvaluation::requested() const { return p_->be.requested(); }
 long BatchEvaluation::unique() const { return p_->be.unique(); }
 double BatchEvaluation::max_relative_bound() const { return p_->be.max_relative_bound(); }
-void BatchEvaluation::parallel_for(int n, const std::function<void(int, int)>& fn) { p_->pool.run(n, fn); }
+void BatchEvaluation::parallel_for(int n, const std::function<void(int, int)>& fn) { p_->pool.run(n, fn, kChunk); }
 int BatchEvaluation::threads() const { return p_->pool.threads(); }
 
 std::vector<Individual> nondominated_union(std::vector<Individual>&& a, const std::vector<Individual>& b) {

@@ -18,10 +18,9 @@
 #include "safescad/clock.hpp"
 #include "safescad/dds.hpp"
 #include "safescad/launcher/loop.hpp"
+#include "safescad/thread_pool.hpp"
 
 #include <toml++/toml.h>
-
-#include "parallel.hpp"
 
 namespace fs = std::filesystem;
 
@@ -195,7 +194,7 @@ std::vector<JourneyResult> run_dds_journeys(const DdsOptions& o, int journeys, u
   std::mutex mu;
   // One worker per concurrent loop; worker w always uses domain base + w. An exception
   // leaves the work directory for the logs.
-  detail::parallel_for(journeys, workers, [&](int i, int w) {
+  ThreadPool(workers).run(journeys, [&](int w, int i) {
     const uint64_t seed = first_seed + static_cast<uint64_t>(i);
     out[static_cast<size_t>(i)] = run_one(o, work + "/journey-" + std::to_string(seed), base + w, seed);
     const int d = ++done;

@@ -13,7 +13,7 @@
 #include "safescad/monitor/vehicle.hpp"
 #include "safescad/topics.hpp"
 
-#include "parallel.hpp"
+#include "safescad/thread_pool.hpp"
 
 namespace safescad::validation {
 
@@ -226,7 +226,7 @@ std::vector<DriverCalibration> calibrate_drivers(const LoopSetup& setup, const s
   if (count < 1) throw std::invalid_argument("calibrate_drivers: count must be >= 1");
   settings.validate();
   std::vector<DriverCalibration> out(static_cast<size_t>(count));
-  detail::parallel_for(count, threads, [&](int i, int) {
+  ThreadPool(std::min(threads, count)).run(count, [&](int, int i) {
     out[static_cast<size_t>(i)] = calibrate_driver(setup, spec, first_seed + static_cast<uint64_t>(i), settings);
   });
   return out;

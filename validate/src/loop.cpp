@@ -1,5 +1,6 @@
 #include "safescad/validate/loop.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <stdexcept>
@@ -9,8 +10,7 @@
 #include "safescad/execute/config.hpp"
 #include "safescad/monitor/config.hpp"
 #include "safescad/plan/config.hpp"
-
-#include "parallel.hpp"
+#include "safescad/thread_pool.hpp"
 
 namespace safescad::validation {
 
@@ -285,7 +285,7 @@ std::vector<JourneyResult> run_journeys(const LoopSetup& setup, int journeys, ui
   if (journeys < 1) throw std::invalid_argument("journeys must be >= 1");
   setup.validate();
   std::vector<JourneyResult> out(static_cast<size_t>(journeys));
-  detail::parallel_for(journeys, threads, [&](int i, int) {
+  ThreadPool(std::min(threads, journeys)).run(journeys, [&](int, int i) {
     InProcessLoop loop(setup, first_seed + static_cast<uint64_t>(i));
     out[static_cast<size_t>(i)] = loop.finish();
   });

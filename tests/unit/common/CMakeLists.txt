@@ -7,3 +7,5 @@ target_compile_definitions(test_common PRIVATE SAFESCAD_SOURCE_DIR="${SAFESCAD_S
 safescad_add_unit_test(test_table_signature SOURCES test_table_signature.cpp test_table_trust.cpp LIBS safescad_common)
 safescad_add_unit_test(test_dds_config SOURCES test_dds_config.cpp LIBS safescad_common)
 target_compile_definitions(test_dds_config PRIVATE SAFESCAD_SOURCE_DIR="${SAFESCAD_SOURCE_DIR}")
+# The project's thread pool (safescad_core only, so it builds without DDS).
+safescad_add_unit_test(test_thread_pool SOURCES test_thread_pool.cpp LIBS safescad_core Threads::Threads)
