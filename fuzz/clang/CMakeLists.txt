@@ -46,7 +46,7 @@ add_library(fz_plan STATIC ${S}/plan/src/controller.cpp ${S}/plan/src/config.cpp
 target_link_libraries(fz_plan PUBLIC fz_common)
 add_library(fz_execute STATIC ${S}/execute/src/executor.cpp ${S}/execute/src/config.cpp)
 target_link_libraries(fz_execute PUBLIC fz_common)
-add_library(fz_synth STATIC ${S}/synth/src/spec.cpp)
+add_library(fz_synth STATIC ${S}/synth/src/spec.cpp ${S}/synth/src/perception.cpp ${S}/synth/src/scaled_spec.cpp)
 target_compile_definitions(fz_synth PRIVATE SAFESCAD_SOURCE_DIR="${S}")
 target_link_libraries(fz_synth PUBLIC fz_common Eigen3::Eigen)
 
