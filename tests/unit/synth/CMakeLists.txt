@@ -12,5 +12,5 @@ safescad_add_unit_test(synth_plot_ticks_test SOURCES plot_ticks_test.cpp LIBS sa
 # The evaluator's own -O0 copy (see the test's header): the target_clones kernels called
 # out-of-line helpers with the wrong vector ABI there.
 safescad_add_unit_test(synth_evaluate_o0_test SOURCES evaluate_o0_test.cpp ${SAFESCAD_SOURCE_DIR}/synth/src/evaluate.cpp
-                       LIBS safescad_synth)
+                       ${SAFESCAD_SOURCE_DIR}/synth/src/dobrushin_kernels.cpp LIBS safescad_synth)
 target_compile_options(synth_evaluate_o0_test PRIVATE -O0)

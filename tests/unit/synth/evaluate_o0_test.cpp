@@ -1,9 +1,9 @@
 // The evaluator's vector kernels compiled at -O0, linked in place of the library's copy of
-// synth/src/evaluate.cpp (tests/unit/synth/CMakeLists.txt). At -O0 GCC calls small helpers
-// out of line; the x86-64-v3 clone of the Dobrushin kernels once called the default-ISA
-// load4 with a 32-byte vector in a ymm register where it expected memory, and crashed
-// reading address 0x10 (Debug and sanitizer builds; docs/sanitizers.md). The optimised build
-// inlines the helpers, so only a build like this one can see the bug on a CI machine.
+// synth/src/evaluate.cpp and synth/src/dobrushin_kernels.cpp (tests/unit/synth/CMakeLists.txt). At -O0 GCC calls small
+// helpers out of line; the x86-64-v3 clone of the Dobrushin kernels once called the default-ISA load4 with a 32-byte
+// vector in a ymm register where it expected memory, and crashed reading address 0x10 (Debug and sanitizer builds;
+// docs/sanitizers.md). The optimised build inlines the helpers, so only a build like this one can see the bug on a CI
+// machine.
 #include <gtest/gtest.h>
 
 #include <cmath>
