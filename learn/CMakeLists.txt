@@ -18,7 +18,8 @@ target_link_libraries(safescad_learn_synthetic PUBLIC safescad_dds)
 # scripted drives of the loop's own simulator (the monitor's signal model, which a
 # design-time tool may link and a stage may not), and detection-lag perception models.
 add_executable(safescad-analyse-eval eval/main.cpp)
-target_link_libraries(safescad-analyse-eval PRIVATE safescad_analyse safescad_learn_synthetic safescad_monitor CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(safescad-analyse-eval PRIVATE safescad_analyse safescad_learn_synthetic safescad_monitor safescad_synth CLI11::CLI11
+                      nlohmann_json::nlohmann_json)
 
 # safescad-dnn-tail: per-driver diagnosis of the dnn analyser in the in-process loop
 # (validate's InProcessLoop): who is misread and why (docs/dnn.md).

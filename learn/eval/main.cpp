@@ -33,6 +33,7 @@
 #include "safescad/monitor/driver_model.hpp"
 #include "safescad/monitor/sample.hpp"
 #include "safescad/monitor/vehicle.hpp"
+#include "safescad/synth/perception.hpp"
 
 using namespace safescad;
 using namespace safescad::analyse;
@@ -386,31 +387,32 @@ int main(int argc, char** argv) {
       // Steady-state confusion per speed (UNKNOWN counted as the least attentive level: the
       // planner reads it so), the report held on a change and caught up after the measured
       // mean detection lag (exponential, rate 1 / lag).
-      nlohmann::ordered_json j;
-      j["format"] = "safescad-perception";
-      j["format_version"] = 1;
-      j["analyser"] = st.analyser;
+      synth::Perception model;
+      model.analyser = st.analyser;
+      model.hold_on_change = true;
       std::ostringstream cmd;
       for (int i = 0; i < argc; ++i) cmd << (i ? " " : "") << argv[i];
       const bool step = on_change == "step";
+      model.step_on_change = step;
       if (!step)
-        j["description"] =
+        model.description =
             "Detection-lag model of the " + st.analyser + " analyser measured by safescad-analyse-eval on " + signals +
             " signals: steady-state confusion after the window settles, the report held on a true change and caught up "
             "after an exponential lag with the measured mean (docs/synthesis.md, 'Perception-aware design space').";
       else
-        j["description"] = "Stepwise catch-up model of the " + st.analyser +
-                           " analyser measured by safescad-analyse-eval on " + signals +
-                           " signals: steady-state confusion after the window settles; a true change keeps the report, "
-                           "which then moves one "
-                           "level per redraw (on_change = step: A -> I is reported A -> S -> I), each step an "
-                           "exponential time whose rate is "
-                           "1 / the measured mean time per step, " +
-                           (step_rates == "level" ? std::string("per speed and true level")
-                                                  : std::string("per speed, pooled over the true levels")) +
-                           " (measurement.redraw_rate_fit; docs/synthesis.md, 'Perception-aware design space'). The "
-                           "start-up time before the "
-                           "first known report (measurement.<speed>.startup_first_known) is not part of the model.";
+        model.description =
+            "Stepwise catch-up model of the " + st.analyser + " analyser measured by safescad-analyse-eval on " +
+            signals +
+            " signals: steady-state confusion after the window settles; a true change keeps the report, "
+            "which then moves one "
+            "level per redraw (on_change = step: A -> I is reported A -> S -> I), each step an "
+            "exponential time whose rate is "
+            "1 / the measured mean time per step, " +
+            (step_rates == "level" ? std::string("per speed and true level")
+                                   : std::string("per speed, pooled over the true levels")) +
+            " (measurement.redraw_rate_fit; docs/synthesis.md, 'Perception-aware design space'). The "
+            "start-up time before the "
+            "first known report (measurement.<speed>.startup_first_known) is not part of the model.";
       nlohmann::ordered_json meas;
       meas["tool"] = cmd.str();
       if (step)
@@ -421,9 +423,10 @@ int main(int argc, char** argv) {
             std::string(step_rates == "speed" ? "; pooled over the three true levels of the speed" : "") +
             ". Changes never published (never_reached) are left out. Exponential steps are the model's assumption; "
             "per_step_lags gives the measured mean, sd and range.";
-      j["on_change"] = on_change;
-      j["levels"] = {"A", "S", "I"};
-      j["speeds"] = speed_names;
+      const std::vector<std::string> levels{"A", "S", "I"};
+      const int n = static_cast<int>(levels.size()), q = static_cast<int>(speeds_kmh.size());
+      model.confusion.resize(static_cast<size_t>(n * n * q));
+      model.redraw.resize(static_cast<size_t>(n * q));
       for (size_t v = 0; v < speeds_kmh.size(); ++v) {
         const SpeedResult& res = results[v];
         if (res.lag_n == 0) {
@@ -433,22 +436,22 @@ int main(int argc, char** argv) {
                        speed_names[v].c_str());
           return 2;
         }
-        nlohmann::json rows = nlohmann::json::array();
+        const int vi = static_cast<int>(v);
         for (int i = 0; i < 3; ++i) {
           double c[3] = {static_cast<double>(res.confusion[i][0]), static_cast<double>(res.confusion[i][1]),
                          static_cast<double>(res.confusion[i][2] + res.confusion[i][3])};
           const double tot = c[0] + c[1] + c[2];
-          nlohmann::json row = nlohmann::json::array();
-          for (int x = 0; x < 3; ++x) row.push_back(tot > 0 ? c[x] / tot : (x == i ? 1.0 : 0.0));
-          rows.push_back(row);
+          for (int x = 0; x < 3; ++x)
+            model.confusion[static_cast<size_t>((vi * n + i) * n + x)] =
+                synth::number(tot > 0 ? c[x] / tot : (x == i ? 1.0 : 0.0));
         }
-        j["confusion"][speed_names[v]] = rows;
+        auto set_redraw = [&](int l, double k) { model.redraw[static_cast<size_t>(vi * n + l)] = synth::number(k); };
         if (!step) {
-          j["redraw_rate"][speed_names[v]] = 1.0 / res.lag_mean();
+          for (int l = 0; l < n; ++l) set_redraw(l, 1.0 / res.lag_mean());
         } else {
           uint64_t steps = 0;
           double time = 0;
-          nlohmann::json per_level = nlohmann::json::array();
+          std::vector<double> per_level;
           for (int l = 0; l < 3; ++l) {
             const StepLags& sl = res.step[l];
             if (sl.steps() == 0 || !(sl.step_time() > 0)) {
@@ -462,10 +465,9 @@ int main(int argc, char** argv) {
             time += sl.step_time();
             per_level.push_back(static_cast<double>(sl.steps()) / sl.step_time());
           }
-          if (step_rates == "level")
-            j["redraw_rate"][speed_names[v]] = per_level;
-          else
-            j["redraw_rate"][speed_names[v]] = static_cast<double>(steps) / time;
+          for (int l = 0; l < n; ++l)
+            set_redraw(l,
+                       step_rates == "level" ? per_level[static_cast<size_t>(l)] : static_cast<double>(steps) / time);
         }
         nlohmann::ordered_json m;
         m["speed_kmh"] = speeds_kmh[v];
@@ -480,6 +482,9 @@ int main(int argc, char** argv) {
         m["startup_first_known"] = su;
         meas[speed_names[v]] = m;
       }
+      // The one writer of the format (synth); one redraw rate per speed unless fitted per level.
+      nlohmann::ordered_json j = synth::perception_json(model, levels, speed_names,
+                                                        /*redraw_scalar_when_uniform=*/step_rates != "level" || !step);
       j["measurement"] = meas;
       std::ofstream out(perception_out);
       out << j.dump(2) << "\n";
