@@ -289,6 +289,85 @@ Perception perception_from_counts(const std::vector<std::vector<std::vector<uint
   return p;
 }
 
+nlohmann::ordered_json confusion_counts_json(const ConfusionCounts& counts, const std::vector<std::string>& true_levels,
+                                             const std::vector<std::string>& reported_levels,
+                                             const nlohmann::json& meta) {
+  nlohmann::ordered_json j;
+  j["format"] = "safescad-confusion";
+  j["format_version"] = 1;
+  for (auto it = meta.begin(); it != meta.end(); ++it) j[it.key()] = it.value();
+  j["true_levels"] = true_levels;
+  j["reported_levels"] = reported_levels;
+  j["speeds"] = static_cast<int>(counts.size());
+  j["unit"] = "sensor samples";
+  uint64_t total = 0, agree = 0;
+  nlohmann::ordered_json per_speed = nlohmann::ordered_json::array();
+  for (size_t v = 0; v < counts.size(); ++v) {
+    nlohmann::ordered_json cm = nlohmann::ordered_json::array(), probs = nlohmann::ordered_json::array();
+    for (size_t t = 0; t < counts[v].size(); ++t) {
+      const std::vector<uint64_t>& row = counts[v][t];
+      uint64_t n = 0;
+      for (uint64_t x : row) n += x;
+      total += n;
+      if (t < row.size()) agree += row[t];
+      nlohmann::ordered_json cr = nlohmann::ordered_json::array(), pr = nlohmann::ordered_json::array();
+      for (uint64_t x : row) {
+        cr.push_back(x);
+        pr.push_back(n ? nlohmann::ordered_json(static_cast<double>(x) / static_cast<double>(n))
+                       : nlohmann::ordered_json(nullptr));
+      }
+      cm.push_back(cr);
+      probs.push_back(pr);
+    }
+    per_speed.push_back({{"speed", static_cast<int>(v)}, {"counts", cm}, {"probabilities", probs}});
+  }
+  j["matrices"] = per_speed;
+  j["samples"] = total;
+  j["accuracy"] = total ? nlohmann::ordered_json(static_cast<double>(agree) / static_cast<double>(total))
+                        : nlohmann::ordered_json(nullptr);
+  return j;
+}
+
+Result<ConfusionCounts> read_confusion_counts(const nlohmann::json& j, int true_levels, int min_columns,
+                                              int max_columns) {
+  auto err = [](const std::string& what) { return make_error(what); };
+  if (!j.is_object() || j.value("format", std::string()) != "safescad-confusion")
+    return err("member 'format' must be \"safescad-confusion\"");
+  if (!j.contains("format_version") || j["format_version"] != 1) return err("member 'format_version' must be 1");
+  if (!j.contains("speeds") || !j["speeds"].is_number_integer() || j["speeds"].get<int>() < 1)
+    return err("member 'speeds' must be an integer >= 1");
+  const int q = j["speeds"].get<int>();
+  if (!j.contains("matrices") || !j["matrices"].is_array() || static_cast<int>(j["matrices"].size()) != q)
+    return err("member 'matrices' must be an array of " + std::to_string(q) + " entries (one per speed)");
+  const std::string columns = min_columns == max_columns
+                                  ? std::to_string(min_columns)
+                                  : std::to_string(min_columns) + " or " + std::to_string(max_columns);
+  ConfusionCounts c(static_cast<size_t>(q));
+  for (int v = 0; v < q; ++v) {
+    const auto& m = j["matrices"][static_cast<size_t>(v)];
+    const std::string where = "matrices[" + std::to_string(v) + "]";
+    if (!m.is_object() || (m.contains("speed") && m["speed"] != v))
+      return err(where + ".speed must be " + std::to_string(v));
+    if (!m.contains("counts") || !m["counts"].is_array() || static_cast<int>(m["counts"].size()) != true_levels)
+      return err(where + ".counts must have " + std::to_string(true_levels) + " rows (one per true level)");
+    for (int t = 0; t < true_levels; ++t) {
+      const auto& row = m["counts"][static_cast<size_t>(t)];
+      const std::string rk = where + ".counts[" + std::to_string(t) + "]";
+      if (!row.is_array() || static_cast<int>(row.size()) < min_columns || static_cast<int>(row.size()) > max_columns)
+        return err(rk + " must have " + columns + " entries (the reported levels, then unknown), got " + row.dump());
+      std::vector<uint64_t> counts_row;
+      for (size_t r = 0; r < row.size(); ++r) {
+        const auto& x = row[r];
+        if (!x.is_number_unsigned() && !(x.is_number_integer() && x.get<int64_t>() >= 0))
+          return err(rk + "[" + std::to_string(r) + "] = " + x.dump() + " is not a count");
+        counts_row.push_back(x.get<uint64_t>());
+      }
+      c[static_cast<size_t>(v)].push_back(std::move(counts_row));
+    }
+  }
+  return c;
+}
+
 namespace {
 // safescad-validate's counts file (validate/src/confusion.cpp, docs/validation.md).
 Perception perception_from_validate_json(const nlohmann::json& j, const Reader& r, const Spec& s,
@@ -308,26 +387,10 @@ Perception perception_from_validate_json(const nlohmann::json& j, const Reader& 
       r.fail("redraw_rate", "missing: a counts file carries no redraw rate; give one (--redraw-rate)");
     redraw = r.number(j["redraw_rate"], "redraw_rate").value;
   }
-  std::vector<std::vector<std::vector<uint64_t>>> counts(static_cast<size_t>(q));
-  for (int v = 0; v < q; ++v) {
-    const std::string key = "matrices[" + std::to_string(v) + "].counts";
-    const nlohmann::json& m = j["matrices"][static_cast<size_t>(v)];
-    if (!m.is_object() || !m.contains("counts") || !m["counts"].is_array() || static_cast<int>(m["counts"].size()) != n)
-      r.fail(key, "expected " + std::to_string(n) + " rows (one per true level " + join_names(s.level_names) + ")");
-    for (int l = 0; l < n; ++l) {
-      const nlohmann::json& row = m["counts"][static_cast<size_t>(l)];
-      const std::string rk = key + "[" + std::to_string(l) + "]";
-      if (!row.is_array() || (static_cast<int>(row.size()) != n && static_cast<int>(row.size()) != n + 1))
-        r.fail(rk, "expected " + std::to_string(n) + " or " + std::to_string(n + 1) +
-                       " counts (reported levels, then UNKNOWN), got " + row.dump());
-      std::vector<uint64_t> c;
-      for (size_t x = 0; x < row.size(); ++x) {
-        if (!row[x].is_number_unsigned()) r.fail(rk + "[" + std::to_string(x) + "]", row[x].dump() + " is not a count");
-        c.push_back(row[x].get<uint64_t>());
-      }
-      counts[static_cast<size_t>(v)].push_back(std::move(c));
-    }
-  }
+  // The counts through the format's one reader: n rows, n columns or n + 1 with UNKNOWN.
+  auto read = read_confusion_counts(j, n, n, n + 1);
+  if (!read) r.fail_top(read.error().message);
+  const ConfusionCounts& counts = *read;
   std::string analyser;
   if (j.contains("analyser") && j["analyser"].is_string()) analyser = j["analyser"].get<std::string>();
   try {

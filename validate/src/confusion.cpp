@@ -4,6 +4,8 @@
 #include <limits>
 #include <stdexcept>
 
+#include "safescad/synth/perception.hpp"
+
 namespace safescad::validation {
 
 Confusion::Confusion(int speeds) : c_(static_cast<size_t>(speeds > 0 ? speeds : 0), Matrix{}) {}
@@ -59,66 +61,26 @@ double Confusion::accuracy() const noexcept {
 }
 
 nlohmann::json Confusion::to_json(const nlohmann::json& meta) const {
-  nlohmann::ordered_json j;
-  j["format"] = "safescad-confusion";
-  j["format_version"] = 1;
-  for (auto it = meta.begin(); it != meta.end(); ++it) j[it.key()] = it.value();
-  j["true_levels"] = {"A", "S", "I"};
-  j["reported_levels"] = {"A", "S", "I", "unknown"};
-  j["speeds"] = speeds();
-  j["unit"] = "sensor samples";
-  nlohmann::ordered_json per_speed = nlohmann::ordered_json::array();
-  for (int v = 0; v < speeds(); ++v) {
-    nlohmann::ordered_json counts = nlohmann::ordered_json::array(), probs = nlohmann::ordered_json::array();
+  synth::ConfusionCounts counts(static_cast<size_t>(speeds()));
+  for (int v = 0; v < speeds(); ++v)
     for (int t = 0; t < kTrueLevels; ++t) {
-      nlohmann::ordered_json cr = nlohmann::ordered_json::array(), pr = nlohmann::ordered_json::array();
-      for (int r = 0; r < kReportedLevels; ++r) {
-        cr.push_back(count(v, t, r));
-        const double p = probability(v, t, r);
-        pr.push_back(std::isnan(p) ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(p));
-      }
-      counts.push_back(cr);
-      probs.push_back(pr);
+      std::vector<uint64_t>& row = counts[static_cast<size_t>(v)].emplace_back();
+      for (int r = 0; r < kReportedLevels; ++r) row.push_back(count(v, t, r));
     }
-    per_speed.push_back({{"speed", v}, {"counts", counts}, {"probabilities", probs}});
-  }
-  j["matrices"] = per_speed;
-  j["samples"] = total();
-  j["accuracy"] = total() ? nlohmann::ordered_json(accuracy()) : nlohmann::ordered_json(nullptr);
-  return nlohmann::json::parse(j.dump());  // keeps the member order of the ordered object in the dump
+  // The format's one writer (synth/src/perception.cpp); parsed back so the member order of
+  // the ordered object is kept in the dump.
+  return nlohmann::json::parse(
+      synth::confusion_counts_json(counts, {"A", "S", "I"}, {"A", "S", "I", "unknown"}, meta).dump());
 }
 
 Result<Confusion> Confusion::from_json(const nlohmann::json& j, const std::string& source) {
-  auto err = [&](const std::string& what) { return make_error(source + ": " + what); };
-  if (!j.is_object() || j.value("format", std::string()) != "safescad-confusion")
-    return err("member 'format' must be \"safescad-confusion\"");
-  if (!j.contains("format_version") || j["format_version"] != 1) return err("member 'format_version' must be 1");
-  if (!j.contains("speeds") || !j["speeds"].is_number_integer() || j["speeds"].get<int>() < 1)
-    return err("member 'speeds' must be an integer >= 1");
-  const int q = j["speeds"].get<int>();
-  if (!j.contains("matrices") || !j["matrices"].is_array() || static_cast<int>(j["matrices"].size()) != q)
-    return err("member 'matrices' must be an array of " + std::to_string(q) + " entries (one per speed)");
-  Confusion c(q);
-  for (int v = 0; v < q; ++v) {
-    const auto& m = j["matrices"][static_cast<size_t>(v)];
-    const std::string where = "matrices[" + std::to_string(v) + "]";
-    if (!m.is_object() || !m.contains("speed") || m["speed"] != v)
-      return err(where + ".speed must be " + std::to_string(v));
-    if (!m.contains("counts") || !m["counts"].is_array() || m["counts"].size() != kTrueLevels)
-      return err(where + ".counts must have 3 rows (true A, S, I)");
-    for (int t = 0; t < kTrueLevels; ++t) {
-      const auto& row = m["counts"][static_cast<size_t>(t)];
-      if (!row.is_array() || row.size() != kReportedLevels)
-        return err(where + ".counts[" + std::to_string(t) + "] must have 4 entries (reported A, S, I, unknown)");
-      for (int r = 0; r < kReportedLevels; ++r) {
-        const auto& x = row[static_cast<size_t>(r)];
-        if (!x.is_number_unsigned() && !(x.is_number_integer() && x.get<int64_t>() >= 0))
-          return err(where + ".counts[" + std::to_string(t) + "][" + std::to_string(r) + "] = " + x.dump() +
-                     " is not a count");
-        c.add(v, t, r, x.get<uint64_t>());
-      }
-    }
-  }
+  auto read = synth::read_confusion_counts(j, kTrueLevels, kReportedLevels, kReportedLevels);
+  if (!read) return make_error(source + ": " + read.error().message);
+  Confusion c(static_cast<int>(read->size()));
+  for (size_t v = 0; v < read->size(); ++v)
+    for (size_t t = 0; t < kTrueLevels; ++t)
+      for (size_t r = 0; r < kReportedLevels; ++r)
+        c.add(static_cast<int>(v), static_cast<int>(t), static_cast<int>(r), (*read)[v][t][r]);
   return c;
 }
 

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "safescad/result.hpp"
 #include "safescad/synth/number.hpp"
 
 namespace safescad::synth {
@@ -90,6 +91,24 @@ std::string perception_to_json(const Perception& p, const Spec& spec);
 nlohmann::ordered_json perception_json(const Perception& p, const std::vector<std::string>& level_names,
                                        const std::vector<std::string>& speed_names,
                                        bool redraw_scalar_when_uniform = false);
+/// safescad-validate's counts file, format "safescad-confusion" v1 (docs/validation.md): per
+/// speed v, counts[v][t][r] = how often true level t was reported as r (the reported levels,
+/// then unknown). The one writer and reader of the format: validate's Confusion writes and
+/// reads through them, parse_perception_json reads a counts file through the reader.
+using ConfusionCounts = std::vector<std::vector<std::vector<uint64_t>>>;
+/// The file as JSON: format, format_version, the members of `meta`, true_levels,
+/// reported_levels, speeds, unit, matrices [{speed, counts, probabilities}], samples,
+/// accuracy (probabilities and accuracy null where there is no sample).
+nlohmann::ordered_json confusion_counts_json(const ConfusionCounts& counts, const std::vector<std::string>& true_levels,
+                                             const std::vector<std::string>& reported_levels,
+                                             const nlohmann::json& meta = nlohmann::json::object());
+/// The counts of such a file: format and format_version checked, "speeds" an integer >= 1,
+/// "matrices" one per speed (a "speed" member, where given, its index), `true_levels` rows
+/// of `min_columns`..`max_columns` non-negative integer counts each. The error names the
+/// member and the value ("matrices[1].counts[2][3] = -1 is not a count").
+Result<ConfusionCounts> read_confusion_counts(const nlohmann::json& j, int true_levels, int min_columns,
+                                              int max_columns);
+
 /// Checks a perception model against the spec's dimensions. Throws SpecError.
 void validate_perception(const Perception& p, const Spec& spec, const std::string& source);
 /// The identity model (perfect perception written as a perception model), for tests.

@@ -1,7 +1,8 @@
 // An analyser's confusion matrix as the closed loop measures it: per speed level v (the
 // commanded one, as the vehicle runs it), how often a sample whose true level is l was
 // reported as level l' (A, S, I or unknown). The file format (docs/validation.md,
-// "Confusion matrix format") is what a perception-aware spec takes.
+// "Confusion matrix format") is what a perception-aware spec takes; its one reader and writer
+// are synth's (read_confusion_counts, confusion_counts_json in safescad/synth/perception.hpp).
 #pragma once
 #include <array>
 #include <cstdint>
