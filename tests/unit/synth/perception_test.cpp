@@ -919,3 +919,25 @@ TEST(Perception, ShippedRulesLagModel) {
   EXPECT_GT(e.value[0], p.value[0]);
   EXPECT_GT(e.value[2], p.value[2]);
 }
+
+// The counts file's one writer and reader (validate's Confusion uses them for 3 levels):
+// any number of levels round-trips, and a bad entry is named.
+TEST(Perception, CountsFileRoundTripsForAnyLevelCount) {
+  const ConfusionCounts counts = {{{5, 1, 0}, {0, 7, 2}}, {{0, 0, 0}, {3, 4, 1}}};  // 2 speeds, 2 levels + unknown
+  const nlohmann::json j = nlohmann::json::parse(
+      confusion_counts_json(counts, {"A", "I"}, {"A", "I", "unknown"}, {{"analyser", "x"}}).dump());
+  EXPECT_EQ(j["format"], "safescad-confusion");
+  EXPECT_EQ(j["analyser"], "x");
+  EXPECT_EQ(j["samples"], 23);
+  EXPECT_TRUE(j["matrices"][1]["probabilities"][0][0].is_null());
+  auto back = read_confusion_counts(j, 2, 2, 3);
+  ASSERT_TRUE(back) << back.error().message;
+  EXPECT_EQ(*back, counts);
+  nlohmann::json bad = j;
+  bad["matrices"][1]["counts"][1][2] = -1;
+  auto r = read_confusion_counts(bad, 2, 2, 3);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("matrices[1].counts[1][2] = -1 is not a count"), std::string::npos)
+      << r.error().message;
+  EXPECT_FALSE(read_confusion_counts(j, 3, 3, 4));  // 2 rows where 3 true levels are expected
+}
