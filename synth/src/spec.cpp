@@ -32,17 +32,9 @@ Number number(double value) { return Number{value, shortest(value)}; }
 
 Spec parse_spec(std::string_view text, const std::string& source) {
   // ASCII only: Debian 12's toml++ 3.3 has undefined behaviour on some non-ASCII input.
-  if (const std::string why = safescad::non_ascii_problem(text); !why.empty())
-    throw SpecError("spec " + source + ": " + why);
-  text = safescad::strip_bom(text);
   toml::table root;
-  try {
-    root = toml::parse(text, source);
-  } catch (const toml::parse_error& e) {
-    std::ostringstream o;
-    o << "spec " << source << ":" << e.source().begin.line << ":" << e.source().begin.column << ": " << e.description();
-    throw SpecError(o.str());
-  }
+  if (const std::string why = safescad::parse_toml_text(text, source, root); !why.empty())
+    throw SpecError("spec " + why);
   Reader r(source);
   r.check_keys(root,
                {"format", "format_version", "id", "description", "journey_length", "planning_rate", "timer_rate",

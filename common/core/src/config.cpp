@@ -56,20 +56,25 @@ std::string unreadable_reason(const std::string& path, std::uintmax_t max_bytes)
   return "";
 }
 
-ConfigReader ConfigReader::from_string(std::string_view text, std::string source) {
-  if (const std::string why = non_ascii_problem(text); !why.empty())
-    throw StartupError("configuration " + source + ": " + why);
+std::string parse_toml_text(std::string_view text, const std::string& source, toml::table& out) {
+  if (const std::string why = non_ascii_problem(text); !why.empty()) return source + ": " + why;
   text = strip_bom(text);
   try {
-    auto root = std::make_shared<toml::table>(toml::parse(text, source));
-    const toml::table* t = root.get();
-    return ConfigReader(std::move(root), t, std::move(source));
+    out = toml::parse(text, source);
   } catch (const toml::parse_error& e) {
     std::ostringstream o;
-    o << "configuration " << source << ":" << e.source().begin.line << ":" << e.source().begin.column << ": "
-      << e.description();
-    throw StartupError(o.str());
+    o << source << ":" << e.source().begin.line << ":" << e.source().begin.column << ": " << e.description();
+    return o.str();
   }
+  return "";
+}
+
+ConfigReader ConfigReader::from_string(std::string_view text, std::string source) {
+  auto root = std::make_shared<toml::table>();
+  if (const std::string why = parse_toml_text(text, source, *root); !why.empty())
+    throw StartupError("configuration " + why);
+  const toml::table* t = root.get();
+  return ConfigReader(std::move(root), t, std::move(source));
 }
 
 ConfigReader ConfigReader::from_file(const std::string& path) {

@@ -27,6 +27,13 @@ std::string non_ascii_problem(std::string_view text);
 /// `text` without a leading UTF-8 byte-order mark.
 std::string_view strip_bom(std::string_view text);
 
+/// Parses TOML text the one way configuration-like files are parsed (a process's
+/// configuration, a synthesis spec): ASCII only (non_ascii_problem), a leading byte-order
+/// mark skipped, a toml++ parse error as "SOURCE:LINE:COLUMN: description". Returns "" and
+/// sets `out`, else the message ("SOURCE: ..." or "SOURCE:L:C: ..."), which the caller
+/// prefixes with the file's kind and throws as its own error type.
+std::string parse_toml_text(std::string_view text, const std::string& source, toml::table& out);
+
 /// Configuration, security, table, spec and model files are regular files of bounded size.
 /// Anything else (a device such as /dev/zero, a FIFO, a directory, a file over max_bytes)
 /// would hang or exhaust memory at start-up if read: returns why `path` must not be read
