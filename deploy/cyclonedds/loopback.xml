@@ -32,5 +32,13 @@
       <NackDelay>10ms</NackDelay>
       <AutoReschedNackDelay>200ms</AutoReschedNackDelay>
     </Internal>
+    <!-- Receive buffers of 256 KiB (default 1 MiB). Cyclone carves received messages out of
+         one such buffer per receive thread and maps a fresh one when it is full, so the
+         resident set rises by up to the buffer's size and falls again: with 1 MiB that
+         saw-tooth alone exceeded the day's 1 MiB memory budget per stage (docs/failsafe.md
+         "The day"). The loop's messages are at most a few KiB. -->
+    <Sizing>
+      <ReceiveBufferSize>256KiB</ReceiveBufferSize>
+    </Sizing>
   </Domain>
 </CycloneDDS>
