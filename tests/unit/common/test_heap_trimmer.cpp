@@ -59,9 +59,7 @@ TEST(HeapTrimmer, GivesTheFreedPagesInsideTheHeapBack) {
 
 TEST(HeapTrimmer, StopsPromptlyAndANonPositivePeriodDoesNothing) {
   const auto t0 = std::chrono::steady_clock::now();
-  {
-    HeapTrimmer hourly(std::chrono::hours(1));
-  }
+  { HeapTrimmer hourly(std::chrono::hours(1)); }
   EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(1)) << "the destructor waited for the period";
   HeapTrimmer off(std::chrono::milliseconds(0));
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
