@@ -35,6 +35,9 @@ bool eventually(Pred p, std::chrono::milliseconds limit) {
 }
 
 TEST(HeapTrimmer, GivesTheFreedPagesInsideTheHeapBack) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  GTEST_SKIP() << "a sanitizer's allocator replaces glibc's heap, which malloc_trim trims";
+#endif
   // 32 MiB of small blocks, then every block freed but one in 256: the heap's top stays
   // in use, so nothing is trimmed by free() itself, and the holes are whole pages.
   constexpr size_t kBlocks = 300'000, kSize = 112;
@@ -53,7 +56,6 @@ TEST(HeapTrimmer, GivesTheFreedPagesInsideTheHeapBack) {
   std::printf("RSS %ld KiB with the holes, %ld KiB after %llu trim(s), longest %lld us\n", before, after,
               static_cast<unsigned long long>(trimmer.trims()), static_cast<long long>(trimmer.max_us()));
   EXPECT_LT(after, before - 16 * 1024) << "the trim gave back less than half of the 32 MiB freed";
-  EXPECT_GE(trimmer.max_us(), 0);
   for (char* b : blocks) std::free(b);
 }
 

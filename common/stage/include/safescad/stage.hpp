@@ -58,11 +58,6 @@ class ShutdownSignal {
   std::thread waiter_;
 };
 
-/// The stage runtime that every stage executable's main is: the shutdown signal first (so
-/// every thread inherits the blocked signals), the command line (the common options plus
-/// the stage's own, which add_options adds), their validation, logging, then the node.
-/// `--help` exits 0; a command-line error, a StartupError or any other exception from the
-/// node is printed as "safescad-<stage>: ..." and exits 2.
 /// Sets glibc's malloc up for a process that runs for days (run_stage calls it first): a
 /// fixed mmap threshold of 64 KiB and at most two arenas, so that RSS follows the live
 /// heap instead of keeping every freed large buffer (docs/failsafe.md "The day"). Does
@@ -98,6 +93,12 @@ class HeapTrimmer {
   std::thread thread_;
 };
 
+/// The stage runtime that every stage executable's main is: the allocator's settings
+/// (tune_allocator), the shutdown signal (before any other thread, so every thread inherits
+/// the blocked signals), a HeapTrimmer for the process's life, the command line (the common options plus
+/// the stage's own, which add_options adds), their validation, logging, then the node.
+/// `--help` exits 0; a command-line error, a StartupError or any other exception from the
+/// node is printed as "safescad-<stage>: ..." and exits 2.
 using NodeFn = std::function<int(const CommonOptions&, ShutdownSignal&)>;
 int run_stage(const std::string& stage, const std::string& description, int argc, char** argv,
               const std::function<void(CLI::App&)>& add_options, const NodeFn& node);
