@@ -287,13 +287,17 @@ TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {
   // 50 % (measured ~1.1 s).
   const double slack = (permille >= 500 ? 2.0 : 1.0) * scale;
   // Loss applies to discovery too: at 50 % matching took up to 10 s here, so the stages get
-  // that long before the journey starts.
+  // 15 s before the journey starts (and once it took more than 20 s, hence the driver's
+  // quiet first 30 s below).
   Loop loop(20 + permille / 100, scale, permille >= 500 ? 15.0 : 5.0);
   const std::vector<std::string> env = {safescad::testing::lossy_dds_env(permille)};
   start_downstream(loop, acoustic_then_both(), env);
   loop.observe();
-  loop.start("monitor", {"--driver-script", "0:A,10:S,40:I", "--journey", "70", "--seed", "3", "--rate", "20"}, env);
-  wait_exit(loop, "monitor", 35.0);
+  // The driver becomes S at 30 s and I at 60 s journey time: 6 s real of the journey, after
+  // the start-up's wait, for lossy discovery to match the loop before anything happens.
+  constexpr double s_at = 30.0, i_at = 60.0, tau = 15.0;
+  loop.start("monitor", {"--driver-script", "0:A,30:S,60:I", "--journey", "90", "--seed", "3", "--rate", "20"}, env);
+  wait_exit(loop, "monitor", 40.0);
   ASSERT_EQ(loop.stage("monitor").poll().value_or(-1), 0) << loop.log_of("monitor");
   loop.stage("analyse").stop();
   loop.stage("plan").stop();
@@ -310,7 +314,7 @@ TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {
                                     [](const Received& p) { return p.plan.level == safescad_msg_LEVEL_ATTENTIVE; });
   ASSERT_NE(first_a, plans.end()) << loop.log_of("plan");
   const double connected_s = ns_to_seconds(first_a->plan.stamp.sim_ns);
-  ASSERT_LT(connected_s, 10.0 + slack) << "the loop connected only at journey time " << connected_s << " s";
+  ASSERT_LT(connected_s, s_at + slack) << "the loop connected only at journey time " << connected_s << " s";
   const auto cmds = loop.commands();
   const Received *acoustic = nullptr, *mrm = nullptr;
   for (const auto& c : cmds) {
@@ -318,10 +322,10 @@ TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {
     if (!mrm && c.cmd.mrm) mrm = &c;
   }
   ASSERT_NE(acoustic, nullptr);
-  const double acoustic_due = std::max(10.0, connected_s);
+  const double acoustic_due = std::max(s_at, connected_s);
   EXPECT_NEAR(ns_to_seconds(acoustic->cmd.stamp.sim_ns), acoustic_due + slack / 2, slack / 2);
   ASSERT_NE(mrm, nullptr);
-  EXPECT_NEAR(ns_to_seconds(mrm->cmd.stamp.sim_ns), 55.0 + slack / 2, slack / 2);
+  EXPECT_NEAR(ns_to_seconds(mrm->cmd.stamp.sim_ns), i_at + tau + slack / 2, slack / 2);
 
   const auto mon = read_json(loop.stats_path("monitor"));
   const auto an = read_json(loop.stats_path("analyse"));
@@ -347,7 +351,7 @@ TEST_P(Loss, ReliableTopicsLoseNothingAndTheLoopStillActs) {
       "%g sent in all), reliable topics lost 0; acoustic %.2f s and MRM %.2f s real after their due times\n",
       permille / 10.0, connected_s, 100 * measured, gaps, got + gaps, sent - got, sent,
       (ns_to_seconds(acoustic->cmd.stamp.sim_ns) - acoustic_due) / scale,
-      (ns_to_seconds(mrm->cmd.stamp.sim_ns) - 55.0) / scale);
+      (ns_to_seconds(mrm->cmd.stamp.sim_ns) - i_at - tau) / scale);
   EXPECT_NEAR(measured, permille / 1000.0, 0.08);
 }
 
