@@ -72,6 +72,38 @@ std::vector<std::pair<std::string, int>> prism_redraw_updates(const Perception& 
   return out;
 }
 
+// The perception model's constants: p_<speed>_<true>_<reported> and kappa_<speed>_<true>.
+std::string prism_report_name(const Spec& s, int v, int l, int r) {
+  return "p_" + s.speed_names[static_cast<size_t>(v)] + "_" + s.level_names[static_cast<size_t>(l)] + "_" +
+         s.level_names[static_cast<size_t>(r)];
+}
+std::string prism_redraw_name(const Spec& s, int v, int l) {
+  return "kappa_" + s.speed_names[static_cast<size_t>(v)] + "_" + s.level_names[static_cast<size_t>(l)];
+}
+
+// Every P(reported | true, speed), each redraw rate and the step fractions, as constants;
+// for the perception model with and without the MRM.
+void prism_perception_constants(const Perception& pm, const Spec& s, std::ostringstream& m) {
+  const int n = s.dims.levels, q = s.dims.speeds;
+  for (int v = 0; v < q; ++v)
+    for (int l = 0; l < n; ++l) {
+      double sum = 0;
+      for (int r = 0; r < n; ++r) sum += pm.confusion[static_cast<size_t>((v * n + l) * n + r)].value;
+      for (int r = 0; r < n; ++r) {
+        const Number& x = pm.confusion[static_cast<size_t>((v * n + l) * n + r)];
+        // Exactly the written number when the row sums to 1; otherwise the normalised value.
+        m << "const double " << prism_report_name(s, v, l, r) << " = "
+          << (sum == 1.0 ? prism_number(x) : prism_number(Number{pm.probability(n, v, l, r), ""})) << "; // P(reported "
+          << s.level_names[static_cast<size_t>(r)] << " | true " << s.level_names[static_cast<size_t>(l)] << ", speed "
+          << s.speed_names[static_cast<size_t>(v)] << ")\n";
+      }
+      m << "const double " << prism_redraw_name(s, v, l) << " = "
+        << prism_number(pm.redraw[static_cast<size_t>(v * n + l)])
+        << "; // redraw rate of the report while the true level stays\n";
+    }
+  prism_step_fraction_constants(pm, s, m);
+}
+
 // The perception-aware commands outside an MRM (docs/synthesis.md, "Perception"): driver
 // changes, the report's redraws, the timer, the attentive reset and the options, all by the
 // reported level r. With `mrm` (prism_mrm_perceived_commands) each is guarded by !z, and a
@@ -155,7 +187,7 @@ void prism_perceived_commands(const DesignSpace& ds, std::ostringstream& m, P&& 
 std::string prism_perception_model(const DesignSpace& ds, const Options* controller) {
   const Spec& s = ds.spec();
   const Perception& pm = *s.perception;
-  const int n = s.dims.levels, C = ds.combinations(), q = s.dims.speeds;
+  const int n = s.dims.levels, C = ds.combinations();
   std::ostringstream m;
   m << "// Safe-SCAD controller design space for spec '" << s.id << "' with the perception model of analyser '"
     << pm.analyser
@@ -167,29 +199,9 @@ std::string prism_perception_model(const DesignSpace& ds, const Options* control
   m << "const double T = " << prism_number(s.journey_length) << "; // journey length (s)\n";
   m << "const double mu = " << prism_number(s.planning_rate) << "; // planning rate\n";
   m << "const double theta = " << prism_number(s.timer_rate) << "; // timer rate\n\n";
-  auto pname = [&](int v, int l, int r) {
-    return "p_" + s.speed_names[static_cast<size_t>(v)] + "_" + s.level_names[static_cast<size_t>(l)] + "_" +
-           s.level_names[static_cast<size_t>(r)];
-  };
-  auto kname = [&](int v, int l) {
-    return "kappa_" + s.speed_names[static_cast<size_t>(v)] + "_" + s.level_names[static_cast<size_t>(l)];
-  };
-  for (int v = 0; v < q; ++v)
-    for (int l = 0; l < n; ++l) {
-      double sum = 0;
-      for (int r = 0; r < n; ++r) sum += pm.confusion[static_cast<size_t>((v * n + l) * n + r)].value;
-      for (int r = 0; r < n; ++r) {
-        const Number& x = pm.confusion[static_cast<size_t>((v * n + l) * n + r)];
-        // Exactly the written number when the row sums to 1; otherwise the normalised value.
-        m << "const double " << pname(v, l, r) << " = "
-          << (sum == 1.0 ? prism_number(x) : prism_number(Number{pm.probability(n, v, l, r), ""})) << "; // P(reported "
-          << s.level_names[static_cast<size_t>(r)] << " | true " << s.level_names[static_cast<size_t>(l)] << ", speed "
-          << s.speed_names[static_cast<size_t>(v)] << ")\n";
-      }
-      m << "const double " << kname(v, l) << " = " << prism_number(pm.redraw[static_cast<size_t>(v * n + l)])
-        << "; // redraw rate of the report while the true level stays\n";
-    }
-  prism_step_fraction_constants(pm, s, m);
+  auto pname = [&](int v, int l, int r) { return prism_report_name(s, v, l, r); };
+  auto kname = [&](int v, int l) { return prism_redraw_name(s, v, l); };
+  prism_perception_constants(pm, s, m);
   m << "\n";
   for (int l = 1; l < n; ++l)
     for (int k = 0; k < C; ++k) {
@@ -277,29 +289,10 @@ std::string prism_mrm_model(const DesignSpace& ds, const Options* controller) {
   m << "const int K = " << K << "; // Erlang phases of the window\n";
   m << "const double nu = K / tau; // phase rate\n\n";
   const bool per = ds.perceived();
-  auto pname = [&](int v, int l, int r) {
-    return "p_" + s.speed_names[static_cast<size_t>(v)] + "_" + s.level_names[static_cast<size_t>(l)] + "_" +
-           s.level_names[static_cast<size_t>(r)];
-  };
-  auto kname = [&](int v, int l) {
-    return "kappa_" + s.speed_names[static_cast<size_t>(v)] + "_" + s.level_names[static_cast<size_t>(l)];
-  };
+  auto pname = [&](int v, int l, int r) { return prism_report_name(s, v, l, r); };
+  auto kname = [&](int v, int l) { return prism_redraw_name(s, v, l); };
   if (per) {
-    const Perception& pm = *s.perception;
-    for (int v = 0; v < q; ++v)
-      for (int l = 0; l < n; ++l) {
-        double sum = 0;
-        for (int r = 0; r < n; ++r) sum += pm.confusion[static_cast<size_t>((v * n + l) * n + r)].value;
-        for (int r = 0; r < n; ++r)
-          m << "const double " << pname(v, l, r) << " = "
-            << (sum == 1.0 ? prism_number(pm.confusion[static_cast<size_t>((v * n + l) * n + r)])
-                           : prism_number(Number{pm.probability(n, v, l, r), ""}))
-            << "; // P(reported " << s.level_names[static_cast<size_t>(r)] << " | true "
-            << s.level_names[static_cast<size_t>(l)] << ", speed " << s.speed_names[static_cast<size_t>(v)] << ")\n";
-        m << "const double " << kname(v, l) << " = " << prism_number(pm.redraw[static_cast<size_t>(v * n + l)])
-          << "; // redraw rate of the report while the true level stays\n";
-      }
-    prism_step_fraction_constants(pm, s, m);
+    prism_perception_constants(*s.perception, s, m);
     m << "\n";
   }
   for (int l = 1; l < n; ++l)
