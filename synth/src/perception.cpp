@@ -498,15 +498,20 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
     }
   };
   const nlohmann::json& rd = redraw && !j.contains("redraw_rate") ? nlohmann::json(0) : need("redraw_rate");
-  if (rd.is_object()) {
-    for (const auto& [k, v] : rd.items())
+  // An object by speed name must name every speed and nothing else; fn(v, value, key) per speed.
+  auto each_speed = [&](const nlohmann::json& node, const std::string& key, auto&& fn) {
+    for (const auto& [k, x] : node.items())
       if (std::find(s.speed_names.begin(), s.speed_names.end(), k) == s.speed_names.end())
-        r.fail("redraw_rate." + k, "unknown speed (expected one of " + join_names(s.speed_names) + ")");
+        r.fail(key + "." + k, "unknown speed (expected one of " + join_names(s.speed_names) + ")");
     for (int v = 0; v < q; ++v) {
       const std::string& sp = s.speed_names[static_cast<size_t>(v)];
-      if (!rd.contains(sp)) r.fail("redraw_rate." + sp, "missing");
-      per_level(rd.at(sp), "redraw_rate." + sp, v);
+      if (!node.contains(sp)) r.fail(key + "." + sp, "missing");
+      fn(v, node.at(sp), key + "." + sp);
     }
+  };
+  if (rd.is_object()) {
+    each_speed(rd, "redraw_rate",
+               [&](int v, const nlohmann::json& x, const std::string& key) { per_level(x, key, v); });
   } else {
     for (int v = 0; v < q; ++v) per_level(rd, "redraw_rate", v);
   }
@@ -523,14 +528,9 @@ Perception parse_perception_json(std::string_view text, const std::string& sourc
     const nlohmann::json& sf = j["step_fraction"];
     p.step_fraction.resize(static_cast<size_t>(q));
     if (sf.is_object()) {
-      for (const auto& [k, v] : sf.items())
-        if (std::find(s.speed_names.begin(), s.speed_names.end(), k) == s.speed_names.end())
-          r.fail("step_fraction." + k, "unknown speed (expected one of " + join_names(s.speed_names) + ")");
-      for (int v = 0; v < q; ++v) {
-        const std::string& sp = s.speed_names[static_cast<size_t>(v)];
-        if (!sf.contains(sp)) r.fail("step_fraction." + sp, "missing");
-        p.step_fraction[static_cast<size_t>(v)] = fraction(sf.at(sp), "step_fraction." + sp);
-      }
+      each_speed(sf, "step_fraction", [&](int v, const nlohmann::json& x, const std::string& key) {
+        p.step_fraction[static_cast<size_t>(v)] = fraction(x, key);
+      });
     } else {
       p.step_fraction.assign(static_cast<size_t>(q), fraction(sf, "step_fraction"));
     }
