@@ -43,7 +43,7 @@ add_library(safescad_signing STATIC signing/src/table_signature.cpp signing/src/
 target_include_directories(safescad_signing PUBLIC signing/include)
 target_link_libraries(safescad_signing PUBLIC safescad_core safescad_dds PRIVATE OpenSSL::Crypto)
 
-add_library(safescad_stage STATIC stage/src/stage.cpp)
+add_library(safescad_stage STATIC stage/src/stage.cpp stage/src/stage_loop.cpp)
 target_include_directories(safescad_stage PUBLIC stage/include)
 target_link_libraries(safescad_stage PUBLIC safescad_dds CLI11::CLI11 spdlog::spdlog PRIVATE Threads::Threads)
 

@@ -14,16 +14,12 @@
 #include "safescad/config.hpp"
 #include "safescad/dds.hpp"
 #include "safescad/stage.hpp"
+#include "safescad/stage_loop.hpp"
 #include "safescad/stats.hpp"
 #include "safescad/topic_health.hpp"
 #include "safescad/topics.hpp"
 
 namespace safescad::analyse {
-namespace {
-constexpr intptr_t kTagSensor = 1;
-constexpr intptr_t kTagShutdown = 2;
-}  // namespace
-
 int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& shutdown) {
   const analyse::AnalyserRegistry registry = analyse::builtin_registry();
   const std::string& analyser_name = o.analyser;
@@ -58,9 +54,8 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   spdlog::info("{}: {}", sensor_topic.name(), dds::to_string(dds::describe(sensor_profile, sensor_qos)));
   spdlog::info("{}: {}", att_topic.name(), dds::to_string(dds::describe(att_profile, att_qos)));
 
-  dds::WaitSet ws(pp);
-  ws.attach(reader, kTagSensor);
-  shutdown.attach(pp, ws, kTagShutdown);
+  StageLoop loop(pp, shutdown, common.dispatch == "listener");
+  loop.listen(reader);
 
   StageCounters counters;
   TopicCounters& sc = counters[sensor_topic.name()];
@@ -73,11 +68,7 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   ReadAccount sensor_read(sensor_topic.name(), sc);
   auto publish = [&](const msg::Attentiveness& m) { write_counted(writer, m, att_account); };
 
-  while (!shutdown.requested()) {
-    // Sleep until a sample arrives or until the stream would become stale.
-    int64_t wait_ns = clock.to_real_ns(pipe.time_to_next_tick_ns(clock.now_ns()));
-    wait_ns = std::clamp<int64_t>(wait_ns, 100'000, 1'000'000'000);
-    (void)ws.wait(wait_ns);
+  loop.run([&] {
     take_counted(reader, sensor_read, [&](const msg::SensorSample& s, const dds_sample_info_t& info) {
       ++sc.received;
       if (seqs.observe(reader.writer_id(info), s.stamp.seq, sc) == SequenceTracker::Verdict::Duplicate) return;
@@ -89,7 +80,9 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
       writers_alive = ev.writers_alive;
     }
     if (auto m = pipe.on_tick(clock.now_ns())) publish(*m);
-  }
+    // Sleep until a sample arrives or until the stream would become stale.
+    return std::clamp<int64_t>(clock.to_real_ns(pipe.time_to_next_tick_ns(clock.now_ns())), 100'000, 1'000'000'000);
+  });
 
   const analyse::PipelineStats& st = pipe.stats();
   sc.rejected = st.samples_with_rejects;
@@ -97,6 +90,7 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   extra["analyser"] = std::string(pipe.analyser().name());
   extra["model_version"] = pipe.analyser().model_version();
   extra["feature_set_version"] = analyse::kFeatureSetVersion;
+  extra["steps"] = {{"on_arrival", loop.listener_steps()}, {"on_thread", loop.thread_steps()}};
   write_stats_file(common.stats_path, "analyse", counters, extra);
   log_counters(counters);
   spdlog::info(

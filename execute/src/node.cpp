@@ -9,13 +9,12 @@
 #include "safescad/execute/config.hpp"
 #include "safescad/execute/executor.hpp"
 #include "safescad/stage.hpp"
+#include "safescad/stage_loop.hpp"
 #include "safescad/topic_health.hpp"
 #include "safescad/topics.hpp"
 
 namespace safescad::execute {
 namespace {
-enum Tag : intptr_t { kShutdown = 1, kPlans, kAttentiveness };
-
 const char* event_name(execute::Event::Kind k) {
   switch (k) {
     case execute::Event::TransitionDemand:
@@ -75,10 +74,9 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   int32_t planners_alive = 0;
   uint64_t stop_notices = 0;
 
-  dds::WaitSet ws(pp);
-  shutdown.attach(pp, ws, kShutdown);
-  ws.attach(r_plan, kPlans);
-  ws.attach(r_att, kAttentiveness);
+  StageLoop loop(pp, shutdown, common.dispatch == "listener");
+  loop.listen(r_plan);
+  loop.listen(r_att);
 
   auto publish = [&](const execute::Command& c) {
     msg::ActuatorCommand m{};
@@ -102,12 +100,7 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
     }
   };
 
-  while (!shutdown.requested()) {
-    int64_t timeout = 1'000'000'000;
-    if (auto d = ex.next_deadline_ns())
-      timeout = std::clamp<int64_t>(clock.to_real_ns(*d - clock.now_ns()), 0, timeout);
-    ws.wait(timeout);
-
+  loop.run([&] {
     take_counted(r_att, read_att, [&](const msg::Attentiveness& a, const dds_sample_info_t& info) {
       ++c_att.received;
       seq_att.observe(r_att.writer_id(info), a.stamp.seq, c_att);
@@ -158,7 +151,12 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
     }
     planners_alive = evp.writers_alive;
     take_health(r_att, att_health);
-  }
+
+    int64_t timeout = 1'000'000'000;
+    if (auto d = ex.next_deadline_ns())
+      timeout = std::clamp<int64_t>(clock.to_real_ns(*d - clock.now_ns()), 0, timeout);
+    return timeout;
+  });
 
   nlohmann::json events = nlohmann::json::array();
   uint64_t tds = 0;
@@ -178,7 +176,8 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
                       {"in_effect", ex.plan_answers().in_effect},
                       {"held_by_mrm", ex.plan_answers().held_by_mrm},
                       {"stop_notices", stop_notices}}},
-                    {"events", events}});
+                    {"events", events},
+                    {"steps", {{"on_arrival", loop.listener_steps()}, {"on_thread", loop.thread_steps()}}}});
   log_counters(counters);
   return 0;
 }

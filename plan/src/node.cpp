@@ -12,6 +12,7 @@
 #include "safescad/plan/config.hpp"
 #include "safescad/plan/controller.hpp"
 #include "safescad/stage.hpp"
+#include "safescad/stage_loop.hpp"
 #include "safescad/table_message.hpp"
 #include "safescad/table_trust.hpp"
 #include "safescad/topic_health.hpp"
@@ -19,8 +20,6 @@
 
 namespace safescad::plan {
 namespace {
-enum Tag : intptr_t { kShutdown = 1, kAttentiveness, kTables, kCommands };
-
 const char* wake_name(plan::WakeReason w) {
   switch (w) {
     case plan::WakeReason::Timer:
@@ -90,8 +89,9 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   dds::Writer<msg::Plan> w_plan(pp, t_plan, dds::Qos(dds::TopicTraits<msg::Plan>::profile, plan_qos));
   // Commands are transient-local: after a restart the newest one tells which combination
   // the effectors run, so the table lookup resumes where the previous planner left off.
-  dds::Reader<msg::ActuatorCommand> r_cmd(
-      pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event_qos_settings()));
+  // Deleted once the resume is over: every command would otherwise be sent to it too.
+  std::optional<dds::Reader<msg::ActuatorCommand>> r_cmd;
+  r_cmd.emplace(pp, t_cmd, dds::Qos(dds::TopicTraits<msg::ActuatorCommand>::profile, event_qos_settings()));
   spdlog::info("QoS {}: {}", t_att.name(),
                dds::to_string(dds::describe(dds::TopicTraits<msg::Attentiveness>::profile, stream)));
   spdlog::info("QoS {}: {}", t_plan.name(),
@@ -114,11 +114,10 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   uint64_t level_wakes = 0, timer_wakes = 0, stale_wakes = 0, tables_rejected = 0;
   bool resumed = false, have_decided = false;
 
-  dds::WaitSet ws(pp);
-  shutdown.attach(pp, ws, kShutdown);
-  ws.attach(r_att, kAttentiveness);
-  ws.attach(r_tab, kTables);
-  ws.attach(r_cmd, kCommands);
+  StageLoop loop(pp, shutdown, common.dispatch == "listener");
+  loop.listen(r_att);
+  loop.attach(r_tab);
+  loop.attach(*r_cmd);
 
   auto make_plan = [&](const plan::Decision& d, int64_t origin_wall_ns, safescad_msg_Wake wake) {
     msg::Plan p{};
@@ -152,20 +151,26 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   int64_t last_assert = 0;
   bool hung = false;
   const int64_t resume_until = wall_now_ns() + 500'000'000;
-  while (!shutdown.requested()) {
+  auto next_wake = [&] {
     int64_t timeout = assert_every_ns;
     const int64_t now0 = clock.now_ns();
     auto until = [&](int64_t t) { timeout = std::clamp<int64_t>(clock.to_real_ns(t - now0), 0, timeout); };
     if (auto t = ctl.next_timer_ns()) until(*t);
     until(ctl.next_stale_check_ns());
-    ws.wait(timeout);
-    if (hang_at_s >= 0 && clock.now_s() >= hang_at_s) {
-      // Fault injection for tests: the loop stops (the process and the middleware's
-      // threads stay alive), exactly like a deadlocked planner thread.
+    return timeout;
+  };
+  loop.run([&]() -> int64_t {
+    if (!hung && hang_at_s >= 0 && clock.now_s() >= hang_at_s) {
       spdlog::warn("fault injection: planner loop hangs now (t={:.2f}s)", clock.now_s());
-      while (!shutdown.requested()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
       hung = true;
-      break;
+    }
+    if (hung) {
+      // Fault injection for tests: the loop stops (the process and the middleware's
+      // threads stay alive), like a deadlocked planner thread. Unread samples and statuses
+      // keep the waitset triggered, hence the sleep on the stage's thread. It holds the
+      // loop's lock meanwhile, so a step on arrival waits for it and then returns here.
+      if (loop.on_stage_thread()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      return 0;
     }
     if (const int64_t w = wall_now_ns(); w - last_assert >= assert_every_ns) {
       w_plan.assert_liveliness();
@@ -176,18 +181,24 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
     // (transient-local, so a restarted planner gets it). Classifications wait in their
     // reader for up to 0.5 s after start-up (resume_until), so the history can arrive first.
     const bool resuming = !resumed && !have_decided && wall_now_ns() < resume_until;
-    std::optional<msg::ActuatorCommand> newest;
-    take_counted(r_cmd, read_cmd, [&](const msg::ActuatorCommand& c, const dds_sample_info_t&) {
-      if (!newest || c.stamp.seq > newest->stamp.seq) newest = c;
-    });
-    if (newest && !have_decided && !resumed) {
-      const Dimensions& d = ctl.table().dims;
-      if (!newest->mrm && newest->speed_level < d.speeds && newest->alerts < (1u << d.alerts)) {
-        ctl.resume_combination(combination_index(newest->alerts, newest->speed_level, d));
-        resumed = true;
-        spdlog::info("resuming from the effectors' state: combination {} (command seq {})", ctl.combination(),
-                     newest->stamp.seq);
+    if (r_cmd) {
+      std::optional<msg::ActuatorCommand> newest;
+      take_counted(*r_cmd, read_cmd, [&](const msg::ActuatorCommand& c, const dds_sample_info_t&) {
+        if (!newest || c.stamp.seq > newest->stamp.seq) newest = c;
+      });
+      if (newest && !have_decided && !resumed) {
+        const Dimensions& d = ctl.table().dims;
+        if (!newest->mrm && newest->speed_level < d.speeds && newest->alerts < (1u << d.alerts)) {
+          ctl.resume_combination(combination_index(newest->alerts, newest->speed_level, d));
+          resumed = true;
+          spdlog::info("resuming from the effectors' state: combination {} (command seq {})", ctl.combination(),
+                       newest->stamp.seq);
+        }
       }
+      (void)r_cmd->take_events();
+      // The resume is over either way. Deleting a reader inside a listener (a step on
+      // arrival) deadlocks Cyclone's receive thread: the stage's thread does it.
+      if (!resuming && loop.on_stage_thread()) r_cmd.reset();
     }
 
     // Tables first: a table that arrived with a classification applies to that wake-up.
@@ -210,9 +221,11 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
       }
     });
 
+    // Classifications stay unread until the resume is over; look again in 10 ms. Unread
+    // samples keep the waitset triggered, hence the sleep (see the hang above).
     if (resuming && !resumed) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));  // unread data keeps the waitset triggered
-      continue;
+      if (loop.on_stage_thread()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      return 0;
     }
     take_counted(r_att, read_att, [&](const msg::Attentiveness& a, const dds_sample_info_t& info) {
       ++c_att.received;
@@ -233,8 +246,8 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
     const auto ev = take_health(r_att, att_health);
     if (ev.liveliness_changes) spdlog::info("{}: {} live writer(s)", t_att.name(), ev.writers_alive);
     take_health(r_tab, tab_health);
-    (void)r_cmd.take_events();
-  }
+    return next_wake();
+  });
 
   // A commanded stop: the last plan says so (and repeats the active decision), so that
   // execute takes the end of this writer for a stop, not a fault. A hung loop sends none.
@@ -251,6 +264,7 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
       {"resumed_from_commands", resumed},
       {"table_swaps", ctl.swaps()},
       {"tables_rejected", tables_rejected},
+      {"steps", {{"on_arrival", loop.listener_steps()}, {"on_thread", loop.thread_steps()}}},
       {"active_table", {{"id", ctl.table().id}, {"version", ctl.table().version}, {"sha256", ctl.table().sha256}}}};
   write_stats_file(common.stats_path, "plan", counters, extra);
   log_counters(counters);

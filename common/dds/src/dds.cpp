@@ -36,6 +36,27 @@ Participant::Participant(uint32_t domain_id)
 GuardCondition::GuardCondition(const Participant& pp)
     : Entity(check(dds_create_guardcondition(pp.handle()), "dds_create_guardcondition")) {}
 
+namespace {
+void on_data_available(dds_entity_t, void* arg) { (*static_cast<std::function<void()>*>(arg))(); }
+}  // namespace
+
+DataListener::DataListener(const Entity& reader, std::function<void()> fn)
+    : reader_(reader.handle()), fn_(std::make_unique<std::function<void()>>(std::move(fn))) {
+  dds_listener_t* l = dds_create_listener(fn_.get());
+  if (!l) throw Error(DDS_RETCODE_OUT_OF_RESOURCES, "dds_create_listener", SourceLocation::current());
+  dds_lset_data_available(l, &on_data_available);
+  const dds_return_t rc = dds_set_listener(reader_, l);
+  dds_delete_listener(l);  // dds_set_listener copies it
+  check(rc, "dds_set_listener");
+}
+
+void DataListener::reset() noexcept {
+  // Waits for a callback in progress (Cyclone's set_listener does), so fn_ outlives it.
+  if (reader_ > 0) (void)dds_set_listener(reader_, nullptr);
+  reader_ = 0;
+  fn_.reset();
+}
+
 WaitSet::WaitSet(const Participant& pp) : Entity(check(dds_create_waitset(pp.handle()), "dds_create_waitset")) {}
 
 void WaitSet::attach(const Entity& e, intptr_t tag) {

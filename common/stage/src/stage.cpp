@@ -26,6 +26,10 @@ void add_common_options(CLI::App& app, CommonOptions& o) {
   app.add_option("--log-level", o.log_level, "trace, debug, info, warn, error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
   app.add_option("--stats", o.stats_path, "write counters as JSON to this file at exit");
+  app.add_option("--dispatch", o.dispatch,
+                 "listener: handle arriving samples on the middleware's receive thread (default); waitset: wake the "
+                 "stage's own thread for them")
+      ->check(CLI::IsMember({"listener", "waitset"}));
 }
 
 void validate_common_options(const CommonOptions& o) {

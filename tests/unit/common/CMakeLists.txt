@@ -1,6 +1,6 @@
 safescad_add_unit_test(test_common
   SOURCES test_controller_table.cpp test_qos.cpp test_config.cpp test_markup.cpp test_stats.cpp test_clock.cpp test_take_counted.cpp
-          test_heap_trimmer.cpp
+          test_heap_trimmer.cpp test_stage_loop.cpp
   LIBS safescad_common)
 target_compile_definitions(test_common PRIVATE SAFESCAD_SOURCE_DIR="${SAFESCAD_SOURCE_DIR}")
 # Table signatures and trust (openssl generates the test keys) and the Cyclone DDS

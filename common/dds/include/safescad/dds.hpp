@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <source_location>
 #include <stdexcept>
 #include <string>
@@ -159,6 +160,27 @@ struct ReaderEvents {
   int32_t writers_alive = 0;        // current alive writers
   uint32_t samples_lost = 0;        // middleware-detected loss (not all loss is seen here)
   uint32_t matched = 0;             // current matched writers
+};
+
+/// A data-available listener on one reader: `fn` runs on the middleware's receive thread each
+/// time samples arrive (it takes them itself). While it is set, Cyclone hands DATA_AVAILABLE to
+/// the listener instead of raising the status, so a waitset the reader is attached to wakes
+/// only for its other statuses. Removing it (reset, or the destructor) waits for a callback
+/// in progress; never remove it from inside its own callback, and never create or delete an
+/// entity inside one (deleting a reader there hung the callback for good, seen here).
+class DataListener {
+ public:
+  DataListener() = default;
+  /// fn must not throw (it runs inside the C library).
+  DataListener(const Entity& reader, std::function<void()> fn);
+  ~DataListener() { reset(); }
+  DataListener(const DataListener&) = delete;
+  DataListener& operator=(const DataListener&) = delete;
+  void reset() noexcept;
+
+ private:
+  dds_entity_t reader_ = 0;
+  std::unique_ptr<std::function<void()>> fn_;
 };
 
 template <class T>

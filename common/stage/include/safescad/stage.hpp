@@ -28,6 +28,10 @@ struct CommonOptions {
   int64_t epoch_ns = 0;     // wall-clock ns of journey time 0; 0: now
   std::string log_level = "info";
   std::string stats_path;  // JSON counters written at exit
+  // Where samples of the hot-path readers are handled: "listener" (on the middleware's
+  // receive thread as they arrive) or "waitset" (on the stage's own thread, woken for them;
+  // kept to measure the difference, docs/performance.md).
+  std::string dispatch = "listener";
 };
 
 void add_common_options(CLI::App& app, CommonOptions& o);
