@@ -1,8 +1,8 @@
 // StageLoop (common/stage): a hot reader's samples are handled as they arrive, not on the
-// stage's thread, and on_stage_thread() tells the two apart; a step on arrival that needs the stage thread sooner wakes it; an exception
-// from a step on either thread ends run() with that exception; no step runs after run()
-// returns; and the waitset mode handles the same samples on the stage's own thread. Real
-// Cyclone DDS in this process, on loopback, in a domain of this test process's own.
+// stage's thread, and on_stage_thread() tells the two apart; a step on arrival that needs the stage thread sooner wakes
+// it; an exception from a step on either thread ends run() with that exception; no step runs after run() returns; and
+// the waitset mode handles the same samples on the stage's own thread. Real Cyclone DDS in this process, on loopback,
+// in a domain of this test process's own.
 #include <unistd.h>
 
 #include <atomic>
@@ -122,8 +122,10 @@ TEST(StageLoop, AStepOnArrivalThatNeedsTheStageThreadSoonerWakesIt) {
       size_t n = 0;
       (void)f.reader.take_each([&](const msg::Plan&, const dds_sample_info_t&) { ++n; });
       read_statuses(f.reader);
-      if (n > 0) timer_armed = true;  // a sample starts a 20 ms timer
-      else if (timer_armed && loop.thread_steps() > 1) timer_fired = true;
+      if (n > 0)
+        timer_armed = true;  // a sample starts a 20 ms timer
+      else if (timer_armed && loop.thread_steps() > 1)
+        timer_fired = true;
       return timer_armed && !timer_fired ? int64_t{20'000'000} : kLongSleep;
     });
   });
