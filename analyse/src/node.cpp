@@ -90,7 +90,7 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
   extra["analyser"] = std::string(pipe.analyser().name());
   extra["model_version"] = pipe.analyser().model_version();
   extra["feature_set_version"] = analyse::kFeatureSetVersion;
-  extra["steps"] = {{"on_arrival", loop.listener_steps()}, {"on_thread", loop.thread_steps()}};
+  extra["steps"] = loop.steps_json();
   write_stats_file(common.stats_path, "analyse", counters, extra);
   log_counters(counters);
   spdlog::info(

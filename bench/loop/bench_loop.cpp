@@ -275,7 +275,7 @@ int main(int argc, char** argv) {
   app.add_option("--runs", runs, "runs of every rate, back to back (each with its own ddsperf floor)")
       ->check(CLI::Range(1, 100));
   app.add_option("--observer", observer,
-                 "how the observer takes commands: listener (on the receive thread, as ddsperf does) or waitset")
+                 "how the observer takes its samples: listener (on the receive thread, as ddsperf does) or waitset")
       ->check(CLI::IsMember({"listener", "waitset"}));
   app.add_flag("!--no-segments", segments,
                "do not read the Attentiveness and plans (no segments; two fewer readers on the critical path)");

@@ -177,7 +177,7 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
                       {"held_by_mrm", ex.plan_answers().held_by_mrm},
                       {"stop_notices", stop_notices}}},
                     {"events", events},
-                    {"steps", {{"on_arrival", loop.listener_steps()}, {"on_thread", loop.thread_steps()}}}});
+                    {"steps", loop.steps_json()}});
   log_counters(counters);
   return 0;
 }

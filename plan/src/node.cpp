@@ -264,7 +264,7 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
       {"resumed_from_commands", resumed},
       {"table_swaps", ctl.swaps()},
       {"tables_rejected", tables_rejected},
-      {"steps", {{"on_arrival", loop.listener_steps()}, {"on_thread", loop.thread_steps()}}},
+      {"steps", loop.steps_json()},
       {"active_table", {{"id", ctl.table().id}, {"version", ctl.table().version}, {"sha256", ctl.table().sha256}}}};
   write_stats_file(common.stats_path, "plan", counters, extra);
   log_counters(counters);

@@ -14,6 +14,8 @@
 #include <thread>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "safescad/dds.hpp"
 
 namespace safescad {
@@ -50,6 +52,8 @@ class StageLoop {
   /// Steps run so far on the receive thread (samples that arrived) and on the stage's thread.
   uint64_t listener_steps() const noexcept { return listener_steps_.load(); }
   uint64_t thread_steps() const noexcept { return thread_steps_.load(); }
+  /// Both, for a stage's stats file: {"on_arrival": N, "on_thread": M}.
+  nlohmann::json steps_json() const { return {{"on_arrival", listener_steps()}, {"on_thread", thread_steps()}}; }
 
  private:
   void on_data() noexcept;
