@@ -13,7 +13,9 @@
 
 #include <algorithm>
 #include <array>
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -92,6 +94,8 @@ struct RunResult {
   std::vector<double> plan_us;     // sample wall stamp -> planner's publication of the plan
   // per level change: the four segments monitor -> analyse -> plan -> execute -> observer
   std::array<std::vector<double>, 4> segment_us;
+  // per level change: the five wall stamps (ns) the segments come from, for --events-out
+  std::vector<std::array<int64_t, 5>> stamps;
   uint64_t reliable_lost = 0, sensor_lost = 0, sensor_sent = 0, plans_seen = 0;
   std::map<std::string, std::pair<long, double>> resources;  // stage -> (peak RSS KiB, CPU s)
   // stage -> (steps on the receive thread as samples arrived, steps on the stage's thread)
@@ -237,6 +241,7 @@ RunResult run_once(const std::string& bin, uint32_t domain, double rate, double 
     if (aw == att_wall.end()) continue;
     const int64_t t[5] = {c.stamp.origin_wall_ns, aw->second, pw->second, c.stamp.wall_ns, receipt[i]};
     for (size_t k = 0; k < 4; ++k) r.segment_us[k].push_back(static_cast<double>(t[k + 1] - t[k]) / 1e3);
+    r.stamps.push_back({t[0], t[1], t[2], t[3], t[4]});
   }
   auto read = [&](const std::string& stage) {
     std::ifstream in(dir + "/" + stage + ".stats.json");
@@ -262,7 +267,7 @@ int main(int argc, char** argv) {
   std::vector<double> rates{100, 1000};
   double duration = 30, toggle = 0.1, floor_s = 5;
   uint32_t domain = 0;
-  std::string bin, json_out, observer = "listener", dispatch = "listener";
+  std::string bin, json_out, events_out, observer = "listener", dispatch = "listener";
   int runs = 1;
   bool segments = true;
   app.add_option("--rates", rates, "sensor rates to measure, Hz")->delimiter(',');
@@ -272,6 +277,9 @@ int main(int argc, char** argv) {
   app.add_option("--domain", domain, "DDS domain id (default: derived from the pid)")->check(CLI::Range(0, 230));
   app.add_option("--bin-dir", bin, "directory of the stage executables (default: next to this one)");
   app.add_option("--json", json_out, "also write the results as JSON");
+  app.add_option("--events-out", events_out,
+                 "write every level change's wall stamps (ns, CLOCK_REALTIME) as CSV: sample, Attentiveness, plan, "
+                 "command, observer receipt (to line up with a perf trace taken with -k CLOCK_REALTIME)");
   app.add_option("--runs", runs, "runs of every rate, back to back (each with its own ddsperf floor)")
       ->check(CLI::Range(1, 100));
   app.add_option("--observer", observer,
@@ -289,6 +297,16 @@ int main(int argc, char** argv) {
   const std::string dir = mkdtemp(tmpl);
 
   nlohmann::json out = nlohmann::json::array();
+  std::ofstream events;
+  if (!events_out.empty()) {
+    events.open(events_out);
+    if (!events) {
+      std::fprintf(stderr, "safescad-bench-loop: --events-out '%s': cannot write: %s\n", events_out.c_str(),
+                   std::strerror(errno));
+      return 2;
+    }
+    events << "run,rate_hz,sample_wall_ns,attentiveness_wall_ns,plan_wall_ns,command_wall_ns,receipt_wall_ns\n";
+  }
   std::printf("%-8s %7s %10s %10s %10s %13s %13s %14s %9s %10s\n", "rate_Hz", "n", "median_us", "p99_us", "max_us",
               "plan_med/p99", "cmd_med/p99", "ddsperf_rtt_us", "rel_lost", "sens_lost");
   std::map<double, std::vector<double>> p99s, ratios;
@@ -330,6 +348,10 @@ int main(int argc, char** argv) {
                     static_cast<unsigned long long>(st.first), static_cast<unsigned long long>(st.second));
         steps[stage] = {{"on_arrival", st.first}, {"on_thread", st.second}};
       }
+      if (events)
+        for (const auto& t : r.stamps)
+          events << run + 1 << ',' << rate << ',' << t[0] << ',' << t[1] << ',' << t[2] << ',' << t[3] << ',' << t[4]
+                 << '\n';
       p99s[rate].push_back(pct(r.e2e_us, 0.99));
       ratios[rate].push_back(ratio);
       std::fflush(stdout);
