@@ -4,10 +4,12 @@
 // controller and spec: a table on stdout, optionally JSON and an SVG picture.
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <numeric>
 #include <optional>
 
 #include <CLI/CLI.hpp>
@@ -46,6 +48,7 @@ struct Options {
   std::string bin_dir, log_dir;
   int parallel = 1;
   int domain = -1;
+  int rerun_stalled = 0;
   double startup_s = 1.5;
   double takeover_s = 0;  // 0: the configured tau
   std::string planning_rate = "spec";
@@ -179,6 +182,7 @@ int run(const Options& o) {
     d.keep_logs = !o.log_dir.empty();
     d.speeds = table.dims.speeds;
     d.takeover_window_s = o.takeover_s;
+    d.rerun_stalled = o.rerun_stalled;
     info.threads = o.parallel;
     if (!o.quiet)
       std::fprintf(stderr, "safescad-validate: %d DDS journeys of %g s at %gx (about %.0f s each, %d at a time)\n",
@@ -187,6 +191,15 @@ int run(const Options& o) {
       if (tty) std::fprintf(stderr, "\r  journey %d / %d", done, total);
       if (tty && done == total) std::fprintf(stderr, "\n");
     });
+    // Stalls are fail-safe actions the model does not predict: say so beside the numbers.
+    const auto stalled = std::count_if(js.begin(), js.end(), [](const JourneyResult& r) { return r.host_stalls > 0; });
+    const auto reruns =
+        std::accumulate(js.begin(), js.end(), 0L, [](long a, const JourneyResult& r) { return a + r.runs - 1; });
+    if (!o.quiet && (stalled > 0 || reruns > 0))
+      std::fprintf(stderr,
+                   "safescad-validate: %ld journey(s) re-run, %ld still with a host stall (a stage's upstream late "
+                   "beyond its deadline mid-journey: the machine, not the loop; per_journey.host_stalls)\n",
+                   reruns, static_cast<long>(stalled));
   }
   info.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   Report rep = make_report(info, pred, std::move(js), o.confidence, mismatches);
@@ -314,6 +327,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 230));
   app.add_option("--startup", o.startup_s, "dds: real seconds for discovery before each journey (default 1.5)")
       ->check(CLI::Range(0.0, 60.0));
+  app.add_option("--rerun-stalled", o.rerun_stalled,
+                 "dds: run a journey again (same seed, up to N more times) when the host stalled a stage mid-journey "
+                 "(the analyser's input or the planner's classifications late by more than the deadline; default 0)")
+      ->check(CLI::Range(0, 10));
   app.add_option("--takeover-window", o.takeover_s,
                  "take-over window tau in seconds for both modes (default: execute.toml's, 15 s). Without --mrm the "
                  "design space has no minimum-risk manoeuvre: 600 (the execute stage's maximum, the most the dds mode "

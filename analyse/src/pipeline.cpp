@@ -132,6 +132,7 @@ nlohmann::json PipelineStats::to_json() const {
           {"level_changes", level_changes},
           {"stale_unknowns", stale_unknowns},
           {"stale_episodes", stale_episodes},
+          {"stale_episode_starts_s", stale_episode_starts_s},
           {"processing", processing.to_json()}};
 }
 
@@ -145,7 +146,9 @@ Pipeline::Pipeline(const StageSettings& s, std::unique_ptr<Analyser> analyser, s
       unknown_period_ns_(seconds_to_ns(s.unknown_period_s)),
       // Before journey time 0 (the launcher starts stages ahead of the journey) no sample is
       // due, so staleness counts from the later of start-up and the journey's start.
-      last_fresh_ns_(std::max<int64_t>(now_ns, 0)) {}
+      last_fresh_ns_(std::max<int64_t>(now_ns, 0)) {
+  stats_.stale_episode_starts_s.reserve(PipelineStats::kMaxStaleStarts);  // enter_stale never allocates
+}
 
 msg::Attentiveness Pipeline::make(const Assessment& a, uint64_t source_seq, int64_t origin_wall_ns, int64_t now_ns,
                                   int64_t processing_ns) noexcept {
@@ -170,10 +173,12 @@ msg::Attentiveness Pipeline::make(const Assessment& a, uint64_t source_seq, int6
   return m;
 }
 
-void Pipeline::enter_stale() noexcept {
+void Pipeline::enter_stale(int64_t now_ns) noexcept {
   if (in_stale_) return;
   in_stale_ = true;
   ++stats_.stale_episodes;
+  if (stats_.stale_episode_starts_s.size() < PipelineStats::kMaxStaleStarts)
+    stats_.stale_episode_starts_s.push_back(ns_to_seconds(now_ns));
   spdlog::warn("no fresh valid sensor sample for more than {} s of journey time: publishing UNKNOWN", s_.staleness_s);
 }
 
@@ -236,7 +241,7 @@ std::optional<msg::Attentiveness> Pipeline::on_sample(const msg::SensorSample& s
   }
   Assessment a;  // UNKNOWN
   if (stale(now_ns)) {
-    enter_stale();
+    enter_stale(now_ns);
   } else {
     if (c.valid) window_.push(c);
     if (window_.restarts() != stats_.window_restarts) {
@@ -261,7 +266,7 @@ std::optional<msg::Attentiveness> Pipeline::on_sample(const msg::SensorSample& s
 std::optional<msg::Attentiveness> Pipeline::on_tick(int64_t now_ns) noexcept {
   if (!stale(now_ns)) return std::nullopt;
   const bool first = !in_stale_;
-  enter_stale();
+  enter_stale(now_ns);
   if (!first && now_ns - last_unknown_ns_ < unknown_period_ns_) return std::nullopt;
   ++stats_.stale_unknowns;
   return make(Assessment{}, last_seq_, 0, now_ns, 0);

@@ -93,6 +93,11 @@ TEST(Validation, DdsModeAndInProcessModeAgree) {
   d.parallel = 2;
   d.first_domain = static_cast<int>(safescad::testing::private_domain(71));
   if (d.first_domain > 228) d.first_domain -= 2;
+  // A journey in which the host stalled a stage beyond its stream deadline (tens of ms of a
+  // noisy VM are seconds of journey time here) took a fail-safe action that the in-process
+  // model does not have: it measured the machine. It is run again, twice at most; a stall
+  // that keeps coming back is left in and the agreement below judges it.
+  d.rerun_stalled = 2;
   const auto dds = run_dds_journeys(d, k_dds, 1000);
   const LoopSetup s = load_loop_setup("", "oracle", default_table(), T, scale);
   const auto inproc = run_journeys(s, 1000, 1000, 2);
@@ -106,10 +111,12 @@ TEST(Validation, DdsModeAndInProcessModeAgree) {
   }
   // Same seeds: the same simulated driver. Every DDS journey ran its whole length.
   for (size_t i = 0; i < dds.size(); ++i) {
-    std::printf("seed %llu: dds %.3f %.4f %.3f (%llu MRMs), in-process %.3f %.4f %.3f (%llu MRMs)\n",
-                static_cast<unsigned long long>(dds[i].seed), dds[i].nuisance, dds[i].progress_km, dds[i].risk,
-                static_cast<unsigned long long>(dds[i].mrms), inproc[i].nuisance, inproc[i].progress_km, inproc[i].risk,
-                static_cast<unsigned long long>(inproc[i].mrms));
+    std::printf(
+        "seed %llu: dds %.3f %.4f %.3f (%llu MRMs, %d run(s), %llu host stall(s)), in-process %.3f %.4f %.3f (%llu "
+        "MRMs)\n",
+        static_cast<unsigned long long>(dds[i].seed), dds[i].nuisance, dds[i].progress_km, dds[i].risk,
+        static_cast<unsigned long long>(dds[i].mrms), dds[i].runs, static_cast<unsigned long long>(dds[i].host_stalls),
+        inproc[i].nuisance, inproc[i].progress_km, inproc[i].risk, static_cast<unsigned long long>(inproc[i].mrms));
   }
   // Same seed, same driver: the DDS journey and the in-process one follow the same level
   // path until the loops' timing differs enough to reorder two events (a few ms of DDS

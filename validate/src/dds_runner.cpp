@@ -50,6 +50,8 @@ void DdsOptions::validate() const {
     throw std::invalid_argument("time scale " + std::to_string(time_scale) + " must be in [0.01, 10000]");
   if (!(startup_s >= 0 && startup_s <= 60))
     throw std::invalid_argument("startup " + std::to_string(startup_s) + " s must be in [0, 60]");
+  if (rerun_stalled < 0 || rerun_stalled > 10)
+    throw std::invalid_argument("reruns of stalled journeys " + std::to_string(rerun_stalled) + " must be in 0..10");
   if (parallel < 1 || parallel > 16)
     throw std::invalid_argument("parallel loops " + std::to_string(parallel) + " must be in 1..16");
   if (first_domain < -1 || first_domain + parallel > 231)
@@ -70,7 +72,7 @@ void DdsOptions::validate() const {
 }
 
 JourneyResult journey_from_stats(uint64_t seed, const nlohmann::json& mon, const nlohmann::json& plan,
-                                 const nlohmann::json& exec, int speeds) {
+                                 const nlohmann::json& exec, int speeds, const nlohmann::json& analyse) {
   if (!mon.contains("journey")) throw std::runtime_error("monitor stats have no 'journey' account");
   const std::string end = get_or<std::string>(mon, "end", "");
   if (end != "journey end")
@@ -100,6 +102,12 @@ JourneyResult journey_from_stats(uint64_t seed, const nlohmann::json& mon, const
     for (const auto& [name, c] : exec["topics"].items())
       if (name.find("ActuatorCommand") != std::string::npos) r.commands = get_or<uint64_t>(c, "sent", 0);
   r.confusion = Confusion(speeds);
+  // The analyser's input goes stale once more after the journey's end (the monitor stops):
+  // only an episode that began before it is a stall.
+  r.host_stalls = r.stale_wakes;
+  if (analyse.is_object() && analyse.contains("stale_episode_starts_s"))
+    for (const auto& t : analyse["stale_episode_starts_s"])
+      if (t.is_number() && t.get<double>() < r.sim_seconds) ++r.host_stalls;
   return r;
 }
 
@@ -167,9 +175,9 @@ JourneyResult run_one(const DdsOptions& o, const std::string& dir, int domain, u
   if (!failure.empty())
     throw std::runtime_error("DDS journey seed " + std::to_string(seed) + " on domain " + std::to_string(domain) +
                              ": " + failure + "\n" + loop.failure_logs(10, true));
-  return journey_from_stats(seed, read_json(dir + "/monitor.stats.json", "monitor"),
-                            read_json(dir + "/plan.stats.json", "plan"),
-                            read_json(dir + "/execute.stats.json", "execute"), o.speeds);
+  return journey_from_stats(
+      seed, read_json(dir + "/monitor.stats.json", "monitor"), read_json(dir + "/plan.stats.json", "plan"),
+      read_json(dir + "/execute.stats.json", "execute"), o.speeds, read_json(dir + "/analyse.stats.json", "analyse"));
 }
 }  // namespace
 
@@ -196,7 +204,14 @@ std::vector<JourneyResult> run_dds_journeys(const DdsOptions& o, int journeys, u
   // leaves the work directory for the logs.
   ThreadPool(workers).run(journeys, [&](int w, int i) {
     const uint64_t seed = first_seed + static_cast<uint64_t>(i);
-    out[static_cast<size_t>(i)] = run_one(o, work + "/journey-" + std::to_string(seed), base + w, seed);
+    const std::string dir = work + "/journey-" + std::to_string(seed);
+    JourneyResult r = run_one(o, dir, base + w, seed);
+    for (int again = 1; again <= o.rerun_stalled && r.host_stalls > 0; ++again) {
+      const int runs = r.runs + 1;
+      r = run_one(o, dir + "-run" + std::to_string(runs), base + w, seed);
+      r.runs = runs;
+    }
+    out[static_cast<size_t>(i)] = r;
     const int d = ++done;
     if (progress) {
       std::lock_guard<std::mutex> lk(mu);

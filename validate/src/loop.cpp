@@ -100,7 +100,9 @@ nlohmann::json JourneyResult::to_json() const {
           {"mrms", mrms},
           {"alerts_raised", alerts_raised},
           {"transition_demands", transition_demands},
-          {"table_swaps", table_swaps}};
+          {"table_swaps", table_swaps},
+          {"host_stalls", host_stalls},
+          {"runs", runs}};
 }
 
 InProcessLoop::InProcessLoop(const LoopSetup& setup, uint64_t seed)

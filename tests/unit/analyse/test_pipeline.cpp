@@ -86,6 +86,7 @@ TEST(AnalysePipeline, StaleStreamPublishesUnknownRepeatedlyAndRecovers) {
   EXPECT_EQ(level_of(*u2), Level::Unknown);
   EXPECT_EQ(p.stats().stale_unknowns, 2u);
   EXPECT_EQ(p.stats().stale_episodes, 1u);
+  EXPECT_EQ(p.stats().stale_episode_starts_s, std::vector<double>{0.501});  // when it was noticed
   // Data again: the level comes back.
   EXPECT_EQ(level_of(*p.on_sample(truth_sample(2, 800 * kMs, Level::Inattentive), 800 * kMs)), Level::Inattentive);
   EXPECT_FALSE(p.on_tick(900 * kMs).has_value());
@@ -127,6 +128,9 @@ TEST(AnalysePipeline, ShortGapKeepsTheWindowLongGapStartsAfresh) {
   EXPECT_EQ(level_of(*p.on_sample(drv.next(Level::Semi, t), t)), Level::Unknown);
   EXPECT_EQ(p.window().size(), 1u);
   EXPECT_EQ(p.stats().stale_episodes, 2u);
+  ASSERT_EQ(p.stats().stale_episode_starts_s.size(), 2u);
+  // Each begins at the tick that noticed it, 0.6 s after its last sample; the samples were 0.8 s apart.
+  EXPECT_NEAR(p.stats().stale_episode_starts_s[1] - p.stats().stale_episode_starts_s[0], 0.8, 1e-9);
 }
 
 TEST(AnalysePipeline, SamplesWithoutValidDataDoNotKeepTheLevelAlive) {

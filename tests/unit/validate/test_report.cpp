@@ -74,6 +74,15 @@ TEST(DdsRunner, JourneyFromStatsFiles) {
   EXPECT_EQ(r.plans, 24u);
   EXPECT_EQ(r.mrms, 1u);
   EXPECT_EQ(r.samples, 6000u);
+  EXPECT_EQ(r.host_stalls, 0u);
+  // The analyser's input stale mid-journey is a host stall; the episode after the end (the
+  // monitor stopped) is not. A planner's stale fail-safe is one too.
+  const nlohmann::json an = {{"stale_episodes", 3}, {"stale_episode_starts_s", {0.0, 312.5, 602.0}}};
+  EXPECT_EQ(journey_from_stats(7, mon, plan, exec, 2, an).host_stalls, 2u);
+  nlohmann::json stale_plan = plan;
+  stale_plan["plans"]["stale"] = 1;
+  EXPECT_EQ(journey_from_stats(7, mon, stale_plan, exec, 2, an).host_stalls, 3u);
+  EXPECT_EQ(journey_from_stats(7, mon, plan, exec, 2, {{"stale_episode_starts_s", {602.0}}}).host_stalls, 0u);
   nlohmann::json cut = mon;
   cut["end"] = "stopped";
   EXPECT_THROW(journey_from_stats(7, cut, plan, exec, 2), std::runtime_error);

@@ -81,6 +81,11 @@ struct PipelineStats {
   LatencyHistogram processing;                          // per-sample processing time
   /// Samples with ground truth (simulator): [true level][published level], for validating analysers.
   std::array<std::array<uint64_t, 4>, 4> truth_confusion{};
+  /// Journey time (s) at which each of the first kMaxStaleStarts episodes began: an episode
+  /// before the journey's end means the samples stopped mid-journey (a stalled source or
+  /// host), one after it is the end of the stream.
+  std::vector<double> stale_episode_starts_s;
+  static constexpr size_t kMaxStaleStarts = 64;
   nlohmann::json to_json() const;
 };
 
@@ -108,7 +113,7 @@ class Pipeline {
  private:
   msg::Attentiveness make(const Assessment& a, uint64_t source_seq, int64_t origin_wall_ns, int64_t now_ns,
                           int64_t processing_ns) noexcept;
-  void enter_stale() noexcept;
+  void enter_stale(int64_t now_ns) noexcept;
   void log_rejects(const msg::SensorSample& s, uint32_t rejected) noexcept;
 
   StageSettings s_;

@@ -29,6 +29,9 @@ struct DdsOptions {
   /// > 0: the execute stage runs with this take-over window tau (an execute.toml derived
   /// from config_dir's, with takeover_window_s replaced, is written to each journey's dir).
   double takeover_window_s = 0;
+  /// A journey with host stalls (JourneyResult::host_stalls) is run again with the same
+  /// seed, up to this many more times; the last run counts. 0: every journey runs once.
+  int rerun_stalled = 0;
   /// Throws std::invalid_argument naming the field.
   void validate() const;
 };
@@ -41,8 +44,10 @@ struct DdsOptions {
 std::vector<JourneyResult> run_dds_journeys(const DdsOptions& o, int journeys, uint64_t first_seed,
                                             const std::function<void(int done, int total)>& progress = {});
 
-/// A journey's result from the stages' stats files (exposed for tests).
+/// A journey's result from the stages' stats files (exposed for tests). `analyse` gives
+/// the host stalls (its input stale before the journey's end); empty: none counted.
 JourneyResult journey_from_stats(uint64_t seed, const nlohmann::json& monitor, const nlohmann::json& plan,
-                                 const nlohmann::json& execute, int speeds);
+                                 const nlohmann::json& execute, int speeds,
+                                 const nlohmann::json& analyse = nlohmann::json::object());
 
 }  // namespace safescad::validation

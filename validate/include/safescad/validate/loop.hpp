@@ -84,6 +84,13 @@ struct JourneyResult {
   uint64_t timer_wakes = 0, level_wakes = 0, stale_wakes = 0;
   uint64_t mrms = 0, alerts_raised = 0, transition_demands = 0;
   uint64_t table_swaps = 0;
+  /// dds mode: times a stage's upstream went silent mid-journey though nothing was injected
+  /// (the analyser's input stale before the journey's end, the planner's fail-safe for stale
+  /// classifications). On loopback that is the host stalling a process for longer than the
+  /// stream deadline (tens of ms, a few s of journey time at 100x), which the in-process
+  /// model does not have. 0 in-process.
+  uint64_t host_stalls = 0;
+  int runs = 1;         ///< dds mode: times the journey was run (DdsOptions::rerun_stalled)
   Confusion confusion;  ///< true level -> published level, per commanded speed
   double value(int objective) const noexcept { return objective == 0 ? nuisance : objective == 1 ? progress_km : risk; }
   nlohmann::json to_json() const;
