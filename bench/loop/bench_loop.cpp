@@ -15,8 +15,8 @@
 #include <array>
 #include <cerrno>
 #include <chrono>
-#include <cstring>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -279,7 +279,7 @@ int main(int argc, char** argv) {
   app.add_option("--json", json_out, "also write the results as JSON");
   app.add_option("--events-out", events_out,
                  "write every level change's wall stamps (ns, CLOCK_REALTIME) as CSV: sample, Attentiveness, plan, "
-                 "command, observer receipt (to line up with a perf trace taken with -k CLOCK_REALTIME)");
+                 "command, observer receipt (to line up with a scheduler trace: docs/performance.md)");
   app.add_option("--runs", runs, "runs of every rate, back to back (each with its own ddsperf floor)")
       ->check(CLI::Range(1, 100));
   app.add_option("--observer", observer,
