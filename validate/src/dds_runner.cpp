@@ -206,7 +206,7 @@ std::vector<JourneyResult> run_dds_journeys(const DdsOptions& o, int journeys, u
     const uint64_t seed = first_seed + static_cast<uint64_t>(i);
     const std::string dir = work + "/journey-" + std::to_string(seed);
     JourneyResult r = run_one(o, dir, base + w, seed);
-    for (int again = 1; again <= o.rerun_stalled && r.host_stalls > 0; ++again) {
+    while (r.host_stalls > 0 && r.runs <= o.rerun_stalled) {
       const int runs = r.runs + 1;
       r = run_one(o, dir + "-run" + std::to_string(runs), base + w, seed);
       r.runs = runs;
