@@ -196,9 +196,12 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
         }
       }
       (void)r_cmd->take_events();
-      // The resume is over either way. Deleting a reader inside a listener (a step on
-      // arrival) deadlocks Cyclone's receive thread: the stage's thread does it.
-      if (!resuming && loop.on_stage_thread()) r_cmd.reset();
+      // The resume is over either way. The loop deletes the reader after this step, outside
+      // its lock: deleting it here, inside a listener or while one waits for the lock, deadlocks.
+      if (!resuming) {
+        loop.retire(std::move(*r_cmd));
+        r_cmd.reset();
+      }
     }
 
     // Tables first: a table that arrived with a classification applies to that wake-up.

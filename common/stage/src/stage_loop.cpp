@@ -30,6 +30,21 @@ void StageLoop::listen(const dds::Entity& reader) {
 
 void StageLoop::attach(const dds::Entity& e) { ws_.attach(e, kStatus); }
 
+void StageLoop::retire(dds::Entity&& e) {
+  // Called from a step, so mu_ is held. A step on arrival wakes the stage's thread to delete it.
+  retired_.push_back(std::move(e));
+  if (!on_stage_thread()) rearm_.trigger();
+}
+
+void StageLoop::delete_retired() noexcept {
+  std::vector<dds::Entity> doomed;
+  {
+    std::lock_guard lock(mu_);
+    doomed.swap(retired_);
+  }
+  doomed.clear();  // dds_delete each, with mu_ free for the callbacks they wait for
+}
+
 void StageLoop::on_data() noexcept {
   std::lock_guard lock(mu_);
   // Before run() (samples wait for its first step), after it, or after a failure: nothing.
@@ -65,11 +80,13 @@ void StageLoop::run(Step step) {
       }
       wake_at_ns_ = steady_ns() + sleep_ns;
     }
+    delete_retired();
     if (shutdown_.requested()) break;
     ws_.wait(sleep_ns);
     rearm_.clear();
   }
   stop_listening();
+  delete_retired();
   std::lock_guard lock(mu_);
   if (failure_) std::rethrow_exception(failure_);
 }

@@ -6,10 +6,12 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cstdio>
 #include <chrono>
 #include <cstdlib>
 #include <future>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 #include <thread>
 #include <vector>
@@ -65,7 +67,7 @@ TEST(StageLoop, SamplesAreHandledOnArrivalNotOnTheStageThread) {
   std::vector<uint64_t> seen;
   std::vector<std::thread::id> where;
   std::thread::id stage_thread;
-  // What on_stage_thread() tells each step (entities may be deleted only where it is true).
+  // What on_stage_thread() tells each step (entities may be created only where it is true).
   bool on_arrival_said_stage_thread = false, thread_said_stage_thread = true;
   std::thread t([&] {
     stage_thread = std::this_thread::get_id();
@@ -201,6 +203,54 @@ TEST(StageLoop, WaitsetModeHandlesTheSameSamplesOnTheStageThread) {
   EXPECT_EQ(loop.listener_steps(), 0u);
   EXPECT_GT(loop.thread_steps(), thread_steps);  // woken by the data, not by the 10 s timeout
   EXPECT_EQ(handled_on, stage_thread);
+}
+
+// The planner's hang of 2026-12-25 (packaging test): a step on the stage's thread deleted a
+// reader while a sample of another reader was being delivered. The delivery's callback waited
+// for the loop's lock, which the step held, and Cyclone's dds_delete waited for that callback.
+// A retired entity is deleted after the step, outside the lock.
+TEST(StageLoop, AnEntityRetiredWhileASampleWaitsForTheLockIsDeletedWithoutADeadlock) {
+  Fixture f;
+  std::optional<dds::Reader<msg::Plan>> spare;
+  spare.emplace(f.pp, f.topic, f.qos);
+  ShutdownSignal shutdown;
+  StageLoop loop(f.pp, shutdown);
+  loop.listen(f.reader);
+  loop.attach(*spare);
+  std::atomic<size_t> seen{0};
+  std::atomic<bool> retired{false};
+  std::thread delivery;
+  std::thread t([&] {
+    loop.run([&] {
+      (void)f.reader.take_each([&](const msg::Plan&, const dds_sample_info_t&) { ++seen; });
+      read_statuses(f.reader);
+      if (spare) {
+        read_statuses(*spare);
+        if (loop.on_stage_thread()) {
+          // A sample written now is delivered on the writing thread (same process), whose
+          // listener then waits for this step's lock.
+          delivery = std::thread([&] { f.write(1); });
+          std::this_thread::sleep_for(300ms);
+          loop.retire(std::move(*spare));
+          spare.reset();
+          retired = true;
+        }
+      }
+      return kLongSleep;
+    });
+  });
+  const bool done = eventually([&] { return retired.load() && seen.load() == 1; }, 10s);
+  if (!done) {
+    // A deadlock cannot be undone: report it and end the process rather than hang the suite.
+    ADD_FAILURE() << "deadlock: the step's delete of a reader waits for a callback that waits for the step";
+    std::fflush(nullptr);
+    std::_Exit(1);
+  }
+  shutdown.request();
+  t.join();
+  delivery.join();
+  EXPECT_FALSE(spare.has_value());
+  EXPECT_EQ(loop.listener_steps(), 1u);
 }
 
 }  // namespace

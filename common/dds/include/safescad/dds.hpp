@@ -167,7 +167,9 @@ struct ReaderEvents {
 /// the listener instead of raising the status, so a waitset the reader is attached to wakes
 /// only for its other statuses. Removing it (reset, or the destructor) waits for a callback
 /// in progress; never remove it from inside its own callback, and never create or delete an
-/// entity inside one (deleting a reader there hung the callback for good, seen here).
+/// entity inside one (deleting a reader there hung the callback for good, seen here). Deleting
+/// any reader waits for the callbacks in progress too, so never delete one while holding a lock
+/// that a callback takes (StageLoop::retire does it outside its lock).
 class DataListener {
  public:
   DataListener() = default;

@@ -46,8 +46,15 @@ class StageLoop {
   void run(Step step);
 
   /// Whether the calling step runs on the stage's own thread (the one in run()), not on
-  /// arrival. Creating or deleting DDS entities belongs there: never inside a listener.
+  /// arrival. Creating DDS entities belongs there: never inside a listener.
   bool on_stage_thread() const noexcept { return std::this_thread::get_id() == stage_thread_.load(); }
+
+  /// Hands over an entity (a reader, a writer) that the steps no longer use; a step calls it,
+  /// from either thread, instead of deleting the entity itself. The stage's thread deletes it
+  /// after the step, outside the lock: Cyclone's dds_delete waits for the listener callbacks
+  /// in progress, and one of them may be waiting for the lock the step holds (a deadlock, seen
+  /// in the planner). The steps must not touch the entity after handing it over.
+  void retire(dds::Entity&& e);
 
   /// Steps run so far on the receive thread (samples that arrived) and on the stage's thread.
   uint64_t listener_steps() const noexcept { return listener_steps_.load(); }
@@ -58,6 +65,7 @@ class StageLoop {
  private:
   void on_data() noexcept;
   void stop_listening() noexcept;
+  void delete_retired() noexcept;  // on the stage's thread, without mu_
 
   ShutdownSignal& shutdown_;
   const bool listen_;
@@ -71,6 +79,7 @@ class StageLoop {
   std::atomic<int64_t> wake_at_ns_{0};  // steady-clock ns the stage thread sleeps until
   std::atomic<uint64_t> listener_steps_{0}, thread_steps_{0};
   std::vector<std::unique_ptr<dds::DataListener>> listeners_;
+  std::vector<dds::Entity> retired_;  // under mu_; deleted by delete_retired()
 };
 
 }  // namespace safescad
