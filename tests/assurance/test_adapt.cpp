@@ -22,12 +22,20 @@
 #include <nlohmann/json.hpp>
 
 #include "loop_harness.hpp"
+#include "safescad/controller_table.hpp"
 #include "safescad/synth/spec.hpp"
 
 using namespace safescad;
 using safescad::testing::Loop;
 
 namespace {
+// The shipped default's version, and the adapted table's name the planner and adapt log: the
+// adapted table is the running table's next version (adapt/src/resynthesis.cpp).
+const uint32_t kShippedVersion = safescad::default_table().version;
+std::string adapted_name() {
+  const std::string v = std::to_string(kShippedVersion + 1);
+  return "'adapted-v" + v + "' v" + v;
+}
 constexpr double kScale = 1000.0;
 
 std::string bin(const std::string& tool) { return std::string(SAFESCAD_BIN_DIR) + "/" + tool; }
@@ -207,20 +215,20 @@ TEST(AdaptProcess, DriftingDriverGetsASignedTableThePlannerSwapsIn) {
     EXPECT_TRUE(first == "A->I" || first == "S->I" || first == "I->A" || first == "I->S") << adapt_log.substr(p, 200);
   }
   EXPECT_NE(adapt_log.find("swap: "), std::string::npos) << adapt_log;
-  EXPECT_NE(adapt_log.find("published adapted table 'adapted-v2' v2"), std::string::npos) << adapt_log;
-  EXPECT_NE(plan_log.find("controller table swapped: now 'adapted-v2' v2"), std::string::npos) << plan_log;
+  EXPECT_NE(adapt_log.find("published adapted table " + adapted_name()), std::string::npos) << adapt_log;
+  EXPECT_NE(plan_log.find("controller table swapped: now " + adapted_name()), std::string::npos) << plan_log;
   EXPECT_NE(plan_log.find("signature verified"), std::string::npos) << plan_log;
   const auto pl = read_json(plan_stats);
   EXPECT_GE(pl["table_swaps"].get<int>(), 1);
   EXPECT_EQ(pl["tables_rejected"], 0);
-  EXPECT_GE(pl["active_table"]["version"].get<int>(), 2);
+  EXPECT_GT(pl["active_table"]["version"].get<uint32_t>(), kShippedVersion);
   const auto ad = read_json(a.loop.stats_path("adapt"));
   EXPECT_GE(ad["tables_published"].get<int>(), 1);
   EXPECT_GE(ad["deviations"].get<int>(), 1);
   // The process takes the table for the running one once the planner's plans carry it.
-  EXPECT_NE(adapt_log.find("the planner runs 'adapted-v2' v2"), std::string::npos) << adapt_log;
+  EXPECT_NE(adapt_log.find("the planner runs " + adapted_name()), std::string::npos) << adapt_log;
   EXPECT_GE(ad["tables_confirmed"].get<int>(), 1);
-  EXPECT_GE(ad["running_table"]["version"].get<int>(), 2);
+  EXPECT_GT(ad["running_table"]["version"].get<uint32_t>(), kShippedVersion);
   std::printf("adapt stats: %s\n", ad.dump().c_str());
   // Later plans carry the new version; none carries one the adapt process did not publish.
   const auto plans = a.loop.plans();
@@ -228,7 +236,7 @@ TEST(AdaptProcess, DriftingDriverGetsASignedTableThePlannerSwapsIn) {
   size_t v2 = 0;
   for (const auto& p : plans) {
     EXPECT_LE(p.plan.table_version, ad["running_table"]["version"].get<uint32_t>());
-    if (p.plan.table_version >= 2) ++v2;
+    if (p.plan.table_version > kShippedVersion) ++v2;
   }
   EXPECT_GT(v2, 0u) << "no plan under the adapted table";
   std::printf("plans %zu, under the adapted table %zu\n", plans.size(), v2);
@@ -282,7 +290,7 @@ TEST(AdaptProcess, MatchingDriverGetsNoTableAndTheCountsSurviveARestart) {
       "tables %d\n",
       after.observed_seconds, before.observed_seconds, after.changes, ad["deviations"].get<int>(),
       ad["tables_published"].get<int>());
-  for (const auto& p : a.loop.plans()) EXPECT_EQ(p.plan.table_version, 1u);
+  for (const auto& p : a.loop.plans()) EXPECT_EQ(p.plan.table_version, kShippedVersion);
   check_estimates(a.estimates);
 }
 
@@ -294,18 +302,19 @@ TEST(AdaptProcess, TableSignedWithAnUntrustedKeyIsRefusedByThePlanner) {
   a.stop_all();
   const std::string plan_log = a.loop.log_of("plan"), adapt_log = a.loop.log_of("adapt");
   ASSERT_TRUE(published) << adapt_log;
-  EXPECT_NE(plan_log.find("'adapted-v2' v2 rejected: table 'adapted-v2' v2 is signed by key-id"), std::string::npos)
+  EXPECT_NE(plan_log.find(adapted_name() + " rejected: table " + adapted_name() + " is signed by key-id"),
+            std::string::npos)
       << plan_log;
   EXPECT_EQ(plan_log.find("controller table swapped"), std::string::npos) << plan_log;
   const auto pl = read_json(a.loop.stats_path("plan"));
   EXPECT_EQ(pl["table_swaps"], 0);
   EXPECT_GE(pl["tables_rejected"].get<int>(), 1);
-  for (const auto& p : a.loop.plans()) EXPECT_EQ(p.plan.table_version, 1u);
-  // The refused table is not taken for the running one: the next search starts from v1.
+  for (const auto& p : a.loop.plans()) EXPECT_EQ(p.plan.table_version, kShippedVersion);
+  // The refused table is not taken for the running one: the next search starts from the shipped one.
   const auto ad = read_json(a.loop.stats_path("adapt"));
   EXPECT_EQ(ad["tables_published"], 1);
   EXPECT_EQ(ad["tables_confirmed"], 0);
-  EXPECT_EQ(ad["running_table"]["version"], 1);
+  EXPECT_EQ(ad["running_table"]["version"].get<uint32_t>(), kShippedVersion);
 }
 
 TEST(AdaptProcess, BadConfigurationOrStateFileStopsTheStart) {

@@ -3,9 +3,7 @@
 // the report catches up one level per step (A -> I is published A -> S -> I), each step at
 // the rate safescad-analyse-eval measured per speed and true level on scripted drives, so the
 // model is fitted without the validation journeys. Its prediction must lie inside the rules
-// journeys' intervals for the low-nuisance front controller and the default one; for the
-// low-risk front controller nuisance inside, and its known risk and progress misses
-// (docs/validation.md) bounded.
+// journeys' intervals for the three shipped controllers (deploy/controllers/*.json).
 //
 // Start-up: before its 3 s window holds enough samples the rules analyser publishes UNKNOWN.
 // The planner holds it for its start-up grace (plan.toml startup_grace_s) and decides on the
@@ -213,24 +211,17 @@ TEST(ValidationStep, StepModelInsideForTheLowNuisanceFrontController) {
   expect_inside(r, t.id);
 }
 
-// The low-risk controller: nuisance inside. Risk and progress are known misses
-// (docs/validation.md): its inattentive episodes are mostly direct A -> I changes, whose two
-// published steps the tool measures at 1.21 s + 1.80 s, while the per-level rate of true I
-// (pooled with the slower one-level S -> I lag, 2.48 s) gives 2 / kappa_I = 3.66 s; so the
-// model keeps the I report (and the slowdowns it brings) too long: risk predicted above the
-// measured upper bound, progress below the measured mean. Asserted: the direction of each miss and that it stays within
-// 3 % (risk) and 0.02 km (progress) of the interval, so a change that makes the model worse still fails.
-TEST(ValidationStep, StepModelInsideForTheLowRiskFrontControllerOnNuisance) {
+// The low-risk controller, inside on all three. Version 1 of this table (4,1,1,2,4,3,6,4 /
+// 7,6,5,7,6,4,7,7) slowed for an I report, and the model, which keeps an A -> I change's I report
+// too long (its two published steps measure 1.21 s + 1.80 s, the per-level rate of true I gives
+// 3.66 s), put risk above and progress below the measured intervals; this test then bounded
+// those misses. The re-chosen version 2 (docs/validation.md) alerts an S driver at 60 km/h and
+// adds the second alert for I without slowing, so its journeys keep 240 km: the same lag no
+// longer moves progress, and the prediction must lie inside every interval.
+TEST(ValidationStep, StepModelInsideForTheLowRiskFrontController) {
   const ControllerTable t = shipped_table("front-low-risk.json");
   const Report r = step_report(t, kJourneyS, kJourneys, 600);
-  EXPECT_TRUE(r.objectives[0].inside) << "nuisance: prediction " << r.prediction.value[0] << " outside ["
-                                      << r.objectives[0].measured.lo << ", " << r.objectives[0].measured.hi << "]";
-  const Summary& risk = r.objectives[2].measured;
-  EXPECT_GT(r.prediction.value[2], risk.mean) << "risk: the model's I reports last too long";
-  EXPECT_LT(r.prediction.value[2], 1.03 * risk.hi) << "risk: more than 3 % above the upper bound";
-  const Summary& prog = r.objectives[1].measured;
-  EXPECT_LT(r.prediction.value[1], prog.mean) << "progress: the model slows too long";
-  EXPECT_GT(r.prediction.value[1], prog.lo - 0.02) << "progress: more than 0.02 km below the lower bound";
+  expect_inside(r, t.id);
 }
 
 TEST(ValidationStep, StepModelInsideForTheDefaultController) {

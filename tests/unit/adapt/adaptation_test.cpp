@@ -97,7 +97,7 @@ TEST(Adaptation, DriftingDriverIsDetectedAndServedWithABetterTable) {
   // predictions, and passes the normal validation.
   const ControllerTable& t = *r.table;
   EXPECT_EQ(t.version, default_table().version + 1);
-  EXPECT_EQ(t.id, "adapted-v2");
+  EXPECT_EQ(t.id, "adapted-v" + std::to_string(default_table().version + 1));
   EXPECT_EQ(t.spec_id.rfind("default-instance+est", 0), 0u) << t.spec_id;
   ASSERT_TRUE(t.objectives.has_value());
   EXPECT_DOUBLE_EQ(t.objectives->risk, o.candidate[2]);
@@ -305,7 +305,7 @@ TEST(Adaptation, BackgroundAdapterServesTheTable) {
   }
   EXPECT_TRUE(started);
   ASSERT_TRUE(got.has_value());
-  EXPECT_EQ(got->version, 2u);
+  EXPECT_EQ(got->version, default_table().version + 1);
   ASSERT_GE(ad.log().size(), 3u);
   EXPECT_EQ(ad.log().back().what, "swap");
   ad.swapped(*got);

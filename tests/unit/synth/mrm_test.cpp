@@ -34,8 +34,10 @@ std::string default_text() {
   return ss.str();
 }
 double rel(double x, double y) { return std::abs(x - y) / std::max(std::abs(y), 1e-300); }
+// Version 1 of the deployed default and of the low-nuisance front table (docs/synthesis.md,
+// "The deployed default"): fixed controllers whose values the tests pin.
 const Options kDefault{0, 0, 5, 6, 7, 1, 2, 2, 5, 0, 5, 1, 7, 5, 6, 1};
-// The low-nuisance front controller (deploy/controllers/front-low-nuisance.json).
+// v1 of deploy/controllers/front-low-nuisance.json.
 const Options kLowNuisance{1, 1, 1, 4, 7, 0, 4, 0, 5, 1, 1, 3, 6, 5, 5, 7};
 
 Spec with_mrm(double tau, int k, Spec s = default_spec()) {
@@ -60,7 +62,7 @@ Spec two_level(double a, double lambda, double T, double mu, double theta) {
 
 TEST(Mrm, OffIsTodaysChainBitForBit) {
   // A spec that had an [mrm] table and dropped it builds exactly the default chain, and the
-  // deployed default's values are those of docs/synthesis.md.
+  // v1 default controller's values are those of docs/synthesis.md ("The deployed default": Version 1).
   Spec s = with_mrm(15, 5);
   s.mrm.reset();
   const DesignSpace a(default_spec()), b(s);
