@@ -225,9 +225,10 @@ int run_node(const CommonOptions& common, const NodeOptions& o, ShutdownSignal& 
     });
 
     // Classifications stay unread until the resume is over; look again in 10 ms. Unread
-    // samples keep the waitset triggered, hence the sleep (see the hang above).
+    // samples keep the waitset triggered, hence the pause (outside the loop's lock, so the
+    // samples arriving meanwhile are not held up on the receive thread).
     if (resuming && !resumed) {
-      if (loop.on_stage_thread()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      loop.pause_for(std::chrono::milliseconds(10));
       return 0;
     }
     take_counted(r_att, read_att, [&](const msg::Attentiveness& a, const dds_sample_info_t& info) {

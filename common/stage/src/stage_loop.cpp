@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <thread>
+#include <utility>
 
 #include "safescad/stage.hpp"
 
@@ -36,6 +38,11 @@ void StageLoop::retire(dds::Entity&& e) {
   if (!on_stage_thread()) rearm_.trigger();
 }
 
+void StageLoop::pause_for(std::chrono::nanoseconds d) {
+  // Called from a step, so mu_ is held.
+  if (on_stage_thread()) pause_ns_ = std::max<int64_t>(pause_ns_, d.count());
+}
+
 void StageLoop::delete_retired() noexcept {
   std::vector<dds::Entity> doomed;
   {
@@ -67,7 +74,7 @@ void StageLoop::run(Step step) {
     stage_thread_ = std::this_thread::get_id();
   }
   while (!shutdown_.requested()) {
-    int64_t sleep_ns = 0;
+    int64_t sleep_ns = 0, pause_ns = 0;
     {
       std::lock_guard lock(mu_);
       if (failure_) break;
@@ -78,10 +85,15 @@ void StageLoop::run(Step step) {
         failure_ = std::current_exception();
         break;
       }
-      wake_at_ns_ = steady_ns() + sleep_ns;
+      pause_ns = std::exchange(pause_ns_, 0);
+      wake_at_ns_ = steady_ns() + (pause_ns > 0 ? pause_ns : sleep_ns);
     }
     delete_retired();
     if (shutdown_.requested()) break;
+    if (pause_ns > 0) {
+      std::this_thread::sleep_for(std::chrono::nanoseconds(pause_ns));
+      continue;
+    }
     ws_.wait(sleep_ns);
     rearm_.clear();
   }

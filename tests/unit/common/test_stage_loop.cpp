@@ -253,5 +253,40 @@ TEST(StageLoop, AnEntityRetiredWhileASampleWaitsForTheLockIsDeletedWithoutADeadl
   EXPECT_EQ(loop.listener_steps(), 1u);
 }
 
+// A stage-thread step that must look again later pauses outside the lock (pause_for), so a
+// sample arriving meanwhile is handled at once, not after the pause (the planner's resume
+// window slept 10 ms at a time inside its step before).
+TEST(StageLoop, APauseOfTheStageThreadDoesNotHoldUpSamplesOnArrival) {
+  Fixture f;
+  ShutdownSignal shutdown;
+  StageLoop loop(f.pp, shutdown);
+  loop.listen(f.reader);
+  std::atomic<size_t> seen{0};
+  std::atomic<int> paused_steps{0};
+  std::thread t([&] {
+    loop.run([&] {
+      (void)f.reader.take_each([&](const msg::Plan&, const dds_sample_info_t&) { ++seen; });
+      read_statuses(f.reader);
+      if (loop.on_stage_thread() && paused_steps.load() == 0) {
+        ++paused_steps;
+        loop.pause_for(2s);
+      }
+      return kLongSleep;
+    });
+  });
+  ASSERT_TRUE(eventually([&] { return paused_steps.load() == 1; }));
+  const auto before = std::chrono::steady_clock::now();
+  f.write(1);  // delivered on this thread: the step on arrival runs inside the write
+  const auto took = std::chrono::steady_clock::now() - before;
+  EXPECT_EQ(seen.load(), 1u);
+  EXPECT_LT(took, 1s) << "the sample waited for the paused stage thread";
+  EXPECT_EQ(loop.listener_steps(), 1u);
+  // After the pause the stage thread steps again by itself (no sample, no timer due).
+  const uint64_t thread_steps = loop.thread_steps();
+  EXPECT_TRUE(eventually([&] { return loop.thread_steps() > thread_steps; }, 5s));
+  shutdown.request();
+  t.join();
+}
+
 }  // namespace
 }  // namespace safescad

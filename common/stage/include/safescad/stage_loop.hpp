@@ -6,6 +6,7 @@
 // everything else that wakes its waitset, so the stage logic stays single-threaded.
 #pragma once
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <exception>
 #include <functional>
@@ -56,6 +57,14 @@ class StageLoop {
   /// in the planner). The steps must not touch the entity after handing it over.
   void retire(dds::Entity&& e);
 
+  /// Asks the stage's thread to sleep for `d` after this step, outside the lock and without
+  /// waiting on its waitset, then to step again (a step on arrival cannot pause the thread; the
+  /// call is ignored there). For a stage that must look again later while samples it leaves
+  /// unread keep its waitset triggered: sleeping inside the step would hold the lock, and every
+  /// sample arriving meanwhile would wait on Cyclone's receive thread for it. Keep it short:
+  /// the stage's thread sees a shutdown request only after the pause.
+  void pause_for(std::chrono::nanoseconds d);
+
   /// Steps run so far on the receive thread (samples that arrived) and on the stage's thread.
   uint64_t listener_steps() const noexcept { return listener_steps_.load(); }
   uint64_t thread_steps() const noexcept { return thread_steps_.load(); }
@@ -80,6 +89,7 @@ class StageLoop {
   std::atomic<uint64_t> listener_steps_{0}, thread_steps_{0};
   std::vector<std::unique_ptr<dds::DataListener>> listeners_;
   std::vector<dds::Entity> retired_;  // under mu_; deleted by delete_retired()
+  int64_t pause_ns_ = 0;              // under mu_; set by pause_for() in a stage-thread step
 };
 
 }  // namespace safescad
