@@ -216,8 +216,9 @@ TEST(ValidationStep, StepModelInsideForTheLowNuisanceFrontController) {
 // too long (its two published steps measure 1.21 s + 1.80 s, the per-level rate of true I gives
 // 3.66 s), put risk above and progress below the measured intervals; this test then bounded
 // those misses. The re-chosen version 2 (docs/validation.md) alerts an S driver at 60 km/h and
-// adds the second alert for I without slowing, so its journeys keep 240 km: the same lag no
-// longer moves progress, and the prediction must lie inside every interval.
+// adds the second alert for an I report met there without slowing (I4 -> 6); the rules
+// analyser reports every I through S, so these journeys keep 240 km: the same lag no longer
+// moves progress, and the prediction must lie inside every interval.
 TEST(ValidationStep, StepModelInsideForTheLowRiskFrontController) {
   const ControllerTable t = shipped_table("front-low-risk.json");
   const Report r = step_report(t, kJourneyS, kJourneys, 600);
