@@ -3,6 +3,7 @@
 #include <toml++/toml.h>
 
 #include <cerrno>
+#include <charconv>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -95,11 +96,30 @@ void ConfigReader::fail(std::string_view key, const std::string& what) const {
 }
 
 namespace {
-// The value as written in the file, for error messages (shortened).
-std::string shown(const toml::node& n) {
+// The value as written in the file, for error messages. Arrays and tables are written here,
+// not by toml++'s formatter: its line-width estimate casts log10 of a number below 1 to an
+// unsigned type (undefined behaviour; `key = [0.03, 0.1]` where a number belongs, found by
+// fuzz.analyse_config).
+std::string text_of(const toml::node& n, size_t budget) {
+  if (const toml::array* a = n.as_array()) {
+    std::string s = "[";
+    for (size_t i = 0; i < a->size() && s.size() < budget; ++i) s += (i ? ", " : "") + text_of(*a->get(i), budget);
+    return s + "]";
+  }
+  if (n.is_table()) return "a table";
+  if (const auto d = n.as_floating_point()) {  // the shortest text that reads back as the value
+    char b[32];
+    const auto r = std::to_chars(b, b + sizeof b, d->get());
+    return std::string(b, r.ptr);
+  }
   std::ostringstream o;
   n.visit([&](const auto& v) { o << v; });
-  std::string s = o.str();
+  return o.str();
+}
+
+// Shortened to 60 characters.
+std::string shown(const toml::node& n) {
+  std::string s = text_of(n, 60);
   if (s.size() > 60) s = s.substr(0, 57) + "...";
   return "got " + s;
 }

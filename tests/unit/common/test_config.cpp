@@ -70,6 +70,20 @@ TEST(Config, ErrorsNameFileKeyAndValue) {
     s.finish();
   });
   EXPECT_NE(e.find("[s]"), std::string::npos);
+  // An array or a table where a number belongs is shown as written (the message once went
+  // through toml++'s formatter, whose width estimate is undefined for numbers below 1).
+  e = error_of([] {
+    auto r = ConfigReader::from_string("a = [0.03, 0.1, [-0.5]]\n", "t.toml");
+    double a;
+    r.get("a", a);
+  });
+  EXPECT_NE(e.find("expected a number, got [0.03, 0.1, [-0.5]]"), std::string::npos) << e;
+  e = error_of([] {
+    auto r = ConfigReader::from_string("a = { b = 0.2 }\n", "t.toml");
+    double a;
+    r.get("a", a);
+  });
+  EXPECT_NE(e.find("expected a number, got a table"), std::string::npos) << e;
 }
 
 TEST(Config, RefusesNonAsciiTextAndNonRegularFiles) {
