@@ -122,6 +122,7 @@ RunResult run_once(const std::string& bin, uint32_t domain, double rate, double 
   lo.time_scale = 1;
   lo.epoch_ns = wall_now_ns() + 2'000'000'000;
   lo.log_level = "warn";
+  lo.env.push_back("SAFESCAD_PARENT_PID=" + std::to_string(getpid()));  // the stages end with the bench, even killed
   launcher::LoopLauncher loop(lo);
   loop.start("execute", {"--dispatch", dispatch});
   loop.start("plan", {"--dispatch", dispatch});

@@ -117,6 +117,9 @@ int run(const Options& o) {
   lo.log_level = o.log_level;
   lo.config_dir = o.config_dir;
   if (!std::getenv("CYCLONEDDS_URI")) lo.env.push_back(std::string("CYCLONEDDS_URI=") + dds::kLoopbackConfig);
+  // The stages end with this launcher, even when it is killed (SIGKILL, a crash): each asks
+  // the kernel for SIGTERM when its parent dies. The stages are spawned from this thread.
+  lo.env.push_back("SAFESCAD_PARENT_PID=" + std::to_string(getpid()));
 
   std::vector<std::string> a_exec = {"--journey", exact_arg(o.journey_s)};
   std::vector<std::string> a_plan, a_adapt;

@@ -57,11 +57,12 @@ struct Exit {
 };
 
 /// Runs safescad-<stage> with args to completion (it must exit by itself within 10 s).
-Exit run_stage(const std::string& dir, const std::string& stage, std::vector<std::string> args) {
+Exit run_stage(const std::string& dir, const std::string& stage, std::vector<std::string> args,
+               const std::vector<std::string>& env = {}) {
   static int n = 0;
   const std::string log = dir + "/" + stage + "-" + std::to_string(++n) + ".log";
   args.insert(args.begin(), std::string(SAFESCAD_BIN_DIR) + "/safescad-" + stage);
-  launcher::ChildProcess p(stage, args, log);
+  launcher::ChildProcess p(stage, args, log, env);
   std::optional<int> rc;
   for (int i = 0; i < 200 && !(rc = p.poll()); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   if (!rc) rc = p.stop(1000) + 1000;  // did not exit by itself: a distinct failure code
@@ -161,6 +162,23 @@ TEST(BadInput, BadCommandLineValuesAreRefusedNamingTheOption) {
     EXPECT_LT(e.code, 128) << c.stage << " crashed: " << e.output;
     EXPECT_NE(e.output.find(c.expect), std::string::npos) << c.stage << " " << c.args[0] << ": " << e.output;
   }
+}
+
+// SAFESCAD_PARENT_PID, which safescad-up and bench-loop give their stages (docs/failsafe.md,
+// "The stages end with their launcher"): a value that is not a process id, or a launcher that
+// is already gone (4194304 is above Linux's largest pid), stops the start naming it, before
+// any DDS traffic. A launcher that is there is accepted: CleanStop.StagesEndWhenTheLauncherIsKilled.
+TEST(BadInput, ABadOrGoneLauncherPidStopsTheStartNamingIt) {
+  const std::string dir = temp_dir();
+  for (const char* bad : {"abc", "12x", "1", "-7"}) {
+    const Exit e = run_stage(dir, "execute", {"--journey", "1"}, {std::string("SAFESCAD_PARENT_PID=") + bad});
+    EXPECT_EQ(e.code, 2) << bad << ": " << e.output;
+    EXPECT_NE(e.output.find("SAFESCAD_PARENT_PID='" + std::string(bad) + "' is not a process id"), std::string::npos)
+        << e.output;
+  }
+  const Exit gone = run_stage(dir, "execute", {"--journey", "1"}, {"SAFESCAD_PARENT_PID=4194304"});
+  EXPECT_EQ(gone.code, 2) << gone.output;
+  EXPECT_NE(gone.output.find("the launcher (SAFESCAD_PARENT_PID 4194304) is gone"), std::string::npos) << gone.output;
 }
 
 TEST(BadInput, MalformedSensorValuesOverDdsAreRejectedAndTheLoopRunsOn) {

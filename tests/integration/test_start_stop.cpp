@@ -7,12 +7,19 @@
 //   staleness limit;
 // - a finished journey ends with no fault event: the planner's stop notice tells execute
 //   that the planner's end is commanded;
-// - a planner stopped mid-journey that does not come back is lost after the stop grace.
+// - a planner stopped mid-journey that does not come back is lost after the stop grace;
+// - the stages end with their launcher even when it is killed.
 // Times are journey seconds at kScale and scale with the configured limits.
 #include <gtest/gtest.h>
 
+#include <signal.h>
+#include <sys/types.h>
+
 #include <filesystem>
 #include <fstream>
+#include <sstream>
+#include <thread>
+#include <vector>
 #include <nlohmann/json.hpp>
 
 #include "loop_harness.hpp"
@@ -46,6 +53,32 @@ std::vector<double> event_times(const nlohmann::json& ex, const std::string& nam
 void wait_exit(Loop& loop, const std::string& stage, double real_s) {
   for (int i = 0; i < static_cast<int>(real_s * 20) && !loop.stage(stage).poll(); ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
+}
+
+// The processes whose parent is `parent` and that have not ended (a zombie has ended).
+std::vector<pid_t> live_children(pid_t parent) {
+  std::vector<pid_t> out;
+  for (const auto& e : std::filesystem::directory_iterator("/proc")) {
+    const std::string name = e.path().filename();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream in(e.path() / "stat");
+    std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const auto close = stat.rfind(')');
+    if (close == std::string::npos) continue;
+    std::istringstream rest(stat.substr(close + 1));
+    char state = 0;
+    long ppid = 0;
+    rest >> state >> ppid;
+    if (ppid == parent && state != 'Z') out.push_back(static_cast<pid_t>(std::stol(name)));
+  }
+  return out;
+}
+
+bool alive(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto close = stat.rfind(')');
+  return close != std::string::npos && close + 2 < stat.size() && stat[close + 2] != 'Z';
 }
 
 std::string config_dir() { return std::string(SAFESCAD_SOURCE_DIR) + "/deploy/config"; }
@@ -180,4 +213,38 @@ TEST(CleanStop, PlannerStoppedMidJourneyIsLostAfterTheStopGrace) {
     }
   ASSERT_NE(safe, nullptr) << loop.log_of("execute");
   EXPECT_NEAR(safe->t_s, lost[0], kSlack);
+}
+
+// Requirement (issue 15, a clean stop): the stages end with their launcher even when it is
+// killed outright. safescad-up names itself in SAFESCAD_PARENT_PID and each stage asks the
+// kernel for SIGTERM, its clean stop, when that parent dies; before, the four stages ran on
+// to the journey's end (here 36 s) in a domain nobody watched.
+TEST(CleanStop, StagesEndWhenTheLauncherIsKilled) {
+  const std::string dir = std::filesystem::temp_directory_path() / ("safescad-orphans-" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  launcher::ChildProcess up(
+      "up",
+      {std::string(SAFESCAD_BIN_DIR) + "/safescad-up", "--journey", "3600", "--time-scale", "100", "--analyser",
+       "rules", "--log-dir", dir + "/logs", "--domain", std::to_string(safescad::testing::private_domain(65))},
+      dir + "/up.log");
+  std::vector<pid_t> stages;
+  for (int i = 0; i < 200 && stages.size() < 4; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    stages = live_children(up.pid());
+  }
+  ASSERT_EQ(stages.size(), 4u) << "safescad-up did not start its four stages";
+  std::this_thread::sleep_for(std::chrono::seconds(2));  // the journey runs
+  for (pid_t p : stages) EXPECT_TRUE(alive(p)) << "stage " << p << " ended before the launcher was killed";
+  up.kill_now(SIGKILL);
+  EXPECT_EQ(up.stop(5000), 128 + SIGKILL);
+  std::vector<pid_t> left = stages;
+  for (int i = 0; i < 100 && !left.empty(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    std::erase_if(left, [](pid_t p) { return !alive(p); });
+  }
+  for (pid_t p : left) {
+    ADD_FAILURE() << "stage " << p << " still runs 5 s after its launcher was killed";
+    ::kill(p, SIGKILL);  // leave nothing behind
+  }
+  std::filesystem::remove_all(dir);
 }

@@ -2,10 +2,13 @@
 
 #include <malloc.h>
 #include <signal.h>
+#include <sys/prctl.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
+#include <cerrno>
 #include <cstring>
 #include <fstream>
 
@@ -125,6 +128,27 @@ HeapTrimmer::~HeapTrimmer() {
   if (thread_.joinable()) thread_.join();
 }
 
+namespace {
+// A launcher that wants its stages to end with it (safescad-up, bench-loop) names itself in
+// SAFESCAD_PARENT_PID. The kernel then sends SIGTERM, the clean stop, when the parent dies,
+// even by SIGKILL (strictly: when the thread that spawned this process ends). Called after
+// ShutdownSignal, which takes SIGTERM; refused when the parent is already gone.
+void follow_parent() {
+  const char* v = std::getenv("SAFESCAD_PARENT_PID");
+  if (!v || !*v) return;
+  char* end = nullptr;
+  errno = 0;
+  const long pid = std::strtol(v, &end, 10);
+  if (errno || *end || pid <= 1) throw StartupError("SAFESCAD_PARENT_PID='" + std::string(v) + "' is not a process id");
+  if (prctl(PR_SET_PDEATHSIG, SIGTERM) != 0)
+    throw StartupError(std::string("prctl(PR_SET_PDEATHSIG): ") + std::strerror(errno));
+  // The parent may have died before prctl: then this process was handed to init (or a
+  // subreaper) and the launcher named in the variable is no more.
+  if (::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH)
+    throw StartupError("the launcher (SAFESCAD_PARENT_PID " + std::to_string(pid) + ") is gone");
+}
+}  // namespace
+
 int run_stage(const std::string& stage, const std::string& description, int argc, char** argv,
               const std::function<void(CLI::App&)>& add_options, const NodeFn& node) {
   tune_allocator();         // before any thread or allocation that lasts
@@ -146,6 +170,7 @@ int run_stage(const std::string& stage, const std::string& description, int argc
   try {
     validate_common_options(common);
     init_logging(stage, common.log_level);
+    follow_parent();
     return node(common, shutdown);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "safescad-%s: %s\n", stage.c_str(), e.what());
