@@ -17,8 +17,10 @@
 
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <thread>
+#include <utility>
 #include <vector>
 #include <nlohmann/json.hpp>
 
@@ -55,30 +57,35 @@ void wait_exit(Loop& loop, const std::string& stage, double real_s) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
 }
 
-// The processes whose parent is `parent` and that have not ended (a zombie has ended).
+// A process's state letter and parent pid from /proc/<pid>/stat; nullopt once it is gone.
+std::optional<std::pair<char, long>> state_and_parent(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto close = stat.rfind(')');  // the command name may hold spaces and parentheses
+  if (close == std::string::npos) return std::nullopt;
+  std::istringstream rest(stat.substr(close + 1));
+  char state = 0;
+  long ppid = 0;
+  if (!(rest >> state >> ppid)) return std::nullopt;
+  return std::pair{state, ppid};
+}
+
+// Whether the process still runs (a zombie has ended).
+bool alive(pid_t pid) {
+  const auto s = state_and_parent(pid);
+  return s && s->first != 'Z';
+}
+
+// The processes whose parent is `parent` and that still run.
 std::vector<pid_t> live_children(pid_t parent) {
   std::vector<pid_t> out;
   for (const auto& e : std::filesystem::directory_iterator("/proc")) {
     const std::string name = e.path().filename();
     if (name.find_first_not_of("0123456789") != std::string::npos) continue;
-    std::ifstream in(e.path() / "stat");
-    std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    const auto close = stat.rfind(')');
-    if (close == std::string::npos) continue;
-    std::istringstream rest(stat.substr(close + 1));
-    char state = 0;
-    long ppid = 0;
-    rest >> state >> ppid;
-    if (ppid == parent && state != 'Z') out.push_back(static_cast<pid_t>(std::stol(name)));
+    const auto pid = static_cast<pid_t>(std::stol(name));
+    if (const auto s = state_and_parent(pid); s && s->second == parent && s->first != 'Z') out.push_back(pid);
   }
   return out;
-}
-
-bool alive(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
-  std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const auto close = stat.rfind(')');
-  return close != std::string::npos && close + 2 < stat.size() && stat[close + 2] != 'Z';
 }
 
 std::string config_dir() { return std::string(SAFESCAD_SOURCE_DIR) + "/deploy/config"; }
