@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
@@ -80,6 +81,43 @@ Spec load_spec_for(const std::string& path, const PerceptionSource& p, const Mrm
 }
 }  // namespace
 
+std::optional<Population> load_population_for(const PopulationSource& p, const Spec& base) {
+  if (p.path.empty()) {
+    if (!p.statistics.empty())
+      throw std::invalid_argument("--population-statistic " + p.statistics.front() + ": needs --population-model");
+    return std::nullopt;
+  }
+  Population pop = load_population(p.path, base);
+  for (const auto& s : p.statistics) set_population_statistic(pop, s);
+  return pop;
+}
+
+nlohmann::ordered_json population_summary(const Population& p) {
+  nlohmann::ordered_json j;
+  j["source"] = p.source;
+  j["description"] = p.description;
+  j["members"] = p.members.size();
+  double w = 0;
+  for (const auto& m : p.members) w += m.weight;
+  j["total_weight"] = w;
+  j["statistic"] = {
+      {"nuisance", p.statistic_name(0)}, {"progress", p.statistic_name(1)}, {"risk", p.statistic_name(2)}};
+  return j;
+}
+
+void population_command(const PopulationOptions& o, std::ostream& log) {
+  if (o.out.empty()) throw std::invalid_argument("--out: the population file to write is required");
+  const Spec base = load_spec_file(o.spec_path.empty() ? default_spec_path() : o.spec_path);
+  const Population p = draw_population(base, o.members, o.factor_events, o.seed);
+  const std::string text = population_json(p, base).dump(2) + "\n";
+  // Read back before writing: the file must load to the same members.
+  (void)parse_population_json(text, o.out, "", base);
+  std::ofstream out(o.out, std::ios::trunc);
+  out << text;
+  if (!out) throw std::runtime_error("cannot write the population to " + o.out);
+  log << "wrote " << o.out << ": " << p.description << "\n";
+}
+
 std::string evaluate_command(const EvaluateOptions& o) {
   const DesignSpace ds(load_spec_for(o.spec_path, o.perception, o.mrm));
   const Options opts = parse_options(o.controller, ds);
@@ -87,6 +125,32 @@ std::string evaluate_command(const EvaluateOptions& o) {
   EvalSettings st;
   st.method = o.method;
   st.epsilon = o.epsilon;
+  if (auto pop = load_population_for(o.population, ds.spec())) {
+    // The population's statistics, then every member's own values.
+    const PopulationSpace ps(*pop, ds);
+    PopulationEvaluator pe(ps);
+    std::vector<Evaluation> each;
+    const auto t0 = std::chrono::steady_clock::now();
+    const Evaluation e = pe.evaluate(opts, st, &each);
+    const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+    nlohmann::ordered_json j;
+    j["spec_id"] = ds.spec().id;
+    j["controller"] = format_options(opts);
+    j["population"] = population_summary(*pop);
+    j["nuisance"] = e.value[0];
+    j["progress"] = e.value[1];
+    j["risk"] = e.value[2];
+    j["bound"] = {{"nuisance", e.bound[0]}, {"progress", e.bound[1]}, {"risk", e.bound[2]}};
+    j["microseconds"] = us;
+    j["per_member"] = nlohmann::ordered_json::array();
+    for (size_t i = 0; i < each.size(); ++i)
+      j["per_member"].push_back({{"name", pop->members[i].name},
+                                 {"weight", pop->members[i].weight},
+                                 {"nuisance", each[i].value[0]},
+                                 {"progress", each[i].value[1]},
+                                 {"risk", each[i].value[2]}});
+    return j.dump(2) + "\n";
+  }
   const auto t0 = std::chrono::steady_clock::now();
   const Evaluation e = ev.evaluate(opts, st);
   const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
@@ -131,6 +195,11 @@ int search_command(const SearchOptions& o, std::ostream& log) {
   if (o.out_dir.empty()) throw std::invalid_argument("--out: an output directory is required");
   const DesignSpace ds(load_spec_for(o.spec_path, o.perception, o.mrm));
   SearchSettings st = o.search;
+  const std::optional<Population> pop = load_population_for(o.population, ds.spec());
+  if (pop && o.exhaustive)
+    throw std::invalid_argument(
+        "--exhaustive with --population-model: the enumeration is up to one chain's equivalence; search instead");
+  if (pop) st.drivers = std::make_shared<const PopulationSpace>(*pop, ds);
   const bool tty = o.progress && ::isatty(2);
   auto last = std::chrono::steady_clock::now() - std::chrono::seconds(1);
   if (tty) {
@@ -184,6 +253,8 @@ int search_command(const SearchOptions& o, std::ostream& log) {
   // The objectives of every table are predictions under this perception model.
   meta["perception"] = nlohmann::json::parse(perception_summary_json(ds.spec(), o.perception));
   meta["mrm"] = nlohmann::json::parse(mrm_summary_json(ds.spec()));
+  // With a population every objective below is its statistic over the members.
+  if (pop) meta["population_model"] = population_summary(*pop);
   if (o.exhaustive) {
     meta["exhaustive"] = {{"controllers", exhaustive_count},
                           {"equivalence", "controllers agreeing on every option their chain reaches"},

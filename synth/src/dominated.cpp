@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <memory>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -83,6 +85,22 @@ int dominated_command(const DominatedOptions& o, std::ostream& log) {
     throw std::invalid_argument(path + ": the front's MRM model (" + meta.value("mrm", nlohmann::json()).dump() +
                                 ") differs from the one given (" + ours_m.dump() +
                                 "); pass the same --mrm-window / --mrm-phases");
+  // A population front's objectives are the population's statistics (population.hpp).
+  const std::optional<Population> pop = load_population_for(o.population, ds.spec());
+  const nlohmann::json theirs_pop = meta.value("population_model", nlohmann::json());
+  if (pop.has_value() != theirs_pop.is_object())
+    throw std::invalid_argument(path + (pop ? ": the front was synthesised for the spec's one driver, not a population"
+                                            : ": the front was synthesised for a population of drivers (" +
+                                                  theirs_pop.value("source", std::string("?")) +
+                                                  "); pass the same --population-model / --population-statistic"));
+  if (pop) {
+    const nlohmann::json ours_pop = population_summary(*pop);
+    for (const char* k : {"members", "description", "statistic"})
+      if (theirs_pop.value(k, nlohmann::json()) != ours_pop[k])
+        throw std::invalid_argument(path + ": the front's population model differs from the one given in '" + k +
+                                    "' (front: " + theirs_pop.value(k, nlohmann::json()).dump() +
+                                    ", given: " + ours_pop[k].dump() + ")");
+  }
   std::vector<Individual> front;
   std::vector<std::string> tables;
   if (!j.contains("members") || !j["members"].is_array())
@@ -115,9 +133,15 @@ int dominated_command(const DominatedOptions& o, std::ostream& log) {
   }
   const Normalisation norm = Normalisation::from_spec(ds.spec());
   Evaluator ev(ds);
+  std::unique_ptr<PopulationSpace> ps;
+  std::unique_ptr<PopulationEvaluator> pe;
+  if (pop) {
+    ps = std::make_unique<PopulationSpace>(*pop, ds);
+    pe = std::make_unique<PopulationEvaluator>(*ps);
+  }
   int undominated = 0;
   for (size_t i = 0; i < cs.size(); ++i) {
-    const Evaluation e = ev.evaluate(cs[i]);
+    const Evaluation e = pe ? pe->evaluate(cs[i], EvalSettings{}) : ev.evaluate(cs[i]);
     log << "controller " << format_options(cs[i]) << ": nuisance " << e.value[0] << " progress " << e.value[1]
         << " risk " << e.value[2] << "\n";
     const DominanceVerdict v = weakly_dominated_by(front, e.value, e.bound, norm);

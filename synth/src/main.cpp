@@ -83,6 +83,23 @@ int main(int argc, char** argv) {
            "counts file)")
         ->check(CLI::Range(0.0, 1e6));
   }
+  for (auto [cmd, src] : {std::pair{e, &ev.population}, std::pair{s, &so.population}, std::pair{d, &dom.population}}) {
+    cmd->add_option("--population-model", src->path,
+                    "a population of drivers (a safescad-population file, or a directory of per-driver perception "
+                    "files): the objectives are statistics over its members (docs/synthesis.md, \"Populations\")");
+    cmd->add_option("--population-statistic", src->statistics,
+                    "per objective the mean (default) or a quantile, e.g. risk=0.9 (repeatable)");
+  }
+  PopulationOptions po;
+  auto* pp = app.add_subcommand("population", "draw a population of drivers (rate factors from the adapt prior)");
+  pp->add_option("--spec", po.spec_path, "spec file (default: the default instance)");
+  pp->add_option("--members", po.members, "number of drivers (default 50)")->check(CLI::Range(1, 100000));
+  pp->add_option("--factor-events", po.factor_events,
+                 "k of the Gamma(k, k) prior on each level change's rate factor (default 5: adapt's "
+                 "factor_prior_events)")
+      ->check(CLI::Range(0.01, 1e6));
+  pp->add_option("--seed", po.seed, "random seed (default 1)");
+  pp->add_option("--out", po.out, "the population file to write")->required();
   for (auto [cmd, src] :
        {std::pair{e, &ev.mrm}, std::pair{s, &so.mrm}, std::pair{x, &xo.mrm}, std::pair{d, &dom.mrm}}) {
     cmd->add_option_function<double>(
@@ -108,6 +125,10 @@ int main(int argc, char** argv) {
       return search_command(so, std::cout);
     }
     if (d->parsed()) return dominated_command(dom, std::cout);
+    if (pp->parsed()) {
+      population_command(po, std::cout);
+      return 0;
+    }
     if (x->parsed()) {
       export_prism_command(xo, std::cout);
       return 0;

@@ -273,8 +273,15 @@ class Memo {
 // values of a controller do not depend on which thread computes them.
 class BatchEvaluator {
  public:
-  BatchEvaluator(const DesignSpace& ds, const EvalSettings& st, ThreadPool& pool) : ds_(ds), st_(st), pool_(pool) {
-    for (int t = 0; t < pool.threads(); ++t) ev_.push_back(std::make_unique<Evaluator>(ds));
+  BatchEvaluator(const DesignSpace& ds, const EvalSettings& st, ThreadPool& pool,
+                 std::shared_ptr<const PopulationSpace> population)
+      : ds_(ds), st_(st), pool_(pool), pop_(std::move(population)) {
+    for (int t = 0; t < pool.threads(); ++t) {
+      if (pop_)
+        pev_.push_back(std::make_unique<PopulationEvaluator>(*pop_));
+      else
+        ev_.push_back(std::make_unique<Evaluator>(ds));
+    }
   }
   void evaluate(std::vector<Individual>& batch) {
     const int n = static_cast<int>(batch.size());
@@ -282,7 +289,8 @@ class BatchEvaluator {
     pool_.run(
         n,
         [&](int, int i) {
-          keys_[static_cast<size_t>(i)] = ds_.equivalence_fingerprint(batch[static_cast<size_t>(i)].options);
+          const Options& o = batch[static_cast<size_t>(i)].options;
+          keys_[static_cast<size_t>(i)] = pop_ ? pop_->equivalence_fingerprint(o) : ds_.equivalence_fingerprint(o);
         },
         kChunk);
     std::vector<int> miss;  // first index of each key not yet known
@@ -304,8 +312,9 @@ class BatchEvaluator {
     pool_.run(
         static_cast<int>(miss.size()),
         [&](int t, int j) {
-          const Evaluation e = ev_[static_cast<size_t>(t)]->evaluate(
-              batch[static_cast<size_t>(miss[static_cast<size_t>(j)])].options, st_);
+          const Options& o = batch[static_cast<size_t>(miss[static_cast<size_t>(j)])].options;
+          const Evaluation e =
+              pop_ ? pev_[static_cast<size_t>(t)]->evaluate(o, st_) : ev_[static_cast<size_t>(t)]->evaluate(o, st_);
           results_[static_cast<size_t>(j)] = make_cached(e);
         },
         kChunk);
@@ -332,7 +341,9 @@ class BatchEvaluator {
   const DesignSpace& ds_;
   EvalSettings st_;
   ThreadPool& pool_;
+  std::shared_ptr<const PopulationSpace> pop_;
   std::vector<std::unique_ptr<Evaluator>> ev_;
+  std::vector<std::unique_ptr<PopulationEvaluator>> pev_;
   Memo cache_;
   struct KeyHash {
     size_t operator()(const std::array<uint64_t, 2>& k) const noexcept { return static_cast<size_t>(k[0]); }
@@ -512,12 +523,14 @@ double front_hv(const std::vector<Individual>& front, const Normalisation& norm)
 }  // namespace
 
 struct BatchEvaluation::Impl {
-  Impl(const DesignSpace& ds, const EvalSettings& eval, int threads) : pool(threads), be(ds, eval, pool) {}
+  Impl(const DesignSpace& ds, const EvalSettings& eval, int threads, std::shared_ptr<const PopulationSpace> pop)
+      : pool(threads), be(ds, eval, pool, std::move(pop)) {}
   ThreadPool pool;
   BatchEvaluator be;
 };
-BatchEvaluation::BatchEvaluation(const DesignSpace& ds, const EvalSettings& eval, int threads)
-    : p_(new Impl(ds, eval, threads)) {}
+BatchEvaluation::BatchEvaluation(const DesignSpace& ds, const EvalSettings& eval, int threads,
+                                 std::shared_ptr<const PopulationSpace> population)
+    : p_(new Impl(ds, eval, threads, std::move(population))) {}
 BatchEvaluation::~BatchEvaluation() { delete p_; }
 void BatchEvaluation::evaluate(std::vector<Individual>& batch) { p_->be.evaluate(batch); }
 long BatchEvaluation::requested() const { return p_->be.requested(); }
@@ -544,7 +557,7 @@ SearchResult nsga2(const DesignSpace& ds, const SearchSettings& st) {
   const double pm = st.mutation_probability < 0 ? 1.0 / L : st.mutation_probability;
   const Normalisation norm = Normalisation::from_spec(ds.spec());
   Rng rng(st.seed);
-  BatchEvaluation batch(ds, st.eval, st.threads);
+  BatchEvaluation batch(ds, st.eval, st.threads, st.drivers);
   BatchEvaluation& be = batch;
   double archive_eps = 0;
   const size_t cap = static_cast<size_t>(std::max(1, st.archive_limit));

@@ -8,6 +8,7 @@ safescad_add_unit_test(synth_commands_test SOURCES commands_test.cpp LIBS safesc
 safescad_add_unit_test(synth_perception_test SOURCES perception_test.cpp LIBS safescad_synth)
 safescad_add_unit_test(synth_mrm_test SOURCES mrm_test.cpp LIBS safescad_synth)
 safescad_add_unit_test(synth_complete_test SOURCES complete_test.cpp LIBS safescad_synth)
+safescad_add_unit_test(synth_population_test SOURCES population_test.cpp LIBS safescad_synth)
 safescad_add_unit_test(synth_plot_ticks_test SOURCES plot_ticks_test.cpp LIBS safescad_synth)
 # The evaluator's own -O0 copy (see the test's header): the target_clones kernels called
 # out-of-line helpers with the wrong vector ABI there.

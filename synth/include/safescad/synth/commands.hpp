@@ -7,6 +7,9 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
+#include "safescad/synth/population.hpp"
 #include "safescad/synth/search.hpp"
 
 namespace safescad::synth {
@@ -35,11 +38,24 @@ void apply_mrm_source(Spec& s, const MrmSource& m);
 /// JSON description of the MRM model in force (null when there is none).
 std::string mrm_summary_json(const Spec& s);
 
+/// A population of drivers from the command line (population.hpp, docs/synthesis.md
+/// "Populations"): --population-model PATH and --population-statistic OBJ=STAT (repeatable).
+struct PopulationSource {
+  std::string path;                     ///< empty: no population (the spec's one driver)
+  std::vector<std::string> statistics;  ///< "risk=0.9", "nuisance=mean", ...
+};
+/// The population read against `base` with the statistics applied (nullopt without a path).
+/// Throws SpecError / std::invalid_argument naming the file, member or option.
+std::optional<Population> load_population_for(const PopulationSource& p, const Spec& base);
+/// JSON description of the population model in force: source, members, statistic per objective.
+nlohmann::ordered_json population_summary(const Population& p);
+
 struct EvaluateOptions {
   std::string spec_path;  ///< empty: the default instance
   PerceptionSource perception;
   MrmSource mrm;
-  std::string controller;  ///< "o1,...,oL"
+  PopulationSource population;  ///< the population's statistics, and every member's values
+  std::string controller;       ///< "o1,...,oL"
   Method method = Method::deviation;
   double epsilon = 1e-10;
 };
@@ -56,6 +72,8 @@ struct SearchOptions {
   std::string spec_path;
   PerceptionSource perception;
   MrmSource mrm;
+  /// Search on the population's statistics instead of the spec's one driver.
+  PopulationSource population;
   std::string out_dir;
   /// The NSGA-II settings; local_search_budget is overridden by `local_search_budget` below.
   SearchSettings search;
@@ -85,6 +103,7 @@ struct DominatedOptions {
   std::string spec_path;
   PerceptionSource perception;
   MrmSource mrm;
+  PopulationSource population;           ///< the front's population, when it was searched for one
   std::string front_dir;                 ///< a search --out directory (its front.json)
   std::vector<std::string> controllers;  ///< "o1,...,oL" each
   std::string controllers_path;          ///< file: one controller per line ('#' comments)
@@ -96,6 +115,16 @@ int dominated_command(const DominatedOptions& o, std::ostream& log);
 /// Reads controllers, one "o1,...,oL" per line (blank lines and '#' comments skipped);
 /// errors name the file and line.
 std::vector<Options> load_controllers_file(const std::string& path, const DesignSpace& ds);
+
+/// `population`: draws a population of drivers (draw_population) and writes its file.
+struct PopulationOptions {
+  std::string spec_path;
+  int members = 50;
+  double factor_events = 5;  ///< k of the Gamma(k, k) factor prior (adapt's factor_prior_events)
+  uint64_t seed = 1;
+  std::string out;  ///< the population file to write
+};
+void population_command(const PopulationOptions& o, std::ostream& log);
 
 struct ExportOptions {
   std::string spec_path;

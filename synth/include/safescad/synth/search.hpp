@@ -7,10 +7,12 @@
 #include <cstdint>
 #include <functional>
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "safescad/synth/evaluate.hpp"
+#include "safescad/synth/population.hpp"
 
 namespace safescad::synth {
 
@@ -89,6 +91,11 @@ struct SearchSettings {
   bool local_search_pairs = true;
   /// Called after every generation from the search thread (progress display).
   std::function<void(const SearchProgress&)> on_generation;
+  /// A population of drivers (population.hpp): when set, every member's objectives are the
+  /// population's statistics over its members' exact evaluations (the memo key covers every
+  /// member's chain); the design space passed to the search then gives the option layout,
+  /// the seeds' structure and the normalisation only.
+  std::shared_ptr<const PopulationSpace> drivers;
 };
 
 /// What the Pareto local search did (complete.hpp).
@@ -119,7 +126,9 @@ struct SearchResult {
 /// count. Used by the search, the exhaustive enumeration and the local search.
 class BatchEvaluation {
  public:
-  BatchEvaluation(const DesignSpace& ds, const EvalSettings& eval, int threads);
+  /// With `population`: each controller's values are the population's statistics.
+  BatchEvaluation(const DesignSpace& ds, const EvalSettings& eval, int threads,
+                  std::shared_ptr<const PopulationSpace> population = nullptr);
   ~BatchEvaluation();
   BatchEvaluation(const BatchEvaluation&) = delete;
   BatchEvaluation& operator=(const BatchEvaluation&) = delete;
