@@ -17,6 +17,7 @@
 #include "safescad/controller_table.hpp"
 #include "safescad/dashboard/report.hpp"
 #include "safescad/result.hpp"
+#include "safescad/synth/population.hpp"
 #include "safescad/synth/spec.hpp"
 #include "safescad/validate/dds_runner.hpp"
 #include "safescad/validate/driver_perception.hpp"
@@ -57,6 +58,7 @@ struct Options {
   CalibrationSettings calibration;  // --perception per-driver
   std::string calibration_model = "hold";
   std::string calibration_out;  // directory for the per-driver models
+  std::string population;       // synth population file: journey i's driver is member i mod M
   bool mrm = false;             // --mrm: predict with the MRM model at the run's take-over window
   int mrm_phases = 0;           // 0: not given (synth::kDefaultMrmPhases)
   bool check = false;
@@ -130,6 +132,21 @@ int run(const Options& o) {
   if (o.mrm_phases && !o.mrm) throw StartupError("--mrm-phases " + std::to_string(o.mrm_phases) + ": needs --mrm");
   if (o.mrm)
     spec = with_mrm(spec, setup.execute.takeover_window_s, o.mrm_phases ? o.mrm_phases : synth::kDefaultMrmPhases);
+  // --population: journey i's driver is member i mod M, each journey predicted with its
+  // member's spec (a paired comparison, as per-driver perception).
+  std::optional<synth::Population> population;
+  std::vector<monitor::DriverRates> member_rates;
+  if (!o.population.empty()) {
+    if (per_driver) throw StartupError("--population: not with --perception per-driver");
+    if (o.mode != "in-process")
+      throw StartupError("--population: only --mode in-process (the dds stages read one monitor.toml)");
+    try {
+      population = synth::load_population(o.population, spec);
+      for (const auto& m : population->members) member_rates.push_back(driver_rates_of(m.spec));
+    } catch (const std::exception& e) {
+      throw StartupError(std::string("--population: ") + e.what());
+    }
+  }
   const std::vector<std::string> mismatches = instance_mismatches(spec, setup);
   const Prediction spec_pred = predict(spec, table, T);
   std::optional<Prediction> matched;
@@ -166,7 +183,7 @@ int run(const Options& o) {
   const bool tty = isatty(STDERR_FILENO) && !o.quiet;
   if (o.mode == "in-process") {
     info.threads = o.threads;
-    js = run_journeys(setup, o.journeys, o.seed, o.threads);
+    js = run_journeys(setup, o.journeys, o.seed, o.threads, member_rates);
   } else {
     DdsOptions d;
     d.bin_dir = o.bin_dir.empty() ? self_dir() : o.bin_dir;
@@ -220,7 +237,31 @@ int run(const Options& o) {
                    "\n",
                "confusion matrix");
   }
-  if (per_driver) {
+  std::optional<Prediction> population_mean;  // --population: the mean of the journeys' predictions
+  if (population) {
+    const size_t M = population->members.size();
+    std::vector<Prediction> member_pred(M);
+    for (size_t j = 0; j < M; ++j)
+      member_pred[j] = predict(with_planning_rate(population->members[j].spec, mu), table, T);
+    std::vector<Prediction> preds;
+    nlohmann::json models = nlohmann::json::array();
+    for (size_t i = 0; i < rep.journeys.size(); ++i) {
+      preds.push_back(member_pred[i % M]);
+      models.push_back(population->members[i % M].name);
+    }
+    population_mean = preds.front();
+    if (population_mean->mrms) {
+      double sum = 0;
+      for (const auto& p : preds) sum += *p.mrms;
+      population_mean->mrms = sum / static_cast<double>(preds.size());
+    }
+    set_paired(rep, preds,
+               "population " + o.population + ": journey i's driver is member i mod " + std::to_string(M) +
+                   ", predicted with that member's rates",
+               std::move(models));
+    rep.prediction.spec_id = spec.id + " with the drivers of " + o.population;
+    if (!o.quiet) std::printf("%s", format_table(rep).c_str());
+  } else if (per_driver) {
     // Each journey's driver on its own calibration drive, then its own exact prediction.
     const auto c0 = std::chrono::steady_clock::now();
     CalibrationSettings cs = o.calibration;
@@ -251,8 +292,11 @@ int run(const Options& o) {
     std::printf("%s", format_table(rep).c_str());
   }
   nlohmann::json report_json = to_json(rep);
+  if (population)
+    report_json["population"] = {
+        {"source", o.population}, {"description", population->description}, {"members", population->members.size()}};
   if (pred.mrms) {  // --mrm: MRMs per journey, predicted vs measured
-    const MrmComparison mc = compare_mrms(pred, rep.journeys, o.confidence);
+    const MrmComparison mc = compare_mrms(population_mean ? *population_mean : pred, rep.journeys, o.confidence);
     if (!o.quiet) std::printf("%s", mc.line().c_str());
     report_json["mrm"] = mc.to_json();
   }
@@ -318,6 +362,10 @@ int main(int argc, char** argv) {
                  "the per-journey distribution) to this file");
   app.add_option("--confusion", o.confusion_path,
                  "in-process: write the analyser's confusion matrix (JSON) to this file");
+  app.add_option("--population", o.population,
+                 "in-process: a population of drivers (safescad-synth population file): journey i's driver has member "
+                 "i mod M's rates and is predicted with them (paired comparison; docs/validation.md)")
+      ->check(CLI::ExistingFile);
   app.add_option("--bin-dir", o.bin_dir, "dds: where the stage executables are (default: next to safescad-validate)");
   app.add_option("--log-dir", o.log_dir,
                  "dds: keep the stages' logs and stats here (default: a temporary directory, removed)");

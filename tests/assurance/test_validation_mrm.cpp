@@ -4,9 +4,12 @@
 // chain that includes them.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 #include "safescad/controller_table.hpp"
+#include "safescad/synth/population.hpp"
 #include "safescad/synth/spec.hpp"
 #include "safescad/validate/loop.hpp"
 #include "safescad/validate/prediction.hpp"
@@ -66,4 +69,55 @@ TEST(ValidationMrm, ShippedTakeoverWindowPredictedByTheMrmModel) {
                           << m.measured.hi << "]";
   EXPECT_FALSE(r.objectives[0].measured.contains(no_mrm.value[0]))
       << "the MRM-free prediction " << no_mrm.value[0] << " should not fit the shipped loop's nuisance";
+}
+
+// A population of drivers (synth population.hpp): 100 drivers whose rate factors are drawn
+// from the adapt factor prior Gamma(5, 5) (seed 4242, not used anywhere else), journey i's
+// driver is member i mod 100, each journey predicted with its own member's chain (MRM model
+// at the shipped tau, loop-matched planning rate). Paired per journey: 0 must lie inside the
+// interval of measured - predicted for every objective (Bonferroni, as above). The drivers
+// really differ: the members' predicted risk spreads by more than a factor 2.
+TEST(ValidationMrm, PopulationDriversArePredictedJourneyByJourney) {
+  LoopSetup s = load_loop_setup("", "oracle", default_table(), kJourneyS, 100);
+  const synth::Spec spec =
+      with_mrm(with_planning_rate(synth::load_spec_file(synth::default_spec_path()), loop_planning_rate(s.delays)),
+               s.execute.takeover_window_s);
+  const synth::Population pop = synth::draw_population(spec, 100, 5, 4242);
+  std::vector<monitor::DriverRates> rates;
+  std::vector<Prediction> member_pred;
+  for (const auto& m : pop.members) {
+    rates.push_back(driver_rates_of(m.spec));
+    member_pred.push_back(predict(m.spec, default_table(), kJourneyS));
+  }
+  const auto js = run_journeys(s, kJourneys, 1, 2, rates);
+  std::vector<Prediction> per_journey;
+  for (size_t i = 0; i < js.size(); ++i) per_journey.push_back(member_pred[i % member_pred.size()]);
+  ReportInfo info;
+  info.mode = "in-process";
+  info.analyser = "oracle";
+  info.controller = default_table().id;
+  Report r = make_report(info, per_journey.front(), js, kPerObjective);
+  set_paired(r, per_journey, "population of 100 drawn drivers");
+  std::printf("%s", format_table(r).c_str());
+  double lo = 1e300, hi = 0;
+  for (const auto& p : member_pred) lo = std::min(lo, p.value[2]), hi = std::max(hi, p.value[2]);
+  std::printf("members' predicted risk per journey: %.1f .. %.1f\n", lo, hi);
+  EXPECT_GT(hi, 2 * lo);
+  // The journeys' drivers are the members: each journey's own member predicts its risk better
+  // than the next member does (with the members' rates ignored the two would not differ).
+  auto residual_sd = [&](size_t shift) {
+    double s1 = 0, s2 = 0;
+    for (size_t i = 0; i < js.size(); ++i) {
+      const double d = js[i].risk - member_pred[(i + shift) % member_pred.size()].value[2];
+      s1 += d;
+      s2 += d * d;
+    }
+    const double n = static_cast<double>(js.size());
+    return std::sqrt(s2 / n - (s1 / n) * (s1 / n));
+  };
+  std::printf("risk residual sd: own member %.1f, next member %.1f\n", residual_sd(0), residual_sd(1));
+  EXPECT_LT(residual_sd(0), 0.9 * residual_sd(1));
+  for (size_t o = 0; o < 3; ++o)
+    EXPECT_TRUE(r.objectives[o].inside) << kObjectives[o] << ": paired difference [" << r.paired->difference[o].lo
+                                        << ", " << r.paired->difference[o].hi << "] excludes 0";
 }

@@ -284,11 +284,25 @@ Result<void> InProcessLoop::offer_table(ControllerTable t) {
 }
 
 std::vector<JourneyResult> run_journeys(const LoopSetup& setup, int journeys, uint64_t first_seed, int threads) {
+  return run_journeys(setup, journeys, first_seed, threads, {});
+}
+
+std::vector<JourneyResult> run_journeys(const LoopSetup& setup, int journeys, uint64_t first_seed, int threads,
+                                        const std::vector<monitor::DriverRates>& driver_rates) {
   if (journeys < 1) throw std::invalid_argument("journeys must be >= 1");
   setup.validate();
+  std::vector<LoopSetup> members;  // one setup per population member
+  for (size_t j = 0; j < driver_rates.size(); ++j) {
+    if (auto v = driver_rates[j].validate(); !v)
+      throw std::invalid_argument("driver rates of population member " + std::to_string(j + 1) + ": " +
+                                  v.error().message);
+    members.push_back(setup);
+    members.back().sim.rates = driver_rates[j];
+  }
   std::vector<JourneyResult> out(static_cast<size_t>(journeys));
   ThreadPool(std::min(threads, journeys)).run(journeys, [&](int, int i) {
-    InProcessLoop loop(setup, first_seed + static_cast<uint64_t>(i));
+    const LoopSetup& s = members.empty() ? setup : members[static_cast<size_t>(i) % members.size()];
+    InProcessLoop loop(s, first_seed + static_cast<uint64_t>(i));
     out[static_cast<size_t>(i)] = loop.finish();
   });
   return out;

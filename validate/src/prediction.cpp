@@ -158,4 +158,18 @@ std::vector<std::string> instance_mismatches(const synth::Spec& spec, const Loop
   return out;
 }
 
+monitor::DriverRates driver_rates_of(const synth::Spec& spec) {
+  const auto& d = spec.dims;
+  if (d.levels != 3)
+    throw std::invalid_argument("spec " + spec.id + " has " + std::to_string(d.levels) +
+                                " levels; the simulated driver has 3 (A, S, I)");
+  monitor::DriverRates r(d.alerts, d.speeds);
+  for (int a = 0; a < (1 << d.alerts); ++a)
+    for (int v = 0; v < d.speeds; ++v)
+      for (int from = 0; from < 3; ++from)
+        for (int to = 0; to < 3; ++to)
+          if (from != to) r.set(static_cast<uint32_t>(a), v, from, to, spec.driver_rate(from, to, a * d.speeds + v));
+  return r;
+}
+
 }  // namespace safescad::validation

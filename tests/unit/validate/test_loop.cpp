@@ -124,6 +124,36 @@ TEST(InProcessLoop, RunUntilStepsAndTablesSwapThroughThePlannersPath) {
   EXPECT_FALSE(loop.run_until(200));
 }
 
+// A population of drivers: journey i's driver has member i mod M's rates. A member who
+// (almost) never leaves A stays attentive all journey; the shipped driver does not.
+TEST(InProcessLoop, PopulationDriversHaveTheirMembersRates) {
+  LoopSetup s = oracle_setup(3600);
+  monitor::DriverRates calm = s.sim.rates;
+  for (uint32_t a = 0; a < 4; ++a)
+    for (int v = 0; v < 2; ++v) {
+      calm.set(a, v, 0, 1, 1e-9);
+      calm.set(a, v, 0, 2, 1e-9);
+    }
+  const std::vector<monitor::DriverRates> members = {calm, s.sim.rates};
+  const auto js = run_journeys(s, 6, 1, 2, members);
+  const auto plain = run_journeys(s, 6, 1, 2);
+  for (size_t i = 0; i < js.size(); ++i) {
+    if (i % 2 == 0) {
+      EXPECT_EQ(js[i].level_changes, 0u) << i;
+      EXPECT_NEAR(js[i].time_in_level_s[0], 3600, 1e-6) << i;
+    } else {  // the second member is the setup's own driver: the plain run's journey, bit for bit
+      EXPECT_EQ(js[i].level_changes, plain[i].level_changes) << i;
+      EXPECT_EQ(js[i].risk, plain[i].risk) << i;
+    }
+  }
+  uint64_t changes = 0;
+  for (size_t i = 0; i < plain.size(); i += 2) changes += plain[i].level_changes;
+  EXPECT_GT(changes, 0u) << "the shipped driver leaves A within 3 h of journeys";
+  monitor::DriverRates bad = s.sim.rates;
+  bad.set(0, 0, 0, 1, -1);
+  EXPECT_THROW(run_journeys(s, 2, 1, 1, {s.sim.rates, bad}), std::invalid_argument);
+}
+
 TEST(InProcessLoop, BadSetupIsRefused) {
   LoopSetup s = oracle_setup(100);
   s.delays.plan_to_execute_s = -1;

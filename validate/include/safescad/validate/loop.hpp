@@ -172,5 +172,10 @@ class InProcessLoop {
 /// Runs `journeys` journeys with seeds first_seed, first_seed + 1, ... on `threads`
 /// threads (results in seed order, independent of the thread count).
 std::vector<JourneyResult> run_journeys(const LoopSetup& setup, int journeys, uint64_t first_seed, int threads = 2);
+/// The same with a population of drivers: journey i's simulated driver has the rates
+/// `driver_rates[i % size]` (each member's driver, e.g. from a synth population file);
+/// everything else as setup. Empty: setup's rates for every journey.
+std::vector<JourneyResult> run_journeys(const LoopSetup& setup, int journeys, uint64_t first_seed, int threads,
+                                        const std::vector<monitor::DriverRates>& driver_rates);
 
 }  // namespace safescad::validation

@@ -73,4 +73,8 @@ Prediction predict(const synth::Spec& spec, const ControllerTable& table, double
 /// line each; empty when they agree to a relative 1e-9.
 std::vector<std::string> instance_mismatches(const synth::Spec& spec, const LoopSetup& setup);
 
+/// The simulator's driver with the spec's driver rates (a population member's driver in the
+/// loop). Throws std::invalid_argument when the spec's levels are not the simulator's three.
+monitor::DriverRates driver_rates_of(const synth::Spec& spec);
+
 }  // namespace safescad::validation
