@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include <boost/math/distributions/gamma.hpp>
+#include <boost/math/distributions/poisson.hpp>
 
 namespace safescad::adapt {
 namespace {
@@ -281,7 +282,15 @@ std::vector<Deviation> deviations(const RateEstimator& est, const DeviationConfi
     // the CDF is cheaper than the two quantiles and gives the same decision.
     const double tail = (1 - est.config().credible_level) / 2;
     const boost::math::gamma_distribution<double> g(e.shape, 1.0 / e.rate);
-    if (boost::math::cdf(g, r * c.margin) < tail || boost::math::cdf(boost::math::complement(g, r / c.margin)) < tail) {
+    // Too low needs the counts themselves too: P(N <= n) < tail for a Poisson count at the
+    // band's edge r / m over this exposure. The prior's shape w r0 is tiny for a rare change
+    // (0.04 for A->I), so its posterior alone calls a few quiet hours "too low": 0 events in
+    // 10 h where 5 are expected (e^-5) flagged a matching driver (docs/adaptation.md).
+    const bool high = boost::math::cdf(g, r * c.margin) < tail;
+    const bool low = boost::math::cdf(boost::math::complement(g, r / c.margin)) < tail && r > 0 && e.exposure > 0 &&
+                     boost::math::cdf(boost::math::poisson_distribution<double>(r / c.margin * e.exposure),
+                                      static_cast<double>(e.n)) < tail;
+    if (high || low) {
       Deviation d;
       d.cell = est.estimate(e.from, e.to, e.alerts, std::max(e.speed, 0));
       d.reference = r;

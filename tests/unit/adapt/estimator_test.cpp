@@ -250,3 +250,28 @@ TEST(Deviations, CdfDecisionEqualsIntervalDecision) {
   EXPECT_GT(flagged, 0);
   EXPECT_LT(flagged, cells);
 }
+
+// "Too low" needs the counts to say so, not the prior alone: 10 h in A without a change is
+// evidence against A->S (1/900: 40 expected, 26.7 at the band's edge r / 1.5) but not against
+// A->I (1/7200: 5 expected, 3.3 at the edge, P(0) = 0.036 > 0.005). The posterior alone,
+// with the prior's shape w r0 = 0.04 for A->I, put its 99 % interval below r / 1.5 and so
+// flagged a matching driver after 10 quiet hours (a dnn-analyser car in docs/adaptation.md).
+// After 200 quiet hours A->I is flagged too.
+TEST(Deviations, AQuietCellIsTooLowOnlyWhenItsCountsSaySo) {
+  const auto s = shipped();
+  RateEstimator est(s);
+  est.observe(0, 0, comb(0, 0));
+  est.advance(36000);
+  auto flagged = [&](int from, int to) {
+    for (const auto& d : deviations(est, DeviationConfig{}))
+      if (d.cell.from == from && d.cell.to == to && d.cell.alerts == 0) return true;
+    return false;
+  };
+  const RateEstimate ai = est.estimate(0, 2, 0, 0);
+  ASSERT_EQ(ai.n, 0);
+  EXPECT_LT(ai.upper, s.driver_rate(0, 2, comb(0, 0)) / 1.5) << "the posterior alone calls A->I too low";
+  EXPECT_TRUE(flagged(0, 1));
+  EXPECT_FALSE(flagged(0, 2));
+  est.advance(200 * 3600);
+  EXPECT_TRUE(flagged(0, 2));
+}
