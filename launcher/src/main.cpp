@@ -35,7 +35,7 @@ struct Options {
   double journey_s = 14400;
   double time_scale = 100;
   std::string controller;
-  std::string analyser = "oracle";
+  std::string analyser = "dnn";  // the analyse stage's (analyse.toml's shipped choice)
   uint64_t seed = 1;
   std::string summary_path;
   int domain = 0;
@@ -264,7 +264,8 @@ int main(int argc, char** argv) {
   app.add_option("--time-scale", o.time_scale, "journey time runs this many times faster than real time")
       ->check(CLI::Range(0.01, 10000.0));
   app.add_option("--controller", o.controller, "controller table file (default: the built-in default table)");
-  app.add_option("--analyser", o.analyser, "analyser of the analyse stage: oracle, rules or dnn");
+  app.add_option("--analyser", o.analyser,
+                 "analyser of the analyse stage: dnn (default), rules or oracle (ground truth, for tests)");
   app.add_option("--seed", o.seed, "seed of the simulated driver");
   app.add_option("--summary", o.summary_path, "write the summary as JSON to this file");
   app.add_option("--domain", o.domain, "DDS domain id")->check(CLI::Range(0, 230));

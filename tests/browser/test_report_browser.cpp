@@ -82,7 +82,10 @@ TEST(BrowserReport, JourneyReportShowsWhatTheLoopsSummarySays) {
       "up",
       {kBin + "/safescad-up", "--domain", std::to_string(private_domain(63)), "--journey", std::to_string(journey),
        "--time-scale", std::to_string(scale), "--driver-script", "0:A,20:S,45:I,90:A", "--startup", "1.5", "--summary",
-       dir + "/summary.json", "--log-dir", dir + "/up", "--adapt", "--report", dir + "/journey.html"},
+       dir + "/summary.json", "--log-dir", dir + "/up", "--adapt", "--report", dir + "/journey.html",
+       // The oracle (not the default dnn): the reported levels below are then the script's, a
+       // hop behind, from the first sample on (the dnn's window starts with unknown).
+       "--analyser", "oracle"},
       dir + "/up.log");
   ASSERT_EQ(wait_exit(up, 60), 0) << up.log_tail(40);
   const nlohmann::json s = read_json(dir + "/summary.json");

@@ -238,10 +238,10 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
   const std::string analyse_toml = slurp(root() + "/etc/safescad/analyse.toml");
   EXPECT_NE(analyse_toml.find("model = \"/usr/share/safescad/models/takeover-v3.model.json\""), std::string::npos)
       << analyse_toml;
-  // ... and the packaged analyser loads it with the installed configuration (analyser
-  // switched to dnn; the paths mapped into the extraction).
-  std::string dnn_toml =
-      mapped(std::regex_replace(analyse_toml, std::regex("\nanalyser = \"oracle\""), "\nanalyser = \"dnn\""));
+  // ... the installed configuration chooses the dnn (the shipped default analyser), and the
+  // packaged analyser loads it with that configuration (the paths mapped into the extraction).
+  EXPECT_NE(analyse_toml.find("\nanalyser = \"dnn\""), std::string::npos) << analyse_toml;
+  std::string dnn_toml = mapped(analyse_toml);
   ASSERT_NE(dnn_toml.find("analyser = \"dnn\""), std::string::npos);
   std::ofstream(work() + "/analyse-dnn.toml") << dnn_toml;
   const Out dnn = run("timeout --preserve-status -s TERM 3 '" + root() + "/usr/bin/safescad-analyse' --config '" +
@@ -272,17 +272,20 @@ TEST(Packaging, TheFourServicesStartAsTheirUnitsSayAndFormTheLoop) {
   ASSERT_FALSE(packages().empty());
   const int domain = 1 + (getpid() * 7 + 41) % 200;
   std::vector<std::unique_ptr<safescad::launcher::ChildProcess>> services;
-  // safescad-adapt runs beside them as an operator would enable it; its installed config
-  // names /usr and /var/lib paths, so it runs with a copy mapped into the extraction.
-  const std::string adapt_conf = root() + "/etc/safescad/adapt.toml";
-  std::ofstream(work() + "/adapt-mapped.toml") << mapped(slurp(adapt_conf));
+  // safescad-adapt runs beside them as an operator would enable it. Its installed config, and
+  // analyse's (the dnn's model files), name /usr and /var/lib paths, so those two run with a
+  // copy mapped into the extraction.
   for (const char* stage : kUnits) {
     Unit u = read_unit(stage);
     ASSERT_FALSE(u.exec_start.empty()) << stage;
-    if (std::string(stage) == "adapt") {
-      const auto at = u.exec_start.find("--config " + adapt_conf + " ");
-      ASSERT_NE(at, std::string::npos) << "the adapt unit does not run the installed adapt.toml: " << u.exec_start;
-      u.exec_start.replace(at + 9, adapt_conf.size(), work() + "/adapt-mapped.toml");
+    if (std::string(stage) == "adapt" || std::string(stage) == "analyse") {
+      const std::string conf = root() + "/etc/safescad/" + stage + ".toml";
+      const std::string copy = work() + "/" + stage + "-mapped.toml";
+      std::ofstream(copy) << mapped(slurp(conf));
+      const auto at = u.exec_start.find("--config " + conf);
+      ASSERT_NE(at, std::string::npos) << "the " << stage << " unit does not run the installed " << stage
+                                       << ".toml: " << u.exec_start;
+      u.exec_start.replace(at + 9, conf.size(), copy);
     }
     u.env["SAFESCAD_DOMAIN"] = std::to_string(domain);
     EXPECT_NE(u.env["CYCLONEDDS_URI"].find(root() + "/etc/safescad/cyclonedds/loopback.xml"), std::string::npos)

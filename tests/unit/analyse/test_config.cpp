@@ -27,7 +27,7 @@ bool contains(const std::string& s, const std::string& part) { return s.find(par
 
 TEST(AnalyseConfig, DefaultsWithoutAFile) {
   const LoadedConfig c = load("");
-  EXPECT_EQ(c.stage.analyser, "oracle");
+  EXPECT_EQ(c.stage.analyser, "dnn");
   EXPECT_DOUBLE_EQ(c.stage.window.length_s, 3.0);
   EXPECT_EQ(c.analysers.size(), 3u);
 }
@@ -35,7 +35,7 @@ TEST(AnalyseConfig, DefaultsWithoutAFile) {
 TEST(AnalyseConfig, ShippedFileLoadsAndMatchesTheBuiltInDefaults) {
   ConfigReader c = ConfigReader::from_file(SAFESCAD_ANALYSE_TOML);
   const LoadedConfig l = load_config(c, builtin_registry());
-  EXPECT_EQ(l.stage.analyser, "oracle");
+  EXPECT_EQ(l.stage.analyser, "dnn");
   EXPECT_DOUBLE_EQ(l.stage.window.length_s, StageSettings{}.window.length_s);
   EXPECT_DOUBLE_EQ(l.stage.staleness_s, StageSettings{}.staleness_s);
   EXPECT_EQ(l.analysers.at("rules").description, describe(RulesSettings{}));

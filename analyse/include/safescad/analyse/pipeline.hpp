@@ -25,7 +25,7 @@ namespace safescad::analyse {
 
 /// The stage's configuration file (deploy/config/analyse.toml).
 struct StageSettings {
-  std::string analyser = "oracle";     // registered analyser name (--analyser overrides)
+  std::string analyser = "dnn";        // registered analyser name (--analyser overrides)
   WindowSettings window;               // [window]: length_s, perclos_closure, reversal_gap_deg, beat_gap_s
   double staleness_s = 0.5;            // journey s without a fresh valid sample before UNKNOWN
   double unknown_period_s = 0.25;      // journey s between repeated UNKNOWNs while stale (< the 1 s stream deadline)
