@@ -51,3 +51,27 @@ string(FIND "${err}" "--redraw-rate needs --perception" at)
 if(rc EQUAL 0 OR at EQUAL -1)
   message(FATAL_ERROR "--redraw-rate without --perception was not refused: ${err}")
 endif()
+# --population: a population file's drivers, paired per journey; a bad file is refused naming
+# the member and key, before any journey runs.
+file(WRITE ${OUT}/pop.json [=[{"format": "safescad-population", "format_version": 1,
+  "members": [{"name": "calm", "factors": {"A->S": 0.5}}, {"name": "drowsy", "factors": {"A->I": 3, "S->I": 2}}]}]=])
+execute_process(COMMAND ${VALIDATE} --journeys 4 --journey 600 --population ${OUT}/pop.json --json ${OUT}/pop-r.json
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "safescad-validate --population failed (${rc}): ${err}")
+endif()
+string(FIND "${out}" "journey i's driver is member i mod 2" at)
+file(READ ${OUT}/pop-r.json pj)
+string(JSON pm GET "${pj}" population members)
+string(JSON m1 GET "${pj}" paired models_per_journey 1)
+if(at EQUAL -1 OR NOT pm EQUAL 2 OR NOT m1 STREQUAL "drowsy")
+  message(FATAL_ERROR "the population run is not paired per member (members ${pm}, journey 1 ${m1}):\n${out}")
+endif()
+file(WRITE ${OUT}/pop-bad.json [=[{"format": "safescad-population", "format_version": 1,
+  "members": [{"name": "x", "factors": {"A->Z": 2}}]}]=])
+execute_process(COMMAND ${VALIDATE} --journeys 2 --journey 600 --population ${OUT}/pop-bad.json
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+string(FIND "${err}" "key 'members[0].factors.A->Z': is not a level change" at)
+if(rc EQUAL 0 OR NOT at GREATER -1)
+  message(FATAL_ERROR "a bad population file was not refused naming the key (${rc}): ${err}")
+endif()
