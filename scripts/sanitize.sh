@@ -107,6 +107,7 @@ export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:history_size=4:supp
 
 status=0
 cd "$build"
+export SAFESCAD_REQUIRE_DDS_CONFIG=1  # as scripts/test.sh: no test falls back to Cyclone's defaults
 for l in "${labels[@]}"; do
   args=(-L "^$l\$" --output-on-failure --timeout 1800 --no-tests=error)
   [[ -n $regex ]] && args+=(-R "$regex")

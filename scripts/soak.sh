@@ -38,6 +38,7 @@ SAFESCAD_CMAKE_ARGS="-DSAFESCAD_SANITIZE=${sanitize:-OFF}" SAFESCAD_RUN_EXTRA="s
   "$here/scripts/setup.sh" --run "$build"
 export ASAN_OPTIONS=${ASAN_OPTIONS:-halt_on_error=1:detect_leaks=1:abort_on_error=0}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
+export SAFESCAD_REQUIRE_DDS_CONFIG=1  # as scripts/test.sh: no stage falls back to Cyclone's defaults
 echo "soak: $hours simulated hours at ${scale}x, seed $seed, sanitize=${sanitize:-off}, build $build"
 SAFESCAD_SOAK_HOURS=$hours SAFESCAD_SOAK_TIME_SCALE=$scale SAFESCAD_SOAK_SEED=$seed \
   "$build/bin/test_soak" --gtest_color=no

@@ -8,6 +8,9 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 build=${SAFESCAD_BUILD_DIR:-"$here/build"}
 "$here/scripts/setup.sh" --test "$build"
 cd "$build"
+# No test may fall back to Cyclone's defaults (multicast on the default interface): a DDS
+# participant of any test process is refused unless CYCLONEDDS_URI names a configuration.
+export SAFESCAD_REQUIRE_DDS_CONFIG=1
 status=0
 ctest -L unit -j "$(nproc)" --output-on-failure --timeout 300 || status=1
 ctest -L closedloop -j "$(nproc)" --output-on-failure --timeout 300 || status=1

@@ -244,8 +244,12 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
   std::string dnn_toml = mapped(analyse_toml);
   ASSERT_NE(dnn_toml.find("analyser = \"dnn\""), std::string::npos);
   std::ofstream(work() + "/analyse-dnn.toml") << dnn_toml;
-  const Out dnn = run("timeout --preserve-status -s TERM 3 '" + root() + "/usr/bin/safescad-analyse' --config '" +
-                      work() + "/analyse-dnn.toml' --domain 7 --stats '" + work() + "/dnn.stats.json'");
+  // On the packaged loopback profile and this run's own domain (before, Cyclone's defaults on
+  // domain 7: multicast on the default interface, which SAFESCAD_REQUIRE_DDS_CONFIG now refuses).
+  const Out dnn =
+      run("CYCLONEDDS_URI='file://" + root() + "/etc/safescad/cyclonedds/loopback.xml' timeout --preserve-status -s " +
+          "TERM 3 '" + root() + "/usr/bin/safescad-analyse' --config '" + work() + "/analyse-dnn.toml' --domain " +
+          std::to_string(1 + (getpid() * 7 + 43) % 200) + " --stats '" + work() + "/dnn.stats.json'");
   EXPECT_EQ(dnn.code, 0) << dnn.text;
   EXPECT_NE(dnn.text.find("model takeover-v3"), std::string::npos) << dnn.text;
 }

@@ -693,7 +693,16 @@ Result<Summary> check_uri(std::string_view uri_raw, const CheckOptions& opt, con
     if (auto r = chk.source(s); !r) return r.error();
     sum.sources.push_back(s.name);
   }
-  if (sources.empty()) return sum;  // Cyclone defaults
+  if (sources.empty()) {  // Cyclone defaults
+    const auto req = env(kRequireConfigVariable);
+    if (req && !req->empty() && *req != "0")
+      return make_error(std::string("CYCLONEDDS_URI names no configuration, and ") + kRequireConfigVariable + "=" +
+                        *req +
+                        " refuses Cyclone's defaults (multicast on the machine's default interface; "
+                        "scripts/test.sh sets it for every test): set CYCLONEDDS_URI, e.g. to the loopback profile "
+                        "deploy/cyclonedds/loopback.xml");
+    return sum;
+  }
   return chk.finish(std::move(sum));
 }
 

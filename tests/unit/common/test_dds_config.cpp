@@ -60,6 +60,19 @@ TEST(DdsConfig, UnsetEnvironmentIsCycloneDefaults) {
   EXPECT_NE(r->describe().find("Cyclone defaults"), std::string::npos);
 }
 
+// scripts/test.sh sets SAFESCAD_REQUIRE_DDS_CONFIG: then Cyclone's defaults are refused with
+// a message that names both variables, and a named configuration is still accepted.
+TEST(DdsConfig, RequiredConfigurationRefusesCycloneDefaults) {
+  const std::string e = error_of("", opts(), env_of({{"SAFESCAD_REQUIRE_DDS_CONFIG", "1"}}));
+  EXPECT_NE(e.find("CYCLONEDDS_URI names no configuration"), std::string::npos) << e;
+  EXPECT_NE(e.find("SAFESCAD_REQUIRE_DDS_CONFIG=1"), std::string::npos) << e;
+  EXPECT_NE(e.find("loopback.xml"), std::string::npos) << e;
+  EXPECT_TRUE(check_uri("", opts(), env_of({{"SAFESCAD_REQUIRE_DDS_CONFIG", "0"}})));
+  const auto named =
+      check_uri("file://" + kDeploy + "loopback.xml", opts(), env_of({{"SAFESCAD_REQUIRE_DDS_CONFIG", "1"}}));
+  EXPECT_TRUE(named) << named.error().message;
+}
+
 TEST(DdsConfig, ExpansionForms) {
   const auto env = env_of({{"A", "x"}, {"E", ""}});
   EXPECT_EQ(*expand("${A}${B}", env, 0, "t"), "x");

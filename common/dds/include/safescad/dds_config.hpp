@@ -46,7 +46,13 @@ struct Summary {
 /// `where` names the text in errors (an unset ${VAR:?msg} or an unterminated ${).
 Result<std::string> expand(std::string_view text, const EnvLookup& env, uint32_t domain, std::string_view where);
 
-/// Checks the configuration in `uri` (the value of CYCLONEDDS_URI; empty: Cyclone's defaults).
+/// When this environment variable is set (and not "0"), Cyclone's defaults are an error: a
+/// participant needs CYCLONEDDS_URI to name a configuration. scripts/test.sh sets it for every
+/// test, so no test process can fall back to multicast on the machine's default interface.
+inline constexpr const char* kRequireConfigVariable = "SAFESCAD_REQUIRE_DDS_CONFIG";
+
+/// Checks the configuration in `uri` (the value of CYCLONEDDS_URI; empty: Cyclone's defaults,
+/// refused when `env` has kRequireConfigVariable).
 Result<Summary> check_uri(std::string_view uri, const CheckOptions& opt, const EnvLookup& env = process_env());
 
 /// Checks the process's CYCLONEDDS_URI; the call the stages make before dds::Participant.
