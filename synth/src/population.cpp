@@ -94,6 +94,9 @@ Population parse_population_json(const std::string& text, const std::string& sou
     fail("format", "must be \"safescad-population\", got " + (j.contains("format") ? j["format"].dump() : "nothing"));
   if (!j.contains("format_version") || j["format_version"] != 1)
     fail("format_version", "must be 1, got " + (j.contains("format_version") ? j["format_version"].dump() : "nothing"));
+  if (j.contains("spec_id") && (!j["spec_id"].is_string() || j["spec_id"].get<std::string>() != base.id))
+    fail("spec_id", "the population was written for spec " + j["spec_id"].dump() + ", the spec given is \"" + base.id +
+                        "\" (pass the same --spec)");
   Population p;
   p.source = source;
   if (j.contains("description")) {

@@ -182,6 +182,16 @@ TEST(Population, BadFilesNameTheKeyAndTheValue) {
   expect(R"([{"rates": 1}])", "'members[0].rates': unknown key");
   expect(R"([{"perception": 3}])", "'members[0].perception': expected a file name or a perception object");
   expect(R"([{"perception": "/nonexistent/p.json"}])", "/nonexistent/p.json");
+  try {
+    parse_population_json(R"({"format": "safescad-population", "format_version": 1, "spec_id": "other",
+                               "members": [{}]})",
+                          "other.json", "", b);
+    ADD_FAILURE() << "a population of another spec was accepted";
+  } catch (const SpecError& e) {
+    EXPECT_NE(std::string(e.what()).find("key 'spec_id': the population was written for spec \"other\""),
+              std::string::npos)
+        << e.what();
+  }
   EXPECT_THROW(parse_population_json("{", "x.json", "", b), SpecError);
   EXPECT_THROW(parse_population_json(R"({"format": "other", "format_version": 1, "members": [{}]})", "x", "", b),
                SpecError);
