@@ -237,7 +237,6 @@ int run(const Options& o) {
                    "\n",
                "confusion matrix");
   }
-  std::optional<Prediction> population_mean;  // --population: the mean of the journeys' predictions
   if (population) {
     const size_t M = population->members.size();
     std::vector<Prediction> member_pred(M);
@@ -248,12 +247,6 @@ int run(const Options& o) {
     for (size_t i = 0; i < rep.journeys.size(); ++i) {
       preds.push_back(member_pred[i % M]);
       models.push_back(population->members[i % M].name);
-    }
-    population_mean = preds.front();
-    if (population_mean->mrms) {
-      double sum = 0;
-      for (const auto& p : preds) sum += *p.mrms;
-      population_mean->mrms = sum / static_cast<double>(preds.size());
     }
     set_paired(rep, preds,
                "population " + o.population + ": journey i's driver is member i mod " + std::to_string(M) +
@@ -296,7 +289,8 @@ int run(const Options& o) {
     report_json["population"] = {
         {"source", o.population}, {"description", population->description}, {"members", population->members.size()}};
   if (pred.mrms) {  // --mrm: MRMs per journey, predicted vs measured
-    const MrmComparison mc = compare_mrms(population_mean ? *population_mean : pred, rep.journeys, o.confidence);
+    // --population: the mean of the journeys' own predictions (set_paired).
+    const MrmComparison mc = compare_mrms(population ? rep.prediction : pred, rep.journeys, o.confidence);
     if (!o.quiet) std::printf("%s", mc.line().c_str());
     report_json["mrm"] = mc.to_json();
   }

@@ -26,6 +26,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "loop_harness.hpp"
 #include "safescad/launcher/process.hpp"
 
 namespace fs = std::filesystem;
@@ -249,7 +250,7 @@ TEST(Packaging, PackagesCarryTheirFilesDependenciesAndMaintainerScripts) {
   const Out dnn =
       run("CYCLONEDDS_URI='file://" + root() + "/etc/safescad/cyclonedds/loopback.xml' timeout --preserve-status -s " +
           "TERM 3 '" + root() + "/usr/bin/safescad-analyse' --config '" + work() + "/analyse-dnn.toml' --domain " +
-          std::to_string(1 + (getpid() * 7 + 43) % 200) + " --stats '" + work() + "/dnn.stats.json'");
+          std::to_string(safescad::testing::private_domain(43)) + " --stats '" + work() + "/dnn.stats.json'");
   EXPECT_EQ(dnn.code, 0) << dnn.text;
   EXPECT_NE(dnn.text.find("model takeover-v3"), std::string::npos) << dnn.text;
 }
@@ -274,7 +275,7 @@ TEST(Packaging, SystemdUnitsVerify) {
 
 TEST(Packaging, TheFourServicesStartAsTheirUnitsSayAndFormTheLoop) {
   ASSERT_FALSE(packages().empty());
-  const int domain = 1 + (getpid() * 7 + 41) % 200;
+  const uint32_t domain = safescad::testing::private_domain(41);
   std::vector<std::unique_ptr<safescad::launcher::ChildProcess>> services;
   // safescad-adapt runs beside them as an operator would enable it. Its installed config, and
   // analyse's (the dnn's model files), name /usr and /var/lib paths, so those two run with a

@@ -293,11 +293,13 @@ std::vector<JourneyResult> run_journeys(const LoopSetup& setup, int journeys, ui
   setup.validate();
   std::vector<LoopSetup> members;  // one setup per population member
   for (size_t j = 0; j < driver_rates.size(); ++j) {
-    if (auto v = driver_rates[j].validate(); !v)
-      throw std::invalid_argument("driver rates of population member " + std::to_string(j + 1) + ": " +
-                                  v.error().message);
     members.push_back(setup);
     members.back().sim.rates = driver_rates[j];
+    try {
+      members.back().validate();  // the member's rates: valid, and for the planner's dimensions
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument("population member " + std::to_string(j + 1) + ": " + e.what());
+    }
   }
   std::vector<JourneyResult> out(static_cast<size_t>(journeys));
   ThreadPool(std::min(threads, journeys)).run(journeys, [&](int, int i) {

@@ -88,6 +88,11 @@ void set_paired(Report& r, const std::vector<Prediction>& per_journey, std::stri
                                                  : std::numeric_limits<double>::quiet_NaN();
   }
   for (const auto& p : per_journey) mean.states = std::max(mean.states, p.states);
+  if (std::all_of(per_journey.begin(), per_journey.end(), [](const Prediction& p) { return p.mrms.has_value(); })) {
+    double mrms = 0;  // the mean MRMs per journey, as the objectives
+    for (const auto& p : per_journey) mrms += *p.mrms;
+    mean.mrms = mrms / static_cast<double>(per_journey.size());
+  }
   pc.predicted.reserve(per_journey.size());
   for (const auto& p : per_journey) pc.predicted.push_back(p.value);
   r.prediction = mean;

@@ -61,7 +61,8 @@ struct Report {
   std::vector<std::string> instance_mismatches;  ///< loop vs spec (should be empty)
   std::vector<JourneyResult> journeys;
   Confusion confusion;  ///< summed over the journeys
-  /// Set by set_paired: then `prediction` holds the mean of the per-journey predictions and
+  /// Set by set_paired: then `prediction` holds the mean of the per-journey predictions (the
+  /// objectives, and the MRMs per journey when every prediction has them) and
   /// each objective's `inside` is whether 0 lies in the interval of the differences.
   std::optional<PairedComparison> paired;
   bool all_inside() const noexcept;
